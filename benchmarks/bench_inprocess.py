@@ -21,7 +21,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from controller.scenario import load_scenario, make_controller, make_trajectory  # noqa: E402
-from sitl.inprocess import fly  # noqa: E402
+from sitl.runtime.inprocess import fly  # noqa: E402
 from sitl.paper import make_plant  # noqa: E402
 
 TARGET_RTF = 20.0

@@ -4,17 +4,17 @@
 
 Prints:
 
-1. in-process real-time factor: ``sitl.inprocess.fly`` of the paper scenario
+1. in-process real-time factor: ``sitl.runtime.inprocess.fly`` of the paper scenario
    (1 kHz RK4 plant, 500 Hz Wang-Su controller), no transport;
 2. in-memory lockstep: the scheduler and the controller node's loop with the
-   same pilot as the processes (``controller.autopilot.Autopilot`` in
+   same pilot as the processes (``controller.autopilot.manager.Autopilot`` in
    Mode.TRACK) and no transport: the same compute as the two-process run;
 3. raw zenoh round trip between two processes with the lockstep's payload
    sizes (157-byte state out, 52-byte command back) and the same session
    settings (peer, the unix socket of the default topology, lowlatency,
    express, FIFO ``recv()`` at both ends, an echo that does nothing else);
 4. two-process lockstep real-time factor: this process runs
-   ``sitl.server.SimServer``, a child runs ``python -m controller``;
+   ``sitl.runtime.server.SimServer``, a child runs ``python -m controller``;
 5. the ratios: per-step transport overhead (two-process step minus
    in-memory step) over the raw round trip.
 
@@ -37,11 +37,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from controller.bus import BusConfig, LivelinessWatch, Topology, free_port, open_session, tcp_endpoint  # noqa: E402
+from controller.transport.bus import BusConfig, LivelinessWatch, Topology, free_port, open_session, tcp_endpoint  # noqa: E402
 import numpy as np  # noqa: E402
 
-from controller import wire  # noqa: E402
-from controller.wire import Keys  # noqa: E402
+from controller.transport import wire  # noqa: E402
+from controller.transport.keys import Keys  # noqa: E402
 
 STATE_BYTES = len(wire.StateMsg(0, 0.0, np.zeros(16)).encode())  # 157
 COMMAND_BYTES = len(wire.CommandMsg(0, 0.0, 0.0, (0.0, 0.0, 0.0)).encode())  # 52
@@ -164,13 +164,13 @@ def _scenario():
 
 
 def _pilot(kind: str, sc):
-    from controller.node import TrackPilot
+    from controller.transport.node import TrackPilot
     from controller.scenario import make_controller, make_trajectory
 
     ctl = make_controller(sc, "wang_su_repaired", 1)
     if kind == "track":
         return TrackPilot(ctl, make_trajectory(sc))
-    from controller.autopilot import Autopilot
+    from controller.autopilot.manager import Autopilot
 
     pilot = Autopilot(ctl, sc.nominal(1))
     pilot.track(make_trajectory(sc))
@@ -178,7 +178,7 @@ def _pilot(kind: str, sc):
 
 
 class InProcess:
-    """``sitl.inprocess.fly`` from the scenario's start: ``steps(n)`` -> seconds per step."""
+    """``sitl.runtime.inprocess.fly`` from the scenario's start: ``steps(n)`` -> seconds per step."""
 
     def __init__(self) -> None:
         self.sc = _scenario()
@@ -186,8 +186,8 @@ class InProcess:
 
     def steps(self, n: int) -> float:
         from controller.scenario import make_controller, make_trajectory
-        from sitl.inprocess import fly
-        from sitl.server import build_plant
+        from sitl.runtime.inprocess import fly
+        from sitl.runtime.server import build_plant
 
         sc = self.sc
         log = fly(build_plant(sc), make_controller(sc, "wang_su_repaired", 1), make_trajectory(sc), n * CONTROL_DT,
@@ -196,12 +196,12 @@ class InProcess:
 
 
 class InMemory:
-    """The lockstep with an in-process peer (``controller.node.ControlLoop``): ``steps(n)`` -> s/step."""
+    """The lockstep with an in-process peer (``controller.transport.node.ControlLoop``): ``steps(n)`` -> s/step."""
 
     def __init__(self, pilot: str = "autopilot") -> None:
-        from controller.node import ControlLoop
-        from sitl.lockstep import InMemoryPeer, Lockstep, LockstepConfig
-        from sitl.server import build_plant
+        from controller.transport.node import ControlLoop
+        from sitl.runtime.lockstep import InMemoryPeer, Lockstep, LockstepConfig
+        from sitl.runtime.server import build_plant
 
         sc = _scenario()
         loop = ControlLoop(_pilot(pilot, sc))
@@ -228,8 +228,8 @@ class TwoProcess:
                  local_socket: bool = True, controller_args: tuple[str, ...] = ()) -> None:
         from dataclasses import replace
 
-        from sitl.lockstep import LockstepConfig
-        from sitl.server import SimServer, build_plant
+        from sitl.runtime.lockstep import LockstepConfig
+        from sitl.runtime.server import SimServer, build_plant
 
         sc = _scenario()
         topo = Topology.free(local_socket=local_socket)
@@ -306,7 +306,7 @@ def main() -> None:
         os.sched_setaffinity(0, {0})
 
     print(f"vtol-sitl lockstep benchmark: paper scenario, 1 kHz RK4 plant, 500 Hz control, Wang-Su (repaired) "
-          f"in controller.autopilot.Autopilot (Mode.TRACK); medians of {a.chunks} interleaved chunks of "
+          f"in controller.autopilot.manager.Autopilot (Mode.TRACK); medians of {a.chunks} interleaved chunks of "
           f"{a.steps} steps / {a.raw} round trips; {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}, "
           f"{'pinned: simulator side core 0, controller and echo core 1' if PIN else 'not pinned'}")
     raw = two = None
@@ -324,7 +324,7 @@ def main() -> None:
             if x is not None:
                 x.close()
     f, mm, r, t = m["fly"], m["mem"], m["raw"], m["two"]
-    print(f"  in-process (sitl.inprocess.fly)      : {CONTROL_DT / f:6.1f}x real time  {f * 1e6:7.1f} us/step")
+    print(f"  in-process (sitl.runtime.inprocess.fly)      : {CONTROL_DT / f:6.1f}x real time  {f * 1e6:7.1f} us/step")
     print(f"  in-memory lockstep (no transport)    : {CONTROL_DT / mm:6.1f}x real time  {mm * 1e6:7.1f} us/step")
     print(f"  raw zenoh round trip, 2 processes    : mean {r * 1e6:6.1f} us  (all samples: median {raw_med * 1e6:6.1f} us,"
           f" p99 {raw_p99 * 1e6:6.1f} us; {STATE_BYTES} B out, {COMMAND_BYTES} B back)")

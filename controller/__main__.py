@@ -1,4 +1,4 @@
-"""``python -m controller``: the controller process (see :mod:`controller.node` and :func:`main`)."""
+"""``python -m controller``: the controller process (see :mod:`controller.transport.node` and :func:`main`)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import threading
 
 import numpy as np
 
-from controller.affinity import add_cpu_argument, pin
-from controller.bus import add_bus_arguments, bus_config_from_args, open_session
-from controller.wire import Keys
+from controller.transport.affinity import add_cpu_argument, pin
+from controller.transport.bus import add_bus_arguments, bus_config_from_args, open_session
+from controller.transport.keys import Keys
 
 
 def build_parser(prog: str = "python -m controller") -> argparse.ArgumentParser:
@@ -71,12 +71,12 @@ def make_pilot_factory(args):
     if args.pilot == "track":
         if not tracking:
             raise ValueError("--pilot track needs --scenario")
-        from controller.node import TrackPilot
+        from controller.transport.node import TrackPilot
 
         def factory():
             return TrackPilot(make_controller(scenario, args.controller, index), make_trajectory(scenario))
     else:
-        from controller.autopilot import Autopilot
+        from controller.autopilot.manager import Autopilot
 
         def factory():
             pilot = Autopilot(make_controller(scenario, args.controller, index), nominal)
@@ -90,7 +90,7 @@ def make_pilot_factory(args):
 
 def warm_up(factory, t0: float, x0: np.ndarray) -> None:
     """Compile (or load from the numba cache) every kernel on a throwaway pilot."""
-    from controller.node import reset_pilot
+    from controller.transport.node import reset_pilot
 
     p = factory()
     reset_pilot(p, t0, x0)
@@ -101,7 +101,7 @@ def warm_up(factory, t0: float, x0: np.ndarray) -> None:
 def main(argv: list[str] | None = None, prog: str = "python -m controller") -> int:
     args = build_parser(prog).parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(levelname)s: %(message)s")
-    from controller.node import ControllerNode
+    from controller.transport.node import ControllerNode
 
     try:
         keys = Keys(args.vehicle)

@@ -21,7 +21,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from controller.trajectory.spiral import SpiralShape
-from controller.vehicle import VehicleModel
+from controller.model.vehicle import VehicleModel
 
 __all__ = ["Scenario", "ControllerSpec", "load_scenario", "shipped_scenarios", "make_trajectory", "make_controller"]
 
@@ -32,7 +32,7 @@ class ControllerSpec:
 
     name: str  # key in the results (JSON)
     label: str  # for tables and plots
-    module: str  # e.g. "controller.wang_su"
+    module: str  # e.g. "controller.laws.wang_su"
     cls: str  # class name in module
     gains_class: str  # gains dataclass name in module
     gains: Mapping[str, float]  # field overrides for the gains dataclass
@@ -47,7 +47,7 @@ class Scenario:
     description: str
     vehicle: VehicleModel  # the true plant
     t0: float  # s
-    x0: tuple[float, ...]  # (16,) initial plant state, controller.wire layout
+    x0: tuple[float, ...]  # (16,) initial plant state, controller.transport.wire layout
     trajectory_kind: str  # "spiral"
     spiral: SpiralShape | None
     disturbance: Mapping[str, Any]  # {"kind": "none" | "constant" | "harmonic" | "paper", ...coefficients}

@@ -4,7 +4,7 @@ Examples::
 
     python -m link
         # zenoh: connects to the simulator (tcp/127.0.0.1:7447) and the controller
-        # (tcp/127.0.0.1:7448), the default topology of controller.bus;
+        # (tcp/127.0.0.1:7448), the default topology of controller.transport.bus;
         # MAVLink: sends to a ground station on udp 127.0.0.1:14550 (QGroundControl,
         # MAVProxy --master=udpin:127.0.0.1:14550) and answers anyone who talks to it
     python -m link --listen-port 14540 ...
@@ -22,7 +22,7 @@ import logging
 import signal
 import sys
 
-from controller.bus import add_bus_arguments, bus_config_from_args
+from controller.transport.bus import add_bus_arguments, bus_config_from_args
 from link.adapter import Adapter, ConfigError, Endpoint, LinkConfig, parse_hostport
 from link.geodesy import DEFAULT_HOME, Home
 from link.signing import SigningKeyError, load_signing_key
@@ -131,11 +131,11 @@ def main(argv: list[str] | None = None) -> int:
                         stream=sys.stderr)
     try:
         cfg = config_from_args(args)
-        from controller import wire
+        from controller.transport.keys import Keys
         from link.remote import Remote
 
         try:
-            keys = wire.Keys(cfg.vehicle)
+            keys = Keys(cfg.vehicle)
         except ValueError as exc:
             raise ConfigError(str(exc)) from exc
         try:

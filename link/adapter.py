@@ -27,7 +27,8 @@ import traceback
 from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as M
 
-from controller import wire
+from controller.model.enums import SimState
+from controller.transport.keys import Keys
 from link.geodesy import DEFAULT_HOME, Home
 from link.tlog import TlogWriter
 from link.vehicle import VehicleView
@@ -145,7 +146,7 @@ class Adapter:
 
         self.cfg = cfg
         self.remote = remote  # link.remote.Remote or None (no zenoh: nothing to control)
-        self.keys = wire.Keys(cfg.vehicle)
+        self.keys = Keys(cfg.vehicle)
         self.view = VehicleView(cfg.home)
         self.stats = Stats()
         self.rlog = _RateLimitedLog()
@@ -421,9 +422,9 @@ class Adapter:
             old = self.view.sim
             self.view.sim = s
             if old is None or old.state != s.state:
-                if s.state == wire.SimState.WAITING_CONTROLLER:
+                if s.state == SimState.WAITING_CONTROLLER:
                     self.statustext(M.MAV_SEVERITY_WARNING, "simulator waiting for the controller")
-                elif s.state == wire.SimState.FINISHED:
+                elif s.state == SimState.FINISHED:
                     self.statustext(M.MAV_SEVERITY_NOTICE, "simulation finished")
                 elif old is not None:
                     self.statustext(M.MAV_SEVERITY_INFO, "simulator running")

@@ -1,7 +1,7 @@
 """COMMAND_LONG and COMMAND_INT: every command gets a COMMAND_ACK.
 
-Vehicle commands go to the controller as :class:`controller.wire.CommandRequest`
-(a zenoh query); the ack is sent when its :class:`controller.wire.Reply`
+Vehicle commands go to the controller as :class:`controller.transport.wire.CommandRequest`
+(a zenoh query); the ack is sent when its :class:`controller.transport.wire.Reply`
 arrives, with the reply's result mapped to a MAV_RESULT. A client that
 repeats a command while it is in flight (MAVLink's retransmission with a
 higher ``confirmation``) is answered once, by the one ack. Commands the
@@ -29,7 +29,8 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from controller import wire
+from controller.transport import wire
+from controller.model.enums import Command, Result
 from link import modes
 from link.telemetry import BY_ID as STREAM_IDS
 
@@ -49,13 +50,13 @@ CAPABILITIES = (
 SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0, FIRMWARE_VERSION_TYPE_OFFICIAL
 
 _RESULT = {
-    wire.Result.ACCEPTED: M.MAV_RESULT_ACCEPTED,
-    wire.Result.DENIED: M.MAV_RESULT_DENIED,
-    wire.Result.FAILED: M.MAV_RESULT_FAILED,
-    wire.Result.UNSUPPORTED: M.MAV_RESULT_UNSUPPORTED,
-    wire.Result.INVALID: M.MAV_RESULT_DENIED,
-    wire.Result.UNKNOWN: M.MAV_RESULT_DENIED,
-    wire.Result.NO_SPACE: M.MAV_RESULT_DENIED,
+    Result.ACCEPTED: M.MAV_RESULT_ACCEPTED,
+    Result.DENIED: M.MAV_RESULT_DENIED,
+    Result.FAILED: M.MAV_RESULT_FAILED,
+    Result.UNSUPPORTED: M.MAV_RESULT_UNSUPPORTED,
+    Result.INVALID: M.MAV_RESULT_DENIED,
+    Result.UNKNOWN: M.MAV_RESULT_DENIED,
+    Result.NO_SPACE: M.MAV_RESULT_DENIED,
 }
 
 
@@ -142,7 +143,7 @@ class Commands:
                 self.a.statustext(M.MAV_SEVERITY_ERROR, f"{_cmd_name(ctx.command)}: bad reply ({exc})")
                 self.ack(ctx, M.MAV_RESULT_FAILED)
                 return
-            if rep.result != wire.Result.ACCEPTED and rep.text:
+            if rep.result != Result.ACCEPTED and rep.text:
                 self.a.statustext(M.MAV_SEVERITY_WARNING, f"{_cmd_name(ctx.command)}: {rep.text}")
             self.ack(ctx, _RESULT[rep.result])
 
@@ -152,9 +153,9 @@ class Commands:
     def cmd_arm_disarm(self, ctx: Ctx, p):
         force = p[1] == FORCE_MAGIC
         if p[0] == 1.0:
-            self.forward(ctx, wire.CommandRequest(wire.Command.ARM, force))
+            self.forward(ctx, wire.CommandRequest(Command.ARM, force))
         elif p[0] == 0.0:
-            self.forward(ctx, wire.CommandRequest(wire.Command.DISARM, force))
+            self.forward(ctx, wire.CommandRequest(Command.DISARM, force))
         else:
             return M.MAV_RESULT_DENIED
         return None
@@ -173,7 +174,7 @@ class Commands:
 
     def cmd_takeoff(self, ctx: Ctx, p):
         if math.isnan(p[6]):  # no altitude: --takeoff-alt, or (0) the controller's AP_TKO_ALT
-            self.forward(ctx, wire.CommandRequest(wire.Command.TAKEOFF, False, float(self.a.cfg.takeoff_alt)))
+            self.forward(ctx, wire.CommandRequest(Command.TAKEOFF, False, float(self.a.cfg.takeoff_alt)))
             return None
         alt, err = self._takeoff_alt(ctx, p[6])
         if err is not None:
@@ -181,22 +182,22 @@ class Commands:
         if not 0.0 < alt <= self.a.cfg.max_alt:
             self.a.statustext(M.MAV_SEVERITY_WARNING, f"takeoff altitude {alt:.1f} m out of range")
             return M.MAV_RESULT_DENIED
-        self.forward(ctx, wire.CommandRequest(wire.Command.TAKEOFF, False, float(alt)))
+        self.forward(ctx, wire.CommandRequest(Command.TAKEOFF, False, float(alt)))
         return None
 
     def cmd_land(self, ctx: Ctx, p):
-        self.forward(ctx, wire.CommandRequest(wire.Command.LAND))
+        self.forward(ctx, wire.CommandRequest(Command.LAND))
         return None
 
     def cmd_hold(self, ctx: Ctx, p):
-        self.forward(ctx, wire.CommandRequest(wire.Command.HOLD))
+        self.forward(ctx, wire.CommandRequest(Command.HOLD))
         return None
 
     def cmd_mission_start(self, ctx: Ctx, p):
         first = p[0]
         if not math.isfinite(first) or first < 0:
             first = 0.0
-        self.forward(ctx, wire.CommandRequest(wire.Command.MISSION_START, False,
+        self.forward(ctx, wire.CommandRequest(Command.MISSION_START, False,
                                               float(self.a.missions.seq_to_index(int(first)))))
         return None
 
@@ -215,13 +216,13 @@ class Commands:
         if modes.unpack(modes.custom_mode(mode)) == want:
             return M.MAV_RESULT_ACCEPTED
         if want == (modes.MAIN_AUTO, modes.SUB_MISSION):
-            self.forward(ctx, wire.CommandRequest(wire.Command.MISSION_START, False, self._resume_index()))
+            self.forward(ctx, wire.CommandRequest(Command.MISSION_START, False, self._resume_index()))
         elif want == (modes.MAIN_AUTO, modes.SUB_LOITER):
-            self.forward(ctx, wire.CommandRequest(wire.Command.HOLD))
+            self.forward(ctx, wire.CommandRequest(Command.HOLD))
         elif want == (modes.MAIN_AUTO, modes.SUB_LAND):
-            self.forward(ctx, wire.CommandRequest(wire.Command.LAND))
+            self.forward(ctx, wire.CommandRequest(Command.LAND))
         elif want == (modes.MAIN_AUTO, modes.SUB_TAKEOFF):
-            self.forward(ctx, wire.CommandRequest(wire.Command.TAKEOFF, False, self.a.cfg.takeoff_alt))
+            self.forward(ctx, wire.CommandRequest(Command.TAKEOFF, False, self.a.cfg.takeoff_alt))
         elif want == (modes.MAIN_AUTO, modes.SUB_READY):
             return M.MAV_RESULT_DENIED  # READY is where a landed vehicle ends up, not a mode to fly in
         else:
@@ -231,15 +232,15 @@ class Commands:
     def cmd_set_mission_current(self, ctx: Ctx, p):
         if not math.isfinite(p[0]) or p[0] < 0:
             return M.MAV_RESULT_DENIED
-        self.forward(ctx, wire.CommandRequest(wire.Command.SET_MISSION_CURRENT, False,
+        self.forward(ctx, wire.CommandRequest(Command.SET_MISSION_CURRENT, False,
                                               float(self.a.missions.seq_to_index(int(p[0])))))
         return None
 
     def cmd_pause_continue(self, ctx: Ctx, p):
         if p[0] == 0.0:
-            self.forward(ctx, wire.CommandRequest(wire.Command.HOLD))
+            self.forward(ctx, wire.CommandRequest(Command.HOLD))
         elif p[0] == 1.0:
-            self.forward(ctx, wire.CommandRequest(wire.Command.MISSION_START, False, self._resume_index()))
+            self.forward(ctx, wire.CommandRequest(Command.MISSION_START, False, self._resume_index()))
         else:
             return M.MAV_RESULT_DENIED
         return None

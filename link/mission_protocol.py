@@ -9,9 +9,9 @@ again for the expected one; duplicates are ignored; an unanswered request is
 repeated every 250 ms (1500 ms for the first item), at most 5 times, then the
 upload is cancelled (MAV_MISSION_OPERATION_CANCELLED). When the last item is
 in, the whole mission is converted to local NED about home
-(:class:`controller.wire.MissionItem`) and offered to the controller
-(:class:`controller.wire.MissionRequest`); only if it accepts is the stored
-mission replaced, and its :class:`~controller.wire.Reply` becomes the ack. So
+(:class:`controller.transport.wire.MissionItem`) and offered to the controller
+(:class:`controller.transport.wire.MissionRequest`); only if it accepts is the stored
+mission replaced, and its :class:`~controller.transport.wire.Reply` becomes the ack. So
 the running mission is untouched by any failed, cancelled or refused upload.
 
 Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then MISSION_REQUEST_INT /
@@ -61,7 +61,8 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from controller import wire
+from controller.transport import wire
+from controller.model.enums import Command, ItemKind, Mode, Result
 
 if TYPE_CHECKING:
     from link.adapter import Adapter
@@ -80,22 +81,22 @@ GLOBAL_REL = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_I
 GLOBAL = GLOBAL_ABS + GLOBAL_REL
 LOCAL = (M.MAV_FRAME_LOCAL_NED,)
 NAV_COMMANDS = {
-    M.MAV_CMD_NAV_WAYPOINT: wire.ItemKind.WAYPOINT,
-    M.MAV_CMD_NAV_SPLINE_WAYPOINT: wire.ItemKind.SPLINE_WAYPOINT,
-    M.MAV_CMD_NAV_LOITER_TIME: wire.ItemKind.LOITER_TIME,
-    M.MAV_CMD_NAV_LAND: wire.ItemKind.LAND,
-    M.MAV_CMD_NAV_TAKEOFF: wire.ItemKind.TAKEOFF,
+    M.MAV_CMD_NAV_WAYPOINT: ItemKind.WAYPOINT,
+    M.MAV_CMD_NAV_SPLINE_WAYPOINT: ItemKind.SPLINE_WAYPOINT,
+    M.MAV_CMD_NAV_LOITER_TIME: ItemKind.LOITER_TIME,
+    M.MAV_CMD_NAV_LAND: ItemKind.LAND,
+    M.MAV_CMD_NAV_TAKEOFF: ItemKind.TAKEOFF,
 }
 SUPPORTED = set(NAV_COMMANDS) | {M.MAV_CMD_DO_CHANGE_SPEED}
 
 _REPLY = {
-    wire.Result.ACCEPTED: M.MAV_MISSION_ACCEPTED,
-    wire.Result.DENIED: M.MAV_MISSION_DENIED,
-    wire.Result.FAILED: M.MAV_MISSION_ERROR,
-    wire.Result.UNSUPPORTED: M.MAV_MISSION_UNSUPPORTED,
-    wire.Result.INVALID: M.MAV_MISSION_INVALID,
-    wire.Result.UNKNOWN: M.MAV_MISSION_ERROR,
-    wire.Result.NO_SPACE: M.MAV_MISSION_NO_SPACE,
+    Result.ACCEPTED: M.MAV_MISSION_ACCEPTED,
+    Result.DENIED: M.MAV_MISSION_DENIED,
+    Result.FAILED: M.MAV_MISSION_ERROR,
+    Result.UNSUPPORTED: M.MAV_MISSION_UNSUPPORTED,
+    Result.INVALID: M.MAV_MISSION_INVALID,
+    Result.UNKNOWN: M.MAV_MISSION_ERROR,
+    Result.NO_SPACE: M.MAV_MISSION_NO_SPACE,
 }
 
 
@@ -234,7 +235,7 @@ def to_wire(items: list[Item], adapter_cfg, start_ne: tuple[float, float]) -> Co
             if it.param2 == -1.0 or (it.param2 == -2.0 and cruise <= 0.0):
                 continue  # "no change" (or "back to default" with no default of ours to give)
             speed = cruise if it.param2 == -2.0 else float(it.param2)
-            out.append(wire.MissionItem(wire.ItemKind.CHANGE_SPEED, it.seq, (prev_ne[0], prev_ne[1], 0.0), speed))
+            out.append(wire.MissionItem(ItemKind.CHANGE_SPEED, it.seq, (prev_ne[0], prev_ne[1], 0.0), speed))
             continue
         kind = NAV_COMMANDS[it.command]
         if it.frame in GLOBAL:
@@ -248,7 +249,7 @@ def to_wire(items: list[Item], adapter_cfg, start_ne: tuple[float, float]) -> Co
             d = -alt_home
         else:
             n, e, d = float(it.x), float(it.y), float(it.z) if math.isfinite(it.z) else 0.0
-        if kind == wire.ItemKind.LAND:
+        if kind == ItemKind.LAND:
             d = 0.0  # down to the ground, wherever the item's altitude says
         if abs(n) > adapter_cfg.max_range:
             return Conversion(M.MAV_MISSION_INVALID_PARAM5_X, text=f"item {it.seq} is {n / 1000:.1f} km north of home")
@@ -256,17 +257,17 @@ def to_wire(items: list[Item], adapter_cfg, start_ne: tuple[float, float]) -> Co
             return Conversion(M.MAV_MISSION_INVALID_PARAM6_Y, text=f"item {it.seq} is {e / 1000:.1f} km east of home")
         if -d > adapter_cfg.max_alt:
             return Conversion(M.MAV_MISSION_INVALID_PARAM7, text=f"item {it.seq} is {-d:.0f} m above home")
-        if kind != wire.ItemKind.LAND and d > 0.0:
+        if kind != ItemKind.LAND and d > 0.0:
             return Conversion(M.MAV_MISSION_INVALID_PARAM7, text=f"item {it.seq} is below home")
-        if kind == wire.ItemKind.TAKEOFF and -d <= 0.0:
+        if kind == ItemKind.TAKEOFF and -d <= 0.0:
             return Conversion(M.MAV_MISSION_INVALID_PARAM7, text=f"takeoff item {it.seq} has no altitude")
         has_yaw = (it.command in (M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_LAND)
                    and math.isfinite(it.param4))
         yaw = math.radians(it.param4) if has_yaw else 0.0
-        param = float(it.param1) if kind == wire.ItemKind.LOITER_TIME else 0.0
+        param = float(it.param1) if kind == ItemKind.LOITER_TIME else 0.0
         out.append(wire.MissionItem(kind, it.seq, (n, e, d), param, yaw, has_yaw))
-        if kind in (wire.ItemKind.WAYPOINT, wire.ItemKind.SPLINE_WAYPOINT) and it.param1 > 0.0:
-            out.append(wire.MissionItem(wire.ItemKind.LOITER_TIME, it.seq, (n, e, d), float(it.param1)))
+        if kind in (ItemKind.WAYPOINT, ItemKind.SPLINE_WAYPOINT) and it.param1 > 0.0:
+            out.append(wire.MissionItem(ItemKind.LOITER_TIME, it.seq, (n, e, d), float(it.param1)))
         prev_ne = (n, e)
     if len(out) > wire.MAX_MISSION_ITEMS:
         return Conversion(M.MAV_MISSION_NO_SPACE, text=f"{len(out)} items, at most {wire.MAX_MISSION_ITEMS}")
@@ -312,7 +313,7 @@ def load_mission(path: Path) -> StoredMission | None:
         data = json.loads(path.read_text())
         items = tuple(Item(**d) for d in data["items"])
         wire_items = tuple(
-            wire.MissionItem(wire.ItemKind(d["kind"]), int(d["seq"]), tuple(d["pos_ned"]), float(d["param"]),
+            wire.MissionItem(ItemKind(d["kind"]), int(d["seq"]), tuple(d["pos_ned"]), float(d["param"]),
                              float(d["yaw"]), bool(d["has_yaw"]))
             for d in data["wire_items"]
         )
@@ -560,7 +561,7 @@ class MissionProtocol:
                     rep = wire.Reply.decode(payload)
                 except wire.WireError:
                     rep = None
-            if rep is not None and rep.result == wire.Result.ACCEPTED:
+            if rep is not None and rep.result == Result.ACCEPTED:
                 self.current_seq = self.index_to_seq(idx) or int(m.seq)
                 self.a.telemetry.send_now("MISSION_CURRENT")
             else:
@@ -568,7 +569,7 @@ class MissionProtocol:
                                   + (rep.text if rep is not None and rep.text else err or "denied"))
 
         self.a.remote.request(
-            wire.CommandRequest(wire.Command.SET_MISSION_CURRENT, False, float(idx)).encode(), done)
+            wire.CommandRequest(Command.SET_MISSION_CURRENT, False, float(idx)).encode(), done)
 
     # -------------------------------------------------------------- progress
     def on_status(self, old: wire.StatusMsg | None, new: wire.StatusMsg) -> None:
@@ -605,7 +606,7 @@ class MissionProtocol:
             ok = False
             if payload is not None:
                 try:
-                    ok = wire.Reply.decode(payload).result == wire.Result.ACCEPTED
+                    ok = wire.Reply.decode(payload).result == Result.ACCEPTED
                 except wire.WireError:
                     ok = False
             if ok:
@@ -641,7 +642,7 @@ class MissionProtocol:
         last = items[-1].seq
         if self.reached_seq >= last:
             state = M.MISSION_STATE_COMPLETE
-        elif st is not None and st.mission_id == self.mission.mission_id and st.mode == wire.Mode.MISSION:
+        elif st is not None and st.mission_id == self.mission.mission_id and st.mode == Mode.MISSION:
             state = M.MISSION_STATE_ACTIVE
         elif self.reached_seq >= 0:
             state = M.MISSION_STATE_PAUSED

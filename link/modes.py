@@ -4,11 +4,11 @@ The adapter presents itself as ``MAV_AUTOPILOT_PX4`` so that MAVSDK decodes
 its flight modes and starts missions the way it does on PX4 (DO_SET_MODE
 with custom main mode 4 AUTO, sub mode 4 MISSION), QGroundControl picks its
 PX4 plugin, and MAVProxy/pymavlink name the modes. PX4 packs a custom mode
-as ``main << 16 | sub << 24``. Each :class:`controller.wire.Mode` maps to one
+as ``main << 16 | sub << 24``. Each :class:`controller.model.enums.Mode` maps to one
 (custom mode, armed flag) pair:
 
 ===========  ==================  =====
-wire.Mode    PX4 custom mode      armed
+Mode    PX4 custom mode      armed
 ===========  ==================  =====
 DISARMED     AUTO.READY (4, 1)    no
 ARMED        AUTO.READY (4, 1)    yes   (armed, idle on the ground)
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from controller import wire
+from controller.model.enums import Mode
 
 MAIN_AUTO = 4
 MAIN_OFFBOARD = 6
@@ -36,13 +36,13 @@ SUB_RTL = 5
 SUB_LAND = 6
 
 _MODE = {
-    wire.Mode.DISARMED: (MAIN_AUTO, SUB_READY),
-    wire.Mode.ARMED: (MAIN_AUTO, SUB_READY),
-    wire.Mode.TAKEOFF: (MAIN_AUTO, SUB_TAKEOFF),
-    wire.Mode.MISSION: (MAIN_AUTO, SUB_MISSION),
-    wire.Mode.HOLD: (MAIN_AUTO, SUB_LOITER),
-    wire.Mode.LAND: (MAIN_AUTO, SUB_LAND),
-    wire.Mode.TRACK: (MAIN_OFFBOARD, 0),
+    Mode.DISARMED: (MAIN_AUTO, SUB_READY),
+    Mode.ARMED: (MAIN_AUTO, SUB_READY),
+    Mode.TAKEOFF: (MAIN_AUTO, SUB_TAKEOFF),
+    Mode.MISSION: (MAIN_AUTO, SUB_MISSION),
+    Mode.HOLD: (MAIN_AUTO, SUB_LOITER),
+    Mode.LAND: (MAIN_AUTO, SUB_LAND),
+    Mode.TRACK: (MAIN_OFFBOARD, 0),
 }
 
 NAMES = {
@@ -64,21 +64,21 @@ def unpack(custom_mode: int) -> tuple[int, int]:
     return (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
 
 
-def custom_mode(mode: wire.Mode) -> int:
+def custom_mode(mode: Mode) -> int:
     return pack(*_MODE[mode])
 
 
-def base_mode(mode: wire.Mode, armed: bool) -> int:
+def base_mode(mode: Mode, armed: bool) -> int:
     """HEARTBEAT base mode: custom mode enabled, the armed flag, and the auto/guided flags in auto modes."""
     flags = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if armed:
         flags |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    if mode != wire.Mode.DISARMED:
+    if mode != Mode.DISARMED:
         flags |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
         flags |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED
     return flags
 
 
-def name(mode: wire.Mode) -> str:
+def name(mode: Mode) -> str:
     """The PX4 name a ground station shows for ``mode``."""
     return NAMES[_MODE[mode]]

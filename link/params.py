@@ -1,8 +1,8 @@
 """The parameter protocol, served from the controller's parameter table.
 
 The controller owns the parameters (gains, ESO bandwidths, vehicle settings;
-:func:`controller.base.param_table`); the adapter holds no copy it would have
-to keep in sync. Each request becomes a :class:`controller.wire.ParamRequest`
+:func:`controller.params.param_table`); the adapter holds no copy it would have
+to keep in sync. Each request becomes a :class:`controller.transport.wire.ParamRequest`
 query: PARAM_REQUEST_LIST and PARAM_REQUEST_READ (by index or by name) fetch
 the table (so indices and the count are always the controller's), PARAM_SET
 sets one value, which takes effect in the running controller.
@@ -23,7 +23,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from controller import wire
+from controller.transport import wire
+from controller.model.enums import Result
 
 if TYPE_CHECKING:
     from link.adapter import Adapter
@@ -80,7 +81,7 @@ class Params:
         except wire.WireError as exc:
             self._finish(None, f"bad reply ({exc})")
             return
-        if rep.result != wire.Result.ACCEPTED:
+        if rep.result != Result.ACCEPTED:
             self._finish(None, rep.text or rep.result.name)
             return
         self.table = [(n, float(v)) for n, v in rep.params]
@@ -156,7 +157,7 @@ class Params:
             except wire.WireError as exc:
                 self.a.statustext(M.MAV_SEVERITY_ERROR, f"set {name}: bad reply ({exc})")
                 return
-            if rep.result == wire.Result.ACCEPTED:
+            if rep.result == Result.ACCEPTED:
                 for n, v in rep.params:
                     if self.table is not None:
                         i = self._index_of(n)
@@ -168,7 +169,7 @@ class Params:
                 return
             why = rep.text or rep.result.name.lower()
             self.a.statustext(M.MAV_SEVERITY_WARNING, f"{name}={value:g} refused: {why}")
-            if rep.result != wire.Result.UNKNOWN:
+            if rep.result != Result.UNKNOWN:
                 self._send_current(name)
 
         self.a.remote.request(wire.ParamRequest(wire.ParamOp.SET, name, value).encode(), done)
@@ -185,7 +186,7 @@ class Params:
                 rep = wire.ParamReply.decode(payload)
             except wire.WireError:
                 return
-            if rep.result != wire.Result.ACCEPTED:
+            if rep.result != Result.ACCEPTED:
                 return
             for n, v in rep.params:
                 count = len(self.table) if self.table is not None else 0xFFFF

@@ -20,8 +20,9 @@ from typing import Callable
 
 import zenoh
 
-from controller import wire
-from controller.bus import BusConfig, open_session
+from controller.transport import wire
+from controller.transport.keys import Keys
+from controller.transport.bus import BusConfig, open_session
 
 log = logging.getLogger("link.remote")
 
@@ -43,7 +44,7 @@ class Liveliness:
 class Remote:
     """Zenoh session of the MAVLink adapter for one vehicle."""
 
-    def __init__(self, cfg: BusConfig, keys: wire.Keys, *, request_timeout: float = 2.0) -> None:
+    def __init__(self, cfg: BusConfig, keys: Keys, *, request_timeout: float = 2.0) -> None:
         self.keys = keys
         self.request_timeout = float(request_timeout)
         self.session = open_session(cfg)

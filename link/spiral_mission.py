@@ -36,7 +36,6 @@ from pathlib import Path
 import numpy as np
 
 from controller.trajectory.spiral import Spiral, SpiralShape
-from link import geodesy
 from link.mission_files import (
     DEFAULT_HOME,
     Home,
@@ -48,7 +47,7 @@ from link.mission_files import (
 )
 
 MIN_ALTITUDE = 3.0  # m above home: the lowest a spiral mission may go
-MAX_ITEMS = 500  # the vehicle's mission capacity (controller.wire.MAX_MISSION_ITEMS)
+MAX_ITEMS = 500  # the vehicle's mission capacity (controller.transport.wire.MAX_MISSION_ITEMS)
 
 
 @dataclass(frozen=True)

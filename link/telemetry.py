@@ -24,7 +24,8 @@ from typing import TYPE_CHECKING, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from controller import wire
+from controller.model.enums import Mode
+from controller.model.state import REF_ACC, REF_POS, REF_VEL, REF_YAW, REF_YAW_RATE
 from link import modes
 
 if TYPE_CHECKING:
@@ -227,9 +228,9 @@ class Telemetry:
             landed = M.MAV_LANDED_STATE_UNDEFINED
         elif v.on_ground:
             landed = M.MAV_LANDED_STATE_ON_GROUND
-        elif v.mode == wire.Mode.TAKEOFF:
+        elif v.mode == Mode.TAKEOFF:
             landed = M.MAV_LANDED_STATE_TAKEOFF
-        elif v.mode == wire.Mode.LAND:
+        elif v.mode == Mode.LAND:
             landed = M.MAV_LANDED_STATE_LANDING
         else:
             landed = M.MAV_LANDED_STATE_IN_AIR
@@ -293,12 +294,12 @@ class Telemetry:
         if v.status is None:
             return []
         ref = v.status.reference
-        p, vel, acc = ref[wire.REF_POS], ref[wire.REF_VEL], ref[wire.REF_ACC]
+        p, vel, acc = ref[REF_POS], ref[REF_VEL], ref[REF_ACC]
         return [
             self.a.mav.position_target_local_ned_encode(
                 int(min(max(v.status.t, 0.0) * 1000, 2**32 - 1)), M.MAV_FRAME_LOCAL_NED, 0,
                 *(float(a) for a in p), *(float(a) for a in vel), *(float(a) for a in acc),
-                float(ref[wire.REF_YAW]), float(ref[wire.REF_YAW_RATE]),
+                float(ref[REF_YAW]), float(ref[REF_YAW_RATE]),
             )
         ]
 

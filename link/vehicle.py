@@ -13,7 +13,10 @@ import time
 
 import numpy as np
 
-from controller import mrp, wire
+from controller.math import mrp
+from controller.transport import wire
+from controller.model.enums import Mode
+from controller.model.state import OMEGA, POS, SIGMA, THRUST, VEL
 from link.geodesy import Home
 
 #: A state older than this (wall clock) counts as stale for health reporting.
@@ -47,8 +50,8 @@ class VehicleView:
 
     # ---------------------------------------------------------------- queries
     @property
-    def mode(self) -> wire.Mode:
-        return self.status.mode if self.status is not None else wire.Mode.DISARMED
+    def mode(self) -> Mode:
+        return self.status.mode if self.status is not None else Mode.DISARMED
 
     @property
     def armed(self) -> bool:
@@ -71,28 +74,28 @@ class VehicleView:
         return int(min(max(t, 0.0) * 1e6, 2**63 - 1))
 
     def pos_ned(self) -> np.ndarray:
-        return self.state.x[wire.POS] if self.state is not None else np.zeros(3)
+        return self.state.x[POS] if self.state is not None else np.zeros(3)
 
     def vel_ned(self) -> np.ndarray:
-        return self.state.x[wire.VEL] if self.state is not None else np.zeros(3)
+        return self.state.x[VEL] if self.state is not None else np.zeros(3)
 
     def omega_body(self) -> np.ndarray:
-        return self.state.x[wire.OMEGA] if self.state is not None else np.zeros(3)
+        return self.state.x[OMEGA] if self.state is not None else np.zeros(3)
 
     def thrust_n(self) -> float:
-        return float(self.state.x[wire.THRUST]) if self.state is not None else 0.0
+        return float(self.state.x[THRUST]) if self.state is not None else 0.0
 
     def euler(self) -> np.ndarray:
         """Roll, pitch, yaw (rad)."""
         if self.state is None:
             return np.zeros(3)
-        return mrp.to_euler(np.ascontiguousarray(self.state.x[wire.SIGMA]))
+        return mrp.to_euler(np.ascontiguousarray(self.state.x[SIGMA]))
 
     def quaternion(self) -> list[float]:
         """[w, x, y, z], body FRD -> NED (MAVLink's convention)."""
         if self.state is None:
             return [1.0, 0.0, 0.0, 0.0]
-        q = mrp.to_quaternion(np.ascontiguousarray(self.state.x[wire.SIGMA]))
+        q = mrp.to_quaternion(np.ascontiguousarray(self.state.x[SIGMA]))
         return [float(v) for v in q]
 
     def geodetic(self) -> tuple[float, float, float]:

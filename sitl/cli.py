@@ -4,7 +4,7 @@ Subcommands (each imports what it needs only when it runs, so ``--help`` is quic
 
 - ``vtol-sitl mission spiral ...``  write the paper's spiral as a mission (:mod:`link.spiral_mission`)
 - ``vtol-sitl paper ...``           the paper's Section VI scenario (:mod:`sitl.paper`)
-- ``vtol-sitl up ...``              simulator + controller + MAVLink adapter in real time (:mod:`sitl.launcher`)
+- ``vtol-sitl up ...``              simulator + controller + MAVLink adapter in real time (:mod:`sitl.runtime.launcher`)
 - ``vtol-sitl fly MISSION ...``     upload and fly a mission headless, in lockstep (:mod:`sitl.fly`)
 
 Errors a user can cause (a missing or bad mission file, a port in use, an
@@ -44,7 +44,7 @@ FORWARDED = {
                             "write the paper's spiral (eq. 58) as .waypoints/.plan missions"),
     ("paper",): (_forward("sitl.paper", f"{PROG} paper"),
                  "run the paper's Section VI scenario (spiral under disturbance)"),
-    ("up",): (_forward("sitl.launcher", f"{PROG} up"),
+    ("up",): (_forward("sitl.runtime.launcher", f"{PROG} up"),
               "start simulator, controller and MAVLink adapter in real time for ground stations"),
     ("fly",): (_forward("sitl.fly", f"{PROG} fly"),
                "fly a mission headless in lockstep and report the tracking error"),

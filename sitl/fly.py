@@ -4,7 +4,7 @@ What it does, in order:
 
 1. reads the mission (``.waypoints`` or ``.plan``, :mod:`link.mission_files`) and
    checks that the vehicle flies every item;
-2. starts simulator, controller and MAVLink adapter (:class:`sitl.launcher.Stack`)
+2. starts simulator, controller and MAVLink adapter (:class:`sitl.runtime.launcher.Stack`)
    with the simulator unpaced (``--speed 0``), the adapter's home set to the
    mission's home and its MAVLink sent to a UDP port this process listens on;
 3. as a ground station, with pymavlink: waits for the HEARTBEAT, uploads the
@@ -344,7 +344,7 @@ def _status_log(session, keys):
 
 
 def _last_t(payloads: list[bytes]) -> float | None:
-    from controller import wire
+    from controller.transport import wire
 
     for buf in reversed(payloads[-4:]):
         try:
@@ -360,9 +360,9 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     """Fly ``mission_path`` headless; write the outputs into ``output``; return the summary."""
     import dataclasses
 
-    from controller.wire import Keys
+    from controller.transport.keys import Keys
     from link.mission_files import check_flyable, read_mission
-    from sitl.launcher import Stack, StackOptions, free_udp_port
+    from sitl.runtime.launcher import Stack, StackOptions, free_udp_port
 
     mission_path = Path(mission_path)
     mission = read_mission(mission_path)
@@ -479,7 +479,9 @@ FLIGHT_COLUMNS = (
 
 def join_flight(record_csv: Path, status_payloads: list[bytes]) -> dict[str, np.ndarray]:
     """One row per StatusMsg whose step the simulator recorded: state, reference, error, estimates."""
-    from controller import mrp, wire
+    from controller.math import mrp
+    from controller.transport import wire
+    from controller.model.state import POS, REF_POS, REF_YAW, SIGMA, VEL
 
     statuses = []
     for buf in status_payloads:
@@ -501,11 +503,11 @@ def join_flight(record_csv: Path, status_payloads: list[bytes]) -> dict[str, np.
         x = rec[i, 2:18]
         if abs(rec[i, 1] - st.t) > 1e-9:
             continue  # a status not of this step (should not happen)
-        pos, vel = x[wire.POS], x[wire.VEL]
-        ref = st.reference[wire.REF_POS]
-        eul = mrp.to_euler(np.ascontiguousarray(x[wire.SIGMA]))
+        pos, vel = x[POS], x[VEL]
+        ref = st.reference[REF_POS]
+        eul = mrp.to_euler(np.ascontiguousarray(x[SIGMA]))
         rows.append([st.seq, st.t, int(st.mode), int(st.armed), st.mission_current, st.mission_reached,
-                     *pos, *vel, *ref, *(pos - ref), *eul, st.reference[wire.REF_YAW], st.thrust_d,
+                     *pos, *vel, *ref, *(pos - ref), *eul, st.reference[REF_YAW], st.thrust_d,
                      *st.dist_accel_ned, *st.dist_rot])
     if not rows:
         raise FlightError("no controller status matched the simulator's recording")
@@ -520,7 +522,7 @@ def tracking_error(table: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray
     a landing descending until the touchdown is confirmed) with nothing to
     track it: those samples are not tracking error.
     """
-    from controller.wire import Mode
+    from controller.model.enums import Mode
 
     err = np.column_stack([table["err_n"], table["err_e"], table["err_d"]])
     airborne = table["pos_d"] < -AIRBORNE_M

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from controller import mrp
+from controller.math import mrp
 from controller.scenario import Scenario, load_scenario, make_controller, make_trajectory
 
 __all__ = ["main", "make_plant", "run_one", "PAPER_TABLE_1"]
@@ -45,8 +45,8 @@ def window_key(scenario: Scenario) -> str:
 
 
 def make_plant(scenario: Scenario):
-    """The scenario's true plant, at its initial state (:meth:`sitl.plant.Plant.from_scenario`)."""
-    from sitl.plant import Plant
+    """The scenario's true plant, at its initial state (:meth:`sitl.physics.plant.Plant.from_scenario`)."""
+    from sitl.physics.plant import Plant
 
     return Plant.from_scenario(scenario)
 
@@ -75,7 +75,7 @@ def _attitude_series(x, sigma_d, omega_d, sig_err, om_err, euler, euler_d):
 
 def _derived(scenario: Scenario, index: int, log, plant) -> dict[str, np.ndarray]:
     """Errors, Euler angles and the true compound disturbances of a flight (for plots and CSV)."""
-    from sitl.disturbances import compound_rotational, compound_translational
+    from sitl.physics.disturbances import compound_rotational, compound_translational
 
     nominal = scenario.nominal(index)
     d = plant.disturbance.evaluate_many(log.t)
@@ -127,7 +127,7 @@ def run_one(source: str, name: str, index: int, duration: float | None = None,
     ``rtf`` (real-time factor); with ``keep_log`` the flight log and derived
     series, else the position-error norm decimated for the comparison figure.
     """
-    from sitl.inprocess import fly
+    from sitl.runtime.inprocess import fly
 
     scenario = load_scenario(source)
     dur = scenario.duration if duration is None else duration
@@ -357,7 +357,7 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl paper") -> int:
     runnable = []
     for n in names:
         try:
-            from sitl.inprocess import fly
+            from sitl.runtime.inprocess import fly
 
             fly(make_plant(scenario), make_controller(scenario, n, idx[0]), make_trajectory(scenario),
                 2 * scenario.control_dt, scenario.control_dt)

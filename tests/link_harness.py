@@ -139,17 +139,19 @@ class StubVehicle:
         import numpy as np
         import zenoh
 
-        from controller import wire
-        from controller.bus import BusConfig, open_session
+        from controller.transport import wire
+        from controller.model.enums import Result
+        from controller.transport.keys import Keys
+        from controller.transport.bus import BusConfig, open_session
 
         self.np, self.wire, self.zenoh = np, wire, zenoh
-        self.keys = wire.Keys(vehicle)
+        self.keys = Keys(vehicle)
         self.session = open_session(BusConfig(connect=(endpoint,)))
         self.params = {"WS_K1": [2.0, 0.1, 10.0], "WS_K2": [3.0, 0.1, 10.0], "ESO_W0": [20.0, 1.0, 200.0]}
         self.missions: list = []
         self.commands: list = []
-        self.mission_result = wire.Result.ACCEPTED
-        self.command_result = wire.Result.ACCEPTED
+        self.mission_result = Result.ACCEPTED
+        self.command_result = Result.ACCEPTED
         self.queryable = self.session.declare_queryable(self.keys.request, self._on_query)
         self.tokens = {}
         self.alive("controller")
@@ -183,18 +185,20 @@ class StubVehicle:
 
     def _param(self, req):
         wire = self.wire
+        from controller.model.enums import Result
+
         table = tuple((n, v[0]) for n, v in self.params.items())
         if req.op == wire.ParamOp.LIST:
-            return wire.ParamReply(wire.Result.ACCEPTED, table)
+            return wire.ParamReply(Result.ACCEPTED, table)
         if req.name not in self.params:
-            return wire.ParamReply(wire.Result.UNKNOWN, (), f"no parameter {req.name}")
+            return wire.ParamReply(Result.UNKNOWN, (), f"no parameter {req.name}")
         p = self.params[req.name]
         if req.op == wire.ParamOp.GET:
-            return wire.ParamReply(wire.Result.ACCEPTED, ((req.name, p[0]),))
+            return wire.ParamReply(Result.ACCEPTED, ((req.name, p[0]),))
         if not p[1] <= req.value <= p[2]:
-            return wire.ParamReply(wire.Result.INVALID, (), f"outside [{p[1]}, {p[2]}]")
+            return wire.ParamReply(Result.INVALID, (), f"outside [{p[1]}, {p[2]}]")
         p[0] = req.value
-        return wire.ParamReply(wire.Result.ACCEPTED, ((req.name, p[0]),))
+        return wire.ParamReply(Result.ACCEPTED, ((req.name, p[0]),))
 
     def state(self, seq: int, t: float, pos_ned=(0.0, 0.0, 0.0), vel_ned=(0.0, 0.0, 0.0), sigma=(0.0, 0.0, 0.0),
               on_ground=True) -> None:
@@ -275,7 +279,7 @@ class Stack:
     """The three real processes (simulator, controller, adapter) on free ports, restartable one by one."""
 
     def __init__(self, tmp_path: Path, *, speed: float = 0.0, link_args=(), sim_args=(), controller_args=()):
-        from controller.bus import Topology
+        from controller.transport.bus import Topology
 
         self.topo = Topology.free()
         self.gcs_port = free_udp_port()

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from controller.vehicle import VehicleModel
-from sitl.actuators import FirstOrderLag, lag_decay, lag_response, saturate_thrust, saturate_torque
-from sitl.plant import Plant
+from controller.model.vehicle import VehicleModel
+from sitl.physics.actuators import FirstOrderLag, lag_decay, lag_response, saturate_thrust, saturate_torque
+from sitl.physics.plant import Plant
 
 MODEL = VehicleModel(thrust_lag=0.05, torque_lag=0.02, thrust_max=80.0, torque_max=1.5)
 

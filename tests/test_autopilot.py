@@ -8,26 +8,15 @@ import threading
 import numpy as np
 import pytest
 
-from controller.autopilot import Autopilot
+from controller.autopilot.manager import Autopilot
 from controller.trajectory.spiral import Spiral
-from controller.vehicle import VehicleModel
-from controller.wang_su import WangSu
-from controller.wire import (
-    Command,
-    CommandRequest,
-    ItemKind,
-    MissionItem,
-    MissionRequest,
-    Mode,
-    ParamOp,
-    ParamRequest,
-    Result,
-    Severity,
-    StatusMsg,
-)
-from sitl.ground import Ground
-from sitl.inprocess import fly
-from sitl.plant import Plant
+from controller.model.vehicle import VehicleModel
+from controller.laws.wang_su import WangSu
+from controller.model.enums import Command, ItemKind, Mode, Result, Severity
+from controller.transport.wire import CommandRequest, MissionItem, MissionRequest, ParamOp, ParamRequest, StatusMsg
+from sitl.physics.ground import Ground
+from sitl.runtime.inprocess import fly
+from sitl.physics.plant import Plant
 
 DT = 0.002
 TRUE = VehicleModel()

@@ -8,14 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from controller import mrp
-from controller.backstepping import AdaptiveBackstepping, BacksteppingGains
-from controller.base import param_table
+from controller.math import mrp
+from controller.laws.backstepping import AdaptiveBackstepping, BacksteppingGains
+from controller.params import param_table
 from controller.trajectory import Hover, Spiral
-from controller.vehicle import VehicleModel
-from sitl.disturbances import ConstantDisturbance, PaperDisturbance, compound_translational
-from sitl.inprocess import fly
-from sitl.plant import Plant
+from controller.model.vehicle import VehicleModel
+from sitl.physics.disturbances import ConstantDisturbance, PaperDisturbance, compound_translational
+from sitl.runtime.inprocess import fly
+from sitl.physics.plant import Plant
 
 MODEL = VehicleModel()
 HOVER_POS = [0.0, 0.0, -5.0]  # m, NED

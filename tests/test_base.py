@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from controller.base import gain, param_table, with_param
+from controller.params import gain, param_table, with_param
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("sitl", "controller", "link")
 # The console script is the one place that starts every part.
-ENTRY_POINTS = {ROOT / "sitl" / "cli.py", ROOT / "sitl" / "launcher.py"}
+ENTRY_POINTS = {ROOT / "sitl" / "cli.py", ROOT / "sitl" / "runtime" / "launcher.py"}
 
 
 def _imports(path: Path) -> set[str]:
@@ -52,6 +52,6 @@ def test_no_import_cycles(pkg):
 
 
 def test_one_wire_schema():
-    """Only controller/wire.py defines the message header; nobody packs its own."""
+    """Only controller/transport/wire.py defines the message header; nobody packs its own."""
     hits = [p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py") if 'b"VT"' in p.read_text()]
-    assert hits == [ROOT / "controller" / "wire.py"]
+    assert hits == [ROOT / "controller" / "transport" / "wire.py"]

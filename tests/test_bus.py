@@ -1,4 +1,4 @@
-"""controller.bus: the embedded default topology, over real zenoh sessions on loopback."""
+"""controller.transport.bus: the embedded default topology, over real zenoh sessions on loopback."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from controller.bus import (
+from controller.transport.bus import (
     DEFAULT_LEASE_MS,
     BusConfig,
     LivelinessWatch,
@@ -98,7 +98,7 @@ def test_direct_connection_liveliness_and_data(local_socket):
 def test_a_killed_simulators_socket_file_is_listened_on_again(tmp_path):
     topo = Topology.free()
     path = Path(topo.sim_socket_endpoint.split("/", 1)[1])
-    code = ("import sys, time; sys.path.insert(0, sys.argv[1]); from controller.bus import Topology, open_session; "
+    code = ("import sys, time; sys.path.insert(0, sys.argv[1]); from controller.transport.bus import Topology, open_session; "
             "s = open_session(Topology(int(sys.argv[2]), int(sys.argv[3])).sim()); print('up', flush=True); "
             "time.sleep(60)")
     child = subprocess.Popen([sys.executable, "-c", code, str(ROOT), str(topo.sim_port), str(topo.controller_port)],
@@ -148,7 +148,7 @@ def test_which_link_the_controller_takes(how):
         assert listen == (topo.sim_endpoint, topo.sim_socket_endpoint)
     else:
         listen = topo.sim().listen
-    code = ("import sys, time; sys.path.insert(0, sys.argv[1]); from controller.bus import BusConfig, open_session; "
+    code = ("import sys, time; sys.path.insert(0, sys.argv[1]); from controller.transport.bus import BusConfig, open_session; "
             "s = open_session(BusConfig(listen=tuple(sys.argv[2:]))); "
             "s.declare_subscriber('vtol/t/z', lambda x: None); print('up', flush=True); time.sleep(60)")
     sim = subprocess.Popen([sys.executable, "-c", code, str(ROOT), *listen], stdout=subprocess.PIPE, text=True)

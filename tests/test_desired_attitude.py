@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from controller import mrp
-from controller.desired_attitude import (
+from controller.math import mrp
+from controller.laws.desired_attitude import (
     GAMMA_MIN_RATIO,
     T_MIN,
     desired_attitude,
@@ -152,7 +152,7 @@ def test_regular_just_outside_the_gamma_floor():
 
 @pytest.mark.parametrize("i", range(6))
 def test_matrix_free_products_equal_the_mrp_matrices(i):
-    from controller.desired_attitude import dcm_mul, g_dot_mul, g_inv_mul, g_mul
+    from controller.laws.desired_attitude import dcm_mul, g_dot_mul, g_inv_mul, g_mul
 
     rng = np.random.default_rng(i)
     s = rng.normal(size=3) * 0.4

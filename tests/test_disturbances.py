@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from controller.vehicle import VehicleModel
-from sitl.disturbances import (
+from controller.model.vehicle import VehicleModel
+from sitl.physics.disturbances import (
     ConstantDisturbance,
     HarmonicDisturbance,
     NoDisturbance,
@@ -16,7 +16,7 @@ from sitl.disturbances import (
     compound_rotational,
     compound_translational,
 )
-from sitl.plant import Plant
+from sitl.physics.plant import Plant
 
 MODEL = VehicleModel()
 
@@ -117,7 +117,7 @@ def test_compound_disturbances_match_finite_differences():
     vdot = (x[2:, 3:6] - x[:-2, 3:6]) / (2 * h)
     wdot = (x[2:, 9:12] - x[:-2, 9:12]) / (2 * h)
     xm = x[1:-1]
-    from controller import mrp
+    from controller.math import mrp
 
     Re3 = np.array([mrp.body_to_earth(np.ascontiguousarray(s))[:, 2] for s in xm[:, 6:9]])
     d1p_fd = vdot - (np.array([0, 0, model.gravity]) - Re3 * xm[:, 12:13] / nominal.mass)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controller.eso import eso_discretize, eso_gains, eso_step
+from controller.laws.eso import eso_discretize, eso_gains, eso_step
 
 H = 0.002  # s, the control period
 

@@ -30,7 +30,9 @@ from link_harness import drain, free_tcp_port, gcs, recv, stack
 from pymavlink.dialects.v20 import common as M
 from test_link_e2e import command, wait_ready
 
-from controller import wire
+from controller.transport import wire
+from controller.model.enums import Severity
+from controller.transport.keys import Keys
 from link.adapter import MAX_PEERS
 
 pytestmark = pytest.mark.faults
@@ -167,13 +169,13 @@ def test_flood_from_200_ports_memory_peers_missions_and_pending_commands_bounded
 
 
 def test_event_storm_is_rate_limited_to_the_ground(flooded):
-    from controller.bus import BusConfig, open_session
+    from controller.transport.bus import BusConfig, open_session
 
     s = flooded
     spy = open_session(BusConfig(connect=(s.link_zenoh,)))
     try:
-        pub = spy.declare_publisher(wire.Keys("1").event)
-        from controller.bus import wait_matching
+        pub = spy.declare_publisher(Keys("1").event)
+        from controller.transport.bus import wait_matching
 
         assert wait_matching(pub, 10.0)
         drain(s.conn)
@@ -182,7 +184,7 @@ def test_event_storm_is_rate_limited_to_the_ground(flooded):
         texts = 0
         while time.monotonic() - t0 < 3.0:
             for _ in range(50):
-                pub.put(wire.EventMsg(wire.Severity.INFO, "controller", f"storm {n}").encode())
+                pub.put(wire.EventMsg(Severity.INFO, "controller", f"storm {n}").encode())
                 n += 1
             while (m := s.conn.recv_match(type="STATUSTEXT", blocking=False)) is not None:
                 texts += m.text.startswith("storm")
@@ -227,14 +229,14 @@ def test_tlog_stops_at_its_cap(flooded):
 
 def test_state_and_status_inputs_keep_only_the_latest(flooded):
     """A state storm over zenoh does not pile up: telemetry keeps showing the newest state."""
-    from controller.bus import BusConfig, open_session
+    from controller.transport.bus import BusConfig, open_session
 
     s = flooded
     pid = s.procs["link"].pid
     spy = open_session(BusConfig(connect=(s.link_zenoh,)))
     try:
-        pub = spy.declare_publisher(wire.Keys("1").telemetry)  # what the simulator sends the adapter
-        from controller.bus import wait_matching
+        pub = spy.declare_publisher(Keys("1").telemetry)  # what the simulator sends the adapter
+        from controller.transport.bus import wait_matching
 
         assert wait_matching(pub, 10.0)
         rss0 = rss_kb(pid)

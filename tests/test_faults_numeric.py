@@ -23,12 +23,13 @@ import time
 import numpy as np
 import pytest
 
-from controller import mrp, wire
-from controller.desired_attitude import desired_attitude
+from controller.math import mrp
+from controller.transport import wire
+from controller.laws.desired_attitude import desired_attitude
 from controller.scenario import load_scenario, make_controller
 from controller.trajectory.base import Trajectory
-from controller.wire import REF_ACC, REF_POS, REF_VEL, REF_YAW, REFERENCE_SIZE
-from sitl.plant import Plant
+from controller.model.state import REF_ACC, REF_POS, REF_VEL, REF_YAW, REFERENCE_SIZE
+from sitl.physics.plant import Plant
 
 pytestmark = pytest.mark.faults
 
@@ -112,8 +113,8 @@ def _hover_state(z=-5.0):
 
 
 def test_autopilot_holds_on_non_finite_state_and_non_finite_controller_output():
-    from controller.autopilot import Autopilot
-    from controller.wire import Severity
+    from controller.autopilot.manager import Autopilot
+    from controller.model.enums import Severity
 
     inner = make_controller(SCENARIO, "wang_su_repaired", INDEX)
     ctl = _Poisoned(inner)

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller import wire
+from controller.transport import wire
+from controller.model.enums import Mode
 from link.mission_files import DEFAULT_HOME, Item, Mission, mavlink as M, read_mission, write_mission
 from sitl.fly import FLIGHT_COLUMNS, Progress, estimate_duration, join_flight, tracking_error
 
@@ -74,7 +75,7 @@ def test_progress_bar_lines_when_not_a_tty():
 
 def test_join_flight_pairs_status_with_the_recorded_step(tmp_path):
     """Rows are matched by step number; the error is position minus the reference of that step."""
-    from sitl.server import RECORD_HEADER
+    from sitl.runtime.server import RECORD_HEADER
 
     rec = tmp_path / "rec.csv"
     rows = []
@@ -88,7 +89,7 @@ def test_join_flight_pairs_status_with_the_recorded_step(tmp_path):
     for seq in range(0, 30, 10):
         ref = np.zeros(18)
         ref[0:3] = (seq * 0.1 - 0.05, -seq * 0.2, -1.5)
-        payloads.append(wire.StatusMsg(seq, seq * 0.002, wire.Mode.MISSION, True, 1, 3, -1, ref,
+        payloads.append(wire.StatusMsg(seq, seq * 0.002, Mode.MISSION, True, 1, 3, -1, ref,
                                        np.array([0.1, 0.2, 0.3]), np.zeros(3), 39.2, np.zeros(3)).encode())
     payloads.append(b"garbage")
     table = join_flight(rec, payloads)

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from controller import mrp
-from controller.vehicle import VehicleModel
-from sitl.disturbances import ConstantDisturbance
-from sitl.ground import Ground
-from sitl.plant import Plant
+from controller.math import mrp
+from controller.model.vehicle import VehicleModel
+from sitl.physics.disturbances import ConstantDisturbance
+from sitl.physics.ground import Ground
+from sitl.physics.plant import Plant
 
 MODEL = VehicleModel()
 MG = MODEL.hover_thrust

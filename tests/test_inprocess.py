@@ -1,16 +1,16 @@
-"""sitl.inprocess.fly: the control loop, the log, the RMS."""
+"""sitl.runtime.inprocess.fly: the control loop, the log, the RMS."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from controller.base import Controller, Diagnostics
+from controller.laws.base import Controller, Diagnostics
 from controller.trajectory import Hover, Spiral
-from controller.vehicle import VehicleModel
-from sitl.disturbances import PaperDisturbance
-from sitl.inprocess import FlightLog, fly
-from sitl.plant import Plant
+from controller.model.vehicle import VehicleModel
+from sitl.physics.disturbances import PaperDisturbance
+from sitl.runtime.inprocess import FlightLog, fly
+from sitl.physics.plant import Plant
 
 MODEL = VehicleModel()
 
@@ -88,7 +88,7 @@ def test_control_dt_must_be_multiple_of_plant_dt():
 
 
 def test_deterministic_with_real_controller():
-    from controller.wang_su import WangSu
+    from controller.laws.wang_su import WangSu
 
     def run():
         x0 = np.zeros(16)

@@ -1,4 +1,4 @@
-"""sitl.launcher: ports, child processes, a stack of the three real processes, `vtol-sitl up`."""
+"""sitl.runtime.launcher: ports, child processes, a stack of the three real processes, `vtol-sitl up`."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from sitl.launcher import (
+from sitl.runtime.launcher import (
     LaunchError,
     ManagedProcess,
     Stack,
@@ -207,7 +207,7 @@ def test_children_stop_when_the_launcher_is_killed(tmp_path):
     """A launcher killed with SIGKILL leaves no process behind (PR_SET_PDEATHSIG)."""
     gcs = free_udp_port()
     code = (
-        "import sys, time; from pathlib import Path; from sitl.launcher import Stack, StackOptions\n"
+        "import sys, time; from pathlib import Path; from sitl.runtime.launcher import Stack, StackOptions\n"
         f"s = Stack(StackOptions(log_dir=Path({str(tmp_path)!r}), gcs_port={gcs}, mavsdk=False,"
         f" fixed_vehicle_ports=False, sim_args={TRACK['sim_args']!r}, controller_args={TRACK['controller_args']!r}))\n"
         "s.start(); print(' '.join(str(p.pid) for p in s.processes), flush=True); time.sleep(120)\n"

@@ -8,7 +8,7 @@ import pytest
 from link_harness import LinkRig, drain, recv
 from pymavlink.dialects.v20 import common as M
 
-from controller import wire
+from controller.model.enums import Command, Result
 
 
 @pytest.fixture(scope="module")
@@ -32,15 +32,15 @@ def test_arm_disarm_forwarded_with_force_and_broadcast_target(rig):
     ack = command(rig, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196, target_component=0)
     assert ack.result == M.MAV_RESULT_ACCEPTED
     got = rig.stub.commands[n:]
-    assert [(c.command, c.force) for c in got] == [(wire.Command.ARM, False), (wire.Command.DISARM, True)]
+    assert [(c.command, c.force) for c in got] == [(Command.ARM, False), (Command.DISARM, True)]
 
 
 def test_controller_refusal_becomes_denied(rig):
-    rig.stub.command_result = wire.Result.DENIED
+    rig.stub.command_result = Result.DENIED
     try:
         assert command(rig, M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_DENIED
     finally:
-        rig.stub.command_result = wire.Result.ACCEPTED
+        rig.stub.command_result = Result.ACCEPTED
 
 
 def test_takeoff_altitude_conventions(rig):
@@ -61,20 +61,20 @@ def test_mavsdk_start_mission_is_px4_auto_mission(rig):
     n = len(rig.stub.commands)
     ack = command(rig, M.MAV_CMD_DO_SET_MODE, 129, 4, 4)
     assert ack.result == M.MAV_RESULT_ACCEPTED
-    assert rig.stub.commands[n].command == wire.Command.MISSION_START
+    assert rig.stub.commands[n].command == Command.MISSION_START
     assert command(rig, M.MAV_CMD_DO_SET_MODE, 1, 4, 3).result == M.MAV_RESULT_ACCEPTED
-    assert rig.stub.commands[-1].command == wire.Command.HOLD
+    assert rig.stub.commands[-1].command == Command.HOLD
     assert command(rig, M.MAV_CMD_DO_SET_MODE, 1, 4, 6).result == M.MAV_RESULT_ACCEPTED
-    assert rig.stub.commands[-1].command == wire.Command.LAND
+    assert rig.stub.commands[-1].command == Command.LAND
     assert command(rig, M.MAV_CMD_DO_SET_MODE, 1, 5, 0).result == M.MAV_RESULT_UNSUPPORTED  # ACRO
     assert command(rig, M.MAV_CMD_DO_SET_MODE, 0, 4, 4).result == M.MAV_RESULT_UNSUPPORTED  # no custom flag
     assert command(rig, M.MAV_CMD_DO_SET_MODE, math.nan, 4, 4).result == M.MAV_RESULT_DENIED
 
 
 def test_mission_start_land_and_hold(rig):
-    for cmd, want in [(M.MAV_CMD_MISSION_START, wire.Command.MISSION_START),
-                      (M.MAV_CMD_NAV_LAND, wire.Command.LAND),
-                      (M.MAV_CMD_DO_PAUSE_CONTINUE, wire.Command.HOLD)]:
+    for cmd, want in [(M.MAV_CMD_MISSION_START, Command.MISSION_START),
+                      (M.MAV_CMD_NAV_LAND, Command.LAND),
+                      (M.MAV_CMD_DO_PAUSE_CONTINUE, Command.HOLD)]:
         assert command(rig, cmd).result == M.MAV_RESULT_ACCEPTED
         assert rig.stub.commands[-1].command == want
 

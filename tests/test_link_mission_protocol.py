@@ -244,7 +244,7 @@ def test_clear_and_count_zero(rig):
 
 
 def test_progress_becomes_mission_current_and_item_reached(rig):
-    from controller import wire
+    from controller.model.enums import Mode
 
     rig.stub.mission_result = 0
     assert upload(rig.conn, good_mission()).type == M.MAV_MISSION_ACCEPTED
@@ -252,7 +252,7 @@ def test_progress_becomes_mission_current_and_item_reached(rig):
     drain(rig.conn)
     # The controller reports indices into its items (7 of them: seq 1..7).
     for k, (cur, reached) in enumerate([(0, -1), (2, 1), (4, 3), (6, 6)]):
-        rig.stub.status(k, 1.0 + k, wire.Mode.MISSION, True, req.mission_id, cur, reached)
+        rig.stub.status(k, 1.0 + k, Mode.MISSION, True, req.mission_id, cur, reached)
         time.sleep(0.15)
     msgs = collect(rig.conn, 1.0, ["MISSION_ITEM_REACHED", "MISSION_CURRENT"])
     reached = [m.seq for m in msgs if m.get_type() == "MISSION_ITEM_REACHED"]

@@ -10,7 +10,8 @@ import pytest
 from link_harness import LinkRig, collect, drain, recv
 from pymavlink.dialects.v20 import common as M
 
-from controller import mrp, wire
+from controller.math import mrp
+from controller.model.enums import Mode
 from link.geodesy import DEFAULT_HOME, Home
 
 
@@ -22,7 +23,7 @@ def rig(tmp_path_factory):
 
 
 def test_heartbeat_identifies_a_px4_quadrotor(rig):
-    rig.stub.status(1, 1.0, wire.Mode.ARMED, True)
+    rig.stub.status(1, 1.0, Mode.ARMED, True)
     hb = recv(rig.conn, "HEARTBEAT", 3.0, lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
     assert hb.type == M.MAV_TYPE_QUADROTOR and hb.autopilot == M.MAV_AUTOPILOT_PX4
     assert hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -31,17 +32,17 @@ def test_heartbeat_identifies_a_px4_quadrotor(rig):
     rig.conn.mav.command_long_send(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 0, 100000, 0, 0, 0, 0, 0)
     seen = {}
     try:
-        for mode in wire.Mode:
-            rig.stub.status(2 + mode, 2.0, mode, mode != wire.Mode.DISARMED)
+        for mode in Mode:
+            rig.stub.status(2 + mode, 2.0, mode, mode != Mode.DISARMED)
             time.sleep(0.15)
             drain(rig.conn)
             hb = recv(rig.conn, "HEARTBEAT", 3.0)
             seen[mode] = (hb.custom_mode, bool(hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED))
     finally:
         rig.conn.mav.command_long_send(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 0, 0, 0, 0, 0, 0, 0)
-        rig.stub.status(20, 3.0, wire.Mode.DISARMED, False)
-    assert len(set(seen.values())) == len(wire.Mode)  # one (custom mode, armed) per mode
-    assert seen[wire.Mode.MISSION][0] == (4 << 16) | (4 << 24)  # PX4 AUTO.MISSION
+        rig.stub.status(20, 3.0, Mode.DISARMED, False)
+    assert len(set(seen.values())) == len(Mode)  # one (custom mode, armed) per mode
+    assert seen[Mode.MISSION][0] == (4 << 16) | (4 << 24)  # PX4 AUTO.MISSION
 
 
 def test_position_attitude_and_reference_follow_the_state(rig):
@@ -50,7 +51,7 @@ def test_position_attitude_and_reference_follow_the_state(rig):
     drain(rig.conn)
     while time.monotonic() < deadline:
         rig.stub.state(100, 12.5, (10.0, -20.0, -30.0), (1.0, 2.0, -0.5), tuple(sigma), on_ground=False)
-        rig.stub.status(100, 12.5, wire.Mode.MISSION, True)
+        rig.stub.status(100, 12.5, Mode.MISSION, True)
         time.sleep(0.05)
         m = rig.conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False)
         if m is not None and m.relative_alt == 30000:

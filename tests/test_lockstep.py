@@ -1,5 +1,5 @@
-"""The lockstep scheduler (sitl.lockstep) with a real in-memory peer: the controller loop of
-controller.node driving the paper scenario's Wang-Su controller, no transport."""
+"""The lockstep scheduler (sitl.runtime.lockstep) with a real in-memory peer: the controller loop of
+controller.transport.node driving the paper scenario's Wang-Su controller, no transport."""
 
 from __future__ import annotations
 
@@ -11,13 +11,13 @@ import time
 import numpy as np
 import pytest
 
-from controller import wire
-from controller.node import ControlLoop, TrackPilot
+from controller.transport import wire
+from controller.transport.node import ControlLoop, TrackPilot
 from controller.scenario import load_scenario, make_controller, make_trajectory
-from controller.wire import Severity, SimState
-from sitl.inprocess import fly
-from sitl.lockstep import InMemoryPeer, Lockstep, LockstepConfig, Verdict, parse_command
-from sitl.server import build_plant
+from controller.model.enums import Severity, SimState
+from sitl.runtime.inprocess import fly
+from sitl.runtime.lockstep import InMemoryPeer, Lockstep, LockstepConfig, Verdict, parse_command
+from sitl.runtime.server import build_plant
 
 SC = load_scenario("paper")
 DT = SC.control_dt

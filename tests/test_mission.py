@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from controller.mission import (
+from controller.autopilot.mission import (
     FlightSettings,
     MissionError,
     MissionLimits,
@@ -18,8 +18,9 @@ from controller.mission import (
     validate,
 )
 from controller.trajectory.min_snap import MinSnap
-from controller.wire import ItemKind as K
-from controller.wire import MAX_MISSION_ITEMS, MissionItem, MissionRequest, Result
+from controller.model.enums import ItemKind as K
+from controller.transport.wire import MAX_MISSION_ITEMS, MissionItem, MissionRequest
+from controller.model.enums import Result
 
 HOME = (0.0, 0.0, 0.0)
 

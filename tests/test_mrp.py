@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controller import mrp
+from controller.math import mrp
 
 RNG = np.random.default_rng(20150101)
 

@@ -1,4 +1,4 @@
-"""controller.node.ControlLoop: the controller side of the lockstep, without transport."""
+"""controller.transport.node.ControlLoop: the controller side of the lockstep, without transport."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import struct
 import numpy as np
 import pytest
 
-from controller import wire
-from controller.node import ControlLoop, TrackPilot
+from controller.transport import wire
+from controller.transport.node import ControlLoop, TrackPilot
 from controller.scenario import load_scenario, make_controller, make_trajectory
-from sitl.server import build_plant
+from sitl.runtime.server import build_plant
 
 SC = load_scenario("paper")
 

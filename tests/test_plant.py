@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from controller import mrp
-from controller.vehicle import VehicleModel
-from sitl.disturbances import ConstantDisturbance, PaperDisturbance
-from sitl.plant import Plant
-from controller.mrp import thrust_axis_ned
+from controller.math import mrp
+from controller.model.vehicle import VehicleModel
+from sitl.physics.disturbances import ConstantDisturbance, PaperDisturbance
+from sitl.physics.plant import Plant
+from controller.math.mrp import thrust_axis_ned
 
 MODEL = VehicleModel()
 ZERO = np.zeros(3)

@@ -1,4 +1,4 @@
-"""Simulator and controller as real processes in lockstep over real zenoh (sitl.server, controller.node).
+"""Simulator and controller as real processes in lockstep over real zenoh (sitl.runtime.server, controller.transport.node).
 
 Every test picks free ports, binds 127.0.0.1 only and kills its children in ``finally``.
 """
@@ -16,11 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from controller import wire
-from controller.bus import BusConfig, Topology, open_session, wait_matching
+from controller.transport import wire
+from controller.model.enums import Result, SimState
+from controller.transport.keys import Keys
+from controller.transport.bus import BusConfig, Topology, open_session, wait_matching
 from controller.scenario import load_scenario, make_controller, make_trajectory
-from sitl.inprocess import fly
-from sitl.server import RECORD_HEADER, build_plant, write_flightlog_csv
+from sitl.runtime.inprocess import fly
+from sitl.runtime.server import RECORD_HEADER, build_plant, write_flightlog_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 SC = load_scenario("paper")
@@ -128,7 +130,7 @@ def test_two_process_run_equals_inprocess_and_repeats(tmp_path):
             _kill_all(s, c)
         outs.append(out.read_bytes())
     assert outs[0] == outs[1]  # run to run
-    assert outs[0] == expected  # and equal to sitl.inprocess.fly, bit for bit
+    assert outs[0] == expected  # and equal to sitl.runtime.inprocess.fly, bit for bit
     _check_continuous(outs[0], int(round(duration / SC.control_dt)))
 
 
@@ -217,7 +219,7 @@ def test_garbage_payloads_rejected_run_goes_on(tmp_path):
         s = sim(topo, "1", out, duration, speed=1.0)
         c = ctl(topo, "1")
         s.wait_for("controller connected")
-        keys = wire.Keys("1")
+        keys = Keys("1")
         spy = open_session(BusConfig(connect=(topo.sim_endpoint, topo.controller_endpoint)))
         got = {"status": [], "sim": []}
         spy.declare_subscriber(keys.status, lambda smp: got["status"].append(smp.payload.to_bytes()))
@@ -245,8 +247,8 @@ def test_garbage_payloads_rejected_run_goes_on(tmp_path):
                 replies.append(wire.decode(r.ok.payload.to_bytes()))
         assert len(replies) == 2
         assert isinstance(replies[0], wire.ParamReply)
-        assert isinstance(replies[1], wire.Reply) and replies[1].result == wire.Result.INVALID
-        assert replies[0].result == wire.Result.ACCEPTED and len(replies[0].params) > 5
+        assert isinstance(replies[1], wire.Reply) and replies[1].result == Result.INVALID
+        assert replies[0].result == Result.ACCEPTED and len(replies[0].params) > 5
         assert s.finish(60) == 0, s.text()
         c.wait_for("rejected", timeout=5.0)
     finally:
@@ -261,7 +263,7 @@ def test_garbage_payloads_rejected_run_goes_on(tmp_path):
     seqs = [m.seq for m in status]
     assert seqs == sorted(seqs) and all(b - a >= 10 for a, b in zip(seqs, seqs[1:]))
     sims = [wire.SimStatusMsg.decode(b) for b in got["sim"]]
-    assert len(sims) >= 3 and sims[-1].state == wire.SimState.FINISHED
+    assert len(sims) >= 3 and sims[-1].state == SimState.FINISHED
 
 
 def test_bad_endpoint_is_a_user_error():

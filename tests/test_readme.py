@@ -1,7 +1,6 @@
 """The README's front door: the main-job command runs as written, and CI runs the test command."""
 
 import json
-import os
 import re
 import shutil
 import subprocess

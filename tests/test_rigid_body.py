@@ -1,11 +1,11 @@
-"""sitl.rigid_body: eq. (5) right-hand side against a matrix form, and the shadow map."""
+"""sitl.physics.rigid_body: eq. (5) right-hand side against a matrix form, and the shadow map."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from controller import mrp
-from sitl.rigid_body import derivatives, rk4_step, shadow_inplace
+from controller.math import mrp
+from sitl.physics.rigid_body import derivatives, rk4_step, shadow_inplace
 
 
 def test_derivatives_match_eq5_in_matrix_form():

@@ -33,7 +33,7 @@ def test_paper_scenario_is_section_vi():
 
 
 def test_scenario_disturbance_equals_eqs_59_60():
-    from sitl.disturbances import PaperDisturbance, from_spec
+    from sitl.physics.disturbances import PaperDisturbance, from_spec
 
     d = from_spec(load_scenario("paper").disturbance)
     ref = PaperDisturbance()

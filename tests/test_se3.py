@@ -8,15 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from controller import mrp
-from controller.base import param_table
-from controller.se3 import GeometricSE3, SE3Gains
+from controller.math import mrp
+from controller.params import param_table
+from controller.laws.se3 import GeometricSE3, SE3Gains
 from controller.trajectory import Hover, Spiral
 from controller.trajectory.base import Trajectory
-from controller.vehicle import VehicleModel
-from sitl.disturbances import ConstantDisturbance, PaperDisturbance
-from sitl.inprocess import fly
-from sitl.plant import Plant
+from controller.model.vehicle import VehicleModel
+from sitl.physics.disturbances import ConstantDisturbance, PaperDisturbance
+from sitl.runtime.inprocess import fly
+from sitl.physics.plant import Plant
 
 MODEL = VehicleModel()
 PAPER_X0 = np.array([2.0, 3.0, 5.0])  # m, Section VI initial position (error [2, 3, 2] m)

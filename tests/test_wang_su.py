@@ -11,13 +11,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controller.base import param_table
+from controller.params import param_table
 from controller.trajectory import Hover, Spiral
-from controller.vehicle import VehicleModel
-from controller.wang_su import WangSu, WangSuGains
-from sitl.disturbances import ConstantDisturbance, PaperDisturbance
-from sitl.inprocess import fly
-from sitl.plant import Plant
+from controller.model.vehicle import VehicleModel
+from controller.laws.wang_su import WangSu, WangSuGains
+from sitl.physics.disturbances import ConstantDisturbance, PaperDisturbance
+from sitl.runtime.inprocess import fly
+from sitl.physics.plant import Plant
 
 TRUE = VehicleModel()  # Section VI: 4 kg, diag(0.08, 0.08, 0.14)
 TABLE_I = np.array([0.0660, 0.0640, 0.0396])  # m, proposed controller, x/y/z

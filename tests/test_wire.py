@@ -6,12 +6,25 @@ import struct
 import numpy as np
 import pytest
 
-from controller import wire
-from controller.wire import (
-    CommandMsg, CommandRequest, EventMsg, ItemKind, Keys, MissionItem, MissionRequest, Mode,
-    ParamOp, ParamReply, ParamRequest, Reply, Result, SimState, SimStatusMsg, StateMsg, StatusMsg,
+from controller.transport import wire
+from controller.model.enums import Command, Severity
+from controller.transport.wire import (
+    CommandMsg,
+    CommandRequest,
+    EventMsg,
+    MissionItem,
+    MissionRequest,
+    ParamOp,
+    ParamReply,
+    ParamRequest,
+    Reply,
+    SimStatusMsg,
+    StateMsg,
+    StatusMsg,
     WireError,
 )
+from controller.model.enums import ItemKind, Mode, Result, SimState
+from controller.transport.keys import Keys
 
 
 def _state():
@@ -29,8 +42,8 @@ def _all_messages():
         CommandMsg(7, 0.014, 39.24, (0.01, -0.02, 0.0)),
         _status(),
         SimStatusMsg(1, 2.0, SimState.WAITING_CONTROLLER, 0.0, 12.5),
-        EventMsg(wire.Severity.WARNING, "sim", "controller lost: holding the plant"),
-        CommandRequest(wire.Command.TAKEOFF, False, 5.0),
+        EventMsg(Severity.WARNING, "sim", "controller lost: holding the plant"),
+        CommandRequest(Command.TAKEOFF, False, 5.0),
         MissionRequest(9, (MissionItem(ItemKind.TAKEOFF, 1, (0, 0, -5)),
                            MissionItem(ItemKind.WAYPOINT, 2, (1.0, 2.0, -5.0), 0.0, 1.2, True)), 3.0),
         ParamRequest(ParamOp.SET, "WS_K2", 3.5),
@@ -89,7 +102,7 @@ def test_non_finite_rejected(bad):
 
 
 def test_unknown_enum_values_rejected():
-    buf = bytearray(CommandRequest(wire.Command.ARM).encode())
+    buf = bytearray(CommandRequest(Command.ARM).encode())
     buf[4] = 200
     with pytest.raises(WireError, match="unknown command"):
         CommandRequest.decode(bytes(buf))

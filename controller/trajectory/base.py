@@ -1,7 +1,7 @@
 """The reference-trajectory interface.
 
 A trajectory is sampled at a time and returns the reference vector of
-:mod:`controller.wire` (``REF_*`` layout): position, velocity, acceleration,
+:mod:`controller.model.state` (``REF_*`` layout): position, velocity, acceleration,
 jerk and snap in NED, then yaw, yaw rate and yaw acceleration. Controllers
 built on differential flatness (Theorem 1, Lee et al. 2010) need the
 derivatives up to snap to form the desired angular acceleration.
@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from controller.wire import REF_POS, REF_YAW, REFERENCE_SIZE
+from controller.model.state import REF_POS, REF_YAW, REFERENCE_SIZE
 
 
 class Trajectory(abc.ABC):

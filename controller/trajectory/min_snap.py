@@ -34,7 +34,7 @@ from numba import njit
 from scipy.interpolate import make_interp_spline
 
 from controller.trajectory.base import Trajectory
-from controller.wire import REFERENCE_SIZE
+from controller.model.state import REFERENCE_SIZE
 
 NCOL = 4  # north, east, down, yaw
 MAX_DERIV = 4  # snap

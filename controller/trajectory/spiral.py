@@ -9,7 +9,7 @@ import numpy as np
 from numba import njit
 
 from controller.trajectory.base import Trajectory
-from controller.wire import REFERENCE_SIZE
+from controller.model.state import REFERENCE_SIZE
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 from numba import njit
 
-from controller.mrp import thrust_axis_ned
+from controller.math.mrp import thrust_axis_ned
 
 __all__ = ["Ground", "lifts_off", "touch_down"]
 

@@ -32,7 +32,7 @@ processes use ``S = 7447`` and ``C = 7448`` (:data:`DEFAULT_SIM_PORT`,
 :data:`DEFAULT_CONTROLLER_PORT`; ``bus_config_from_args(args, role)``).
 
 Several simulations on one machine: give each a distinct vehicle id (the
-``vtol/<id>/`` key prefix of :class:`controller.wire.Keys`) *and* its own pair
+``vtol/<id>/`` key prefix of :class:`controller.transport.keys.Keys`) *and* its own pair
 of ports; processes of different pairs never connect, so there is no
 crosstalk even with equal ids.
 

@@ -1,6 +1,6 @@
 """The vehicle's modes around a controller: arming, takeoff, missions, hold, landing, tracking.
 
-:class:`Autopilot` sits between the lockstep and a :class:`controller.base.Controller`.
+:class:`Autopilot` sits between the lockstep and a :class:`controller.laws.base.Controller`.
 Every control period the controller process calls :meth:`Autopilot.step` with
 the plant state; commands, missions and parameters arrive from the MAVLink
 adapter (zenoh queries, other threads) through ``handle_*``. All timed
@@ -8,11 +8,11 @@ behaviour (item times, touchdown confirmation, auto-disarm) runs on the
 simulated ``t`` given to ``step``, never on wall time, so it does not change
 with the simulator's ``--speed``.
 
-Modes (:class:`controller.wire.Mode`):
+Modes (:class:`controller.model.enums.Mode`):
 
 - DISARMED: output ``(0, 0)``. ARMED: on the ground, idle, output ``(0, 0)``.
 - TAKEOFF: vertical climb to the commanded altitude; then HOLD.
-- MISSION: the :class:`~controller.mission.FlightPlan` of the mission; a mission
+- MISSION: the :class:`~controller.autopilot.mission.FlightPlan` of the mission; a mission
   that ends without LAND ends in HOLD, one with LAND ends at touchdown in ARMED.
 - HOLD: stop smoothly (C^4 brake from the reference in force) and hover there.
 - LAND: stop smoothly, descend at the land speed; touchdown (``on_ground`` for
@@ -31,7 +31,7 @@ Choices:
   while flying it (MISSION), the vehicle switches to HOLD (stopping smoothly)
   and waits for a new MISSION_START: a new mission is never flown unasked.
 - Mission item numbers in commands and status are indices into
-  ``MissionRequest.items`` (as :mod:`controller.wire` documents; the adapter maps
+  ``MissionRequest.items`` (as :mod:`controller.transport.wire` documents; the adapter maps
   them to MAVLink seqs): MISSION_START ``p1 >= 0`` starts at item ``p1``,
   ``p1 < 0`` at the current item; SET_MISSION_CURRENT ``p1`` makes item ``p1``
   current (while flying the mission it re-plans from there at once). Event
@@ -55,8 +55,9 @@ import threading
 
 import numpy as np
 
-from controller.base import Controller, param_table, with_param
-from controller.mission import (
+from controller.laws.base import Controller
+from controller.params import param_table, with_param
+from controller.autopilot.mission import (
     FlightPlan,
     FlightSettings,
     Mission,
@@ -68,23 +69,20 @@ from controller.mission import (
     plan_takeoff,
     validate,
 )
-from controller.mrp import to_euler
+from controller.math.mrp import to_euler
 from controller.trajectory.base import Trajectory
-from controller.vec3 import all_finite as _all_finite
-from controller.vehicle import VehicleModel
-from controller.wire import (
-    REFERENCE_SIZE,
-    Command,
+from controller.math.vec3 import all_finite as _all_finite
+from controller.model.vehicle import VehicleModel
+from controller.model.state import REFERENCE_SIZE
+from controller.model.enums import Command, Mode, Result, Severity
+from controller.transport.wire import (
     CommandRequest,
     EventMsg,
     MissionRequest,
-    Mode,
     ParamOp,
     ParamReply,
     ParamRequest,
     Reply,
-    Result,
-    Severity,
     StatusMsg,
 )
 

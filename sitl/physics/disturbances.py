@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from controller.mrp import thrust_axis_ned
+from controller.math.mrp import thrust_axis_ned
 
 __all__ = [
     "KIND_NONE",

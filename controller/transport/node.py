@@ -23,7 +23,7 @@ Two layers:
     pilot's ``EventMsg`` lines, holds the liveliness token
     ``Keys.alive("controller")`` and watches the simulator's.
 
-The *pilot* is :class:`controller.autopilot.Autopilot` (modes, missions,
+The *pilot* is :class:`controller.autopilot.manager.Autopilot` (modes, missions,
 parameters). The node needs only ``step``, ``reset`` (or
 ``controller.reset``), ``handle_command``, ``handle_mission``,
 ``handle_param``, ``status`` and ``events``.
@@ -43,13 +43,15 @@ from typing import Callable
 
 import numpy as np
 
-from controller import wire
-from controller.bus import LivelinessWatch
-from controller.wire import Keys, Severity
+from controller.transport import wire
+from controller.model.enums import Mode, Result
+from controller.transport.bus import LivelinessWatch
+from controller.transport.keys import Keys
+from controller.model.enums import Severity
 
 __all__ = ["ControlLoop", "ControllerNode", "TrackPilot", "reset_pilot"]
 
-log = logging.getLogger("controller.node")
+log = logging.getLogger("controller.transport.node")
 
 _STATE = wire.STATE_BODY
 _STATE_HEAD = wire.StateMsg._HEAD
@@ -358,7 +360,7 @@ class ControllerNode:
             except wire.WireError as exc:
                 self.bad_requests += 1
                 log.error("request rejected: %s", exc)
-                query.reply(self.keys.request, wire.Reply(wire.Result.INVALID, str(exc)).encode())
+                query.reply(self.keys.request, wire.Reply(Result.INVALID, str(exc)).encode())
                 return
             with self.loop.lock:
                 if isinstance(msg, wire.CommandRequest):
@@ -368,13 +370,13 @@ class ControllerNode:
                 elif isinstance(msg, wire.ParamRequest):
                     reply = self.pilot.handle_param(msg)
                 else:
-                    reply = wire.Reply(wire.Result.UNSUPPORTED, f"{type(msg).__name__} is not a request")
+                    reply = wire.Reply(Result.UNSUPPORTED, f"{type(msg).__name__} is not a request")
             query.reply(self.keys.request, reply.encode())
             self._publish_events()
         except Exception:
             log.exception("request failed")
             try:
-                query.reply(self.keys.request, wire.Reply(wire.Result.FAILED, "internal error").encode())
+                query.reply(self.keys.request, wire.Reply(Result.FAILED, "internal error").encode())
             except Exception:
                 pass
 
@@ -384,7 +386,7 @@ class TrackPilot:
 
     ``step`` is exactly ``controller.update(t, x, trajectory.sample(t))`` (the sample
     taken ahead by ``prepare`` when its time matches), as in
-    :func:`sitl.inprocess.fly`. Used where :class:`controller.autopilot.Autopilot`
+    :func:`sitl.runtime.inprocess.fly`. Used where :class:`controller.autopilot.manager.Autopilot`
     is not wanted (benchmarks, the lockstep's own tests).
     """
 
@@ -409,18 +411,18 @@ class TrackPilot:
         return T, tau
 
     def handle_command(self, req) -> "wire.Reply":
-        return wire.Reply(wire.Result.UNSUPPORTED, "this controller only tracks its trajectory")
+        return wire.Reply(Result.UNSUPPORTED, "this controller only tracks its trajectory")
 
     def handle_mission(self, req) -> "wire.Reply":
-        return wire.Reply(wire.Result.UNSUPPORTED, "this controller only tracks its trajectory")
+        return wire.Reply(Result.UNSUPPORTED, "this controller only tracks its trajectory")
 
     def handle_param(self, req) -> "wire.ParamReply":
-        return wire.ParamReply(wire.Result.UNSUPPORTED, (), "no parameters")
+        return wire.ParamReply(Result.UNSUPPORTED, (), "no parameters")
 
     def status(self, seq: int, t: float) -> "wire.StatusMsg":
         d = self.controller.diagnostics()
         return wire.StatusMsg(
-            seq=int(seq or 0), t=float(t), mode=wire.Mode.TRACK, armed=True, mission_id=0,
+            seq=int(seq or 0), t=float(t), mode=Mode.TRACK, armed=True, mission_id=0,
             mission_current=-1, mission_reached=-1, reference=self.trajectory.sample(t),
             dist_accel_ned=d.dist_accel_ned, dist_rot=d.dist_rot, thrust_d=float(self._T),
             torque_d_body=np.asarray(self._tau, dtype=float),

@@ -1,9 +1,9 @@
 """Start, watch and stop the three processes of a simulated vehicle; ``vtol-sitl up``.
 
-A vehicle is three processes talking over zenoh (:mod:`controller.bus`):
+A vehicle is three processes talking over zenoh (:mod:`controller.transport.bus`):
 ``python -m sitl`` (simulator), ``python -m controller`` (controller) and
 ``python -m link`` (MAVLink adapter). :class:`Stack` starts them for one or
-more vehicles, each with its own zenoh ports (:meth:`controller.bus.Topology.free`),
+more vehicles, each with its own zenoh ports (:meth:`controller.transport.bus.Topology.free`),
 vehicle id, MAVLink system id and UDP port; waits until each is ready (the
 simulator's and controller's zenoh liveliness tokens, then a HEARTBEAT of the
 adapter on a probe socket saying STANDBY, i.e. the adapter hears both); watches them; and stops them all, the adapter
@@ -218,7 +218,7 @@ class Stack:
     """Simulator, controller and MAVLink adapter for each of ``options.vehicles`` vehicles."""
 
     def __init__(self, options: StackOptions = StackOptions()) -> None:
-        from controller.bus import Topology
+        from controller.transport.bus import Topology
 
         self.options = options
         if options.vehicles < 1 or options.vehicles > 50:
@@ -254,7 +254,7 @@ class Stack:
     # ------------------------------------------------------------ arguments
     def argv(self, role: str, p: VehiclePorts) -> list[str]:
         """The command line of ``role`` for vehicle ``p``."""
-        from controller.bus import Topology
+        from controller.transport.bus import Topology
 
         o = self.options
         topo = Topology(p.sim_port, p.controller_port)
@@ -293,11 +293,11 @@ class Stack:
     # ------------------------------------------------------------ lifecycle
     def start(self) -> None:
         """Start every process and wait until all are ready (raises :class:`LaunchError`)."""
-        from controller.bus import BusConfig, LivelinessWatch, open_session, tcp_endpoint
-        from controller.wire import Keys
+        from controller.transport.bus import BusConfig, LivelinessWatch, open_session, tcp_endpoint
+        from controller.transport.keys import Keys
 
         env = dict(os.environ)
-        root = str(Path(__file__).resolve().parents[1])
+        root = str(Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         env.setdefault("PYTHONUNBUFFERED", "1")
         connect = []

@@ -72,10 +72,11 @@ from dataclasses import astuple, dataclass
 import numpy as np
 from numba import njit
 
-from controller import mrp
-from controller.base import Controller, Diagnostics, gain
-from controller.vec3 import cross, dot, mtv
-from controller.vehicle import VehicleModel
+from controller.math import mrp
+from controller.laws.base import Controller, Diagnostics
+from controller.params import gain
+from controller.math.vec3 import cross, dot, mtv
+from controller.model.vehicle import VehicleModel
 
 __all__ = ["BacksteppingGains", "AdaptiveBackstepping"]
 

@@ -1,7 +1,7 @@
 """The simulator process: plant, actuators, disturbances and the clock, in lockstep over zenoh.
 
 ``python -m sitl`` (see :func:`main`). The scheduler is
-:class:`sitl.lockstep.Lockstep`; this module gives it a zenoh transport
+:class:`sitl.runtime.lockstep.Lockstep`; this module gives it a zenoh transport
 (:class:`ZenohPeer`), announces the simulator (liveliness token
 ``Keys.alive("sim")``), publishes ``SimStatusMsg`` about twice a second of
 wall time and every hold/resume notice as an ``EventMsg`` (and on stderr),
@@ -32,19 +32,20 @@ import time
 from pathlib import Path
 
 
-from controller import wire
-from controller.affinity import add_cpu_argument, pin
-from controller.bus import LivelinessWatch, add_bus_arguments, bus_config_from_args, open_session
-from controller.wire import Keys, Severity, SimState
-from sitl.lockstep import Lockstep, LockstepConfig
+from controller.transport import wire
+from controller.transport.affinity import add_cpu_argument, pin
+from controller.transport.bus import LivelinessWatch, add_bus_arguments, bus_config_from_args, open_session
+from controller.transport.keys import Keys
+from controller.model.enums import Severity, SimState
+from sitl.runtime.lockstep import Lockstep, LockstepConfig
 
 __all__ = ["ZenohPeer", "Recorder", "write_flightlog_csv", "SimServer", "build_plant", "main"]
 
-log = logging.getLogger("sitl.server")
+log = logging.getLogger("sitl.runtime.server")
 
 
 class ZenohPeer:
-    """The :class:`sitl.lockstep.Peer` over zenoh for vehicle ``keys``."""
+    """The :class:`sitl.runtime.lockstep.Peer` over zenoh for vehicle ``keys``."""
 
     def __init__(self, session, keys: Keys, receive: str = "recv", watchdog_period: float = 0.02,
                  spin: float = 0.001) -> None:
@@ -189,7 +190,7 @@ class Recorder:
 
 
 def write_flightlog_csv(flight_log, path: str | Path) -> None:
-    """The same CSV as :class:`Recorder`, from a :class:`sitl.inprocess.FlightLog`."""
+    """The same CSV as :class:`Recorder`, from a :class:`sitl.runtime.inprocess.FlightLog`."""
     with open(path, "w", encoding="ascii", newline="\n") as f:
         f.write(RECORD_HEADER)
         for k in range(flight_log.t.shape[0]):
@@ -207,10 +208,10 @@ def build_plant(scenario=None, *, disturbance: str = "none", ground: bool = True
     Without a scenario: the default :class:`VehicleModel`, at rest on the
     ground at the origin, ``disturbance`` "none" or "paper".
     """
-    from controller.vehicle import VehicleModel
-    from sitl.disturbances import NoDisturbance, PaperDisturbance, from_spec
-    from sitl.ground import Ground
-    from sitl.plant import Plant
+    from controller.model.vehicle import VehicleModel
+    from sitl.physics.disturbances import NoDisturbance, PaperDisturbance, from_spec
+    from sitl.physics.ground import Ground
+    from sitl.physics.plant import Plant
 
     if scenario is not None:
         return Plant(

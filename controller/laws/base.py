@@ -1,70 +1,25 @@
-"""The one interface every controller implements, and its tunable gains.
+"""The one interface every controller implements.
 
 A controller takes the measured plant state ``x`` (layout in
-:mod:`controller.wire`) and a reference with derivatives up to snap, and
+:mod:`controller.model.state`) and a reference with derivatives up to snap, and
 returns the desired thrust ``T_d`` (N) and torque ``tau_d`` (N m, body). It
 holds its own observers; ``reset`` re-initialises them from a state, which is
 what a restarted controller process does on its first message.
 
-Gains are a frozen dataclass whose fields carry ``metadata`` with the
-parameter name seen by the ground station (at most 16 characters), bounds and
-unit; :func:`param_table` turns that into the MAVLink parameter set.
+Gains are a frozen dataclass of :func:`controller.params.gain` fields: each
+carries the parameter name the ground station sees, its bounds and unit.
 """
 
 from __future__ import annotations
 
 import abc
-import dataclasses
-import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
+from controller.params import param_table, with_param
 
-def gain(default: float, name: str, lo: float, hi: float, unit: str = "", doc: str = "") -> Any:
-    """A gain field: default value, ground-station name, bounds (inclusive) and unit."""
-    if len(name) > 16:
-        raise ValueError(f"parameter name {name!r} is longer than 16 characters")
-    return dataclasses.field(
-        default=default, metadata={"param": name, "lo": lo, "hi": hi, "unit": unit, "doc": doc}
-    )
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    name: str  # ground-station name, <= 16 chars
-    field: str  # dataclass field
-    lo: float
-    hi: float
-    unit: str
-    doc: str
-
-
-def param_table(gains_type) -> tuple[ParamSpec, ...]:
-    """The parameters of a gains dataclass, in field order."""
-    out = []
-    for f in dataclasses.fields(gains_type):
-        md = f.metadata
-        if "param" in md:
-            out.append(ParamSpec(md["param"], f.name, md["lo"], md["hi"], md["unit"], md["doc"]))
-    return tuple(out)
-
-
-def with_param(gains, name: str, value: float):
-    """Return ``gains`` with parameter ``name`` set to ``value``.
-
-    Raises ``KeyError`` for an unknown name and ``ValueError`` for a value
-    that is not finite or out of bounds; ``gains`` is never modified.
-    """
-    for spec in param_table(type(gains)):
-        if spec.name == name:
-            if not math.isfinite(value):
-                raise ValueError(f"{name}: {value} is not finite")
-            if not spec.lo <= value <= spec.hi:
-                raise ValueError(f"{name}: {value} outside [{spec.lo}, {spec.hi}] {spec.unit}".rstrip())
-            return dataclasses.replace(gains, **{spec.field: float(value)})
-    raise KeyError(name)
+__all__ = ["Controller", "Diagnostics"]
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ T. Lee, M. Leok, N. H. McClamroch, "Geometric tracking control of a quadrotor
 UAV on SE(3)", 49th IEEE Conference on Decision and Control, 2010 ("Lee"
 below; its position-controlled flight mode is what is implemented).
 
-Lee's model is the one of :mod:`controller.mrp` and eq. (5) of Wang & Su:
+Lee's model is the one of :mod:`controller.math.mrp` and eq. (5) of Wang & Su:
 earth frame with ``e3`` pointing down, gravity ``+m g e3``, thrust force
 ``-f R e3`` with ``R`` body-to-earth (here ``R = C(sigma)^T``), body FRD. So the
 law is used without sign changes:
@@ -73,10 +73,11 @@ from dataclasses import astuple, dataclass
 import numpy as np
 from numba import njit
 
-from controller import mrp
-from controller.base import Controller, Diagnostics, gain
-from controller.vec3 import cross, dot, mtm, mv
-from controller.vehicle import VehicleModel
+from controller.math import mrp
+from controller.laws.base import Controller, Diagnostics
+from controller.params import gain
+from controller.math.vec3 import cross, dot, mtm, mv
+from controller.model.vehicle import VehicleModel
 
 __all__ = ["SE3Gains", "GeometricSE3"]
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.wire import REFERENCE_SIZE, STATE_SIZE
+from controller.model.state import REFERENCE_SIZE, STATE_SIZE
 
 __all__ = ["FlightLog", "fly"]
 
@@ -29,8 +29,8 @@ class FlightLog:
     """Time series of one flight, one row per control period."""
 
     t: np.ndarray  # (N,) s
-    x: np.ndarray  # (N, 16) plant state at t (controller.wire layout)
-    ref: np.ndarray  # (N, 18) reference at t (controller.wire REF_* layout)
+    x: np.ndarray  # (N, 16) plant state at t (controller.transport.wire layout)
+    ref: np.ndarray  # (N, 18) reference at t (controller.transport.wire REF_* layout)
     thrust_d: np.ndarray  # (N,) commanded thrust, N
     torque_d: np.ndarray  # (N, 3) commanded torque, body, N m
     dist_accel_ned: np.ndarray  # (N, 3) controller's estimate of the translational compound disturbance, m/s^2
@@ -65,9 +65,9 @@ def fly(plant, controller, trajectory, duration: float, control_dt: float = 0.00
 
     Parameters
     ----------
-    plant : sitl.plant.Plant
+    plant : sitl.physics.plant.Plant
         Starts from its current state and time.
-    controller : controller.base.Controller
+    controller : controller.laws.base.Controller
         Reset from the plant's state first.
     trajectory : controller.trajectory.Trajectory
         Sampled at each control time ``t_k`` (absolute plant time).

@@ -3,7 +3,7 @@
 Translational loop (Section IV-A): linear ESO (26) on ``v~``, backstepping
 errors (29), bounded thrust vector (30) with the auxiliary observer (31);
 its derivatives (34)-(35) give ``delta_dot``, ``delta_ddot`` for Theorem 1
-(:mod:`controller.desired_attitude`), which turns ``delta = R_d e3 T_d``
+(:mod:`controller.laws.desired_attitude`), which turns ``delta = R_d e3 T_d``
 into ``T_d``, ``sigma_d``, ``omega_d``, ``omega_d_dot``.
 
 Rotational loop (Section IV-B): attitude error ``C(sigma~) = R^T R_d``
@@ -33,7 +33,7 @@ Two variants (``shared/paper/NOTES.md``):
     is taken as 0 (not observed by a 2nd-order ESO; see the kernel).
 
 Discretisation (control period ``dt``): the ESOs as pole-matched predictors
-of the sampled plant (:mod:`controller.eso`), fed the period-mean of their
+of the sampled plant (:mod:`controller.laws.eso`), fed the period-mean of their
 known input; the auxiliary observers ``alpha``, ``beta`` by one
 classical RK4 step per period with ``xi~`` (``sigma~``) extrapolated linearly by
 ``v~`` (``sigma~_dot``) and every other input held. Estimates used at step k
@@ -54,11 +54,12 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 
-from controller import mrp
-from controller.base import Controller, Diagnostics, gain
-from controller.desired_attitude import dcm_mul, desired_attitude, g_inv_mul, g_mul
-from controller.eso import equivalent_gains, eso_discretize, eso_step
-from controller.vehicle import VehicleModel
+from controller.math import mrp
+from controller.laws.base import Controller, Diagnostics
+from controller.params import gain
+from controller.laws.desired_attitude import dcm_mul, desired_attitude, g_inv_mul, g_mul
+from controller.laws.eso import equivalent_gains, eso_discretize, eso_step
+from controller.model.vehicle import VehicleModel
 
 __all__ = ["WangSuGains", "WangSu"]
 

@@ -10,7 +10,7 @@ The scheduler knows nothing of zenoh: it talks to a :class:`Peer` (publish a
 state payload, receive a command payload with a wall-clock timeout, tell
 whether the controller is present). :class:`InMemoryPeer` runs a peer
 function in the same thread (tests, and the in-process equivalence check);
-``sitl.server.ZenohPeer`` is the zenoh one.
+``sitl.runtime.server.ZenohPeer`` is the zenoh one.
 
 Faults never reach the plant and never hang the loop silently:
 
@@ -39,12 +39,12 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Iterable, Protocol
 
-from controller import wire
-from controller.wire import Severity, SimState
+from controller.transport import wire
+from controller.model.enums import Severity, SimState
 
 __all__ = ["LockstepConfig", "Lockstep", "Peer", "InMemoryPeer", "parse_command", "Verdict"]
 
-log = logging.getLogger("sitl.lockstep")
+log = logging.getLogger("sitl.runtime.lockstep")
 
 # The command message, decoded without building a dataclass (hot path).
 _CMD = struct.Struct("<Qd4d")
@@ -143,7 +143,7 @@ class Lockstep:
 
     Parameters
     ----------
-    plant : sitl.plant.Plant
+    plant : sitl.physics.plant.Plant
         Stepped ``round(control_dt / plant.dt)`` RK4 steps per control period.
     peer : Peer
         The transport to the controller.

@@ -1,4 +1,4 @@
-"""The wire schema: every message exchanged over zenoh, and its key expressions.
+"""The wire schema: every message exchanged over zenoh.
 
 One module, imported by all three processes (simulator, controller, MAVLink
 adapter). Messages are compact little-endian binary records behind a 4-byte
@@ -8,7 +8,7 @@ malformed or non-finite message never reaches the plant or the control law.
 
 Frames and units: positions and velocities in the local NED frame about home
 (m, m/s); attitude as MRPs with ``R = C(sigma)^T`` body FRD to NED (see
-:mod:`controller.mrp`); rates and torques in the body frame (rad/s, N m);
+:mod:`controller.math.mrp`); rates and torques in the body frame (rad/s, N m);
 thrust along ``-z_body`` (N); time in simulated seconds.
 """
 
@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controller.model.enums import Command, ItemKind, Mode, Result, Severity, SimState
+
 VERSION = 2  # 2: StateMsg.t_next
 MAGIC = b"VT"
 _HEADER = struct.Struct("<2sBB")
@@ -28,145 +30,6 @@ _HEADER = struct.Struct("<2sBB")
 
 class WireError(ValueError):
     """A payload that is not a valid message of this schema."""
-
-
-# --------------------------------------------------------------------------
-# The plant state vector, shared by the plant kernels and the controllers.
-# --------------------------------------------------------------------------
-STATE_SIZE = 16
-POS = slice(0, 3)  # pos_ned, m
-VEL = slice(3, 6)  # vel_ned, m/s
-SIGMA = slice(6, 9)  # MRP of R (body FRD -> NED), |sigma| <= 1
-OMEGA = slice(9, 12)  # omega_body, rad/s
-THRUST = 12  # actual thrust of the actuator, N
-TORQUE = slice(13, 16)  # actual torque of the actuator, body, N m
-
-# The reference vector a controller tracks: position and its derivatives up to
-# snap (NED, m, m/s, m/s^2, m/s^3, m/s^4), then yaw, yaw rate, yaw acceleration.
-REFERENCE_SIZE = 18
-REF_POS = slice(0, 3)
-REF_VEL = slice(3, 6)
-REF_ACC = slice(6, 9)
-REF_JERK = slice(9, 12)
-REF_SNAP = slice(12, 15)
-REF_YAW = 15
-REF_YAW_RATE = 16
-REF_YAW_ACC = 17
-
-
-class Mode(enum.IntEnum):
-    """The vehicle modes held by the controller process."""
-
-    DISARMED = 0
-    ARMED = 1  # armed, idle on the ground
-    TAKEOFF = 2
-    MISSION = 3
-    HOLD = 4
-    LAND = 5
-    TRACK = 6  # flying a built-in reference (the paper scenario)
-
-
-class Command(enum.IntEnum):
-    """Vehicle commands sent to the controller (MAVLink commands map onto these)."""
-
-    ARM = 1
-    DISARM = 2
-    TAKEOFF = 3  # p1: altitude above home, m
-    LAND = 4
-    HOLD = 5
-    MISSION_START = 6  # p1: first item index
-    SET_MISSION_CURRENT = 7  # p1: item index
-
-
-class Result(enum.IntEnum):
-    """Outcome of a request (command, mission upload, parameter)."""
-
-    ACCEPTED = 0
-    DENIED = 1  # valid, but not now (e.g. arming in the air)
-    FAILED = 2
-    UNSUPPORTED = 3
-    INVALID = 4  # a bad value
-    UNKNOWN = 5  # no such parameter / item
-    NO_SPACE = 6  # too many items
-
-
-class ItemKind(enum.IntEnum):
-    """Mission item kinds the controller flies (MAV_CMD_NAV_* / DO_CHANGE_SPEED)."""
-
-    TAKEOFF = 1
-    WAYPOINT = 2
-    SPLINE_WAYPOINT = 3
-    LOITER_TIME = 4  # param: hold time, s
-    LAND = 5
-    CHANGE_SPEED = 6  # param: speed, m/s
-
-
-class Severity(enum.IntEnum):
-    """As MAV_SEVERITY."""
-
-    EMERGENCY = 0
-    ALERT = 1
-    CRITICAL = 2
-    ERROR = 3
-    WARNING = 4
-    NOTICE = 5
-    INFO = 6
-    DEBUG = 7
-
-
-class SimState(enum.IntEnum):
-    RUNNING = 0
-    WAITING_CONTROLLER = 1  # no controller, or a reply is late: the plant is held
-    FINISHED = 2
-
-
-# --------------------------------------------------------------------------
-# Key expressions
-# --------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Keys:
-    """Key expressions of one vehicle, all under ``vtol/<vehicle>/``."""
-
-    vehicle: str = "1"
-
-    def __post_init__(self) -> None:
-        if not self.vehicle or any(c in self.vehicle for c in "/*$?#"):
-            raise ValueError(f"vehicle id {self.vehicle!r} must be a plain key chunk")
-
-    @property
-    def prefix(self) -> str:
-        return f"vtol/{self.vehicle}"
-
-    @property
-    def state(self) -> str:  # sim -> controller, link: StateMsg every control period
-        return f"{self.prefix}/state"
-
-    @property
-    def command(self) -> str:  # controller -> sim: CommandMsg for the same seq
-        return f"{self.prefix}/command"
-
-    @property
-    def telemetry(self) -> str:  # sim -> link: StateMsg, decimated to at most 100 Hz of wall time
-        return f"{self.prefix}/telemetry"
-
-    @property
-    def status(self) -> str:  # controller -> link: StatusMsg (decimated)
-        return f"{self.prefix}/status"
-
-    @property
-    def sim(self) -> str:  # sim -> link: SimStatusMsg (about 2 Hz wall clock)
-        return f"{self.prefix}/sim"
-
-    @property
-    def event(self) -> str:  # any -> link: EventMsg (STATUSTEXT)
-        return f"{self.prefix}/event"
-
-    @property
-    def request(self) -> str:  # link -> controller queryable: commands, missions, params
-        return f"{self.prefix}/request"
-
-    def alive(self, role: str) -> str:  # liveliness tokens: sim, controller, link
-        return f"{self.prefix}/alive/{role}"
 
 
 # --------------------------------------------------------------------------

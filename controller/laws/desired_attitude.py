@@ -61,7 +61,7 @@ T_MIN = 1e-3
 GAMMA_MIN_RATIO = 1e-3
 
 
-# ---- allocation-light MRP products for the hot path (equal to controller.mrp's matrices
+# ---- allocation-light MRP products for the hot path (equal to controller.math.mrp's matrices
 #      times a vector; 3x3 BLAS calls cost ~0.4-1 us each in numba, these ~0.05 us) -------
 
 

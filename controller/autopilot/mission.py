@@ -1,9 +1,9 @@
 """Missions: validation of uploaded items, and the flight plan (a reference) they become.
 
-A mission arrives as :class:`controller.wire.MissionItem` tuples already in
+A mission arrives as :class:`controller.transport.wire.MissionItem` tuples already in
 local NED about home (the MAVLink adapter does the geodesy). :func:`validate`
 checks it whole, before anything is replaced, and raises :class:`MissionError`
-carrying the :class:`controller.wire.Result` to answer with. :func:`plan_mission`
+carrying the :class:`controller.model.enums.Result` to answer with. :func:`plan_mission`
 turns a validated mission into a :class:`FlightPlan`: one
 :class:`~controller.trajectory.min_snap.PiecewisePolynomial` reference, C^4
 from start to end, and the time each item is reached.
@@ -42,9 +42,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.base import gain
+from controller.params import gain
 from controller.trajectory.min_snap import MinSnap, PiecewisePolynomial, brake, climb, descent
-from controller.wire import MAX_MISSION_ITEMS, ItemKind, MissionItem, MissionRequest, Result
+from controller.transport.wire import MAX_MISSION_ITEMS, MissionItem, MissionRequest
+from controller.model.enums import ItemKind, Result
 
 NAV_KINDS = frozenset(
     {ItemKind.TAKEOFF, ItemKind.WAYPOINT, ItemKind.SPLINE_WAYPOINT, ItemKind.LOITER_TIME, ItemKind.LAND}

@@ -2,16 +2,16 @@
 
 One numba kernel (:func:`_advance`) runs ``n`` whole RK4 steps per call from
 Python, so a control period of two 1 ms steps is one call of a few
-microseconds. State layout: :mod:`controller.wire` (``POS, VEL, SIGMA,
+microseconds. State layout: :mod:`controller.model.state` (``POS, VEL, SIGMA,
 OMEGA, THRUST, TORQUE``).
 
 Per step of ``dt`` with the command held (zero-order hold):
 
-1. saturate the command (:mod:`sitl.actuators`);
-2. if resting on the ground, release it when the thrust lifts it (:mod:`sitl.ground`);
+1. saturate the command (:mod:`sitl.physics.actuators`);
+2. if resting on the ground, release it when the thrust lifts it (:mod:`sitl.physics.ground`);
 3. inputs at ``t``, ``t + dt/2``, ``t + dt``: exact actuator response and the
-   disturbance model (:mod:`sitl.disturbances`);
-4. RK4 of eq. (5) (:mod:`sitl.rigid_body`) unless resting; MRP to its shadow
+   disturbance model (:mod:`sitl.physics.disturbances`);
+4. RK4 of eq. (5) (:mod:`sitl.physics.rigid_body`) unless resting; MRP to its shadow
    set when ``|sigma| > 1``; touch-down check;
 5. actuator state to its exact value at ``t + dt``.
 
@@ -26,12 +26,12 @@ import math
 import numpy as np
 from numba import njit
 
-from controller.vehicle import VehicleModel
-from controller.wire import STATE_SIZE
-from sitl.actuators import lag_response, saturate_thrust, saturate_torque
-from sitl.disturbances import Disturbance, NoDisturbance, evaluate_into
-from sitl.ground import Ground, lifts_off, touch_down
-from sitl.rigid_body import rk4_step, shadow_inplace
+from controller.model.vehicle import VehicleModel
+from controller.model.state import STATE_SIZE
+from sitl.physics.actuators import lag_response, saturate_thrust, saturate_torque
+from sitl.physics.disturbances import Disturbance, NoDisturbance, evaluate_into
+from sitl.physics.ground import Ground, lifts_off, touch_down
+from sitl.physics.rigid_body import rk4_step, shadow_inplace
 
 __all__ = ["Plant"]
 
@@ -130,7 +130,7 @@ class Plant:
     model : VehicleModel
         True mass, inertia, gravity, actuator lags and saturation.
     disturbance : Disturbance, optional
-        ``d1``, ``d2`` of eq. (5); ``None`` means :class:`~sitl.disturbances.NoDisturbance`.
+        ``d1``, ``d2`` of eq. (5); ``None`` means :class:`~sitl.physics.disturbances.NoDisturbance`.
     ground : Ground or None
         The ground plane; ``None`` for free flight (the paper scenario).
     dt : float
@@ -184,7 +184,7 @@ class Plant:
     @classmethod
     def from_scenario(cls, scenario) -> "Plant":
         """The true plant of a :class:`controller.scenario.Scenario`, at its initial state and time."""
-        from sitl.disturbances import from_spec
+        from sitl.physics.disturbances import from_spec
 
         ground = Ground(scenario.ground_height_ned) if scenario.ground else None
         return cls(
@@ -244,7 +244,7 @@ class Plant:
 
     @property
     def x(self) -> np.ndarray:
-        """A copy of the 16-state (layout of :mod:`controller.wire`)."""
+        """A copy of the 16-state (layout of :mod:`controller.model.state`)."""
         return self._x.copy()
 
     @property

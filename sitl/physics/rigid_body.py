@@ -11,7 +11,7 @@ The inertia is diagonal (``VehicleModel.inertia_diag``). Everything is
 written on scalars so the kernels allocate nothing per stage.
 
 The rigid-body state here is the 12-vector ``y = [pos, vel, sigma, omega]``
-(the first 12 entries of the plant state of :mod:`controller.wire`). The
+(the first 12 entries of the plant state of :mod:`controller.model.state`). The
 inputs ``u = [T, tau(3), d1(3), d2(3)]`` (10 entries) are given at the start,
 the middle and the end of the step: the plant evaluates them from the exact
 actuator response and the disturbance model at those times, so the
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from controller.mrp import thrust_axis_ned
+from controller.math.mrp import thrust_axis_ned
 
 __all__ = [
     "derivatives",

@@ -1,0 +1,62 @@
+"""Parameters as dataclass fields: a default, the name a ground station sees, bounds and a unit.
+
+A settings or gains dataclass declares each tunable field with :func:`gain`;
+:func:`param_table` turns the class into the parameter table the MAVLink
+adapter serves (names of at most 16 characters, MAVLink's ``param_id``), and
+:func:`with_param` sets one by name with its bounds checked, returning a new
+frozen instance.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["gain", "ParamSpec", "param_table", "with_param"]
+
+
+def gain(default: float, name: str, lo: float, hi: float, unit: str = "", doc: str = "") -> Any:
+    """A gain field: default value, ground-station name, bounds (inclusive) and unit."""
+    if len(name) > 16:
+        raise ValueError(f"parameter name {name!r} is longer than 16 characters")
+    return dataclasses.field(
+        default=default, metadata={"param": name, "lo": lo, "hi": hi, "unit": unit, "doc": doc}
+    )
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str  # ground-station name, <= 16 chars
+    field: str  # dataclass field
+    lo: float
+    hi: float
+    unit: str
+    doc: str
+
+
+def param_table(gains_type) -> tuple[ParamSpec, ...]:
+    """The parameters of a gains dataclass, in field order."""
+    out = []
+    for f in dataclasses.fields(gains_type):
+        md = f.metadata
+        if "param" in md:
+            out.append(ParamSpec(md["param"], f.name, md["lo"], md["hi"], md["unit"], md["doc"]))
+    return tuple(out)
+
+
+def with_param(gains, name: str, value: float):
+    """Return ``gains`` with parameter ``name`` set to ``value``.
+
+    Raises ``KeyError`` for an unknown name and ``ValueError`` for a value
+    that is not finite or out of bounds; ``gains`` is never modified.
+    """
+    for spec in param_table(type(gains)):
+        if spec.name == name:
+            if not math.isfinite(value):
+                raise ValueError(f"{name}: {value} is not finite")
+            if not spec.lo <= value <= spec.hi:
+                raise ValueError(f"{name}: {value} outside [{spec.lo}, {spec.hi}] {spec.unit}".rstrip())
+            return dataclasses.replace(gains, **{spec.field: float(value)})
+    raise KeyError(name)

@@ -1,0 +1,54 @@
+"""Zenoh key expressions of one vehicle: ``vtol/<vehicle>/...``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["Keys"]
+
+
+@dataclass(frozen=True)
+class Keys:
+    """Key expressions of one vehicle, all under ``vtol/<vehicle>/``."""
+
+    vehicle: str = "1"
+
+    def __post_init__(self) -> None:
+        if not self.vehicle or any(c in self.vehicle for c in "/*$?#"):
+            raise ValueError(f"vehicle id {self.vehicle!r} must be a plain key chunk")
+
+    @property
+    def prefix(self) -> str:
+        return f"vtol/{self.vehicle}"
+
+    @property
+    def state(self) -> str:  # sim -> controller, link: StateMsg every control period
+        return f"{self.prefix}/state"
+
+    @property
+    def command(self) -> str:  # controller -> sim: CommandMsg for the same seq
+        return f"{self.prefix}/command"
+
+    @property
+    def telemetry(self) -> str:  # sim -> link: StateMsg, decimated to at most 100 Hz of wall time
+        return f"{self.prefix}/telemetry"
+
+    @property
+    def status(self) -> str:  # controller -> link: StatusMsg (decimated)
+        return f"{self.prefix}/status"
+
+    @property
+    def sim(self) -> str:  # sim -> link: SimStatusMsg (about 2 Hz wall clock)
+        return f"{self.prefix}/sim"
+
+    @property
+    def event(self) -> str:  # any -> link: EventMsg (STATUSTEXT)
+        return f"{self.prefix}/event"
+
+    @property
+    def request(self) -> str:  # link -> controller queryable: commands, missions, params
+        return f"{self.prefix}/request"
+
+    def alive(self, role: str) -> str:  # liveliness tokens: sim, controller, link
+        return f"{self.prefix}/alive/{role}"
+
