@@ -7,16 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from controller.autopilot.mission import (
-    FlightSettings,
-    MissionError,
-    MissionLimits,
-    plan_hold,
-    plan_land,
-    plan_mission,
-    plan_takeoff,
-    validate,
-)
+from controller.autopilot.mission.capability import Capability, MissionLimits
+from controller.autopilot.mission.plan import plan_hold, plan_land, plan_mission, plan_takeoff
+from controller.autopilot.mission.validate import MissionError, validate
+from controller.autopilot.settings import FlightSettings
 from controller.trajectory.min_snap import MinSnap
 from controller.model.enums import ItemKind as K
 from controller.transport.wire import MAX_MISSION_ITEMS, MissionItem, MissionRequest
@@ -48,7 +42,7 @@ def req(items, **kw) -> MissionRequest:
 
 def reject(items, result, current=HOME, limits=MissionLimits(), **kw) -> MissionError:
     with pytest.raises(MissionError) as exc:
-        validate(req(items, **kw), current, limits)
+        validate(req(items, **kw), current, Capability.build(limits))
     assert exc.value.result == result, exc.value.text
     return exc.value
 
@@ -158,7 +152,7 @@ def test_no_navigation_item_is_invalid():
 def test_limits_are_configurable():
     small = MissionLimits(max_items=3)
     with pytest.raises(MissionError) as exc:
-        validate(req([wp(i, i + 1, 0, 5) for i in range(4)]), HOME, small)
+        validate(req([wp(i, i + 1, 0, 5) for i in range(4)]), HOME, Capability.build(small))
     assert exc.value.result == Result.NO_SPACE
 
 

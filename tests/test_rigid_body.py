@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from controller.math import mrp
+from sitl.physics.disturbances import KIND_CONSTANT
 from sitl.physics.rigid_body import derivatives, rk4_step, shadow_inplace
 
 
@@ -46,9 +47,11 @@ def test_rk4_step_exact_for_cubic_input_free_motion():
     y = np.zeros(12)
     u = np.zeros(10)
     u[4:7] = [1.0, 2.0, -3.0]
+    dpar = np.zeros(30)
+    dpar[0:3] = u[4:7]  # the same force as a KIND_CONSTANT model, evaluated at every stage
     work = np.empty(60)
     for _ in range(10):
-        rk4_step(y, 0.1, u, u, u, 2.0, 1.0, 1.0, 1.0, 9.81, work)
+        rk4_step(y, 0.1, 0.0, u, u.copy(), u.copy(), KIND_CONSTANT, dpar, 2.0, 1.0, 1.0, 1.0, 9.81, work)
     np.testing.assert_allclose(y[0:3], 0.5 * np.array([0.5, 1.0, -1.5 + 9.81]) * 1.0, atol=1e-12)
 
 

@@ -57,18 +57,10 @@ import numpy as np
 
 from controller.laws.base import Controller
 from controller.params import param_table, with_param
-from controller.autopilot.mission import (
-    FlightPlan,
-    FlightSettings,
-    Mission,
-    MissionError,
-    MissionLimits,
-    plan_hold,
-    plan_land,
-    plan_mission,
-    plan_takeoff,
-    validate,
-)
+from controller.autopilot.mission.capability import CAPABILITY, Capability
+from controller.autopilot.mission.plan import FlightPlan, plan_hold, plan_land, plan_mission, plan_takeoff
+from controller.autopilot.mission.validate import Mission, MissionError, validate
+from controller.autopilot.settings import FlightSettings
 from controller.math.mrp import to_euler
 from controller.trajectory.base import Trajectory
 from controller.math.vec3 import all_finite as _all_finite
@@ -102,8 +94,8 @@ class Autopilot:
         The controller's nominal model (kept for the node; the autopilot idles at 0 N).
     settings : FlightSettings
         Initial vehicle settings (parameters ``AP_*``).
-    limits : MissionLimits
-        What an uploaded mission may ask for.
+    capability : Capability
+        What the vehicle flies: item kinds and the limits of an uploaded mission.
     resume_in_air : bool
         On a first state in the air, come up in HOLD (True) or stay DISARMED.
     source : str
@@ -120,7 +112,7 @@ class Autopilot:
         nominal: VehicleModel,
         *,
         settings: FlightSettings = FlightSettings(),
-        limits: MissionLimits = MissionLimits(),
+        capability: Capability = CAPABILITY,
         resume_in_air: bool = True,
         source: str = "controller",
         max_events: int = 256,
@@ -128,7 +120,8 @@ class Autopilot:
         self.controller = controller
         self.nominal = nominal
         self.settings = settings
-        self.limits = limits
+        self.capability = capability
+        self.limits = capability.limits
         self.resume_in_air = resume_in_air
         self.source = source
         self.max_events = max_events
@@ -500,7 +493,7 @@ class Autopilot:
         with self._lock:
             pos = self._x[0:3] if self._x is not None else np.zeros(3)
             try:
-                m = validate(req, pos, self.limits)
+                m = validate(req, pos, self.capability)
             except MissionError as exc:
                 return Reply(exc.result, exc.text)
             except (TypeError, ValueError, AttributeError) as exc:

@@ -1,8 +1,13 @@
 """External disturbances ``d1`` (force, NED, N) and ``d2`` (torque, body, N m) of eq. (5).
 
-Pluggable, but evaluable inside the plant's numba kernel: each model is a
-``kind`` code plus a flat ``float64`` parameter array, and one kernel
-(:func:`evaluate_into`) evaluates any of them. A new model is a new kind here.
+A disturbance is an object the plant calls with the time and the vehicle's
+state, ``evaluate(t, x)``, so a model may depend on where the vehicle is and
+how it moves (a wind drag on the airspeed). Inside the plant's RK4 it is
+evaluated by a numba kernel at every stage: each model is a ``kind`` code
+plus a flat ``float64`` parameter array, and one kernel (:func:`evaluate_into`)
+evaluates any of them from ``(t, y)``, ``y`` the rigid-body state (pos, vel,
+sigma, omega). A new model is a new kind here and a subclass of
+:class:`Disturbance`.
 
 The plant's true mass and inertia come from the ``VehicleModel`` given to the
 plant; the compound disturbances ``d1'``, ``d2'`` of eq. (12) that the ESOs
@@ -42,8 +47,12 @@ N_PARAMS_MAX = 30
 
 
 @njit(cache=True)
-def evaluate_into(kind, p, t, out, o):
-    """Write ``[d1 (3, NED, N), d2 (3, body, N m)]`` at time ``t`` into ``out[o:o+6]``."""
+def evaluate_into(kind, p, t, y, out, o):
+    """Write ``[d1 (3, NED, N), d2 (3, body, N m)]`` at time ``t`` and rigid-body state ``y`` into ``out[o:o+6]``.
+
+    ``y`` is ``[pos_ned, vel_ned, sigma, omega_body]`` (the first 12 entries of the
+    plant state); the models here depend on time only.
+    """
     if kind == KIND_CONSTANT:
         for i in range(6):
             out[o + i] = p[i]
@@ -57,9 +66,9 @@ def evaluate_into(kind, p, t, out, o):
 
 
 @njit(cache=True)
-def _evaluate_many(kind, p, t, out):
+def _evaluate_many(kind, p, t, x, out):
     for k in range(t.shape[0]):
-        evaluate_into(kind, p, t[k], out[k], 0)
+        evaluate_into(kind, p, t[k], x[k], out[k], 0)
 
 
 class Disturbance:
@@ -70,17 +79,20 @@ class Disturbance:
     def __init__(self) -> None:
         self.params = np.zeros(N_PARAMS_MAX)
 
-    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(force_ned N, torque_body N m)`` at time ``t`` (s), from the same kernel as the plant."""
+    def evaluate(self, t: float, x: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(force_ned N, torque_body N m)`` at time ``t`` (s) and state ``x`` (16 or 12; None: at rest
+        at the origin), from the same kernel as the plant."""
         out = np.zeros(6)
-        evaluate_into(self.kind, self.params, float(t), out, 0)
+        y = np.zeros(12) if x is None else np.ascontiguousarray(x, dtype=np.float64)[:12]
+        evaluate_into(self.kind, self.params, float(t), y, out, 0)
         return out[:3], out[3:]
 
-    def evaluate_many(self, t: np.ndarray) -> np.ndarray:
-        """``(N, 6)`` array of ``[force_ned, torque_body]`` at the times ``t`` (s)."""
+    def evaluate_many(self, t: np.ndarray, x: np.ndarray | None = None) -> np.ndarray:
+        """``(N, 6)`` array of ``[force_ned, torque_body]`` at the times ``t`` (s) and states ``x`` (N, >= 12)."""
         t = np.ascontiguousarray(t, dtype=np.float64)
+        y = np.zeros((t.shape[0], 12)) if x is None else np.ascontiguousarray(np.asarray(x, dtype=np.float64)[:, :12])
         out = np.zeros((t.shape[0], 6))
-        _evaluate_many(self.kind, self.params, t, out)
+        _evaluate_many(self.kind, self.params, t, y, out)
         return out
 
     def __repr__(self) -> str:

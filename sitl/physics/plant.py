@@ -9,8 +9,8 @@ Per step of ``dt`` with the command held (zero-order hold):
 
 1. saturate the command (:mod:`sitl.physics.actuators`);
 2. if resting on the ground, release it when the thrust lifts it (:mod:`sitl.physics.ground`);
-3. inputs at ``t``, ``t + dt/2``, ``t + dt``: exact actuator response and the
-   disturbance model (:mod:`sitl.physics.disturbances`);
+3. inputs at ``t``, ``t + dt/2``, ``t + dt``: exact actuator response; the
+   disturbance model (:mod:`sitl.physics.disturbances`) at each RK4 stage's time and state;
 4. RK4 of eq. (5) (:mod:`sitl.physics.rigid_body`) unless resting; MRP to its shadow
    set when ``|sigma| > 1``; touch-down check;
 5. actuator state to its exact value at ``t + dt``.
@@ -98,14 +98,12 @@ def _advance(x, p, s, thrust_d, tx, ty, tz, n):
         u1[1] = lag_response(q0, c0, eQ)
         u1[2] = lag_response(q1, c1, eQ)
         u1[3] = lag_response(q2, c2, eQ)
-        evaluate_into(kind, dpar, t, u0, 4)
+        evaluate_into(kind, dpar, t, y, u0, 4)
         if ground and s[_S_ON_GROUND] != 0.0:
             if lifts_off(x, T0, mass, g, u0[6]):
                 s[_S_ON_GROUND] = 0.0
         if not (ground and s[_S_ON_GROUND] != 0.0):
-            evaluate_into(kind, dpar, t + 0.5 * dt, um, 4)
-            evaluate_into(kind, dpar, t + dt, u1, 4)
-            rk4_step(y, dt, u0, um, u1, mass, jx, jy, jz, g, work)
+            rk4_step(y, dt, t, u0, um, u1, kind, dpar, mass, jx, jy, jz, g, work)
             if shadow_inplace(y, 6):
                 s[_S_SHADOW] += 1.0
             if ground:

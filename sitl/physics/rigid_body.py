@@ -12,10 +12,14 @@ written on scalars so the kernels allocate nothing per stage.
 
 The rigid-body state here is the 12-vector ``y = [pos, vel, sigma, omega]``
 (the first 12 entries of the plant state of :mod:`controller.model.state`). The
-inputs ``u = [T, tau(3), d1(3), d2(3)]`` (10 entries) are given at the start,
-the middle and the end of the step: the plant evaluates them from the exact
-actuator response and the disturbance model at those times, so the
-non-autonomous RK4 is the classical one. The MRP is mapped to its shadow set
+inputs ``u = [T, tau(3), d1(3), d2(3)]`` (10 entries): the actuator part is
+given at the start, the middle and the end of the step (the exact actuator
+response at those times); the disturbance part is evaluated by the
+disturbance model (:mod:`sitl.physics.disturbances`) at each stage's time
+*and state*, so a force that depends on the vehicle's velocity (drag in a
+wind) is integrated as part of eq. (5). For a model of time only, the two
+middle stages see the same value, and the scheme is the classical
+non-autonomous RK4. The MRP is mapped to its shadow set
 after each step (:func:`shadow_inplace`), never inside the stages, so the
 stages see a smooth trajectory.
 """
@@ -25,6 +29,7 @@ from __future__ import annotations
 from numba import njit
 
 from controller.math.mrp import thrust_axis_ned
+from sitl.physics.disturbances import evaluate_into
 
 __all__ = [
     "derivatives",
@@ -74,9 +79,13 @@ def derivatives(y, u, mass, jx, jy, jz, gravity, out):
 
 
 @njit(cache=True)
-def rk4_step(y, h, u_start, u_mid, u_end, mass, jx, jy, jz, gravity, work):
-    """One classical RK4 step of length ``h`` (s), in place on ``y`` (12,).
+def rk4_step(y, h, t, u_start, u_mid, u_end, dkind, dpar, mass, jx, jy, jz, gravity, work):
+    """One classical RK4 step of length ``h`` (s) from time ``t``, in place on ``y`` (12,).
 
+    ``u_start``, ``u_mid``, ``u_end`` carry the actuator outputs (entries 0-3)
+    at ``t``, ``t + h/2``, ``t + h``; their disturbance entries (4-9) are
+    written here by the disturbance model ``dkind`` / ``dpar`` at each stage's
+    time and state (``u_start``'s are taken as already evaluated at ``(t, y)``).
     ``work`` is scratch of at least ``5 * 12`` floats.
     """
     k1 = work[0:12]
@@ -88,12 +97,15 @@ def rk4_step(y, h, u_start, u_mid, u_end, mass, jx, jy, jz, gravity, work):
     hh = 0.5 * h
     for i in range(12):
         yt[i] = y[i] + hh * k1[i]
+    evaluate_into(dkind, dpar, t + hh, yt, u_mid, 4)
     derivatives(yt, u_mid, mass, jx, jy, jz, gravity, k2)
     for i in range(12):
         yt[i] = y[i] + hh * k2[i]
+    evaluate_into(dkind, dpar, t + hh, yt, u_mid, 4)
     derivatives(yt, u_mid, mass, jx, jy, jz, gravity, k3)
     for i in range(12):
         yt[i] = y[i] + h * k3[i]
+    evaluate_into(dkind, dpar, t + h, yt, u_end, 4)
     derivatives(yt, u_end, mass, jx, jy, jz, gravity, k4)
     h6 = h / 6.0
     for i in range(12):
