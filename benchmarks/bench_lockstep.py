@@ -164,7 +164,7 @@ def _scenario():
 
 
 def _pilot(kind: str, sc):
-    from controller.transport.node import TrackPilot
+    from controller.autopilot.pilot import TrackPilot
     from controller.scenario import make_controller, make_trajectory
 
     ctl = make_controller(sc, "wang_su_repaired", 1)

@@ -71,7 +71,7 @@ def make_pilot_factory(args):
     if args.pilot == "track":
         if not tracking:
             raise ValueError("--pilot track needs --scenario")
-        from controller.transport.node import TrackPilot
+        from controller.autopilot.pilot import TrackPilot
 
         def factory():
             return TrackPilot(make_controller(scenario, args.controller, index), make_trajectory(scenario))
@@ -90,10 +90,8 @@ def make_pilot_factory(args):
 
 def warm_up(factory, t0: float, x0: np.ndarray) -> None:
     """Compile (or load from the numba cache) every kernel on a throwaway pilot."""
-    from controller.transport.node import reset_pilot
-
     p = factory()
-    reset_pilot(p, t0, x0)
+    p.reset(t0, x0)
     p.step(0, t0, x0, False)
     p.status(0, t0)
 

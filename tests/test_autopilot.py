@@ -38,8 +38,9 @@ class Sim:
             p = self.plant
             T, tq = self.ap.step(self.seq, p.t, p.x, p.on_ground)
             flying = self.ap.mode in (Mode.TAKEOFF, Mode.MISSION, Mode.HOLD, Mode.LAND)
-            if flying and not p.on_ground and self.ap._ref is not None:
-                self.errors.append(p.x[0:3] - self.ap._ref[0:3])
+            ref = self.ap.reference
+            if flying and not p.on_ground and ref is not None:
+                self.errors.append(p.x[0:3] - ref[0:3])
             self.seq += 1
             p.step(T, tq, 2)
             self.texts += [e.text for e in self.ap.drain_events()]

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from controller.transport import wire
-from controller.transport.node import ControlLoop, TrackPilot
+from controller.autopilot.pilot import TrackPilot
+from controller.transport.node import ControlLoop
 from controller.scenario import load_scenario, make_controller, make_trajectory
 from controller.model.enums import Severity, SimState
 from sitl.runtime.inprocess import fly

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from controller.transport import wire
-from controller.transport.node import ControlLoop, TrackPilot
+from controller.autopilot.pilot import TrackPilot
+from controller.transport.node import ControlLoop
 from controller.scenario import load_scenario, make_controller, make_trajectory
 from sitl.runtime.server import build_plant
 
@@ -101,3 +102,35 @@ def test_malformed_and_non_finite_states_never_reach_the_pilot():
         assert loop.on_state(b) is None
     assert pilot.steps == [] and loop.rejected == len(bad)
     assert loop.on_state(good) is not None  # and it still works
+
+
+class OffsetEstimator:
+    """An estimator that believes the vehicle is 1 m further north than it is."""
+
+    name = "offset"
+
+    def __init__(self):
+        self.resets = []
+
+    def reset(self, t, x):
+        self.resets.append(t)
+
+    def update(self, t, x):
+        est = np.array(x)
+        est[0] += 1.0
+        return est
+
+
+def test_the_pilot_flies_on_the_estimate_and_the_estimator_restarts_with_it():
+    truth_pilot, est_pilot = CountingPilot(), CountingPilot()
+    seen = []
+    step = est_pilot.step
+    est_pilot.step = lambda seq, t, x, g: (seen.append(np.array(x)), step(seq, t, x, g))[1]
+    truth, estimated = ControlLoop(truth_pilot), ControlLoop(est_pilot, estimator=OffsetEstimator())
+    for k in range(20):
+        a = wire.CommandMsg.decode(truth.on_state(_state(k)))
+        b = wire.CommandMsg.decode(estimated.on_state(_state(k)))
+    assert seen[0][0] == SC.initial_state[0] + 1.0  # the estimate, not the message's state
+    assert a.torque_body != b.torque_body  # the law reacts to the 1 m it believes in
+    estimated.on_state(_state(27))  # a jump: pilot and estimator start again together
+    assert estimated.estimator.resets == [0.0, 27 * SC.control_dt] == est_pilot.resets

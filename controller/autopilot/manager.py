@@ -1,29 +1,29 @@
-"""The vehicle's modes around a controller: arming, takeoff, missions, hold, landing, tracking.
+"""The autopilot: arming, the flight modes, missions, parameters and events around a control law.
 
-:class:`Autopilot` sits between the lockstep and a :class:`controller.laws.base.Controller`.
-Every control period the controller process calls :meth:`Autopilot.step` with
-the plant state; commands, missions and parameters arrive from the MAVLink
-adapter (zenoh queries, other threads) through ``handle_*``. All timed
-behaviour (item times, touchdown confirmation, auto-disarm) runs on the
-simulated ``t`` given to ``step``, never on wall time, so it does not change
-with the simulator's ``--speed``.
+:class:`Autopilot` sits between the lockstep and a
+:class:`controller.laws.base.Controller`. Every control period the controller
+process calls :meth:`Autopilot.step` with the plant state; commands, missions
+and parameters arrive from the MAVLink adapter (zenoh queries, other threads)
+through ``handle_*``. All timed behaviour runs on the simulated ``t`` given to
+``step``, never on wall time, so it does not change with the simulator's
+``--speed``.
 
-Modes (:class:`controller.model.enums.Mode`):
-
-- DISARMED: output ``(0, 0)``. ARMED: on the ground, idle, output ``(0, 0)``.
-- TAKEOFF: vertical climb to the commanded altitude; then HOLD.
-- MISSION: the :class:`~controller.autopilot.mission.FlightPlan` of the mission; a mission
-  that ends without LAND ends in HOLD, one with LAND ends at touchdown in ARMED.
-- HOLD: stop smoothly (C^4 brake from the reference in force) and hover there.
-- LAND: stop smoothly, descend at the land speed; touchdown (``on_ground`` for
-  ``AP_TD_CONFIRM`` s) ends it in ARMED; disarms ``AP_DISARM_S`` s later.
-- TRACK: ``step`` is exactly ``controller.update(t, x, trajectory.sample(t))``.
+The flight behaviours are :mod:`controller.autopilot.modes` (one class each,
+PX4's FlightTasks as the model); the autopilot is their manager, as PX4's
+flight mode manager and commander are: it turns a command into a mode switch
+(the mode's parameter check, then the flying, arming and ground preconditions,
+then its activation from the reference in force, so no step reaches the control
+law), follows a finished mode to the next one, falls back to HOLD (then LAND)
+when an automatic switch cannot start, resets the control law's observers
+when the vehicle leaves the idle modes, holds the lock, and keeps the event
+list.
 
 Choices:
 
 - The controller's observers are reset from the state at the first state
-  received, when leaving the ground (takeoff, mission start) and when armed in
-  the air. The controller is not updated while DISARMED/ARMED.
+  received and when a flying mode starts from an idle one (takeoff, mission
+  start on the ground, armed in the air, track). The control law is not run
+  in the idle modes (DISARMED, ARMED: output ``(0, 0)``).
 - A controller process that starts while the vehicle is in the air (a
   restart mid-flight) comes up in HOLD where the vehicle is, braking from the
   measured velocity, unless it was told to :meth:`track`.
@@ -31,12 +31,10 @@ Choices:
   while flying it (MISSION), the vehicle switches to HOLD (stopping smoothly)
   and waits for a new MISSION_START: a new mission is never flown unasked.
 - Mission item numbers in commands and status are indices into
-  ``MissionRequest.items`` (as :mod:`controller.transport.wire` documents; the adapter maps
-  them to MAVLink seqs): MISSION_START ``p1 >= 0`` starts at item ``p1``,
-  ``p1 < 0`` at the current item; SET_MISSION_CURRENT ``p1`` makes item ``p1``
-  current (while flying the mission it re-plans from there at once). Event
-  texts name MAVLink seqs (what a person reads); items sharing a seq (a
-  waypoint and its hold, split by the adapter) give one "reached" event.
+  ``MissionRequest.items`` (the adapter maps them to MAVLink seqs):
+  MISSION_START ``p1 >= 0`` starts at item ``p1``, ``p1 < 0`` at the current
+  item; SET_MISSION_CURRENT ``p1`` makes item ``p1`` current (while flying the
+  mission it re-plans from there at once). Event texts name MAVLink seqs.
 - Non-finite state: nothing is computed, the last output is held and an ERROR
   event is emitted (once until the state is finite again).
 - Thread safety: one re-entrant lock held for each ``step`` and each
@@ -52,21 +50,32 @@ from __future__ import annotations
 
 import math
 import threading
+from typing import Any, Callable
 
 import numpy as np
 
-from controller.laws.base import Controller
-from controller.params import param_table, with_param
 from controller.autopilot.mission.capability import CAPABILITY, Capability
-from controller.autopilot.mission.plan import FlightPlan, plan_hold, plan_land, plan_mission, plan_takeoff
+from controller.autopilot.mission.plan import FlightPlan
 from controller.autopilot.mission.validate import Mission, MissionError, validate
+from controller.autopilot.modes import REGISTRY
+from controller.autopilot.modes.base import (
+    FlightMode,
+    MissionProgress,
+    ModeContext,
+    ModeError,
+    PlannedMode,
+    Transition,
+    state_reference,
+)
+from controller.autopilot.modes.mission import MissionStart
 from controller.autopilot.settings import FlightSettings
-from controller.math.mrp import to_euler
-from controller.trajectory.base import Trajectory
+from controller.laws.base import Controller
 from controller.math.vec3 import all_finite as _all_finite
-from controller.model.vehicle import VehicleModel
-from controller.model.state import REFERENCE_SIZE
 from controller.model.enums import Command, Mode, Result, Severity
+from controller.model.state import POS, REFERENCE_SIZE
+from controller.model.vehicle import VehicleModel
+from controller.params import param_table, with_param
+from controller.trajectory.base import Trajectory
 from controller.transport.wire import (
     CommandRequest,
     EventMsg,
@@ -78,13 +87,13 @@ from controller.transport.wire import (
     StatusMsg,
 )
 
-FLYING = frozenset({Mode.TAKEOFF, Mode.MISSION, Mode.HOLD, Mode.LAND})
-_TRACK, _ARMED = Mode.TRACK, Mode.ARMED  # module constants: an Enum class attribute lookup costs ~0.2 us
+__all__ = ["Autopilot"]
+
 _ZERO3 = np.zeros(3)
 
 
 class Autopilot:
-    """Modes, reference and mission around a controller.
+    """Flight modes, mission and parameters around a controller (module docstring).
 
     Parameters
     ----------
@@ -119,63 +128,77 @@ class Autopilot:
     ) -> None:
         self.controller = controller
         self.nominal = nominal
-        self.settings = settings
         self.capability = capability
-        self.limits = capability.limits
         self.resume_in_air = resume_in_air
         self.source = source
         self.max_events = max_events
         self.events: list[EventMsg] = []
         self._lock = threading.RLock()
-        self._mode = Mode.DISARMED
-        self._plan: FlightPlan | None = None
-        self._plan_ended = False
-        self._track: Trajectory | None = None
-        self._mission: Mission | None = None
-        self._mission_id = 0
-        self._current_index = -1
-        self._reached_index = -1
-        self._next_reached = 0
-        self._next_done = 0
-        self._x: np.ndarray | None = None
-        self._t = 0.0
-        self._on_ground = True
-        self._ref: np.ndarray | None = None
+        self._progress = MissionProgress()
+        self._ctx = ModeContext(settings, capability, self._progress, self._event)
+        self._active: FlightMode = REGISTRY[Mode.DISARMED](self._ctx)
+        self._ref: np.ndarray | None = None  # the reference of the last step flown
         self._thrust = 0.0
         self._torque = np.zeros(3)
         self._need_reset = False
-        self._ground_since: float | None = None
-        self._touchdown_t: float | None = None
         self._bad_state = False
         self._bad_output = False
         self._next: tuple = (None, math.nan, None)  # (trajectory, t, reference) sampled by prepare()
+        self._commands: dict[Command, Callable[[CommandRequest], Reply]] = {
+            Command.ARM: self._arm,
+            Command.DISARM: self._disarm,
+            Command.TAKEOFF: self._takeoff,
+            Command.LAND: lambda req: self._fly_mode(Mode.LAND, "already landing"),
+            Command.HOLD: lambda req: self._fly_mode(Mode.HOLD, "already holding"),
+            Command.MISSION_START: self._mission_start,
+            Command.SET_MISSION_CURRENT: self._mission_start,
+        }
 
     # ------------------------------------------------------------------
     # Read-only views
     # ------------------------------------------------------------------
     @property
     def mode(self) -> Mode:
-        return self._mode
+        return self._active.mode
+
+    @property
+    def active_mode(self) -> FlightMode:
+        """The flight mode in force."""
+        return self._active
 
     @property
     def armed(self) -> bool:
-        return self._mode != Mode.DISARMED
+        return self._active.mode != Mode.DISARMED
+
+    @property
+    def settings(self) -> FlightSettings:
+        return self._ctx.settings
+
+    @property
+    def limits(self):
+        return self.capability.limits
 
     @property
     def mission(self) -> Mission | None:
-        return self._mission
+        return self._progress.mission
 
     @property
     def plan(self) -> FlightPlan | None:
-        return self._plan
+        """The flight plan of the mode in force (None for an idle mode or TRACK)."""
+        return self._active.plan if isinstance(self._active, PlannedMode) else None
+
+    @property
+    def reference(self) -> np.ndarray | None:
+        """The reference of the last step flown (18,), None before the first or while idle."""
+        return None if self._ref is None else self._ref.copy()
 
     @property
     def mission_current(self) -> int:
-        return self._current_index
+        return self._progress.current
 
     @property
     def mission_reached(self) -> int:
-        return self._reached_index
+        return self._progress.reached
 
     def drain_events(self) -> list[EventMsg]:
         """The events since the last drain, oldest first."""
@@ -195,11 +218,7 @@ class Autopilot:
     def track(self, trajectory: Trajectory) -> None:
         """Fly ``trajectory`` (sampled at the simulated time) in Mode.TRACK from the next step."""
         with self._lock:
-            if self._x is not None and self._mode in (Mode.DISARMED, Mode.ARMED):
-                self._need_reset = True  # the controller has not run: its observers are stale
-            self._track = trajectory
-            self._plan = None
-            self._set_mode(Mode.TRACK)
+            self._switch(Mode.TRACK, trajectory, reset=self._ctx.x is not None and not self._active.flying)
 
     def step(self, seq: int, t: float, x: np.ndarray, on_ground: bool) -> tuple[float, np.ndarray]:
         """One control period: the command ``(thrust N, torque_body N m)`` for state ``x`` at ``t``."""
@@ -213,30 +232,33 @@ class Autopilot:
             if self._bad_state:
                 self._bad_state = False
                 self._event(Severity.NOTICE, "state finite again")
-            first = self._x is None
-            self._x = x
-            self._t = t = float(t)
-            self._on_ground = on_ground = bool(on_ground)
+            ctx = self._ctx
+            first = ctx.x is None
+            ctx.x = x
+            ctx.t = t = float(t)
+            ctx.on_ground = on_ground = bool(on_ground)
             if first:
                 self._first_state(t, x, on_ground)
-            mode = self._mode
-            if mode == _TRACK or mode in FLYING:
+            active = self._active
+            if active.flying:
                 if self._need_reset:
                     self.controller.reset(t, x)
                     self._need_reset = False
-                traj = self._track if mode == _TRACK else self._plan.trajectory
+                traj = active.trajectory
                 nxt_traj, nxt_t, nxt_ref = self._next
                 ref = nxt_ref if nxt_traj is traj and nxt_t == t else traj.sample(t)
                 thrust, torque = self.controller.update(t, x, ref)
-                if mode != _TRACK:
-                    self._progress(t, on_ground)
-                    if self._mode not in FLYING:  # touchdown in this step
+                done = active.update(t, on_ground)
+                if done is not None:
+                    self._follow(done)
+                    if not self._active.flying:  # touchdown in this step
                         thrust, torque = 0.0, _ZERO3.copy()
             else:
                 ref = None
                 thrust, torque = 0.0, _ZERO3.copy()
-                if mode == _ARMED:
-                    self._auto_disarm(t)
+                done = active.update(t, on_ground)
+                if done is not None:
+                    self._follow(done)
             thrust = float(thrust)
             if not math.isfinite(thrust + sum(np.asarray(torque).tolist())):
                 if not self._bad_output:
@@ -256,80 +278,22 @@ class Autopilot:
         else (a mode change, another time) samples afresh: the command is the same.
         """
         with self._lock:
-            mode = self._mode
-            if mode == _TRACK:
-                traj = self._track
-            elif mode in FLYING and self._plan is not None:
-                traj = self._plan.trajectory
-            else:
+            active = self._active
+            if not active.flying:
                 return
-            self._next = (traj, t, traj.sample(t))
+            traj = active.trajectory
+            if traj is not None:
+                self._next = (traj, t, traj.sample(t))
 
     def _first_state(self, t: float, x: np.ndarray, on_ground: bool) -> None:
         self.controller.reset(t, x)
         self._need_reset = False
-        if self._mode == Mode.DISARMED and not on_ground and self.resume_in_air:
-            self._start_plan(Mode.HOLD, plan_hold(t, self._state_ref(x, moving=True), self.settings), reset=False)
+        if self._active.mode == Mode.DISARMED and not on_ground and self.resume_in_air:
+            self._switch(Mode.HOLD, None, reset=False, ref=state_reference(x, moving=True))
             self._event(Severity.WARNING, "controller started in flight: holding where the vehicle is")
 
-    def _progress(self, t: float, on_ground: bool) -> None:
-        plan = self._plan
-        tl = plan.timeline
-        while self._next_reached < len(tl) and tl[self._next_reached].t_reached <= t:
-            self._reach(tl[self._next_reached].index)
-            self._next_reached += 1
-        while self._next_done < len(tl) and tl[self._next_done].t_done <= t:
-            self._next_done += 1
-        if self._next_done < len(tl):
-            self._current_index = tl[self._next_done].index
-        if not plan.lands:
-            if not self._plan_ended and t >= plan.t_end:
-                self._plan_ended = True
-                if self._mode == Mode.TAKEOFF:
-                    self._event(Severity.INFO, "takeoff complete")
-                    self._set_mode(Mode.HOLD)
-                elif self._mode == Mode.MISSION:
-                    self._event(Severity.INFO, "mission finished")
-                    self._set_mode(Mode.HOLD)
-            return
-        if t < plan.t_end or not on_ground:
-            self._ground_since = None
-            return
-        if self._ground_since is None:
-            self._ground_since = t
-        if t - self._ground_since >= self.settings.touchdown_s - 1e-9:
-            self._touchdown(t)
-
-    def _touchdown(self, t: float) -> None:
-        self._event(Severity.INFO, "touchdown")
-        if self._mode == Mode.MISSION:
-            tl = self._plan.timeline
-            while self._next_reached < len(tl):
-                self._reach(tl[self._next_reached].index)
-                self._next_reached += 1
-            self._event(Severity.INFO, "mission finished")
-        self._plan = None
-        self._touchdown_t = t
-        self._set_mode(Mode.ARMED)
-
-    def _auto_disarm(self, t: float) -> None:
-        delay = self.settings.disarm_delay
-        if self._touchdown_t is not None and delay > 0 and t - self._touchdown_t >= delay - 1e-9:
-            self._touchdown_t = None
-            self._set_mode(Mode.DISARMED)
-            self._event(Severity.INFO, "disarmed after landing")
-
-    def _reach(self, index: int) -> None:
-        items = self._mission.items if self._mission is not None else ()
-        seq = items[index].seq if 0 <= index < len(items) else index
-        prev = self._reached_index
-        self._reached_index = index
-        if 0 <= prev < len(items) and items[prev].seq == seq:
-            return  # two items from one MAVLink item (a waypoint and its hold): one event
-        self._event(Severity.INFO, f"reached item {seq}")
-
     # ------------------------------------------------------------------
-    # Helpers
+    # Mode switching
     # ------------------------------------------------------------------
     def _event(self, severity: Severity, text: str) -> None:
         self.events.append(EventMsg(severity, self.source, text))
@@ -337,44 +301,64 @@ class Autopilot:
         if excess > 0:
             del self.events[:excess]
 
-    def _set_mode(self, mode: Mode, why: str = "") -> None:
-        if mode != self._mode:
-            self._mode = mode
-            self._event(Severity.INFO, f"mode {mode.name}" + (f": {why}" if why else ""))
-
-    def _in_air(self) -> bool:
-        return self._x is not None and not self._on_ground
-
-    def _state_ref(self, x: np.ndarray, moving: bool = False) -> np.ndarray:
-        """A reference at the measured position and heading; with the measured velocity if ``moving``."""
-        ref = np.zeros(REFERENCE_SIZE)
-        ref[0:3] = x[0:3]
-        if moving:
-            ref[3:6] = x[3:6]
-        ref[15] = float(to_euler(np.ascontiguousarray(x[6:9]))[2])
-        return ref
-
     def _current_ref(self) -> np.ndarray:
         """The reference in force now (flying), or the measured state at rest (on the ground)."""
-        if self._mode in FLYING or self._mode == Mode.TRACK:
+        if self._active.flying:
             if self._ref is not None:
                 return self._ref.copy()
-            return self._state_ref(self._x, moving=True)
-        return self._state_ref(self._x)
+            return state_reference(self._ctx.x, moving=True)
+        return state_reference(self._ctx.x)
 
-    def _start_plan(self, mode: Mode, plan: FlightPlan, reset: bool, why: str = "") -> None:
-        self._plan = plan
-        self._plan_ended = False
-        self._track = None
-        self._next_reached = 0
-        self._next_done = 0
-        self._ground_since = None
-        self._touchdown_t = None
+    def _switch(self, mode: Mode, params: Any = None, *, why: str = "", reset: bool | None = None,
+                ref: np.ndarray | None = None, then: tuple[Severity, str] | None = None) -> None:
+        """Activate ``mode`` from the reference in force (``ref`` to override); raises :class:`ModeError`.
+
+        ``reset`` (default: when a flying mode follows an idle one) re-initialises
+        the controller's observers at the next step; ``then`` is an event said
+        after the mode event.
+        """
+        new = REGISTRY[mode](self._ctx)
+        if ref is None and self._ctx.x is not None:
+            ref = self._current_ref()
+        new.activate(self._ctx.t, ref, params)
+        old = self._active
+        if reset is None:
+            reset = new.flying and not old.flying
+        old.deactivate()
+        self._active = new
         if reset:
             self._need_reset = True
-        if mode == Mode.MISSION and plan.timeline:
-            self._current_index = plan.timeline[0].index
-        self._set_mode(mode, why)
+        if new.mode != old.mode:
+            self._event(Severity.INFO, f"mode {new.mode.name}" + (f": {why}" if why else ""))
+        if then is not None:
+            self._event(*then)
+
+    def _follow(self, done: Transition) -> None:
+        """A mode finished: switch to the one it asks for; HOLD, then LAND, when that cannot start."""
+        try:
+            self._switch(done.mode, done.params, why=done.why, then=done.then)
+            return
+        except ModeError as exc:
+            self._event(Severity.WARNING, f"{done.mode.name} cannot start ({exc.text})")
+        for fallback in (Mode.HOLD, Mode.LAND):
+            if fallback == done.mode:
+                continue
+            try:
+                self._switch(fallback, why="fallback")
+                return
+            except ModeError as exc:
+                self._event(Severity.WARNING, f"{fallback.name} cannot start ({exc.text})")
+
+    def _precondition(self, cls: type[FlightMode]) -> Reply | None:
+        """PX4's commander checks before a mode starts: armed, flying, on the ground."""
+        mode = self._active.mode
+        if cls.needs_flying and not self._active.flying:
+            return Reply(Result.DENIED, "not flying")
+        if cls.needs_armed and mode == Mode.DISARMED:
+            return Reply(Result.DENIED, "not armed")
+        if cls.from_ground and (mode != Mode.ARMED or self._ctx.x is None):
+            return Reply(Result.DENIED, "already flying")
+        return None
 
     # ------------------------------------------------------------------
     # Commands
@@ -386,104 +370,91 @@ class Autopilot:
                 cmd = Command(req.command)
             except ValueError:
                 return Reply(Result.UNSUPPORTED, f"unknown command {req.command!r}")
+            handler = self._commands.get(cmd)
+            if handler is None:
+                return Reply(Result.UNSUPPORTED, f"{cmd.name} not handled")
             try:
-                return self._command(cmd, req)
-            except MissionError as exc:
+                return handler(req)
+            except (ModeError, MissionError) as exc:
                 return Reply(exc.result, exc.text)
             except (ValueError, ArithmeticError) as exc:
                 self._event(Severity.ERROR, f"{cmd.name} failed: {exc}")
                 return Reply(Result.FAILED, str(exc))
 
-    def _command(self, cmd: Command, req: CommandRequest) -> Reply:
-        mode = self._mode
-        if cmd == Command.ARM:
-            if mode != Mode.DISARMED:
-                return Reply(Result.ACCEPTED, "already armed")
-            if self._x is None and not req.force:
-                return Reply(Result.DENIED, "no vehicle state yet")
-            if self._in_air():
-                if not req.force:
-                    return Reply(Result.DENIED, "in the air: arming refused (force to override)")
-                self._event(Severity.WARNING, "armed in the air (forced)")
-                plan = plan_hold(self._t, self._state_ref(self._x, moving=True), self.settings)
-                self._start_plan(Mode.HOLD, plan, reset=True)
-                return Reply(Result.ACCEPTED, "armed in the air: holding")
-            self._touchdown_t = None
-            self._set_mode(Mode.ARMED)
-            self._event(Severity.INFO, "armed")
-            return Reply(Result.ACCEPTED)
+    def _arm(self, req: CommandRequest) -> Reply:
+        ctx = self._ctx
+        if self._active.mode != Mode.DISARMED:
+            return Reply(Result.ACCEPTED, "already armed")
+        if ctx.x is None and not req.force:
+            return Reply(Result.DENIED, "no vehicle state yet")
+        if ctx.in_air:
+            if not req.force:
+                return Reply(Result.DENIED, "in the air: arming refused (force to override)")
+            self._event(Severity.WARNING, "armed in the air (forced)")
+            self._switch(Mode.HOLD, reset=True, ref=state_reference(ctx.x, moving=True))
+            return Reply(Result.ACCEPTED, "armed in the air: holding")
+        self._switch(Mode.ARMED, None, then=(Severity.INFO, "armed"))
+        return Reply(Result.ACCEPTED)
 
-        if cmd == Command.DISARM:
-            if mode == Mode.DISARMED:
-                return Reply(Result.ACCEPTED, "already disarmed")
-            if self._in_air() and mode != Mode.ARMED and not req.force:
-                return Reply(Result.DENIED, "in the air: disarming refused (force to override)")
-            forced = self._in_air() and mode != Mode.ARMED
-            self._plan = None
-            self._track = None
-            self._set_mode(Mode.DISARMED)
-            if forced:
-                self._event(Severity.WARNING, "disarmed in the air (forced)")
-            else:
-                self._event(Severity.INFO, "disarmed")
-            return Reply(Result.ACCEPTED)
+    def _disarm(self, req: CommandRequest) -> Reply:
+        mode = self._active.mode
+        if mode == Mode.DISARMED:
+            return Reply(Result.ACCEPTED, "already disarmed")
+        in_flight = self._ctx.in_air and mode != Mode.ARMED
+        if in_flight and not req.force:
+            return Reply(Result.DENIED, "in the air: disarming refused (force to override)")
+        said = (Severity.WARNING, "disarmed in the air (forced)") if in_flight else (Severity.INFO, "disarmed")
+        self._switch(Mode.DISARMED, then=said)
+        return Reply(Result.ACCEPTED)
 
-        if cmd == Command.TAKEOFF:
-            alt = req.p1 if (math.isfinite(req.p1) and req.p1 > 0) else self.settings.takeoff_alt
-            if alt > self.limits.max_altitude_m:
-                return Reply(Result.INVALID, f"takeoff altitude {alt:g} m above {self.limits.max_altitude_m:g} m")
-            if mode == Mode.DISARMED:
-                return Reply(Result.DENIED, "not armed")
-            if mode != Mode.ARMED or self._x is None:
-                return Reply(Result.DENIED, "already flying")
-            ref = self._state_ref(self._x)
-            plan = plan_takeoff(self._t, ref[0:3], float(ref[15]), alt, self.settings)
-            self._start_plan(Mode.TAKEOFF, plan, reset=True)
-            return Reply(Result.ACCEPTED, f"taking off to {alt:g} m")
+    def _takeoff(self, req: CommandRequest) -> Reply:
+        cls = REGISTRY[Mode.TAKEOFF]
+        alt = cls(self._ctx).check_altitude(req.p1)
+        refused = self._precondition(cls)
+        if refused is not None:
+            return refused
+        self._switch(Mode.TAKEOFF, alt)
+        return Reply(Result.ACCEPTED, f"taking off to {alt:g} m")
 
-        if cmd == Command.LAND:
-            if mode in (Mode.DISARMED, Mode.ARMED):
-                return Reply(Result.DENIED, "not flying")
-            if mode == Mode.LAND:
-                return Reply(Result.ACCEPTED, "already landing")
-            self._start_plan(Mode.LAND, plan_land(self._t, self._current_ref(), self.settings), reset=False)
-            return Reply(Result.ACCEPTED)
+    def _fly_mode(self, mode: Mode, already: str) -> Reply:
+        """A mode without parameters (HOLD, LAND) from flight."""
+        refused = self._precondition(REGISTRY[mode])
+        if refused is not None:
+            return refused
+        if self._active.mode == mode:
+            return Reply(Result.ACCEPTED, already)
+        self._switch(mode)
+        return Reply(Result.ACCEPTED)
 
-        if cmd == Command.HOLD:
-            if mode in (Mode.DISARMED, Mode.ARMED):
-                return Reply(Result.DENIED, "not flying")
-            if mode == Mode.HOLD:
-                return Reply(Result.ACCEPTED, "already holding")
-            self._start_plan(Mode.HOLD, plan_hold(self._t, self._current_ref(), self.settings), reset=False)
-            return Reply(Result.ACCEPTED)
-
-        if cmd in (Command.MISSION_START, Command.SET_MISSION_CURRENT):
-            m = self._mission
-            if m is None or not m.items:
-                return Reply(Result.DENIED, "no mission")
-            if req.p1 < 0 or not math.isfinite(req.p1):
-                if cmd == Command.SET_MISSION_CURRENT:
-                    return Reply(Result.INVALID, f"no item {req.p1:g}")
-                idx = min(max(self._current_index, 0), len(m.items) - 1)
-            else:
-                idx = int(req.p1)
-            if not 0 <= idx < len(m.items):
-                return Reply(Result.INVALID, f"no item {req.p1:g} in a mission of {len(m.items)}")
-            if cmd == Command.SET_MISSION_CURRENT and mode != Mode.MISSION:
-                self._current_index = idx
-                return Reply(Result.ACCEPTED, f"current item {idx} (seq {m.items[idx].seq})")
-            if mode == Mode.DISARMED:
-                return Reply(Result.DENIED, "not armed")
-            on_ground = mode == Mode.ARMED
-            if self._x is None:
-                return Reply(Result.DENIED, "no vehicle state yet")
-            plan = plan_mission(m, idx, self._t, self._current_ref(), on_ground, self.settings, self.limits)
-            if cmd == Command.MISSION_START:
-                self._reached_index = -1
-            self._start_plan(Mode.MISSION, plan, reset=on_ground)
-            return Reply(Result.ACCEPTED, f"mission from item {idx} (seq {m.items[idx].seq})")
-
-        return Reply(Result.UNSUPPORTED, f"{cmd.name} not handled")
+    def _mission_start(self, req: CommandRequest) -> Reply:
+        """MISSION_START and SET_MISSION_CURRENT (module docstring)."""
+        progress = self._progress
+        m = progress.mission
+        setting_current = req.command == Command.SET_MISSION_CURRENT
+        if m is None or not m.items:
+            return Reply(Result.DENIED, "no mission")
+        if req.p1 < 0 or not math.isfinite(req.p1):
+            if setting_current:
+                return Reply(Result.INVALID, f"no item {req.p1:g}")
+            idx = min(max(progress.current, 0), len(m.items) - 1)
+        else:
+            idx = int(req.p1)
+        if not 0 <= idx < len(m.items):
+            return Reply(Result.INVALID, f"no item {req.p1:g} in a mission of {len(m.items)}")
+        mode = self._active.mode
+        if setting_current and mode != Mode.MISSION:
+            progress.current = idx
+            return Reply(Result.ACCEPTED, f"current item {idx} (seq {m.items[idx].seq})")
+        if mode == Mode.DISARMED:
+            return Reply(Result.DENIED, "not armed")
+        if self._ctx.x is None:
+            return Reply(Result.DENIED, "no vehicle state yet")
+        start = MissionStart(idx, on_ground=mode == Mode.ARMED, restart=not setting_current)
+        if setting_current:
+            self._active.apply(self._ctx.t, self._current_ref(), start)
+        else:
+            self._switch(Mode.MISSION, start)
+        return Reply(Result.ACCEPTED, f"mission from item {idx} (seq {m.items[idx].seq})")
 
     # ------------------------------------------------------------------
     # Missions
@@ -491,38 +462,39 @@ class Autopilot:
     def handle_mission(self, req: MissionRequest) -> Reply:
         """Replace the mission whole, or answer why not (the held mission is then untouched)."""
         with self._lock:
-            pos = self._x[0:3] if self._x is not None else np.zeros(3)
+            x = self._ctx.x
+            pos = x[POS] if x is not None else np.zeros(3)
             try:
                 m = validate(req, pos, self.capability)
             except MissionError as exc:
                 return Reply(exc.result, exc.text)
             except (TypeError, ValueError, AttributeError) as exc:
                 return Reply(Result.INVALID, f"malformed mission: {exc}")
-            flying_it = self._mode == Mode.MISSION
-            self._mission_id = m.mission_id
-            self._reached_index = -1
+            progress = self._progress
+            flying_it = self._active.mode == Mode.MISSION
+            progress.mission_id = m.mission_id
+            progress.reached = -1
             if not m.items:
-                self._mission = None
-                self._current_index = -1
+                progress.mission = None
+                progress.current = -1
                 self._event(Severity.INFO, "mission cleared")
             else:
-                self._mission = m
-                self._current_index = 0
+                progress.mission = m
+                progress.current = 0
                 self._event(Severity.INFO, f"mission {m.mission_id} accepted: {len(m.items)} items")
             if flying_it:
-                plan = plan_hold(self._t, self._current_ref(), self.settings)
-                self._start_plan(Mode.HOLD, plan, reset=False, why="mission replaced")
+                self._switch(Mode.HOLD, why="mission replaced")
             return Reply(Result.ACCEPTED, f"{len(m.items)} items")
 
     # ------------------------------------------------------------------
     # Parameters
     # ------------------------------------------------------------------
     def _settings_params(self) -> list[tuple[str, float]]:
-        s = self.settings
+        s = self._ctx.settings
         return [(p.name, float(getattr(s, p.field))) for p in param_table(FlightSettings)]
 
     def params(self) -> list[tuple[str, float]]:
-        """The controller's parameters, then the vehicle settings ``AP_*``, in table order."""
+        """The controller's parameters, then the vehicle settings, in table order."""
         return list(self.controller.params()) + self._settings_params()
 
     def handle_param(self, req: ParamRequest) -> ParamReply:
@@ -541,7 +513,7 @@ class Autopilot:
             value = float(req.value)
             try:
                 if req.name in dict(self._settings_params()):
-                    self.settings = with_param(self.settings, req.name, value)
+                    self._ctx.settings = with_param(self._ctx.settings, req.name, value)
                     now = float(dict(self._settings_params())[req.name])
                 else:
                     now = float(self.controller.set_param(req.name, value))
@@ -557,10 +529,11 @@ class Autopilot:
     def status(self, seq: int, t: float) -> StatusMsg:
         """What the autopilot is doing, for the ground (all fields finite)."""
         with self._lock:
-            if self._ref is not None and self._mode not in (Mode.DISARMED, Mode.ARMED):
+            x = self._ctx.x
+            if self._ref is not None and self._active.mode not in (Mode.DISARMED, Mode.ARMED):
                 ref = self._ref
-            elif self._x is not None:
-                ref = self._state_ref(self._x)
+            elif x is not None:
+                ref = state_reference(x)
             else:
                 ref = np.zeros(REFERENCE_SIZE)
             try:
@@ -572,7 +545,8 @@ class Autopilot:
                 da = np.zeros(3)
             if not np.all(np.isfinite(dr)):
                 dr = np.zeros(3)
+            p = self._progress
             return StatusMsg(
-                seq, t, self._mode, self.armed, self._mission_id, self._current_index, self._reached_index,
+                seq, t, self._active.mode, self.armed, p.mission_id, p.current, p.reached,
                 np.array(ref, dtype=float), da, dr, float(self._thrust), np.array(self._torque, dtype=float),
             )

@@ -34,7 +34,15 @@ from numba import njit
 from scipy.interpolate import make_interp_spline
 
 from controller.trajectory.base import Trajectory
-from controller.model.state import REFERENCE_SIZE
+from controller.model.state import (
+    REF_DERIVATIVES,
+    REF_POS,
+    REF_VEL,
+    REF_YAW,
+    REF_YAW_ACC,
+    REF_YAW_RATE,
+    REFERENCE_SIZE,
+)
 
 NCOL = 4  # north, east, down, yaw
 MAX_DERIV = 4  # snap
@@ -481,19 +489,20 @@ def brake(t0: float, ref: np.ndarray, acc_max: float, yaw_rate_max: float = 0.8)
     within ``yaw_rate_max`` and whose velocity never turns back.
     """
     ref = np.asarray(ref, dtype=float)
-    p, v = ref[0:3], ref[3:6]
-    yaw = float(ref[15])
+    p, v = ref[REF_POS], ref[REF_VEL]
+    yaw = float(ref[REF_YAW])
     start = np.zeros((4, NCOL))
-    start[:, :3] = ref[3:15].reshape(4, 3)
-    start[0, 3] = ref[16]
-    start[1, 3] = ref[17]
+    start[:, :3] = ref[REF_DERIVATIVES].reshape(4, 3)
+    start[0, 3] = ref[REF_YAW_RATE]
+    start[1, 3] = ref[REF_YAW_ACC]
     if not np.any(start):
         return PiecewisePolynomial.constant(t0, p, yaw)
     speed = float(np.linalg.norm(v))
     vhat = v / speed if speed > 1e-6 else np.zeros(3)
     acc_lim = max(acc_max, float(np.linalg.norm(start[1, :3])))
-    yr_lim = max(yaw_rate_max, abs(float(ref[16])))
-    stop_yaw = yaw + float(ref[16]) * abs(float(ref[16])) / yaw_rate_max
+    yaw_rate = float(ref[REF_YAW_RATE])
+    yr_lim = max(yaw_rate_max, abs(yaw_rate))
+    stop_yaw = yaw + yaw_rate * abs(yaw_rate) / yaw_rate_max
     frac = np.linspace(0.0, 1.0, 201)
     best = None  # (T, stop)
     for k in (1.0, 1.5, 2.0, 3.0):

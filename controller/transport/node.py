@@ -8,12 +8,13 @@ Two layers:
     rejected and logged, never reaches the control law), answers a repeated
     state from its cache without stepping the controller again (the
     simulator re-sends state ``k`` while it waits), re-initialises the pilot
-    from the state on the first message and whenever the sequence jumps (a
-    restarted controller or simulator), and calls ``pilot.step(seq, t, x,
-    on_ground)`` once per new step; :meth:`ControlLoop.prepare`, called once
-    the reply is out, hands the announced ``StateMsg.t_next`` to
-    ``pilot.prepare`` (if the pilot has one) to sample the next reference
-    while the simulator integrates.
+    and the estimator from the state on the first message and whenever the
+    sequence jumps (a restarted controller or simulator), hands the state to
+    the estimator (:mod:`controller.estimation`) and its estimate to
+    ``pilot.step(seq, t, x, on_ground)`` once per new step;
+    :meth:`ControlLoop.prepare`, called once the reply is out, hands the
+    announced ``StateMsg.t_next`` to ``pilot.prepare`` to sample the next
+    reference while the simulator integrates.
 
 :class:`ControllerNode`
     The zenoh side: subscribes to ``Keys.state``, publishes ``Keys.command``
@@ -23,10 +24,9 @@ Two layers:
     pilot's ``EventMsg`` lines, holds the liveliness token
     ``Keys.alive("controller")`` and watches the simulator's.
 
-The *pilot* is :class:`controller.autopilot.manager.Autopilot` (modes, missions,
-parameters). The node needs only ``step``, ``reset`` (or
-``controller.reset``), ``handle_command``, ``handle_mission``,
-``handle_param``, ``status`` and ``events``.
+The *pilot* is what :class:`Pilot` says: the
+:class:`~controller.autopilot.manager.Autopilot` (modes, missions,
+parameters) or :class:`~controller.autopilot.pilot.TrackPilot`.
 """
 
 from __future__ import annotations
@@ -39,17 +39,19 @@ import struct
 import sys
 import threading
 import time
-from typing import Callable
+from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
 from controller.transport import wire
-from controller.model.enums import Mode, Result
+from controller.model.enums import Result
 from controller.transport.bus import LivelinessWatch
 from controller.transport.keys import Keys
+from controller.estimation.base import Estimator
+from controller.estimation.truth import TruthEstimator
 from controller.model.enums import Severity
 
-__all__ = ["ControlLoop", "ControllerNode", "TrackPilot", "reset_pilot"]
+__all__ = ["Pilot", "ControlLoop", "ControllerNode"]
 
 log = logging.getLogger("controller.transport.node")
 
@@ -63,13 +65,34 @@ _REPLY = struct.Struct(f"<{len(_CMD_HEAD)}s{_CMD.format.lstrip('<')}")  # header
 assert len(wire.encode_state(0, 0.0, np.zeros(16), False)) == _STATE_LEN
 
 
-def reset_pilot(pilot, t: float, x: np.ndarray) -> None:
-    """Re-initialise ``pilot`` (its observers) from state ``x`` at ``t``."""
-    reset = getattr(pilot, "reset", None)
-    if reset is not None:
-        reset(t, x)
-    else:
-        pilot.controller.reset(t, x)
+@runtime_checkable
+class Pilot(Protocol):
+    """The controller process's view of its pilot (all calls on simulated time)."""
+
+    #: True when every method serialises itself (the node then adds no lock around ``step``/``prepare``).
+    thread_safe: bool
+    #: Events not drained yet; read without a lock, only to see whether there are any.
+    events: list
+
+    def reset(self, t: float, x: np.ndarray) -> None:
+        """Re-initialise the control law's observers from state ``x`` at ``t``."""
+
+    def step(self, seq: int, t: float, x: np.ndarray, on_ground: bool) -> tuple[float, np.ndarray]:
+        """The command ``(thrust N, torque_body N m)`` for the state ``x`` (a read-only view: copy to keep)."""
+
+    def prepare(self, t: float) -> None:
+        """Between steps: get ready for the step at ``t`` (sample the reference there)."""
+
+    def handle_command(self, req: wire.CommandRequest) -> wire.Reply: ...
+
+    def handle_mission(self, req: wire.MissionRequest) -> wire.Reply: ...
+
+    def handle_param(self, req: wire.ParamRequest) -> wire.ParamReply: ...
+
+    def status(self, seq: int, t: float) -> wire.StatusMsg: ...
+
+    def drain_events(self) -> list[wire.EventMsg]:
+        """The events since the last call, oldest first."""
 
 
 class ControlLoop:
@@ -77,25 +100,29 @@ class ControlLoop:
 
     Parameters
     ----------
-    pilot
+    pilot : Pilot
         ``step(seq, t, x, on_ground) -> (thrust_N, torque_body_Nm)``; see the module docstring.
     lock : threading.Lock, optional
         Held around every call into the pilot (requests come from other threads),
         except ``step`` and ``prepare`` of a pilot whose ``thread_safe`` is True (it locks itself).
         ``step`` is given ``x`` as a read-only view of the payload: a pilot copies
         what it keeps.
+    estimator : Estimator, optional
+        Turns each state into what the pilot flies on; default
+        :class:`~controller.estimation.truth.TruthEstimator`.
     """
 
-    def __init__(self, pilot, lock: threading.Lock | None = None) -> None:
+    def __init__(self, pilot: Pilot, lock: threading.Lock | None = None,
+                 estimator: Estimator | None = None) -> None:
         self.pilot = pilot
+        self.estimator = estimator if estimator is not None else TruthEstimator()
         self.lock = lock if lock is not None else threading.Lock()
         self.last_seq: int | None = None
         self.last_t = math.nan
         self.last_reply: bytes | None = None
         self.next_t = math.nan  # the simulator's announced time of the next state
-        self._prepare = getattr(pilot, "prepare", None)
         # a pilot that serialises its own calls (Autopilot) needs no second lock around step and prepare
-        self._step_lock = contextlib.nullcontext() if getattr(pilot, "thread_safe", False) else self.lock
+        self._step_lock = contextlib.nullcontext() if pilot.thread_safe else self.lock
         self.steps = 0
         self.resets = 0
         self.rejected = 0
@@ -120,10 +147,12 @@ class ControlLoop:
         pilot = self.pilot
         if self.last_seq is None or seq != self.last_seq + 1:
             with self.lock:
-                reset_pilot(pilot, t, x.copy())
+                self.estimator.reset(t, x.copy())
+                pilot.reset(t, x.copy())
             self.resets += 1
             if self.last_seq is not None:
                 log.warning("state seq %d after %d: controller re-initialised from t=%.3f s", seq, self.last_seq, t)
+        x = self.estimator.update(t, x)
         with self._step_lock:
             thrust, torque = pilot.step(seq, t, x, vals[18] != 0)
         self.next_t = vals[19]
@@ -147,9 +176,9 @@ class ControlLoop:
         step measured); the command is the same either way.
         """
         t = self.next_t
-        if self._prepare is not None and t > self.last_t:  # False for nan
+        if t > self.last_t:  # False for nan
             with self._step_lock:
-                self._prepare(t)
+                self.pilot.prepare(t)
 
     def _reject(self, payload) -> None:
         self.rejected += 1
@@ -318,8 +347,7 @@ class ControllerNode:
                     self._n = 0
                     self._next_status = now + self.status_period
                     self._publish_status()
-            events = getattr(self.pilot, "events", None)
-            if events:
+            if self.pilot.events:
                 self._publish_events()
 
     def _publish_status(self) -> None:
@@ -330,21 +358,10 @@ class ControllerNode:
         except Exception:
             log.exception("status not published")
 
-    def _take_events(self) -> list:
-        """The pilot's undrained events (``drain_events()`` if it has one)."""
-        drain = getattr(self.pilot, "drain_events", None)
-        with self.loop.lock:
-            if drain is not None:
-                return drain()
-            events = getattr(self.pilot, "events", None)
-            if not events:
-                return []
-            pending = list(events)
-            events.clear()
-            return pending
-
     def _publish_events(self) -> None:
-        for ev in self._take_events():
+        with self.loop.lock:
+            pending = self.pilot.drain_events()
+        for ev in pending:
             try:
                 self._event_pub.put(ev.encode())
             except Exception:
@@ -379,51 +396,3 @@ class ControllerNode:
                 query.reply(self.keys.request, wire.Reply(Result.FAILED, "internal error").encode())
             except Exception:
                 pass
-
-
-class TrackPilot:
-    """The smallest pilot: one controller flying one trajectory (Mode.TRACK), no commands.
-
-    ``step`` is exactly ``controller.update(t, x, trajectory.sample(t))`` (the sample
-    taken ahead by ``prepare`` when its time matches), as in
-    :func:`sitl.runtime.inprocess.fly`. Used where :class:`controller.autopilot.manager.Autopilot`
-    is not wanted (benchmarks, the lockstep's own tests).
-    """
-
-    def __init__(self, controller, trajectory) -> None:
-        self.controller = controller
-        self.trajectory = trajectory
-        self.events: list = []
-        self._next = (math.nan, None)  # (t, reference) sampled ahead by prepare()
-        self._T = 0.0
-        self._tau = np.zeros(3)
-
-    def reset(self, t: float, x: np.ndarray) -> None:
-        self.controller.reset(t, x)
-
-    def prepare(self, t: float) -> None:
-        self._next = (t, self.trajectory.sample(t))
-
-    def step(self, seq: int, t: float, x: np.ndarray, on_ground: bool):
-        nt, ref = self._next
-        T, tau = self.controller.update(t, np.array(x), ref if nt == t else self.trajectory.sample(t))
-        self._T, self._tau = T, tau
-        return T, tau
-
-    def handle_command(self, req) -> "wire.Reply":
-        return wire.Reply(Result.UNSUPPORTED, "this controller only tracks its trajectory")
-
-    def handle_mission(self, req) -> "wire.Reply":
-        return wire.Reply(Result.UNSUPPORTED, "this controller only tracks its trajectory")
-
-    def handle_param(self, req) -> "wire.ParamReply":
-        return wire.ParamReply(Result.UNSUPPORTED, (), "no parameters")
-
-    def status(self, seq: int, t: float) -> "wire.StatusMsg":
-        d = self.controller.diagnostics()
-        return wire.StatusMsg(
-            seq=int(seq or 0), t=float(t), mode=Mode.TRACK, armed=True, mission_id=0,
-            mission_current=-1, mission_reached=-1, reference=self.trajectory.sample(t),
-            dist_accel_ned=d.dist_accel_ned, dist_rot=d.dist_rot, thrust_d=float(self._T),
-            torque_d_body=np.asarray(self._tau, dtype=float),
-        )

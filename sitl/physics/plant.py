@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from controller.model.vehicle import VehicleModel
-from controller.model.state import STATE_SIZE
+from controller.model.state import OMEGA, STATE_SIZE, THRUST, VEL
 from sitl.physics.actuators import lag_response, saturate_thrust, saturate_torque
 from sitl.physics.disturbances import Disturbance, NoDisturbance, evaluate_into
 from sitl.physics.ground import Ground, lifts_off, touch_down
@@ -195,7 +195,7 @@ class Plant:
         if x0 is None:
             x = np.zeros(STATE_SIZE)
             if self.ground is None:
-                x[12] = self.model.hover_thrust
+                x[THRUST] = self.model.hover_thrust
             else:
                 x[2] = self.ground.height_ned
         else:
@@ -209,8 +209,8 @@ class Plant:
         if self.ground is not None and x[2] >= self.ground.height_ned:
             # at or below the surface: resting on it
             x[2] = self.ground.height_ned
-            x[3:6] = 0.0
-            x[9:12] = 0.0
+            x[VEL] = 0.0
+            x[OMEGA] = 0.0
             s[_S_ON_GROUND] = 1.0
         self._x[:] = x
         self._s[:] = s

@@ -46,6 +46,7 @@ from controller.autopilot.mission.capability import MissionLimits
 from controller.autopilot.mission.validate import NAV_KINDS, Mission, MissionError, check_path
 from controller.autopilot.settings import FlightSettings
 from controller.model.enums import ItemKind, Result
+from controller.model.state import REF_DERIVATIVES, REF_POS, REF_YAW, REF_YAW_DERIVATIVES
 from controller.trajectory.min_snap import MinSnap, PiecewisePolynomial, brake, climb, descent
 
 __all__ = ["ItemTiming", "FlightPlan", "is_moving", "plan_hold", "plan_takeoff", "plan_land", "plan_mission",
@@ -86,7 +87,7 @@ class FlightPlan:
 
 def is_moving(ref: np.ndarray, tol: float = 1e-9) -> bool:
     """True when any derivative of the reference (18,) is nonzero."""
-    return bool(np.any(np.abs(ref[3:15]) > tol) or abs(ref[16]) > tol or abs(ref[17]) > tol)
+    return bool(np.any(np.abs(ref[REF_DERIVATIVES]) > tol) or np.any(np.abs(ref[REF_YAW_DERIVATIVES]) > tol))
 
 
 def _peaks(traj: PiecewisePolynomial, t0: float, t1: float) -> tuple[float, float]:
@@ -102,8 +103,8 @@ def _start(t0: float, ref: np.ndarray, s: FlightSettings) -> tuple[list, float, 
     if is_moving(ref):
         b = brake(t0, ref, s.acc_max, s.yaw_rate_max)
         end = b.end_value()
-        return [b], b.duration, end[0:3].copy(), float(end[15])
-    return [], t0, ref[0:3].copy(), float(ref[15])
+        return [b], b.duration, end[REF_POS].copy(), float(end[REF_YAW])
+    return [], t0, ref[REF_POS].copy(), float(ref[REF_YAW])
 
 
 def _finish(legs, timeline, t0, t_end, lands) -> FlightPlan:
@@ -170,7 +171,7 @@ def plan_mission(
     items = mission.items[start_index:]
     if not 0 <= start_index < len(mission.items):
         raise MissionError(Result.INVALID, f"no item {start_index} in a mission of {len(mission.items)}")
-    check_path(items, np.asarray(ref[0:3], dtype=float), limits)
+    check_path(items, np.asarray(ref[REF_POS], dtype=float), limits)
     legs, t, pos, yaw = _start(t0, ref, settings)
     speed = mission.cruise_speed if mission.cruise_speed > 0 else settings.cruise_speed
     timeline: list[ItemTiming] = []
@@ -181,7 +182,7 @@ def plan_mission(
         c = climb(t, pos, target_down, settings.climb_speed, settings.acc_max, yaw)
         legs.append(c)
         t = c.duration
-        pos = c.end_value()[0:3].copy()
+        pos = c.end_value()[REF_POS].copy()
 
     group = _Group(pos, yaw)
 
@@ -195,7 +196,7 @@ def plan_mission(
             legs.append(m)
             knots = m.knot_times
             end = m.end_value()
-            pos, yaw = end[0:3].copy(), float(end[15])
+            pos, yaw = end[REF_POS].copy(), float(end[REF_YAW])
         else:
             knots = [t]
         for pi, idx, hold in group.entries:
@@ -234,7 +235,7 @@ def plan_mission(
                 c = climb(t, pos, it.pos_ned[2], settings.climb_speed, settings.acc_max, yaw)
                 legs.append(c)
                 t = c.duration
-                pos = c.end_value()[0:3].copy()
+                pos = c.end_value()[REF_POS].copy()
                 group = _Group(pos, yaw)
             timeline.append(ItemTiming(start_index + idx, it.seq, t, t))
         elif kind == ItemKind.LAND:

@@ -1,0 +1,196 @@
+"""The flight-mode interface: one class per flight behaviour, owning its reference.
+
+PX4's FlightTasks are the model (``activate(last_setpoint)``,
+``applyCommandParameters``, ``update``, ``getTrajectorySetpoint``): a
+:class:`FlightMode` starts from the reference in force, so no step reaches
+the controller when modes change; it is given its command's parameters; it is
+updated once per control period on simulated time; it gives the reference
+(a :class:`~controller.trajectory.base.Trajectory`); and it says when it is
+done and which mode comes next (:class:`Transition`). The
+:class:`~controller.autopilot.manager.Autopilot` chooses between modes,
+holds the lock, arms and disarms, and falls back when a mode cannot start.
+
+A mode talks to the vehicle only through its :class:`ModeContext`: the
+settings, the capability, the mission store, the latest state, and the event
+sink. Modes never see the transport or MAVLink.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, ClassVar
+
+import numpy as np
+
+from controller.autopilot.mission.capability import Capability
+from controller.autopilot.mission.plan import FlightPlan
+from controller.autopilot.mission.validate import Mission
+from controller.autopilot.settings import FlightSettings
+from controller.math.mrp import to_euler
+from controller.model.enums import Mode, Result, Severity
+from controller.model.state import POS, REF_POS, REF_VEL, REF_YAW, REFERENCE_SIZE, SIGMA, VEL
+from controller.trajectory.base import Trajectory
+
+__all__ = ["FlightMode", "PlannedMode", "ModeContext", "ModeError", "Transition", "MissionProgress", "state_reference"]
+
+
+class ModeError(Exception):
+    """A mode that cannot start (or take a command) now; ``result`` and ``text`` are the answer."""
+
+    def __init__(self, result: Result, text: str) -> None:
+        super().__init__(text)
+        self.result = result
+        self.text = text
+
+
+@dataclass(frozen=True)
+class Transition:
+    """What a finished mode asks for: the next mode, its parameters, why, and an event said after the switch."""
+
+    mode: Mode
+    params: Any = None
+    why: str = ""
+    then: tuple[Severity, str] | None = None
+
+
+@dataclass
+class MissionProgress:
+    """The mission the vehicle holds and how far along it is (indices into ``mission.items``)."""
+
+    mission: Mission | None = None
+    mission_id: int = 0
+    current: int = -1  # item being flown (or to resume at), -1 none
+    reached: int = -1  # last item reached, -1 none
+
+
+@dataclass
+class ModeContext:
+    """What a flight mode may read and do: settings, capability, mission, the latest state, events."""
+
+    settings: FlightSettings
+    capability: Capability
+    progress: MissionProgress
+    event: Callable[[Severity, str], None]
+    t: float = 0.0  # s, simulated time of the latest state
+    x: np.ndarray | None = None  # latest state (16,)
+    on_ground: bool = True
+    extras: dict = field(default_factory=dict)  # room for the parts a later mode needs (home, rally, fence)
+
+    @property
+    def in_air(self) -> bool:
+        return self.x is not None and not self.on_ground
+
+
+def state_reference(x: np.ndarray, moving: bool = False) -> np.ndarray:
+    """A reference at the measured position and heading; with the measured velocity if ``moving``."""
+    ref = np.zeros(REFERENCE_SIZE)
+    ref[REF_POS] = x[POS]
+    if moving:
+        ref[REF_VEL] = x[VEL]
+    ref[REF_YAW] = float(to_euler(np.ascontiguousarray(x[SIGMA]))[2])
+    return ref
+
+
+class FlightMode:
+    """One flight behaviour (module docstring). Subclasses set :attr:`mode` and :attr:`flying`.
+
+    Lifecycle: the manager builds the mode with the context, calls
+    :meth:`activate` once (it may raise :class:`ModeError`, and the previous
+    mode stays), then each control period samples :attr:`trajectory` at the
+    simulated time, runs the control law, and calls :meth:`update`, which
+    returns a :class:`Transition` when the mode is done.
+    """
+
+    mode: ClassVar[Mode]
+    flying: ClassVar[bool] = True  # the control law runs (False: an idle mode, output 0 N, 0 N m)
+    needs_armed: ClassVar[bool] = True  # refused while disarmed ("not armed")
+    needs_flying: ClassVar[bool] = False  # refused on the ground, idle ("not flying")
+    from_ground: ClassVar[bool] = False  # only from ARMED on the ground ("already flying")
+
+    def __init__(self, ctx: ModeContext) -> None:
+        self.ctx = ctx
+
+    @property
+    def name(self) -> str:
+        return self.mode.name
+
+    def activate(self, t: float, ref: np.ndarray | None, params: Any = None) -> None:
+        """Start at ``t`` from the reference in force ``ref`` (18,; None on the ground or before a state)."""
+
+    def apply(self, t: float, ref: np.ndarray | None, params: Any) -> None:
+        """New command parameters while active; by default the mode starts again from ``ref``."""
+        self.activate(t, ref, params)
+
+    @property
+    def trajectory(self) -> Trajectory | None:
+        """The reference this mode flies (None for an idle mode)."""
+        return None
+
+    def update(self, t: float, on_ground: bool) -> Transition | None:
+        """After the control step at ``t``: progress on simulated time; the next mode when done."""
+        return None
+
+    def deactivate(self) -> None:
+        """The mode is left (another was switched to)."""
+
+
+class PlannedMode(FlightMode):
+    """A mode that flies a :class:`~controller.autopilot.mission.plan.FlightPlan` and ends with it.
+
+    A plan that does not land ends at ``t_end`` (:meth:`plan_ended`); a plan
+    that lands ends at touchdown, confirmed after ``AP_TD_CONFIRM`` s on the
+    ground (:meth:`touched_down`), and the vehicle is then ARMED on the ground.
+    """
+
+    def __init__(self, ctx: ModeContext) -> None:
+        super().__init__(ctx)
+        self.plan: FlightPlan | None = None
+        self._ended = False
+        self._ground_since: float | None = None
+
+    def fly(self, plan: FlightPlan) -> None:
+        self.plan = plan
+        self._ended = False
+        self._ground_since = None
+
+    @property
+    def trajectory(self) -> Trajectory | None:
+        return self.plan.trajectory if self.plan is not None else None
+
+    def update(self, t: float, on_ground: bool) -> Transition | None:
+        plan = self.plan
+        step = self.progress(t)
+        if step is not None:
+            return step
+        if not plan.lands:
+            if not self._ended and t >= plan.t_end:
+                self._ended = True
+                return self.plan_ended(t)
+            return None
+        if t < plan.t_end or not on_ground:
+            self._ground_since = None
+            return None
+        if self._ground_since is None:
+            self._ground_since = t
+        if t - self._ground_since >= self.ctx.settings.touchdown_s - 1e-9:
+            return self.touched_down(t)
+        return None
+
+    def progress(self, t: float) -> Transition | None:
+        """Items reached along the plan (missions); None to go on."""
+        return None
+
+    def plan_ended(self, t: float) -> Transition | None:
+        """The motion of a plan that does not land has ended; by default the mode goes on holding there."""
+        return None
+
+    def touched_down(self, t: float) -> Transition | None:
+        """Touchdown confirmed: ARMED on the ground (auto-disarm counts from ``t``)."""
+        self.ctx.event(Severity.INFO, "touchdown")
+        return Transition(Mode.ARMED, t)
+
+
+def finite_or(value: float, default: float) -> float:
+    """``value`` when it is a finite number, else ``default``."""
+    return value if isinstance(value, (int, float)) and math.isfinite(value) else default

@@ -1,0 +1,87 @@
+"""MISSION (PX4's AUTO.MISSION): fly the held mission from an item, report items reached, HOLD or land at the end."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from controller.autopilot.mission.plan import plan_mission
+from controller.autopilot.mission.validate import MissionError
+from controller.autopilot.modes.base import ModeError, PlannedMode, Transition
+from controller.model.enums import Mode, Result, Severity
+
+__all__ = ["MissionMode", "MissionStart"]
+
+
+@dataclass(frozen=True)
+class MissionStart:
+    """Fly the mission from item ``index``; ``on_ground``: from rest on the ground (climbs first if needed);
+    ``restart``: the items reached so far are forgotten (MISSION_START; not for a change of current item)."""
+
+    index: int
+    on_ground: bool = False
+    restart: bool = True
+
+
+class MissionMode(PlannedMode):
+    """The mission's :class:`~controller.autopilot.mission.plan.FlightPlan` from an item (its module's rules).
+
+    Progress lives in the context's :class:`~controller.autopilot.modes.base.MissionProgress`
+    so that it outlives the mode (a paused mission resumes at its current item):
+    an item is *reached* when the plan says so (one event per MAVLink seq: a
+    waypoint and its hold, split by the adapter, give one), and the current
+    item moves on when the previous one is *done*. A mission without LAND
+    ends in HOLD; one with LAND ends at touchdown, ARMED on the ground.
+    """
+
+    mode = Mode.MISSION
+
+    def activate(self, t, ref, params: MissionStart) -> None:
+        progress = self.ctx.progress
+        if progress.mission is None or not progress.mission.items:
+            raise ModeError(Result.DENIED, "no mission")
+        try:
+            plan = plan_mission(progress.mission, params.index, t, ref, params.on_ground, self.ctx.settings,
+                                self.ctx.capability.limits)
+        except MissionError as exc:
+            raise ModeError(exc.result, exc.text) from None
+        if params.restart:
+            progress.reached = -1
+        self.fly(plan)
+        self._next_reached = 0
+        self._next_done = 0
+        if plan.timeline:
+            progress.current = plan.timeline[0].index
+
+    def progress(self, t: float) -> None:
+        tl = self.plan.timeline
+        while self._next_reached < len(tl) and tl[self._next_reached].t_reached <= t:
+            self._reach(tl[self._next_reached].index)
+            self._next_reached += 1
+        while self._next_done < len(tl) and tl[self._next_done].t_done <= t:
+            self._next_done += 1
+        if self._next_done < len(tl):
+            self.ctx.progress.current = tl[self._next_done].index
+        return None
+
+    def _reach(self, index: int) -> None:
+        progress = self.ctx.progress
+        items = progress.mission.items if progress.mission is not None else ()
+        seq = items[index].seq if 0 <= index < len(items) else index
+        prev = progress.reached
+        progress.reached = index
+        if 0 <= prev < len(items) and items[prev].seq == seq:
+            return  # two items from one MAVLink item (a waypoint and its hold): one event
+        self.ctx.event(Severity.INFO, f"reached item {seq}")
+
+    def plan_ended(self, t: float) -> Transition:
+        self.ctx.event(Severity.INFO, "mission finished")
+        return Transition(Mode.HOLD)
+
+    def touched_down(self, t: float) -> Transition:
+        self.ctx.event(Severity.INFO, "touchdown")
+        tl = self.plan.timeline
+        while self._next_reached < len(tl):
+            self._reach(tl[self._next_reached].index)
+            self._next_reached += 1
+        self.ctx.event(Severity.INFO, "mission finished")
+        return Transition(Mode.ARMED, t)

@@ -1,0 +1,72 @@
+"""The smallest pilot: one control law on one trajectory, no modes, no commands.
+
+The node (:mod:`controller.transport.node`) drives a
+:class:`~controller.transport.node.Pilot`: the
+:class:`~controller.autopilot.manager.Autopilot` (modes, missions,
+parameters), or this :class:`TrackPilot`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.model.enums import Mode, Result
+from controller.transport.wire import EventMsg, ParamReply, Reply, StatusMsg
+
+__all__ = ["TrackPilot"]
+
+
+class TrackPilot:
+    """The smallest pilot: one controller flying one trajectory (Mode.TRACK), no commands.
+
+    ``step`` is exactly ``controller.update(t, x, trajectory.sample(t))`` (the sample
+    taken ahead by ``prepare`` when its time matches), as in
+    :func:`sitl.runtime.inprocess.fly`. Used where the
+    :class:`~controller.autopilot.manager.Autopilot` is not wanted (benchmarks, the
+    lockstep's own tests).
+    """
+
+    thread_safe = False
+
+    def __init__(self, controller, trajectory) -> None:
+        self.events: list[EventMsg] = []  # never any
+        self.controller = controller
+        self.trajectory = trajectory
+        self._next = (math.nan, None)  # (t, reference) sampled ahead by prepare()
+        self._T = 0.0
+        self._tau = np.zeros(3)
+
+    def reset(self, t: float, x: np.ndarray) -> None:
+        self.controller.reset(t, x)
+
+    def prepare(self, t: float) -> None:
+        self._next = (t, self.trajectory.sample(t))
+
+    def step(self, seq: int, t: float, x: np.ndarray, on_ground: bool):
+        nt, ref = self._next
+        T, tau = self.controller.update(t, np.array(x), ref if nt == t else self.trajectory.sample(t))
+        self._T, self._tau = T, tau
+        return T, tau
+
+    def handle_command(self, req) -> Reply:
+        return Reply(Result.UNSUPPORTED, "this controller only tracks its trajectory")
+
+    def handle_mission(self, req) -> Reply:
+        return Reply(Result.UNSUPPORTED, "this controller only tracks its trajectory")
+
+    def handle_param(self, req) -> ParamReply:
+        return ParamReply(Result.UNSUPPORTED, (), "no parameters")
+
+    def drain_events(self) -> list[EventMsg]:
+        return []
+
+    def status(self, seq: int, t: float) -> StatusMsg:
+        d = self.controller.diagnostics()
+        return StatusMsg(
+            seq=int(seq or 0), t=float(t), mode=Mode.TRACK, armed=True, mission_id=0,
+            mission_current=-1, mission_reached=-1, reference=self.trajectory.sample(t),
+            dist_accel_ned=d.dist_accel_ned, dist_rot=d.dist_rot, thrust_d=float(self._T),
+            torque_d_body=np.asarray(self._tau, dtype=float),
+        )

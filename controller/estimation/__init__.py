@@ -1,0 +1,1 @@
+"""State estimation between the plant's measurements and the control law."""

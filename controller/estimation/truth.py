@@ -1,0 +1,19 @@
+"""The estimator that is no estimator: the simulator's true state, passed through."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["TruthEstimator"]
+
+
+class TruthEstimator:
+    """``update(t, x)`` returns ``x`` itself (no copy: the autopilot copies what it keeps)."""
+
+    name = "truth"
+
+    def reset(self, t: float, x: np.ndarray) -> None:
+        pass
+
+    def update(self, t: float, x: np.ndarray) -> np.ndarray:
+        return x
