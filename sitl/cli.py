@@ -18,6 +18,8 @@ import argparse
 import errno
 import sys
 
+__all__ = ["main", "build_parser", "user_error_text"]
+
 PROG = "vtol-sitl"
 EXIT_USER_ERROR = 2
 

@@ -7,6 +7,8 @@ import math
 import numpy as np
 from numba import njit
 
+__all__ = ["cross", "dot", "mv", "mtv", "mtm", "all_finite"]
+
 
 @njit(cache=True)
 def cross(a, b):

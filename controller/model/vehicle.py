@@ -10,6 +10,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+__all__ = ["VehicleModel"]
+
 
 @dataclass(frozen=True)
 class VehicleModel:

@@ -16,6 +16,8 @@ import numpy as np
 
 from controller.model.state import REF_POS, REF_YAW, REFERENCE_SIZE
 
+__all__ = ["Trajectory", "Hover"]
+
 
 class Trajectory(abc.ABC):
     """Position and derivatives to 4th order, yaw optional (zero when unused)."""

@@ -44,6 +44,8 @@ from controller.model.state import (
     REFERENCE_SIZE,
 )
 
+__all__ = ["PiecewisePolynomial", "MinSnap", "allocate_times", "unwrap_yaw", "climb", "descent", "brake"]
+
 NCOL = 4  # north, east, down, yaw
 MAX_DERIV = 4  # snap
 KNOT_FRACTION = 0.15  # where the extra knot of a snap-clamped end segment sits

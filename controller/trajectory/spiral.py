@@ -11,6 +11,8 @@ from numba import njit
 from controller.trajectory.base import Trajectory
 from controller.model.state import REFERENCE_SIZE
 
+__all__ = ["SpiralShape", "Spiral"]
+
 
 @dataclass(frozen=True)
 class SpiralShape:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import os
 
+__all__ = ["add_cpu_argument", "pin"]
+
 
 def add_cpu_argument(parser) -> None:
     parser.add_argument("--cpu", type=int, default=None, metavar="N",

@@ -23,6 +23,29 @@ import numpy as np
 
 from controller.model.enums import Command, ItemKind, Mode, Result, Severity, SimState
 
+__all__ = [
+    "WireError",
+    "StateMsg",
+    "CommandMsg",
+    "StatusMsg",
+    "SimStatusMsg",
+    "EventMsg",
+    "CommandRequest",
+    "MissionItem",
+    "MissionRequest",
+    "ParamOp",
+    "ParamRequest",
+    "ParamReply",
+    "Reply",
+    "decode",
+    "encode_state",
+    "VERSION",
+    "MAGIC",
+    "MAX_MISSION_ITEMS",
+    "STATE_BODY",
+    "COMMAND_BODY",
+]
+
 VERSION = 2  # 2: StateMsg.t_next
 MAGIC = b"VT"
 _HEADER = struct.Struct("<2sBB")

@@ -81,16 +81,13 @@ class ItemSpec:
     """One item kind: its frames, its four parameters (None: ignored), and how its position may be given."""
 
     kind: ItemKind
-    frames: frozenset[Frame]
+    frames: frozenset[Frame]  # the frames it may be sent in
     params: tuple[ParamRange | None, ParamRange | None, ParamRange | None, ParamRange | None]
+    positional: bool = True  # it has a position the vehicle flies to (else its x, y, z are not read)
     here_ok: bool = False  # NaN latitude and longitude: where the vehicle is (the previous item)
     altitude_needed: bool = True  # NaN altitude refused (LAND goes to the ground anyway)
     wire_param: int | None = None  # which parameter (1-4) travels as MissionItem.param
     doc: str = ""
-
-    @property
-    def positional(self) -> bool:
-        return bool(self.frames & POSITION_FRAMES)
 
     def bad_param(self, values) -> int:
         """The number (1-4) of the first parameter out of range, 0 when all are fine."""
@@ -152,7 +149,7 @@ def _table(limits: MissionLimits) -> Mapping[ItemKind, ItemSpec]:
                  (ParamRange("speed type", "", 0.0, 1.0, integer=True),
                   ParamRange("speed", "m/s", 0.0, limits.max_speed, extra=(-1.0, -2.0), lo_open=True),
                   None, None),
-                 wire_param=2, doc="cruise speed of the legs after it (-1: no change, -2: the default)"),
+                 positional=False, wire_param=2, doc="cruise speed of the legs after it (-1: no change, -2: the default)"),
     )
     return MappingProxyType({s.kind: s for s in specs})
 
