@@ -17,12 +17,13 @@ from typing import Any
 __all__ = ["gain", "ParamSpec", "param_table", "with_param"]
 
 
-def gain(default: float, name: str, lo: float, hi: float, unit: str = "", doc: str = "") -> Any:
-    """A gain field: default value, ground-station name, bounds (inclusive) and unit."""
+def gain(default: float, name: str, lo: float, hi: float, unit: str = "", doc: str = "",
+         integer: bool = False) -> Any:
+    """A parameter field: default value, ground-station name, bounds (inclusive), unit; ``integer`` for a choice."""
     if len(name) > 16:
         raise ValueError(f"parameter name {name!r} is longer than 16 characters")
     return dataclasses.field(
-        default=default, metadata={"param": name, "lo": lo, "hi": hi, "unit": unit, "doc": doc}
+        default=default, metadata={"param": name, "lo": lo, "hi": hi, "unit": unit, "doc": doc, "integer": integer}
     )
 
 
@@ -34,6 +35,7 @@ class ParamSpec:
     hi: float
     unit: str
     doc: str
+    integer: bool = False  # a whole number (an option), still sent as REAL32
 
 
 def param_table(gains_type) -> tuple[ParamSpec, ...]:
@@ -42,7 +44,8 @@ def param_table(gains_type) -> tuple[ParamSpec, ...]:
     for f in dataclasses.fields(gains_type):
         md = f.metadata
         if "param" in md:
-            out.append(ParamSpec(md["param"], f.name, md["lo"], md["hi"], md["unit"], md["doc"]))
+            out.append(ParamSpec(md["param"], f.name, md["lo"], md["hi"], md["unit"], md["doc"],
+                                 md.get("integer", False)))
     return tuple(out)
 
 
@@ -58,5 +61,7 @@ def with_param(gains, name: str, value: float):
                 raise ValueError(f"{name}: {value} is not finite")
             if not spec.lo <= value <= spec.hi:
                 raise ValueError(f"{name}: {value} outside [{spec.lo}, {spec.hi}] {spec.unit}".rstrip())
+            if spec.integer and value != int(value):
+                raise ValueError(f"{name}: {value} is not a whole number")
             return dataclasses.replace(gains, **{spec.field: float(value)})
     raise KeyError(name)

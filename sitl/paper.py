@@ -66,7 +66,7 @@ def _attitude_series(x, sigma_d, omega_d, sig_err, om_err, euler, euler_d):
     for k in range(x.shape[0]):
         s = x[k, 6:9].copy()
         sd = sigma_d[k].copy()
-        se = mrp.shadow(mrp.compose(s, -sd))
+        se = mrp.error(s, sd)
         sig_err[k] = se
         om_err[k] = x[k, 9:12] - mrp.dcm(se) @ omega_d[k].copy()
         euler[k] = mrp.to_euler(s)

@@ -10,54 +10,13 @@ import pytest
 
 from controller.autopilot.manager import Autopilot
 from controller.trajectory.spiral import Spiral
-from controller.model.vehicle import VehicleModel
 from controller.laws.wang_su import WangSu
 from controller.model.enums import Command, ItemKind, Mode, Result, Severity
 from controller.transport.wire import CommandRequest, MissionItem, MissionRequest, ParamOp, ParamRequest, StatusMsg
-from sitl.physics.ground import Ground
 from sitl.runtime.inprocess import fly
 from sitl.physics.plant import Plant
 
-DT = 0.002
-TRUE = VehicleModel()
-NOMINAL = TRUE.scaled(0.9)
-
-
-class Sim:
-    """Plant + autopilot in one loop, as the lockstep runs them (state k -> command k -> integrate)."""
-
-    def __init__(self, ground=Ground(), x0=None, **kw):
-        self.plant = Plant(TRUE, ground=ground, x0=x0)
-        self.ap = Autopilot(WangSu(NOMINAL, dt=DT), NOMINAL, **kw)
-        self.seq = 0
-        self.errors = []  # position - reference while flying
-        self.texts = []
-
-    def run(self, seconds, until=None):
-        for _ in range(int(round(seconds / DT))):
-            p = self.plant
-            T, tq = self.ap.step(self.seq, p.t, p.x, p.on_ground)
-            flying = self.ap.mode in (Mode.TAKEOFF, Mode.MISSION, Mode.HOLD, Mode.LAND)
-            ref = self.ap.reference
-            if flying and not p.on_ground and ref is not None:
-                self.errors.append(p.x[0:3] - ref[0:3])
-            self.seq += 1
-            p.step(T, tq, 2)
-            self.texts += [e.text for e in self.ap.drain_events()]
-            if until is not None and until(self):
-                return True
-        return False
-
-    def cmd(self, command, **kw):
-        return self.ap.handle_command(CommandRequest(command, **kw))
-
-
-def reached(texts):
-    return [int(t.split()[-1]) for t in texts if t.startswith("reached item ")]
-
-
-def modes(texts):
-    return [t.split()[1].rstrip(":") for t in texts if t.startswith("mode ")]
+from autopilot_sim import DT, NOMINAL, TRUE, Sim, modes, reached
 
 
 MISSION = (
@@ -72,7 +31,7 @@ MISSION = (
 def test_arm_takeoff_fly_a_mission_land_touchdown_disarm():
     sim = Sim()
     ap = sim.ap
-    assert ap.handle_param(ParamRequest(ParamOp.SET, "AP_DISARM_S", 0.0)).result == Result.ACCEPTED
+    assert ap.handle_param(ParamRequest(ParamOp.SET, "COM_DISARM_LAND", 0.0)).result == Result.ACCEPTED
     sim.run(0.2)
     assert ap.mode == Mode.DISARMED
     assert sim.cmd(Command.TAKEOFF, p1=5.0).result == Result.DENIED  # not armed
@@ -106,7 +65,7 @@ def test_arm_takeoff_fly_a_mission_land_touchdown_disarm():
     assert StatusMsg.decode(st.encode()).mode == Mode.ARMED
 
     sim.run(5.0)
-    assert ap.mode == Mode.ARMED  # AP_DISARM_S = 0: no auto-disarm
+    assert ap.mode == Mode.ARMED  # COM_DISARM_LAND = 0: no auto-disarm
     assert sim.cmd(Command.DISARM).result == Result.ACCEPTED
     sim.run(0.1)
     assert ap.mode == Mode.DISARMED and "disarmed" in sim.texts
@@ -275,14 +234,14 @@ def test_parameters_list_get_set():
     sim = Sim()
     ap = sim.ap
     names = [n for n, _ in ap.handle_param(ParamRequest(ParamOp.LIST)).params]
-    assert "WS_K1" in names and "AP_CRUISE" in names and "AP_TKO_ALT" in names
+    assert "WS_K1" in names and "MPC_XY_CRUISE" in names and "MIS_TAKEOFF_ALT" in names
     assert all(len(n) <= 16 for n in names) and len(set(names)) == len(names)
-    r = ap.handle_param(ParamRequest(ParamOp.SET, "AP_CRUISE", 3.5))
-    assert r.result == Result.ACCEPTED and r.params == (("AP_CRUISE", 3.5),)
+    r = ap.handle_param(ParamRequest(ParamOp.SET, "MPC_XY_CRUISE", 3.5))
+    assert r.result == Result.ACCEPTED and r.params == (("MPC_XY_CRUISE", 3.5),)
     assert ap.settings.cruise_speed == 3.5
-    assert ap.handle_param(ParamRequest(ParamOp.GET, "AP_CRUISE")).params == (("AP_CRUISE", 3.5),)
-    assert ap.handle_param(ParamRequest(ParamOp.SET, "AP_CRUISE", 99.0)).result == Result.INVALID
-    assert ap.handle_param(ParamRequest(ParamOp.SET, "AP_CRUISE", math.nan)).result == Result.INVALID
+    assert ap.handle_param(ParamRequest(ParamOp.GET, "MPC_XY_CRUISE")).params == (("MPC_XY_CRUISE", 3.5),)
+    assert ap.handle_param(ParamRequest(ParamOp.SET, "MPC_XY_CRUISE", 99.0)).result == Result.INVALID
+    assert ap.handle_param(ParamRequest(ParamOp.SET, "MPC_XY_CRUISE", math.nan)).result == Result.INVALID
     assert ap.settings.cruise_speed == 3.5
     assert ap.handle_param(ParamRequest(ParamOp.GET, "NOPE")).result == Result.UNKNOWN
     assert ap.handle_param(ParamRequest(ParamOp.SET, "NOPE", 1.0)).result == Result.UNKNOWN
@@ -294,7 +253,7 @@ def test_parameters_list_get_set():
 
 def test_takeoff_altitude_parameter_is_the_default():
     sim = Sim()
-    sim.ap.handle_param(ParamRequest(ParamOp.SET, "AP_TKO_ALT", 2.0))
+    sim.ap.handle_param(ParamRequest(ParamOp.SET, "MIS_TAKEOFF_ALT", 2.0))
     sim.run(0.1)
     sim.cmd(Command.ARM)
     assert sim.cmd(Command.TAKEOFF, p1=0.0).result == Result.ACCEPTED

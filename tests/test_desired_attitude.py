@@ -8,6 +8,7 @@ from controller.laws.desired_attitude import (
     GAMMA_MIN_RATIO,
     T_MIN,
     desired_attitude,
+    desired_attitude_heading,
     desired_sigma,
     gamma_matrix,
 )
@@ -162,3 +163,67 @@ def test_matrix_free_products_equal_the_mrp_matrices(i):
     np.testing.assert_allclose(g_inv_mul(s, v), mrp.kinematics_matrix_inv(s) @ v, atol=1e-14)
     np.testing.assert_allclose(g_dot_mul(s, sd, v), mrp.kinematics_matrix_dot(s, sd) @ v, atol=1e-15)
     np.testing.assert_allclose(dcm_mul(s, v), mrp.dcm(s) @ v, atol=1e-15)
+
+
+# ---- a reference heading: the tilt-torsion generalisation ------------------------------------
+def _psi(t):
+    """A heading sweeping through +-180 deg (rad), with its rates."""
+    return 2.5 + 1.1 * t + 0.4 * np.sin(0.9 * t), 1.1 + 0.36 * np.cos(0.9 * t), -0.324 * np.sin(0.9 * t)
+
+
+def _heading(t, tilt=1.0):
+    return desired_attitude_heading(_delta(t, tilt), _delta_dot(t, tilt), _delta_ddot(t, tilt), *_psi(t))
+
+
+@pytest.mark.parametrize("t", TIMES)
+def test_heading_keeps_the_thrust_vector_and_heads_where_told(t):
+    T, s, _, _ = _heading(t)
+    np.testing.assert_allclose(mrp.body_to_earth(s) @ E3 * T, _delta(t), atol=1e-12)
+    level = desired_attitude_heading(np.array([0.0, 0.0, 39.24]), np.zeros(3), np.zeros(3), *_psi(t))[1]
+    yaw = mrp.to_euler(level)[2]
+    assert abs(np.remainder(yaw - _psi(t)[0] + np.pi, 2 * np.pi) - np.pi) < 1e-12  # exact in level flight
+
+
+@pytest.mark.parametrize("t", TIMES)
+def test_heading_rates_match_finite_differences(t):
+    h = 1e-5
+    _, s, w, wd = _heading(t)
+    sp, sm = _heading(t + h)[1], _heading(t - h)[1]
+    W = -((mrp.dcm(sp) - mrp.dcm(sm)) / (2 * h)) @ mrp.dcm(s).T  # dC/dt C^T = -[w x]: the wrap cannot fool it
+    np.testing.assert_allclose(w, [W[2, 1], W[0, 2], W[1, 0]], atol=1e-7)
+    wp, wm = _heading(t + 10 * h)[2], _heading(t - 10 * h)[2]
+    np.testing.assert_allclose(wd, (wp - wm) / (20 * h), atol=1e-6)
+    assert abs(w[2]) > 0.5 and np.max(np.abs(wd)) > 0.05
+
+
+def test_heading_zero_is_theorem_1_bit_for_bit():
+    for t in TIMES:
+        a = desired_attitude(_delta(t), _delta_dot(t), _delta_ddot(t))
+        b = desired_attitude_heading(_delta(t), _delta_dot(t), _delta_ddot(t), 0.0, 0.0, 0.0)
+        assert a[0] == b[0] and all(np.array_equal(u, v) for u, v in zip(a[1:], b[1:]))
+
+
+def test_heading_through_180_deg_is_the_same_attitude_on_both_sides():
+    d = _delta(1.0, tilt=0.3)
+    zero = np.zeros(3)
+    a = desired_attitude_heading(d, zero, zero, np.pi - 1e-9, 0.0, 0.0)[1]
+    b = desired_attitude_heading(d, zero, zero, -np.pi + 1e-9, 0.0, 0.0)[1]
+    c = desired_attitude_heading(d, zero, zero, np.pi + 1e-9 + 4 * np.pi, 0.0, 0.0)[1]  # unwrapped reference yaw
+    np.testing.assert_allclose(mrp.dcm(a), mrp.dcm(b), atol=1e-8)
+    np.testing.assert_allclose(mrp.dcm(a), mrp.dcm(c), atol=1e-8)
+    assert max(np.linalg.norm(a), np.linalg.norm(b), np.linalg.norm(c)) <= 1.0 + 1e-12
+
+
+@pytest.mark.parametrize("tilt_deg", [5.0, 14.3, 30.0])
+def test_euler_yaw_differs_from_the_torsion_by_at_most_the_second_order_bound(tilt_deg):
+    th = np.radians(tilt_deg)
+    worst = 0.0
+    for az in np.linspace(0.0, 2 * np.pi, 73):
+        d = 39.24 * np.array([np.sin(th) * np.cos(az), np.sin(th) * np.sin(az), np.cos(th)])
+        for psi in np.linspace(-3.0, 3.0, 13):
+            s = desired_attitude_heading(d, np.zeros(3), np.zeros(3), psi, 0.0, 0.0)[1]
+            err = np.remainder(mrp.to_euler(s)[2] - psi + np.pi, 2 * np.pi) - np.pi
+            worst = max(worst, abs(err))
+    bound = np.arctan((1 - np.cos(th)) / (2 * np.sqrt(np.cos(th))))  # max_b |atan(cos(th) tan b) - b|
+    assert worst <= bound + 1e-9
+    assert worst > 0.99 * bound  # the bound is tight: a real second-order effect

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from controller.autopilot.mission.plan import plan_hold, plan_land, plan_mission, plan_takeoff
+from controller.autopilot.flightplan import plan_hold, plan_land, plan_takeoff
+from controller.autopilot.mission.plan import plan_mission
 from controller.autopilot.mission.validate import MissionError, validate
 from controller.autopilot.settings import FlightSettings
 from controller.trajectory.min_snap import MinSnap
@@ -54,7 +55,10 @@ def test_spiral_plan_from_the_ground():
     speed = items[1].param
     print(f"spiral: {p.t_end - p.t_start:.1f} s, peak {p.peak_speed:.3f} m/s (cruise {speed:.3f}),"
           f" peak acc {p.peak_acc:.2f} m/s^2")
-    assert p.peak_speed <= speed * 1.01 and p.peak_acc <= FlightSettings().acc_max * 1.01
+    s = FlightSettings()
+    assert p.peak_speed <= max(speed, s.climb_speed, s.land_speed) * 1.01 and p.peak_acc <= s.acc_max * 1.01
+    legs = p.trajectory.sample_many(np.linspace(p.timeline[0].t_reached, p.t_end, 2000))
+    assert np.linalg.norm(legs[:, 3:6], axis=1).max() <= speed * 1.01  # the spiral itself at its cruise speed
     # the landing descends below the last waypoint at the land speed
     last = items[-2].pos_ned
     r = p.trajectory.sample(p.t_end + 30.0)

@@ -181,3 +181,18 @@ def test_euler_round_trip(rpy):
     Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
     R = Rz @ Ry @ Rx  # ZYX, body-to-NED
     np.testing.assert_allclose(mrp.to_euler(mrp.from_dcm(R)), rpy, atol=1e-12)
+
+
+def test_error_is_the_relative_attitude_for_every_pair_even_a_full_turn_apart():
+    s, sd = np.array([0.0, 0.0, -1.0]), np.array([0.0, 0.0, 1.0])  # yaw -180 and +180 deg: one attitude
+    assert np.all(np.isnan(mrp.compose(s, -sd))) or not np.all(np.isfinite(mrp.compose(s, -sd)))
+    np.testing.assert_allclose(mrp.error(s, sd), 0.0, atol=1e-15)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        a = mrp.shadow(rng.normal(size=3))
+        b = mrp.shadow(rng.normal(size=3))
+        if rng.random() < 0.3:  # near the singular pairs
+            b = -a / np.dot(a, a) * (1 + 1e-6 * rng.normal())
+        e = mrp.error(a, b)
+        assert np.linalg.norm(e) <= 1.0 + 1e-12
+        np.testing.assert_allclose(mrp.dcm(e), mrp.dcm(a) @ mrp.dcm(b).T, atol=1e-9)

@@ -55,7 +55,7 @@ from typing import Any, Callable
 import numpy as np
 
 from controller.autopilot.mission.capability import CAPABILITY, Capability
-from controller.autopilot.mission.plan import FlightPlan
+from controller.autopilot.flightplan import FlightPlan
 from controller.autopilot.mission.validate import Mission, MissionError, validate
 from controller.autopilot.modes import REGISTRY
 from controller.autopilot.modes.base import (
@@ -67,7 +67,9 @@ from controller.autopilot.modes.base import (
     Transition,
     state_reference,
 )
+from controller.autopilot.modes.hold import Reposition
 from controller.autopilot.modes.mission import MissionStart
+from controller.autopilot.modes.orbit import OrbitRequest
 from controller.autopilot.settings import FlightSettings
 from controller.laws.base import Controller
 from controller.math.vec3 import all_finite as _all_finite
@@ -79,10 +81,12 @@ from controller.trajectory.base import Trajectory
 from controller.transport.wire import (
     CommandRequest,
     EventMsg,
+    ManualControlMsg,
     MissionRequest,
     ParamOp,
     ParamReply,
     ParamRequest,
+    RallyRequest,
     Reply,
     StatusMsg,
 )
@@ -152,6 +156,10 @@ class Autopilot:
             Command.HOLD: lambda req: self._fly_mode(Mode.HOLD, "already holding"),
             Command.MISSION_START: self._mission_start,
             Command.SET_MISSION_CURRENT: self._mission_start,
+            Command.RETURN: lambda req: self._fly_mode(Mode.RTL, "already returning"),
+            Command.REPOSITION: self._reposition,
+            Command.ORBIT: self._orbit,
+            Command.SET_MODE: self._set_mode,
         }
 
     # ------------------------------------------------------------------
@@ -426,6 +434,44 @@ class Autopilot:
         self._switch(mode)
         return Reply(Result.ACCEPTED)
 
+    def _reposition(self, req: CommandRequest) -> Reply:
+        """DO_REPOSITION (PX4): go to a point and hold there; all of north, east, down NaN: pause (hold here)."""
+        refused = self._precondition(REGISTRY[Mode.HOLD])
+        if refused is not None:
+            return refused
+        change_mode = math.isfinite(req.p6) and int(req.p6) & 1
+        if self._active.mode != Mode.HOLD and not change_mode:
+            return Reply(Result.DENIED, "not in hold: set the change-mode flag to go there")
+        target = (req.p3, req.p4, req.p5)
+        if all(math.isnan(v) for v in target):
+            self._switch(Mode.HOLD)
+            return Reply(Result.ACCEPTED, "holding here")
+        self._switch(Mode.HOLD, Reposition(target, req.p1 if req.p1 > 0 else math.nan, req.p2))
+        return Reply(Result.ACCEPTED, "going there")
+
+    def _orbit(self, req: CommandRequest) -> Reply:
+        """DO_ORBIT: a new circle, or a change of the one being flown (from the reference in force)."""
+        refused = self._precondition(REGISTRY[Mode.ORBIT])
+        if refused is not None:
+            return refused
+        orbit = OrbitRequest(req.p1, req.p2, req.p3, (req.p4, req.p5), req.p6)
+        if self._active.mode == Mode.ORBIT:
+            self._active.apply(self._ctx.t, self._current_ref(), orbit)
+        else:
+            self._switch(Mode.ORBIT, orbit)
+        a = self._active
+        return Reply(Result.ACCEPTED, f"orbit of {abs(a.radius):g} m at {a.speed:g} m/s")
+
+    def _set_mode(self, req: CommandRequest) -> Reply:
+        """A mode without a command of its own (POSITION, ALTITUDE), by its number."""
+        try:
+            mode = Mode(int(req.p1)) if math.isfinite(req.p1) else None
+        except ValueError:
+            mode = None
+        if mode not in (Mode.POSITION, Mode.ALTITUDE):
+            return Reply(Result.UNSUPPORTED, f"mode {req.p1:g} cannot be set this way")
+        return self._fly_mode(mode, f"already in {mode.name}")
+
     def _mission_start(self, req: CommandRequest) -> Reply:
         """MISSION_START and SET_MISSION_CURRENT (module docstring)."""
         progress = self._progress
@@ -487,6 +533,33 @@ class Autopilot:
             return Reply(Result.ACCEPTED, f"{len(m.items)} items")
 
     # ------------------------------------------------------------------
+    # Rally points, sticks
+    # ------------------------------------------------------------------
+    def handle_rally(self, req: RallyRequest) -> Reply:
+        """Replace the rally points whole (RTL returns to the closest of them and home), or say why not."""
+        with self._lock:
+            lim = self.capability.limits
+            for i, (n, e, d) in enumerate(req.points):
+                if not all(math.isfinite(v) for v in (n, e, d)):
+                    return Reply(Result.INVALID, f"rally point {i + 1}: not finite")
+                if math.hypot(n, e) > lim.max_range_m:
+                    return Reply(Result.INVALID, f"rally point {i + 1}: {math.hypot(n, e):.0f} m from home, "
+                                 f"at most {lim.max_range_m:.0f} m")
+                if -d > lim.max_altitude_m:
+                    return Reply(Result.INVALID, f"rally point {i + 1}: {-d:.0f} m above home, at most "
+                                 f"{lim.max_altitude_m:.0f} m")
+            self._ctx.rally = tuple(tuple(float(v) for v in p) for p in req.points)
+            self._event(Severity.INFO, f"{len(req.points)} rally points" if req.points else "rally points cleared")
+            return Reply(Result.ACCEPTED, f"{len(req.points)} rally points")
+
+    def handle_setpoint(self, msg) -> None:
+        """A stream sample from the ground: the sticks (ManualControlMsg), kept with the simulated time it came."""
+        with self._lock:
+            if isinstance(msg, ManualControlMsg):
+                self._ctx.manual = msg
+                self._ctx.manual_t = self._ctx.t
+
+    # ------------------------------------------------------------------
     # Parameters
     # ------------------------------------------------------------------
     def _settings_params(self) -> list[tuple[str, float]]:
@@ -546,7 +619,10 @@ class Autopilot:
             if not np.all(np.isfinite(dr)):
                 dr = np.zeros(3)
             p = self._progress
+            a = self._active
+            target = np.array(a.target_ned if a.target_ned is not None else (0.0, 0.0, 0.0), dtype=float)
             return StatusMsg(
-                seq, t, self._active.mode, self.armed, p.mission_id, p.current, p.reached,
+                seq, t, a.mode, self.armed, p.mission_id, p.current, p.reached,
                 np.array(ref, dtype=float), da, dr, float(self._thrust), np.array(self._torque, dtype=float),
+                target, float(a.orbit_radius),
             )

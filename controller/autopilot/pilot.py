@@ -59,6 +59,12 @@ class TrackPilot:
     def handle_param(self, req) -> ParamReply:
         return ParamReply(Result.UNSUPPORTED, (), "no parameters")
 
+    def handle_rally(self, req) -> Reply:
+        return Reply(Result.UNSUPPORTED, "this controller only tracks its trajectory")
+
+    def handle_setpoint(self, msg) -> None:
+        pass  # no modes to steer
+
     def drain_events(self) -> list[EventMsg]:
         return []
 

@@ -1,23 +1,85 @@
-"""The vehicle's flight settings: the ``AP_*`` parameters a ground station sees (all REAL32 over MAVLink)."""
+"""The vehicle's flight settings, with PX4's parameter names, units and defaults (all REAL32 over MAVLink).
+
+The vehicle follows PX4 v1.14 (the release it reports): where PX4 has the
+same setting, the parameter has PX4's name, unit, default and meaning, so a
+ground station or a MAVSDK script written for PX4 sets it the same way
+(``set_takeoff_altitude`` writes ``MIS_TAKEOFF_ALT``, ``set_maximum_speed``
+``MPC_XY_CRUISE``, ``set_return_to_launch_altitude`` ``RTL_RETURN_ALT``).
+One name per setting. Departures, one line each, are said at the field.
+"""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from controller.params import gain
 
-__all__ = ["FlightSettings"]
+__all__ = ["FlightSettings", "YawMode", "LossAction"]
+
+
+class YawMode:
+    """``MPC_YAW_MODE``: where the vehicle faces in autonomous flight when an item gives no heading."""
+
+    TOWARDS_WAYPOINT = 0  # along the path (a smooth path: towards the waypoint ahead)
+    TOWARDS_HOME = 1
+    AWAY_FROM_HOME = 2
+    ALONG_TRAJECTORY = 3
+
+
+class LossAction:
+    """PX4's failsafe actions (``NAV_RCL_ACT`` and the other ``*_ACT`` parameters)."""
+
+    NONE = 0
+    HOLD = 1
+    RETURN = 2
+    LAND = 3
 
 
 @dataclass(frozen=True)
 class FlightSettings:
-    """Vehicle settings the ground station sees as parameters (all REAL32 over MAVLink)."""
+    """Vehicle settings the ground station sees as parameters (module docstring)."""
 
-    takeoff_alt: float = gain(5.0, "AP_TKO_ALT", 0.5, 300.0, "m", "takeoff altitude when none is given")  # m
-    cruise_speed: float = gain(2.0, "AP_CRUISE", 0.1, 15.0, "m/s", "mission speed until CHANGE_SPEED")  # m/s
-    climb_speed: float = gain(1.0, "AP_CLIMB", 0.1, 5.0, "m/s", "peak vertical speed of a takeoff")  # m/s
-    land_speed: float = gain(0.6, "AP_LAND_SPD", 0.2, 1.5, "m/s", "descent speed when landing")  # m/s
-    acc_max: float = gain(2.5, "AP_ACC_MAX", 0.2, 6.0, "m/s^2", "peak planned acceleration")  # m/s^2
-    yaw_rate_max: float = gain(0.8, "AP_YAW_RATE", 0.1, 3.0, "rad/s", "peak planned yaw rate")  # rad/s
-    touchdown_s: float = gain(0.3, "AP_TD_CONFIRM", 0.02, 5.0, "s", "on the ground this long: touchdown")  # s
-    disarm_delay: float = gain(2.0, "AP_DISARM_S", 0.0, 600.0, "s", "disarm after touchdown, 0 never")  # s
+    # ---- takeoff, landing ------------------------------------------------------------------
+    takeoff_alt: float = gain(2.5, "MIS_TAKEOFF_ALT", 0.5, 300.0, "m", "takeoff altitude above home when none is given")
+    climb_speed: float = gain(1.5, "MPC_TKO_SPEED", 0.5, 5.0, "m/s", "peak vertical speed of a takeoff")
+    land_speed: float = gain(0.7, "MPC_LAND_SPEED", 0.2, 2.0, "m/s", "descent speed when landing")
+    # PX4's land detector trigger time: on the ground this long is a touchdown
+    touchdown_s: float = gain(1.0, "LNDMC_TRIG_TIME", 0.1, 5.0, "s", "on the ground this long: touchdown")
+    disarm_delay: float = gain(2.0, "COM_DISARM_LAND", -1.0, 600.0, "s", "disarm after a landing; <= 0 never")
+    # ---- autonomous flight -----------------------------------------------------------------
+    cruise_speed: float = gain(5.0, "MPC_XY_CRUISE", 0.5, 15.0, "m/s", "horizontal speed of missions, go-to, return")
+    max_speed: float = gain(12.0, "MPC_XY_VEL_MAX", 0.5, 15.0, "m/s", "no planned horizontal speed exceeds this")
+    # departure: one bound for the whole planned acceleration (PX4 also has MPC_ACC_UP_MAX / _DOWN_MAX)
+    acc_max: float = gain(3.0, "MPC_ACC_HOR", 0.5, 6.0, "m/s^2", "peak planned acceleration")
+    auto_up: float = gain(3.0, "MPC_Z_V_AUTO_UP", 0.5, 8.0, "m/s", "climb speed of autonomous vertical legs (return)")
+    auto_down: float = gain(1.5, "MPC_Z_V_AUTO_DN", 0.5, 4.0, "m/s", "descent speed of autonomous vertical legs")
+    yaw_rate_max_deg: float = gain(45.0, "MPC_YAWRAUTO_MAX", 5.0, 180.0, "deg/s", "peak planned yaw rate")
+    yaw_mode: float = gain(0.0, "MPC_YAW_MODE", 0.0, 3.0, "",
+                           "heading without an item yaw: 0 along the path, 1 towards home, 2 away from home, "
+                           "3 along the trajectory", integer=True)
+    # ---- return ---------------------------------------------------------------------------
+    rtl_return_alt: float = gain(60.0, "RTL_RETURN_ALT", 0.0, 300.0, "m", "return at least this high above home")
+    rtl_descend_alt: float = gain(30.0, "RTL_DESCEND_ALT", 2.0, 100.0, "m", "descend to this over home, then land")
+    rtl_land_delay: float = gain(0.0, "RTL_LAND_DELAY", -1.0, 300.0, "s",
+                                 "wait at RTL_DESCEND_ALT before landing; -1 wait there for ever")
+    # ---- position and altitude modes (MANUAL_CONTROL) ---------------------------------------
+    manual_speed: float = gain(10.0, "MPC_VEL_MANUAL", 0.5, 15.0, "m/s", "horizontal speed at full stick")
+    manual_up: float = gain(3.0, "MPC_Z_VEL_MAX_UP", 0.5, 8.0, "m/s", "climb speed at full stick")
+    manual_down: float = gain(1.5, "MPC_Z_VEL_MAX_DN", 0.5, 4.0, "m/s", "descent speed at full stick")
+    manual_yaw_deg: float = gain(150.0, "MPC_MAN_Y_MAX", 5.0, 400.0, "deg/s", "yaw rate at full stick")
+    stick_deadzone: float = gain(0.1, "MPC_HOLD_DZ", 0.0, 1.0, "", "centred sticks within this: hold")
+    manual_loss_s: float = gain(0.5, "COM_RC_LOSS_T", 0.1, 35.0, "s", "no MANUAL_CONTROL this long: manual loss")
+    # departure: PX4's default is 2 (Return); here 1 (Hold), what the ground-station users asked for
+    manual_loss_action: float = gain(1.0, "NAV_RCL_ACT", 1.0, 3.0, "", "on manual loss: 1 hold, 2 return, 3 land",
+                                     integer=True)
+
+    @property
+    def yaw_rate_max(self) -> float:
+        """``MPC_YAWRAUTO_MAX`` in rad/s (the planners' unit)."""
+        return math.radians(self.yaw_rate_max_deg)
+
+    @property
+    def manual_yaw_rate(self) -> float:
+        """``MPC_MAN_Y_MAX`` in rad/s."""
+        return math.radians(self.manual_yaw_deg)

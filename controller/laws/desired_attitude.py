@@ -22,6 +22,36 @@ where ``sigma_d_dot``, ``sigma_d_ddot`` follow from ``delta_dot``,
 :func:`gamma_matrix` is the corrected ``Gamma(delta)`` of NOTES (19),
 ``omega_d = Gamma(delta) delta_dot`` (eq. 18 with ``delta_dot``, not ``delta``).
 
+A reference heading (departure from the paper, which fixes ``sigma_d3 = 0``)
+-------------------------------------------------------------------------------
+:func:`desired_attitude_heading` generalises Theorem 1 to a heading ``psi_d``
+with the tilt-torsion split: the attitude of Theorem 1 is the *tilt*
+``R_t`` (the smallest rotation taking ``e3`` to ``delta / T_d``, about a
+horizontal axis), and the heading is a *torsion* about the body z axis after
+it::
+
+    R_d = R_t R_z(psi),    C(sigma_d) = R_d^T = C(sigma_z) C(sigma_t),
+    sigma_d = sigma_z (+) sigma_t     (eq. 8),  sigma_z = [0, 0, tan(psi / 4)]
+
+so ``R_d e3 T_d = R_t e3 T_d = delta`` for every ``psi`` (the thrust the
+translational law asks for is untouched) and ``psi = 0`` is Theorem 1 itself.
+Differentiating ``R_d = R_t R_z`` with ``dR/dt = R [w x]`` gives, with
+``w_t`` and ``w_t_dot`` the tilt's body rate and acceleration (Theorem 1's
+``omega_d``, ``omega_d_dot``)::
+
+    R_d [w_d x] = R_t [w_t x] R_z + R_t R_z [psi_dot e3 x]
+    =>  w_d     = R_z^T w_t + psi_dot e3
+        w_d_dot = R_z^T w_t_dot - psi_dot e3 x (R_z^T w_t) + psi_ddot e3
+
+(``d/dt R_z^T = -[psi_dot e3 x] R_z^T``). ``psi`` is wrapped into
+``(-pi, pi]`` before ``tan(psi / 4)`` (the two ends are the same attitude,
+``sigma_z = +-e3``, shadows of each other); ``w_d`` and ``w_d_dot`` use
+``cos psi``, ``sin psi`` and do not see the wrap. The torsion angle is the
+ZYX Euler yaw in level flight; tilted by ``theta`` the Euler yaw of ``R_d``
+differs from ``psi`` by at most ``atan((1 - cos theta) / (2 sqrt(cos theta)))``
+(about ``theta^2 / 4``: 0.9 deg at the planner's 2.5 m/s^2, 14.3 deg of tilt),
+a second-order term that vanishes in a hover.
+
 Singularities and guards
 ------------------------
 - ``T_d -> 0``: no attitude is defined. ``T_d`` is floored at :data:`T_MIN`
@@ -43,10 +73,13 @@ import math
 import numpy as np
 from numba import njit
 
+from controller.math.mrp import compose
+
 __all__ = [
     "T_MIN",
     "GAMMA_MIN_RATIO",
     "desired_attitude",
+    "desired_attitude_heading",
     "desired_sigma",
     "gamma_matrix",
     "g_mul",
@@ -213,6 +246,42 @@ def desired_attitude(delta, delta_dot, delta_ddot):
     sigma_ddot[1] = (ndd1 - 2.0 * nd1 * r - n1 * D_ddot * iD + 2.0 * n1 * r * r) * iD
     omega = g_inv_mul(sigma, sigma_dot)
     omega_dot = g_inv_mul(sigma, sigma_ddot - g_dot_mul(sigma, sigma_dot, omega))
+    return T, sigma, omega, omega_dot
+
+
+@njit(cache=True)
+def desired_attitude_heading(delta, delta_dot, delta_ddot, psi, psi_dot, psi_ddot):
+    """:func:`desired_attitude` with the heading ``psi`` (rad) and its rates (rad/s, rad/s^2).
+
+    The tilt-torsion generalisation of the module docstring: the same ``T_d``;
+    ``sigma_d = [0, 0, tan(psi/4)] (+) sigma_t``; ``omega_d`` and
+    ``omega_d_dot`` by the exact chain rule through ``psi_dot``, ``psi_ddot``.
+    With ``psi = psi_dot = psi_ddot = 0`` it returns :func:`desired_attitude`'s
+    numbers themselves (Theorem 1, bit for bit).
+    """
+    T, st, wt, wtd = desired_attitude(delta, delta_dot, delta_ddot)
+    if psi == 0.0 and psi_dot == 0.0 and psi_ddot == 0.0:
+        return T, st, wt, wtd
+    two_pi = 2.0 * math.pi
+    pw = psi - two_pi * math.floor((psi + math.pi) / two_pi)  # (-pi, pi]
+    if pw == -math.pi:
+        pw = math.pi
+    sz = np.zeros(3)
+    sz[2] = math.tan(0.25 * pw)
+    sigma = compose(sz, st)
+    c = math.cos(psi)
+    s = math.sin(psi)
+    # R_z(psi)^T v = [c v0 + s v1, -s v0 + c v1, v2]
+    r0 = c * wt[0] + s * wt[1]
+    r1 = -s * wt[0] + c * wt[1]
+    omega = np.empty(3)
+    omega[0] = r0
+    omega[1] = r1
+    omega[2] = wt[2] + psi_dot
+    omega_dot = np.empty(3)
+    omega_dot[0] = c * wtd[0] + s * wtd[1] + psi_dot * r1  # - psi_dot e3 x (R_z^T w_t) = psi_dot [r1, -r0, 0]
+    omega_dot[1] = -s * wtd[0] + c * wtd[1] - psi_dot * r0
+    omega_dot[2] = wtd[2] + psi_ddot
     return T, sigma, omega, omega_dot
 
 

@@ -4,7 +4,9 @@ Translational loop (Section IV-A): linear ESO (26) on ``v~``, backstepping
 errors (29), bounded thrust vector (30) with the auxiliary observer (31);
 its derivatives (34)-(35) give ``delta_dot``, ``delta_ddot`` for Theorem 1
 (:mod:`controller.laws.desired_attitude`), which turns ``delta = R_d e3 T_d``
-into ``T_d``, ``sigma_d``, ``omega_d``, ``omega_d_dot``.
+into ``T_d``, ``sigma_d``, ``omega_d``, ``omega_d_dot``; the reference heading
+enters as a torsion about the thrust axis (``desired_attitude_heading``,
+departure: the paper fixes ``sigma_d3 = 0``; at heading 0 it is Theorem 1 exactly).
 
 Rotational loop (Section IV-B): attitude error ``C(sigma~) = R^T R_d``
 (eq. 7 with ``R = C^T``: ``sigma~ = sigma (+) (-sigma_d)``, then the shadow
@@ -41,8 +43,7 @@ are those predicted from samples up to k-1 (no algebraic loop).
 
 Every update is one numba kernel call on preallocated arrays.
 
-Limits: the reference yaw is not tracked (Theorem 1 sets ``sigma_d3 = 0``);
-if ``sigma~`` switches to its shadow set (an attitude error past 180 deg) the
+Limits: if ``sigma~`` switches to its shadow set (an attitude error past 180 deg) the
 rotational observers see a jump in ``sigma~`` and go through a transient.
 """
 
@@ -57,7 +58,7 @@ from numba import njit
 from controller.math import mrp
 from controller.laws.base import Controller, Diagnostics
 from controller.params import gain
-from controller.laws.desired_attitude import dcm_mul, desired_attitude, g_inv_mul, g_mul
+from controller.laws.desired_attitude import dcm_mul, desired_attitude_heading, g_inv_mul, g_mul
 from controller.laws.eso import equivalent_gains, eso_discretize, eso_step
 from controller.model.vehicle import VehicleModel
 
@@ -201,13 +202,10 @@ def _wang_su_update(x, ref, P, M0, M1, S, O):
             + ka1 * (s2a * add - 2.0 * ta * s2a * ad * ad)
             + ka2 * (s2ad * addd - 2.0 * tad * s2ad * add * add)
         )
-    T_d, sd, wd, wdd = desired_attitude(delta, delta_dot, delta_ddot)
+    T_d, sd, wd, wdd = desired_attitude_heading(delta, delta_dot, delta_ddot, ref[15], ref[16], ref[17])
 
     # ---------------- rotational loop, (7), (39), (42)-(45) ------------------
-    ms = np.empty(3)
-    for i in range(3):
-        ms[i] = -sd[i]
-    se = mrp.shadow(mrp.compose(sigma, ms))  # C(se) = C(sigma) C(sigma_d)^T = R^T R_d
+    se = mrp.error(sigma, sd)  # C(se) = C(sigma) C(sigma_d)^T = R^T R_d
     we = omega - dcm_mul(se, wd)  # (7) with R~ = C(se) for R = C^T
     sed = g_mul(se, we)  # sigma~_dot = G(se) w~, Lemma 1
     if S[_INIT] == 0.0:
@@ -340,8 +338,9 @@ class WangSu(Controller):
 
     Notes
     -----
-    Uses only pos, vel, sigma, omega of ``x``. The desired yaw of the reference
-    is not tracked: Theorem 1 fixes ``sigma_d3 = 0`` (the paper's choice).
+    Uses only pos, vel, sigma, omega of ``x``. The reference yaw and its rates
+    set the torsion about the thrust axis (a departure from Theorem 1's
+    ``sigma_d3 = 0``, which is the heading-0 case).
     ``omega_d_dot`` is an estimate (``v~_dot`` in (35) comes from the ESO
     model); the control law itself does not use it (it is part of the lumped
     ``d2'`` of (37)), it is exposed by :attr:`omega_d_dot_body`.

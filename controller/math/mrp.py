@@ -24,6 +24,7 @@ __all__ = [
     "kinematics_matrix_inv",
     "kinematics_matrix_dot",
     "compose",
+    "error",
     "inverse",
     "shadow",
     "to_quaternion",
@@ -114,6 +115,27 @@ def compose(s1, s2):
     cross = np.cross(s1, s2)
     den = 1.0 + n1 * n2 - 2.0 * dot
     return ((1.0 - n2) * s1 + (1.0 - n1) * s2 - 2.0 * cross) / den
+
+
+@njit(cache=True)
+def error(sigma, sigma_d):
+    """The attitude error ``sigma (+) sigma_d^-1`` of eq. (7) in the shadow set: ``C(e) = C(sigma) C(sigma_d)^T``.
+
+    Defined for every pair: the product (8) is singular when the two
+    rotations add up to a full turn (both near 180 deg apart the same way,
+    e.g. yaw +180 and -180 deg, the same attitude), where its denominator
+    ``1 + |s1|^2 |s2|^2 - 2 s1.s2`` goes to 0; below 0.5 the shadow of
+    ``sigma_d^-1`` (the same attitude) is composed instead, whose denominator
+    is then above 0.5 (``den + |s2|^2 den' = (1 + |s1|^2)(1 + |s2|^2)``).
+    Elsewhere it is exactly ``shadow(compose(sigma, -sigma_d))``.
+    """
+    m = -sigma_d
+    n1 = sigma[0] * sigma[0] + sigma[1] * sigma[1] + sigma[2] * sigma[2]
+    n2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2]
+    dot = sigma[0] * m[0] + sigma[1] * m[1] + sigma[2] * m[2]
+    if 1.0 + n1 * n2 - 2.0 * dot < 0.5:
+        m = -m / n2
+    return shadow(compose(sigma, m))
 
 
 @njit(cache=True)

@@ -23,10 +23,18 @@ class Mode(enum.IntEnum):
     HOLD = 4
     LAND = 5
     TRACK = 6  # flying a built-in reference (the paper scenario)
+    RTL = 7  # return to home or the closest rally point, land
+    ORBIT = 8  # circle a point
+    POSITION = 9  # manual velocity sticks, position held when centred (PX4 POSCTL)
+    ALTITUDE = 10  # manual sticks, altitude held when centred (PX4 ALTCTL)
 
 
 class Command(enum.IntEnum):
-    """Vehicle commands sent to the controller (MAVLink commands map onto these)."""
+    """Vehicle commands sent to the controller (MAVLink commands map onto these).
+
+    Parameters ``p1`` .. ``p7`` in SI units, positions in NED about home; NaN means
+    "unset": the vehicle's default or the value in force (PX4's convention).
+    """
 
     ARM = 1
     DISARM = 2
@@ -35,6 +43,10 @@ class Command(enum.IntEnum):
     HOLD = 5
     MISSION_START = 6  # p1: first item index
     SET_MISSION_CURRENT = 7  # p1: item index
+    RETURN = 8
+    REPOSITION = 9  # p1 ground speed m/s (<= 0: default), p2 yaw rad, p3 p4 p5 north east down m, p6 1: switch to HOLD
+    ORBIT = 10  # p1 radius m (> 0 clockwise), p2 speed m/s, p3 yaw behaviour, p4 p5 centre north east m, p6 down m
+    SET_MODE = 11  # p1: a Mode number
 
 
 class Result(enum.IntEnum):
@@ -58,6 +70,12 @@ class ItemKind(enum.IntEnum):
     LOITER_TIME = 4  # param: hold time, s
     LAND = 5
     CHANGE_SPEED = 6  # param: speed, m/s
+    LOITER_UNLIM = 7  # fly there and hold until told otherwise
+    LOITER_TURNS = 8  # param: turns; param2: radius, m (> 0 clockwise seen from above)
+    DELAY = 9  # param: hold time where the vehicle is, s
+    JUMP = 10  # param: repeats; param2: the index of the item to jump to
+    RETURN = 11  # return to launch (or the closest rally point) and land
+    IGNORED = 12  # a payload item the vehicle has no payload for (camera, gimbal, ROI): flown past
 
 
 class Severity(enum.IntEnum):

@@ -49,6 +49,10 @@ class Keys:
     def request(self) -> str:  # link -> controller queryable: commands, missions, params
         return f"{self.prefix}/request"
 
+    @property
+    def setpoint(self) -> str:  # link -> controller: ManualControlMsg (and offboard setpoints), as they come
+        return f"{self.prefix}/setpoint"
+
     def alive(self, role: str) -> str:  # liveliness tokens: sim, controller, link
         return f"{self.prefix}/alive/{role}"
 

@@ -89,6 +89,11 @@ class Pilot(Protocol):
 
     def handle_param(self, req: wire.ParamRequest) -> wire.ParamReply: ...
 
+    def handle_rally(self, req: wire.RallyRequest) -> wire.Reply: ...
+
+    def handle_setpoint(self, msg) -> None:
+        """A sample of a stream from the ground (``ManualControlMsg``), as it comes."""
+
     def status(self, seq: int, t: float) -> wire.StatusMsg: ...
 
     def drain_events(self) -> list[wire.EventMsg]:
@@ -243,6 +248,8 @@ class ControllerNode:
             self._state_sub = session.declare_subscriber(
                 keys.state, zenoh.handlers.Callback(self._on_sample, indirect=(receive == "callback")))
         self._queryable = session.declare_queryable(keys.request, self._on_query)
+        self._setpoint_sub = session.declare_subscriber(keys.setpoint, self._on_setpoint)
+        self.bad_setpoints = 0
         self.sim = LivelinessWatch(session, keys.alive("sim"), self._sim_changed)
         self._token = None
         self._thread: threading.Thread | None = None
@@ -270,7 +277,7 @@ class ControllerNode:
 
     def close(self) -> None:
         self.stop()
-        for obj in (self._token, self._queryable, self._state_sub):
+        for obj in (self._token, self._queryable, self._state_sub, self._setpoint_sub):
             try:
                 if obj is not None:
                     obj.undeclare()
@@ -367,6 +374,22 @@ class ControllerNode:
             except Exception:
                 log.exception("event not published")
 
+    def _on_setpoint(self, sample) -> None:
+        """``Keys.setpoint``: decode (a malformed sample is counted and dropped) and hand to the pilot."""
+        try:
+            msg = wire.decode(sample.payload.to_bytes())
+            if not isinstance(msg, wire.ManualControlMsg):
+                raise wire.WireError(f"{type(msg).__name__} is not a setpoint")
+        except wire.WireError as exc:
+            self.bad_setpoints += 1
+            if self.bad_setpoints <= 5 or self.bad_setpoints % 1000 == 0:
+                log.error("setpoint #%d rejected: %s", self.bad_setpoints, exc)
+            return
+        try:
+            self.pilot.handle_setpoint(msg)
+        except Exception:
+            log.exception("setpoint failed")
+
     def _on_query(self, query) -> None:
         """``Keys.request``: decode, hand to the pilot under the lock, reply."""
         try:
@@ -386,6 +409,8 @@ class ControllerNode:
                     reply = self.pilot.handle_mission(msg)
                 elif isinstance(msg, wire.ParamRequest):
                     reply = self.pilot.handle_param(msg)
+                elif isinstance(msg, wire.RallyRequest):
+                    reply = self.pilot.handle_rally(msg)
                 else:
                     reply = wire.Reply(Result.UNSUPPORTED, f"{type(msg).__name__} is not a request")
             query.reply(self.keys.request, reply.encode())

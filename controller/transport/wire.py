@@ -37,6 +37,9 @@ __all__ = [
     "ParamRequest",
     "ParamReply",
     "Reply",
+    "ManualControlMsg",
+    "RallyRequest",
+    "MAX_RALLY_POINTS",
     "decode",
     "encode_state",
     "VERSION",
@@ -46,7 +49,7 @@ __all__ = [
     "COMMAND_BODY",
 ]
 
-VERSION = 2  # 2: StateMsg.t_next
+VERSION = 3  # 2: StateMsg.t_next; 3: seven command parameters, MissionItem.param2, manual control, rally points
 MAGIC = b"VT"
 _HEADER = struct.Struct("<2sBB")
 
@@ -195,7 +198,7 @@ class CommandMsg:
 # --------------------------------------------------------------------------
 # Controller status (to the ground)
 # --------------------------------------------------------------------------
-_STATUS = struct.Struct("<QdBBIii" + "d" * 28)
+_STATUS = struct.Struct("<QdBBIii" + "d" * 32)
 
 
 @_message(3)
@@ -215,6 +218,8 @@ class StatusMsg:
     dist_rot: np.ndarray  # (3,) ESO estimate of the rotational compound disturbance, rad/s^2
     thrust_d: float  # N
     torque_d_body: np.ndarray  # (3,) N m
+    target_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m: where a go-to, return or orbit goes
+    orbit_radius: float = 0.0  # m, > 0 clockwise; 0: not orbiting
 
     def encode(self) -> bytes:
         return self._HEAD + _STATUS.pack(
@@ -230,6 +235,8 @@ class StatusMsg:
             *np.asarray(self.dist_rot, dtype=float).tolist(),
             self.thrust_d,
             *np.asarray(self.torque_d_body, dtype=float).tolist(),
+            *np.asarray(self.target_ned, dtype=float).tolist(),
+            self.orbit_radius,
         )
 
     @classmethod
@@ -246,6 +253,7 @@ class StatusMsg:
         return cls(
             v[0], v[1], mode, bool(v[3]), v[4], v[5], v[6],
             np.array(v[7:25]), np.array(v[25:28]), np.array(v[28:31]), v[31], np.array(v[32:35]),
+            np.array(v[35:38]), v[38],
         )
 
 
@@ -315,22 +323,38 @@ class EventMsg:
 # --------------------------------------------------------------------------
 # Requests to the controller (zenoh queries on Keys.request) and replies
 # --------------------------------------------------------------------------
-_CMD = struct.Struct("<BB3d")
+_CMD = struct.Struct("<BB7d")
+
+
+def _check_finite_or_nan(values, what: str) -> None:
+    """NaN is allowed ("unset"); an infinity is not."""
+    for v in values:
+        if math.isinf(v):
+            raise WireError(f"{what}: infinite value")
 
 
 @_message(10)
 @dataclass(frozen=True)
 class CommandRequest:
-    """A vehicle command; answered with a :class:`Reply`."""
+    """A vehicle command (:class:`~controller.model.enums.Command` says what ``p1`` .. ``p7`` are);
+    answered with a :class:`Reply`. NaN parameters are unset; infinities are refused."""
 
     command: Command
     force: bool = False
     p1: float = 0.0
     p2: float = 0.0
     p3: float = 0.0
+    p4: float = 0.0
+    p5: float = 0.0
+    p6: float = 0.0
+    p7: float = 0.0
+
+    @property
+    def params(self) -> tuple[float, ...]:
+        return (self.p1, self.p2, self.p3, self.p4, self.p5, self.p6, self.p7)
 
     def encode(self) -> bytes:
-        return self._HEAD + _CMD.pack(int(self.command), bool(self.force), self.p1, self.p2, self.p3)
+        return self._HEAD + _CMD.pack(int(self.command), bool(self.force), *self.params)
 
     @classmethod
     def decode(cls, buf) -> "CommandRequest":
@@ -338,15 +362,15 @@ class CommandRequest:
         if len(body) != _CMD.size:
             raise WireError("CommandRequest: wrong length")
         v = _CMD.unpack(body)
-        _check_finite(v[2:], "CommandRequest")
+        _check_finite_or_nan(v[2:], "CommandRequest")
         try:
             cmd = Command(v[0])
         except ValueError as exc:
             raise WireError(f"CommandRequest: unknown command {v[0]}") from exc
-        return cls(cmd, bool(v[1]), v[2], v[3], v[4])
+        return cls(cmd, bool(v[1]), *v[2:9])
 
 
-_ITEM = struct.Struct("<BH5d")
+_ITEM = struct.Struct("<BH6d")
 MAX_MISSION_ITEMS = 500
 
 
@@ -357,9 +381,10 @@ class MissionItem:
     kind: ItemKind
     seq: int  # the MAVLink sequence number it came from (for MISSION_ITEM_REACHED)
     pos_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m
-    param: float = 0.0  # LOITER_TIME: s; CHANGE_SPEED: m/s; TAKEOFF/LAND: unused
+    param: float = 0.0  # LOITER_TIME, DELAY: s; CHANGE_SPEED: m/s; LOITER_TURNS: turns; JUMP: repeats
     yaw: float = 0.0  # rad (used only when has_yaw)
     has_yaw: bool = False
+    param2: float = 0.0  # LOITER_TURNS: radius, m (> 0 clockwise); JUMP: the index jumped to
 
 
 @_message(11)
@@ -377,7 +402,8 @@ class MissionRequest:
         parts = [self._HEAD, struct.pack("<IdH", self.mission_id, self.cruise_speed, len(self.items))]
         for it in self.items:
             parts.append(
-                _ITEM.pack(int(it.kind), it.seq, *it.pos_ned, it.param, it.yaw if it.has_yaw else math.nan)
+                _ITEM.pack(int(it.kind), it.seq, *it.pos_ned, it.param, it.yaw if it.has_yaw else math.nan,
+                           it.param2)
             )
         return b"".join(parts)
 
@@ -396,7 +422,7 @@ class MissionRequest:
         items = []
         for i in range(n):
             v = _ITEM.unpack_from(body, head.size + i * _ITEM.size)
-            _check_finite(v[2:6], f"MissionRequest item {i}")
+            _check_finite(v[2:6] + v[7:8], f"MissionRequest item {i}")
             try:
                 kind = ItemKind(v[0])
             except ValueError as exc:
@@ -404,7 +430,7 @@ class MissionRequest:
             has_yaw = not math.isnan(v[6])
             if has_yaw and not math.isfinite(v[6]):
                 raise WireError(f"MissionRequest item {i}: non-finite yaw")
-            items.append(MissionItem(kind, v[1], (v[2], v[3], v[4]), v[5], v[6] if has_yaw else 0.0, has_yaw))
+            items.append(MissionItem(kind, v[1], (v[2], v[3], v[4]), v[5], v[6] if has_yaw else 0.0, has_yaw, v[7]))
         return cls(mission_id, tuple(items), speed)
 
 
@@ -507,3 +533,70 @@ class Reply:
         if off != len(body):
             raise WireError("Reply: trailing bytes")
         return cls(result, text)
+
+
+# --------------------------------------------------------------------------
+# Streams from the ground (link -> controller, on Keys.setpoint)
+# --------------------------------------------------------------------------
+_MANUAL = struct.Struct("<4dH")
+
+
+@_message(15)
+@dataclass(frozen=True)
+class ManualControlMsg:
+    """A ground station's sticks (MAVLink MANUAL_CONTROL), each normalised to [-1, 1].
+
+    ``x`` forward (pitch stick), ``y`` right (roll stick), ``z`` up (throttle
+    stick, 0 centred), ``r`` turn right (yaw stick), ``buttons`` as sent.
+    """
+
+    x: float
+    y: float
+    z: float
+    r: float
+    buttons: int = 0
+
+    def encode(self) -> bytes:
+        return self._HEAD + _MANUAL.pack(self.x, self.y, self.z, self.r, self.buttons & 0xFFFF)
+
+    @classmethod
+    def decode(cls, buf) -> "ManualControlMsg":
+        body = _body(buf, cls)
+        if len(body) != _MANUAL.size:
+            raise WireError("ManualControlMsg: wrong length")
+        v = _MANUAL.unpack(body)
+        _check_finite(v[:4], "ManualControlMsg")
+        if any(abs(a) > 1.0 for a in v[:4]):
+            raise WireError("ManualControlMsg: a stick outside [-1, 1]")
+        return cls(*v)
+
+
+MAX_RALLY_POINTS = 50
+_POINT = struct.Struct("<3d")
+
+
+@_message(16)
+@dataclass(frozen=True)
+class RallyRequest:
+    """Replace the rally points (NED about home, m) whole; answered with a :class:`Reply`."""
+
+    points: tuple[tuple[float, float, float], ...] = ()
+
+    def encode(self) -> bytes:
+        if len(self.points) > MAX_RALLY_POINTS:
+            raise WireError(f"RallyRequest: {len(self.points)} points, at most {MAX_RALLY_POINTS}")
+        return self._HEAD + struct.pack("<H", len(self.points)) + b"".join(_POINT.pack(*p) for p in self.points)
+
+    @classmethod
+    def decode(cls, buf) -> "RallyRequest":
+        body = _body(buf, cls)
+        if len(body) < 2:
+            raise WireError("RallyRequest: truncated")
+        (n,) = struct.unpack_from("<H", body, 0)
+        if n > MAX_RALLY_POINTS:
+            raise WireError(f"RallyRequest: {n} points, at most {MAX_RALLY_POINTS}")
+        if len(body) != 2 + n * _POINT.size:
+            raise WireError("RallyRequest: length does not match the point count")
+        points = tuple(_POINT.unpack_from(body, 2 + i * _POINT.size) for i in range(n))
+        _check_finite([v for p in points for v in p], "RallyRequest")
+        return cls(points)

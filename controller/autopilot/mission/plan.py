@@ -1,10 +1,8 @@
-"""Missions: validation of uploaded items, and the flight plan (a reference) they become.
+"""The flight plan (a reference) a validated mission becomes.
 
-A mission arrives as :class:`controller.transport.wire.MissionItem` tuples already in
-local NED about home (the MAVLink adapter does the geodesy). :func:`validate`
-checks it whole, before anything is replaced, and raises :class:`MissionError`
-carrying the :class:`controller.model.enums.Result` to answer with. :func:`plan_mission`
-turns a validated mission into a :class:`FlightPlan`: one
+:func:`plan_mission` turns a mission validated by
+:mod:`controller.autopilot.mission.validate` into a
+:class:`~controller.autopilot.flightplan.FlightPlan`: one
 :class:`~controller.trajectory.min_snap.PiecewisePolynomial` reference, C^4
 from start to end, and the time each item is reached.
 
@@ -38,102 +36,18 @@ the item before it, LAND at touchdown (``t_reached = inf`` in the plan).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from controller.autopilot.flightplan import SAME_POINT_M, FlightPlan, ItemTiming, finish, start_from
 from controller.autopilot.mission.capability import MissionLimits
 from controller.autopilot.mission.validate import NAV_KINDS, Mission, MissionError, check_path
 from controller.autopilot.settings import FlightSettings
 from controller.model.enums import ItemKind, Result
-from controller.model.state import REF_DERIVATIVES, REF_POS, REF_YAW, REF_YAW_DERIVATIVES
-from controller.trajectory.min_snap import MinSnap, PiecewisePolynomial, brake, climb, descent
+from controller.model.state import REF_POS, REF_YAW
+from controller.trajectory.min_snap import MinSnap, PiecewisePolynomial, climb, descent
 
-__all__ = ["ItemTiming", "FlightPlan", "is_moving", "plan_hold", "plan_takeoff", "plan_land", "plan_mission",
-           "SAME_POINT_M"]
-
-SAME_POINT_M = 1e-3  # m: closer than this, two targets are one point
-
-
-# --------------------------------------------------------------------------
-# Flight plans
-# --------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ItemTiming:
-    """When a mission item is reached and done (s, simulated; ``inf``: at touchdown)."""
-
-    index: int  # position in Mission.items
-    seq: int  # MAVLink seq
-    t_reached: float  # s
-    t_done: float  # s, when the current item moves on (>= t_reached)
-
-
-@dataclass(frozen=True)
-class FlightPlan:
-    """A reference from ``t_start`` and what happens along it.
-
-    ``t_end``: when the motion ends (the reference holds still after it) or, when
-    ``lands``, when the final descent begins (it ends at touchdown).
-    """
-
-    trajectory: PiecewisePolynomial
-    timeline: tuple[ItemTiming, ...] = ()
-    t_start: float = 0.0  # s
-    t_end: float = 0.0  # s
-    lands: bool = False
-    peak_speed: float = 0.0  # m/s, sampled
-    peak_acc: float = 0.0  # m/s^2, sampled
-
-
-def is_moving(ref: np.ndarray, tol: float = 1e-9) -> bool:
-    """True when any derivative of the reference (18,) is nonzero."""
-    return bool(np.any(np.abs(ref[REF_DERIVATIVES]) > tol) or np.any(np.abs(ref[REF_YAW_DERIVATIVES]) > tol))
-
-
-def _peaks(traj: PiecewisePolynomial, t0: float, t1: float) -> tuple[float, float]:
-    if not t1 > t0:
-        return 0.0, 0.0
-    r = traj.sample_many(np.linspace(t0, t1, max(200, int((t1 - t0) * 50))))
-    return float(np.linalg.norm(r[:, 3:6], axis=1).max()), float(np.linalg.norm(r[:, 6:9], axis=1).max())
-
-
-def _start(t0: float, ref: np.ndarray, s: FlightSettings) -> tuple[list, float, np.ndarray, float]:
-    """Legs that bring the reference to rest (a brake when it moves), and the rest state."""
-    ref = np.asarray(ref, dtype=float)
-    if is_moving(ref):
-        b = brake(t0, ref, s.acc_max, s.yaw_rate_max)
-        end = b.end_value()
-        return [b], b.duration, end[REF_POS].copy(), float(end[REF_YAW])
-    return [], t0, ref[REF_POS].copy(), float(ref[REF_YAW])
-
-
-def _finish(legs, timeline, t0, t_end, lands) -> FlightPlan:
-    traj = PiecewisePolynomial.concat(legs)
-    vmax, amax = _peaks(traj, t0, t_end + (5.0 if lands else 0.0))
-    return FlightPlan(traj, tuple(timeline), t0, t_end, lands, vmax, amax)
-
-
-def plan_hold(t0: float, ref: np.ndarray, settings: FlightSettings = FlightSettings()) -> FlightPlan:
-    """Stop smoothly from the reference ``ref`` (18,) at ``t0`` and hold there."""
-    legs, t, pos, yaw = _start(t0, ref, settings)
-    legs.append(PiecewisePolynomial.constant(t, pos, yaw))
-    return _finish(legs, (), t0, t, False)
-
-
-def plan_takeoff(
-    t0: float, pos_ned, yaw: float, altitude: float, settings: FlightSettings = FlightSettings()
-) -> FlightPlan:
-    """Climb vertically from rest at ``pos_ned`` to ``altitude`` m above home, then hold."""
-    c = climb(t0, pos_ned, -altitude, settings.climb_speed, settings.acc_max, yaw)
-    return _finish([c], (), t0, c.duration, False)
-
-
-def plan_land(t0: float, ref: np.ndarray, settings: FlightSettings = FlightSettings()) -> FlightPlan:
-    """Stop smoothly from ``ref``, then descend at the land speed until touchdown."""
-    legs, t, pos, yaw = _start(t0, ref, settings)
-    legs.append(descent(t, pos, settings.land_speed, settings.acc_max, yaw))
-    return _finish(legs, (), t0, t, True)
-
+__all__ = ["plan_mission"]
 
 class _Group:
     """A run of waypoints flown by one spline from rest to rest."""
@@ -172,8 +86,8 @@ def plan_mission(
     if not 0 <= start_index < len(mission.items):
         raise MissionError(Result.INVALID, f"no item {start_index} in a mission of {len(mission.items)}")
     check_path(items, np.asarray(ref[REF_POS], dtype=float), limits)
-    legs, t, pos, yaw = _start(t0, ref, settings)
-    speed = mission.cruise_speed if mission.cruise_speed > 0 else settings.cruise_speed
+    legs, t, pos, yaw = start_from(t0, ref, settings)
+    speed = min(mission.cruise_speed if mission.cruise_speed > 0 else settings.cruise_speed, settings.max_speed)
     timeline: list[ItemTiming] = []
 
     nav = [it for it in items if it.kind in NAV_KINDS]
@@ -215,7 +129,7 @@ def plan_mission(
             if it.param > 0:
                 if len(group.points) >= 2 and abs(it.param - speed) > 1e-9:
                     flush()  # a C^6 spline cannot change cruise speed at a knot: stop here
-                speed = float(it.param)
+                speed = min(float(it.param), settings.max_speed)
             attach(idx)
         elif kind in (ItemKind.WAYPOINT, ItemKind.SPLINE_WAYPOINT, ItemKind.LOITER_TIME):
             y = float(it.yaw) if it.has_yaw else group.yaws[-1]
@@ -248,4 +162,4 @@ def plan_mission(
     if not lands:
         flush()
         legs.append(PiecewisePolynomial.constant(t, pos, yaw))
-    return _finish(legs, timeline, t0, t, lands)
+    return finish(legs, timeline, t0, t, lands)

@@ -37,7 +37,7 @@ class MissionError(ValueError):
 
 @dataclass(frozen=True)
 class Mission:
-    """A validated mission. ``cruise_speed`` 0 means the vehicle's AP_CRUISE at start."""
+    """A validated mission. ``cruise_speed`` 0 means the vehicle's MPC_XY_CRUISE at start."""
 
     mission_id: int
     items: tuple[MissionItem, ...]

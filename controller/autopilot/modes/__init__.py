@@ -11,7 +11,10 @@ from controller.autopilot.modes.base import FlightMode
 from controller.autopilot.modes.hold import Hold
 from controller.autopilot.modes.idle import Armed, Disarmed
 from controller.autopilot.modes.land import Land
+from controller.autopilot.modes.manual import Altitude, Position
 from controller.autopilot.modes.mission import MissionMode
+from controller.autopilot.modes.orbit import Orbit
+from controller.autopilot.modes.rtl import Return
 from controller.autopilot.modes.takeoff import Takeoff
 from controller.autopilot.modes.track import Track
 from controller.model.enums import Mode
@@ -27,4 +30,8 @@ REGISTRY: dict[Mode, type[FlightMode]] = {
     Mode.HOLD: Hold,
     Mode.LAND: Land,
     Mode.TRACK: Track,
+    Mode.RTL: Return,
+    Mode.ORBIT: Orbit,
+    Mode.POSITION: Position,
+    Mode.ALTITUDE: Altitude,
 }

@@ -18,13 +18,13 @@ sink. Modes never see the transport or MAVLink.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, ClassVar
 
 import numpy as np
 
 from controller.autopilot.mission.capability import Capability
-from controller.autopilot.mission.plan import FlightPlan
+from controller.autopilot.flightplan import FlightPlan
 from controller.autopilot.mission.validate import Mission
 from controller.autopilot.settings import FlightSettings
 from controller.math.mrp import to_euler
@@ -75,7 +75,10 @@ class ModeContext:
     t: float = 0.0  # s, simulated time of the latest state
     x: np.ndarray | None = None  # latest state (16,)
     on_ground: bool = True
-    extras: dict = field(default_factory=dict)  # room for the parts a later mode needs (home, rally, fence)
+    rally: tuple[tuple[float, float, float], ...] = ()  # rally points, NED about home, m
+    manual: Any = None  # the latest ManualControlMsg
+    manual_t: float = -math.inf  # s, simulated time it arrived
+    home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the NED origin is home
 
     @property
     def in_air(self) -> bool:
@@ -127,6 +130,11 @@ class FlightMode:
         """The reference this mode flies (None for an idle mode)."""
         return None
 
+    #: Where the mode is taking the vehicle (NED, m), for the ground: a go-to, a return, an orbit's centre.
+    target_ned: tuple[float, float, float] | None = None
+    #: The orbit being flown (m, > 0 clockwise); 0 when not orbiting.
+    orbit_radius: float = 0.0
+
     def update(self, t: float, on_ground: bool) -> Transition | None:
         """After the control step at ``t``: progress on simulated time; the next mode when done."""
         return None
@@ -139,7 +147,7 @@ class PlannedMode(FlightMode):
     """A mode that flies a :class:`~controller.autopilot.mission.plan.FlightPlan` and ends with it.
 
     A plan that does not land ends at ``t_end`` (:meth:`plan_ended`); a plan
-    that lands ends at touchdown, confirmed after ``AP_TD_CONFIRM`` s on the
+    that lands ends at touchdown, confirmed after ``LNDMC_TRIG_TIME`` s on the
     ground (:meth:`touched_down`), and the vehicle is then ARMED on the ground.
     """
 

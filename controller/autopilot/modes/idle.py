@@ -17,9 +17,9 @@ class Disarmed(FlightMode):
 
 
 class Armed(FlightMode):
-    """Armed, idle on the ground (0 N). After a touchdown it disarms ``AP_DISARM_S`` s later (0: never).
+    """Armed, idle on the ground (0 N). After a touchdown it disarms ``COM_DISARM_LAND`` s later (<= 0: never).
 
-    PX4 does the same with ``COM_DISARM_LAND`` (2 s by default).
+    As PX4 (2 s by default).
     ``activate``'s parameter is the simulated time of the touchdown, or None when armed by command.
     """
 

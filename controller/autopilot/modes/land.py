@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from controller.autopilot.mission.plan import plan_land
+from controller.autopilot.flightplan import plan_land
 from controller.autopilot.modes.base import PlannedMode
 from controller.model.enums import Mode
 
@@ -10,7 +10,7 @@ __all__ = ["Land"]
 
 
 class Land(PlannedMode):
-    """Brake from the reference in force, then descend at ``AP_LAND_SPD`` until the touchdown is confirmed."""
+    """Brake from the reference in force, then descend at ``MPC_LAND_SPEED`` until the touchdown is confirmed."""
 
     mode = Mode.LAND
     needs_flying = True

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from controller.autopilot.mission.plan import plan_takeoff
+from controller.autopilot.flightplan import plan_takeoff
 from controller.autopilot.modes.base import ModeError, PlannedMode, Transition
 from controller.model.enums import Mode, Result, Severity
 from controller.model.state import REF_POS, REF_YAW
@@ -13,9 +13,9 @@ __all__ = ["Takeoff"]
 
 
 class Takeoff(PlannedMode):
-    """Climb vertically (peak ``AP_CLIMB``, ``AP_ACC_MAX``) to ``params`` m above home, then hold there.
+    """Climb vertically (peak ``MPC_TKO_SPEED``, ``MPC_ACC_HOR``) to ``params`` m above home, then hold there.
 
-    ``params``: the altitude above home, m; NaN or <= 0 means ``AP_TKO_ALT``.
+    ``params``: the altitude above home, m; NaN or <= 0 means ``MIS_TAKEOFF_ALT``.
     """
 
     mode = Mode.TAKEOFF
