@@ -11,12 +11,14 @@ from controller.autopilot.mission.validate import MissionError, validate
 from controller.model.enums import ItemKind, Result
 from controller.transport.wire import MAX_MISSION_ITEMS, MissionItem, MissionRequest
 
+NOT_POSITIONAL = {ItemKind.CHANGE_SPEED, ItemKind.DELAY, ItemKind.JUMP, ItemKind.RETURN, ItemKind.IGNORED}
+
 
 def test_every_flown_kind_has_a_spec_and_nothing_else_is_claimed():
     assert set(CAPABILITY.items) == set(ItemKind)
     for kind, spec in CAPABILITY.items.items():
         assert spec.kind == kind and spec.doc
-        assert spec.positional == (kind != ItemKind.CHANGE_SPEED)
+        assert spec.positional == (kind not in NOT_POSITIONAL), kind
     assert CAPABILITY.spec(99) is None
     assert CAPABILITY.limits.max_items <= MAX_MISSION_ITEMS
 

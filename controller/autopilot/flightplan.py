@@ -44,8 +44,10 @@ class ItemTiming:
 class FlightPlan:
     """A reference from ``t_start`` and what happens along it.
 
-    ``t_end``: when the motion ends (the reference holds still after it) or, when
-    ``lands``, when the final descent begins (it ends at touchdown).
+    ``t_end``: when the motion ends (the reference holds still after it; ``inf``:
+    it holds there until told otherwise) or, when ``lands``, when the final
+    descent begins (it ends at touchdown). ``then``: the mode that follows the
+    end (a mission's RETURN_TO_LAUNCH), None for the mode's own choice.
     """
 
     trajectory: PiecewisePolynomial
@@ -55,6 +57,7 @@ class FlightPlan:
     lands: bool = False
     peak_speed: float = 0.0  # m/s, sampled
     peak_acc: float = 0.0  # m/s^2, sampled
+    then: object = None  # a controller.model.enums.Mode, or None
 
 
 def is_moving(ref: np.ndarray, tol: float = 1e-9) -> bool:
@@ -79,11 +82,11 @@ def start_from(t0: float, ref: np.ndarray, s: FlightSettings) -> tuple[list, flo
     return [], t0, ref[REF_POS].copy(), float(ref[REF_YAW])
 
 
-def finish(legs, timeline, t0, t_end, lands) -> FlightPlan:
+def finish(legs, timeline, t0, t_end, lands, then=None) -> FlightPlan:
     traj = PiecewisePolynomial.concat(legs)
     t_peak = t_end if math.isfinite(t_end) else traj.duration
     vmax, amax = peaks(traj, t0, t_peak + (5.0 if lands else 0.0))
-    return FlightPlan(traj, tuple(timeline), t0, t_end, lands, vmax, amax)
+    return FlightPlan(traj, tuple(timeline), t0, t_end, lands, vmax, amax, then)
 
 
 def plan_hold(t0: float, ref: np.ndarray, settings: FlightSettings = FlightSettings()) -> FlightPlan:

@@ -73,7 +73,7 @@ class ItemKind(enum.IntEnum):
     LOITER_UNLIM = 7  # fly there and hold until told otherwise
     LOITER_TURNS = 8  # param: turns; param2: radius, m (> 0 clockwise seen from above)
     DELAY = 9  # param: hold time where the vehicle is, s
-    JUMP = 10  # param: repeats; param2: the index of the item to jump to
+    JUMP = 10  # param: repeats; param2: the seq of the item to jump to
     RETURN = 11  # return to launch (or the closest rally point) and land
     IGNORED = 12  # a payload item the vehicle has no payload for (camera, gimbal, ROI): flown past
 

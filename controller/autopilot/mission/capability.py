@@ -150,6 +150,23 @@ def _table(limits: MissionLimits) -> Mapping[ItemKind, ItemSpec]:
                   ParamRange("speed", "m/s", 0.0, limits.max_speed, extra=(-1.0, -2.0), lo_open=True),
                   None, None),
                  positional=False, wire_param=2, doc="cruise speed of the legs after it (-1: no change, -2: the default)"),
+        ItemSpec(ItemKind.LOITER_UNLIM, nav, (None, None, None, yaw), here_ok=True,
+                 doc="fly there and hold until the mission is moved on or another mode is chosen"),
+        ItemSpec(ItemKind.LOITER_TURNS, nav,
+                 (ParamRange("turns", "", 0.0, 100.0, lo_open=True), None,
+                  ParamRange("radius", "m", -limits.max_range_m, limits.max_range_m), None), here_ok=True, wire_param=1,
+                 doc="circle the point that many turns at the radius (> 0 clockwise, |radius| >= 1 m), then go on"),
+        ItemSpec(ItemKind.DELAY, frozenset({Frame.NONE}) | nav,
+                 (ParamRange("delay", "s", 0.0, limits.max_hold_s), None, None, None),
+                 positional=False, wire_param=1, doc="hold where the vehicle is that long"),
+        ItemSpec(ItemKind.JUMP, frozenset({Frame.NONE}) | nav,
+                 (ParamRange("item", "", 0.0, 65535.0, integer=True),
+                  ParamRange("repeat", "", 0.0, 100.0, integer=True), None, None),
+                 positional=False, wire_param=2, doc="fly again from the given item, this many more times"),
+        ItemSpec(ItemKind.RETURN, frozenset({Frame.NONE}) | nav, (None, None, None, None), positional=False,
+                 doc="return to launch (or the closest rally point) and land: the mission ends here"),
+        ItemSpec(ItemKind.IGNORED, frozenset({Frame.NONE}) | nav, (None, None, None, None), positional=False,
+                 doc="a camera, gimbal or region-of-interest item: this vehicle has no payload, it flies on"),
     )
     return MappingProxyType({s.kind: s for s in specs})
 

@@ -18,11 +18,15 @@ from controller.autopilot.mission.capability import CAPABILITY, Capability, Miss
 from controller.model.enums import ItemKind, Result
 from controller.transport.wire import MissionItem, MissionRequest
 
-__all__ = ["MissionError", "Mission", "validate", "check_path", "NAV_KINDS"]
+__all__ = ["MissionError", "Mission", "validate", "check_path", "expand", "flown_targets", "NAV_KINDS", "ENDING_KINDS"]
 
 NAV_KINDS = frozenset(
-    {ItemKind.TAKEOFF, ItemKind.WAYPOINT, ItemKind.SPLINE_WAYPOINT, ItemKind.LOITER_TIME, ItemKind.LAND}
+    {ItemKind.TAKEOFF, ItemKind.WAYPOINT, ItemKind.SPLINE_WAYPOINT, ItemKind.LOITER_TIME, ItemKind.LAND,
+     ItemKind.LOITER_UNLIM, ItemKind.LOITER_TURNS}
 )
+#: Kinds that end the flight of a mission: nothing after them is ever flown.
+ENDING_KINDS = frozenset({ItemKind.LAND, ItemKind.RETURN})
+MAX_EXPANDED_ITEMS = 5000  # items once DO_JUMPs are unrolled
 
 
 class MissionError(ValueError):
@@ -55,7 +59,7 @@ def _finite(*vals) -> bool:
     return all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals)
 
 
-def _path(items, start_pos) -> list[tuple[int, np.ndarray]]:
+def flown_targets(items, start_pos) -> list[tuple[int, np.ndarray]]:
     """The targets the vehicle flies through, with the item index of each, from ``start_pos``."""
     pos = np.asarray(start_pos, dtype=float)
     out = []
@@ -63,7 +67,8 @@ def _path(items, start_pos) -> list[tuple[int, np.ndarray]]:
         p = np.asarray(it.pos_ned, dtype=float)
         if it.kind == ItemKind.TAKEOFF:
             pos = np.array([pos[0], pos[1], p[2]])
-        elif it.kind in (ItemKind.WAYPOINT, ItemKind.SPLINE_WAYPOINT, ItemKind.LOITER_TIME):
+        elif it.kind in (ItemKind.WAYPOINT, ItemKind.SPLINE_WAYPOINT, ItemKind.LOITER_TIME, ItemKind.LOITER_UNLIM,
+                         ItemKind.LOITER_TURNS):
             pos = p
         elif it.kind == ItemKind.LAND:
             pos = np.array([p[0], p[1], pos[2]])
@@ -104,7 +109,7 @@ def validate(request: MissionRequest, current_pos_ned, capability: Capability = 
             raise MissionError(Result.INVALID, f"{where}: seq must not decrease (previous {last_seq})", i)
         last_seq = it.seq
         if landed:
-            raise MissionError(Result.INVALID, f"{where}: items after LAND are never flown", i)
+            raise MissionError(Result.INVALID, f"{where}: items after {landed} are never flown", i)
         pos = tuple(it.pos_ned)
         if len(pos) != 3 or not _finite(*pos, it.param) or (it.has_yaw and not _finite(it.yaw)):
             raise MissionError(Result.INVALID, f"{where}: non-finite value", i)
@@ -120,18 +125,55 @@ def validate(request: MissionRequest, current_pos_ned, capability: Capability = 
         rng = spec.params[spec.wire_param - 1] if spec.wire_param else None
         if rng is not None and not rng.accepts(it.param) and not (kind == ItemKind.CHANGE_SPEED and it.param < 0.0):
             raise MissionError(Result.INVALID, f"{where}: {it.param:g} is not a {rng.describe()}", i)
-        landed = kind == ItemKind.LAND
+        if kind == ItemKind.LOITER_TURNS and not 1.0 <= abs(it.param2) <= limits.max_range_m:
+            raise MissionError(Result.INVALID, f"{where}: loiter radius {it.param2:g} m, |radius| in [1, "
+                               f"{limits.max_range_m:g}] m", i)
+        if kind == ItemKind.JUMP:
+            if not (float(it.param).is_integer() and 0 <= it.param <= 100):
+                raise MissionError(Result.INVALID, f"{where}: jump repeat count {it.param:g} not in 0..100", i)
+            if not any(j.seq == it.param2 for j in items):
+                raise MissionError(Result.INVALID, f"{where}: jump to seq {it.param2:g}, not in the mission", i)
+        landed = kind.name if kind in ENDING_KINDS else landed
     if items and not any(ItemKind(it.kind) in NAV_KINDS for it in items):
         raise MissionError(Result.INVALID, "no navigation item")
+    expand(items, 0)  # DO_JUMPs that unroll to too many items are refused now, not at MISSION_START
     check_path(items, current_pos_ned, limits)
     return Mission(int(request.mission_id), items, float(request.cruise_speed))
+
+
+def expand(items, start: int) -> list[int]:
+    """The order items are flown in from ``start`` (indices), DO_JUMPs unrolled, each jump counting its repeats.
+
+    A JUMP item stays in the list where it is passed (it is reached there);
+    raises :class:`MissionError` (INVALID) past :data:`MAX_EXPANDED_ITEMS`.
+    """
+    left = {}
+    order: list[int] = []
+    i = start
+    while 0 <= i < len(items):
+        if len(order) >= MAX_EXPANDED_ITEMS:
+            raise MissionError(Result.INVALID, f"jumps unroll the mission past {MAX_EXPANDED_ITEMS} items")
+        it = items[i]
+        order.append(i)
+        if it.kind == ItemKind.JUMP:
+            n = left.setdefault(i, int(it.param))
+            if n > 0:
+                left[i] = n - 1
+                target = next((k for k, j in enumerate(items) if j.seq == it.param2), None)
+                if target is not None:
+                    i = target
+                    continue
+        if it.kind in ENDING_KINDS:
+            break
+        i += 1
+    return order
 
 
 def check_path(items, current_pos_ned, limits: MissionLimits = MissionLimits()) -> None:
     """Leg lengths along the mission from ``current_pos_ned``; raise :class:`MissionError`."""
     pos = np.asarray(current_pos_ned, dtype=float)
     total = 0.0
-    for k, (i, p) in enumerate(_path(items, pos)):
+    for k, (i, p) in enumerate(flown_targets(items, pos)):
         leg = float(np.linalg.norm(p - pos))
         if leg > limits.max_leg_m:
             where = f"item {i} (seq {items[i].seq})"

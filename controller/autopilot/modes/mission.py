@@ -30,7 +30,8 @@ class MissionMode(PlannedMode):
     an item is *reached* when the plan says so (one event per MAVLink seq: a
     waypoint and its hold, split by the adapter, give one), and the current
     item moves on when the previous one is *done*. A mission without LAND
-    ends in HOLD; one with LAND ends at touchdown, ARMED on the ground.
+    ends in HOLD; one with LAND ends at touchdown, ARMED on the ground; one
+    with RETURN_TO_LAUNCH in RTL; one with LOITER_UNLIM does not end.
     """
 
     mode = Mode.MISSION
@@ -74,6 +75,8 @@ class MissionMode(PlannedMode):
         self.ctx.event(Severity.INFO, f"reached item {seq}")
 
     def plan_ended(self, t: float) -> Transition:
+        if self.plan.then is not None:  # a RETURN_TO_LAUNCH item
+            return Transition(self.plan.then, why="mission item")
         self.ctx.event(Severity.INFO, "mission finished")
         return Transition(Mode.HOLD)
 
