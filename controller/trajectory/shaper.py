@@ -1,34 +1,46 @@
 """A reference shaped from a stream of targets (sticks, offboard setpoints): smooth to snap, within limits.
 
 The Wang-Su law differentiates its reference four times, so a raw setpoint
-(a step in position or velocity) cannot be flown as it is. :class:`Shaper`
-turns targets into a reference continuous up to snap in two stages per axis:
+(a step in position or velocity, a stream of points at 20 Hz) cannot be
+flown as it is. :class:`Shaper` turns targets into a reference continuous up
+to snap in two stages, per axis (north, east, down):
 
-1. a *slew limit* moves the filter's input towards the target no faster than
-   a bound (position targets: the speed limit; velocity targets: the
-   acceleration limit; acceleration targets: a jerk limit), so the input is
-   continuous and monotone between two targets;
-2. a *critically damped linear filter* of the order that makes snap
-   continuous: ``(w/(s+w))^5`` on position, ``(w/(s+w))^4`` on velocity
-   (position its integral), ``(w/(s+w))^3`` on acceleration, solved exactly
-   over each step (zero-order hold of the slewed input, matrix exponential).
+1. a **limited tracker** ``u`` that follows the target within the speed and
+   acceleration limits (3-D norms): for a position target moving with a
+   given velocity ``v_t`` and acceleration ``a_t``, ``u''`` is ``a_t`` plus a
+   correction driving ``u'`` to ``v_t`` plus a closing speed
+   ``min(v_max, sqrt(1.6 a_max e), w_t e / 2)`` along the error ``e`` (a
+   critically damped loop near the target, the braking curve far from it);
+   a velocity target drives ``u'`` the same way; ``|u'| <= v_max``,
+   ``|u''| <= 0.9 a_max``;
+2. a **critically damped filter** ``(w/(s+w))^5`` from ``u`` (position) to the
+   reference, solved exactly over each step (matrix exponential, input held),
+   so position .. snap are continuous. Its impulse response is positive with
+   unit area, so the reference's speed and acceleration are weighted
+   averages of the tracker's: within the limits, and a step (a monotone
+   ramp) gives a reference with no overshoot at all.
 
-Why this shaping (and not a min-snap leg re-planned per setpoint): its cost
-is a 5x5 matrix product per step whatever the setpoint rate (a min-snap
+A streamed path would lag behind the filter (its delay is ``5/w`` s), so a
+position target's own velocity and acceleration are added as a lead,
+``u + 5 v_t / w + 10 a_t / w^2`` (the first terms of the filter's inverse,
+``(1 + s/w)^5``): a circle streamed with its velocity (or with velocities the
+caller estimates from successive points) is flown within millimetres,
+while a step, with no velocity of its own, keeps the monotone response.
+
+Why this shaping (and not a min-snap leg re-planned per setpoint): it costs
+two small matrix products a step whatever the setpoint rate (a min-snap
 re-plan costs milliseconds each), it takes position, velocity and
-acceleration targets with one state, switching between them keeps the state
-continuous, and its impulse response is non-negative with unit area, so the
-output is a weighted average of the past input: a monotone input (a
-slew-limited step) gives a monotone output with **no overshoot at all**, and
-the output's speed (or acceleration) never exceeds the slew bound.
+acceleration targets with one state (a switch keeps it continuous), and its
+bounds and the absence of overshoot follow from the filter's positive
+impulse response rather than from tuning.
 
-Yaw: a yaw target (or a yaw-rate target) through a second-order critically
-damped filter on the rate, so yaw rate and yaw acceleration are continuous.
+Yaw: a heading (its rate fed forward) or a yaw rate, through a limited
+rate and a second-order critically damped filter (yaw rate and yaw
+acceleration continuous).
 
-Time: :meth:`Shaper.sample` advances the filter to the simulated time it is
-asked for (never backwards), holding the slewed input over the interval; the
-owner calls :meth:`set_target` when a new target arrives. The same sequence
-of targets at the same times gives the same reference bit for bit.
+Time: :meth:`Shaper.sample` advances to the simulated time it is asked for
+(never backwards); :meth:`set_target` takes effect from the state's time.
+The same targets at the same times give the same reference bit for bit.
 """
 
 from __future__ import annotations
@@ -44,148 +56,160 @@ from controller.trajectory.base import Trajectory
 __all__ = ["Shaper", "POSITION", "VELOCITY", "ACCELERATION"]
 
 POSITION, VELOCITY, ACCELERATION = 0, 1, 2
-_ORDER = {POSITION: 5, VELOCITY: 4, ACCELERATION: 3}
-_STATES = 5  # position, velocity, acceleration, jerk, snap
+_N = 5  # position .. snap
 
 
-def _chain(kind: int, w: float) -> tuple[np.ndarray, np.ndarray]:
-    """``A`` (5, 5), ``B`` (5,) of one axis: the filter ``(w/(s+w))^n`` acting on the derivative ``kind``."""
-    n = _ORDER[kind]
-    A = np.zeros((_STATES, _STATES))
-    for i in range(_STATES - 1):
+def _filter(w: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """``Phi`` (5, 5), ``Gamma`` (5,) of ``(d/dt + w)^5 p = w^5 u`` over ``h`` with ``u`` held."""
+    A = np.zeros((_N, _N))
+    for i in range(_N - 1):
         A[i, i + 1] = 1.0
-    B = np.zeros(_STATES)
-    # s^n + C(n,1) w s^(n-1) + ... + w^n acting on x_kind: the last row closes the chain on states kind..4
-    for k in range(n):
-        A[_STATES - 1, kind + k] = -math.comb(n, k) * w ** (n - k)
-    B[_STATES - 1] = w ** n
-    return A, B
-
-
-def _discrete(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    M = np.zeros((_STATES + 1, _STATES + 1))
-    M[:_STATES, :_STATES] = A * h
-    M[:_STATES, _STATES] = B * h
+    A[_N - 1, :] = [-math.comb(5, k) * w ** (5 - k) for k in range(5)]  # w^5, 5 w^4, 10 w^3, 10 w^2, 5 w
+    M = np.zeros((_N + 1, _N + 1))
+    M[:_N, :_N] = A * h
+    M[_N - 1, _N] = w ** 5 * h
     E = expm(M)
-    return E[:_STATES, :_STATES], E[:_STATES, _STATES]
+    return E[:_N, :_N], E[:_N, _N]
+
+
+def _clip(v: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v * (limit / n) if n > limit else v
 
 
 class Shaper(Trajectory):
-    """A reference driven by targets (module docstring), starting from the reference ``ref0`` (18,) at ``t0``.
+    """A reference driven by targets (module docstring), from the reference ``ref0`` (18,) at ``t0``.
 
     Parameters
     ----------
     t0 : float
         s, simulated.
     ref0 : ndarray (18,)
-        The reference in force: the filter starts from its position .. snap
-        and yaw, yaw rate, yaw acceleration, so there is no step.
+        The reference in force: position .. snap, yaw, yaw rate and yaw
+        acceleration start from it, so there is no step.
     speed_max, acc_max : float
-        m/s, m/s^2: the slew bounds of position and velocity targets (3-D).
-    w_pos, w_vel, w_acc, w_yaw : float
-        rad/s, the filters' bandwidths; ``w_pos`` is lowered, if needed, so that
-        a position step at ``speed_max`` stays within ``acc_max``.
+        m/s, m/s^2: the tracker's limits (3-D norms).
     yaw_rate_max : float
-        rad/s, the slew bound of a yaw target.
+        rad/s, the heading tracker's limit.
+    w : float
+        rad/s, the filter's bandwidth (5th order).
+    w_track : float
+        rad/s, the tracker's natural frequency near the target (critically damped).
     """
 
     def __init__(self, t0: float, ref0: np.ndarray, *, speed_max: float, acc_max: float,
-                 w_pos: float = 2.0, w_vel: float = 4.0, w_acc: float = 6.0, w_yaw: float = 4.0,
-                 yaw_rate_max: float = 0.8) -> None:
+                 yaw_rate_max: float = 0.8, w: float = 6.0, w_track: float = 2.0) -> None:
         ref0 = np.asarray(ref0, dtype=float)
         if not np.all(np.isfinite(ref0)):
             raise ValueError("the reference to start from is not finite")
-        self.speed_max = float(speed_max)
-        self.acc_max = float(acc_max)
-        self.yaw_rate_max = float(yaw_rate_max)
-        # the velocity response of (w/(s+w))^5 to a velocity step v peaks at 0.195 v w in acceleration
-        self.w = {POSITION: min(w_pos, acc_max / (0.195 * max(speed_max, 1e-6))), VELOCITY: w_vel,
-                  ACCELERATION: w_acc}
+        if not (speed_max > 0 and acc_max > 0 and yaw_rate_max > 0 and w > 0 and w_track > 0):
+            raise ValueError("limits and bandwidths must be positive")
+        self.speed_max, self.acc_max, self.yaw_rate_max = float(speed_max), float(acc_max), float(yaw_rate_max)
+        self.w, self.w_track = float(w), float(w_track)
         self.t = float(t0)
-        self.z = np.zeros((_STATES, 3))  # per axis (north, east, down): position .. snap
-        for d in range(_STATES):
-            self.z[d] = ref0[3 * d:3 * d + 3]
-        self.yaw = np.array([ref0[15], ref0[16], ref0[17]])
+        self.z = np.array(ref0[0:15]).reshape(_N, 3)  # the reference: position .. snap per axis
+        self.u = self.z[0].copy()  # the tracker, its velocity
+        self.du = self.z[1].copy()
+        self.lead = np.zeros(3)  # 5 v_t / w + 10 a_t / w^2 of a position target
+        self.yz = np.array(ref0[15:18])  # yaw, rate, acceleration of the reference
+        self.yu, self.ydu = float(ref0[15]), float(ref0[16])
         self.kind = VELOCITY
-        self.target = np.zeros(3)  # the target in the units of `kind`
-        self.u = np.zeros(3)  # the slewed filter input
-        self.yaw_target: float | None = None  # a heading, or None: follow yaw_rate_target
+        self.target = np.zeros(3)
+        self.target_vel = np.zeros(3)
+        self.target_acc = np.zeros(3)
+        self.target_t = self.t
+        self.yaw_target: float | None = None
         self.yaw_rate_target = 0.0
-        self._yu = 0.0  # the yaw filter's (rate) input
         self._cache: dict = {}
-        self.set_target(VELOCITY, np.zeros(3))
         self._last = self._pack()
 
     # ------------------------------------------------------------------ targets
-    def set_target(self, kind: int, target, yaw: float | None = None, yaw_rate: float = 0.0) -> None:
-        """From now on, drive the ``kind`` derivative (POSITION, VELOCITY, ACCELERATION) to ``target`` (3,).
+    def set_target(self, kind: int, target, velocity=None, acceleration=None, *, yaw: float | None = None,
+                   yaw_rate: float = 0.0) -> None:
+        """From now on drive the ``kind`` derivative (POSITION, VELOCITY, ACCELERATION) to ``target`` (3,).
 
-        ``yaw`` a heading (rad) to turn to, or None to turn at ``yaw_rate`` (rad/s).
-        Switching ``kind`` keeps the state: the input restarts from the state's own value.
+        A position target may carry its ``velocity`` and ``acceleration``
+        (fed forward and used to extrapolate it until the next one); a
+        velocity target its ``acceleration``. ``yaw``: a heading (rad) to
+        turn to, ``yaw_rate`` then its rate fed forward; ``yaw`` None: turn
+        at ``yaw_rate``. Non-finite values raise ``ValueError`` and change nothing.
         """
         target = np.asarray(target, dtype=float).reshape(3)
-        if not np.all(np.isfinite(target)):
+        vel = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float).reshape(3)
+        acc = np.zeros(3) if acceleration is None else np.asarray(acceleration, dtype=float).reshape(3)
+        if not (np.all(np.isfinite(target)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(acc))):
             raise ValueError("a target must be finite")
-        if kind != self.kind:
-            self.kind = kind
-            self.u = self.z[kind].copy()
-        self.target = target.copy()
+        if yaw is not None and not math.isfinite(yaw) or not math.isfinite(yaw_rate):
+            raise ValueError("a yaw target must be finite")
+        self.kind = kind
+        self.target, self.target_vel, self.target_acc, self.target_t = target, vel, acc, self.t
         if yaw is not None:
-            if not math.isfinite(yaw):
-                raise ValueError("a yaw target must be finite")
-            self.yaw_target = self.yaw[0] + math.remainder(yaw - self.yaw[0], 2.0 * math.pi)
+            self.yaw_target = self.yu + math.remainder(yaw - self.yu, 2.0 * math.pi)
         else:
             self.yaw_target = None
-            self.yaw_rate_target = float(yaw_rate) if math.isfinite(yaw_rate) else 0.0
+        self.yaw_rate_target = float(yaw_rate)
 
     # ------------------------------------------------------------------ time
-    def _matrices(self, kind: int, h: float):
-        key = (kind, h)
-        m = self._cache.get(key)
+    def _track(self, h: float) -> None:
+        """One step of the limited tracker (stage 1), semi-implicit."""
+        vmax, amax, k = self.speed_max, self.acc_max, self.w_track
+        tau = self.t - self.target_t
+        self.lead = np.zeros(3)
+        if self.kind == POSITION:
+            p_t = self.target + self.target_vel * tau + 0.5 * self.target_acc * tau * tau
+            v_t = self.target_vel + self.target_acc * tau
+            e = p_t - self.u
+            n = float(np.linalg.norm(e))
+            closing = min(vmax, math.sqrt(1.6 * amax * n), 0.5 * k * n)
+            v_des = _clip(v_t + (e * (closing / n) if n > 0.0 else 0.0), vmax)
+            a = self.target_acc + (v_des - self.du) * (2.0 * k)
+            self.lead = v_t * (5.0 / self.w) + self.target_acc * (10.0 / (self.w * self.w))
+        elif self.kind == VELOCITY:
+            a = self.target_acc + (_clip(self.target, vmax) - self.du) * (2.0 * k)
+        else:
+            a = self.target
+        a = _clip(a, 0.9 * amax)
+        self.du = _clip(self.du + a * h, vmax)
+        self.u = self.u + self.du * h
+        # heading: a rate (or a turn to a heading at a closing rate), limited, into the rate tracker
+        if self.yaw_target is not None:
+            err = math.remainder(self.yaw_target - self.yu, 2.0 * math.pi)
+            rate = self.yaw_rate_target + max(-self.yaw_rate_max, min(self.yaw_rate_max, k * err))
+        else:
+            rate = self.yaw_rate_target
+        rate = max(-self.yaw_rate_max, min(self.yaw_rate_max, rate))
+        self.ydu = rate
+        self.yu = self.yu + rate * h
+
+    def _matrices(self, h: float):
+        m = self._cache.get(h)
         if m is None:
-            if len(self._cache) > 64:
+            if len(self._cache) > 32:
                 self._cache.clear()
-            A, B = _chain(kind, self.w[kind])
-            m = self._cache[key] = _discrete(A, B, h)
+            m = self._cache[h] = _filter(self.w, h)
         return m
 
-    def _slew(self, h: float) -> None:
-        bound = (self.speed_max, self.acc_max, 4.0 * self.acc_max)[self.kind] * h
-        step = self.target - self.u
-        n = float(np.linalg.norm(step))
-        self.u = self.target.copy() if n <= bound else self.u + step * (bound / n)
-
     def _advance(self, h: float) -> None:
-        self._slew(h)
-        Phi, Gam = self._matrices(self.kind, h)
-        self.z = Phi @ self.z + np.outer(Gam, self.u)
-        # yaw: a rate input through (w/(s+w))^2 on the rate
-        if self.yaw_target is not None:
-            err = math.remainder(self.yaw_target - self.yaw[0], 2.0 * math.pi)
-            rate_in = max(-self.yaw_rate_max, min(self.yaw_rate_max, 1.5 * err))  # turn, slowing near the heading
-        else:
-            rate_in = self.yaw_rate_target
-        w = self.w_yaw_rate
-        e = math.exp(-w * h)
-        psi, r, ra = self.yaw
-        # exact ZOH solution of r'' + 2 w r' + w^2 r = w^2 rate_in, with psi' = r
-        d0, d1 = r - rate_in, ra
-        c1 = d1 + w * d0
-        r_new = rate_in + (d0 + c1 * h) * e
-        ra_new = (c1 - w * (d0 + c1 * h)) * e
-        psi_new = psi + rate_in * h + (d0 / w + c1 / (w * w)) - (d0 / w + c1 / (w * w) + c1 * h / w) * e
-        self.yaw = np.array([psi_new, r_new, ra_new])
-
-    w_yaw_rate = 4.0  # rad/s, the yaw-rate filter's bandwidth
+        self._track(h)
+        Phi, Gam = self._matrices(h)
+        self.z = Phi @ self.z + np.outer(Gam, self.u + self.lead)
+        # yaw: (d/dt + w)^2 psi = w^2 (yu + lead), exact over h with the input held
+        w = self.w
+        lead = 2.0 * self.yaw_rate_target / w if self.yaw_target is not None else 0.0
+        e0 = self.yz[0] - (self.yu + lead)
+        c1 = self.yz[1] + w * e0
+        ex = math.exp(-w * h)
+        self.yz = np.array([self.yu + lead + (e0 + c1 * h) * ex, (c1 - w * (e0 + c1 * h)) * ex,
+                            (w * w * (e0 + c1 * h) - 2.0 * w * c1) * ex])
 
     def _pack(self) -> np.ndarray:
         out = np.empty(REFERENCE_SIZE)
         out[0:15] = self.z.reshape(-1)
-        out[15:18] = self.yaw
+        out[15:18] = self.yz
         return out
 
     def sample(self, t: float) -> np.ndarray:
-        """The reference at ``t`` (s): the filter is advanced there first (a time before the last is the last)."""
+        """The reference at ``t`` (s): advanced there first (a time before the last gives the last)."""
         h = float(t) - self.t
         if h > 0.0:
             self._advance(h)

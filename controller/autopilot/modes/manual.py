@@ -71,7 +71,7 @@ class Position(FlightMode):
         self._applied_t = ctx.manual_t
         fwd, right = _dead(m.x, s.stick_deadzone), _dead(m.y, s.stick_deadzone)
         up, turn = _dead(m.z, s.stick_deadzone), _dead(m.r, s.stick_deadzone)
-        yaw = float(self.shaper.yaw[0])
+        yaw = float(self.shaper.yz[0])
         c, sn = math.cos(yaw), math.sin(yaw)
         vd = -up * (s.manual_up if up > 0 else s.manual_down)
         self._targets(fwd, right, vd, turn, c, sn)
