@@ -70,7 +70,7 @@ def test_velocity_and_acceleration_targets_and_limits():
     assert abs(R[-1, 3] - 10.0) < 1e-3 and R[:, 3].max() <= 10.0 + 1e-9 and np.abs(R[:, 6]).max() <= 3.0
     s.set_target(ACCELERATION, (0.0, 1.0, 0.0))
     R = run(s, 3.0, t0=10.0)
-    assert abs(R[-1, 7] - 1.0) < 0.05 and R[:, 4].max() > 1.0 and abs(R[-1, 3] - 10.0) < 1e-3  # east, north kept
+    assert abs(R[-1, 7] - 1.0) < 0.05 and R[:, 4].max() > 1.0 and np.linalg.norm(R[:, 3:6], axis=1).max() <= 10.0 + 1e-9
 
 
 def test_same_targets_same_reference_bit_for_bit_and_bad_targets_refused():
