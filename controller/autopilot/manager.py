@@ -81,7 +81,9 @@ from controller.trajectory.base import Trajectory
 from controller.transport.wire import (
     CommandRequest,
     EventMsg,
+    AttitudeSetpointMsg,
     ManualControlMsg,
+    OffboardSetpointMsg,
     MissionRequest,
     ParamOp,
     ParamReply,
@@ -463,12 +465,12 @@ class Autopilot:
         return Reply(Result.ACCEPTED, f"orbit of {abs(a.radius):g} m at {a.speed:g} m/s")
 
     def _set_mode(self, req: CommandRequest) -> Reply:
-        """A mode without a command of its own (POSITION, ALTITUDE), by its number."""
+        """A mode without a command of its own (POSITION, ALTITUDE, OFFBOARD), by its number."""
         try:
             mode = Mode(int(req.p1)) if math.isfinite(req.p1) else None
         except ValueError:
             mode = None
-        if mode not in (Mode.POSITION, Mode.ALTITUDE):
+        if mode not in (Mode.POSITION, Mode.ALTITUDE, Mode.OFFBOARD):
             return Reply(Result.UNSUPPORTED, f"mode {req.p1:g} cannot be set this way")
         return self._fly_mode(mode, f"already in {mode.name}")
 
@@ -553,11 +555,15 @@ class Autopilot:
             return Reply(Result.ACCEPTED, f"{len(req.points)} rally points")
 
     def handle_setpoint(self, msg) -> None:
-        """A stream sample from the ground: the sticks (ManualControlMsg), kept with the simulated time it came."""
+        """A stream sample from the ground (sticks, offboard setpoints), kept with the simulated time it came."""
         with self._lock:
+            ctx = self._ctx
             if isinstance(msg, ManualControlMsg):
-                self._ctx.manual = msg
-                self._ctx.manual_t = self._ctx.t
+                ctx.manual = msg
+                ctx.manual_t = ctx.t
+            elif isinstance(msg, (OffboardSetpointMsg, AttitudeSetpointMsg)):
+                ctx.offboard_prev, ctx.offboard_prev_t = ctx.offboard, ctx.offboard_t
+                ctx.offboard, ctx.offboard_t = msg, ctx.t
 
     # ------------------------------------------------------------------
     # Parameters

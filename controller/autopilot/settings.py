@@ -63,6 +63,12 @@ class FlightSettings:
     rtl_descend_alt: float = gain(30.0, "RTL_DESCEND_ALT", 2.0, 100.0, "m", "descend to this over home, then land")
     rtl_land_delay: float = gain(0.0, "RTL_LAND_DELAY", -1.0, 300.0, "s",
                                  "wait at RTL_DESCEND_ALT before landing; -1 wait there for ever")
+    # ---- offboard -------------------------------------------------------------------------
+    offboard_loss_s: float = gain(1.0, "COM_OF_LOSS_T", 0.1, 60.0, "s", "no offboard setpoint this long: offboard loss")
+    offboard_loss_action: float = gain(0.0, "COM_OBL_RC_ACT", 0.0, 5.0, "",
+                                       "on offboard loss: 0 position (hold without sticks), 3 return, 4 land, 5 hold",
+                                       integer=True)
+    hover_thrust: float = gain(0.5, "MPC_THR_HOVER", 0.1, 0.8, "", "normalised thrust that hovers (attitude setpoints)")
     # ---- position and altitude modes (MANUAL_CONTROL) ---------------------------------------
     manual_speed: float = gain(10.0, "MPC_VEL_MANUAL", 0.5, 15.0, "m/s", "horizontal speed at full stick")
     manual_up: float = gain(3.0, "MPC_Z_VEL_MAX_UP", 0.5, 8.0, "m/s", "climb speed at full stick")

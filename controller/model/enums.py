@@ -27,6 +27,7 @@ class Mode(enum.IntEnum):
     ORBIT = 8  # circle a point
     POSITION = 9  # manual velocity sticks, position held when centred (PX4 POSCTL)
     ALTITUDE = 10  # manual sticks, altitude held when centred (PX4 ALTCTL)
+    OFFBOARD = 11  # setpoints streamed from the ground (PX4 OFFBOARD)
 
 
 class Command(enum.IntEnum):

@@ -113,7 +113,7 @@ class Shaper(Trajectory):
         self.lead = np.zeros(3)  # 5 v_t / w + 10 a_t / w^2 of a position target
         self.yz = np.array(ref0[15:18])  # yaw, rate, acceleration of the reference
         self.yu, self.ydu = float(ref0[15]), float(ref0[16])
-        self.kind = VELOCITY
+        self.kind = np.full(3, VELOCITY)  # per axis
         self.target = np.zeros(3)
         self.target_vel = np.zeros(3)
         self.target_acc = np.zeros(3)
@@ -128,7 +128,8 @@ class Shaper(Trajectory):
                    yaw_rate: float = 0.0) -> None:
         """From now on drive the ``kind`` derivative (POSITION, VELOCITY, ACCELERATION) to ``target`` (3,).
 
-        A position target may carry its ``velocity`` and ``acceleration``
+        ``kind`` is one for all axes or three, one per axis (PX4's offboard
+        allows, e.g., a horizontal position with a vertical velocity). A position target may carry its ``velocity`` and ``acceleration``
         (fed forward and used to extrapolate it until the next one); a
         velocity target its ``acceleration``. ``yaw``: a heading (rad) to
         turn to, ``yaw_rate`` then its rate fed forward; ``yaw`` None: turn
@@ -141,7 +142,10 @@ class Shaper(Trajectory):
             raise ValueError("a target must be finite")
         if yaw is not None and not math.isfinite(yaw) or not math.isfinite(yaw_rate):
             raise ValueError("a yaw target must be finite")
-        self.kind = kind
+        kinds = np.broadcast_to(np.asarray(kind, dtype=int), (3,)).copy()
+        if not np.all(np.isin(kinds, (POSITION, VELOCITY, ACCELERATION))):
+            raise ValueError(f"unknown target kind {kind!r}")
+        self.kind = kinds
         self.target, self.target_vel, self.target_acc, self.target_t = target, vel, acc, self.t
         if yaw is not None:
             self.yaw_target = self.yu + math.remainder(yaw - self.yu, 2.0 * math.pi)
@@ -155,19 +159,22 @@ class Shaper(Trajectory):
         vmax, amax, k = self.speed_max, self.acc_max, self.w_track
         tau = self.t - self.target_t
         self.lead = np.zeros(3)
-        if self.kind == POSITION:
+        a = np.zeros(3)
+        P = self.kind == POSITION
+        if P.any():
             p_t = self.target + self.target_vel * tau + 0.5 * self.target_acc * tau * tau
             v_t = self.target_vel + self.target_acc * tau
-            e = p_t - self.u
+            e = np.where(P, p_t - self.u, 0.0)
             n = float(np.linalg.norm(e))
             closing = min(vmax, math.sqrt(1.6 * amax * n), 0.5 * k * n)
-            v_des = _clip(v_t + (e * (closing / n) if n > 0.0 else 0.0), vmax)
-            a = self.target_acc + (v_des - self.du) * (2.0 * k)
-            self.lead = v_t * (5.0 / self.w) + self.target_acc * (10.0 / (self.w * self.w))
-        elif self.kind == VELOCITY:
-            a = self.target_acc + (_clip(self.target, vmax) - self.du) * (2.0 * k)
-        else:
-            a = self.target
+            v_des = _clip(np.where(P, v_t, 0.0) + (e * (closing / n) if n > 0.0 else 0.0), vmax)
+            a = np.where(P, self.target_acc + (v_des - self.du) * (2.0 * k), a)
+            self.lead = np.where(P, v_t * (5.0 / self.w) + self.target_acc * (10.0 / (self.w * self.w)), 0.0)
+        V = self.kind == VELOCITY
+        if V.any():
+            v_des = _clip(np.where(V, self.target, 0.0), vmax)
+            a = np.where(V, self.target_acc + (v_des - self.du) * (2.0 * k), a)
+        a = np.where(self.kind == ACCELERATION, self.target, a)
         a = _clip(a, 0.9 * amax)
         self.du = _clip(self.du + a * h, vmax)
         self.u = self.u + self.du * h

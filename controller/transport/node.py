@@ -378,7 +378,7 @@ class ControllerNode:
         """``Keys.setpoint``: decode (a malformed sample is counted and dropped) and hand to the pilot."""
         try:
             msg = wire.decode(sample.payload.to_bytes())
-            if not isinstance(msg, wire.ManualControlMsg):
+            if not isinstance(msg, (wire.ManualControlMsg, wire.OffboardSetpointMsg, wire.AttitudeSetpointMsg)):
                 raise wire.WireError(f"{type(msg).__name__} is not a setpoint")
         except wire.WireError as exc:
             self.bad_setpoints += 1

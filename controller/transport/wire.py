@@ -38,6 +38,8 @@ __all__ = [
     "ParamReply",
     "Reply",
     "ManualControlMsg",
+    "OffboardSetpointMsg",
+    "AttitudeSetpointMsg",
     "RallyRequest",
     "MAX_RALLY_POINTS",
     "decode",
@@ -569,6 +571,67 @@ class ManualControlMsg:
         if any(abs(a) > 1.0 for a in v[:4]):
             raise WireError("ManualControlMsg: a stick outside [-1, 1]")
         return cls(*v)
+
+
+_OFFBOARD = struct.Struct("<11d")
+
+
+@_message(17)
+@dataclass(frozen=True)
+class OffboardSetpointMsg:
+    """An offboard setpoint, NED about home (the link has resolved the frame and checked the type mask).
+
+    Each of ``pos_ned``, ``vel_ned``, ``acc_ned`` (per axis), ``yaw`` and
+    ``yaw_rate`` is NaN when not given; infinities are refused.
+    """
+
+    pos_ned: tuple[float, float, float] = (math.nan, math.nan, math.nan)  # m
+    vel_ned: tuple[float, float, float] = (math.nan, math.nan, math.nan)  # m/s
+    acc_ned: tuple[float, float, float] = (math.nan, math.nan, math.nan)  # m/s^2
+    yaw: float = math.nan  # rad
+    yaw_rate: float = math.nan  # rad/s
+
+    def encode(self) -> bytes:
+        return self._HEAD + _OFFBOARD.pack(*self.pos_ned, *self.vel_ned, *self.acc_ned, self.yaw, self.yaw_rate)
+
+    @classmethod
+    def decode(cls, buf) -> "OffboardSetpointMsg":
+        body = _body(buf, cls)
+        if len(body) != _OFFBOARD.size:
+            raise WireError("OffboardSetpointMsg: wrong length")
+        v = _OFFBOARD.unpack(body)
+        _check_finite_or_nan(v, "OffboardSetpointMsg")
+        return cls(v[0:3], v[3:6], v[6:9], v[9], v[10])
+
+
+_ATTITUDE = struct.Struct("<7d")
+
+
+@_message(18)
+@dataclass(frozen=True)
+class AttitudeSetpointMsg:
+    """An offboard attitude setpoint: the MRP of ``R_d`` (NaN: rates only), body rates (rad/s, NaN: not
+    given) and the collective thrust, normalised to [0, 1] as PX4 takes it."""
+
+    sigma: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    rates_body: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    thrust: float = 0.0
+
+    def encode(self) -> bytes:
+        return self._HEAD + _ATTITUDE.pack(*self.sigma, *self.rates_body, self.thrust)
+
+    @classmethod
+    def decode(cls, buf) -> "AttitudeSetpointMsg":
+        body = _body(buf, cls)
+        if len(body) != _ATTITUDE.size:
+            raise WireError("AttitudeSetpointMsg: wrong length")
+        v = _ATTITUDE.unpack(body)
+        _check_finite_or_nan(v, "AttitudeSetpointMsg")
+        if not 0.0 <= v[6] <= 1.0:
+            raise WireError("AttitudeSetpointMsg: thrust outside [0, 1]")
+        if any(math.isnan(a) for a in v[0:3]) and any(math.isnan(a) for a in v[3:6]):
+            raise WireError("AttitudeSetpointMsg: neither an attitude nor body rates")
+        return cls(v[0:3], v[3:6], v[6])
 
 
 MAX_RALLY_POINTS = 50

@@ -13,6 +13,7 @@ from controller.autopilot.modes.idle import Armed, Disarmed
 from controller.autopilot.modes.land import Land
 from controller.autopilot.modes.manual import Altitude, Position
 from controller.autopilot.modes.mission import MissionMode
+from controller.autopilot.modes.offboard import Offboard
 from controller.autopilot.modes.orbit import Orbit
 from controller.autopilot.modes.rtl import Return
 from controller.autopilot.modes.takeoff import Takeoff
@@ -34,4 +35,5 @@ REGISTRY: dict[Mode, type[FlightMode]] = {
     Mode.ORBIT: Orbit,
     Mode.POSITION: Position,
     Mode.ALTITUDE: Altitude,
+    Mode.OFFBOARD: Offboard,
 }

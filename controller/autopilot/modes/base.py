@@ -78,6 +78,10 @@ class ModeContext:
     rally: tuple[tuple[float, float, float], ...] = ()  # rally points, NED about home, m
     manual: Any = None  # the latest ManualControlMsg
     manual_t: float = -math.inf  # s, simulated time it arrived
+    offboard: Any = None  # the latest OffboardSetpointMsg or AttitudeSetpointMsg
+    offboard_t: float = -math.inf  # s, simulated time it arrived
+    offboard_prev: Any = None  # the one before, and its time (to estimate a streamed path's rates)
+    offboard_prev_t: float = -math.inf
     home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the NED origin is home
 
     @property

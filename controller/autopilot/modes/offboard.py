@@ -1,0 +1,115 @@
+"""OFFBOARD (PX4's offboard, main mode 6): fly the setpoints a ground program streams.
+
+Setpoints arrive as :class:`~controller.transport.wire.OffboardSetpointMsg`
+(NED about home, the link has resolved MAVLink's frames and refused the type
+masks PX4 refuses); per axis a position (with its velocity and acceleration
+fed forward when given), else a velocity (with its acceleration), else an
+acceleration; a heading (with its rate) or a yaw rate. They become a reference
+smooth to snap through :class:`controller.trajectory.shaper.Shaper`
+(speed ``MPC_XY_VEL_MAX``, acceleration ``MPC_ACC_HOR``). A stream of
+positions without velocities (MAVSDK's ``set_position_ned`` in a loop) has
+its velocity and acceleration estimated from the last setpoints, so a
+streamed circle is flown without the filter's lag; a jump (a single step)
+is recognised by the speed it would imply and shaped as a step.
+
+As PX4: the switch is accepted only while setpoints stream (the last one
+received within 0.5 s, PX4's "at least 2 Hz"); no setpoint for
+``COM_OF_LOSS_T`` s (1 s) -> ``COM_OBL_RC_ACT`` (0 position mode, which
+without sticks holds; 3 return; 4 land; 5 hold) with a STATUSTEXT.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.autopilot.modes.base import FlightMode, ModeError, Transition
+from controller.model.enums import Mode, Result, Severity
+from controller.trajectory.shaper import ACCELERATION, POSITION, VELOCITY, Shaper
+
+__all__ = ["Offboard", "STREAM_PERIOD_S"]
+
+STREAM_PERIOD_S = 0.5  # s: setpoints at least this often (2 Hz) count as a stream
+_LOSS = {0: Mode.POSITION, 3: Mode.RTL, 4: Mode.LAND, 5: Mode.HOLD}
+
+
+def _nan3(v) -> np.ndarray:
+    return np.asarray(v, dtype=float).reshape(3)
+
+
+class Offboard(FlightMode):
+    """Streamed setpoints to a reference (module docstring)."""
+
+    mode = Mode.OFFBOARD
+    needs_flying = True
+
+    def activate(self, t, ref, params=None) -> None:
+        ctx = self.ctx
+        if ctx.offboard is None or t - ctx.offboard_t > STREAM_PERIOD_S:
+            raise ModeError(Result.DENIED, "offboard: no setpoint stream (send setpoints at 2 Hz or more first)")
+        s = ctx.settings
+        self.shaper = Shaper(t, ref, speed_max=s.max_speed, acc_max=s.acc_max, yaw_rate_max=s.yaw_rate_max)
+        self.setpoint = None
+        self._applied_t = -math.inf
+        self._apply()
+
+    @property
+    def trajectory(self):
+        return self.shaper
+
+    def _rates(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity and acceleration of a stream of positions, from the last setpoints (zeros for a step)."""
+        ctx, vmax = self.ctx, self.ctx.settings.max_speed
+        prev, dt = ctx.offboard_prev, ctx.offboard_t - ctx.offboard_prev_t
+        zero = np.zeros(3)
+        if prev is None or not 0.0 < dt <= STREAM_PERIOD_S or not np.all(np.isfinite(prev.pos_ned)):
+            self._stream = None
+            return zero, zero
+        v = (pos - _nan3(prev.pos_ned)) / dt
+        if np.linalg.norm(v) > vmax:  # not a path: a jump to somewhere else
+            self._stream = None
+            return zero, zero
+        last = getattr(self, "_stream", None)
+        a = (v - last[0]) / dt if last is not None and last[1] < ctx.offboard_t else zero
+        a = a if np.linalg.norm(a) <= ctx.settings.acc_max else zero
+        self._stream = (v, ctx.offboard_t)
+        return v, a
+
+    def _apply(self) -> None:
+        ctx = self.ctx
+        sp = ctx.offboard
+        self._applied_t = ctx.offboard_t
+        if not hasattr(sp, "pos_ned"):
+            return  # an attitude setpoint: not flown by this mode
+        pos, vel, acc = _nan3(sp.pos_ned), _nan3(sp.vel_ned), _nan3(sp.acc_ned)
+        kind = np.where(np.isfinite(pos), POSITION, np.where(np.isfinite(vel), VELOCITY,
+                                                              np.where(np.isfinite(acc), ACCELERATION, VELOCITY)))
+        if np.all(np.isfinite(pos)) and not np.any(np.isfinite(vel)):
+            ev, ea = self._rates(pos)
+        else:
+            self._stream = None
+            ev, ea = np.zeros(3), np.zeros(3)
+        target = np.where(kind == POSITION, pos, np.where(kind == VELOCITY, np.nan_to_num(vel), np.nan_to_num(acc)))
+        v_ff = np.where(np.isfinite(vel), vel, ev)
+        a_ff = np.where(np.isfinite(acc), acc, ea)
+        if math.isfinite(sp.yaw):
+            yaw = dict(yaw=sp.yaw, yaw_rate=sp.yaw_rate if math.isfinite(sp.yaw_rate) else 0.0)
+        else:
+            yaw = dict(yaw=None, yaw_rate=sp.yaw_rate if math.isfinite(sp.yaw_rate) else 0.0)
+        self.shaper.set_target(kind, target, np.where(kind == ACCELERATION, 0.0, v_ff),
+                               np.where(kind == ACCELERATION, 0.0, a_ff), **yaw)
+        self.setpoint = sp
+
+    def update(self, t: float, on_ground: bool) -> Transition | None:
+        ctx = self.ctx
+        if ctx.offboard_t > self._applied_t:
+            self._apply()
+        if t - ctx.offboard_t > ctx.settings.offboard_loss_s:
+            action = _LOSS.get(int(ctx.settings.offboard_loss_action), Mode.HOLD)
+            ctx.event(Severity.WARNING, f"offboard setpoints lost for {ctx.settings.offboard_loss_s:g} s: "
+                      f"{action.name.lower()}")
+            if action == Mode.POSITION and (ctx.manual is None or t - ctx.manual_t > ctx.settings.manual_loss_s):
+                action = Mode.HOLD  # position mode without sticks holds, as PX4 falls back
+            return Transition(action, why="offboard lost")
+        return None
