@@ -54,9 +54,11 @@ from typing import Any, Callable
 
 import numpy as np
 
+from controller.autopilot.failsafe import Failsafes
+from controller.autopilot.fence import Fence, FenceError
 from controller.autopilot.mission.capability import CAPABILITY, Capability
 from controller.autopilot.flightplan import FlightPlan
-from controller.autopilot.mission.validate import Mission, MissionError, validate
+from controller.autopilot.mission.validate import Mission, MissionError, flown_targets, validate
 from controller.autopilot.modes import REGISTRY
 from controller.autopilot.modes.base import (
     FlightMode,
@@ -82,6 +84,9 @@ from controller.transport.wire import (
     CommandRequest,
     EventMsg,
     AttitudeSetpointMsg,
+    BatteryMsg,
+    FenceRequest,
+    GroundLinkMsg,
     ManualControlMsg,
     OffboardSetpointMsg,
     MissionRequest,
@@ -147,6 +152,7 @@ class Autopilot:
         self._thrust = 0.0
         self._torque = np.zeros(3)
         self._need_reset = False
+        self._failsafes = Failsafes()
         self._bad_state = False
         self._bad_output = False
         self._next: tuple = (None, math.nan, None)  # (trajectory, t, reference) sampled by prepare()
@@ -269,6 +275,12 @@ class Autopilot:
                 done = active.update(t, on_ground)
                 if done is not None:
                     self._follow(done)
+            fs = self._failsafes.check(t, ctx, self._active.mode, self._active.flying)
+            self._failsafe_events()
+            if fs is not None:
+                self._follow(fs)
+                if not self._active.flying:
+                    thrust, torque = 0.0, _ZERO3.copy()
             thrust = float(thrust)
             if not math.isfinite(thrust + sum(np.asarray(torque).tolist())):
                 if not self._bad_output:
@@ -311,6 +323,13 @@ class Autopilot:
         if excess > 0:
             del self.events[:excess]
 
+    def _failsafe_events(self) -> None:
+        fs = self._failsafes
+        if fs.events:
+            for sev, text in fs.events:
+                self._event(sev, text)
+            fs.events.clear()
+
     def _current_ref(self) -> np.ndarray:
         """The reference in force now (flying), or the measured state at rest (on the ground)."""
         if self._active.flying:
@@ -320,7 +339,8 @@ class Autopilot:
         return state_reference(self._ctx.x)
 
     def _switch(self, mode: Mode, params: Any = None, *, why: str = "", reset: bool | None = None,
-                ref: np.ndarray | None = None, then: tuple[Severity, str] | None = None) -> None:
+                ref: np.ndarray | None = None, then: tuple[Severity, str] | None = None,
+                check_fence: bool = False) -> None:
         """Activate ``mode`` from the reference in force (``ref`` to override); raises :class:`ModeError`.
 
         ``reset`` (default: when a flying mode follows an idle one) re-initialises
@@ -331,6 +351,8 @@ class Autopilot:
         if ref is None and self._ctx.x is not None:
             ref = self._current_ref()
         new.activate(self._ctx.t, ref, params)
+        if check_fence:
+            self._inside_fence(new)
         old = self._active
         if reset is None:
             reset = new.flying and not old.flying
@@ -342,6 +364,20 @@ class Autopilot:
             self._event(Severity.INFO, f"mode {new.mode.name}" + (f": {why}" if why else ""))
         if then is not None:
             self._event(*then)
+
+    def _inside_fence(self, mode: FlightMode) -> None:
+        """Refuse (DENIED) a mode whose planned reference leaves the geofence, before it is flown (PX4 does)."""
+        fs, s = self._failsafes, self._ctx.settings
+        plan = getattr(mode, "plan", None)
+        if plan is None or (fs.fence.empty and s.gf_max_hor <= 0 and s.gf_max_ver <= 0):
+            return
+        t0 = self._ctx.t
+        t1 = plan.t_end if math.isfinite(plan.t_end) else plan.trajectory.duration
+        ts = np.linspace(t0, max(t1, t0) + 1.0, int(min(5000, max(2, (t1 - t0) * 5 + 2))))
+        hit = fs.fence.first_breach(plan.trajectory.sample_many(ts)[:, 0:3], s.gf_max_hor, s.gf_max_ver)
+        if hit is not None:
+            k, why = hit
+            raise ModeError(Result.DENIED, f"would leave the geofence ({why}) {ts[k] - t0:.0f} s on")
 
     def _follow(self, done: Transition) -> None:
         """A mode finished: switch to the one it asks for; HOLD, then LAND, when that cannot start."""
@@ -448,7 +484,7 @@ class Autopilot:
         if all(math.isnan(v) for v in target):
             self._switch(Mode.HOLD)
             return Reply(Result.ACCEPTED, "holding here")
-        self._switch(Mode.HOLD, Reposition(target, req.p1 if req.p1 > 0 else math.nan, req.p2))
+        self._switch(Mode.HOLD, Reposition(target, req.p1 if req.p1 > 0 else math.nan, req.p2), check_fence=True)
         return Reply(Result.ACCEPTED, "going there")
 
     def _orbit(self, req: CommandRequest) -> Reply:
@@ -460,7 +496,7 @@ class Autopilot:
         if self._active.mode == Mode.ORBIT:
             self._active.apply(self._ctx.t, self._current_ref(), orbit)
         else:
-            self._switch(Mode.ORBIT, orbit)
+            self._switch(Mode.ORBIT, orbit, check_fence=True)
         a = self._active
         return Reply(Result.ACCEPTED, f"orbit of {abs(a.radius):g} m at {a.speed:g} m/s")
 
@@ -501,7 +537,7 @@ class Autopilot:
         if setting_current:
             self._active.apply(self._ctx.t, self._current_ref(), start)
         else:
-            self._switch(Mode.MISSION, start)
+            self._switch(Mode.MISSION, start, check_fence=True)
         return Reply(Result.ACCEPTED, f"mission from item {idx} (seq {m.items[idx].seq})")
 
     # ------------------------------------------------------------------
@@ -518,6 +554,12 @@ class Autopilot:
                 return Reply(exc.result, exc.text)
             except (TypeError, ValueError, AttributeError) as exc:
                 return Reply(Result.INVALID, f"malformed mission: {exc}")
+            fs, s = self._failsafes, self._ctx.settings
+            targets = flown_targets(m.items, pos)
+            hit = fs.fence.first_breach([p for _, p in targets], s.gf_max_hor, s.gf_max_ver) if targets else None
+            if hit is not None:
+                item = m.items[targets[hit[0]][0]]
+                return Reply(Result.DENIED, f"item seq {item.seq} is outside the geofence ({hit[1]})")
             progress = self._progress
             flying_it = self._active.mode == Mode.MISSION
             progress.mission_id = m.mission_id
@@ -554,6 +596,23 @@ class Autopilot:
             self._event(Severity.INFO, f"{len(req.points)} rally points" if req.points else "rally points cleared")
             return Reply(Result.ACCEPTED, f"{len(req.points)} rally points")
 
+    def handle_fence(self, req: FenceRequest) -> Reply:
+        """Replace the geofence whole, or say why not (the fence in force is then untouched)."""
+        with self._lock:
+            try:
+                fence = Fence.build(req.zones, req.return_ned, self.capability.limits.max_range_m)
+            except FenceError as exc:
+                return Reply(Result.INVALID, exc.text)
+            self._failsafes.fence = fence
+            self._event(Severity.INFO, f"geofence: {len(fence.zones)} zones" if fence.zones else "geofence cleared")
+            return Reply(Result.ACCEPTED, f"{len(fence.zones)} zones")
+
+    def handle_battery(self, msg: BatteryMsg) -> None:
+        """The simulated pack's state (its charge feeds the battery failsafe)."""
+        with self._lock:
+            self._failsafes.battery_update(msg.remaining)
+            self._ctx.battery = msg
+
     def handle_setpoint(self, msg) -> None:
         """A stream sample from the ground (sticks, offboard setpoints), kept with the simulated time it came."""
         with self._lock:
@@ -564,6 +623,9 @@ class Autopilot:
             elif isinstance(msg, (OffboardSetpointMsg, AttitudeSetpointMsg)):
                 ctx.offboard_prev, ctx.offboard_prev_t = ctx.offboard, ctx.offboard_t
                 ctx.offboard, ctx.offboard_t = msg, ctx.t
+            elif isinstance(msg, GroundLinkMsg):
+                self._failsafes.heartbeat(ctx.t)
+                self._failsafe_events()
 
     # ------------------------------------------------------------------
     # Parameters

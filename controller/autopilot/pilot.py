@@ -62,8 +62,14 @@ class TrackPilot:
     def handle_rally(self, req) -> Reply:
         return Reply(Result.UNSUPPORTED, "this controller only tracks its trajectory")
 
+    def handle_fence(self, req) -> Reply:
+        return Reply(Result.UNSUPPORTED, "this controller only tracks its trajectory")
+
     def handle_setpoint(self, msg) -> None:
         pass  # no modes to steer
+
+    def handle_battery(self, msg) -> None:
+        pass  # no failsafes
 
     def drain_events(self) -> list[EventMsg]:
         return []

@@ -63,6 +63,20 @@ class FlightSettings:
     rtl_descend_alt: float = gain(30.0, "RTL_DESCEND_ALT", 2.0, 100.0, "m", "descend to this over home, then land")
     rtl_land_delay: float = gain(0.0, "RTL_LAND_DELAY", -1.0, 300.0, "s",
                                  "wait at RTL_DESCEND_ALT before landing; -1 wait there for ever")
+    # ---- failsafes (controller.autopilot.failsafe) ----------------------------------------
+    gf_action: float = gain(2.0, "GF_ACTION", 0.0, 5.0, "",
+                            "on a geofence breach: 0 none, 1 warn, 2 hold, 3 return, 4 terminate (disarm on the ground "
+                            "only), 5 land", integer=True)
+    gf_max_hor: float = gain(0.0, "GF_MAX_HOR_DIST", 0.0, 10000.0, "m", "farthest from home horizontally; 0 off")
+    gf_max_ver: float = gain(0.0, "GF_MAX_VER_DIST", 0.0, 10000.0, "m", "highest above home; 0 off")
+    bat_low: float = gain(0.15, "BAT_LOW_THR", 0.12, 0.5, "", "battery low: warn (fraction of the charge)")
+    bat_crit: float = gain(0.07, "BAT_CRIT_THR", 0.05, 0.5, "", "battery critical: COM_LOW_BAT_ACT")
+    bat_emergency: float = gain(0.05, "BAT_EMERGEN_THR", 0.03, 0.5, "", "battery emergency: COM_LOW_BAT_ACT")
+    low_bat_action: float = gain(0.0, "COM_LOW_BAT_ACT", 0.0, 3.0, "",
+                                 "0 warn, 2 land at critical, 3 return at critical and land at emergency", integer=True)
+    dl_loss_action: float = gain(0.0, "NAV_DLL_ACT", 0.0, 3.0, "", "on data link loss: 0 off, 1 hold, 2 return, 3 land",
+                                 integer=True)
+    dl_loss_s: float = gain(10.0, "COM_DL_LOSS_T", 5.0, 300.0, "s", "no ground-station heartbeat this long: link lost")
     # ---- offboard -------------------------------------------------------------------------
     offboard_loss_s: float = gain(1.0, "COM_OF_LOSS_T", 0.1, 60.0, "s", "no offboard setpoint this long: offboard loss")
     offboard_loss_action: float = gain(0.0, "COM_OBL_RC_ACT", 0.0, 5.0, "",

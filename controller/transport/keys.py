@@ -53,6 +53,14 @@ class Keys:
     def setpoint(self) -> str:  # link -> controller: ManualControlMsg (and offboard setpoints), as they come
         return f"{self.prefix}/setpoint"
 
+    @property
+    def battery(self) -> str:  # sim -> controller, link: BatteryMsg every 0.1 s simulated
+        return f"{self.prefix}/battery"
+
+    @property
+    def sim_params(self) -> str:  # link -> sim queryable: ParamRequest for the simulator's settings (SIM_*, BAT_*)
+        return f"{self.prefix}/sim_params"
+
     def alive(self, role: str) -> str:  # liveliness tokens: sim, controller, link
         return f"{self.prefix}/alive/{role}"
 

@@ -91,6 +91,10 @@ class Pilot(Protocol):
 
     def handle_rally(self, req: wire.RallyRequest) -> wire.Reply: ...
 
+    def handle_fence(self, req: wire.FenceRequest) -> wire.Reply: ...
+
+    def handle_battery(self, msg: wire.BatteryMsg) -> None: ...
+
     def handle_setpoint(self, msg) -> None:
         """A sample of a stream from the ground (``ManualControlMsg``), as it comes."""
 
@@ -249,6 +253,7 @@ class ControllerNode:
                 keys.state, zenoh.handlers.Callback(self._on_sample, indirect=(receive == "callback")))
         self._queryable = session.declare_queryable(keys.request, self._on_query)
         self._setpoint_sub = session.declare_subscriber(keys.setpoint, self._on_setpoint)
+        self._battery_sub = session.declare_subscriber(keys.battery, self._on_battery)
         self.bad_setpoints = 0
         self.sim = LivelinessWatch(session, keys.alive("sim"), self._sim_changed)
         self._token = None
@@ -277,7 +282,7 @@ class ControllerNode:
 
     def close(self) -> None:
         self.stop()
-        for obj in (self._token, self._queryable, self._state_sub, self._setpoint_sub):
+        for obj in (self._token, self._queryable, self._state_sub, self._setpoint_sub, self._battery_sub):
             try:
                 if obj is not None:
                     obj.undeclare()
@@ -378,7 +383,8 @@ class ControllerNode:
         """``Keys.setpoint``: decode (a malformed sample is counted and dropped) and hand to the pilot."""
         try:
             msg = wire.decode(sample.payload.to_bytes())
-            if not isinstance(msg, (wire.ManualControlMsg, wire.OffboardSetpointMsg, wire.AttitudeSetpointMsg)):
+            if not isinstance(msg, (wire.ManualControlMsg, wire.OffboardSetpointMsg, wire.AttitudeSetpointMsg,
+                                    wire.GroundLinkMsg)):
                 raise wire.WireError(f"{type(msg).__name__} is not a setpoint")
         except wire.WireError as exc:
             self.bad_setpoints += 1
@@ -389,6 +395,15 @@ class ControllerNode:
             self.pilot.handle_setpoint(msg)
         except Exception:
             log.exception("setpoint failed")
+
+    def _on_battery(self, sample) -> None:
+        try:
+            msg = wire.BatteryMsg.decode(sample.payload.to_bytes())
+        except wire.WireError as exc:
+            self.bad_setpoints += 1
+            log.error("battery message rejected: %s", exc)
+            return
+        self.pilot.handle_battery(msg)
 
     def _on_query(self, query) -> None:
         """``Keys.request``: decode, hand to the pilot under the lock, reply."""
@@ -411,6 +426,8 @@ class ControllerNode:
                     reply = self.pilot.handle_param(msg)
                 elif isinstance(msg, wire.RallyRequest):
                     reply = self.pilot.handle_rally(msg)
+                elif isinstance(msg, wire.FenceRequest):
+                    reply = self.pilot.handle_fence(msg)
                 else:
                     reply = wire.Reply(Result.UNSUPPORTED, f"{type(msg).__name__} is not a request")
             query.reply(self.keys.request, reply.encode())

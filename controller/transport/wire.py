@@ -38,6 +38,10 @@ __all__ = [
     "ParamReply",
     "Reply",
     "ManualControlMsg",
+    "BatteryMsg",
+    "GroundLinkMsg",
+    "FenceRequest",
+    "MAX_FENCE_VERTICES",
     "OffboardSetpointMsg",
     "AttitudeSetpointMsg",
     "RallyRequest",
@@ -632,6 +636,108 @@ class AttitudeSetpointMsg:
         if any(math.isnan(a) for a in v[0:3]) and any(math.isnan(a) for a in v[3:6]):
             raise WireError("AttitudeSetpointMsg: neither an attitude nor body rates")
         return cls(v[0:3], v[3:6], v[6])
+
+
+_BATTERY = struct.Struct("<6d")
+
+
+@_message(19)
+@dataclass(frozen=True)
+class BatteryMsg:
+    """The simulated pack (sim -> controller, link), every 0.1 s of simulated time."""
+
+    t: float  # s, simulated
+    voltage_v: float  # V, terminal
+    current_a: float  # A, drawn
+    remaining: float  # state of charge, 0..1
+    used_mah: float  # mAh since the start
+    cells: float  # in series
+
+    def encode(self) -> bytes:
+        return self._HEAD + _BATTERY.pack(self.t, self.voltage_v, self.current_a, self.remaining, self.used_mah,
+                                          self.cells)
+
+    @classmethod
+    def decode(cls, buf) -> "BatteryMsg":
+        body = _body(buf, cls)
+        if len(body) != _BATTERY.size:
+            raise WireError("BatteryMsg: wrong length")
+        v = _BATTERY.unpack(body)
+        _check_finite(v, "BatteryMsg")
+        if not 0.0 <= v[3] <= 1.0 or v[1] < 0.0 or v[5] < 1.0:
+            raise WireError("BatteryMsg: remaining outside [0, 1], negative voltage or no cell")
+        return cls(*v)
+
+
+@_message(20)
+@dataclass(frozen=True)
+class GroundLinkMsg:
+    """The link heard a ground station's HEARTBEAT (link -> controller, on Keys.setpoint): the data link lives."""
+
+    sysid: int = 255
+
+    def encode(self) -> bytes:
+        return self._HEAD + struct.pack("<B", self.sysid & 0xFF)
+
+    @classmethod
+    def decode(cls, buf) -> "GroundLinkMsg":
+        body = _body(buf, cls)
+        if len(body) != 1:
+            raise WireError("GroundLinkMsg: wrong length")
+        return cls(body[0])
+
+
+MAX_FENCE_VERTICES = 500
+_FENCE_HEAD = struct.Struct("<H3d")
+_ZONE = struct.Struct("<BBHd")  # shape (0 polygon, 1 circle), inclusion, vertices, radius
+
+
+@_message(21)
+@dataclass(frozen=True)
+class FenceRequest:
+    """Replace the geofence whole (NED about home, m); answered with a :class:`Reply`.
+
+    ``zones``: ``(inclusion, vertices_ne, radius)``: a polygon (``radius`` 0,
+    three or more vertices) or a circle (one vertex, the centre, and its
+    ``radius`` > 0). ``return_ned``: the fence's return point (NaN: none).
+    """
+
+    zones: tuple[tuple[bool, tuple[tuple[float, float], ...], float], ...] = ()
+    return_ned: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+
+    def encode(self) -> bytes:
+        n = sum(len(z[1]) for z in self.zones)
+        if n > MAX_FENCE_VERTICES:
+            raise WireError(f"FenceRequest: {n} vertices, at most {MAX_FENCE_VERTICES}")
+        parts = [self._HEAD, _FENCE_HEAD.pack(len(self.zones), *self.return_ned)]
+        for inclusion, vertices, radius in self.zones:
+            parts.append(_ZONE.pack(1 if radius > 0 else 0, bool(inclusion), len(vertices), radius))
+            parts.extend(struct.pack("<2d", *v) for v in vertices)
+        return b"".join(parts)
+
+    @classmethod
+    def decode(cls, buf) -> "FenceRequest":
+        body = bytes(_body(buf, cls))
+        if len(body) < _FENCE_HEAD.size:
+            raise WireError("FenceRequest: truncated")
+        n_zones, *ret = _FENCE_HEAD.unpack_from(body, 0)
+        _check_finite_or_nan(ret, "FenceRequest")
+        off, zones, total = _FENCE_HEAD.size, [], 0
+        for _ in range(n_zones):
+            if off + _ZONE.size > len(body):
+                raise WireError("FenceRequest: truncated zone")
+            shape, inclusion, nv, radius = _ZONE.unpack_from(body, off)
+            off += _ZONE.size
+            total += nv
+            if total > MAX_FENCE_VERTICES or off + 16 * nv > len(body):
+                raise WireError("FenceRequest: too many or truncated vertices")
+            vertices = tuple(struct.unpack_from("<2d", body, off + 16 * k) for k in range(nv))
+            off += 16 * nv
+            _check_finite([radius] + [c for v in vertices for c in v], "FenceRequest")
+            zones.append((bool(inclusion), vertices, radius if shape == 1 else 0.0))
+        if off != len(body):
+            raise WireError("FenceRequest: trailing bytes")
+        return cls(tuple(zones), tuple(ret))
 
 
 MAX_RALLY_POINTS = 50

@@ -36,7 +36,10 @@ from controller.transport import wire
 from controller.transport.affinity import add_cpu_argument, pin
 from controller.transport.bus import LivelinessWatch, add_bus_arguments, bus_config_from_args, open_session
 from controller.transport.keys import Keys
-from controller.model.enums import Severity, SimState
+from controller.model.enums import Result, Severity, SimState
+from controller.model.state import THRUST
+from controller.params import param_table, with_param
+from sitl.physics.battery import UPDATE_S, Battery, BatterySettings
 from sitl.runtime.lockstep import Lockstep, LockstepConfig
 
 __all__ = ["ZenohPeer", "Recorder", "write_flightlog_csv", "SimServer", "build_plant", "main"]
@@ -231,7 +234,7 @@ class SimServer:
 
     def __init__(self, session, keys: Keys, plant, config: LockstepConfig, *,
                  record: str | Path | None = None, receive: str = "recv", quiet: bool = False,
-                 spin: float = 0.001) -> None:
+                 spin: float = 0.001, battery: BatterySettings | None = BatterySettings()) -> None:
         self.session = session
         self.keys = keys
         self.quiet = quiet
@@ -239,7 +242,12 @@ class SimServer:
         self._sim_pub = session.declare_publisher(keys.sim)
         self.peer = ZenohPeer(session, keys, receive=receive, spin=spin)
         self.recorder = Recorder(record) if record else None
-        self.lockstep = Lockstep(plant, self.peer, config, on_event=self.event, recorder=self.recorder)
+        self.battery = Battery(battery, plant.t) if battery is not None else None
+        self._battery_next = plant.t
+        self._battery_pub = session.declare_publisher(keys.battery)
+        self._params = session.declare_queryable(keys.sim_params, self._on_params)
+        observe = self._observe if (self.battery is not None) else self.recorder
+        self.lockstep = Lockstep(plant, self.peer, config, on_event=self.event, recorder=observe)
         self._token = session.liveliness().declare_token(keys.alive("sim"))
         self._done = threading.Event()
         self._status = threading.Thread(target=self._status_loop, name="sim-status", daemon=True)
@@ -253,6 +261,46 @@ class SimServer:
             self._event_pub.put(wire.EventMsg(severity, "sim", text).encode())
         except Exception:
             log.exception("event not published")
+
+    def _observe(self, seq, t, x, on_ground, thrust, torque) -> None:
+        """Once per control period: the recording, and the battery every UPDATE_S of simulated time."""
+        if self.recorder is not None:
+            self.recorder(seq, t, x, on_ground, thrust, torque)
+        if t >= self._battery_next:
+            self._battery_next = t + UPDATE_S - 1e-9
+            b = self.battery
+            b.step(t, float(x[THRUST]))
+            try:
+                self._battery_pub.put(wire.BatteryMsg(t, b.voltage_v, b.current_a, b.remaining, b.used_mah,
+                                                      b.settings.n_cells).encode())
+            except Exception:
+                log.exception("battery not published")
+
+    def _on_params(self, query) -> None:
+        """``Keys.sim_params``: the simulator's own parameters (the battery's), as the controller serves its own."""
+        try:
+            req = wire.ParamRequest.decode(query.payload.to_bytes() if query.payload is not None else b"")
+        except wire.WireError as exc:
+            query.reply(self.keys.sim_params, wire.ParamReply(Result.INVALID, (), str(exc)).encode())
+            return
+        b = self.battery
+        if b is None:
+            query.reply(self.keys.sim_params, wire.ParamReply(Result.ACCEPTED, ()).encode())
+            return
+        table = [(spec.name, float(getattr(b.settings, spec.field))) for spec in param_table(BatterySettings)]
+        if req.op == wire.ParamOp.LIST:
+            reply = wire.ParamReply(Result.ACCEPTED, tuple(table))
+        elif req.name not in dict(table):
+            reply = wire.ParamReply(Result.UNKNOWN, (), f"no parameter {req.name!r}")
+        elif req.op == wire.ParamOp.GET:
+            reply = wire.ParamReply(Result.ACCEPTED, ((req.name, dict(table)[req.name]),))
+        else:
+            try:
+                b.settings = with_param(b.settings, req.name, req.value)
+                reply = wire.ParamReply(Result.ACCEPTED, ((req.name, float(req.value)),))
+            except (ValueError, TypeError) as exc:
+                reply = wire.ParamReply(Result.INVALID, ((req.name, dict(table)[req.name]),), str(exc))
+        query.reply(self.keys.sim_params, reply.encode())
 
     def _status_loop(self) -> None:
         last_t, last_w = self.lockstep.t, time.perf_counter()
@@ -297,7 +345,7 @@ class SimServer:
     def close(self) -> None:
         self._done.set()
         self.peer.close()
-        for obj in (self._token, self._event_pub, self._sim_pub):
+        for obj in (self._token, self._event_pub, self._sim_pub, self._battery_pub, self._params):
             try:
                 obj.undeclare()
             except Exception:

@@ -83,6 +83,7 @@ class ModeContext:
     offboard_prev: Any = None  # the one before, and its time (to estimate a streamed path's rates)
     offboard_prev_t: float = -math.inf
     home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the NED origin is home
+    battery: Any = None  # the latest BatteryMsg
 
     @property
     def in_air(self) -> bool:
