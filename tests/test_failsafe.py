@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from autopilot_sim import airborne
 from controller.model.enums import Command, ItemKind as K, Mode, Result
