@@ -79,3 +79,27 @@ def test_losing_the_stream_holds_after_com_of_loss_t():
     sim.run(1.0 + 0.2)
     assert sim.ap.mode == Mode.HOLD
     assert any(t.startswith("offboard setpoints lost") for t in sim.texts)
+
+
+def test_attitude_setpoints_go_straight_into_the_rotational_loop():
+    from controller.math import mrp
+    from controller.transport.wire import AttitudeSetpointMsg
+
+    sim = airborne(10.0)
+    here = tuple(sim.plant.x[0:3])
+    offboard(sim, OffboardSetpointMsg(here))
+    roll = math.radians(10.0)
+    sigma = tuple(mrp.from_dcm(np.array([[1, 0, 0], [0, math.cos(roll), -math.sin(roll)],
+                                         [0, math.sin(roll), math.cos(roll)]], dtype=float)))
+    hover = sim.ap.settings.hover_thrust * 4.0 * 9.81 / (0.9 * 4.0 * 9.81)  # normalised thrust holding the true weight
+    stream(sim, lambda t: AttitudeSetpointMsg(sigma, (0.0, 0.0, 0.0), hover / math.cos(roll)), 2.0)
+    euler = mrp.to_euler(np.ascontiguousarray(sim.plant.x[6:9]))
+    assert abs(math.degrees(euler[0]) - 10.0) < 1.0 and abs(euler[1]) < math.radians(1.0)
+    assert sim.plant.x[4] > 0.5  # rolled right: accelerating east
+    yaw0 = mrp.to_euler(np.ascontiguousarray(sim.plant.x[6:9]))[2]
+    stream(sim, lambda t: AttitudeSetpointMsg(rates_body=(0.0, 0.0, 0.5), thrust=hover), 2.0)  # rates only
+    turned = math.remainder(mrp.to_euler(np.ascontiguousarray(sim.plant.x[6:9]))[2] - yaw0, 2 * math.pi)
+    assert 0.7 < turned < 1.1
+    back = tuple(sim.plant.x[0:3])
+    stream(sim, lambda t: OffboardSetpointMsg(back), 10.0)  # back to a position: flown from where it is
+    assert np.linalg.norm(sim.plant.x[3:6]) < 0.2 and np.all(np.isfinite(sim.plant.x))

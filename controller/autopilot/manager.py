@@ -146,12 +146,13 @@ class Autopilot:
         self.events: list[EventMsg] = []
         self._lock = threading.RLock()
         self._progress = MissionProgress()
-        self._ctx = ModeContext(settings, capability, self._progress, self._event)
+        self._ctx = ModeContext(settings, capability, self._progress, self._event, hover_thrust_n=nominal.hover_thrust)
         self._active: FlightMode = REGISTRY[Mode.DISARMED](self._ctx)
         self._ref: np.ndarray | None = None  # the reference of the last step flown
         self._thrust = 0.0
         self._torque = np.zeros(3)
         self._need_reset = False
+        self._attitude_flown = False  # the last step flew an attitude setpoint
         self._failsafes = Failsafes()
         self._bad_state = False
         self._bad_output = False
@@ -257,13 +258,19 @@ class Autopilot:
                 self._first_state(t, x, on_ground)
             active = self._active
             if active.flying:
-                if self._need_reset:
-                    self.controller.reset(t, x)
-                    self._need_reset = False
-                traj = active.trajectory
-                nxt_traj, nxt_t, nxt_ref = self._next
-                ref = nxt_ref if nxt_traj is traj and nxt_t == t else traj.sample(t)
-                thrust, torque = self.controller.update(t, x, ref)
+                att = active.attitude_setpoint
+                if att is not None:  # an attitude setpoint into the rotational loop
+                    self._attitude_flown = True
+                    ref = state_reference(x, moving=True)
+                    thrust, torque = self.controller.update_attitude(t, x, *att)
+                else:
+                    if self._need_reset or self._attitude_flown:
+                        self.controller.reset(t, x)  # the translational observers did not run meanwhile
+                        self._need_reset = self._attitude_flown = False
+                    traj = active.trajectory
+                    nxt_traj, nxt_t, nxt_ref = self._next
+                    ref = nxt_ref if nxt_traj is traj and nxt_t == t else traj.sample(t)
+                    thrust, torque = self.controller.update(t, x, ref)
                 done = active.update(t, on_ground)
                 if done is not None:
                     self._follow(done)

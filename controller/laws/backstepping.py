@@ -75,7 +75,7 @@ from numba import njit
 from controller.math import mrp
 from controller.laws.base import Controller, Diagnostics
 from controller.params import gain
-from controller.math.vec3 import cross, dot, mtv
+from controller.math.vec3 import cross, dot, mtm, mtv, mv
 from controller.model.vehicle import VehicleModel
 
 __all__ = ["BacksteppingGains", "AdaptiveBackstepping"]
@@ -118,11 +118,52 @@ _O_SIZE = 10
 
 
 @njit(cache=True)
+def _rate_loop(wc, w, s, h, p):
+    """Section 4's inner loop: ``tau = J0 (k_w (omega_c - omega) + omega_c_dot) + omega x J0 omega``, clipped."""
+    J = p[_P_JX : _P_JZ + 1]
+    if s[_S_INIT] > 0.0:
+        wc_dot = (wc - s[_S_WC]) / h
+    else:
+        wc_dot = np.zeros(3)
+    tau = np.empty(3)
+    Jw = np.empty(3)
+    for i in range(3):
+        Jw[i] = J[i] * w[i]
+    gyro = cross(w, Jw)
+    qmax = p[_P_QMAX]
+    for i in range(3):
+        ti = J[i] * (p[_P_KW] * (wc[i] - w[i]) + wc_dot[i]) + gyro[i]
+        tau[i] = min(max(ti, -qmax), qmax)
+    return tau
+
+
+@njit(cache=True)
+def _ab_attitude(t, x, sd, wd, thrust, p, s, out):
+    """An attitude setpoint into the rate loop: ``omega_c = R^T R_d omega_d - k_r vee_skew(R_d^T R)``."""
+    h = p[_P_DT]
+    if s[_S_INIT] > 0.0 and 0.0 < t - s[_S_T] <= 10.0 * p[_P_DT]:
+        h = t - s[_S_T]
+    w = x[9:12].copy()
+    R = mrp.body_to_earth(x[6:9])
+    Rd = mrp.body_to_earth(sd)
+    Se = mtm(Rd, R)
+    eR = np.array([0.5 * (Se[2, 1] - Se[1, 2]), 0.5 * (Se[0, 2] - Se[2, 0]), 0.5 * (Se[1, 0] - Se[0, 1])])
+    wc = mv(mtm(R, Rd), wd) - p[_P_KR] * eR
+    tau = _rate_loop(wc, w, s, h, p)
+    s[3:6] = wc
+    s[_S_T] = t
+    s[_S_INIT] = 1.0
+    out[0] = min(max(thrust, 0.0), p[_P_TMAX])
+    out[1:4] = tau
+    out[4:7] = sd
+    out[7:10] = wc
+
+
+@njit(cache=True)
 def _ab_update(t, x, ref, p, s, out):
     """One update of the adaptive backstepping law; advances the state ``s``."""
     m = p[_P_M]
     g = p[_P_G]
-    J = p[_P_JX : _P_JZ + 1]
     kp = p[_P_KP]
     l2 = p[_P_L] * p[_P_L]
     kv = p[_P_KV]
@@ -192,19 +233,7 @@ def _ab_update(t, x, ref, p, s, out):
     wc[2] = (psi_dot * math.cos(th) - wc[1] * math.sin(phi)) / cphi
 
     # 4. Rate loop.
-    if s[_S_INIT] > 0.0:
-        wc_dot = (wc - s[_S_WC]) / h
-    else:
-        wc_dot = np.zeros(3)
-    tau = np.empty(3)
-    Jw = np.empty(3)
-    for i in range(3):
-        Jw[i] = J[i] * w[i]
-    gyro = cross(w, Jw)
-    qmax = p[_P_QMAX]
-    for i in range(3):
-        ti = J[i] * (p[_P_KW] * (wc[i] - w[i]) + wc_dot[i]) + gyro[i]
-        tau[i] = min(max(ti, -qmax), qmax)
+    tau = _rate_loop(wc, w, s, h, p)
 
     # Advance the estimator (explicit Euler over the control period) and project.
     bnew = bhat + h * bdot
@@ -298,6 +327,13 @@ class AdaptiveBackstepping(Controller):
     def update(self, t: float, x: np.ndarray, ref: np.ndarray) -> tuple[float, np.ndarray]:
         out = self._out
         _ab_update(float(t), x, ref, self._p, self._s, out)
+        return float(out[0]), out[1:4].copy()
+
+    def update_attitude(self, t: float, x: np.ndarray, sigma_d, omega_d_body, thrust: float):
+        """The inner rate loop (section 4) on an attitude setpoint, the position loop and estimate frozen."""
+        out = self._out
+        _ab_attitude(float(t), np.ascontiguousarray(x, dtype=np.float64), np.asarray(sigma_d, dtype=np.float64),
+                     np.asarray(omega_d_body, dtype=np.float64), float(thrust), self._p, self._s, out)
         return float(out[0]), out[1:4].copy()
 
     @property

@@ -46,6 +46,14 @@ class Controller(abc.ABC):
         """One control period: returns ``(thrust_N, torque_body_Nm)`` held until the next call."""
 
     @abc.abstractmethod
+    def update_attitude(self, t: float, x: np.ndarray, sigma_d, omega_d_body, thrust: float) -> tuple[float, np.ndarray]:
+        """One control period on an attitude setpoint (an offboard SET_ATTITUDE_TARGET), straight into the
+        law's rotational loop: attitude ``sigma_d`` (MRP of ``R_d``), body rate ``omega_d_body`` (rad/s), thrust (N).
+
+        After it, :meth:`reset` before flying a reference again (the translational observers have not run).
+        """
+
+    @abc.abstractmethod
     def diagnostics(self) -> Diagnostics:
         """Observer estimates and the desired attitude from the last :meth:`update`."""
 

@@ -178,13 +178,44 @@ def _vee(S):
 
 
 @njit(cache=True)
+def _lee_moment(R, Rd, Wd, dWd, w, p, out):
+    """Lee's attitude errors and moment into ``out[1:4]``, clipped: ``e_R = vee_skew(Rd^T R)``, ``e_W = W - R^T Rd W_d``."""
+    J = p[_P_JX : _P_JZ + 1]
+    eR = _vee_skew_part(mtm(Rd, R))
+    RtRd = mtm(R, Rd)
+    wd_body = mv(RtRd, Wd)
+    dwd_body = mv(RtRd, dWd)
+    eW = w - wd_body
+    Jw = np.empty(3)
+    for i in range(3):
+        Jw[i] = J[i] * w[i]
+    c = cross(w, wd_body) - dwd_body
+    M = -p[_P_KR] * eR - p[_P_KW] * eW + cross(w, Jw)
+    for i in range(3):
+        M[i] -= J[i] * c[i]
+    qmax = p[_P_QMAX]
+    for i in range(3):
+        out[1 + i] = min(max(M[i], -qmax), qmax)
+
+
+@njit(cache=True)
+def _se3_attitude(x, sd, wd, thrust, p, out):
+    """Lee's moment on an attitude setpoint (``sigma_d``, body rate ``omega_d``, thrust N): no position loop."""
+    R = mrp.body_to_earth(x[6:9])
+    Rd = mrp.body_to_earth(sd)
+    out[0] = min(max(thrust, 0.0), p[_P_TMAX])
+    _lee_moment(R, Rd, wd, np.zeros(3), x[9:12].copy(), p, out)
+    out[4:7] = sd
+    out[7:10] = wd
+
+
+@njit(cache=True)
 def _se3_update(t, x, ref, p, out):
     """One update of Lee's law; writes thrust, torque, sigma_d, omega_d, b1 into ``out``."""
     m = p[_P_M]
     g = p[_P_G]
     kx = p[_P_KX] * m
     kv = p[_P_KV] * m
-    J = p[_P_JX : _P_JZ + 1]  # diagonal inertia, kg m^2
 
     pos = x[0:3]
     vel = x[3:6]
@@ -293,24 +324,8 @@ def _se3_update(t, x, ref, p, out):
     Wd = _vee_skew_part(mtm(Rd, dRd))
     dWd = _vee_skew_part(mtm(Rd, ddRd))
 
-    # Lee's errors and moment: e_R = 1/2 vee(Rd^T R - R^T Rd) = vee_skew(Rd^T R).
-    eR = _vee_skew_part(mtm(Rd, R))
-    RtRd = mtm(R, Rd)
-    wd_body = mv(RtRd, Wd)
-    dwd_body = mv(RtRd, dWd)
-    eW = w - wd_body
-    Jw = np.empty(3)
-    for i in range(3):
-        Jw[i] = J[i] * w[i]
-    c = cross(w, wd_body) - dwd_body
-    M = -p[_P_KR] * eR - p[_P_KW] * eW + cross(w, Jw)
-    for i in range(3):
-        M[i] -= J[i] * c[i]
-
-    qmax = p[_P_QMAX]
     out[0] = f
-    for i in range(3):
-        out[1 + i] = min(max(M[i], -qmax), qmax)
+    _lee_moment(R, Rd, Wd, dWd, w, p, out)
     sd = mrp.from_dcm(Rd)
     out[4:7] = sd
     out[7:10] = Wd
@@ -387,6 +402,13 @@ class GeometricSE3(Controller):
     def update(self, t: float, x: np.ndarray, ref: np.ndarray) -> tuple[float, np.ndarray]:
         out = self._out
         _se3_update(float(t), x, ref, self._p, out)
+        return float(out[0]), out[1:4].copy()
+
+    def update_attitude(self, t: float, x: np.ndarray, sigma_d, omega_d_body, thrust: float):
+        """Lee's attitude controller alone (the moment law of :func:`_lee_moment`) on the setpoint."""
+        out = self._out
+        _se3_attitude(np.ascontiguousarray(x, dtype=np.float64), np.asarray(sigma_d, dtype=np.float64),
+                      np.asarray(omega_d_body, dtype=np.float64), float(thrust), self._p, out)
         return float(out[0]), out[1:4].copy()
 
     def diagnostics(self) -> Diagnostics:

@@ -127,8 +127,15 @@ def _beta_acc(b, bd, se, sed, z4p, k3, k4, kb1, kb2, eps1):
 
 
 @njit(cache=True)
-def _wang_su_update(x, ref, P, M0, M1, S, O):
-    """One control period: reads x (16), ref (18); updates S, writes O."""
+def _wang_su_update(x, ref, P, M0, M1, S, O, A):
+    """One control period: reads x (16), ref (18); updates S, writes O.
+
+    ``A`` (8,): ``A[0] > 0.5`` flies an attitude setpoint instead of ``ref``:
+    ``sigma_d = A[1:4]``, ``omega_d = A[4:7]`` (body), ``T_d = A[7]`` (N) go
+    straight into the rotational loop; the translational loop (ESO (26),
+    alpha) is frozen meanwhile.
+    """
+    attitude = A[0] > 0.5
     repaired = P[_VARIANT] > 0.5
     k1 = P[_K1]
     k2 = P[_K2]
@@ -161,48 +168,54 @@ def _wang_su_update(x, ref, P, M0, M1, S, O):
     ald = S[_ALD:_ALD + 3]
     T_hat = S[_THAT]
 
-    # ---------------- translational loop, (26), (29)-(31), (34)-(35) --------
-    # Thrust the ESO model assumes now: actuator model (repaired) or the last command (paper).
-    T_now = T_hat if repaired else O[_O_T] if S[_INIT] != 0.0 else m0 * g
-    delta = np.empty(3)
-    delta_dot = np.empty(3)
-    delta_ddot = np.empty(3)
-    for i in range(3):
-        ge3 = g if i == 2 else 0.0
-        acc = ref[6 + i]
-        jerk = ref[9 + i]
-        snap = ref[12 + i]
-        a = al[i]
-        ad = ald[i]
-        z2p = 0.0 if repaired else z2[i]
-        add = _alpha_acc(a, ad, xt[i], vt[i], z2p, k1, k2, ka1, ka2)
-        # ESO model of v~_dot (NOTES on (35)): g e3 - R e3 T/m0 + z2 - xi_d_ddot
-        vdot = ge3 - re3[i] * T_now / m0 + z2[i] - acc
-        inno = vt[i] - z1[i]
-        g2 = P[_G2 + i]
-        z2d = g2 * inno  # z2_dot of (26)
-        e1d = vt[i] - ad
-        e2d = vdot - add + k1 * e1d
-        s2a = _sech2(a)
-        s2ad = _sech2(ad)
-        ta = math.tanh(a)
-        tad = math.tanh(ad)
-        # (35) corrected: third derivative of alpha; an estimate (v~_dot from the ESO model)
-        z2dp = 0.0 if repaired else z2d
-        addd = -ka1 * s2a * ad - ka2 * s2ad * add + z2dp + (k1 + k2) * e2d + (1.0 - k1 * k1) * e1d
-        zc = z2[i] if repaired else 0.0
-        zcd = z2d if repaired else 0.0
-        # z2_ddot is taken as 0: a 2nd-order ESO does not observe it, and its innovation
-        # form -g1 g2 (v~ - z1) amplifies sampling noise ~g1 g2-fold (omega_d_dot 10x noisier)
-        # (30) and (34); d2 tanh/dx2 = -2 tanh sech^2
-        delta[i] = m0 * (ge3 - acc + ka1 * ta + ka2 * tad + zc)
-        delta_dot[i] = m0 * (-jerk + ka1 * s2a * ad + ka2 * s2ad * add + zcd)
-        delta_ddot[i] = m0 * (
-            -snap
-            + ka1 * (s2a * add - 2.0 * ta * s2a * ad * ad)
-            + ka2 * (s2ad * addd - 2.0 * tad * s2ad * add * add)
-        )
-    T_d, sd, wd, wdd = desired_attitude_heading(delta, delta_dot, delta_ddot, ref[15], ref[16], ref[17])
+    if attitude:
+        T_d = A[7]
+        sd = A[1:4].copy()
+        wd = A[4:7].copy()
+        wdd = np.zeros(3)
+    else:
+        # ---------------- translational loop, (26), (29)-(31), (34)-(35) --------
+        # Thrust the ESO model assumes now: actuator model (repaired) or the last command (paper).
+        T_now = T_hat if repaired else O[_O_T] if S[_INIT] != 0.0 else m0 * g
+        delta = np.empty(3)
+        delta_dot = np.empty(3)
+        delta_ddot = np.empty(3)
+        for i in range(3):
+            ge3 = g if i == 2 else 0.0
+            acc = ref[6 + i]
+            jerk = ref[9 + i]
+            snap = ref[12 + i]
+            a = al[i]
+            ad = ald[i]
+            z2p = 0.0 if repaired else z2[i]
+            add = _alpha_acc(a, ad, xt[i], vt[i], z2p, k1, k2, ka1, ka2)
+            # ESO model of v~_dot (NOTES on (35)): g e3 - R e3 T/m0 + z2 - xi_d_ddot
+            vdot = ge3 - re3[i] * T_now / m0 + z2[i] - acc
+            inno = vt[i] - z1[i]
+            g2 = P[_G2 + i]
+            z2d = g2 * inno  # z2_dot of (26)
+            e1d = vt[i] - ad
+            e2d = vdot - add + k1 * e1d
+            s2a = _sech2(a)
+            s2ad = _sech2(ad)
+            ta = math.tanh(a)
+            tad = math.tanh(ad)
+            # (35) corrected: third derivative of alpha; an estimate (v~_dot from the ESO model)
+            z2dp = 0.0 if repaired else z2d
+            addd = -ka1 * s2a * ad - ka2 * s2ad * add + z2dp + (k1 + k2) * e2d + (1.0 - k1 * k1) * e1d
+            zc = z2[i] if repaired else 0.0
+            zcd = z2d if repaired else 0.0
+            # z2_ddot is taken as 0: a 2nd-order ESO does not observe it, and its innovation
+            # form -g1 g2 (v~ - z1) amplifies sampling noise ~g1 g2-fold (omega_d_dot 10x noisier)
+            # (30) and (34); d2 tanh/dx2 = -2 tanh sech^2
+            delta[i] = m0 * (ge3 - acc + ka1 * ta + ka2 * tad + zc)
+            delta_dot[i] = m0 * (-jerk + ka1 * s2a * ad + ka2 * s2ad * add + zcd)
+            delta_ddot[i] = m0 * (
+                -snap
+                + ka1 * (s2a * add - 2.0 * ta * s2a * ad * ad)
+                + ka2 * (s2ad * addd - 2.0 * tad * s2ad * add * add)
+            )
+        T_d, sd, wd, wdd = desired_attitude_heading(delta, delta_dot, delta_ddot, ref[15], ref[16], ref[17])
 
     # ---------------- rotational loop, (7), (39), (42)-(45) ------------------
     se = mrp.error(sigma, sd)  # C(se) = C(sigma) C(sigma_d)^T = R^T R_d
@@ -253,11 +266,12 @@ def _wang_su_update(x, ref, P, M0, M1, S, O):
             tau_eso[i] = tau_c[i] / P[_J0 + i]
         S[_TAUHAT + i] = tau_c[i] + (th - tau_c[i]) * aTau
     T_eso = T_mean if repaired else T_c
-    b = np.empty(3)
-    for i in range(3):
-        # xi_d_ddot averaged over the period (ZOH of b in the ESO): acc + jerk h/2
-        b[i] = (g if i == 2 else 0.0) - re3[i] * T_eso / m0 - ref[6 + i] - 0.5 * h * ref[9 + i]
-    eso_step(z1, z2, b, vt, M0)  # (26)
+    if not attitude:
+        b = np.empty(3)
+        for i in range(3):
+            # xi_d_ddot averaged over the period (ZOH of b in the ESO): acc + jerk h/2
+            b[i] = (g if i == 2 else 0.0) - re3[i] * T_eso / m0 - ref[6 + i] - 0.5 * h * ref[9 + i]
+        eso_step(z1, z2, b, vt, M0)  # (26)
     z4_k = z4.copy()  # the estimate used at this step, for the paper's (44)
     brot = g_mul(se, tau_eso)
     eso_step(z3, z4, brot, sed, M1)  # (39), consistent form
@@ -265,7 +279,10 @@ def _wang_su_update(x, ref, P, M0, M1, S, O):
     # auxiliary observers: one RK4 step, xi~ / sigma~ extrapolated linearly, the rest held
     hh = 0.5 * h
     for i in range(3):
-        z2p = 0.0 if repaired else O[_O_Z2 + i]
+        if attitude:
+            z2p = 0.0
+        else:
+            z2p = 0.0 if repaired else O[_O_Z2 + i]
         a0 = al[i]
         d0 = ald[i]
         x0 = xt[i]
@@ -278,8 +295,9 @@ def _wang_su_update(x, ref, P, M0, M1, S, O):
         kcd = _alpha_acc(a0 + hh * kb, d0 + hh * kbd, x0 + hh * v0, v0, z2p, k1, k2, ka1, ka2)
         kd = d0 + h * kcd
         kdd = _alpha_acc(a0 + h * kc, d0 + h * kcd, x0 + h * v0, v0, z2p, k1, k2, ka1, ka2)
-        al[i] = a0 + h / 6.0 * (ka + 2.0 * kb + 2.0 * kc + kd)
-        ald[i] = d0 + h / 6.0 * (kad + 2.0 * kbd + 2.0 * kcd + kdd)
+        if not attitude:
+            al[i] = a0 + h / 6.0 * (ka + 2.0 * kb + 2.0 * kc + kd)
+            ald[i] = d0 + h / 6.0 * (kad + 2.0 * kbd + 2.0 * kcd + kdd)
 
         z4p = 0.0 if repaired else z4_k[i]
         b0 = be[i]
@@ -364,6 +382,8 @@ class WangSu(Controller):
         self.variant = variant
         self._S = np.zeros(_NS)
         self._O = np.zeros(_NO)
+        self._NO_ATT = np.zeros(8)  # the kernel's attitude-setpoint argument, off
+        self._A = np.zeros(8)
         self.set_gains(gains)
         self.reset(0.0, None)
 
@@ -380,7 +400,20 @@ class WangSu(Controller):
         self._O[:] = 0.0
 
     def update(self, t: float, x: np.ndarray, ref: np.ndarray) -> tuple[float, np.ndarray]:
-        _wang_su_update(x, ref, self._P, self._M0, self._M1, self._S, self._O)
+        _wang_su_update(x, ref, self._P, self._M0, self._M1, self._S, self._O, self._NO_ATT)
+        O = self._O
+        return float(O[_O_T]), O[_O_TAU:_O_TAU + 3].copy()
+
+    def update_attitude(self, t: float, x: np.ndarray, sigma_d, omega_d_body, thrust: float):
+        """The rotational loop (39), (42)-(45) on an attitude setpoint (the translational loop frozen)."""
+        A = self._A
+        A[0] = 1.0
+        A[1:4] = sigma_d
+        A[4:7] = omega_d_body
+        A[7] = thrust
+        ref = np.zeros(18)
+        ref[0:6] = x[0:6]  # v~ = 0: the translational observers are not run
+        _wang_su_update(x, ref, self._P, self._M0, self._M1, self._S, self._O, A)
         O = self._O
         return float(O[_O_T]), O[_O_TAU:_O_TAU + 3].copy()
 

@@ -84,6 +84,7 @@ class ModeContext:
     offboard_prev_t: float = -math.inf
     home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the NED origin is home
     battery: Any = None  # the latest BatteryMsg
+    hover_thrust_n: float = 0.0  # N, the nominal model's weight (attitude setpoints' thrust scale)
 
     @property
     def in_air(self) -> bool:
@@ -139,6 +140,9 @@ class FlightMode:
     target_ned: tuple[float, float, float] | None = None
     #: The orbit being flown (m, > 0 clockwise); 0 when not orbiting.
     orbit_radius: float = 0.0
+    #: ``(sigma_d, omega_d_body, thrust N)`` flown straight into the law's rotational loop instead of a
+    #: reference (an offboard attitude setpoint), or None.
+    attitude_setpoint: tuple | None = None
 
     def update(self, t: float, on_ground: bool) -> Transition | None:
         """After the control step at ``t``: progress on simulated time; the next mode when done."""

@@ -1,5 +1,12 @@
 """OFFBOARD (PX4's offboard, main mode 6): fly the setpoints a ground program streams.
 
+Attitude setpoints (:class:`~controller.transport.wire.AttitudeSetpointMsg`,
+SET_ATTITUDE_TARGET) go straight into the control law's rotational loop
+(:meth:`controller.laws.base.Controller.update_attitude`): a quaternion (as
+an MRP) with the body rates fed forward, or body rates alone (the attitude
+they integrate to, from the one in force); the collective thrust normalised
+as PX4 takes it, ``MPC_THR_HOVER`` (0.5) being the nominal hover.
+
 Setpoints arrive as :class:`~controller.transport.wire.OffboardSetpointMsg`
 (NED about home, the link has resolved MAVLink's frames and refused the type
 masks PX4 refuses); per axis a position (with its velocity and acceleration
@@ -24,8 +31,11 @@ import math
 
 import numpy as np
 
-from controller.autopilot.modes.base import FlightMode, ModeError, Transition
+from controller.autopilot.modes.base import FlightMode, ModeError, Transition, state_reference
+from controller.laws.desired_attitude import g_mul
+from controller.math.mrp import shadow
 from controller.model.enums import Mode, Result, Severity
+from controller.model.state import SIGMA
 from controller.trajectory.shaper import ACCELERATION, POSITION, VELOCITY, Shaper
 
 __all__ = ["Offboard", "STREAM_PERIOD_S"]
@@ -63,7 +73,8 @@ class Offboard(FlightMode):
         ctx, vmax = self.ctx, self.ctx.settings.max_speed
         prev, dt = ctx.offboard_prev, ctx.offboard_t - ctx.offboard_prev_t
         zero = np.zeros(3)
-        if prev is None or not 0.0 < dt <= STREAM_PERIOD_S or not np.all(np.isfinite(prev.pos_ned)):
+        if (prev is None or not hasattr(prev, "pos_ned") or not 0.0 < dt <= STREAM_PERIOD_S
+                or not np.all(np.isfinite(prev.pos_ned))):
             self._stream = None
             return zero, zero
         v = (pos - _nan3(prev.pos_ned)) / dt
@@ -81,7 +92,12 @@ class Offboard(FlightMode):
         sp = ctx.offboard
         self._applied_t = ctx.offboard_t
         if not hasattr(sp, "pos_ned"):
-            return  # an attitude setpoint: not flown by this mode
+            self._attitude(sp)
+            return
+        if self.attitude_setpoint is not None:  # back from attitude control: start from where the vehicle is
+            self.attitude_setpoint = None
+            self.shaper = Shaper(ctx.t, state_reference(ctx.x, moving=True), speed_max=ctx.settings.max_speed,
+                                 acc_max=ctx.settings.acc_max, yaw_rate_max=ctx.settings.yaw_rate_max)
         pos, vel, acc = _nan3(sp.pos_ned), _nan3(sp.vel_ned), _nan3(sp.acc_ned)
         kind = np.where(np.isfinite(pos), POSITION, np.where(np.isfinite(vel), VELOCITY,
                                                               np.where(np.isfinite(acc), ACCELERATION, VELOCITY)))
@@ -101,8 +117,28 @@ class Offboard(FlightMode):
                                np.where(kind == ACCELERATION, 0.0, a_ff), **yaw)
         self.setpoint = sp
 
+    def _attitude(self, sp) -> None:
+        """An attitude setpoint: the MRP given (rates fed forward), or rates integrated from the one in force."""
+        ctx = self.ctx
+        thrust = sp.thrust / ctx.settings.hover_thrust * ctx.hover_thrust_n
+        rates = np.nan_to_num(np.asarray(sp.rates_body, dtype=float))
+        if np.all(np.isfinite(sp.sigma)):
+            sigma = shadow(np.asarray(sp.sigma, dtype=float))
+            self._integrate = False
+        else:
+            prev = self.attitude_setpoint
+            sigma = prev[0] if prev is not None else np.array(ctx.x[SIGMA])
+            self._integrate = True
+        self.attitude_setpoint = (sigma, rates, thrust)
+
     def update(self, t: float, on_ground: bool) -> Transition | None:
         ctx = self.ctx
+        att = self.attitude_setpoint
+        if att is not None and self._integrate:  # rates only: sigma_d_dot = G(sigma_d) omega_d over the step
+            h = t - getattr(self, "_att_t", t)
+            sigma = shadow(att[0] + h * g_mul(att[0], att[1])) if h > 0 else att[0]
+            self.attitude_setpoint = (sigma, att[1], att[2])
+        self._att_t = t
         if ctx.offboard_t > self._applied_t:
             self._apply()
         if t - ctx.offboard_t > ctx.settings.offboard_loss_s:
