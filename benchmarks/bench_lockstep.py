@@ -37,7 +37,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from controller.transport.bus import BusConfig, LivelinessWatch, Topology, free_port, open_session, tcp_endpoint  # noqa: E402
+from controller.transport.bus import BusConfig, LivelinessWatch, Topology, open_session, tcp_endpoint  # noqa: E402
+from controller.transport.ports import free_tcp_port  # noqa: E402
 import numpy as np  # noqa: E402
 
 from controller.transport import wire  # noqa: E402
@@ -108,9 +109,9 @@ class RawPinger:
         import zenoh
 
         if transport == "tcp":
-            self.ep = tcp_endpoint(free_port())
+            self.ep = tcp_endpoint(free_tcp_port())
         else:
-            self.ep = f"unixsock-stream//tmp/vtol-bench-{os.getpid()}-{free_port()}.sock"
+            self.ep = f"unixsock-stream//tmp/vtol-bench-{os.getpid()}-{free_tcp_port()}.sock"
         self.s = open_session(BusConfig(listen=(self.ep,), lowlatency=lowlatency))
         args = [sys.executable, __file__, "--echo", self.ep, "--busy-us", str(busy_us)]
         args += [] if lowlatency else ["--no-lowlatency"]

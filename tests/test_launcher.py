@@ -1,4 +1,4 @@
-"""sitl.runtime.launcher: ports, child processes, a stack of the three real processes, `vtol-sitl up`."""
+"""sitl.runtime.launcher: free ports, child processes, a stack of the three real processes, `vtol-sitl up`."""
 
 from __future__ import annotations
 
@@ -13,27 +13,24 @@ from pathlib import Path
 
 import pytest
 
-from sitl.runtime.launcher import (
-    LaunchError,
-    ManagedProcess,
-    Stack,
-    StackOptions,
-    free_udp_port,
-    udp_port_free,
-)
+from controller.transport.ports import free_tcp_port, free_udp_port, udp_port_free
+from sitl.runtime.launcher import LaunchError, ManagedProcess, Stack, StackOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 # The bare controller on the paper's trajectory: needs no mission, flies at once.
 TRACK = dict(sim_args=["--scenario", "paper", "-q"], controller_args=["--scenario", "paper", "--pilot", "track", "-q"])
 
 
-def test_free_udp_port_is_free_and_a_bound_one_is_not():
+def test_free_ports_are_free_and_a_bound_one_is_not():
     port = free_udp_port()
     assert udp_port_free(port)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", port))
         assert not udp_port_free(port)
         assert free_udp_port(avoid={port}) != port
+    tcp = free_tcp_port()
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", tcp))  # free right now: it binds
 
 
 def test_managed_process_reports_how_it_ended(tmp_path):

@@ -56,7 +56,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import tempfile
 import threading
 import time
@@ -66,6 +65,8 @@ from typing import Callable
 
 import zenoh
 
+from controller.transport.ports import free_tcp_port
+
 __all__ = [
     "BusConfig",
     "Topology",
@@ -73,7 +74,6 @@ __all__ = [
     "open_session",
     "add_bus_arguments",
     "bus_config_from_args",
-    "free_port",
     "tcp_endpoint",
     "unix_endpoint",
     "sim_socket_endpoint",
@@ -110,13 +110,6 @@ def sim_socket_endpoint(port: int) -> str:
     """The unix socket a simulator listening on TCP ``port`` offers to controllers on this host."""
     # the user id in the name: in a shared temp dir another user's file (0600) must not be in the way
     return unix_endpoint(socket_dir() / f"vtol-sitl-{os.getuid()}-sim-{int(port)}.sock")
-
-
-def free_port(host: str = LOOPBACK) -> int:
-    """A TCP port free on ``host`` right now (bind to port 0 and release it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
 
 
 @dataclass(frozen=True)
@@ -175,10 +168,10 @@ class Topology:
 
     @classmethod
     def free(cls, host: str = LOOPBACK, local_socket: bool = True) -> "Topology":
-        a = free_port(host)
-        b = free_port(host)
+        a = free_tcp_port(host)
+        b = free_tcp_port(host)
         while b == a:
-            b = free_port(host)
+            b = free_tcp_port(host)
         return cls(a, b, host, local_socket)
 
     @property

@@ -29,13 +29,14 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from controller.transport.ports import free_udp_port, udp_port_free
+
 __all__ = [
     "LaunchError",
     "ManagedProcess",
     "VehiclePorts",
     "Stack",
-    "free_udp_port",
-    "udp_port_free",
+    "child_env",
     "main",
 ]
 
@@ -52,31 +53,18 @@ class LaunchError(RuntimeError):
 
 
 # --------------------------------------------------------------------------
-# Ports
-# --------------------------------------------------------------------------
-def udp_port_free(port: int, host: str = LOOPBACK) -> bool:
-    """Whether a UDP ``port`` can be bound on ``host`` right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind((host, port))
-        except OSError:
-            return False
-    return True
-
-
-def free_udp_port(host: str = LOOPBACK, avoid: set[int] | None = None) -> int:
-    """A UDP port free on ``host`` right now (bind to port 0 and release it)."""
-    while True:
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            s.bind((host, 0))
-            port = s.getsockname()[1]
-        if not avoid or port not in avoid:
-            return port
-
-
-# --------------------------------------------------------------------------
 # One child process
 # --------------------------------------------------------------------------
+def child_env(extra: dict | None = None) -> dict:
+    """This environment for a child: this checkout first on PYTHONPATH, unbuffered output."""
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    env.update(extra or {})
+    return env
+
+
 def _die_with_parent() -> None:
     """In the child before exec (Linux): SIGTERM when the launcher dies, even by SIGKILL."""
     if sys.platform.startswith("linux"):
@@ -296,10 +284,7 @@ class Stack:
         from controller.transport.bus import BusConfig, LivelinessWatch, open_session, tcp_endpoint
         from controller.transport.keys import Keys
 
-        env = dict(os.environ)
-        root = str(Path(__file__).resolve().parents[2])
-        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        env.setdefault("PYTHONUNBUFFERED", "1")
+        env = child_env()
         connect = []
         for p in self.ports:
             connect += [tcp_endpoint(p.sim_port), tcp_endpoint(p.controller_port)]
