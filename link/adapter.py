@@ -3,9 +3,12 @@
 One thread, one ``select`` loop, non-blocking sockets. Datagrams are parsed
 by pymavlink (a parser per remote address, reset after every datagram since
 a UDP datagram carries whole frames); every well-formed message is recorded
-to the tlog and dispatched to the one handler for its type
-(``handle_<message name>`` on the telemetry, mission, command and parameter
-components). Everything sent goes through :meth:`Adapter.send`, which packs
+to the tlog and dispatched to the one handler for its type, by the table of
+:meth:`Adapter.dispatch_table` (PX4's mavlink receiver is the model: one
+``handle_<message>`` per message). The handlers live in the protocol parts
+(:mod:`link.handlers`, :mod:`link.streams`), each built here on a
+:class:`link.context.LinkContext` and given the few services of the other
+parts it needs as explicit callables. Everything sent goes through :meth:`Adapter.send`, which packs
 with pymavlink (signing when a key is set), records and transmits to every
 endpoint: the fixed ``udpout`` target, the ``--out`` targets, and every peer
 that talked to us lately (at most :data:`MAX_PEERS`).
@@ -24,14 +27,26 @@ import select
 import socket
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+
 from pymavlink.dialects.v20 import common as M
 
 from controller.model.enums import SimState
 from controller.transport.keys import Keys
-from link.geodesy import DEFAULT_HOME, Home
+from link import modes
+from link.config import ConfigError, LinkConfig
+from link.context import Address, Handler, LinkContext, RateLimitedLog
+from link.handlers.commands import Commands
+from link.handlers.ftp import Ftp
+from link.handlers.missions import MissionProtocol
+from link.handlers.params import Params
+from link.handlers.system import System
+from link.streams.messages import StreamMessages
+from link.streams.scheduler import Streams
 from link.tlog import TlogWriter
 from link.vehicle import VehicleView
+
+__all__ = ["Adapter", "Stats", "MAX_PEERS"]
 
 log = logging.getLogger("link")
 
@@ -43,71 +58,10 @@ LOOP_MAX_SLEEP_S = 0.02  # zenoh input is polled at least this often
 SIGNING_EPOCH = 1420070400  # 2015-01-01, MAVLink 2 signing timestamps count 10 us from here
 
 
-class ConfigError(ValueError):
-    """A bad command-line value (one clear line for the user)."""
-
-
-def parse_hostport(text: str, what: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep or not host:
-        raise ConfigError(f"{what} {text!r}: expected HOST:PORT")
-    try:
-        p = int(port)
-    except ValueError as exc:
-        raise ConfigError(f"{what} {text!r}: port is not a number") from exc
-    if not 0 <= p <= 65535:
-        raise ConfigError(f"{what} {text!r}: port out of range")
-    return host, p
-
-
-@dataclass(frozen=True)
-class Endpoint:
-    """``udpin:HOST:PORT`` (listen there, answer peers) or ``udpout:HOST:PORT`` (send there)."""
-
-    kind: str  # "udpin" | "udpout"
-    host: str
-    port: int
-
-    @classmethod
-    def parse(cls, text: str) -> "Endpoint":
-        kind, sep, rest = text.partition(":")
-        if not sep:
-            raise ConfigError(f"MAVLink endpoint {text!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
-        kind = {"udp": "udpout", "udpout": "udpout", "udpin": "udpin"}.get(kind.lower())
-        if kind is None:
-            raise ConfigError(f"MAVLink endpoint {text!r}: only udpin: and udpout: (udp:) are supported")
-        host, port = parse_hostport(rest, "MAVLink endpoint")
-        return cls(kind, host, port)
-
-
-@dataclass(frozen=True)
-class LinkConfig:
-    """Everything the adapter is told on the command line."""
-
-    mavlink: Endpoint = Endpoint("udpout", "127.0.0.1", 14550)
-    outs: tuple[tuple[str, int], ...] = ()  # extra udpout targets
-    bind: str = "127.0.0.1"  # local address in udpout mode (loopback unless told otherwise)
-    bind_port: int = 0  # local port in udpout mode (0: any)
-    sysid: int = 1
-    compid: int = M.MAV_COMP_ID_AUTOPILOT1
-    vehicle: str = "1"  # zenoh key chunk: vtol/<vehicle>/...
-    home: Home = field(default_factory=lambda: Home(*DEFAULT_HOME))
-    tlog: str | None = None
-    tlog_max_bytes: int = 512 * 1024 * 1024
-    signing_key: bytes | None = None  # 32-byte MAVLink 2 secret key
-    request_timeout: float = 2.0  # s, zenoh query to the controller
-    takeoff_alt: float = 0.0  # m above home when a takeoff gives none (0: the controller's AP_TKO_ALT)
-    thrust_max: float = 100.0  # N, for VFR_HUD throttle percent
-    max_range: float = 10000.0  # m, mission items farther from home are refused
-    max_alt: float = 1000.0  # m above home, likewise
-    cruise_speed: float = 0.0  # m/s, mission speed until a DO_CHANGE_SPEED item (0: the controller's AP_CRUISE)
-    mission_store: str | None = None  # JSON file keeping the accepted mission across adapter restarts
-    mode_statustext: bool = False  # STATUSTEXT on mode changes seen in the status (the controller's events say so)
-    on_sim_loss: str = "wait"  # "wait" for a simulator to come back, or "exit" (status 3) when it goes away
-
-
 @dataclass
 class Stats:
+    """What the adapter counted (logged at exit; SYS_STATUS reports ``bad_frames``)."""
+
     datagrams: int = 0
     messages: int = 0
     bad_frames: int = 0  # garbage, bad CRC, bad length
@@ -119,37 +73,16 @@ class Stats:
     send_errors: int = 0
 
 
-class _RateLimitedLog:
-    def __init__(self, period: float = 5.0) -> None:
-        self.period = period
-        self.last: dict[str, float] = {}
-        self.suppressed: dict[str, int] = collections.defaultdict(int)
-
-    def __call__(self, key: str, level: int, fmt: str, *args) -> None:
-        now = time.monotonic()
-        if now - self.last.get(key, -1e9) < self.period:
-            self.suppressed[key] += 1
-            return
-        n = self.suppressed.pop(key, 0)
-        self.last[key] = now
-        log.log(level, fmt + (f" (+{n} suppressed)" if n else ""), *args)
-
-
 class Adapter:
     """The MAVLink endpoint of one vehicle."""
 
     def __init__(self, cfg: LinkConfig, remote=None) -> None:
-        from link.commands import Commands
-        from link.mission_protocol import MissionProtocol
-        from link.params import Params
-        from link.telemetry import Telemetry
-
         self.cfg = cfg
         self.remote = remote  # link.remote.Remote or None (no zenoh: nothing to control)
         self.keys = Keys(cfg.vehicle)
         self.view = VehicleView(cfg.home)
         self.stats = Stats()
-        self.rlog = _RateLimitedLog()
+        self.rlog = RateLimitedLog()
         self.tlog = TlogWriter(cfg.tlog, cfg.tlog_max_bytes) if cfg.tlog else None
         self._stop = False
         self.exit_code = 0  # 3: stopped because the simulator went away (--on-sim-loss exit)
@@ -190,15 +123,44 @@ class Adapter:
         self._statustext_budget = 20.0  # token bucket: STATUSTEXT per second, burst 20
         self._statustext_t = time.monotonic()
 
-        self.telemetry = Telemetry(self)
-        self.missions = MissionProtocol(self)
-        self.commands = Commands(self)
-        self.params = Params(self)
-        self.handlers = {}
-        for comp in (self, self.telemetry, self.missions, self.commands, self.params):
-            for attr in dir(comp):
-                if attr.startswith("handle_"):
-                    self.handlers[attr[len("handle_"):].upper()] = getattr(comp, attr)
+        # The protocol parts, and the services they give one another.
+        ctx = LinkContext(cfg=cfg, mav=self.mav, send=self.send, statustext=self.statustext, view=self.view,
+                          remote=remote, rlog=self.rlog, send_stream=self._send_stream)
+        self.system = System(ctx)
+        self.missions = MissionProtocol(ctx)
+        self.streams = Streams(ctx, StreamMessages(ctx, mission_current=self.missions.current_for_telemetry,
+                                                   link_errors=lambda: self.stats.bad_frames))
+        self.commands = Commands(ctx, seq_to_index=self.missions.seq_to_index,
+                                 set_interval=self.streams.set_interval, get_interval_us=self.streams.get_interval_us)
+        self.params = Params(ctx)
+        self.ftp = Ftp(ctx)
+        self.handlers = self.dispatch_table()
+
+    def dispatch_table(self) -> dict[str, Handler]:
+        """MAVLink message name -> its handler: every message the vehicle answers, in one place."""
+        system, commands, params, missions = self.system, self.commands, self.params, self.missions
+        return {
+            "HEARTBEAT": system.handle_heartbeat,
+            "PING": system.handle_ping,
+            "TIMESYNC": system.handle_timesync,
+            "COMMAND_LONG": commands.handle_command_long,
+            "COMMAND_INT": commands.handle_command_int,
+            "PARAM_REQUEST_LIST": params.handle_param_request_list,
+            "PARAM_REQUEST_READ": params.handle_param_request_read,
+            "PARAM_SET": params.handle_param_set,
+            "MISSION_COUNT": missions.handle_mission_count,
+            "MISSION_ITEM_INT": missions.handle_mission_item_int,
+            "MISSION_ITEM": missions.handle_mission_item,
+            "MISSION_ACK": missions.handle_mission_ack,
+            "MISSION_REQUEST_LIST": missions.handle_mission_request_list,
+            "MISSION_REQUEST_INT": missions.handle_mission_request_int,
+            "MISSION_REQUEST": missions.handle_mission_request,
+            "MISSION_CLEAR_ALL": missions.handle_mission_clear_all,
+            "MISSION_WRITE_PARTIAL_LIST": missions.handle_mission_write_partial_list,
+            "MISSION_SET_CURRENT": missions.handle_mission_set_current,
+            "REQUEST_DATA_STREAM": self.streams.handle_request_data_stream,
+            "FILE_TRANSFER_PROTOCOL": self.ftp.handle_file_transfer_protocol,
+        }
 
     # -------------------------------------------------------------- plumbing
     @staticmethod
@@ -238,6 +200,9 @@ class Adapter:
                     self.stats.send_errors += 1
                     self.rlog("send", logging.DEBUG, "sendto %s: %s", d, exc)
 
+    def _send_stream(self, name: str) -> bool:
+        return self.streams.send_now(name)
+
     def statustext(self, severity: int, text: str) -> None:
         """STATUSTEXT (chunked with an id when longer than 50 bytes), rate-limited against floods."""
         now = time.monotonic()
@@ -258,7 +223,7 @@ class Adapter:
             self.send(self.mav.statustext_encode(severity, c, self._statustext_id, i))
 
     # ------------------------------------------------------------------ input
-    def _parser(self, addr) -> M.MAVLink:
+    def _parser(self, addr: Address) -> M.MAVLink:
         p = self._parsers.get(addr)
         if p is None:
             p = M.MAVLink(None, srcSystem=self.cfg.sysid, srcComponent=self.cfg.compid)
@@ -274,7 +239,7 @@ class Adapter:
             self._parsers.move_to_end(addr)
         return p
 
-    def handle_datagram(self, data: bytes, addr) -> None:
+    def handle_datagram(self, data: bytes, addr: Address) -> None:
         """Parse one datagram from ``addr`` and dispatch its messages."""
         self.stats.datagrams += 1
         if not data or data[0] not in (M.PROTOCOL_MARKER_V2, M.PROTOCOL_MARKER_V1):
@@ -303,7 +268,7 @@ class Adapter:
                 continue
             self.handle_message(m, addr)
 
-    def handle_message(self, m, addr) -> None:
+    def handle_message(self, m, addr: Address) -> None:
         """Record and dispatch one decoded message."""
         self.stats.messages += 1
         if self.tlog is not None:
@@ -336,44 +301,11 @@ class Adapter:
             self.rlog("handler-" + m.get_type(), logging.ERROR, "handler for %s failed:\n%s",
                       m.get_type(), traceback.format_exc())
 
-    def _remember(self, addr) -> None:
+    def _remember(self, addr: Address) -> None:
         self.peers[addr] = time.monotonic()
         self.peers.move_to_end(addr)
         while len(self.peers) > MAX_PEERS:
             self.peers.popitem(last=False)
-
-    # ------------------------------------------------------- small handlers
-    def handle_heartbeat(self, m, addr) -> None:
-        """A ground station's heartbeat: nothing to do beyond remembering the peer."""
-
-    def handle_ping(self, m, addr) -> None:
-        """PING with target 0 is a request: answer it to the sender."""
-        if m.target_system == 0 and m.target_component == 0:
-            self.send(self.mav.ping_encode(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
-
-    def handle_timesync(self, m, addr) -> None:
-        """TIMESYNC request (tc1 == 0): answer with our clock in ns."""
-        if m.tc1 == 0:
-            self.send(self.mav.timesync_encode(time.monotonic_ns(), m.ts1))
-
-    def handle_file_transfer_protocol(self, m, addr) -> None:
-        """MAVLink FTP: not supported; every request gets a NAK so MAVProxy falls back at once."""
-        payload = bytes(m.payload)
-        if len(payload) < 12:
-            return
-        seq = payload[0] | payload[1] << 8
-        session, opcode = payload[2], payload[3]
-        if opcode in (128, 129):  # an ACK or NAK: not a request
-            return
-        # FTP payload header (seq, session, opcode, size, req_opcode, burst_complete, padding, offset),
-        # then data[0] = error code. 129 = NAK; error 10 = FileNotFound for opens, 7 = UnknownCommand.
-        err = 10 if opcode in (4, 6, 7, 9, 11) else 7
-        reply = bytearray(251)
-        nseq = (seq + 1) & 0xFFFF
-        reply[0], reply[1], reply[2], reply[3] = nseq & 0xFF, nseq >> 8, session, 129
-        reply[4], reply[5] = 1, opcode
-        reply[12] = err
-        self.send(self.mav.file_transfer_protocol_encode(0, m.get_srcSystem(), m.get_srcComponent(), list(reply)))
 
     # ------------------------------------------------------------ zenoh side
     def _poll_remote(self) -> None:
@@ -404,8 +336,8 @@ class Adapter:
                     self.exit_code = 3
                     self._stop = True
         if changes:  # health changed: say so now, not at the next 1 Hz tick
-            self.telemetry.send_now("HEARTBEAT")
-            self.telemetry.send_now("SYS_STATUS")
+            self.streams.send_now("HEARTBEAT")
+            self.streams.send_now("SYS_STATUS")
         st = r.latest_state()
         if st is not None:
             self.view.set_state(st)
@@ -413,8 +345,6 @@ class Adapter:
             old = self.view.status
             self.view.set_status(s)
             if self.cfg.mode_statustext and (old is None or old.mode != s.mode or old.armed != s.armed):
-                from link import modes
-
                 self.statustext(M.MAV_SEVERITY_INFO,
                                 f"mode {modes.name(s.mode)}{' armed' if s.armed else ' disarmed'}")
             self.missions.on_status(old, s)
@@ -439,7 +369,7 @@ class Adapter:
     def step(self, max_wait: float = LOOP_MAX_SLEEP_S) -> None:
         """One loop iteration: wait for input or the next deadline, read, service."""
         now = time.monotonic()
-        wait = min(max_wait, max(0.0, self.telemetry.next_deadline() - now))
+        wait = min(max_wait, max(0.0, self.streams.next_deadline() - now))
         fds = [self.sock] + ([self.remote.wake_fd()] if self.remote is not None else [])
         try:
             ready, _, _ = select.select(fds, [], [], wait)
@@ -459,7 +389,7 @@ class Adapter:
     def service(self, now: float) -> None:
         """Zenoh input, mission timeouts, telemetry, tlog flush; a failure in one is logged, never fatal."""
         for name, fn in (("zenoh", self._poll_remote), ("missions", lambda: self.missions.tick(now)),
-                         ("telemetry", lambda: self.telemetry.tick(now)),
+                         ("telemetry", lambda: self.streams.tick(now)),
                          ("tlog", self.tlog.tick if self.tlog is not None else (lambda: None))):
             try:
                 fn()

@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+__all__ = ["Home", "DEFAULT_HOME"]
+
 WGS84_A = 6378137.0  # m, semi-major axis
 WGS84_F = 1.0 / 298.257223563  # flattening
 WGS84_E2 = WGS84_F * (2.0 - WGS84_F)  # first eccentricity squared

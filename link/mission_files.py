@@ -2,8 +2,8 @@
 
 Both formats are read to, and written from, one model: a :class:`Mission` is a
 :class:`Home` (the position the file states the mission is planned about) and
-a tuple of MAVLink-style :class:`Item` records (command, frame, param1..4,
-latitude/x, longitude/y, altitude/z). The home is *not* among the items: a
+a tuple of :class:`link.mission.item.Item` (command, frame, param1..4,
+latitude/x, longitude/y, altitude/z: the link's one mission item type). The home is *not* among the items: a
 ground station uploading to this vehicle sends ``items`` as sequence 0..N-1,
 as QGroundControl does for a non-ArduPilot autopilot.
 
@@ -19,10 +19,10 @@ as QGroundControl does for a non-ArduPilot autopilot.
   and ``rallyPoints``.
 
 Command and frame numbers are pymavlink's (``MAV_CMD_*``, ``MAV_FRAME_*``: the
-same numbers as ``mavutil.mavlink``), taken from its MAVLink 2 ``all`` dialect
-so that the MISSION_ITEM_INT built here carries ``mission_type`` and packs
-with a MAVLink 2 connection whatever dialect ``mavutil`` was loaded with.
-Nothing here depends on the wire schema or the simulator.
+same numbers as ``mavutil.mavlink``). Whether the vehicle flies a mission
+(:func:`check_flyable`) is the capability table's answer, item by item
+(:func:`link.mission.checks.check_item`). Nothing here depends on the wire
+schema or the simulator.
 """
 
 from __future__ import annotations
@@ -36,6 +36,15 @@ from pathlib import Path
 from pymavlink.dialects.v20 import all as mavlink
 
 from link import geodesy
+from link.mission.checks import check_item
+from link.mission.item import GLOBAL_FRAMES, LOCAL_FRAMES, RELATIVE_ALT_FRAMES, Item
+from link.mission.mapping import NAV_COMMANDS
+
+__all__ = [
+    "MissionFileError", "Home", "DEFAULT_HOME", "Mission", "FORMATS",
+    "read_mission", "write_mission", "parse_waypoints", "waypoints_text", "parse_plan", "plan_dict", "plan_text",
+    "check_flyable",
+]
 
 WPL_HEADER = "QGC WPL 110"
 PLAN_FILE_VERSION = 1  # top-level "version" of a QGroundControl plan
@@ -43,57 +52,6 @@ PLAN_MISSION_VERSION = 2  # "mission.version"
 GROUND_STATION = "vtol-sitl"
 ALTITUDE_MODE_RELATIVE = 1  # QGroundControl AltMode: altitude relative to home
 ALTITUDE_MODE_ABSOLUTE = 2  # QGroundControl AltMode: altitude above mean sea level
-
-#: Frames whose x/y are latitude/longitude in degrees.
-GLOBAL_FRAMES = frozenset(
-    {
-        mavlink.MAV_FRAME_GLOBAL,
-        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-        mavlink.MAV_FRAME_GLOBAL_INT,
-        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-        mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-        mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
-    }
-)
-#: Frames whose altitude is relative to home.
-RELATIVE_ALT_FRAMES = frozenset(
-    {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
-)
-#: Frames whose x/y/z are metres (MISSION_ITEM_INT scales them by 1e4).
-LOCAL_FRAMES = frozenset(
-    {
-        mavlink.MAV_FRAME_LOCAL_NED,
-        mavlink.MAV_FRAME_LOCAL_ENU,
-        mavlink.MAV_FRAME_LOCAL_OFFSET_NED,
-        mavlink.MAV_FRAME_BODY_NED,
-        mavlink.MAV_FRAME_BODY_OFFSET_NED,
-        mavlink.MAV_FRAME_BODY_FRD,
-        mavlink.MAV_FRAME_LOCAL_FRD,
-        mavlink.MAV_FRAME_LOCAL_FLU,
-    }
-)
-
-#: What the vehicle flies (issue 4): commands, and the frames accepted for a positional item.
-FLYABLE_NAV_COMMANDS = frozenset(
-    {
-        mavlink.MAV_CMD_NAV_TAKEOFF,
-        mavlink.MAV_CMD_NAV_WAYPOINT,
-        mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT,
-        mavlink.MAV_CMD_NAV_LOITER_TIME,
-        mavlink.MAV_CMD_NAV_LAND,
-    }
-)
-FLYABLE_COMMANDS = FLYABLE_NAV_COMMANDS | {mavlink.MAV_CMD_DO_CHANGE_SPEED}
-FLYABLE_FRAMES = frozenset(
-    {
-        mavlink.MAV_FRAME_GLOBAL,
-        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-        mavlink.MAV_FRAME_GLOBAL_INT,
-        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-        mavlink.MAV_FRAME_LOCAL_NED,
-    }
-)
-
 
 class MissionFileError(ValueError):
     """A mission file that cannot be read, or a mission the vehicle cannot fly."""
@@ -122,38 +80,6 @@ class Home(geodesy.Home):
 
 #: Where missions are planned unless told otherwise: the adapter's default home.
 DEFAULT_HOME = Home(*geodesy.DEFAULT_HOME)
-
-
-@dataclass(frozen=True)
-class Item:
-    """One mission item as MAVLink carries it (MISSION_ITEM fields, float form).
-
-    For a global frame ``lat``/``lon`` are degrees and ``alt`` metres (above home
-    for a relative-altitude frame, above mean sea level otherwise); for a local
-    frame they are x, y, z in metres; for other commands they are params 5-7.
-    """
-
-    command: int  # MAV_CMD
-    frame: int  # MAV_FRAME
-    params: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # param1..param4
-    lat: float = 0.0  # deg (x, param5)
-    lon: float = 0.0  # deg (y, param6)
-    alt: float = 0.0  # m (z, param7)
-    autocontinue: bool = True
-
-    @property
-    def command_name(self) -> str:
-        entry = mavlink.enums["MAV_CMD"].get(self.command)
-        return entry.name if entry is not None else f"command {self.command}"
-
-    @property
-    def frame_name(self) -> str:
-        entry = mavlink.enums["MAV_FRAME"].get(self.frame)
-        return entry.name if entry is not None else f"frame {self.frame}"
-
-    def params7(self) -> list[float]:
-        """The seven MAVLink parameters (param1..param4, x, y, z)."""
-        return [*self.params, self.lat, self.lon, self.alt]
 
 
 @dataclass(frozen=True)
@@ -256,7 +182,7 @@ def parse_waypoints(text: str, source: str = "<text>") -> Mission:
 # QGroundControl .plan
 # --------------------------------------------------------------------------
 def _specifies_altitude(item: Item) -> bool:
-    return item.frame in GLOBAL_FRAMES and item.command in FLYABLE_NAV_COMMANDS | {
+    return item.frame in GLOBAL_FRAMES and item.command in NAV_COMMANDS | {
         mavlink.MAV_CMD_NAV_LOITER_UNLIM,
         mavlink.MAV_CMD_NAV_LOITER_TURNS,
         mavlink.MAV_CMD_NAV_LOITER_TO_ALT,
@@ -381,7 +307,7 @@ def _check_item(item: Item, where: str) -> None:
     if item.frame in GLOBAL_FRAMES or item.frame in LOCAL_FRAMES:
         if not all(math.isfinite(v) for v in (item.lat, item.lon, item.alt)):
             raise MissionFileError(f"{where}: position is not finite")
-    if item.frame in GLOBAL_FRAMES and item.command in FLYABLE_NAV_COMMANDS:
+    if item.frame in GLOBAL_FRAMES and item.command in NAV_COMMANDS:
         if not (-90.0 <= item.lat <= 90.0 and -180.0 <= item.lon <= 180.0):
             raise MissionFileError(f"{where}: latitude {item.lat} or longitude {item.lon} out of range")
 
@@ -389,51 +315,16 @@ def _check_item(item: Item, where: str) -> None:
 def check_flyable(mission: Mission) -> None:
     """Raise :class:`MissionFileError` naming the first item this vehicle would refuse.
 
-    The vehicle (issue 4) flies NAV_TAKEOFF, NAV_WAYPOINT, NAV_SPLINE_WAYPOINT,
-    NAV_LOITER_TIME, NAV_LAND and DO_CHANGE_SPEED; positional items in a global
-    frame (relative or absolute altitude) or local NED.
+    Each item is judged as the mission protocol judges it on upload
+    (:func:`link.mission.checks.check_item`, from the capability table): its
+    command, its frame, its parameters and its position.
     """
     if not mission.items:
         raise MissionFileError("the mission has no items")
     for seq, item in enumerate(mission.items):
-        if item.command not in FLYABLE_COMMANDS:
-            raise MissionFileError(f"item {seq}: {item.command_name} is not a command this vehicle flies")
-        if item.command in FLYABLE_NAV_COMMANDS and item.frame not in FLYABLE_FRAMES:
-            raise MissionFileError(f"item {seq}: {item.command_name} in {item.frame_name} is not supported")
-
-
-# --------------------------------------------------------------------------
-# MAVLink messages
-# --------------------------------------------------------------------------
-def _int_xy(item: Item) -> tuple[int, int]:
-    if item.frame in GLOBAL_FRAMES:
-        return round(item.lat * 1e7), round(item.lon * 1e7)
-    if item.frame in LOCAL_FRAMES:
-        return round(item.lat * 1e4), round(item.lon * 1e4)
-    return round(item.lat), round(item.lon)
-
-
-def mission_item_int(item: Item, seq: int, target_system: int = 1, target_component: int = 1,
-                     current: int = 0):
-    """The MISSION_ITEM_INT a ground station sends for ``item`` at ``seq`` (mission type MISSION)."""
-    x, y = _int_xy(item)
-    return mavlink.MAVLink_mission_item_int_message(
-        target_system, target_component, seq, item.frame, item.command, current,
-        int(item.autocontinue), *item.params, x, y, item.alt, mavlink.MAV_MISSION_TYPE_MISSION,
-    )
-
-
-def item_from_message(msg) -> Item:
-    """An :class:`Item` from a received MISSION_ITEM_INT or MISSION_ITEM."""
-    x, y = float(msg.x), float(msg.y)
-    if msg.get_type() == "MISSION_ITEM_INT":
-        if msg.frame in GLOBAL_FRAMES:
-            x, y = x / 1e7, y / 1e7
-        elif msg.frame in LOCAL_FRAMES:
-            x, y = x / 1e4, y / 1e4
-    return Item(int(msg.command), int(msg.frame),
-                (float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4)),
-                x, y, float(msg.z), bool(msg.autocontinue))
+        verdict = check_item(item)
+        if not verdict.accepted:
+            raise MissionFileError(f"item {seq}: {verdict.text}")
 
 
 # --------------------------------------------------------------------------

@@ -26,6 +26,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from controller.model.enums import Mode
 
+__all__ = ["MAIN_AUTO", "MAIN_OFFBOARD", "SUB_READY", "SUB_TAKEOFF", "SUB_LOITER", "SUB_MISSION", "SUB_RTL",
+           "SUB_LAND", "NAMES", "pack", "unpack", "custom_mode", "base_mode", "name"]
+
 MAIN_AUTO = 4
 MAIN_OFFBOARD = 6
 SUB_READY = 1

@@ -24,6 +24,8 @@ from controller.transport import wire
 from controller.transport.keys import Keys
 from controller.transport.bus import BusConfig, open_session
 
+__all__ = ["Remote", "Liveliness", "MAX_INFLIGHT"]
+
 log = logging.getLogger("link.remote")
 
 #: At most this many requests in flight; more are answered "busy" at once.

@@ -17,6 +17,8 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
+__all__ = ["SigningKeyError", "passphrase_to_key", "key_from_bytes", "load_signing_key", "KEY_BYTES"]
+
 KEY_BYTES = 32  # MAVLink 2 secret key length, bytes
 
 

@@ -34,17 +34,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from pymavlink.dialects.v20 import all as mavlink
 
 from controller.trajectory.spiral import Spiral, SpiralShape
-from link.mission_files import (
-    DEFAULT_HOME,
-    Home,
-    Item,
-    Mission,
-    MissionFileError,
-    mavlink,
-    write_mission,
-)
+from link.mission.item import Item
+from link.mission_files import DEFAULT_HOME, Home, Mission, MissionFileError, write_mission
+
+__all__ = ["SpiralMissionSpec", "spiral_mission", "spiral_points_ned", "sample_times", "ned_to_geodetic",
+           "geodetic_to_ned", "build_parser", "output_paths", "main", "MIN_ALTITUDE", "MAX_ITEMS"]
 
 MIN_ALTITUDE = 3.0  # m above home: the lowest a spiral mission may go
 MAX_ITEMS = 500  # the vehicle's mission capacity (controller.transport.wire.MAX_MISSION_ITEMS)

@@ -13,6 +13,8 @@ import struct
 import time
 from pathlib import Path
 
+__all__ = ["TlogWriter"]
+
 _STAMP = struct.Struct(">Q")
 
 

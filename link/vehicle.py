@@ -19,6 +19,8 @@ from controller.model.enums import Mode
 from controller.model.state import OMEGA, POS, SIGMA, THRUST, VEL
 from link.geodesy import Home
 
+__all__ = ["VehicleView", "STATE_STALE_S"]
+
 #: A state older than this (wall clock) counts as stale for health reporting.
 STATE_STALE_S = 1.0
 

@@ -7,15 +7,17 @@ What it does, in order:
 2. starts simulator, controller and MAVLink adapter (:class:`sitl.runtime.launcher.Stack`)
    with the simulator unpaced (``--speed 0``), the adapter's home set to the
    mission's home and its MAVLink sent to a UDP port this process listens on;
-3. as a ground station, with pymavlink: waits for the HEARTBEAT, uploads the
-   mission (MISSION_COUNT, answering each MISSION_REQUEST_INT with
-   MISSION_ITEM_INT, until MISSION_ACK), arms (COMMAND_LONG
-   MAV_CMD_COMPONENT_ARM_DISARM), starts it (MAV_CMD_MISSION_START), counts
-   MISSION_ITEM_REACHED and waits for the landing (the last item reached and
-   EXTENDED_SYS_STATE on the ground, or the vehicle disarmed);
+3. as a ground station (:class:`link.gcs.GroundStation`): waits until the
+   vehicle is ready, uploads the mission (MISSION_COUNT, answering each
+   MISSION_REQUEST_INT with MISSION_ITEM_INT, until MISSION_ACK), arms
+   (COMMAND_LONG MAV_CMD_COMPONENT_ARM_DISARM), starts it
+   (MAV_CMD_MISSION_START), counts MISSION_ITEM_REACHED and waits for the
+   landing (the last item reached and EXTENDED_SYS_STATE on the ground, or
+   the vehicle disarmed);
 4. stops the stack and joins, by step number, the simulator's recording of
    every control period (the true state) with the controller's StatusMsg
-   (the reference it tracked and its ESO estimates), heard over zenoh;
+   (the reference it tracked and its ESO estimates), heard over zenoh
+   (:mod:`sitl.report`);
 5. writes into the output folder: ``gcs.tlog`` (every MAVLink message this
    ground station sent and received), ``vehicle.tlog`` (the adapter's),
    ``flight.csv`` (the joined table), ``sim-record.csv`` (the simulator's
@@ -32,197 +34,20 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import struct
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
+__all__ = ["FlightError", "FlightResult", "Progress", "estimate_duration", "fly", "main"]
 
-__all__ = ["FlightError", "GroundStation", "FlightResult", "fly", "main"]
-
-GCS_SYSID = 255
-GCS_COMPID = 190  # MAV_COMP_ID_MISSIONPLANNER
-MISSION_TIMEOUT_S = 1.5  # MAVLink mission protocol default
-MISSION_RETRIES = 5
-COMMAND_TIMEOUT_S = 2.0
-COMMAND_RETRIES = 3
-AIRBORNE_M = 0.01  # m above the ground plane (at home, down = 0): counted as flying
+READY_TIMEOUT_S = 30.0  # s for the vehicle to say it is ready once the stack is up
 STATUS_STALL_S = 10.0  # s of wall time without a controller StatusMsg: the flight is declared stuck
 
 
 class FlightError(RuntimeError):
     """The vehicle refused something or the flight did not finish (one line for the user)."""
-
-
-# --------------------------------------------------------------------------
-# The ground station
-# --------------------------------------------------------------------------
-def _mavutil():
-    os.environ["MAVLINK20"] = "1"  # before the dialect is (re)loaded
-    from pymavlink import mavutil
-
-    if mavutil.mavlink is None or not mavutil.mavlink20() or "v20" not in mavutil.mavlink.__name__:
-        mavutil.set_dialect("all")
-    return mavutil
-
-
-@dataclass
-class Observed:
-    """What the ground station has heard."""
-
-    heartbeat: object | None = None
-    armed: bool = False
-    ever_armed: bool = False
-    landed_state: int | None = None
-    ever_in_air: bool = False
-    reached: set[int] = field(default_factory=set)
-    current: int | None = None
-    statustext: list[str] = field(default_factory=list)
-    time_boot_ms: int = 0
-
-
-class GroundStation:
-    """A pymavlink ground station on ``udpin:127.0.0.1:<port>``, recording a tlog of both directions."""
-
-    def __init__(self, port: int, tlog: Path | None = None, target_system: int = 1,
-                 target_component: int = 1) -> None:
-        self.mavutil = _mavutil()
-        self.mavlink = self.mavutil.mavlink
-        self.conn = self.mavutil.mavlink_connection(
-            f"udpin:127.0.0.1:{port}", source_system=GCS_SYSID, source_component=GCS_COMPID, dialect="all")
-        self.target_system = target_system
-        self.target_component = target_component
-        self.seen = Observed()
-        self._tlog = open(tlog, "wb") if tlog is not None else None
-        if self._tlog is not None:
-            # .tlog: each message as sent or received, after a big-endian 64-bit time in microseconds.
-            self.conn.message_hooks.append(lambda conn, msg: self._log(msg))  # received
-            self.conn.mav.set_send_callback(self._log)  # sent
-
-    def _log(self, msg) -> None:
-        if self._tlog is not None and msg.get_type() != "BAD_DATA":
-            self._tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + msg.get_msgbuf())
-
-    def close(self) -> None:
-        try:
-            if self._tlog is not None:
-                self._tlog.close()
-                self._tlog = None
-        finally:
-            self.conn.close()
-
-    # ------------------------------------------------------------ receiving
-    def recv(self, timeout: float):
-        """The next message from the vehicle (bookkeeping done), or None after ``timeout`` s."""
-        msg = self.conn.recv_match(blocking=True, timeout=max(timeout, 0.0))
-        if msg is None or msg.get_type() == "BAD_DATA":
-            return None
-        if msg.get_srcSystem() != self.target_system:
-            return None
-        m = self.mavlink
-        t = msg.get_type()
-        if hasattr(msg, "time_boot_ms"):
-            self.seen.time_boot_ms = max(self.seen.time_boot_ms, int(msg.time_boot_ms))
-        if t == "HEARTBEAT" and msg.get_srcComponent() == self.target_component:
-            self.seen.heartbeat = msg
-            self.seen.armed = bool(msg.base_mode & m.MAV_MODE_FLAG_SAFETY_ARMED)
-            self.seen.ever_armed |= self.seen.armed
-        elif t == "EXTENDED_SYS_STATE":
-            self.seen.landed_state = msg.landed_state
-            if msg.landed_state in (m.MAV_LANDED_STATE_IN_AIR, m.MAV_LANDED_STATE_TAKEOFF,
-                                    m.MAV_LANDED_STATE_LANDING):
-                self.seen.ever_in_air = True
-        elif t == "MISSION_ITEM_REACHED":
-            self.seen.reached.add(int(msg.seq))
-        elif t == "MISSION_CURRENT":
-            self.seen.current = int(msg.seq)
-        elif t == "STATUSTEXT":
-            self.seen.statustext.append(msg.text)
-        return msg
-
-    def wait(self, types: set[str], timeout: float, accept=None):
-        """The first message of one of ``types`` (and ``accept(msg)``) within ``timeout`` s, or None."""
-        deadline = time.monotonic() + timeout
-        while True:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                return None
-            msg = self.recv(min(left, 0.1))
-            if msg is not None and msg.get_type() in types and (accept is None or accept(msg)):
-                return msg
-
-    def wait_heartbeat(self, timeout: float = 30.0) -> None:
-        """Wait for a HEARTBEAT saying the vehicle is ready (STANDBY or ACTIVE)."""
-        ready = (self.mavlink.MAV_STATE_STANDBY, self.mavlink.MAV_STATE_ACTIVE)
-        if self.wait({"HEARTBEAT"}, timeout, lambda h: h.get_srcComponent() == self.target_component
-                     and h.system_status in ready) is None:
-            raise FlightError(f"no HEARTBEAT (standby) from system {self.target_system} within {timeout:g} s")
-
-    # ------------------------------------------------------------ mission upload
-    def upload(self, mission) -> int:
-        """Upload ``mission.items`` as sequence 0..N-1 (MAVLink mission protocol, INT messages)."""
-        from link.mission_files import mission_item_int
-
-        m = self.mavlink
-        items = mission.items
-        n = len(items)
-        count = m.MAVLink_mission_count_message(self.target_system, self.target_component, n,
-                                                m.MAV_MISSION_TYPE_MISSION)
-        self.conn.mav.send(count)
-        retries = 0
-        while True:
-            msg = self.wait({"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"}, MISSION_TIMEOUT_S,
-                            lambda x: getattr(x, "mission_type", 0) == m.MAV_MISSION_TYPE_MISSION
-                            and x.target_system == GCS_SYSID)
-            if msg is None:
-                retries += 1
-                if retries > MISSION_RETRIES:
-                    raise FlightError(f"mission upload: no answer from the vehicle after {MISSION_RETRIES} retries")
-                self.conn.mav.send(count)  # the vehicle re-requests anything it is missing
-                continue
-            retries = 0
-            if msg.get_type() == "MISSION_ACK":
-                if msg.type != m.MAV_MISSION_ACCEPTED:
-                    name = m.enums["MAV_MISSION_RESULT"].get(msg.type)
-                    raise FlightError(f"the vehicle refused the mission: {name.name if name else msg.type}")
-                return n
-            seq = int(msg.seq)
-            if not 0 <= seq < n:
-                continue
-            self.conn.mav.send(mission_item_int(items[seq], seq, self.target_system, self.target_component))
-
-    # ------------------------------------------------------------ commands
-    def command(self, command: int, *params: float, what: str = "") -> None:
-        """COMMAND_LONG with retries until COMMAND_ACK; raises unless accepted."""
-        m = self.mavlink
-        p = list(params) + [0.0] * (7 - len(params))
-        for attempt in range(COMMAND_RETRIES):
-            self.conn.mav.send(m.MAVLink_command_long_message(
-                self.target_system, self.target_component, command, attempt, *p))
-            ack = self.wait({"COMMAND_ACK"}, COMMAND_TIMEOUT_S, lambda a: a.command == command)
-            if ack is None:
-                continue
-            if ack.result == m.MAV_RESULT_IN_PROGRESS:
-                ack = self.wait({"COMMAND_ACK"}, 10.0, lambda a: a.command == command
-                                and a.result != m.MAV_RESULT_IN_PROGRESS)
-                if ack is None:
-                    break
-            if ack.result != m.MAV_RESULT_ACCEPTED:
-                name = m.enums["MAV_RESULT"].get(ack.result)
-                last = f" ({self.seen.statustext[-1]})" if self.seen.statustext else ""
-                raise FlightError(f"{what or command}: {name.name if name else ack.result}{last}")
-            return
-        raise FlightError(f"{what or command}: no COMMAND_ACK after {COMMAND_RETRIES} tries")
-
-    def arm(self) -> None:
-        self.command(self.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, what="arm")
-
-    def start_mission(self) -> None:
-        self.command(self.mavlink.MAV_CMD_MISSION_START, 0.0, 0.0, what="mission start")
 
 
 # --------------------------------------------------------------------------
@@ -277,8 +102,9 @@ class Progress:
 
 def estimate_duration(mission) -> float:
     """s, a rough flight time of ``mission`` (for the progress bar only)."""
-    from link.mission_files import GLOBAL_FRAMES, mavlink as m
-    from link.spiral_mission import geodetic_to_ned
+    from pymavlink.dialects.v20 import all as m
+
+    from link.mission.item import GLOBAL_FRAMES
 
     speed = 2.0
     pts = [(0.0, 0.0, 0.0)]
@@ -290,7 +116,7 @@ def estimate_duration(mission) -> float:
         if it.frame in GLOBAL_FRAMES:
             alt = it.alt if it.frame in (m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) \
                 else it.alt - mission.home.alt
-            n, e, _ = geodetic_to_ned(mission.home, it.lat, it.lon, mission.home.alt)
+            n, e, _ = mission.home.to_ned(it.lat, it.lon, mission.home.alt)
             p = (n, e, -alt)
         else:
             p = (it.lat, it.lon, it.alt)
@@ -313,6 +139,8 @@ def estimate_duration(mission) -> float:
 # --------------------------------------------------------------------------
 @dataclass
 class FlightResult:
+    """What ``fly`` reports (``summary.json``)."""
+
     mission: str
     items: int
     items_reached: int
@@ -361,8 +189,11 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     import dataclasses
 
     from controller.transport.keys import Keys
+    from controller.transport.ports import free_udp_port
+    from link.gcs import GroundStation, GroundStationError
     from link.mission_files import check_flyable, read_mission
-    from sitl.runtime.launcher import Stack, StackOptions, free_udp_port
+    from sitl import report
+    from sitl.runtime.launcher import Stack, StackOptions
 
     mission_path = Path(mission_path)
     mission = read_mission(mission_path)
@@ -383,7 +214,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     )
     opts = dataclasses.replace(opts, **(stack_options or {}))
     stack = Stack(opts)
-    gcs = GroundStation(gcs_port, out / "gcs.tlog")
+    gcs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", tlog=out / "gcs.tlog")
 
     status_payloads: list[bytes] = []
     sub = None
@@ -392,12 +223,13 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
         stack.start()
         payloads, sub = _status_log(stack.session, Keys(stack.ports[0].vehicle))
         status_payloads = payloads
-        gcs.wait_heartbeat()
+        gcs.wait_ready(READY_TIMEOUT_S)
         startup = time.monotonic() - w_start
-        n = gcs.upload(mission)
+        n = len(mission.items)
+        gcs.upload(mission.items, check=True)
         log(f"uploaded {n} items from {mission_path}")
-        gcs.arm()
-        gcs.start_mission()
+        gcs.arm(check=True)
+        gcs.start_mission(check=True)
         w0 = time.monotonic()
         t_start = _last_t(payloads)
         bar = Progress(estimate, n, enabled=progress)
@@ -439,6 +271,8 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
         if t_now is not None:
             bar.update(t_now, len(gcs.seen.reached), final=True)
         landed = last in gcs.seen.reached and gcs.seen.ever_in_air
+    except GroundStationError as exc:
+        raise FlightError(str(exc)) from None
     finally:
         if sub is not None:
             try:
@@ -447,166 +281,23 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
                 pass
         stack.stop()
         gcs.close()
-    table = join_flight(record, status_payloads)
-    write_flight_csv(table, out / "flight.csv")
-    err, mask = tracking_error(table)
-    rms = np.sqrt(np.mean(err[mask] ** 2, axis=0)) if mask.any() else np.full(3, math.nan)
-    max_err = float(np.max(np.linalg.norm(err[mask], axis=1))) if mask.any() else math.nan
+    try:
+        table = report.join_flight(record, status_payloads)
+    except report.ReportError as exc:
+        raise FlightError(str(exc)) from None
+    report.write_flight_csv(table, out / "flight.csv")
+    rms, max_err, samples = report.error_summary(table)
     sim_s = float(t_now - t_start) if t_now is not None and t_start is not None else 0.0
     result = FlightResult(
         mission=str(mission_path), items=len(mission.items), items_reached=len(gcs.seen.reached),
-        landed=bool(landed), rms_m=[float(v) for v in rms], max_error_m=max_err, sim_s=sim_s,
+        landed=bool(landed), rms_m=rms, max_error_m=max_err, sim_s=sim_s,
         wall_s=float(wall), realtime_factor=float(sim_s / wall) if wall > 0 else 0.0,
-        output=str(out), startup_wall_s=float(startup), samples=int(mask.sum()),
+        output=str(out), startup_wall_s=float(startup), samples=samples,
     )
     (out / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
     if plots:
-        write_plots(table, mask, mission, out, mission_path.stem)
+        report.write_plots(table, report.tracking_error(table)[1], mission, out, mission_path.stem)
     return result
-
-
-# --------------------------------------------------------------------------
-# Data: the simulator's recording joined with the controller's status
-# --------------------------------------------------------------------------
-FLIGHT_COLUMNS = (
-    ["seq", "t", "mode", "armed", "mission_current", "mission_reached"]
-    + [f"pos_{a}" for a in "ned"] + [f"vel_{a}" for a in "ned"]
-    + [f"ref_{a}" for a in "ned"] + [f"err_{a}" for a in "ned"]
-    + ["roll", "pitch", "yaw", "yaw_ref", "thrust_d"]
-    + [f"eso_acc_{a}" for a in "ned"] + [f"eso_rot_{a}" for a in "xyz"]
-)
-
-
-def join_flight(record_csv: Path, status_payloads: list[bytes]) -> dict[str, np.ndarray]:
-    """One row per StatusMsg whose step the simulator recorded: state, reference, error, estimates."""
-    from controller.math import mrp
-    from controller.transport import wire
-    from controller.model.state import POS, REF_POS, REF_YAW, SIGMA, VEL
-
-    statuses = []
-    for buf in status_payloads:
-        try:
-            statuses.append(wire.StatusMsg.decode(buf))
-        except wire.WireError:
-            continue
-    if not Path(record_csv).is_file():
-        raise FlightError(f"the simulator left no recording ({record_csv})")
-    rec = np.loadtxt(record_csv, delimiter=",", skiprows=1, ndmin=2)
-    if rec.size == 0:
-        raise FlightError("the simulator's recording is empty")
-    seq_index = {int(s): i for i, s in enumerate(rec[:, 0])}
-    rows = []
-    for st in statuses:
-        i = seq_index.get(int(st.seq))
-        if i is None:
-            continue
-        x = rec[i, 2:18]
-        if abs(rec[i, 1] - st.t) > 1e-9:
-            continue  # a status not of this step (should not happen)
-        pos, vel = x[POS], x[VEL]
-        ref = st.reference[REF_POS]
-        eul = mrp.to_euler(np.ascontiguousarray(x[SIGMA]))
-        rows.append([st.seq, st.t, int(st.mode), int(st.armed), st.mission_current, st.mission_reached,
-                     *pos, *vel, *ref, *(pos - ref), *eul, st.reference[REF_YAW], st.thrust_d,
-                     *st.dist_accel_ned, *st.dist_rot])
-    if not rows:
-        raise FlightError("no controller status matched the simulator's recording")
-    arr = np.array(sorted(rows, key=lambda r: r[0]), dtype=float)
-    return {name: arr[:, k] for k, name in enumerate(FLIGHT_COLUMNS)}
-
-
-def tracking_error(table: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 3) position error, and the mask of the samples flown in mode MISSION off the ground.
-
-    On the ground the reference may lead the vehicle (a takeoff ramping up,
-    a landing descending until the touchdown is confirmed) with nothing to
-    track it: those samples are not tracking error.
-    """
-    from controller.model.enums import Mode
-
-    err = np.column_stack([table["err_n"], table["err_e"], table["err_d"]])
-    airborne = table["pos_d"] < -AIRBORNE_M
-    mask = (table["mode"] == int(Mode.MISSION)) & (table["armed"] > 0) & airborne
-    return err, mask
-
-
-def write_flight_csv(table: dict[str, np.ndarray], path: Path) -> None:
-    ints = {"seq", "mode", "armed", "mission_current", "mission_reached"}
-    cols = [table[c] for c in FLIGHT_COLUMNS]
-    with open(path, "w", encoding="ascii", newline="\n") as f:
-        f.write(",".join(FLIGHT_COLUMNS) + "\n")
-        for k in range(len(cols[0])):
-            f.write(",".join(str(int(c[k])) if name in ints else repr(float(c[k]))
-                             for name, c in zip(FLIGHT_COLUMNS, cols)) + "\n")
-
-
-def write_plots(table: dict[str, np.ndarray], mask: np.ndarray, mission, out: Path,
-                name: str = "mission") -> list[Path]:
-    """path.png (3-D path and reference), errors.png (per axis), eso.png (ESO estimates)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from link.mission_files import GLOBAL_FRAMES
-    from link.spiral_mission import geodetic_to_ned
-
-    t = table["t"]
-    written = []
-    # 3-D path: north, east, altitude (up), actual and reference, mission waypoints.
-    fig = plt.figure(figsize=(8, 6))
-    ax = fig.add_subplot(projection="3d")
-    ax.plot(table["ref_n"], table["ref_e"], -table["ref_d"], "--", color="tab:orange", lw=1.2, label="reference")
-    ax.plot(table["pos_n"], table["pos_e"], -table["pos_d"], color="tab:blue", lw=1.0, label="flown")
-    wps = [geodetic_to_ned(mission.home, it.lat, it.lon, mission.home.alt) + (it.alt,)
-           for it in mission.items if it.frame in GLOBAL_FRAMES]
-    if wps:
-        w = np.array(wps)
-        ax.scatter(w[:, 0], w[:, 1], w[:, 3], s=8, color="k", label="waypoints")
-    span = [np.ptp(np.r_[table["pos_n"], table["ref_n"]]), np.ptp(np.r_[table["pos_e"], table["ref_e"]]),
-            np.ptp(np.r_[table["pos_d"], table["ref_d"]])]
-    ax.set_box_aspect([max(v, 1.0) for v in span])  # metres look like metres on every axis
-    ax.set_xlabel("north (m)")
-    ax.set_ylabel("east (m)")
-    ax.set_zlabel("altitude (m)")
-    ax.set_title(f"{name}: flown vs reference")
-    ax.legend(loc="upper left")
-    fig.tight_layout()
-    written.append(out / "path.png")
-    fig.savefig(written[-1], dpi=110)
-    plt.close(fig)
-    # Errors per axis.
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    for ax, a in zip(axes, "ned"):
-        e = table[f"err_{a}"]
-        ax.plot(t, np.where(mask, e, np.nan), lw=0.8)
-        rms = float(np.sqrt(np.mean(e[mask] ** 2))) if mask.any() else math.nan
-        ax.set_ylabel(f"{a} error (m)")
-        ax.set_title(f"{'north east down'.split()['ned'.index(a)]}: RMS {rms:.4f} m", fontsize=9)
-        ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("simulated time (s)")
-    fig.tight_layout()
-    written.append(out / "errors.png")
-    fig.savefig(written[-1], dpi=110)
-    plt.close(fig)
-    # ESO estimates.
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for a in "ned":
-        axes[0].plot(t, table[f"eso_acc_{a}"], lw=0.8, label=a)
-    axes[0].set_ylabel("translational (m/s^2)")
-    axes[0].set_title("ESO estimates of the compound disturbances", fontsize=9)
-    for a in "xyz":
-        axes[1].plot(t, table[f"eso_rot_{a}"], lw=0.8, label=a)
-    axes[1].set_ylabel("rotational (rad/s^2)")
-    axes[1].set_xlabel("simulated time (s)")
-    for ax in axes:
-        ax.legend(loc="upper right", fontsize=8)
-        ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    written.append(out / "eso.png")
-    fig.savefig(written[-1], dpi=110)
-    plt.close(fig)
-    return written
 
 
 # --------------------------------------------------------------------------

@@ -33,10 +33,14 @@ from pymavlink.dialects.v20 import common as _common  # noqa: E402,F401
 
 with atheris.instrument_imports():
     from link import adapter as _adapter  # noqa: F401
-    from link import commands, mission_protocol, params, telemetry  # noqa: F401
+    from link import context, mission, mission_files  # noqa: F401
+    from link.handlers import commands, ftp, missions, params, system  # noqa: F401
+    from link.mission import checks, convert, item, mapping, store  # noqa: F401
+    from link.streams import messages, scheduler  # noqa: F401
 from pymavlink.dialects.v20 import common as M  # noqa: E402
 
-from link.adapter import Adapter, Endpoint, LinkConfig  # noqa: E402
+from link.adapter import Adapter  # noqa: E402
+from link.config import Endpoint, LinkConfig  # noqa: E402
 
 HANDLED = sorted(
     mid for mid, cls in M.mavlink_map.items()

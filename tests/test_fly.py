@@ -11,11 +11,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import all as M
 
-from controller.transport import wire
 from controller.model.enums import Mode
-from link.mission_files import DEFAULT_HOME, Item, Mission, mavlink as M, read_mission, write_mission
-from sitl.fly import FLIGHT_COLUMNS, Progress, estimate_duration, join_flight, tracking_error
+from controller.transport import wire
+from link.mission.item import Item
+from link.mission_files import DEFAULT_HOME, Mission, read_mission, write_mission
+from sitl.fly import Progress, estimate_duration
+from sitl.report import FLIGHT_COLUMNS, error_summary, join_flight, tracking_error
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
@@ -98,6 +101,8 @@ def test_join_flight_pairs_status_with_the_recorded_step(tmp_path):
     err, mask = tracking_error(table)
     assert mask.all()
     assert np.allclose(err, [[0.05, 0.0, 0.5]] * 3)
+    rms, largest, samples = error_summary(table)
+    assert np.allclose(rms, [0.05, 0.0, 0.5]) and np.isclose(largest, np.hypot(0.05, 0.5)) and samples == 3
     assert np.allclose(table["eso_acc_d"], 0.3)
 
 

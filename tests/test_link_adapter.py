@@ -1,4 +1,4 @@
-"""link.adapter: the UDP endpoint under bad input, its tlog, its modes, FTP, signing, CLI errors."""
+"""link.adapter: the dispatch table, the UDP endpoint under bad input, its tlog, its modes, FTP, signing, CLI errors."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ from link_harness import REPO, LinkRig, collect, drain, env, free_udp_port, proc
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 
-from link.adapter import Adapter, Endpoint, LinkConfig
+from link.adapter import Adapter
+from link.config import Endpoint, LinkConfig
 
 
 _SPECIAL = [float("nan"), float("inf"), -float("inf"), 1e38, -1e38, 0.0, -0.0, 1.0, 21196.0, 4.0]
@@ -82,6 +83,23 @@ def fuzz_datagrams(rng: random.Random, n: int):
             yield valid_frame(rng, rng.choice(ours))
         else:
             yield valid_frame(rng, rng.choice(ids))
+
+
+def test_dispatch_table_has_one_handler_per_message_named_after_it():
+    a = Adapter(LinkConfig(mavlink=Endpoint("udpin", "127.0.0.1", 0)))
+    try:
+        table = a.dispatch_table()
+        assert set(table) == {
+            "HEARTBEAT", "PING", "TIMESYNC", "COMMAND_LONG", "COMMAND_INT", "PARAM_REQUEST_LIST",
+            "PARAM_REQUEST_READ", "PARAM_SET", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK",
+            "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL",
+            "MISSION_WRITE_PARTIAL_LIST", "MISSION_SET_CURRENT", "REQUEST_DATA_STREAM", "FILE_TRANSFER_PROTOCOL"}
+        for name, handler in table.items():
+            assert name in {cls.msgname for cls in M.mavlink_map.values()}, name
+            assert handler.__name__ == "handle_" + name.lower(), (name, handler)
+            assert handler.__self__ is not a  # a protocol part's, not the adapter's
+    finally:
+        a.close()
 
 
 def test_in_process_fuzz_never_raises_in_a_handler():

@@ -1,4 +1,4 @@
-"""link.mission_files: QGC WPL 110 and .plan, written and read back; errors; MAVLink items."""
+"""link.mission_files: QGC WPL 110 and .plan, written and read back; errors; what the vehicle flies; MAVLink items."""
 
 from __future__ import annotations
 
@@ -8,15 +8,13 @@ import math
 import pytest
 from pymavlink import mavutil, mavwp
 
+from link.mission.item import Item
 from link.mission_files import (
     DEFAULT_HOME,
     Home,
-    Item,
     Mission,
     MissionFileError,
     check_flyable,
-    item_from_message,
-    mission_item_int,
     parse_plan,
     parse_waypoints,
     plan_dict,
@@ -205,6 +203,14 @@ def test_check_flyable():
                                   HOME.lat, HOME.lon, 5),))
     with pytest.raises(MissionFileError, match="MAV_FRAME_GLOBAL_TERRAIN_ALT is not supported"):
         check_flyable(terrain)
+    # The capability table's ranges: 15 m/s at most, hold times up to an hour.
+    fast = Mission(HOME, (Item(M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_FRAME_MISSION, (1, 20.0, -1, 0)),))
+    with pytest.raises(MissionFileError, match=r"item 0: MAV_CMD_DO_CHANGE_SPEED param2 20: not a speed in \(0, 15\]"):
+        check_flyable(fast)
+    long_hold = Mission(HOME, (Item(M.MAV_CMD_NAV_LOITER_TIME, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, (4000, 0, 0, 0),
+                                    HOME.lat, HOME.lon, 5),))
+    with pytest.raises(MissionFileError, match=r"param1 4000: not a loiter time in \[0, 3600\] s"):
+        check_flyable(long_hold)
     with pytest.raises(MissionFileError, match="no items"):
         check_flyable(Mission(HOME, ()))
 
@@ -214,25 +220,25 @@ def test_mission_item_int_survives_the_wire():
     sender = M.MAVLink(None, srcSystem=255, srcComponent=190)
     receiver = M.MAVLink(None)
     for seq, item in enumerate(mixed_mission().items):
-        msg = mission_item_int(item, seq, 1, 1)
+        msg = item.to_int(seq, 1, 1)
         buf = msg.pack(sender)
         got = receiver.parse_char(bytearray(buf))
         assert got.get_type() == "MISSION_ITEM_INT" and got.seq == seq
         assert (got.target_system, got.target_component) == (1, 1)
-        back = item_from_message(got)
+        back = Item.from_message(got)
         assert (back.command, back.frame, back.autocontinue) == (item.command, item.frame, item.autocontinue)
         assert back.params == pytest.approx(item.params, abs=1e-6)
         tol = 1e-7 if item.frame != M.MAV_FRAME_LOCAL_NED else 1e-4
         assert back.lat == pytest.approx(item.lat, abs=tol) and back.lon == pytest.approx(item.lon, abs=tol)
         assert back.alt == pytest.approx(item.alt, abs=1e-5)
     spline = mixed_mission().items[4]
-    assert mission_item_int(spline, 0).x == 35000  # local frames: metres x 1e4
-    assert mission_item_int(mixed_mission().items[2], 0).x == -353631000  # global: deg x 1e7
+    assert spline.to_int(0).x == 35000  # local frames: metres x 1e4
+    assert mixed_mission().items[2].to_int(0).x == -353631000  # global: deg x 1e7
 
 
 def test_numbers_are_mavutils():
-    from link import mission_files
+    from link.mission import item
 
     for name in ("MAV_CMD_NAV_TAKEOFF", "MAV_CMD_NAV_SPLINE_WAYPOINT", "MAV_CMD_NAV_LAND", "MAV_CMD_DO_CHANGE_SPEED",
                  "MAV_FRAME_GLOBAL_RELATIVE_ALT", "MAV_FRAME_MISSION", "MAV_TYPE_QUADROTOR", "MAV_AUTOPILOT_PX4"):
-        assert getattr(mission_files.mavlink, name) == getattr(mavutil.mavlink, name)
+        assert getattr(item.mavlink, name) == getattr(mavutil.mavlink, name)

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from pymavlink import mavutil, mavwp
 
-from link.mission_files import GLOBAL_FRAMES, read_mission
+from link.mission.item import GLOBAL_FRAMES
+from link.mission_files import read_mission
 from link.spiral_mission import geodetic_to_ned
 from sitl import cli
 

@@ -17,17 +17,17 @@ unknown name) is answered as the protocol asks, with the unchanged value
 
 from __future__ import annotations
 
+import logging
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from controller.transport import wire
 from controller.model.enums import Result
+from controller.transport import wire
+from link.context import Address, LinkContext
 
-if TYPE_CHECKING:
-    from link.adapter import Adapter
+__all__ = ["Params", "REAL32"]
 
 M = mavlink
 REAL32 = M.MAV_PARAM_TYPE_REAL32
@@ -46,15 +46,16 @@ def _f32_decimal(v: float) -> float:
 
 
 class Params:
-    """Parameter handlers of one adapter."""
+    """PARAM_REQUEST_LIST, PARAM_REQUEST_READ and PARAM_SET, answered from the controller's table."""
 
-    def __init__(self, adapter: "Adapter") -> None:
-        self.a = adapter
+    def __init__(self, ctx: LinkContext) -> None:
+        self.ctx = ctx
         self.table: list[tuple[str, float]] | None = None  # last fetched, for indices
         self._fetching = False
         self._waiting: list = []  # callbacks waiting for the fetch in flight
 
     def invalidate(self) -> None:
+        """Forget the table fetched last (a new controller may number its parameters otherwise)."""
         self.table = None
 
     # ------------------------------------------------------------- plumbing
@@ -65,11 +66,11 @@ class Params:
         self._waiting.append(then)
         if self._fetching:
             return
-        if self.a.remote is None:
+        if self.ctx.remote is None:
             self._finish(None, "no controller link")
             return
         self._fetching = True
-        self.a.remote.request(wire.ParamRequest(wire.ParamOp.LIST).encode(), self._fetched)
+        self.ctx.remote.request(wire.ParamRequest(wire.ParamOp.LIST).encode(), self._fetched)
 
     def _fetched(self, payload: bytes | None, err: str) -> None:
         self._fetching = False
@@ -90,15 +91,17 @@ class Params:
     def _finish(self, table, err: str) -> None:
         waiting, self._waiting = self._waiting, []
         if table is None:
-            self.a.rlog("params", 30, "parameters unavailable: %s", err)
-            self.a.statustext(M.MAV_SEVERITY_WARNING, f"parameters unavailable: {err}")
+            self.ctx.rlog("params", logging.WARNING, "parameters unavailable: %s", err)
+            self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"parameters unavailable: {err}")
         for cb in waiting:
             cb(table)
 
     def _value(self, table, index: int) -> None:
         name, value = table[index]
-        self.a.send(self.a.mav.param_value_encode(name.encode("utf-8")[:16], float(value), REAL32,
-                                                  len(table), index))
+        self._send_value(name, value, len(table), index)
+
+    def _send_value(self, name: str, value: float, count: int, index: int) -> None:
+        self.ctx.send(self.ctx.mav.param_value_encode(name.encode("utf-8")[:16], float(value), REAL32, count, index))
 
     def _index_of(self, name: str) -> int:
         if self.table is not None:
@@ -108,7 +111,7 @@ class Params:
         return 0xFFFF
 
     # -------------------------------------------------------------- handlers
-    def handle_param_request_list(self, m, addr) -> None:
+    def handle_param_request_list(self, m, addr: Address) -> None:
         def send_all(table) -> None:
             if table is None:
                 return
@@ -117,7 +120,7 @@ class Params:
 
         self._fetch(send_all)
 
-    def handle_param_request_read(self, m, addr) -> None:
+    def handle_param_request_read(self, m, addr: Address) -> None:
         index, name = int(m.param_index), _name(m.param_id)
 
         def send_one(table) -> None:
@@ -135,27 +138,27 @@ class Params:
 
         self._fetch(send_one)
 
-    def handle_param_set(self, m, addr) -> None:
+    def handle_param_set(self, m, addr: Address) -> None:
         name, value = _name(m.param_id), float(m.param_value)
         if not name:
             return
         if not math.isfinite(value):
-            self.a.statustext(M.MAV_SEVERITY_WARNING, f"{name}: {value} refused (not finite)")
+            self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"{name}: {value} refused (not finite)")
             self._send_current(name)
             return
-        if self.a.remote is None:
-            self.a.statustext(M.MAV_SEVERITY_ERROR, f"{name}: no controller link")
+        if self.ctx.remote is None:
+            self.ctx.statustext(M.MAV_SEVERITY_ERROR, f"{name}: no controller link")
             return
         value = _f32_decimal(value)
 
         def done(payload: bytes | None, err: str) -> None:
             if payload is None:
-                self.a.statustext(M.MAV_SEVERITY_ERROR, f"set {name} failed: {err}")
+                self.ctx.statustext(M.MAV_SEVERITY_ERROR, f"set {name} failed: {err}")
                 return
             try:
                 rep = wire.ParamReply.decode(payload)
             except wire.WireError as exc:
-                self.a.statustext(M.MAV_SEVERITY_ERROR, f"set {name}: bad reply ({exc})")
+                self.ctx.statustext(M.MAV_SEVERITY_ERROR, f"set {name}: bad reply ({exc})")
                 return
             if rep.result == Result.ACCEPTED:
                 for n, v in rep.params:
@@ -164,19 +167,18 @@ class Params:
                         if i != 0xFFFF:
                             self.table[i] = (n, float(v))
                     count = len(self.table) if self.table is not None else len(rep.params)
-                    self.a.send(self.a.mav.param_value_encode(n.encode("utf-8")[:16], float(v), REAL32,
-                                                              count, self._index_of(n)))
+                    self._send_value(n, v, count, self._index_of(n))
                 return
             why = rep.text or rep.result.name.lower()
-            self.a.statustext(M.MAV_SEVERITY_WARNING, f"{name}={value:g} refused: {why}")
+            self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"{name}={value:g} refused: {why}")
             if rep.result != Result.UNKNOWN:
                 self._send_current(name)
 
-        self.a.remote.request(wire.ParamRequest(wire.ParamOp.SET, name, value).encode(), done)
+        self.ctx.remote.request(wire.ParamRequest(wire.ParamOp.SET, name, value).encode(), done)
 
     def _send_current(self, name: str) -> None:
         """PARAM_VALUE with the value the controller holds (after a refused set)."""
-        if self.a.remote is None:
+        if self.ctx.remote is None:
             return
 
         def done(payload: bytes | None, err: str) -> None:
@@ -190,7 +192,6 @@ class Params:
                 return
             for n, v in rep.params:
                 count = len(self.table) if self.table is not None else 0xFFFF
-                self.a.send(self.a.mav.param_value_encode(n.encode("utf-8")[:16], float(v), REAL32,
-                                                          count, self._index_of(n)))
+                self._send_value(n, v, count, self._index_of(n))
 
-        self.a.remote.request(wire.ParamRequest(wire.ParamOp.GET, name).encode(), done)
+        self.ctx.remote.request(wire.ParamRequest(wire.ParamOp.GET, name).encode(), done)

@@ -1,0 +1,504 @@
+"""The ground station: the one pymavlink client that talks to the vehicle as a GCS does.
+
+``vtol-sitl fly`` (:mod:`sitl.fly`) flies missions with it and the tests
+drive the adapter with it, so both speak the protocols the same way:
+
+- connecting: ``GroundStation("udpin:127.0.0.1:14550")`` listens where the
+  adapter sends (its default); ``"udpout:HOST:PORT"`` sends to an adapter
+  that listens, which learns of us from our heartbeats. Source system 255,
+  component 190 (MAV_COMP_ID_MISSIONPLANNER), MAVLink 2;
+- the mission protocol, for any ``mission_type``: upload (MISSION_COUNT,
+  then each MISSION_REQUEST_INT / MISSION_REQUEST answered with its item;
+  an optional ``on_request`` hook answers instead, so fault tests can drop,
+  duplicate or reorder items), download, clear, set current; 1.5 s per
+  answer and 5 retries, the protocol's defaults;
+- COMMAND_LONG and COMMAND_INT until their COMMAND_ACK (2 s, 3 tries with a
+  rising ``confirmation``; MAV_RESULT_IN_PROGRESS waits for the final ack),
+  and helpers for arm, disarm, takeoff, land, mission start and PX4 modes;
+- the parameter protocol: list (missing indices asked again), get, set;
+- messages: :meth:`GroundStation.recv`, :meth:`~GroundStation.wait` with a
+  predicate, :meth:`~GroundStation.collect`, :meth:`~GroundStation.drain`.
+  Everything heard from the vehicle goes through the bookkeeping of
+  :class:`Observed` (armed, landed state, items reached, STATUSTEXTs);
+- an optional ``.tlog`` of both directions (what ``mavlogdump.py`` reads).
+
+A request that gets no answer returns None (a refusal returns the vehicle's
+answer, to be judged by the caller); with ``check=True`` both raise
+:class:`GroundStationError` with one line saying what happened.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import os
+import struct
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+from link.mission.item import MISSION, Item
+
+__all__ = [
+    "GroundStation", "GroundStationError", "Observed", "GCS_SYSID", "GCS_COMPID",
+    "MISSION_TIMEOUT_S", "MISSION_RETRIES", "COMMAND_TIMEOUT_S", "COMMAND_TRIES",
+    "PARAM_TIMEOUT_S", "PARAM_RETRIES", "FORCE_MAGIC",
+]
+
+GCS_SYSID = 255
+GCS_COMPID = 190  # MAV_COMP_ID_MISSIONPLANNER
+MISSION_TIMEOUT_S = 1.5  # MAVLink mission protocol default
+MISSION_RETRIES = 5
+COMMAND_TIMEOUT_S = 2.0
+COMMAND_TRIES = 3
+IN_PROGRESS_TIMEOUT_S = 10.0  # after MAV_RESULT_IN_PROGRESS, for the final ack
+PARAM_TIMEOUT_S = 3.0
+PARAM_RETRIES = 3
+FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: arm or disarm whatever the vehicle thinks
+STATUSTEXTS_KEPT = 1000
+
+
+class GroundStationError(RuntimeError):
+    """The vehicle did not answer, or refused (one line for the user)."""
+
+
+def _mavutil():
+    os.environ["MAVLINK20"] = "1"  # before the dialect is (re)loaded
+    from pymavlink import mavutil
+
+    if mavutil.mavlink is None or not mavutil.mavlink20() or "v20" not in mavutil.mavlink.__name__:
+        mavutil.set_dialect("all")
+    return mavutil
+
+
+@dataclass
+class Observed:
+    """What the ground station has heard from the vehicle."""
+
+    heartbeat: object | None = None
+    armed: bool = False
+    ever_armed: bool = False
+    landed_state: int | None = None
+    ever_in_air: bool = False
+    reached: set[int] = field(default_factory=set)  # MISSION_ITEM_REACHED seqs
+    current: int | None = None  # MISSION_CURRENT seq
+    statustext: collections.deque = field(default_factory=lambda: collections.deque(maxlen=STATUSTEXTS_KEPT))
+    time_boot_ms: int = 0
+
+
+class GroundStation:
+    """A pymavlink ground station for system ``target_system``.
+
+    Parameters
+    ----------
+    url : str
+        ``udpin:HOST:PORT`` (listen there) or ``udpout:HOST:PORT`` (send there).
+    source_system, source_component : int
+        Who we are (default 255/190, as Mission Planner and QGroundControl).
+    target_system, target_component : int
+        The vehicle (default 1/1, the adapter's).
+    tlog : path, optional
+        Record every message sent and received, as a ``.tlog``.
+    """
+
+    def __init__(self, url: str, *, source_system: int = GCS_SYSID, source_component: int = GCS_COMPID,
+                 target_system: int = 1, target_component: int = 1, tlog: str | os.PathLike | None = None) -> None:
+        kind = url.partition(":")[0]
+        if kind not in ("udpin", "udpout"):
+            raise ValueError(f"ground station {url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
+        self.mavutil = _mavutil()
+        self.mavlink = self.mavutil.mavlink
+        self.conn = self.mavutil.mavlink_connection(url, source_system=source_system,
+                                                    source_component=source_component, dialect="all")
+        self.listening = kind == "udpin"
+        self.source_system = source_system
+        self.target_system = target_system
+        self.target_component = target_component
+        self.seen = Observed()
+        self._tlog = open(Path(tlog), "wb") if tlog is not None else None
+        if self._tlog is not None:
+            # .tlog: each message as sent or received, after a big-endian 64-bit time in microseconds.
+            self.conn.message_hooks.append(lambda conn, msg: self._log(msg))  # received
+            self.conn.mav.set_send_callback(self._log)  # sent
+
+    @property
+    def mav(self):
+        """The encoder and sender (``gcs.mav.<message>_send(...)`` for a message as it is)."""
+        return self.conn.mav
+
+    def _log(self, msg) -> None:
+        if self._tlog is not None and msg.get_type() != "BAD_DATA":
+            self._tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + msg.get_msgbuf())
+
+    def close(self) -> None:
+        try:
+            if self._tlog is not None:
+                self._tlog.close()
+                self._tlog = None
+        finally:
+            self.conn.close()
+
+    def __enter__(self) -> "GroundStation":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ------------------------------------------------------------ receiving
+    def recv(self, timeout: float):
+        """The next message from the vehicle (bookkeeping done) within ``timeout`` s (0: no wait), or None."""
+        msg = self.conn.recv_match(blocking=timeout > 0, timeout=max(timeout, 0.0))
+        return self._note(msg)
+
+    def _note(self, msg):
+        if msg is None or msg.get_type() == "BAD_DATA" or msg.get_srcSystem() != self.target_system:
+            return None
+        m, seen = self.mavlink, self.seen
+        t = msg.get_type()
+        if hasattr(msg, "time_boot_ms"):
+            seen.time_boot_ms = max(seen.time_boot_ms, int(msg.time_boot_ms))
+        if t == "HEARTBEAT" and msg.get_srcComponent() == self.target_component:
+            seen.heartbeat = msg
+            seen.armed = bool(msg.base_mode & m.MAV_MODE_FLAG_SAFETY_ARMED)
+            seen.ever_armed |= seen.armed
+        elif t == "EXTENDED_SYS_STATE":
+            seen.landed_state = msg.landed_state
+            if msg.landed_state in (m.MAV_LANDED_STATE_IN_AIR, m.MAV_LANDED_STATE_TAKEOFF,
+                                    m.MAV_LANDED_STATE_LANDING):
+                seen.ever_in_air = True
+        elif t == "MISSION_ITEM_REACHED":
+            seen.reached.add(int(msg.seq))
+        elif t == "MISSION_CURRENT":
+            seen.current = int(msg.seq)
+        elif t == "STATUSTEXT":
+            seen.statustext.append(msg.text)
+        return msg
+
+    def wait(self, types: str | Iterable[str], timeout: float = 3.0, accept: Callable | None = None):
+        """The first message of ``types`` (a name or names) for which ``accept(msg)`` holds, within ``timeout`` s."""
+        types = {types} if isinstance(types, str) else set(types)
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            msg = self.recv(min(left, 0.1))
+            if msg is not None and msg.get_type() in types and (accept is None or accept(msg)):
+                return msg
+
+    def collect(self, seconds: float, types: str | Iterable[str] | None = None) -> list:
+        """Every message (of ``types``, if given) heard in the next ``seconds`` s."""
+        types = {types} if isinstance(types, str) else None if types is None else set(types)
+        out = []
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0:
+            msg = self.recv(min(left, 0.1))
+            if msg is not None and (types is None or msg.get_type() in types):
+                out.append(msg)
+        return out
+
+    def drain(self) -> list:
+        """Read (and note) everything already received, without waiting; the vehicle's messages among it."""
+        out = []
+        while (msg := self.conn.recv_match(blocking=False)) is not None:
+            if self._note(msg) is not None:
+                out.append(msg)
+        return out
+
+    def setup_signing(self, key: bytes, sign_outgoing: bool = True) -> None:
+        """MAVLink 2 signing with the 32-byte ``key`` (:mod:`link.signing`): check what comes, sign what goes."""
+        self.conn.setup_signing(key, sign_outgoing=sign_outgoing)
+
+    def heartbeat(self) -> None:
+        """Send our HEARTBEAT (a GCS): how an adapter that listens (udpout here) learns of us."""
+        m = self.mavlink
+        self.mav.heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE)
+
+    def wait_heartbeat(self, timeout: float = 30.0, *, ready: bool = False, check: Callable[[], None] | None = None):
+        """The vehicle's HEARTBEAT; with ``ready``, one saying STANDBY or ACTIVE (it hears simulator and controller).
+
+        ``check()`` is called every half second while waiting (it may raise,
+        e.g. when the vehicle's process died). Raises :class:`GroundStationError`
+        after ``timeout`` s.
+        """
+        m = self.mavlink
+        states = (m.MAV_STATE_STANDBY, m.MAV_STATE_ACTIVE) if ready else None
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            if check is not None:
+                check()
+            if not self.listening:
+                self.heartbeat()
+            hb = self.wait("HEARTBEAT", min(left, 0.5), lambda h: h.get_srcComponent() == self.target_component
+                           and (states is None or h.system_status in states))
+            if hb is not None:
+                return hb
+        raise GroundStationError(f"no HEARTBEAT{' (standby)' if ready else ''} from system {self.target_system} "
+                                 f"within {timeout:g} s")
+
+    def wait_ready(self, timeout: float = 60.0, *, check: Callable[[], None] | None = None) -> None:
+        """Wait until the vehicle is ready to fly: a STANDBY (or ACTIVE) HEARTBEAT, then a position."""
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            self.wait_heartbeat(left, ready=True, check=check)
+            if self.wait("GLOBAL_POSITION_INT", 2.0) is not None:
+                return
+        raise GroundStationError(f"system {self.target_system} not ready (STANDBY with a position) "
+                                 f"within {timeout:g} s")
+
+    # ------------------------------------------------------------ requests
+    def _request(self, make: Callable[[int], object], types: str | Iterable[str], accept: Callable | None,
+                 timeout: float, tries: int):
+        """Send ``make(attempt)`` until an answer of ``types`` passes ``accept``; None after ``tries`` sends."""
+        for attempt in range(max(tries, 1)):
+            self.mav.send(make(attempt))
+            msg = self.wait(types, timeout, accept)
+            if msg is not None:
+                return msg
+        return None
+
+    def _for_us(self, msg) -> bool:
+        return getattr(msg, "target_system", self.source_system) in (0, self.source_system)
+
+    def _result_name(self, enum: str, value: int) -> str:
+        e = self.mavlink.enums[enum].get(value)
+        return e.name if e is not None else str(value)
+
+    # ------------------------------------------------------------ missions
+    def _item_message(self, entry, seq: int, legacy: bool, mission_type: int):
+        if isinstance(entry, Item):
+            make = entry.to_float if legacy else entry.to_int
+            return make(seq, self.target_system, self.target_component, mission_type)
+        return entry  # a message, sent as it is
+
+    def upload(self, items: Sequence, *, mission_type: int = MISSION,
+               on_request: Callable[[object, int], list] | None = None, timeout: float = MISSION_TIMEOUT_S,
+               retries: int = MISSION_RETRIES, check: bool = False):
+        """Upload ``items`` as sequence 0..N-1; the final MISSION_ACK, or None when the vehicle stopped answering.
+
+        Each entry is an :class:`~link.mission.item.Item` (sent as
+        MISSION_ITEM_INT, or MISSION_ITEM when the vehicle asks with
+        MISSION_REQUEST) or a message, sent as it is. ``on_request(request,
+        times_asked)`` returns the messages to answer a request (the
+        MISSION_REQUEST_INT or MISSION_REQUEST) with instead.
+        Unanswered for ``timeout`` s, the last thing sent is sent again (the
+        count, or the last items: the vehicle may be waiting for its
+        controller after the last one), at most ``retries`` times in a row.
+        """
+        m = self.mavlink
+        items = list(items)
+        self.drain()
+        count = m.MAVLink_mission_count_message(self.target_system, self.target_component, len(items), mission_type)
+        asked: collections.Counter = collections.Counter()
+        last = [count]
+        self.mav.send(count)
+        silent = 0
+        while True:
+            msg = self.wait(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), timeout,
+                            lambda x: getattr(x, "mission_type", MISSION) == mission_type and self._for_us(x))
+            if msg is None:
+                silent += 1
+                if silent > retries:
+                    if check:
+                        raise GroundStationError(f"mission upload: no answer from the vehicle after {retries} retries")
+                    return None
+                for f in last or [count]:
+                    self.mav.send(f)
+                continue
+            silent = 0
+            if msg.get_type() == "MISSION_ACK":
+                if check and msg.type != m.MAV_MISSION_ACCEPTED:
+                    raise GroundStationError("the vehicle refused the mission: "
+                                             + self._result_name("MAV_MISSION_RESULT", msg.type))
+                return msg
+            seq = int(msg.seq)
+            if not 0 <= seq < len(items):
+                continue
+            asked[seq] += 1
+            legacy = msg.get_type() == "MISSION_REQUEST"
+            last = (list(on_request(msg, asked[seq])) if on_request is not None
+                    else [self._item_message(items[seq], seq, legacy, mission_type)])
+            for f in last:
+                self.mav.send(f)
+
+    def download(self, *, mission_type: int = MISSION, as_int: bool = True, timeout: float = MISSION_TIMEOUT_S,
+                 retries: int = MISSION_RETRIES) -> list:
+        """The vehicle's items, in order, as MISSION_ITEM_INT (or legacy MISSION_ITEM) messages.
+
+        Raises :class:`GroundStationError` when the vehicle does not answer or refuses.
+        """
+        m, ts, tc = self.mavlink, self.target_system, self.target_component
+        ours = lambda x: getattr(x, "mission_type", MISSION) == mission_type and self._for_us(x)  # noqa: E731
+        self.drain()
+        ask = m.MAVLink_mission_request_list_message(ts, tc, mission_type)
+        cnt = self._request(lambda _: ask, ("MISSION_COUNT", "MISSION_ACK"), ours, timeout, retries + 1)
+        self._check_download(cnt, "MISSION_COUNT")
+        item_type = "MISSION_ITEM_INT" if as_int else "MISSION_ITEM"
+        request = m.MAVLink_mission_request_int_message if as_int else m.MAVLink_mission_request_message
+        out = []
+        for seq in range(cnt.count):
+            ask = request(ts, tc, seq, mission_type)
+            it = self._request(lambda _: ask, (item_type, "MISSION_ACK"),
+                               lambda x: ours(x) and (x.get_type() == "MISSION_ACK" or x.seq == ask.seq),
+                               timeout, retries + 1)
+            self._check_download(it, f"item {seq}")
+            out.append(it)
+        self.mav.send(m.MAVLink_mission_ack_message(ts, tc, m.MAV_MISSION_ACCEPTED, mission_type))
+        return out
+
+    def _check_download(self, msg, what: str) -> None:
+        if msg is None:
+            raise GroundStationError(f"mission download: no {what} from the vehicle")
+        if msg.get_type() == "MISSION_ACK":
+            raise GroundStationError(f"mission download refused at {what}: "
+                                     + self._result_name("MAV_MISSION_RESULT", msg.type))
+
+    def clear(self, *, mission_type: int = MISSION, timeout: float = MISSION_TIMEOUT_S,
+              retries: int = MISSION_RETRIES, check: bool = False):
+        """MISSION_CLEAR_ALL; the MISSION_ACK, or None."""
+        m = self.mavlink
+        self.drain()
+        ask = m.MAVLink_mission_clear_all_message(self.target_system, self.target_component, mission_type)
+        ack = self._request(lambda _: ask, "MISSION_ACK", lambda x: x.mission_type == mission_type and self._for_us(x),
+                            timeout, retries + 1)
+        if check and (ack is None or ack.type != m.MAV_MISSION_ACCEPTED):
+            raise GroundStationError("mission clear: " + ("no answer" if ack is None else
+                                                          self._result_name("MAV_MISSION_RESULT", ack.type)))
+        return ack
+
+    def set_current(self, seq: int, *, timeout: float = MISSION_TIMEOUT_S, retries: int = MISSION_RETRIES):
+        """MISSION_SET_CURRENT; the vehicle's MISSION_CURRENT at ``seq``, or None (refused or no answer)."""
+        m = self.mavlink
+        self.drain()
+        ask = m.MAVLink_mission_set_current_message(self.target_system, self.target_component, seq)
+        return self._request(lambda _: ask, "MISSION_CURRENT", lambda x: x.seq == seq, timeout, retries + 1)
+
+    # ------------------------------------------------------------ commands
+    def command_long(self, command: int, *params: float, target_component: int | None = None,
+                     timeout: float = COMMAND_TIMEOUT_S, tries: int = COMMAND_TRIES, check: bool = False,
+                     what: str = ""):
+        """COMMAND_LONG (params 1-7, missing ones 0) until its COMMAND_ACK; the ack, or None.
+
+        Sent at most ``tries`` times, ``timeout`` s apart, with ``confirmation`` 0, 1, ...
+        """
+        m = self.mavlink
+        if len(params) > 7:
+            raise ValueError(f"COMMAND_LONG has 7 parameters, not {len(params)}")
+        p = list(params) + [0.0] * (7 - len(params))
+        tc = self.target_component if target_component is None else target_component
+        return self._command(command, lambda n: m.MAVLink_command_long_message(
+            self.target_system, tc, command, n, *p), timeout, tries, check, what)
+
+    def command_int(self, command: int, *params: float, frame: int | None = None, x: int = 0, y: int = 0,
+                    z: float = 0.0, target_component: int | None = None, timeout: float = COMMAND_TIMEOUT_S,
+                    tries: int = COMMAND_TRIES, check: bool = False, what: str = ""):
+        """COMMAND_INT (params 1-4; x, y degE7 in global frames; z) until its COMMAND_ACK; the ack, or None.
+
+        ``frame`` defaults to MAV_FRAME_GLOBAL_RELATIVE_ALT_INT. COMMAND_INT
+        has no ``confirmation``: a retry is the same message again.
+        """
+        m = self.mavlink
+        if len(params) > 4:
+            raise ValueError(f"COMMAND_INT has 4 parameters before x, y, z, not {len(params)}")
+        p = list(params) + [0.0] * (4 - len(params))
+        fr = m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT if frame is None else frame
+        tc = self.target_component if target_component is None else target_component
+        return self._command(command, lambda n: m.MAVLink_command_int_message(
+            self.target_system, tc, fr, command, 0, 0, *p, x, y, z), timeout, tries, check, what)
+
+    def _command(self, command: int, make: Callable[[int], object], timeout: float, tries: int, check: bool,
+                 what: str):
+        m = self.mavlink
+        self.drain()
+        ours = lambda a: a.command == command and self._for_us(a)  # noqa: E731
+        ack = self._request(make, "COMMAND_ACK", ours, timeout, tries)
+        if ack is not None and ack.result == m.MAV_RESULT_IN_PROGRESS:
+            ack = self.wait("COMMAND_ACK", IN_PROGRESS_TIMEOUT_S,
+                            lambda a: ours(a) and a.result != m.MAV_RESULT_IN_PROGRESS)
+        if check:
+            name = what or self._result_name("MAV_CMD", command)
+            if ack is None:
+                raise GroundStationError(f"{name}: no COMMAND_ACK after {tries} tries")
+            if ack.result != m.MAV_RESULT_ACCEPTED:
+                last = f" ({self.seen.statustext[-1]})" if self.seen.statustext else ""
+                raise GroundStationError(f"{name}: {self._result_name('MAV_RESULT', ack.result)}{last}")
+        return ack
+
+    def arm(self, force: bool = False, **kw):
+        """COMPONENT_ARM_DISARM 1 (``force``: param2 21196)."""
+        kw.setdefault("what", "arm")
+        return self.command_long(self.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, FORCE_MAGIC if force else 0.0, **kw)
+
+    def disarm(self, force: bool = False, **kw):
+        """COMPONENT_ARM_DISARM 0 (``force``: param2 21196)."""
+        kw.setdefault("what", "disarm")
+        return self.command_long(self.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, FORCE_MAGIC if force else 0.0, **kw)
+
+    def takeoff(self, altitude: float = math.nan, **kw):
+        """NAV_TAKEOFF to ``altitude`` m above home (NaN: the vehicle's default)."""
+        kw.setdefault("what", "takeoff")
+        nan = math.nan
+        return self.command_long(self.mavlink.MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, nan, nan, nan, altitude, **kw)
+
+    def land(self, **kw):
+        """NAV_LAND where the vehicle is."""
+        kw.setdefault("what", "land")
+        return self.command_long(self.mavlink.MAV_CMD_NAV_LAND, **kw)
+
+    def start_mission(self, first: int = 0, last: int = 0, **kw):
+        """MISSION_START from item ``first`` (0: the first)."""
+        kw.setdefault("what", "mission start")
+        return self.command_long(self.mavlink.MAV_CMD_MISSION_START, float(first), float(last), **kw)
+
+    def set_mode(self, main: int, sub: int = 0, **kw):
+        """DO_SET_MODE to the PX4 custom mode (``main``, ``sub``), e.g. (4, 4) AUTO.MISSION (:mod:`link.modes`)."""
+        kw.setdefault("what", "set mode")
+        base = self.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        return self.command_long(self.mavlink.MAV_CMD_DO_SET_MODE, float(base), float(main), float(sub), **kw)
+
+    # ------------------------------------------------------------ parameters
+    def param_get(self, name: str | int, *, timeout: float = PARAM_TIMEOUT_S, retries: int = PARAM_RETRIES):
+        """PARAM_REQUEST_READ by name (or by index); the PARAM_VALUE, or None (an unknown name gets no answer)."""
+        m = self.mavlink
+        if isinstance(name, int):
+            ask = m.MAVLink_param_request_read_message(self.target_system, self.target_component, b"", name)
+            accept = lambda v: v.param_index == name  # noqa: E731
+        else:
+            ask = m.MAVLink_param_request_read_message(self.target_system, self.target_component, name.encode(), -1)
+            accept = lambda v: v.param_id == name  # noqa: E731
+        self.drain()
+        return self._request(lambda _: ask, "PARAM_VALUE", accept, timeout, retries + 1)
+
+    def param_set(self, name: str, value: float, *, timeout: float = PARAM_TIMEOUT_S, retries: int = PARAM_RETRIES):
+        """PARAM_SET (REAL32); the PARAM_VALUE the vehicle answers (the old value when it refused), or None."""
+        m = self.mavlink
+        ask = m.MAVLink_param_set_message(self.target_system, self.target_component, name.encode(), value,
+                                          m.MAV_PARAM_TYPE_REAL32)
+        self.drain()
+        return self._request(lambda _: ask, "PARAM_VALUE", lambda v: v.param_id == name, timeout, retries + 1)
+
+    def param_list(self, *, timeout: float = PARAM_TIMEOUT_S, retries: int = PARAM_RETRIES) -> list:
+        """Every parameter (PARAM_REQUEST_LIST), as PARAM_VALUE messages by index; missing ones asked again by index."""
+        m, ts, tc = self.mavlink, self.target_system, self.target_component
+        self.drain()
+        got: dict[int, object] = {}
+        count = None
+        self.mav.send(m.MAVLink_param_request_list_message(ts, tc))
+        for _ in range(retries + 1):
+            while count is None or len(got) < count:
+                v = self.wait("PARAM_VALUE", timeout)
+                if v is None:
+                    break
+                count = v.param_count
+                if 0 <= v.param_index < count:
+                    got[v.param_index] = v
+            if count is not None and len(got) >= count:
+                break
+            if count is None:  # nothing came: ask for the list again
+                self.mav.send(m.MAVLink_param_request_list_message(ts, tc))
+                continue
+            for i in range(count):
+                if i not in got:
+                    self.mav.send(m.MAVLink_param_request_read_message(ts, tc, b"", i))
+        return [got[i] for i in sorted(got)]
