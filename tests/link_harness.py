@@ -1,130 +1,209 @@
-"""Shared pieces of the MAVLink adapter tests: processes, ports, a pymavlink ground station.
+"""Shared pieces of the MAVLink adapter tests: processes, a stub vehicle, mission items, fuzz frames, MAVProxy.
 
-Not a test module. Everything binds 127.0.0.1 and picks free ports; every
-process started here is killed in ``finally`` by the context managers.
+Not a test module. Everything binds 127.0.0.1 and picks free ports
+(:mod:`controller.transport.ports`); every process is a launcher
+:class:`~sitl.runtime.launcher.ManagedProcess` (its log, its own session,
+SIGTERM then SIGKILL), stopped in ``finally`` by the context managers. The
+ground station is the one client, :class:`link.gcs.GroundStation`.
 """
 
 from __future__ import annotations
 
-import collections
 import contextlib
+import math
 import os
+import queue
+import random
+import re
+import shutil
 import signal
-import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")  # pymavlink: MAVLink 2 framing and extension fields
-from pymavlink import mavutil  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from pymavlink import mavwp  # noqa: E402
+from pymavlink.dialects.v20 import common as M  # noqa: E402
+
+from controller.transport.bus import Topology  # noqa: E402
+from controller.transport.ports import free_tcp_port, free_udp_port  # noqa: E402
+from link.gcs import GroundStation  # noqa: E402
+from link.mission.item import Item  # noqa: E402
+from sitl.runtime.launcher import ManagedProcess, child_env  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
+HOME = (47.397742, 8.545594, 488.0)  # the adapter's default home
+REL = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
+# ------------------------------------------------------------------ processes
 def env() -> dict:
-    e = dict(os.environ)
-    e["PYTHONPATH"] = str(REPO) + os.pathsep + e.get("PYTHONPATH", "")
-    e["PYTHONUNBUFFERED"] = "1"
-    return e
+    """The environment of a child process (this checkout first on PYTHONPATH)."""
+    return child_env()
 
 
 @contextlib.contextmanager
-def process(args: list[str], log_path: Path):
-    """Start ``python <args>`` with output to ``log_path``; kill it (and only it) on exit."""
-    log = open(log_path, "wb")
-    p = subprocess.Popen([sys.executable, *args], cwd=REPO, env=env(), stdout=log, stderr=subprocess.STDOUT,
-                         start_new_session=True)
+def process(args: list[str], log_path: Path, name: str | None = None):
+    """``python <args>`` with output to ``log_path``, a :class:`ManagedProcess`; stopped (and only it) on exit."""
+    mp = ManagedProcess(name or Path(log_path).stem, [sys.executable, *args], log_path, env=env(), cwd=str(REPO))
+    mp.start()
     try:
-        yield p
+        yield mp
     finally:
-        if p.poll() is None:
-            p.send_signal(signal.SIGTERM)
+        mp.stop()
+
+
+def alive(proc: ManagedProcess):
+    """A ``check`` for the ground station's waits: fails at once when ``proc`` has ended."""
+    def check() -> None:
+        if not proc.alive:
+            raise AssertionError(proc.why())
+    return check
+
+
+# ------------------------------------------------------------------ ground station
+def ground_station(port: int, **kw) -> GroundStation:
+    """A ground station listening on udp 127.0.0.1:port (where the adapter sends)."""
+    return GroundStation(f"udpin:127.0.0.1:{port}", **kw)
+
+
+def wait_heartbeat(gcs: GroundStation, proc: ManagedProcess, timeout: float = 20.0):
+    return gcs.wait_heartbeat(timeout, check=alive(proc))
+
+
+def wait_ready(gcs: GroundStation, proc: ManagedProcess, timeout: float = 60.0) -> None:
+    """STANDBY with a position: the stack is up."""
+    gcs.wait_ready(timeout, check=alive(proc))
+
+
+# ------------------------------------------------------------------ mission items
+def item(seq, cmd=M.MAV_CMD_NAV_WAYPOINT, frame=REL, p1=0.0, p2=0.0, p3=0.0, p4=math.nan,
+         lat=HOME[0] + 0.0001, lon=HOME[1], z=10.0, as_int=True):
+    """A MISSION_ITEM_INT (or, ``as_int=False``, MISSION_ITEM) as a ground station sends it."""
+    it = Item(cmd, frame, (p1, p2, p3, p4), lat, lon, z)
+    return it.to_int(seq) if as_int else it.to_float(seq)
+
+
+def mission_items(path: Path) -> list:
+    """A QGC WPL file as MAVProxy's ``wp load`` uploads it (read by pymavlink): home as seq 0, MISSION_ITEM_INT."""
+    wl = mavwp.MAVWPLoader()
+    wl.load(str(path))
+    return [Item(w.command, w.frame, (w.param1, w.param2, w.param3, w.param4), w.x, w.y, w.z, w.autocontinue,
+                 w.current).to_int(w.seq) for w in (wl.wp(i) for i in range(wl.count()))]
+
+
+def fields(m) -> dict:
+    """A mission item message as it travels (floats as float32, NaN as None), without its target."""
+    d = m.to_dict()
+    for k in ("mavpackettype", "target_system", "target_component"):
+        d.pop(k, None)
+    return {k: (None if isinstance(v, float) and math.isnan(v) else float(np.float32(v)) if isinstance(v, float)
+                else v) for k, v in d.items()}
+
+
+# ------------------------------------------------------------------ fuzzing
+_SPECIAL = [float("nan"), float("inf"), -float("inf"), 1e38, -1e38, 0.0, -0.0, 1.0, 21196.0, 4.0]
+_INT_RANGE = {"int8_t": (-128, 127), "uint8_t": (0, 255), "int16_t": (-32768, 32767), "uint16_t": (0, 65535),
+              "int32_t": (-2**31, 2**31 - 1), "uint32_t": (0, 2**32 - 1), "int64_t": (-2**63, 2**63 - 1),
+              "uint64_t": (0, 2**64 - 1)}
+
+
+def _value(rng: random.Random, ftype: str):
+    if ftype in ("float", "double"):
+        return rng.choice(_SPECIAL) if rng.random() < 0.5 else rng.uniform(-1e4, 1e4)
+    lo, hi = _INT_RANGE[ftype.replace("_mavlink_version", "")]
+    r = rng.random()
+    if r < 0.3:
+        return rng.choice([lo, hi, 0, 1])
+    if r < 0.6:
+        return rng.randrange(max(lo, -3), min(hi, 600) + 1)
+    return rng.randint(lo, hi)
+
+
+def valid_frame(rng: random.Random, msg_id: int, sysid=255, compid=190, target=(1, 1)) -> bytes:
+    """A well-formed frame of ``msg_id`` (packed by pymavlink) with random, often absurd, field values."""
+    cls = M.mavlink_map[msg_id]
+    args = []
+    alens = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
+    for name, ftype in zip(cls.fieldnames, cls.fieldtypes):
+        alen = alens[name]
+        if name == "target_system" and rng.random() < 0.9:
+            args.append(target[0])
+        elif name == "target_component" and rng.random() < 0.9:
+            args.append(rng.choice([target[1], 0]))
+        elif ftype == "char":
+            args.append(bytes(rng.choice([rng.randbytes(alen), b"WS_K1", b""]))[:alen])
+        elif alen:
+            args.append([_value(rng, ftype) for _ in range(alen)])
+        else:
+            args.append(_value(rng, ftype))
+    msg = cls(*args)
+    return msg.pack(M.MAVLink(None, sysid, compid))
+
+
+# ------------------------------------------------------------------ MAVProxy
+class MAVProxy:
+    def __init__(self, port: int, cwd, home) -> None:
+        exe = shutil.which("mavproxy.py")
+        if exe is None:
+            pytest.skip("MAVProxy not installed")
+        env = dict(os.environ)
+        env["HOME"] = str(home)
+        self.p = subprocess.Popen([exe, f"--master=udpin:127.0.0.1:{port}", "--source-system=255"],
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                  cwd=cwd, env=env, text=True, bufsize=1, start_new_session=True)
+        self.lines: list[str] = []
+        self._q: queue.Queue = queue.Queue()
+        threading.Thread(target=self._read, daemon=True).start()
+        self._pos = 0
+
+    def _read(self) -> None:
+        for line in self.p.stdout:
+            self._q.put(line.rstrip("\n"))
+        self._q.put(None)
+
+    def send(self, cmd: str) -> None:
+        self.p.stdin.write(cmd + "\n")
+        self.p.stdin.flush()
+
+    def expect(self, pattern: str, timeout: float = 30.0) -> re.Match:
+        """The first line from now on matching ``pattern`` (regex)."""
+        rx = re.compile(pattern)
+        deadline = time.monotonic() + timeout
+        while True:
+            while self._pos < len(self.lines):
+                m = rx.search(self.lines[self._pos])
+                self._pos += 1
+                if m:
+                    return m
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise AssertionError(f"MAVProxy never printed /{pattern}/; last lines:\n"
+                                     + "\n".join(self.lines[-30:]))
             try:
-                p.wait(5)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(5)
-        log.close()
+                line = self._q.get(timeout=min(left, 0.5))
+            except queue.Empty:
+                continue
+            if line is None:
+                raise AssertionError("MAVProxy exited; output:\n" + "\n".join(self.lines[-30:]))
+            self.lines.append(line)
+
+    def close(self) -> None:
+        try:
+            self.p.stdin.close()  # MAVProxy exits at EOF
+            self.p.wait(10)
+        except Exception:
+            pass
+        if self.p.poll() is None:
+            self.p.kill()
+            self.p.wait(5)
 
 
-@contextlib.contextmanager
-def link_process(tmp_path: Path, gcs_port: int, *extra: str, name: str = "link"):
-    """``python -m link`` sending to a ground station on udp 127.0.0.1:gcs_port."""
-    with process(["-m", "link", "--mavlink", f"udpout:127.0.0.1:{gcs_port}", *extra],
-                 tmp_path / f"{name}.log") as p:
-        yield p
-
-
-def gcs(port: int, sysid: int = 255, compid: int = 190):
-    """A pymavlink ground station listening on udp 127.0.0.1:port (the adapter sends there)."""
-    return mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=sysid, source_component=compid,
-                                      dialect="common")
-
-
-def wait_heartbeat(conn, timeout: float = 20.0, proc=None):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if proc is not None and proc.poll() is not None:
-            raise AssertionError(f"adapter exited with {proc.returncode}")
-        m = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
-        if m is not None and m.get_srcSystem() == 1:
-            conn.target_system, conn.target_component = 1, 1
-            return m
-    raise AssertionError("no HEARTBEAT from the adapter")
-
-
-def recv(conn, types, timeout: float = 3.0, cond=None):
-    """The next message of ``types`` (str or list) from system 1 satisfying ``cond``, or None."""
-    types = [types] if isinstance(types, str) else list(types)
-    deadline = time.monotonic() + timeout
-    while True:
-        left = deadline - time.monotonic()
-        if left <= 0:
-            return None
-        m = conn.recv_match(type=types, blocking=True, timeout=min(left, 0.5))
-        if m is None or m.get_srcSystem() != 1:
-            continue
-        if cond is None or cond(m):
-            return m
-
-
-def collect(conn, seconds: float, types=None) -> list:
-    out = []
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        m = conn.recv_match(type=types, blocking=True, timeout=0.1)
-        if m is not None and m.get_srcSystem() == 1:
-            out.append(m)
-    return out
-
-
-def drain(conn) -> None:
-    while conn.recv_match(blocking=False) is not None:
-        pass
-
-
-def write_wpl(path: Path, home: tuple[float, float, float], items: list[tuple]) -> Path:
-    """A QGC WPL 110 file: home as item 0, then (frame, command, p1, p2, p3, p4, x, y, z) rows."""
-    lines = ["QGC WPL 110", f"0\t1\t0\t16\t0\t0\t0\t0\t{home[0]:.8f}\t{home[1]:.8f}\t{home[2]:.3f}\t1"]
-    for i, (frame, cmd, p1, p2, p3, p4, x, y, z) in enumerate(items, start=1):
-        lines.append(f"{i}\t0\t{frame}\t{cmd}\t{p1}\t{p2}\t{p3}\t{p4}\t{x:.8f}\t{y:.8f}\t{z:.3f}\t1")
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
+# ------------------------------------------------------------------ the stub vehicle and the rigs
 class StubVehicle:
     """The controller and simulator, as the adapter sees them over zenoh, scripted by a test.
 
@@ -230,31 +309,25 @@ class LinkRig:
         self.gcs_port = free_udp_port()
         self.zenoh_port = free_tcp_port()
         self.tlog = tmp_path / "link.tlog"
-        self.args = ["--listen", f"tcp/127.0.0.1:{self.zenoh_port}", "--tlog", str(self.tlog),
+        self.args = ["-m", "link", "--mavlink", f"udpout:127.0.0.1:{self.gcs_port}",
+                     "--listen", f"tcp/127.0.0.1:{self.zenoh_port}", "--tlog", str(self.tlog),
                      "--request-timeout", "1.0", "--mission-store", str(tmp_path / "mission.json"), *extra]
-        self._cm = link_process(tmp_path, self.gcs_port, *self.args)
-        self.conn = gcs(self.gcs_port)
+        self._cm = process(self.args, tmp_path / "link.log")
+        self.gcs = ground_station(self.gcs_port)
         self.proc = self._cm.__enter__()
         self.stub = None
         try:
-            wait_heartbeat(self.conn, proc=self.proc)
+            wait_heartbeat(self.gcs, self.proc)
             if stub:
                 self.stub = StubVehicle(f"tcp/127.0.0.1:{self.zenoh_port}")
-                deadline = time.monotonic() + 10
-                while time.monotonic() < deadline:  # wait for the adapter to see both tokens
-                    hb = recv(self.conn, "HEARTBEAT", 1.0)
-                    if hb is not None and hb.system_status == mavutil.mavlink.MAV_STATE_STANDBY:
-                        break
-                else:
-                    raise AssertionError("the adapter never saw the stub vehicle")
+                # the adapter sees both tokens: STANDBY
+                self.gcs.wait_heartbeat(10.0, ready=True, check=alive(self.proc))
         except BaseException:
             self.close()
             raise
 
     def link_address(self) -> tuple[str, int]:
         """Where the adapter's socket is (from its first log line)."""
-        import re
-
         deadline = time.monotonic() + 5
         while time.monotonic() < deadline:
             m = re.search(r"on udp ([0-9.]+):(\d+)", self.log_text())
@@ -271,7 +344,7 @@ class LinkRig:
             if self.stub is not None:
                 self.stub.close()
         finally:
-            self.conn.close()
+            self.gcs.close()
             self._cm.__exit__(None, None, None)
 
 
@@ -279,8 +352,6 @@ class Stack:
     """The three real processes (simulator, controller, adapter) on free ports, restartable one by one."""
 
     def __init__(self, tmp_path: Path, *, speed: float = 0.0, link_args=(), sim_args=(), controller_args=()):
-        from controller.transport.bus import Topology
-
         self.topo = Topology.free()
         self.gcs_port = free_udp_port()
         self.tmp = tmp_path
@@ -291,35 +362,44 @@ class Stack:
             "link": ["-m", "link", *self.topo.args("link"), "--mavlink", f"udpout:127.0.0.1:{self.gcs_port}",
                      "--tlog", str(self.tlog), "--mission-store", str(tmp_path / "mission.json"), *link_args],
         }
-        self.procs: dict[str, subprocess.Popen] = {}
-        self._cms: list = []
+        self.procs: dict[str, ManagedProcess] = {}
         self.starts = {r: 0 for r in self.cmds}
+        self.gcs: GroundStation | None = None  # the fixtures' ground station, when they keep one here
 
-    def start(self, role: str) -> subprocess.Popen:
+    def start(self, role: str) -> ManagedProcess:
+        """Start (or start again) ``role``; each start has its own log."""
         n = self.starts[role]
         self.starts[role] += 1
-        cm = process(self.cmds[role], self.tmp / (f"{role}.log" if n == 0 else f"{role}.{n}.log"))
-        self.procs[role] = cm.__enter__()
-        self._cms.append(cm)
-        return self.procs[role]
+        mp = ManagedProcess(role, [sys.executable, *self.cmds[role]],
+                            self.tmp / (f"{role}.log" if n == 0 else f"{role}.{n}.log"), env=env(), cwd=str(REPO))
+        mp.start()
+        self.procs[role] = mp
+        return mp
 
     def kill(self, role: str) -> None:
-        p = self.procs[role]
-        if p.poll() is None:
-            p.kill()
-            p.wait(10)
+        """SIGKILL ``role`` (no goodbye: only zenoh liveliness tells the others)."""
+        mp = self.procs[role]
+        mp.signal(signal.SIGKILL)
+        mp.proc.wait(10)
 
     def log(self, role: str) -> str:
         return "".join(f.read_text(errors="replace") for f in sorted(self.tmp.glob(f"{role}*.log")))
 
+    def link_address(self) -> tuple[str, int]:
+        """Where the adapter's socket is (from its log)."""
+        m = re.search(r"on udp ([0-9.]+):(\d+)", self.log("link"))
+        assert m, self.log("link")
+        return m.group(1), int(m.group(2))
+
     def close(self) -> None:
-        while self._cms:
-            self._cms.pop().__exit__(None, None, None)
+        for role in ("link", "controller", "sim"):
+            if role in self.procs:
+                self.procs[role].stop()
 
 
 @contextlib.contextmanager
 def stack(tmp_path: Path, **kw):
-    """A started :class:`Stack`, closed (every process killed) on exit."""
+    """A started :class:`Stack`, closed (every process stopped) on exit."""
     s = Stack(tmp_path, **kw)
     try:
         for role in ("sim", "controller", "link"):
@@ -327,48 +407,3 @@ def stack(tmp_path: Path, **kw):
         yield s
     finally:
         s.close()
-
-
-def upload(conn, items, *, timeout=3.0):
-    """Upload like a ground station: answer each request; return the final MISSION_ACK (or None)."""
-    return upload_with(conn, items, lambda seq, times_asked: [items[seq]], timeout)[0]
-
-
-def upload_with(conn, items, on_request, timeout=10.0):
-    """Upload answering each MISSION_REQUEST(_INT) with ``on_request(seq, times_asked) -> [frames]``.
-
-    Returns ``(final MISSION_ACK or None, Counter of how often each seq was asked for)``.
-    """
-    drain(conn)
-    asked = collections.Counter()
-    conn.mav.mission_count_send(1, 1, len(items), 0)
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        m = recv(conn, ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], 1.0)
-        if m is None:
-            continue
-        if m.get_type() == "MISSION_ACK":
-            return m, asked
-        asked[m.seq] += 1
-        for f in on_request(m.seq, asked[m.seq]):
-            conn.mav.send(f)
-    return None, asked
-
-
-def download(conn, as_int=True):
-    """Download like a ground station: the vehicle's items, in order (MISSION_ITEM_INT or legacy MISSION_ITEM)."""
-    drain(conn)
-    conn.mav.mission_request_list_send(1, 1, 0)
-    cnt = recv(conn, "MISSION_COUNT", 3.0)
-    assert cnt is not None
-    out = []
-    for s in range(cnt.count):
-        if as_int:
-            conn.mav.mission_request_int_send(1, 1, s, 0)
-        else:
-            conn.mav.mission_request_send(1, 1, s, 0)
-        m = recv(conn, "MISSION_ITEM_INT" if as_int else "MISSION_ITEM", 3.0, lambda m, s=s: m.seq == s)
-        assert m is not None, f"no item {s}"
-        out.append(m)
-    conn.mav.mission_ack_send(1, 1, 0, 0)
-    return out

@@ -26,13 +26,13 @@ import time
 
 import numpy as np
 import pytest
-from link_harness import drain, free_tcp_port, gcs, recv, stack
+from link_harness import ground_station, stack, wait_ready
 from pymavlink.dialects.v20 import common as M
-from test_link_e2e import command, wait_ready
 
-from controller.transport import wire
 from controller.model.enums import Severity
+from controller.transport import wire
 from controller.transport.keys import Keys
+from controller.transport.ports import free_tcp_port
 from link.adapter import MAX_PEERS
 
 pytestmark = pytest.mark.faults
@@ -48,14 +48,6 @@ def rss_kb(pid: int) -> int:
             if line.startswith("VmRSS:"):
                 return int(line.split()[1])
     raise AssertionError("no VmRSS")
-
-
-def _addr(s):
-    import re
-
-    m = re.search(r"on udp ([0-9.]+):(\d+)", s.log("link"))
-    assert m
-    return m.group(1), int(m.group(2))
 
 
 def _read_ids(sock, into: collections.Counter) -> None:
@@ -78,14 +70,14 @@ def flooded(tmp_path_factory):
     with stack(tmp, speed=1.0, link_args=("--tlog-max-mb", str(TLOG_MB), "--request-timeout", "1.0",
                                           "--listen", link_zenoh)) as s:
         s.link_zenoh = link_zenoh
-        conn = gcs(s.gcs_port)
+        gcs = ground_station(s.gcs_port)
         try:
-            wait_ready(conn, s.procs["link"])
-            s.conn = conn
-            s.addr = _addr(s)
+            wait_ready(gcs, s.procs["link"])
+            s.gcs = gcs
+            s.addr = s.link_address()
             yield s
         finally:
-            conn.close()
+            gcs.close()
 
 
 def test_flood_from_200_ports_memory_peers_missions_and_pending_commands_bounded(flooded):
@@ -151,16 +143,14 @@ def test_flood_from_200_ports_memory_peers_missions_and_pending_commands_bounded
                                                            "MISSION_REQUEST_INT")}))
         print("memory: MISSION_ACK results: " + str({M.enums["MAV_MISSION_RESULT"][int(k.split(":")[1])].name: v
                                                      for k, v in total.items() if str(k).startswith("MISSION_ACK:")}))
-        assert s.procs["link"].poll() is None, s.log("link")[-3000:]
+        assert s.procs["link"].alive, s.log("link")[-3000:]
         assert rss1 - rss0 < RSS_BUDGET_KB
         assert fed <= MAX_PEERS
         acks = {int(k.split(":")[1]): v for k, v in total.items() if str(k).startswith("MISSION_ACK:")}
         assert acks.get(M.MAV_MISSION_DENIED, 0) > 0  # one upload at a time
         assert acks.get(M.MAV_MISSION_NO_SPACE, 0) > 0
         # The controller is back: a well-formed client is answered at once.
-        conn = s.conn
-        drain(conn)
-        ack = command(conn, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, timeout=10.0)
+        ack = s.gcs.disarm(timeout=10.0)
         assert ack is not None
         assert "Traceback" not in s.log("link")
     finally:
@@ -178,7 +168,7 @@ def test_event_storm_is_rate_limited_to_the_ground(flooded):
         from controller.transport.bus import wait_matching
 
         assert wait_matching(pub, 10.0)
-        drain(s.conn)
+        s.gcs.drain()
         t0 = time.monotonic()
         n = 0
         texts = 0
@@ -186,15 +176,14 @@ def test_event_storm_is_rate_limited_to_the_ground(flooded):
             for _ in range(50):
                 pub.put(wire.EventMsg(Severity.INFO, "controller", f"storm {n}").encode())
                 n += 1
-            while (m := s.conn.recv_match(type="STATUSTEXT", blocking=False)) is not None:
-                texts += m.text.startswith("storm")
+            texts += sum(m.get_type() == "STATUSTEXT" and m.text.startswith("storm") for m in s.gcs.drain())
             time.sleep(0.01)
         dt = time.monotonic() - t0
-        for m in [m for m in iter(lambda: s.conn.recv_match(type="STATUSTEXT", blocking=True, timeout=0.5), None)]:
+        while (m := s.gcs.wait("STATUSTEXT", 0.5)) is not None:
             texts += m.text.startswith("storm")
         print(f"\nevent storm: {n} events in {dt:.1f} s -> {texts} STATUSTEXT")
         assert 0 < texts <= 20 + 20 * (dt + 1.0)  # burst 20, then 20/s
-        assert s.procs["link"].poll() is None
+        assert s.procs["link"].alive
     finally:
         spy.close()
 
@@ -222,7 +211,7 @@ def test_tlog_stops_at_its_cap(flooded):
         size2 = s.tlog.stat().st_size
         print(f"\ntlog: {size1} then {size2} bytes, cap {cap}")
         assert size1 <= cap and size2 <= cap and size2 > cap - 64 * 1024
-        assert recv(s.conn, "HEARTBEAT", 3.0) is not None  # and the adapter goes on
+        assert s.gcs.wait("HEARTBEAT", 3.0) is not None  # and the adapter goes on
     finally:
         sock.close()
 
@@ -252,6 +241,6 @@ def test_state_and_status_inputs_keep_only_the_latest(flooded):
         rss1 = rss_kb(pid)
         print(f"\nstate storm: {n} StateMsg in 3 s; adapter RSS {rss0} -> {rss1} kB")
         assert rss1 - rss0 < RSS_BUDGET_KB
-        assert recv(s.conn, "HEARTBEAT", 3.0) is not None and s.procs["link"].poll() is None
+        assert s.gcs.wait("HEARTBEAT", 3.0) is not None and s.procs["link"].alive
     finally:
         spy.close()

@@ -20,10 +20,8 @@ import collections
 import math
 
 import pytest
-from link_harness import collect, drain, gcs, recv, stack, upload_with
+from link_harness import HOME, fields, ground_station, item, stack, wait_ready
 from pymavlink.dialects.v20 import common as M
-from test_link_e2e import command, wait_ready
-from test_link_mission_protocol import HOME, download, fields, item, upload
 
 pytestmark = pytest.mark.faults
 
@@ -45,35 +43,30 @@ def running_mission():
 def flying(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("mission-faults")
     with stack(tmp, speed=1.0) as s:
-        conn = gcs(s.gcs_port)
+        gcs = ground_station(s.gcs_port)
         try:
-            wait_ready(conn, s.procs["link"])
-            s.conn = conn
-            ack = upload(conn, running_mission(), timeout=10.0)
-            assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
-            assert command(conn, M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
-            assert command(conn, M.MAV_CMD_MISSION_START, 0, 0).result == M.MAV_RESULT_ACCEPTED
-            s.reference = [fields(m) for m in download(conn)]
-            assert recv(conn, "MISSION_CURRENT", 60.0, lambda m: m.seq >= 3) is not None  # loitering
+            wait_ready(gcs, s.procs["link"])
+            s.gcs = gcs
+            gcs.upload(running_mission(), check=True)
+            gcs.arm(check=True)
+            gcs.start_mission(check=True)
+            s.reference = [fields(m) for m in gcs.download()]
+            assert gcs.wait("MISSION_CURRENT", 60.0, lambda m: m.seq >= 3) is not None  # loitering
             yield s
             print(f"\nmission faults: outcomes {dict(OUTCOMES)}")
         finally:
-            conn.close()
+            gcs.close()
 
 
 def untouched(s) -> int:
     """Assert the running mission is as it was; return the current item."""
-    conn = s.conn
-    assert [fields(m) for m in download(conn)] == s.reference
-    hb = recv(conn, "HEARTBEAT", 4.0, lambda m: m.custom_mode == AUTO_MISSION)  # (one may predate a restart)
+    gcs = s.gcs
+    assert [fields(m) for m in gcs.download()] == s.reference
+    hb = gcs.wait("HEARTBEAT", 4.0, lambda m: m.custom_mode == AUTO_MISSION)  # (one may predate a restart)
     assert hb is not None and hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
-    cur = recv(conn, "MISSION_CURRENT", 3.0)
+    cur = gcs.wait("MISSION_CURRENT", 3.0)
     assert cur is not None
     return cur.seq
-
-
-def ack_of(conn, timeout=3.0):
-    return recv(conn, "MISSION_ACK", timeout)
 
 
 def result_name(r):
@@ -84,7 +77,7 @@ def _bad(bad_item, result, s):
     items = running_mission()
     items[2] = bad_item
     before = untouched(s)
-    ack = upload(s.conn, items, timeout=5.0)
+    ack = s.gcs.upload(items)
     assert ack is not None and ack.type == result, result_name(ack.type) if ack else "no ack"
     OUTCOMES[result_name(result)] += 1
     assert untouched(s) >= before
@@ -110,9 +103,7 @@ def test_bad_coordinates_refused_running_mission_untouched(flying, bad, result):
 def test_too_many_items_is_no_space(flying):
     before = untouched(flying)
     for count in (501, 60000, 65535):
-        drain(flying.conn)
-        flying.conn.mav.mission_count_send(1, 1, count, 0)
-        ack = ack_of(flying.conn)
+        ack = flying.gcs.upload([item(0)] * count)  # refused on the count alone
         assert ack is not None and ack.type == M.MAV_MISSION_NO_SPACE
         OUTCOMES["MAV_MISSION_NO_SPACE"] += 1
     assert untouched(flying) >= before
@@ -125,39 +116,41 @@ def test_unreachable_from_the_current_position_is_denied_by_the_controller(flyin
            item(1, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_LOCAL_NED, lat=990.0, lon=0.0, z=-290.0),
            item(2, M.MAV_CMD_NAV_LAND, lat=0, lon=0, z=0.0)]
     before = untouched(flying)
-    ack = upload(flying.conn, far, timeout=8.0)
+    ack = flying.gcs.upload(far)
     assert ack is not None and ack.type == M.MAV_MISSION_DENIED, result_name(ack.type) if ack else "no ack"
     OUTCOMES["MAV_MISSION_DENIED"] += 1
-    st = recv(flying.conn, "STATUSTEXT", 3.0, lambda m: "unreachable" in m.text)
+    st = flying.gcs.wait("STATUSTEXT", 3.0, lambda m: "unreachable" in m.text)
     assert st is not None
     assert untouched(flying) >= before
 
 
 def test_client_vanishing_mid_upload_is_cancelled_running_mission_untouched(flying):
-    conn = flying.conn
     before = untouched(flying)
     items = running_mission()
-    drain(conn)
-    conn.mav.mission_count_send(1, 1, len(items), 0)
-    for seq in (0, 1):
-        assert recv(conn, "MISSION_REQUEST_INT", 2.0, lambda m, q=seq: m.seq == q) is not None
-        conn.mav.send(items[seq])
-    msgs = collect(conn, 4.0, ["MISSION_REQUEST_INT", "MISSION_ACK"])  # then silence
-    acks = [m for m in msgs if m.get_type() == "MISSION_ACK"]
-    retries = [m.seq for m in msgs if m.get_type() == "MISSION_REQUEST_INT"]
-    assert retries and set(retries) == {2} and len(retries) >= 2  # asked again, then gave up
-    assert len(acks) == 1 and acks[0].type == M.MAV_MISSION_OPERATION_CANCELLED
+    asked = collections.Counter()
+
+    def vanish_after_two(req, n):
+        asked[req.seq] += 1
+        return [items[req.seq]] if req.seq < 2 else []  # then silence
+
+    ack = flying.gcs.upload(items, on_request=vanish_after_two)
+    assert set(asked) == {0, 1, 2} and asked[2] >= 2  # asked again, then gave up
+    assert ack is not None and ack.type == M.MAV_MISSION_OPERATION_CANCELLED
     OUTCOMES["MAV_MISSION_OPERATION_CANCELLED"] += 1
     assert untouched(flying) >= before
 
 
 @pytest.mark.parametrize("fault", ["dropped", "duplicated", "out-of-order"])
 def test_recoverable_faults_end_accepted_with_exactly_what_was_sent(flying, fault):
-    conn = flying.conn
+    gcs = flying.gcs
     before = untouched(flying)
     items = running_mission()
 
-    def answer(seq, n):
+    asked = collections.Counter()
+
+    def answer(req, n):
+        seq = req.seq
+        asked[seq] = n  # times asked for it so far
         if fault == "dropped":
             return [] if seq == 2 and n == 1 else [items[seq]]  # item 2 lost once: the retry brings it
         if fault == "duplicated":
@@ -167,13 +160,13 @@ def test_recoverable_faults_end_accepted_with_exactly_what_was_sent(flying, faul
             return [items[seq + 1]] + ([items[seq - 1]] if seq else [])
         return [items[seq]]
 
-    ack, asked = upload_with(conn, items, answer)
+    ack = gcs.upload(items, on_request=answer)
     assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED, result_name(ack.type) if ack else "no ack"
     OUTCOMES[f"{fault}: MAV_MISSION_ACCEPTED"] += 1
     if fault in ("dropped", "out-of-order"):
         assert asked[2] >= 2  # it asked again instead of taking what came
-    assert [fields(m) for m in download(conn)] == flying.reference  # exactly the sent items
+    assert [fields(m) for m in gcs.download()] == flying.reference  # exactly the sent items
     # The same mission again: the controller holds and the test restarts it where it was.
-    cmd = command(conn, M.MAV_CMD_MISSION_START, max(before, 3), 0)
+    cmd = gcs.start_mission(max(before, 3))
     assert cmd is not None and cmd.result == M.MAV_RESULT_ACCEPTED
     assert untouched(flying) >= 1

@@ -250,7 +250,7 @@ def test_forged_non_finite_state_never_reaches_mavlink(tmp_path):
     48 non-finite ones (NaN, +inf, -inf in each slot), and the telemetry keeps
     showing the good state, with no non-finite number anywhere.
     """
-    from link_harness import LinkRig, drain, recv
+    from link_harness import LinkRig
 
     r = LinkRig(tmp_path, stub=True)
     try:
@@ -262,11 +262,11 @@ def test_forged_non_finite_state_never_reaches_mavlink(tmp_path):
         probe = None
         while probe is None and time.monotonic() < deadline:
             put(marker)
-            probe = recv(r.conn, "LOCAL_POSITION_NED", 0.05, lambda m: abs(m.x - 123.0) < 1e-3)
+            probe = r.gcs.wait("LOCAL_POSITION_NED", 0.05, lambda m: abs(m.x - 123.0) < 1e-3)
         assert probe is not None
         forged = 0
         seen = []
-        drain(r.conn)
+        r.gcs.drain()
         deadline = time.monotonic() + 3.0
         while time.monotonic() < deadline:
             put(marker)  # the simulator's rate of good states, each followed by a burst of bad ones
@@ -276,9 +276,9 @@ def test_forged_non_finite_state_never_reaches_mavlink(tmp_path):
                     x[slot] = bad
                     put(x)
                     forged += 1
-            m = r.conn.recv_match(type=["ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED",
-                                        "GLOBAL_POSITION_INT", "VFR_HUD"], blocking=True, timeout=0.02)
-            if m is not None and m.get_srcSystem() == 1:
+            m = r.gcs.wait(["ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
+                            "VFR_HUD"], 0.02)
+            if m is not None:
                 seen.append(m)
         print(f"\nforged {forged} non-finite StateMsg; {len(seen)} telemetry messages checked")
         COUNTS["forged_states"] = forged
@@ -289,7 +289,7 @@ def test_forged_non_finite_state_never_reaches_mavlink(tmp_path):
                     assert math.isfinite(v), (m.get_type(), k, v)
         pos = [m for m in seen if m.get_type() == "LOCAL_POSITION_NED"]
         assert pos and all(abs(m.x - 123.0) < 1e-3 and abs(m.z + 4.0) < 1e-3 for m in pos)  # still the last good one
-        assert r.proc.poll() is None and "Traceback" not in r.log_text()
+        assert r.proc.alive and "Traceback" not in r.log_text()
     finally:
         r.close()
 

@@ -30,66 +30,62 @@ import time
 from pathlib import Path
 
 import pytest
-from link_harness import drain, gcs, recv, stack, wait_heartbeat
+from link_harness import HOME, fields, ground_station, item, stack, wait_heartbeat, wait_ready
 from procfs import socket_inodes
 from pymavlink.dialects.v20 import common as M
-from test_link_e2e import command, wait_ready
-from test_link_mission_protocol import HOME, download, fields, item, upload
 
 pytestmark = pytest.mark.faults
 
 
-def _takeoff(conn, alt=3.0):
-    assert command(conn, M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
-    ack = command(conn, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, alt)
-    assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED
-    assert recv(conn, "LOCAL_POSITION_NED", 60.0, lambda m: m.z < -0.85 * alt) is not None
+def _takeoff(gcs, alt=3.0):
+    gcs.arm(check=True)
+    gcs.takeoff(alt, check=True)
+    assert gcs.wait("LOCAL_POSITION_NED", 60.0, lambda m: m.z < -0.85 * alt) is not None
 
 
-def _pos(conn):
-    drain(conn)
-    m = recv(conn, "LOCAL_POSITION_NED", 3.0)
+def _pos(gcs):
+    gcs.drain()
+    m = gcs.wait("LOCAL_POSITION_NED", 3.0)
     assert m is not None
     return m
 
 
 def test_controller_killed_reported_within_1s_sim_holds_restart_flies(tmp_path):
     with stack(tmp_path, speed=1.0) as s:
-        conn = gcs(s.gcs_port)
+        gcs = ground_station(s.gcs_port)
         try:
-            wait_ready(conn, s.procs["link"])
-            _takeoff(conn)
-            drain(conn)
+            wait_ready(gcs, s.procs["link"])
+            _takeoff(gcs)
+            gcs.drain()
             t0 = time.monotonic()
             s.kill("controller")
-            txt = recv(conn, "STATUSTEXT", 3.0, lambda m: "controller lost" in m.text)
+            txt = gcs.wait("STATUSTEXT", 3.0, lambda m: "controller lost" in m.text)
             t_text = time.monotonic() - t0
-            hb = recv(conn, "HEARTBEAT", 3.0, lambda m: m.system_status == M.MAV_STATE_CRITICAL)
+            hb = gcs.wait("HEARTBEAT", 3.0, lambda m: m.system_status == M.MAV_STATE_CRITICAL)
             t_hb = time.monotonic() - t0
             print(f"\ncontroller killed: STATUSTEXT after {t_text:.2f} s, CRITICAL heartbeat after {t_hb:.2f} s")
             assert txt is not None and txt.severity <= M.MAV_SEVERITY_CRITICAL and t_text < 1.0
             assert hb is not None and t_hb < 1.0
             # The simulator holds: the state does not move while no command comes.
             time.sleep(0.3)
-            a = _pos(conn)
+            a = _pos(gcs)
             time.sleep(1.5)
-            b = _pos(conn)
+            b = _pos(gcs)
             assert a.z < -2.0 and math.dist((a.x, a.y, a.z), (b.x, b.y, b.z)) < 1e-3
-            assert s.procs["sim"].poll() is None and s.procs["link"].poll() is None
+            assert s.procs["sim"].alive and s.procs["link"].alive
             # A restarted controller takes over where the vehicle is, and flies it: land.
             s.start("controller")
             t1 = time.monotonic()
-            assert recv(conn, "HEARTBEAT", 60.0, lambda m: m.system_status == M.MAV_STATE_ACTIVE) is not None
+            assert gcs.wait("HEARTBEAT", 60.0, lambda m: m.system_status == M.MAV_STATE_ACTIVE) is not None
             print(f"controller restarted: ACTIVE again after {time.monotonic() - t1:.1f} s")
-            c = _pos(conn)
+            c = _pos(gcs)
             assert abs(c.z - b.z) < 0.5  # it held the vehicle where it was, no drop
-            ack = command(conn, M.MAV_CMD_NAV_LAND, timeout=10.0)
-            assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED
-            assert recv(conn, "EXTENDED_SYS_STATE", 60.0,
-                        lambda m: m.landed_state == M.MAV_LANDED_STATE_ON_GROUND) is not None
+            gcs.land(timeout=10.0, check=True)
+            assert gcs.wait("EXTENDED_SYS_STATE", 60.0,
+                            lambda m: m.landed_state == M.MAV_LANDED_STATE_ON_GROUND) is not None
             assert "Traceback" not in s.log("link") + s.log("sim") + s.log("controller")
         finally:
-            conn.close()
+            gcs.close()
 
 
 def test_adapter_killed_flight_goes_on_and_a_ground_station_reconnects(tmp_path):
@@ -100,55 +96,55 @@ def test_adapter_killed_flight_goes_on_and_a_ground_station_reconnects(tmp_path)
         item(3, M.MAV_CMD_NAV_LAND, lat=0, lon=0, z=0.0),
     ]
     with stack(tmp_path, speed=1.0) as s:
-        conn = gcs(s.gcs_port)
+        gcs = ground_station(s.gcs_port)
         try:
-            wait_ready(conn, s.procs["link"])
-            assert upload(conn, mission, timeout=10.0).type == M.MAV_MISSION_ACCEPTED
-            reference = [fields(m) for m in download(conn)]
-            assert command(conn, M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
-            assert command(conn, M.MAV_CMD_MISSION_START, 0, 0).result == M.MAV_RESULT_ACCEPTED
-            assert recv(conn, "LOCAL_POSITION_NED", 60.0, lambda m: m.x > 2.0) is not None  # on the way
-            before = _pos(conn)
+            wait_ready(gcs, s.procs["link"])
+            gcs.upload(mission, check=True)
+            reference = [fields(m) for m in gcs.download()]
+            gcs.arm(check=True)
+            gcs.start_mission(check=True)
+            assert gcs.wait("LOCAL_POSITION_NED", 60.0, lambda m: m.x > 2.0) is not None  # on the way
+            before = _pos(gcs)
             s.kill("link")
             time.sleep(3.0)
-            assert s.procs["sim"].poll() is None and s.procs["controller"].poll() is None
+            assert s.procs["sim"].alive and s.procs["controller"].alive
         finally:
-            conn.close()
+            gcs.close()
         s.start("link")
-        conn = gcs(s.gcs_port)  # a ground station (again) on the usual port
+        gcs = ground_station(s.gcs_port)  # a ground station (again) on the usual port
         try:
             t0 = time.monotonic()
-            wait_heartbeat(conn, 60.0, s.procs["link"])
+            wait_heartbeat(gcs, s.procs["link"], 60.0)
             print(f"\nadapter restarted: heartbeat after {time.monotonic() - t0:.1f} s")
-            after = _pos(conn)
+            after = _pos(gcs)
             print(f"flew on while the adapter was down: x {before.x:.1f} -> {after.x:.1f} m")
             assert after.x > before.x + 1.0  # simulation and control went on
-            hb = recv(conn, "HEARTBEAT", 5.0, lambda m: m.system_status == M.MAV_STATE_ACTIVE)
+            hb = gcs.wait("HEARTBEAT", 5.0, lambda m: m.system_status == M.MAV_STATE_ACTIVE)
             assert hb is not None and hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
-            assert [fields(m) for m in download(conn)] == reference
+            assert [fields(m) for m in gcs.download()] == reference
             assert "Traceback" not in s.log("link")
         finally:
-            conn.close()
+            gcs.close()
 
 
 @pytest.mark.parametrize("policy", ["exit", "wait"])
 def test_simulator_killed_the_others_say_so_and_exit_or_wait(tmp_path, policy):
     flag = ("--on-sim-loss", policy)
     with stack(tmp_path, speed=1.0, link_args=flag, controller_args=flag) as s:
-        conn = gcs(s.gcs_port)
+        gcs = ground_station(s.gcs_port)
         try:
-            wait_ready(conn, s.procs["link"])
-            drain(conn)
+            wait_ready(gcs, s.procs["link"])
+            gcs.drain()
             t0 = time.monotonic()
             s.kill("sim")
-            txt = recv(conn, "STATUSTEXT", 5.0, lambda m: "simulator lost" in m.text)
+            txt = gcs.wait("STATUSTEXT", 5.0, lambda m: "simulator lost" in m.text)
             print(f"\nsimulator killed ({policy}): STATUSTEXT after {time.monotonic() - t0:.2f} s")
             assert txt is not None
             if policy == "exit":
                 rc = {}
                 for role in ("controller", "link"):
                     try:
-                        rc[role] = s.procs[role].wait(15)
+                        rc[role] = s.procs[role].proc.wait(15)
                     except Exception:
                         rc[role] = None
                 print(f"exit codes: {rc} after {time.monotonic() - t0:.1f} s")
@@ -157,18 +153,18 @@ def test_simulator_killed_the_others_say_so_and_exit_or_wait(tmp_path, policy):
                     log = s.log(role)
                     assert "simulator lost" in log and "Traceback" not in log, log[-2000:]
             else:
-                hb = recv(conn, "HEARTBEAT", 3.0, lambda m: m.system_status == M.MAV_STATE_CRITICAL)
+                hb = gcs.wait("HEARTBEAT", 3.0, lambda m: m.system_status == M.MAV_STATE_CRITICAL)
                 assert hb is not None
                 time.sleep(3.0)
-                assert s.procs["controller"].poll() is None and s.procs["link"].poll() is None
+                assert s.procs["controller"].alive and s.procs["link"].alive
                 s.start("sim")
-                assert recv(conn, "STATUSTEXT", 60.0, lambda m: "simulator connected" in m.text) is not None
-                assert recv(conn, "HEARTBEAT", 30.0, lambda m: m.system_status == M.MAV_STATE_STANDBY) is not None
-                assert recv(conn, "GLOBAL_POSITION_INT", 5.0) is not None
-                assert command(conn, M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+                assert gcs.wait("STATUSTEXT", 60.0, lambda m: "simulator connected" in m.text) is not None
+                assert gcs.wait("HEARTBEAT", 30.0, lambda m: m.system_status == M.MAV_STATE_STANDBY) is not None
+                assert gcs.wait("GLOBAL_POSITION_INT", 5.0) is not None
+                assert gcs.arm().result == M.MAV_RESULT_ACCEPTED
                 assert "Traceback" not in s.log("link") + s.log("controller")
         finally:
-            conn.close()
+            gcs.close()
 
 
 def _listening(pid: int) -> list[tuple[str, str, int]]:
@@ -196,12 +192,12 @@ def _listening(pid: int) -> list[tuple[str, str, int]]:
 
 def test_every_process_binds_loopback_only(tmp_path):
     with stack(tmp_path, speed=1.0) as s:
-        conn = gcs(s.gcs_port)
+        gcs = ground_station(s.gcs_port)
         try:
-            wait_ready(conn, s.procs["link"])
+            wait_ready(gcs, s.procs["link"])
             seen = {role: _listening(p.pid) for role, p in s.procs.items()}
         finally:
-            conn.close()
+            gcs.close()
         sock = Path(s.topo.sim_socket_endpoint.split("/", 1)[1])
         sock_mode = stat.S_IMODE(sock.stat().st_mode)  # the lockstep pair's unix socket
     print(f"\nsockets: {seen}, {sock}: {sock_mode:o}")

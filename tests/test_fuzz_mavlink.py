@@ -36,11 +36,8 @@ import threading
 import time
 
 import pytest
-from link_harness import REPO, drain, env, gcs, recv, stack
+from link_harness import HOME, REPO, env, fields, ground_station, item, stack, valid_frame, wait_ready
 from pymavlink.dialects.v20 import common as M
-from test_link_adapter import valid_frame
-from test_link_e2e import wait_ready
-from test_link_mission_protocol import HOME, download, fields, item, upload
 
 pytestmark = pytest.mark.faults
 
@@ -216,20 +213,18 @@ def tlog_inbound(path) -> collections.Counter:
 def fuzz_stack(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("fuzz")
     with stack(tmp, speed=1.0) as s:
-        conn = gcs(s.gcs_port)
+        gcs = ground_station(s.gcs_port)
         try:
-            wait_ready(conn, s.procs["link"])
-            s.conn = conn
-            m = re.search(r"on udp ([0-9.]+):(\d+)", s.log("link"))
-            assert m, s.log("link")
-            s.link_addr = (m.group(1), int(m.group(2)))
+            wait_ready(gcs, s.procs["link"])
+            s.gcs = gcs
+            s.link_addr = s.link_address()
             yield s
         finally:
-            conn.close()
+            gcs.close()
 
 
 def test_100k_fuzzed_frames_at_the_adapter_port(fuzz_stack):
-    s, conn = fuzz_stack, fuzz_stack.conn
+    s, gcs = fuzz_stack, fuzz_stack.gcs
     rng = random.Random(20261213)
     tc = time.monotonic()
     corpus = list(fuzz_corpus(rng, N_FRAMES))
@@ -243,7 +238,7 @@ def test_100k_fuzzed_frames_at_the_adapter_port(fuzz_stack):
     sent = collections.Counter()
     send_errors = 0
     replies = collections.Counter()
-    conn.close()  # the tap takes the ground-station port while the flood runs
+    gcs.close()  # the tap takes the ground-station port while the flood runs
     tap = Tap(s.gcs_port)
     try:
         time.sleep(3.0)
@@ -268,7 +263,7 @@ def test_100k_fuzzed_frames_at_the_adapter_port(fuzz_stack):
                         replies[M.mavlink_map[mid].msgname if mid in M.mavlink_map else mid] += 1
         t1 = time.monotonic()
         t_flood = t1 - t0
-        assert s.procs["link"].poll() is None, "adapter died:\n" + s.log("link")[-3000:]
+        assert s.procs["link"].alive, "adapter died:\n" + s.log("link")[-3000:]
         time.sleep(3.0)
         t2 = time.monotonic()
         hb1, att1 = tap.rates(t0, max(t1, t0 + 3.0))
@@ -277,20 +272,18 @@ def test_100k_fuzzed_frames_at_the_adapter_port(fuzz_stack):
         tap.close()
         for k in socks:
             k.close()
-        s.conn = conn = gcs(s.gcs_port)
+        s.gcs = gcs = ground_station(s.gcs_port)
     if True:
         # A well-formed client is still answered: parameter read and mission download.
-        assert recv(conn, "HEARTBEAT", 5.0) is not None
-        drain(conn)
-        conn.mav.param_request_read_send(1, 1, b"AP_TKO_ALT", -1)
-        pv = recv(conn, "PARAM_VALUE", 5.0, lambda m: m.param_id == "AP_TKO_ALT")
+        assert gcs.wait("HEARTBEAT", 5.0) is not None
+        pv = gcs.param_get("AP_TKO_ALT")
         # (the fuzz may well have cleared or replaced the mission: upload one, then download it)
         sent_items = [item(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_INT, lat=HOME[0], lon=HOME[1], z=HOME[2]),
                       item(1, M.MAV_CMD_NAV_TAKEOFF, lat=0, lon=0, z=5.0),
                       item(2, lat=HOME[0] + 0.0001, lon=HOME[1], z=5.0),
                       item(3, M.MAV_CMD_NAV_LAND, lat=0, lon=0, z=0.0)]
-        up = upload(conn, sent_items, timeout=10.0)
-        got_items = download(conn)
+        up = gcs.upload(sent_items)
+        got_items = gcs.download()
         cnt = len(got_items)
 
         decoded = tlog_inbound(s.tlog)
@@ -306,7 +299,7 @@ def test_100k_fuzzed_frames_at_the_adapter_port(fuzz_stack):
               f"{None if up is None else M.enums['MAV_MISSION_RESULT'][up.type].name}, download of {cnt} items")
 
         assert total >= N_FRAMES
-        assert s.procs["link"].poll() is None
+        assert s.procs["link"].alive
         assert hb1 >= 0.7 and hb2 >= 0.6  # 1 Hz heartbeat held through the flood and after it
         assert att1 >= 0.5 * att0 and att2 >= 0.7 * att0  # the attitude stream held too
         assert pv is not None and math.isfinite(pv.param_value)
@@ -316,7 +309,7 @@ def test_100k_fuzzed_frames_at_the_adapter_port(fuzz_stack):
         log = s.log("link")
         assert "Traceback" not in log and "handler for" not in log, log[-3000:]
         for role in ("sim", "controller"):
-            assert s.procs[role].poll() is None, s.log(role)[-2000:]
+            assert s.procs[role].alive, s.log(role)[-2000:]
 
 
 def test_atheris_over_the_handlers_bounded(tmp_path):

@@ -10,51 +10,13 @@ import sys
 import time
 
 import pytest
-from link_harness import REPO, LinkRig, collect, drain, env, free_udp_port, process, recv
-from pymavlink import mavutil
+from link_harness import REPO, LinkRig, env, process, valid_frame
 from pymavlink.dialects.v20 import common as M
 
+from controller.transport.ports import free_udp_port
 from link.adapter import Adapter
 from link.config import Endpoint, LinkConfig
-
-
-_SPECIAL = [float("nan"), float("inf"), -float("inf"), 1e38, -1e38, 0.0, -0.0, 1.0, 21196.0, 4.0]
-_INT_RANGE = {"int8_t": (-128, 127), "uint8_t": (0, 255), "int16_t": (-32768, 32767), "uint16_t": (0, 65535),
-              "int32_t": (-2**31, 2**31 - 1), "uint32_t": (0, 2**32 - 1), "int64_t": (-2**63, 2**63 - 1),
-              "uint64_t": (0, 2**64 - 1)}
-
-
-def _value(rng: random.Random, ftype: str):
-    if ftype in ("float", "double"):
-        return rng.choice(_SPECIAL) if rng.random() < 0.5 else rng.uniform(-1e4, 1e4)
-    lo, hi = _INT_RANGE[ftype.replace("_mavlink_version", "")]
-    r = rng.random()
-    if r < 0.3:
-        return rng.choice([lo, hi, 0, 1])
-    if r < 0.6:
-        return rng.randrange(max(lo, -3), min(hi, 600) + 1)
-    return rng.randint(lo, hi)
-
-
-def valid_frame(rng: random.Random, msg_id: int, sysid=255, compid=190, target=(1, 1)) -> bytes:
-    """A well-formed frame of ``msg_id`` (packed by pymavlink) with random, often absurd, field values."""
-    cls = M.mavlink_map[msg_id]
-    args = []
-    alens = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
-    for name, ftype in zip(cls.fieldnames, cls.fieldtypes):
-        alen = alens[name]
-        if name == "target_system" and rng.random() < 0.9:
-            args.append(target[0])
-        elif name == "target_component" and rng.random() < 0.9:
-            args.append(rng.choice([target[1], 0]))
-        elif ftype == "char":
-            args.append(bytes(rng.choice([rng.randbytes(alen), b"WS_K1", b""]))[:alen])
-        elif alen:
-            args.append([_value(rng, ftype) for _ in range(alen)])
-        else:
-            args.append(_value(rng, ftype))
-    msg = cls(*args)
-    return msg.pack(M.MAVLink(None, sysid, compid))
+from link.gcs import GroundStation
 
 
 def fuzz_datagrams(rng: random.Random, n: int):
@@ -126,7 +88,7 @@ def test_flood_of_bad_input_over_udp_keeps_telemetry_and_answers_afterwards(tmp_
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         rng = random.Random(3)
         frames = list(fuzz_datagrams(rng, 20000))
-        drain(r.conn)
+        r.gcs.drain()
         t0 = time.monotonic()
         hb = 0
         for i, f in enumerate(frames):
@@ -135,16 +97,14 @@ def test_flood_of_bad_input_over_udp_keeps_telemetry_and_answers_afterwards(tmp_
             except OSError:
                 pass
             if i % 500 == 0:
-                while (m := r.conn.recv_match(type="HEARTBEAT", blocking=False)) is not None:
-                    hb += m.get_srcSystem() == 1
+                hb += sum(m.get_type() == "HEARTBEAT" for m in r.gcs.drain())
         dt = time.monotonic() - t0
-        hb += len(collect(r.conn, 1.5, "HEARTBEAT"))
-        assert r.proc.poll() is None
+        hb += len(r.gcs.collect(1.5, "HEARTBEAT"))
+        assert r.proc.alive
         assert hb >= int(dt + 1.5) - 1  # 1 Hz heartbeat kept through the flood
-        drain(r.conn)
-        r.conn.mav.command_long_send(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
-                                     0, 0, 0, 0, 0, 0)
-        assert recv(r.conn, "AUTOPILOT_VERSION", 3.0) is not None
+        ack = r.gcs.command_long(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED
+        assert r.gcs.wait("AUTOPILOT_VERSION", 3.0) is not None
         assert "Traceback" not in r.log_text()
     finally:
         r.close()
@@ -155,8 +115,8 @@ def test_ftp_gets_a_nak(tmp_path):
     try:
         payload = [0] * 251
         payload[0], payload[3], payload[4] = 7, 4, 0  # seq 7, OpenFileRO
-        r.conn.mav.file_transfer_protocol_send(0, 1, 1, payload)
-        m = recv(r.conn, "FILE_TRANSFER_PROTOCOL", 2.0)
+        r.gcs.mav.file_transfer_protocol_send(0, 1, 1, payload)
+        m = r.gcs.wait("FILE_TRANSFER_PROTOCOL", 2.0)
         assert m is not None and m.payload[3] == 129 and m.payload[5] == 4  # NAK of OpenFileRO
         assert m.payload[0] == 8 and m.target_system == 255
     finally:
@@ -166,9 +126,8 @@ def test_ftp_gets_a_nak(tmp_path):
 def test_tlog_records_both_directions_and_mavlogdump_reads_it(tmp_path):
     r = LinkRig(tmp_path)
     try:
-        r.conn.mav.param_request_list_send(1, 1)
-        r.conn.mav.mission_request_list_send(1, 1, 0)
-        assert recv(r.conn, "MISSION_COUNT", 2.0) is not None
+        assert r.gcs.param_list(timeout=0.5, retries=0) == []  # no controller: no parameters
+        assert r.gcs.download() == []
         time.sleep(1.5)  # the tlog flushes once a second
     finally:
         r.close()
@@ -185,17 +144,9 @@ def test_tlog_records_both_directions_and_mavlogdump_reads_it(tmp_path):
 def test_listen_mode_answers_whoever_talks(tmp_path):
     port = free_udp_port()
     with process(["-m", "link", "--listen-port", str(port)], tmp_path / "link.log") as p:
-        c = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190,
-                                       dialect="common")
-        try:
-            deadline = time.monotonic() + 20
-            hb = None
-            while hb is None and time.monotonic() < deadline:
-                c.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-                hb = recv(c, "HEARTBEAT", 0.5)
-            assert hb is not None and p.poll() is None
-        finally:
-            c.close()
+        with GroundStation(f"udpout:127.0.0.1:{port}") as gcs:
+            gcs.wait_heartbeat(20.0)  # sending our heartbeats until it answers
+            assert p.alive
 
 
 def _passphrase_key(tmp_path):
@@ -211,22 +162,19 @@ def test_signing_refuses_unsigned_and_wrongly_signed_and_signs_everything(tmp_pa
     secret = hashlib.sha256(b"correct-horse-battery-staple").digest()
     r = LinkRig(tmp_path, "--signing-key", str(keyfile))
     try:
-        r.conn.setup_signing(secret, sign_outgoing=False)
-        hb = recv(r.conn, "HEARTBEAT", 3.0)
+        r.gcs.setup_signing(secret, sign_outgoing=False)
+        hb = r.gcs.wait("HEARTBEAT", 3.0)
         assert hb is not None and hb._signed
         # Unsigned command: refused, no ack.
-        r.conn.mav.signing.sign_outgoing = False
-        drain(r.conn)
-        r.conn.mav.command_long_send(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
-        assert recv(r.conn, ["COMMAND_ACK", "AUTOPILOT_VERSION"], 1.5) is None
+        r.gcs.mav.signing.sign_outgoing = False
+        version = M.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+        assert r.gcs.command_long(M.MAV_CMD_REQUEST_MESSAGE, version, tries=1, timeout=1.5) is None
         # Wrong key: refused.
-        r.conn.setup_signing(hashlib.sha256(b"wrong").digest(), sign_outgoing=True)
-        r.conn.mav.command_long_send(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
-        assert recv(r.conn, "COMMAND_ACK", 1.5) is None
+        r.gcs.setup_signing(hashlib.sha256(b"wrong").digest(), sign_outgoing=True)
+        assert r.gcs.command_long(M.MAV_CMD_REQUEST_MESSAGE, version, tries=1, timeout=1.5) is None
         # Right key: answered.
-        r.conn.setup_signing(secret, sign_outgoing=True)
-        r.conn.mav.command_long_send(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
-        ack = recv(r.conn, "COMMAND_ACK", 3.0)
+        r.gcs.setup_signing(secret, sign_outgoing=True)
+        ack = r.gcs.command_long(M.MAV_CMD_REQUEST_MESSAGE, version)
         assert ack is not None and ack._signed and ack.result == M.MAV_RESULT_ACCEPTED
         assert "refused unsigned" in r.log_text()
     finally:

@@ -9,64 +9,21 @@ refusals (a mission it cannot fly) reach the ground as MAV_MISSION_RESULTs.
 
 from __future__ import annotations
 
-import math
+import dataclasses
 import shutil
 import time
 
 import numpy as np
 import pytest
-from link_harness import REPO, download, drain, gcs, recv, stack, upload, wait_heartbeat
-from pymavlink import mavwp
+from link_harness import HOME, REPO, fields, ground_station, mission_items, stack, wait_ready
 from pymavlink.dialects.v20 import common as M
+
+from link.geodesy import Home
+from link.mission.item import Item
 
 pytestmark = pytest.mark.slow
 
 MISSION = REPO / "missions" / "spiral-short.waypoints"
-
-
-def mission_items(path):
-    wl = mavwp.MAVWPLoader()
-    wl.load(str(path))
-    out = []
-    for i in range(wl.count()):
-        w = wl.wp(i)
-        out.append(M.MAVLink_mission_item_int_message(
-            1, 1, w.seq, w.frame, w.command, w.current, w.autocontinue, w.param1, w.param2, w.param3, w.param4,
-            int(round(w.x * 1e7)), int(round(w.y * 1e7)), w.z, 0))
-    return out
-
-
-def key(m):
-    """The item as it travels (floats as float32), for comparing an upload with its download."""
-    d = m.to_dict()
-    return tuple((k, None if isinstance(v, float) and math.isnan(v) else
-                  (float(np.float32(v)) if isinstance(v, float) else v))
-                 for k, v in sorted(d.items()) if k not in ("target_system", "target_component", "mavpackettype"))
-
-
-def command(conn, cmd, *p, timeout=5.0):
-    p = list(p) + [0.0] * (7 - len(p))
-    drain(conn)
-    conn.mav.command_long_send(1, 1, cmd, 0, *p)
-    return recv(conn, "COMMAND_ACK", timeout, lambda m: m.command == cmd)
-
-
-def param_set(conn, name, value):
-    drain(conn)
-    conn.mav.param_set_send(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32)
-    return recv(conn, "PARAM_VALUE", 5.0, lambda m: m.param_id == name)
-
-
-def wait_ready(conn, proc, timeout=60.0):
-    wait_heartbeat(conn, timeout, proc)
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        hb = recv(conn, "HEARTBEAT", 1.0)
-        if hb is not None and hb.system_status == M.MAV_STATE_STANDBY:
-            g = recv(conn, "GLOBAL_POSITION_INT", 2.0)
-            if g is not None:
-                return
-    raise AssertionError("the stack never became ready (STANDBY with a position)")
 
 
 @pytest.fixture(scope="module")
@@ -74,55 +31,53 @@ def flight(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("e2e")
     shutil.copy(MISSION, tmp / MISSION.name)
     with stack(tmp, speed=0.0) as s:
-        conn = gcs(s.gcs_port)
+        gcs = ground_station(s.gcs_port)
         try:
-            wait_ready(conn, s.procs["link"])
-            s.conn = conn
+            wait_ready(gcs, s.procs["link"])
+            s.gcs = gcs
             yield s
         finally:
-            conn.close()
+            gcs.close()
 
 
 def test_fly_a_spiral_mission_end_to_end(flight):
-    conn = flight.conn
+    gcs = flight.gcs
     items = mission_items(MISSION)
 
     # Upload, download, compare.
-    ack = upload(conn, items, timeout=10.0)
+    ack = gcs.upload(items)
     assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
-    assert [key(m) for m in download(conn)] == [key(m) for m in items]
+    assert [fields(m) for m in gcs.download()] == [fields(m) for m in items]
 
     # A parameter: the takeoff altitude (AP_TKO_ALT) used when a takeoff gives none.
-    v = param_set(conn, "AP_TKO_ALT", 4.5)
+    v = gcs.param_set("AP_TKO_ALT", 4.5)
     assert v is not None and v.param_value == pytest.approx(4.5)
-    drain(conn)
-    conn.mav.param_request_read_send(1, 1, b"AP_TKO_ALT", -1)
-    assert recv(conn, "PARAM_VALUE", 5.0, lambda m: m.param_id == "AP_TKO_ALT").param_value == pytest.approx(4.5)
+    assert gcs.param_get("AP_TKO_ALT").param_value == pytest.approx(4.5)
 
     # Arm (broadcast component, as MAVProxy sends it), take off with no altitude given.
-    assert command(conn, M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
-    assert recv(conn, "HEARTBEAT", 3.0, lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
-    assert command(conn, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, math.nan).result == 0
+    assert gcs.arm(target_component=0).result == M.MAV_RESULT_ACCEPTED
+    assert gcs.wait("HEARTBEAT", 3.0, lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
+    assert gcs.takeoff().result == M.MAV_RESULT_ACCEPTED
     deadline = time.monotonic() + 120
     alt = None
     while time.monotonic() < deadline:
-        hb = recv(conn, "HEARTBEAT", 2.0)
+        hb = gcs.wait("HEARTBEAT", 2.0)
         if hb is not None and hb.custom_mode == (4 << 16) | (3 << 24):  # AUTO.LOITER: takeoff done
-            alt = recv(conn, "GLOBAL_POSITION_INT", 2.0).relative_alt / 1000.0
+            alt = gcs.wait("GLOBAL_POSITION_INT", 2.0).relative_alt / 1000.0
             break
     assert alt == pytest.approx(4.5, abs=0.3)  # the parameter took effect in the running controller
 
     # Mission start; every item reached; landing. Position and reference at 100 Hz (wall clock: the
     # simulation runs as fast as it can, so 10 Hz would leave seconds of flight between samples).
     for mid in (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED):
-        assert command(conn, M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 10000).result == M.MAV_RESULT_ACCEPTED
-    assert command(conn, M.MAV_CMD_MISSION_START, 0, 0).result == M.MAV_RESULT_ACCEPTED
+        assert gcs.command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 10000).result == M.MAV_RESULT_ACCEPTED
+    assert gcs.start_mission().result == M.MAV_RESULT_ACCEPTED
     reached, errors, landed = [], [], False
     pos, ref = {}, {}
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and not landed:
-        m = recv(conn, ["MISSION_ITEM_REACHED", "EXTENDED_SYS_STATE", "LOCAL_POSITION_NED",
-                        "POSITION_TARGET_LOCAL_NED", "STATUSTEXT"], 5.0)
+        m = gcs.wait(["MISSION_ITEM_REACHED", "EXTENDED_SYS_STATE", "LOCAL_POSITION_NED",
+                      "POSITION_TARGET_LOCAL_NED", "STATUSTEXT"], 5.0)
         if m is None:
             continue
         t = m.get_type()
@@ -139,10 +94,10 @@ def test_fly_a_spiral_mission_end_to_end(flight):
     assert not errors
     assert reached == list(range(1, len(items)))  # every item after home, in order, once
     assert landed
-    mc = recv(conn, "MISSION_CURRENT", 3.0)
+    mc = gcs.wait("MISSION_CURRENT", 3.0)
     assert mc.total == len(items) and mc.mission_state == M.MISSION_STATE_COMPLETE
     # Disarms by itself after touchdown (AP_DISARM_S).
-    assert recv(conn, "HEARTBEAT", 10.0, lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
+    assert gcs.wait("HEARTBEAT", 10.0, lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
 
     # Tracking error from telemetry: each position against the reference interpolated at its (simulated)
     # time, where reference samples are close enough (< 0.5 s) for a linear interpolation to be fair.
@@ -161,17 +116,20 @@ def test_fly_a_spiral_mission_end_to_end(flight):
 
 
 def test_controller_refusals_reach_the_ground(flight):
-    conn = flight.conn
-    before = [key(m) for m in download(conn)]
+    gcs = flight.gcs
+    before = [fields(m) for m in gcs.download()]
     far = mission_items(MISSION)
-    # An item 5 km east of home: the adapter's geometry allows it, the controller's limits do not.
-    w = far[5]
-    far[5] = M.MAVLink_mission_item_int_message(1, 1, w.seq, w.frame, w.command, w.current, w.autocontinue,
-                                                 w.param1, w.param2, w.param3, w.param4, w.x, w.y + 660000, w.z, 0)
-    ack = upload(conn, far, timeout=10.0)
-    assert ack is not None and ack.type != M.MAV_MISSION_ACCEPTED
-    assert [key(m) for m in download(conn)] == before
+    # Items 850 m north and 850 m south of home: each within the 1 km range the adapter checks (the
+    # capability table's), but the leg between them (1.7 km) is more than the controller flies in one.
+    home = Home(*HOME)
+    for seq, north in ((5, 850.0), (6, -850.0)):
+        lat, lon, _ = home.to_geodetic(north, 0.0, 0.0)
+        far[seq] = dataclasses.replace(Item.from_message(far[seq]), lat=lat, lon=lon).to_int(seq)
+    ack = gcs.upload(far)
+    assert ack is not None and ack.type == M.MAV_MISSION_INVALID  # the controller's answer (the adapter's are PARAMn)
+    assert gcs.wait("STATUSTEXT", 3.0, lambda m: "refused by the controller" in m.text) is not None
+    assert [fields(m) for m in gcs.download()] == before
     # Disarmed: a mission start is denied, and says why.
-    assert command(conn, M.MAV_CMD_MISSION_START, 0, 0).result == M.MAV_RESULT_DENIED
+    assert gcs.start_mission().result == M.MAV_RESULT_DENIED
     # Arming in the air is refused, taking off without being armed too.
-    assert command(conn, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0).result == M.MAV_RESULT_DENIED
+    assert gcs.takeoff(5.0).result == M.MAV_RESULT_DENIED

@@ -1,6 +1,6 @@
-"""link.mission_protocol over real UDP: every failure path, and atomic uploads.
+"""link.handlers.missions over real UDP: every failure path, and atomic uploads.
 
-The adapter runs as a process; a pymavlink ground station talks to it. The
+The adapter runs as a process; the ground station (link.gcs) talks to it. The
 controller is the scripted stub of tests/link_harness.py over real zenoh
 (missions accepted or refused as the test says); without it, uploads must
 fail cleanly too.
@@ -8,15 +8,15 @@ fail cleanly too.
 
 from __future__ import annotations
 
+import collections
 import math
 import time
 
 import pytest
-from link_harness import LinkRig, collect, download, drain, recv, upload
-from pymavlink import mavutil
+from link_harness import HOME, LinkRig, fields, item
 from pymavlink.dialects.v20 import common as M
-HOME = (47.397742, 8.545594, 488.0)
-REL = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+
+from link.gcs import GroundStation, GroundStationError
 
 
 @pytest.fixture(scope="module")
@@ -24,15 +24,6 @@ def rig(tmp_path_factory):
     r = LinkRig(tmp_path_factory.mktemp("missions"), stub=True)
     yield r
     r.close()
-
-
-def item(seq, cmd=M.MAV_CMD_NAV_WAYPOINT, frame=REL, p1=0.0, p2=0.0, p3=0.0, p4=math.nan,
-         lat=HOME[0] + 0.0001, lon=HOME[1], z=10.0, as_int=True):
-    if as_int:
-        x = int(round(lat * 1e7)) if frame != M.MAV_FRAME_LOCAL_NED else int(round(lat * 1e4))
-        y = int(round(lon * 1e7)) if frame != M.MAV_FRAME_LOCAL_NED else int(round(lon * 1e4))
-        return M.MAVLink_mission_item_int_message(1, 1, seq, frame, cmd, 0, 1, p1, p2, p3, p4, x, y, z, 0)
-    return M.MAVLink_mission_item_message(1, 1, seq, frame, cmd, 0, 1, p1, p2, p3, p4, lat, lon, z, 0)
 
 
 def good_mission():
@@ -48,22 +39,15 @@ def good_mission():
     ]
 
 
-def fields(m):
-    d = m.to_dict()
-    for k in ("mavpackettype", "target_system", "target_component"):
-        d.pop(k, None)
-    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()}
-
-
 def test_upload_download_round_trip_and_wire_conversion(rig):
     rig.stub.mission_result = 0
     n_before = len(rig.stub.missions)
-    ack = upload(rig.conn, good_mission())
+    ack = rig.gcs.upload(good_mission())
     assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
-    got = download(rig.conn)
+    got = rig.gcs.download()
     assert [fields(a) for a in got] == [fields(b) for b in good_mission()]
     # Float download of the same mission: degrees.
-    got_f = download(rig.conn, as_int=False)
+    got_f = rig.gcs.download(as_int=False)
     assert got_f[3].x == pytest.approx(HOME[0] + 0.0002, abs=1e-5) and got_f[6].x == pytest.approx(3.5)
     # What the controller got: NED about home, home entry not flown, hold time turned into a loiter.
     req = rig.stub.missions[n_before]
@@ -82,17 +66,17 @@ def test_upload_download_round_trip_and_wire_conversion(rig):
 
 def test_refused_by_controller_leaves_the_mission_untouched(rig):
     rig.stub.mission_result = 0
-    assert upload(rig.conn, good_mission()).type == M.MAV_MISSION_ACCEPTED
-    before = [fields(m) for m in download(rig.conn)]
+    assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
+    before = [fields(m) for m in rig.gcs.download()]
     rig.stub.mission_result = 1  # DENIED (e.g. unreachable from where the vehicle is)
     try:
         other = [item(0, M.MAV_CMD_NAV_TAKEOFF, lat=0, lon=0, z=3.0)]
-        ack = upload(rig.conn, other)
+        ack = rig.gcs.upload(other)
         assert ack is not None and ack.type == M.MAV_MISSION_DENIED
-        assert recv(rig.conn, "STATUSTEXT", 2.0, lambda m: "refused" in m.text) is not None
+        assert rig.gcs.wait("STATUSTEXT", 2.0, lambda m: "refused" in m.text) is not None
     finally:
         rig.stub.mission_result = 0
-    assert [fields(m) for m in download(rig.conn)] == before
+    assert [fields(m) for m in rig.gcs.download()] == before
 
 
 @pytest.mark.parametrize("bad, result", [
@@ -110,151 +94,145 @@ def test_refused_by_controller_leaves_the_mission_untouched(rig):
     (item(1, p4=1000.0), M.MAV_MISSION_INVALID_PARAM4),
     (item(1, M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_FRAME_MISSION, p1=1, p2=0.0), M.MAV_MISSION_INVALID_PARAM2),
     (item(1, M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_FRAME_MISSION, p1=7, p2=2.0), M.MAV_MISSION_INVALID_PARAM1),
+    (item(1, M.MAV_CMD_NAV_LOITER_TIME, p1=4000.0), M.MAV_MISSION_INVALID_PARAM1),  # over the 3600 s hold
+    (item(1, M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_FRAME_MISSION, p1=1, p2=20.0), M.MAV_MISSION_INVALID_PARAM2),  # > 15 m/s
     (item(1, lat=HOME[0] + 0.2), M.MAV_MISSION_INVALID_PARAM5_X),  # 22 km from home
     (item(1, lon=HOME[1] + 0.3), M.MAV_MISSION_INVALID_PARAM6_Y),
+    (item(1, lat=HOME[0] + 0.012), M.MAV_MISSION_INVALID_PARAM5_X),  # 1.3 km: beyond the 1 km range
+    (item(1, lon=HOME[1] + 0.018), M.MAV_MISSION_INVALID_PARAM6_Y),  # 1.4 km east
+    (item(1, z=400.0), M.MAV_MISSION_INVALID_PARAM7),  # above the 300 m ceiling
     (item(1, z=-5.0), M.MAV_MISSION_INVALID_PARAM7),  # below home
     (item(1, M.MAV_CMD_NAV_TAKEOFF, z=0.0), M.MAV_MISSION_INVALID_PARAM7),
 ])
 def test_bad_item_refused_with_its_result_and_mission_untouched(rig, bad, result):
     rig.stub.mission_result = 0
-    if not download(rig.conn):
-        assert upload(rig.conn, good_mission()).type == M.MAV_MISSION_ACCEPTED
-    before = [fields(m) for m in download(rig.conn)]
+    if not rig.gcs.download():
+        assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
+    before = [fields(m) for m in rig.gcs.download()]
     n = len(rig.stub.missions)
-    ack = upload(rig.conn, [good_mission()[0], bad, item(2, M.MAV_CMD_NAV_LAND, lat=0, lon=0, z=0.0)])
-    assert ack is not None and ack.type == result, mavutil.mavlink.enums["MAV_MISSION_RESULT"][ack.type].name
+    ack = rig.gcs.upload([good_mission()[0], bad, item(2, M.MAV_CMD_NAV_LAND, lat=0, lon=0, z=0.0)])
+    assert ack is not None and ack.type == result, M.enums["MAV_MISSION_RESULT"][ack.type].name
     assert len(rig.stub.missions) == n  # never offered to the controller
-    assert [fields(m) for m in download(rig.conn)] == before
+    assert [fields(m) for m in rig.gcs.download()] == before
 
 
 def test_too_many_items_is_no_space(rig):
-    drain(rig.conn)
-    rig.conn.mav.mission_count_send(1, 1, 60000, 0)
-    ack = recv(rig.conn, "MISSION_ACK", 2.0)
+    ack = rig.gcs.upload([item(0)] * 60000)  # refused on the count alone
     assert ack is not None and ack.type == M.MAV_MISSION_NO_SPACE
 
 
 def test_out_of_order_and_duplicate_items_are_re_requested_not_taken(rig):
     items = good_mission()
-    drain(rig.conn)
-    rig.conn.mav.mission_count_send(1, 1, len(items), 0)
-    assert recv(rig.conn, "MISSION_REQUEST_INT", 2.0).seq == 0
-    rig.conn.mav.send(items[0])
-    assert recv(rig.conn, "MISSION_REQUEST_INT", 2.0).seq == 1
-    rig.conn.mav.send(items[3])  # out of order: ask again for 1
-    assert recv(rig.conn, "MISSION_REQUEST_INT", 2.0).seq == 1
-    rig.conn.mav.send(items[0])  # duplicate: ignored (no new request for it)
-    rig.conn.mav.send(items[1])
-    seqs = [m.seq for m in collect(rig.conn, 0.2, "MISSION_REQUEST_INT")]
-    assert seqs and seqs[0] == 2 and 0 not in seqs
-    for s in range(2, len(items)):
-        rig.conn.mav.send(items[s])
-    ack = recv(rig.conn, "MISSION_ACK", 3.0)
+    asked = []
+
+    def answer(req, n):
+        asked.append(req.seq)
+        if req.seq == 1 and n == 1:
+            return [items[3]]  # out of order: it asks again for 1
+        if req.seq == 1:
+            return [items[0], items[1]]  # a duplicate of 0 first: ignored (no new request for it)
+        return [items[req.seq]]
+
+    ack = rig.gcs.upload(items, on_request=answer)
     assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
+    assert asked[:3] == [0, 1, 1] and asked.count(0) == 1 and asked[3] == 2
+    assert [fields(m) for m in rig.gcs.download()] == [fields(m) for m in items]  # what was meant, nothing else
 
 
 def test_client_vanishing_mid_upload_is_retried_then_cancelled(rig):
     rig.stub.mission_result = 0
-    assert upload(rig.conn, good_mission()).type == M.MAV_MISSION_ACCEPTED
-    before = [fields(m) for m in download(rig.conn)]
-    drain(rig.conn)
-    rig.conn.mav.mission_count_send(1, 1, 5, 0)
-    assert recv(rig.conn, "MISSION_REQUEST_INT", 2.0).seq == 0
-    rig.conn.mav.send(good_mission()[0])
+    assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
+    before = [fields(m) for m in rig.gcs.download()]
+    asked = collections.Counter()
+
+    def vanish_after_the_first(req, n):
+        asked[req.seq] += 1
+        return [good_mission()[0]] if req.seq == 0 else []  # then silence
+
     t0 = time.monotonic()
-    msgs = collect(rig.conn, 3.5, ["MISSION_REQUEST_INT", "MISSION_ACK"])
-    reqs = [m for m in msgs if m.get_type() == "MISSION_REQUEST_INT"]
-    acks = [m for m in msgs if m.get_type() == "MISSION_ACK"]
-    assert [m.seq for m in reqs] == [1] * 6  # the request and 5 retries
-    assert len(acks) == 1 and acks[0].type == M.MAV_MISSION_OPERATION_CANCELLED
+    ack = rig.gcs.upload(good_mission()[:5], on_request=vanish_after_the_first)
+    assert ack is not None and ack.type == M.MAV_MISSION_OPERATION_CANCELLED
+    assert asked == {0: 1, 1: 6}  # the request and 5 retries
     assert time.monotonic() - t0 > 1.0
-    assert [fields(m) for m in download(rig.conn)] == before
+    assert [fields(m) for m in rig.gcs.download()] == before
 
 
 def test_legacy_mission_item_is_answered_with_mission_request(rig):
     items = [item(0, M.MAV_CMD_NAV_TAKEOFF, lat=0, lon=0, z=4.0, as_int=False),
-             item(1, lat=HOME[0] + 0.0001, lon=HOME[1], z=4.0, as_int=False),
-             item(2, M.MAV_CMD_NAV_LAND, lat=0, lon=0, z=0.0, as_int=False)]
-    drain(rig.conn)
-    rig.conn.mav.mission_count_send(1, 1, 3, 0)
-    assert recv(rig.conn, "MISSION_REQUEST_INT", 2.0).seq == 0
-    rig.conn.mav.send(items[0])
-    m = recv(rig.conn, ["MISSION_REQUEST", "MISSION_REQUEST_INT"], 2.0)
-    assert m.get_type() == "MISSION_REQUEST" and m.seq == 1
-    rig.conn.mav.send(items[1])
-    assert recv(rig.conn, ["MISSION_REQUEST", "MISSION_REQUEST_INT"], 2.0).get_type() == "MISSION_REQUEST"
-    rig.conn.mav.send(items[2])
-    assert recv(rig.conn, "MISSION_ACK", 2.0).type == M.MAV_MISSION_ACCEPTED
-    got = download(rig.conn, as_int=False)
+             item(1, lat=HOME[0] + 0.0001, lon=HOME[1] - 0.0001, z=4.0, as_int=False),
+             item(2, M.MAV_CMD_NAV_LAND, lat=math.nan, lon=math.nan, z=math.nan, as_int=False)]
+    asked = []
+
+    def answer(req, n):
+        asked.append((req.seq, req.get_type()))
+        return [items[req.seq]]
+
+    assert rig.gcs.upload(items, on_request=answer).type == M.MAV_MISSION_ACCEPTED
+    assert asked == [(0, "MISSION_REQUEST_INT"), (1, "MISSION_REQUEST"), (2, "MISSION_REQUEST")]
+    got = rig.gcs.download(as_int=False)
     assert got[1].x == pytest.approx(HOME[0] + 0.0001, abs=1e-5)
+    assert [fields(m) for m in got] == [fields(m) for m in items]  # downloaded as sent, to the bit
 
 
 def test_second_client_is_denied_while_an_upload_runs(rig):
-    drain(rig.conn)
-    rig.conn.mav.mission_count_send(1, 1, 3, 0)
-    assert recv(rig.conn, "MISSION_REQUEST_INT", 2.0) is not None
-    # A second ground station, on its own port, talking to the adapter directly.
-    other = mavutil.mavlink_connection("udpout:%s:%d" % rig.link_address(), source_system=254,
-                                       source_component=190, dialect="common")
-    try:
-        other.mav.mission_count_send(1, 1, 2, 0)
-        ack = recv(other, "MISSION_ACK", 2.0)
-        assert ack is not None and ack.type == M.MAV_MISSION_DENIED and ack.target_system == 254
-    finally:
-        other.close()
-        rig.conn.mav.mission_ack_send(1, 1, M.MAV_MISSION_OPERATION_CANCELLED, 0)  # end ours
+    theirs = []
+
+    def meanwhile(req, n):
+        # Ours is running: a second ground station, on its own port, talking to the adapter directly.
+        with GroundStation("udpout:%s:%d" % rig.link_address(), source_system=254) as other:
+            theirs.append(other.upload([item(0), item(1)], retries=0))
+        return [M.MAVLink_mission_ack_message(1, 1, M.MAV_MISSION_OPERATION_CANCELLED, 0)]  # end ours
+
+    assert rig.gcs.upload([item(0), item(1), item(2)], on_request=meanwhile, retries=0) is None
+    ack = theirs[0]
+    assert ack is not None and ack.type == M.MAV_MISSION_DENIED and ack.target_system == 254
     # Ours was cancelled by its ack: a new upload starts at once.
-    assert upload(rig.conn, good_mission()).type == M.MAV_MISSION_ACCEPTED
+    assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
 
 
 @pytest.mark.parametrize("mtype", [M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY])
 def test_fence_and_rally_are_unsupported(rig, mtype):
-    for send in (lambda: rig.conn.mav.mission_count_send(1, 1, 3, mtype),
-                 lambda: rig.conn.mav.mission_request_list_send(1, 1, mtype),
-                 lambda: rig.conn.mav.mission_clear_all_send(1, 1, mtype)):
-        drain(rig.conn)
-        send()
-        ack = recv(rig.conn, "MISSION_ACK", 2.0)
+    for ack in (rig.gcs.upload([item(0)] * 3, mission_type=mtype), rig.gcs.clear(mission_type=mtype)):
         assert ack is not None and ack.type == M.MAV_MISSION_UNSUPPORTED and ack.mission_type == mtype
+    with pytest.raises(GroundStationError, match="refused at MISSION_COUNT: MAV_MISSION_UNSUPPORTED"):
+        rig.gcs.download(mission_type=mtype)
 
 
 def test_partial_write_is_unsupported(rig):
-    drain(rig.conn)
-    rig.conn.mav.mission_write_partial_list_send(1, 1, 1, 2, 0)
-    assert recv(rig.conn, "MISSION_ACK", 2.0).type == M.MAV_MISSION_UNSUPPORTED
+    rig.gcs.drain()
+    rig.gcs.mav.mission_write_partial_list_send(1, 1, 1, 2, 0)
+    assert rig.gcs.wait("MISSION_ACK", 2.0).type == M.MAV_MISSION_UNSUPPORTED
 
 
 def test_download_of_a_missing_item_is_invalid_sequence(rig):
-    drain(rig.conn)
-    rig.conn.mav.mission_request_int_send(1, 1, 4000, 0)
-    assert recv(rig.conn, "MISSION_ACK", 2.0).type == M.MAV_MISSION_INVALID_SEQUENCE
+    rig.gcs.drain()
+    rig.gcs.mav.mission_request_int_send(1, 1, 4000, 0)
+    assert rig.gcs.wait("MISSION_ACK", 2.0).type == M.MAV_MISSION_INVALID_SEQUENCE
 
 
 def test_clear_and_count_zero(rig):
     rig.stub.mission_result = 0
-    assert upload(rig.conn, good_mission()).type == M.MAV_MISSION_ACCEPTED
-    drain(rig.conn)
-    rig.conn.mav.mission_clear_all_send(1, 1, 0)
-    assert recv(rig.conn, "MISSION_ACK", 2.0).type == M.MAV_MISSION_ACCEPTED
+    assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
+    assert rig.gcs.clear().type == M.MAV_MISSION_ACCEPTED
     assert rig.stub.missions[-1].items == ()
-    assert download(rig.conn) == []
-    assert upload(rig.conn, good_mission()).type == M.MAV_MISSION_ACCEPTED
-    assert upload(rig.conn, []).type == M.MAV_MISSION_ACCEPTED  # count 0 = clear
-    assert download(rig.conn) == []
+    assert rig.gcs.download() == []
+    assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
+    assert rig.gcs.upload([]).type == M.MAV_MISSION_ACCEPTED  # count 0 = clear
+    assert rig.gcs.download() == []
 
 
 def test_progress_becomes_mission_current_and_item_reached(rig):
     from controller.model.enums import Mode
 
     rig.stub.mission_result = 0
-    assert upload(rig.conn, good_mission()).type == M.MAV_MISSION_ACCEPTED
+    assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
     req = rig.stub.missions[-1]
-    drain(rig.conn)
+    rig.gcs.drain()
     # The controller reports indices into its items (7 of them: seq 1..7).
     for k, (cur, reached) in enumerate([(0, -1), (2, 1), (4, 3), (6, 6)]):
         rig.stub.status(k, 1.0 + k, Mode.MISSION, True, req.mission_id, cur, reached)
         time.sleep(0.15)
-    msgs = collect(rig.conn, 1.0, ["MISSION_ITEM_REACHED", "MISSION_CURRENT"])
+    msgs = rig.gcs.collect(1.0, ["MISSION_ITEM_REACHED", "MISSION_CURRENT"])
     reached = [m.seq for m in msgs if m.get_type() == "MISSION_ITEM_REACHED"]
     assert reached == [1, 2, 3, 4, 5, 6, 7]  # every item, in order, not home
     cur = [m for m in msgs if m.get_type() == "MISSION_CURRENT"]
@@ -265,8 +243,8 @@ def test_progress_becomes_mission_current_and_item_reached(rig):
 def test_no_controller_means_mission_error(tmp_path):
     r = LinkRig(tmp_path)
     try:
-        ack = upload(r.conn, [item(0, M.MAV_CMD_NAV_TAKEOFF, lat=0, lon=0, z=3.0)])
+        ack = r.gcs.upload([item(0, M.MAV_CMD_NAV_TAKEOFF, lat=0, lon=0, z=3.0)])
         assert ack is not None and ack.type == M.MAV_MISSION_ERROR
-        assert download(r.conn) == []
+        assert r.gcs.download() == []
     finally:
         r.close()

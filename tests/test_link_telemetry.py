@@ -1,4 +1,4 @@
-"""link.telemetry: streams, their content from the vehicle's state, rates, health."""
+"""link.streams: telemetry streams, their content from the vehicle's state, rates, health."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from link_harness import LinkRig, collect, drain, recv
+from link_harness import LinkRig
 from pymavlink.dialects.v20 import common as M
 
 from controller.math import mrp
@@ -24,22 +24,22 @@ def rig(tmp_path_factory):
 
 def test_heartbeat_identifies_a_px4_quadrotor(rig):
     rig.stub.status(1, 1.0, Mode.ARMED, True)
-    hb = recv(rig.conn, "HEARTBEAT", 3.0, lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+    hb = rig.gcs.wait("HEARTBEAT", 3.0, lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
     assert hb.type == M.MAV_TYPE_QUADROTOR and hb.autopilot == M.MAV_AUTOPILOT_PX4
     assert hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     assert hb.system_status == M.MAV_STATE_ACTIVE
     assert hb.get_srcComponent() == 1
-    rig.conn.mav.command_long_send(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 0, 100000, 0, 0, 0, 0, 0)
+    rig.gcs.command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 100000)
     seen = {}
     try:
         for mode in Mode:
             rig.stub.status(2 + mode, 2.0, mode, mode != Mode.DISARMED)
             time.sleep(0.15)
-            drain(rig.conn)
-            hb = recv(rig.conn, "HEARTBEAT", 3.0)
+            rig.gcs.drain()
+            hb = rig.gcs.wait("HEARTBEAT", 3.0)
             seen[mode] = (hb.custom_mode, bool(hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED))
     finally:
-        rig.conn.mav.command_long_send(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 0, 0, 0, 0, 0, 0, 0)
+        rig.gcs.command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 0)
         rig.stub.status(20, 3.0, Mode.DISARMED, False)
     assert len(set(seen.values())) == len(Mode)  # one (custom mode, armed) per mode
     assert seen[Mode.MISSION][0] == (4 << 16) | (4 << 24)  # PX4 AUTO.MISSION
@@ -48,43 +48,42 @@ def test_heartbeat_identifies_a_px4_quadrotor(rig):
 def test_position_attitude_and_reference_follow_the_state(rig):
     sigma = mrp.from_quaternion(np.array([math.cos(0.25), 0.0, 0.0, math.sin(0.25)]))  # yaw 0.5 rad
     deadline = time.monotonic() + 3
-    drain(rig.conn)
+    rig.gcs.drain()
     while time.monotonic() < deadline:
         rig.stub.state(100, 12.5, (10.0, -20.0, -30.0), (1.0, 2.0, -0.5), tuple(sigma), on_ground=False)
         rig.stub.status(100, 12.5, Mode.MISSION, True)
         time.sleep(0.05)
-        m = rig.conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False)
-        if m is not None and m.relative_alt == 30000:
+        if any(m.get_type() == "GLOBAL_POSITION_INT" and m.relative_alt == 30000 for m in rig.gcs.drain()):
             break
-    g = recv(rig.conn, "GLOBAL_POSITION_INT", 2.0)
+    g = rig.gcs.wait("GLOBAL_POSITION_INT", 2.0)
     lat, lon, alt = Home(*DEFAULT_HOME).to_geodetic(10.0, -20.0, -30.0)
     assert g.lat == round(lat * 1e7) and g.lon == round(lon * 1e7) and abs(g.alt - alt * 1000) <= 1
     assert g.relative_alt == 30000 and (g.vx, g.vy, g.vz) == (100, 200, -50)
     assert g.time_boot_ms == 12500  # simulated time
     assert g.hdg == pytest.approx(math.degrees(0.5) * 100, abs=2)
-    lp = recv(rig.conn, "LOCAL_POSITION_NED", 2.0)
+    lp = rig.gcs.wait("LOCAL_POSITION_NED", 2.0)
     assert (lp.x, lp.y, lp.z) == pytest.approx((10.0, -20.0, -30.0))
-    att = recv(rig.conn, "ATTITUDE", 2.0)
+    att = rig.gcs.wait("ATTITUDE", 2.0)
     assert att.yaw == pytest.approx(0.5, abs=1e-6) and abs(att.roll) < 1e-6
-    q = recv(rig.conn, "ATTITUDE_QUATERNION", 2.0)
+    q = rig.gcs.wait("ATTITUDE_QUATERNION", 2.0)
     assert (q.q1, q.q4) == pytest.approx((math.cos(0.25), math.sin(0.25)), abs=1e-6)
-    gps = recv(rig.conn, "GPS_RAW_INT", 2.0)
+    gps = rig.gcs.wait("GPS_RAW_INT", 2.0)
     assert gps.fix_type == M.GPS_FIX_TYPE_3D_FIX and gps.lat == g.lat
-    hud = recv(rig.conn, "VFR_HUD", 2.0)
+    hud = rig.gcs.wait("VFR_HUD", 2.0)
     assert hud.climb == pytest.approx(0.5) and hud.groundspeed == pytest.approx(math.hypot(1, 2), abs=1e-4)
-    ext = recv(rig.conn, "EXTENDED_SYS_STATE", 2.0)
+    ext = rig.gcs.wait("EXTENDED_SYS_STATE", 2.0)
     assert ext.landed_state == M.MAV_LANDED_STATE_IN_AIR
-    tgt = recv(rig.conn, "POSITION_TARGET_LOCAL_NED", 2.0)
+    tgt = rig.gcs.wait("POSITION_TARGET_LOCAL_NED", 2.0)
     assert (tgt.x, tgt.y, tgt.z) == pytest.approx((1.0, 2.0, -3.0))
-    eso = [m for m in collect(rig.conn, 0.5, "DEBUG_VECT")]
+    eso = [m for m in rig.gcs.collect(0.5, "DEBUG_VECT")]
     names = {m.name: m for m in eso}
     assert set(names) == {"ESO_ACC", "ESO_ROT"}
     assert (names["ESO_ACC"].x, names["ESO_ACC"].z) == pytest.approx((0.1, 0.3))
-    assert recv(rig.conn, "HOME_POSITION", 3.0) is not None  # streamed, not only on request
+    assert rig.gcs.wait("HOME_POSITION", 3.0) is not None  # streamed, not only on request
 
 
 def test_sys_status_health_keeps_tools_quiet(rig):
-    s = recv(rig.conn, "SYS_STATUS", 3.0)
+    s = rig.gcs.wait("SYS_STATUS", 3.0)
     fence = M.MAV_SYS_STATUS_GEOFENCE
     assert s.onboard_control_sensors_present & fence and s.onboard_control_sensors_enabled & fence
     assert s.onboard_control_sensors_health & fence
@@ -92,42 +91,42 @@ def test_sys_status_health_keeps_tools_quiet(rig):
 
 
 def test_losing_the_controller_is_reported_within_a_second(rig):
-    drain(rig.conn)
+    rig.gcs.drain()
     t0 = time.monotonic()
     rig.stub.dead("controller")
     try:
-        txt = recv(rig.conn, "STATUSTEXT", 2.0, lambda m: "controller lost" in m.text)
+        txt = rig.gcs.wait("STATUSTEXT", 2.0, lambda m: "controller lost" in m.text)
         assert txt is not None and txt.severity == M.MAV_SEVERITY_CRITICAL
-        hb = recv(rig.conn, "HEARTBEAT", 2.0)
+        hb = rig.gcs.wait("HEARTBEAT", 2.0)
         assert hb.system_status == M.MAV_STATE_CRITICAL
         assert time.monotonic() - t0 < 1.0 + 1.0  # STATUSTEXT at once; heartbeat at its 1 Hz
-        st = recv(rig.conn, "SYS_STATUS", 2.0)
+        st = rig.gcs.wait("SYS_STATUS", 2.0)
         assert not st.onboard_control_sensors_health & M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
     finally:
         rig.stub.alive("controller")
-    assert recv(rig.conn, "STATUSTEXT", 2.0, lambda m: "controller connected" in m.text) is not None
-    assert recv(rig.conn, "HEARTBEAT", 3.0, lambda m: m.system_status != M.MAV_STATE_CRITICAL) is not None
+    assert rig.gcs.wait("STATUSTEXT", 2.0, lambda m: "controller connected" in m.text) is not None
+    assert rig.gcs.wait("HEARTBEAT", 3.0, lambda m: m.system_status != M.MAV_STATE_CRITICAL) is not None
 
 
 def test_events_become_statustext_long_ones_chunked(rig):
-    drain(rig.conn)
+    rig.gcs.drain()
     rig.stub.event("x" * 120, 3)
-    parts = [m for m in collect(rig.conn, 1.0, "STATUSTEXT") if m.text.startswith("x")]
+    parts = [m for m in rig.gcs.collect(1.0, "STATUSTEXT") if m.text.startswith("x")]
     assert len(parts) == 3 and {m.id for m in parts} != {0} and [m.chunk_seq for m in parts] == [0, 1, 2]
     assert "".join(m.text for m in parts) == "x" * 120 and parts[0].severity == 3
 
 
 def test_request_data_stream_sets_group_rates(rig):
-    conn = rig.conn
-    conn.mav.request_data_stream_send(1, 1, M.MAV_DATA_STREAM_EXTRA1, 25, 1)
+    gcs = rig.gcs
+    gcs.mav.request_data_stream_send(1, 1, M.MAV_DATA_STREAM_EXTRA1, 25, 1)
     time.sleep(0.3)
-    drain(conn)
+    gcs.drain()
     t0 = time.monotonic()
-    n = len(collect(conn, 1.0, "ATTITUDE"))
+    n = len(gcs.collect(1.0, "ATTITUDE"))
     rate = n / (time.monotonic() - t0)
     assert 15 <= rate <= 35  # 25 Hz requested (default 10)
-    conn.mav.request_data_stream_send(1, 1, M.MAV_DATA_STREAM_EXTRA1, 0, 0)
+    gcs.mav.request_data_stream_send(1, 1, M.MAV_DATA_STREAM_EXTRA1, 0, 0)
     time.sleep(0.3)
-    drain(conn)
-    assert len(collect(conn, 0.7, "ATTITUDE")) == 0
-    conn.mav.request_data_stream_send(1, 1, M.MAV_DATA_STREAM_EXTRA1, 10, 1)
+    gcs.drain()
+    assert len(gcs.collect(0.7, "ATTITUDE")) == 0
+    gcs.mav.request_data_stream_send(1, 1, M.MAV_DATA_STREAM_EXTRA1, 10, 1)

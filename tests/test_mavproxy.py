@@ -10,77 +10,12 @@ MAVProxy user does with a PX4 vehicle.
 
 from __future__ import annotations
 
-import os
-import queue
-import re
-import shutil
-import subprocess
-import threading
-import time
-
 import pytest
-from link_harness import REPO, stack
+from link_harness import REPO, MAVProxy, stack
 
 pytestmark = pytest.mark.slow
 
 MISSION = REPO / "missions" / "spiral-short.waypoints"
-
-
-class MAVProxy:
-    def __init__(self, port: int, cwd, home) -> None:
-        exe = shutil.which("mavproxy.py")
-        if exe is None:
-            pytest.skip("MAVProxy not installed")
-        env = dict(os.environ)
-        env["HOME"] = str(home)
-        self.p = subprocess.Popen([exe, f"--master=udpin:127.0.0.1:{port}", "--source-system=255"],
-                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                  cwd=cwd, env=env, text=True, bufsize=1, start_new_session=True)
-        self.lines: list[str] = []
-        self._q: queue.Queue = queue.Queue()
-        threading.Thread(target=self._read, daemon=True).start()
-        self._pos = 0
-
-    def _read(self) -> None:
-        for line in self.p.stdout:
-            self._q.put(line.rstrip("\n"))
-        self._q.put(None)
-
-    def send(self, cmd: str) -> None:
-        self.p.stdin.write(cmd + "\n")
-        self.p.stdin.flush()
-
-    def expect(self, pattern: str, timeout: float = 30.0) -> re.Match:
-        """The first line from now on matching ``pattern`` (regex)."""
-        rx = re.compile(pattern)
-        deadline = time.monotonic() + timeout
-        while True:
-            while self._pos < len(self.lines):
-                m = rx.search(self.lines[self._pos])
-                self._pos += 1
-                if m:
-                    return m
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise AssertionError(f"MAVProxy never printed /{pattern}/; last lines:\n"
-                                     + "\n".join(self.lines[-30:]))
-            try:
-                line = self._q.get(timeout=min(left, 0.5))
-            except queue.Empty:
-                continue
-            if line is None:
-                raise AssertionError("MAVProxy exited; output:\n" + "\n".join(self.lines[-30:]))
-            self.lines.append(line)
-
-    def close(self) -> None:
-        try:
-            self.p.stdin.close()  # MAVProxy exits at EOF
-            self.p.wait(10)
-        except Exception:
-            pass
-        if self.p.poll() is None:
-            self.p.kill()
-            self.p.wait(5)
 
 
 def test_mavproxy_loads_lists_arms_starts_and_reads_telemetry(tmp_path):

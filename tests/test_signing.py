@@ -13,7 +13,7 @@ import re
 import time
 
 import pytest
-from link_harness import drain, gcs, recv, stack
+from link_harness import MAVProxy, alive, ground_station, stack
 from pymavlink.dialects.v20 import common as M
 
 from link.signing import SigningKeyError, key_from_bytes, load_signing_key, passphrase_to_key
@@ -60,35 +60,19 @@ def signed_stack(tmp_path_factory):
     keyfile = tmp / "signing.key"
     keyfile.write_text(PASSPHRASE + "\n")
     with stack(tmp, speed=1.0, link_args=("--signing-key", str(keyfile))) as s:
-        conn = gcs(s.gcs_port)
-        conn.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
+        gcs = ground_station(s.gcs_port)
+        gcs.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
         try:
-            _wait_standby(conn, s)
-            s.conn = conn
+            gcs.wait_heartbeat(60.0, ready=True, check=alive(s.procs["link"]))
+            s.gcs = gcs
             yield s
         finally:
-            conn.close()
+            gcs.close()
 
 
-def _wait_standby(conn, s, timeout=60.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        assert s.procs["link"].poll() is None, s.log("link")
-        hb = recv(conn, "HEARTBEAT", 1.0)
-        if hb is not None and hb.system_status == M.MAV_STATE_STANDBY:
-            return hb
-    raise AssertionError("signed stack never became ready:\n" + s.log("link")[-2000:])
-
-
-def _arm(conn, value: int, timeout: float = 2.0):
-    drain(conn)
-    conn.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, value, 0, 0, 0, 0, 0, 0)
-    return recv(conn, "COMMAND_ACK", timeout, lambda m: m.command == M.MAV_CMD_COMPONENT_ARM_DISARM)
-
-
-def _armed(conn) -> bool:
-    drain(conn)
-    hb = recv(conn, "HEARTBEAT", 3.0)
+def _armed(gcs) -> bool:
+    gcs.drain()
+    hb = gcs.wait("HEARTBEAT", 3.0)
     assert hb is not None
     return bool(hb.base_mode & ARMED)
 
@@ -98,13 +82,13 @@ def _refusals(s) -> int:
 
 
 def test_everything_sent_is_signed(signed_stack):
-    conn = signed_stack.conn
-    drain(conn)
+    gcs = signed_stack.gcs
+    gcs.drain()
     seen = {}
     deadline = time.monotonic() + 2.5
     while time.monotonic() < deadline:
-        m = conn.recv_match(blocking=True, timeout=0.2)
-        if m is not None and m.get_srcSystem() == 1:
+        m = gcs.recv(0.2)
+        if m is not None:
             seen.setdefault(m.get_type(), []).append(m._signed)
     assert {"HEARTBEAT", "ATTITUDE", "SYS_STATUS", "GLOBAL_POSITION_INT"} <= set(seen)
     assert all(all(v) for v in seen.values()), {k: v.count(False) for k, v in seen.items()}
@@ -113,37 +97,34 @@ def test_everything_sent_is_signed(signed_stack):
 
 @pytest.mark.parametrize("client", ["unsigned", "wrong key"])
 def test_unsigned_or_wrongly_signed_command_is_refused_and_logged(signed_stack, client):
-    conn = signed_stack.conn
-    assert not _armed(conn)
+    gcs = signed_stack.gcs
+    assert not _armed(gcs)
     if client == "unsigned":
-        conn.mav.signing.sign_outgoing = False
+        gcs.mav.signing.sign_outgoing = False
     else:
-        conn.setup_signing(passphrase_to_key("not the passphrase"), sign_outgoing=True)
+        gcs.setup_signing(passphrase_to_key("not the passphrase"), sign_outgoing=True)
     try:
-        ack = _arm(conn, 1)
-        assert ack is None  # no COMMAND_ACK
+        assert gcs.arm(tries=1) is None  # no COMMAND_ACK
     finally:
-        conn.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
-    assert not _armed(conn)  # and no effect
+        gcs.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
+    assert not _armed(gcs)  # and no effect
     assert "refused unsigned or badly signed frame" in signed_stack.log("link")  # logged (rate-limited)
 
 
 def test_signed_command_is_obeyed(signed_stack):
-    conn = signed_stack.conn
-    ack = _arm(conn, 1, 5.0)
+    gcs = signed_stack.gcs
+    ack = gcs.arm(timeout=5.0)
     assert ack is not None and ack._signed and ack.result == M.MAV_RESULT_ACCEPTED
-    assert _armed(conn)
-    ack = _arm(conn, 0, 5.0)
+    assert _armed(gcs)
+    ack = gcs.disarm(timeout=5.0)
     assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED
-    assert not _armed(conn)
+    assert not _armed(gcs)
 
 
 def test_mavproxy_with_and_without_the_key(signed_stack, tmp_path):
     """MAVProxy with the passphrase in signing.keys arms; without it or with another one it cannot."""
-    from test_mavproxy import MAVProxy
-
     s = signed_stack
-    s.conn.close()  # MAVProxy takes the ground-station port; the fixture's client comes back after
+    s.gcs.close()  # MAVProxy takes the ground-station port; the fixture's client comes back after
     try:
         results = {}
         for case, phrase in (("right", PASSPHRASE), ("wrong", "someone-else"), ("none", None)):
@@ -177,6 +158,6 @@ def test_mavproxy_with_and_without_the_key(signed_stack, tmp_path):
         print("adapter refusal log lines per MAVProxy case:", results)
         assert results["wrong"] > 0 or results["none"] > 0
     finally:
-        s.conn = gcs(s.gcs_port)
-        s.conn.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
-    assert not _armed(s.conn)
+        s.gcs = ground_station(s.gcs_port)
+        s.gcs.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
+    assert not _armed(s.gcs)
