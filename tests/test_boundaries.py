@@ -1,4 +1,4 @@
-"""Package boundaries: controller never imports sitl or link; link never imports sitl; no cycles."""
+"""Package boundaries: controller never imports sitl or link, link never sitl; no cycles (inside link/ too); tests."""
 
 import ast
 from pathlib import Path
@@ -55,3 +55,79 @@ def test_one_wire_schema():
     """Only controller/transport/wire.py defines the message header; nobody packs its own."""
     hits = [p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py") if 'b"VT"' in p.read_text()]
     assert hits == [ROOT / "controller" / "transport" / "wire.py"]
+
+
+# ------------------------------------------------------------------ inside link/
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+LINK_MODULES = {_module_name(p): p for p in (ROOT / "link").rglob("*.py")}
+
+
+def _link_imports(path: Path) -> set[str]:
+    """The link modules ``path`` imports (anywhere in it, TYPE_CHECKING blocks too), with their packages."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            assert node.level == 0, f"{path}: relative import"
+            names.add(node.module)
+            names.update(f"{node.module}.{a.name}" for a in node.names)  # `from link import x`: x may be a module
+    out = set()
+    for name in names:
+        parts = name.split(".")
+        out.update(".".join(parts[:i]) for i in range(1, len(parts) + 1) if ".".join(parts[:i]) in LINK_MODULES)
+    return out - {_module_name(path)}
+
+
+def test_no_import_cycle_inside_link():
+    graph = {m: _link_imports(p) for m, p in LINK_MODULES.items()}
+    done: set[str] = set()
+
+    def visit(m: str, path: list[str]) -> None:
+        if m in path:
+            raise AssertionError("import cycle in link/: " + " -> ".join(path[path.index(m):] + [m]))
+        if m in done:
+            return
+        for dep in sorted(graph[m]):
+            visit(dep, path + [m])
+        done.add(m)
+
+    for m in sorted(graph):
+        visit(m, [])
+
+
+def test_only_the_entry_point_imports_the_adapter():
+    """The protocol parts get a LinkContext, never the Adapter (link/__main__.py builds it)."""
+    users = sorted(m for m, p in LINK_MODULES.items() if "link.adapter" in _link_imports(p))
+    assert users == ["link.__main__"]
+
+
+@pytest.mark.parametrize("module", sorted(m for m in LINK_MODULES if not m.endswith("__main__")
+                                          and not LINK_MODULES[m].name == "__init__.py"))
+def test_every_link_module_declares_what_it_exports(module):
+    import importlib
+
+    mod = importlib.import_module(module)
+    assert isinstance(getattr(mod, "__all__", None), list), f"{module} has no __all__"
+    missing = [name for name in mod.__all__ if not hasattr(mod, name)]
+    assert not missing, f"{module}.__all__ names what it does not define: {missing}"
+    assert mod.__doc__ and mod.__doc__.strip(), f"{module} has no docstring"
+
+
+# ------------------------------------------------------------------ tests/
+def test_no_test_module_imports_another():
+    """What tests share lives in the harness (tests/link_harness.py, tests/procfs.py), not in a test module."""
+    offenders = []
+    for path in sorted((ROOT / "tests").glob("*.py")):
+        tree = ast.parse(path.read_text(), filename=str(path))
+        for node in ast.walk(tree):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            offenders += [f"{path.name} imports {n}" for n in names
+                          if n.split(".")[-1].startswith("test_") or n.startswith("tests.test_")]
+    assert offenders == []
