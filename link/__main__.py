@@ -55,10 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--vehicle", default="1", help="vehicle id: zenoh keys vtol/<id>/... (default 1)")
     v.add_argument("--home", default=",".join(str(x) for x in DEFAULT_HOME), metavar="LAT,LON,ALT",
                    help="home (origin of the simulation's NED frame), degrees and m AMSL (default %(default)s)")
-    v.add_argument("--takeoff-alt", type=float, default=0.0,
-                   help="m, when a takeoff gives no altitude (default 0: the controller's AP_TKO_ALT)")
     v.add_argument("--cruise-speed", type=float, default=0.0,
-                   help="m/s, mission speed before a DO_CHANGE_SPEED (default 0: the controller's AP_CRUISE)")
+                   help="m/s, mission speed before a DO_CHANGE_SPEED (default 0: the controller's MPC_XY_CRUISE)")
     v.add_argument("--thrust-max", type=float, default=100.0, help="N, for the VFR_HUD throttle percentage")
     v.add_argument("--request-timeout", type=float, default=2.0, help="s, a controller request's timeout")
     v.add_argument("--mission-store", default=None, metavar="PATH",
@@ -87,8 +85,8 @@ def config_from_args(args: argparse.Namespace) -> LinkConfig:
     for name in ("sysid", "compid"):
         if not 1 <= getattr(args, name) <= 255:
             raise ConfigError(f"--{name} must be 1..255")
-    if not args.takeoff_alt >= 0 or not args.cruise_speed >= 0 or not args.thrust_max > 0:
-        raise ConfigError("--takeoff-alt and --cruise-speed must be >= 0, --thrust-max positive")
+    if not args.cruise_speed >= 0 or not args.thrust_max > 0:
+        raise ConfigError("--cruise-speed must be >= 0, --thrust-max positive")
     if args.mission_store is None:
         import tempfile
         from pathlib import Path
@@ -111,7 +109,6 @@ def config_from_args(args: argparse.Namespace) -> LinkConfig:
         tlog_max_bytes=int(args.tlog_max_mb * 1024 * 1024),
         signing_key=_signing_key(args.signing_key),
         request_timeout=args.request_timeout,
-        takeoff_alt=args.takeoff_alt,
         cruise_speed=args.cruise_speed,
         thrust_max=args.thrust_max,
         mode_statustext=args.mode_statustext,

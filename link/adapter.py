@@ -40,6 +40,7 @@ from link.handlers.commands import Commands
 from link.handlers.ftp import Ftp
 from link.handlers.missions import MissionProtocol
 from link.handlers.params import Params
+from link.handlers.setpoints import Setpoints
 from link.handlers.system import System
 from link.streams.messages import StreamMessages
 from link.streams.scheduler import Streams
@@ -126,7 +127,8 @@ class Adapter:
         # The protocol parts, and the services they give one another.
         ctx = LinkContext(cfg=cfg, mav=self.mav, send=self.send, statustext=self.statustext, view=self.view,
                           remote=remote, rlog=self.rlog, send_stream=self._send_stream)
-        self.system = System(ctx)
+        self.setpoints = Setpoints(ctx)
+        self.system = System(ctx, on_heartbeat=self.setpoints.heartbeat)
         self.missions = MissionProtocol(ctx)
         self.streams = Streams(ctx, StreamMessages(ctx, mission_current=self.missions.current_for_telemetry,
                                                    link_errors=lambda: self.stats.bad_frames))
@@ -139,8 +141,14 @@ class Adapter:
     def dispatch_table(self) -> dict[str, Handler]:
         """MAVLink message name -> its handler: every message the vehicle answers, in one place."""
         system, commands, params, missions = self.system, self.commands, self.params, self.missions
+        setpoints = self.setpoints
         return {
             "HEARTBEAT": system.handle_heartbeat,
+            "SET_MODE": commands.handle_set_mode,
+            "SET_POSITION_TARGET_LOCAL_NED": setpoints.handle_set_position_target_local_ned,
+            "SET_POSITION_TARGET_GLOBAL_INT": setpoints.handle_set_position_target_global_int,
+            "SET_ATTITUDE_TARGET": setpoints.handle_set_attitude_target,
+            "MANUAL_CONTROL": setpoints.handle_manual_control,
             "PING": system.handle_ping,
             "TIMESYNC": system.handle_timesync,
             "COMMAND_LONG": commands.handle_command_long,
@@ -338,6 +346,9 @@ class Adapter:
         if changes:  # health changed: say so now, not at the next 1 Hz tick
             self.streams.send_now("HEARTBEAT")
             self.streams.send_now("SYS_STATUS")
+        bat = r.battery()
+        if bat is not None:
+            self.view.battery = bat
         st = r.latest_state()
         if st is not None:
             self.view.set_state(st)

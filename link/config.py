@@ -74,9 +74,8 @@ class LinkConfig:
     tlog_max_bytes: int = 512 * 1024 * 1024
     signing_key: bytes | None = None  # 32-byte MAVLink 2 secret key
     request_timeout: float = 2.0  # s, zenoh query to the controller
-    takeoff_alt: float = 0.0  # m above home when a takeoff gives none (0: the controller's AP_TKO_ALT)
     thrust_max: float = 100.0  # N, for VFR_HUD throttle percent
-    cruise_speed: float = 0.0  # m/s, mission speed until a DO_CHANGE_SPEED item (0: the controller's AP_CRUISE)
+    cruise_speed: float = 0.0  # m/s, mission speed until a DO_CHANGE_SPEED item (0: the controller's MPC_XY_CRUISE)
     mission_store: str | None = None  # JSON file keeping the accepted mission across adapter restarts
     mode_statustext: bool = False  # STATUSTEXT on mode changes seen in the status (the controller's events say so)
     on_sim_loss: str = "wait"  # "wait" for a simulator to come back, or "exit" (status 3) when it goes away

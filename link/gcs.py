@@ -85,6 +85,7 @@ class Observed:
     current: int | None = None  # MISSION_CURRENT seq
     statustext: collections.deque = field(default_factory=lambda: collections.deque(maxlen=STATUSTEXTS_KEPT))
     time_boot_ms: int = 0
+    home_amsl: float | None = None  # m, HOME_POSITION's altitude
 
 
 class GroundStation:
@@ -152,7 +153,12 @@ class GroundStation:
         return self._note(msg)
 
     def _note(self, msg):
-        if msg is None or msg.get_type() == "BAD_DATA" or msg.get_srcSystem() != self.target_system:
+        if msg is None or msg.get_type() == "BAD_DATA":
+            return None
+        if msg.get_type().startswith("UNKNOWN_"):  # a message the dialect lacks: its sender is in the frame
+            data = bytes(getattr(msg, "data", b""))
+            return msg if len(data) > 5 and data[0] == 0xFD and data[5] == self.target_system else None
+        if msg.get_srcSystem() != self.target_system:
             return None
         m, seen = self.mavlink, self.seen
         t = msg.get_type()
@@ -173,6 +179,8 @@ class GroundStation:
             seen.current = int(msg.seq)
         elif t == "STATUSTEXT":
             seen.statustext.append(msg.text)
+        elif t == "HOME_POSITION":
+            seen.home_amsl = msg.altitude / 1000.0
         return msg
 
     def wait(self, types: str | Iterable[str], timeout: float = 3.0, accept: Callable | None = None):
@@ -435,11 +443,46 @@ class GroundStation:
         kw.setdefault("what", "disarm")
         return self.command_long(self.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, FORCE_MAGIC if force else 0.0, **kw)
 
+    def home_amsl(self, timeout: float = 3.0) -> float:
+        """Home's altitude AMSL (m), from HOME_POSITION (asked for when not heard yet)."""
+        if self.seen.home_amsl is None:
+            self.command_long(self.mavlink.MAV_CMD_GET_HOME_POSITION, timeout=timeout / 3)
+            self.wait("HOME_POSITION", timeout)
+        if self.seen.home_amsl is None:
+            raise GroundStationError(f"no HOME_POSITION from system {self.target_system}")
+        return self.seen.home_amsl
+
     def takeoff(self, altitude: float = math.nan, **kw):
-        """NAV_TAKEOFF to ``altitude`` m above home (NaN: the vehicle's default)."""
+        """NAV_TAKEOFF to ``altitude`` m above home (NaN: the vehicle's ``MIS_TAKEOFF_ALT``).
+
+        Sent as PX4 reads it: param7 AMSL, home's altitude (HOME_POSITION) added.
+        """
         kw.setdefault("what", "takeoff")
         nan = math.nan
-        return self.command_long(self.mavlink.MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, nan, nan, nan, altitude, **kw)
+        z = altitude if math.isnan(altitude) else self.home_amsl() + altitude
+        return self.command_long(self.mavlink.MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, nan, nan, nan, z, **kw)
+
+    def protocol_version(self, timeout: float = 2.0):
+        """REQUEST_MESSAGE PROTOCOL_VERSION (QGroundControl's first question); the message, or None."""
+        from link.dialect import MAVLINK_MSG_ID_PROTOCOL_VERSION, decode_protocol_version
+
+        ack = self.command_long(self.mavlink.MAV_CMD_REQUEST_MESSAGE, float(MAVLINK_MSG_ID_PROTOCOL_VERSION),
+                                timeout=timeout)
+        if ack is None or ack.result != self.mavlink.MAV_RESULT_ACCEPTED:
+            return None
+        frame = self.wait(f"UNKNOWN_{MAVLINK_MSG_ID_PROTOCOL_VERSION}", timeout)
+        return None if frame is None else decode_protocol_version(frame.data)
+
+    def return_to_launch(self, **kw):
+        """NAV_RETURN_TO_LAUNCH (AUTO.RTL)."""
+        kw.setdefault("what", "return to launch")
+        return self.command_long(self.mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, **kw)
+
+    def set_mode_message(self, main: int, sub: int = 0) -> None:
+        """The SET_MODE message (QGroundControl's way for PX4): no answer but the HEARTBEAT's mode."""
+        m = self.mavlink
+        custom = (main & 0xFF) << 16 | (sub & 0xFF) << 24
+        self.mav.send(m.MAVLink_set_mode_message(self.target_system, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom))
 
     def land(self, **kw):
         """NAV_LAND where the vehicle is."""

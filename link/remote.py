@@ -55,6 +55,8 @@ class Remote:
         self._status_sub = self.session.declare_subscriber(keys.status, ring(16))
         self._sim_sub = self.session.declare_subscriber(keys.sim, ring(4))
         self._event_sub = self.session.declare_subscriber(keys.event, ring(128))
+        self._battery_sub = self.session.declare_subscriber(keys.battery, ring(1))
+        self._setpoint_pub = self.session.declare_publisher(keys.setpoint)
         lv = self.session.liveliness()
         self._alive_sub = lv.declare_subscriber(f"{keys.prefix}/alive/*", history=True, handler=ring(64))
         self._token = lv.declare_token(keys.alive("link"))
@@ -85,6 +87,10 @@ class Remote:
 
     def events(self) -> list[wire.EventMsg]:
         return self._drain_all(self._event_sub, wire.EventMsg)
+
+    def battery(self) -> wire.BatteryMsg | None:
+        """The newest battery record since the last call, or None."""
+        return self._drain_latest(self._battery_sub, wire.BatteryMsg)
 
     def poll_liveliness(self) -> list[tuple[str, bool]]:
         """Liveliness changes since the last call: (role, alive)."""
@@ -136,15 +142,17 @@ class Remote:
                 log.debug("dropped %s: %s", cls.__name__, exc)
 
     # --------------------------------------------------------------- requests
-    def request(self, payload: bytes, on_done: Callable[[bytes | None, str], None]) -> None:
-        """Query ``Keys.request``; ``on_done(reply_bytes | None, error)`` runs later in :meth:`poll`."""
+    def request(self, payload: bytes, on_done: Callable[[bytes | None, str], None], *, sim: bool = False) -> None:
+        """Query ``Keys.request`` (``sim``: the simulator's ``Keys.sim_params``);
+        ``on_done(reply_bytes | None, error)`` runs later in :meth:`poll`."""
+        who = "simulator" if sim else "controller"
         with self._lock:
             if self._inflight >= MAX_INFLIGHT:
                 self._done.append((on_done, None, "busy: too many requests in flight"))
                 self._wake()
                 return
             self._inflight += 1
-        box: list = [None, "controller not reachable"]
+        box: list = [None, f"{who} not reachable"]
 
         def on_reply(reply) -> None:
             try:
@@ -152,7 +160,7 @@ class Remote:
                     if box[0] is None:
                         box[0] = reply.ok.payload.to_bytes()
                 else:
-                    box[1] = "controller: " + reply.err.payload.to_bytes().decode("utf-8", "replace")
+                    box[1] = f"{who}: " + reply.err.payload.to_bytes().decode("utf-8", "replace")
             except Exception as exc:  # never raise into zenoh
                 box[1] = f"bad reply: {exc}"
 
@@ -164,7 +172,7 @@ class Remote:
 
         try:
             self.session.get(
-                self.keys.request,
+                self.keys.sim_params if sim else self.keys.request,
                 zenoh.handlers.Callback(on_reply, on_drop),
                 payload=payload,
                 timeout=self.request_timeout,
@@ -191,6 +199,10 @@ class Remote:
         while self._done:
             cb, payload, err = self._done.popleft()
             cb(payload, err)
+
+    def publish_setpoint(self, payload: bytes) -> None:
+        """A stream sample for the controller on ``Keys.setpoint`` (offboard setpoints, sticks, GCS heartbeats)."""
+        self._setpoint_pub.put(payload)
 
     def publish_event(self, ev: wire.EventMsg) -> None:
         self.session.put(self.keys.event, ev.encode())

@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
-from controller.math import mrp
 from controller.transport import wire
 from controller.model.enums import Mode
 from controller.model.state import OMEGA, POS, SIGMA, THRUST, VEL
+from link import attitude
 from link.geodesy import Home
 
 __all__ = ["VehicleView", "STATE_STALE_S"]
@@ -35,6 +35,7 @@ class VehicleView:
         self.status: wire.StatusMsg | None = None
         self.status_rx = 0.0
         self.sim: wire.SimStatusMsg | None = None
+        self.battery: wire.BatteryMsg | None = None  # the simulated pack, as last published
         self.controller_alive = False
         self.sim_alive = False
         self.controller_seen = False
@@ -91,13 +92,13 @@ class VehicleView:
         """Roll, pitch, yaw (rad)."""
         if self.state is None:
             return np.zeros(3)
-        return mrp.to_euler(np.ascontiguousarray(self.state.x[SIGMA]))
+        return attitude.euler(self.state.x[SIGMA])
 
     def quaternion(self) -> list[float]:
         """[w, x, y, z], body FRD -> NED (MAVLink's convention)."""
         if self.state is None:
             return [1.0, 0.0, 0.0, 0.0]
-        q = mrp.to_quaternion(np.ascontiguousarray(self.state.x[SIGMA]))
+        q = attitude.quaternion(self.state.x[SIGMA])
         return [float(v) for v in q]
 
     def geodetic(self) -> tuple[float, float, float]:

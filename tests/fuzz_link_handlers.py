@@ -34,7 +34,8 @@ from pymavlink.dialects.v20 import common as _common  # noqa: E402,F401
 with atheris.instrument_imports():
     from link import adapter as _adapter  # noqa: F401
     from link import context, mission, mission_files  # noqa: F401
-    from link.handlers import commands, ftp, missions, params, system  # noqa: F401
+    from link import attitude, dialect  # noqa: F401
+    from link.handlers import commands, ftp, missions, params, setpoints, system  # noqa: F401
     from link.mission import checks, convert, item, mapping, store  # noqa: F401
     from link.streams import messages, scheduler  # noqa: F401
 from pymavlink.dialects.v20 import common as M  # noqa: E402
@@ -42,20 +43,13 @@ from pymavlink.dialects.v20 import common as M  # noqa: E402
 from link.adapter import Adapter  # noqa: E402
 from link.config import Endpoint, LinkConfig  # noqa: E402
 
-HANDLED = sorted(
-    mid for mid, cls in M.mavlink_map.items()
-    if cls.msgname in {
-        "COMMAND_LONG", "COMMAND_INT", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM",
-        "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_REQUEST_LIST", "MISSION_CLEAR_ALL",
-        "MISSION_SET_CURRENT", "MISSION_ACK", "MISSION_WRITE_PARTIAL_LIST", "PARAM_SET",
-        "PARAM_REQUEST_READ", "PARAM_REQUEST_LIST", "REQUEST_DATA_STREAM", "FILE_TRANSFER_PROTOCOL",
-        "PING", "TIMESYNC", "HEARTBEAT"}
-)
 _INT = {"int8_t": (-128, 127), "uint8_t": (0, 255), "int16_t": (-32768, 32767), "uint16_t": (0, 65535),
         "int32_t": (-2**31, 2**31 - 1), "uint32_t": (0, 2**32 - 1), "int64_t": (-2**63, 2**63 - 1),
         "uint64_t": (0, 2**64 - 1), "uint8_t_mavlink_version": (0, 255)}
 
 ADAPTER = Adapter(LinkConfig(mavlink=Endpoint("udpin", "127.0.0.1", 0)))
+#: Every message the adapter has a handler for (its dispatch table: a new handler is fuzzed without being named here).
+HANDLED = sorted(mid for mid, cls in M.mavlink_map.items() if cls.msgname in ADAPTER.dispatch_table())
 GCS = M.MAVLink(None, 255, 190)
 
 

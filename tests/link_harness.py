@@ -9,6 +9,8 @@ ground station is the one client, :class:`link.gcs.GroundStation`.
 
 from __future__ import annotations
 
+import functools
+
 import contextlib
 import math
 import os
@@ -232,6 +234,11 @@ class StubVehicle:
         self.mission_result = Result.ACCEPTED
         self.command_result = Result.ACCEPTED
         self.queryable = self.session.declare_queryable(self.keys.request, self._on_query)
+        self.setpoints: list = []  # what the adapter published on Keys.setpoint, decoded
+        self.sim_params = {"SIM_BAT_DRAIN": [0.0, 0.0, 86400.0]}
+        self._sim_q = self.session.declare_queryable(self.keys.sim_params, self._on_sim_params)
+        self._sp_sub = self.session.declare_subscriber(
+            self.keys.setpoint, lambda s: self.setpoints.append(self.wire.decode(s.payload.to_bytes())))
         self.tokens = {}
         self.alive("controller")
         self.alive("sim")
@@ -262,16 +269,21 @@ class StubVehicle:
             return
         query.reply(query.key_expr, rep.encode())
 
-    def _param(self, req):
+    def _on_sim_params(self, query) -> None:
+        req = self.wire.ParamRequest.decode(query.payload.to_bytes())
+        query.reply(query.key_expr, self._param(req, self.sim_params).encode())
+
+    def _param(self, req, params=None):
         wire = self.wire
         from controller.model.enums import Result
 
-        table = tuple((n, v[0]) for n, v in self.params.items())
+        params = self.params if params is None else params
+        table = tuple((n, v[0]) for n, v in params.items())
         if req.op == wire.ParamOp.LIST:
             return wire.ParamReply(Result.ACCEPTED, table)
-        if req.name not in self.params:
+        if req.name not in params:
             return wire.ParamReply(Result.UNKNOWN, (), f"no parameter {req.name}")
-        p = self.params[req.name]
+        p = params[req.name]
         if req.op == wire.ParamOp.GET:
             return wire.ParamReply(Result.ACCEPTED, ((req.name, p[0]),))
         if not p[1] <= req.value <= p[2]:
@@ -286,13 +298,17 @@ class StubVehicle:
         self.session.put(self.keys.telemetry, self.wire.StateMsg(seq, t, x, on_ground).encode())
 
     def status(self, seq: int, t: float, mode, armed: bool, mission_id: int = 0, current: int = -1,
-               reached: int = -1, dist=(0.1, 0.2, 0.3)) -> None:
+               reached: int = -1, dist=(0.1, 0.2, 0.3), **extra) -> None:
         np = self.np
         ref = np.zeros(18)
         ref[0:3] = (1.0, 2.0, -3.0)
         msg = self.wire.StatusMsg(seq, t, mode, armed, mission_id, current, reached, ref, np.array(dist),
-                                  np.array([0.01, 0.02, 0.03]), 39.2, np.zeros(3))
+                                  np.array([0.01, 0.02, 0.03]), 39.2, np.zeros(3), **extra)
         self.session.put(self.keys.status, msg.encode())
+
+    def battery(self, t: float, voltage_v: float = 15.6, current_a: float = 12.0, remaining: float = 0.8) -> None:
+        self.session.put(self.keys.battery, self.wire.BatteryMsg(t, voltage_v, current_a, remaining, 100.0,
+                                                                 4.0).encode())
 
     def event(self, text: str, severity: int = 6) -> None:
         self.session.put(self.keys.event, self.wire.EventMsg(self.wire.Severity(severity), "controller", text).encode())
@@ -407,3 +423,21 @@ def stack(tmp_path: Path, **kw):
         yield s
     finally:
         s.close()
+
+
+@functools.lru_cache(maxsize=1)
+def handled_message_ids() -> tuple[int, ...]:
+    """The MAVLink ids of every message the adapter has a handler for (its dispatch table's, so fuzzers
+    cover each new handler without being told)."""
+    from pymavlink.dialects.v20 import common as M
+
+    from link.adapter import Adapter
+    from link.config import Endpoint, LinkConfig
+
+    a = Adapter(LinkConfig(mavlink=Endpoint("udpin", "127.0.0.1", 0)))
+    try:
+        names = set(a.dispatch_table())
+    finally:
+        a.close()
+    return tuple(sorted(mid for mid, cls in M.mavlink_map.items() if cls.msgname in names))
+

@@ -34,7 +34,6 @@ def test_arm_takeoff_fly_a_mission_land_touchdown_disarm():
     assert ap.handle_param(ParamRequest(ParamOp.SET, "COM_DISARM_LAND", 0.0)).result == Result.ACCEPTED
     sim.run(0.2)
     assert ap.mode == Mode.DISARMED
-    assert sim.cmd(Command.TAKEOFF, p1=5.0).result == Result.DENIED  # not armed
     assert sim.cmd(Command.ARM).result == Result.ACCEPTED
     sim.run(1.0)
     assert ap.mode == Mode.ARMED and sim.plant.on_ground
@@ -77,9 +76,8 @@ def test_mission_from_the_ground_takes_off_itself_and_auto_disarms():
     sim.run(0.1)
     items = (MissionItem(ItemKind.WAYPOINT, 0, (2.0, 0.0, -3.0)), MissionItem(ItemKind.LAND, 1, (2.0, 0.0, 0.0)))
     assert sim.ap.handle_mission(MissionRequest(1, items)).result == Result.ACCEPTED
-    assert sim.cmd(Command.MISSION_START).result == Result.DENIED  # not armed
-    sim.cmd(Command.ARM)
-    assert sim.cmd(Command.MISSION_START, p1=-1).result == Result.ACCEPTED
+    assert sim.cmd(Command.MISSION_START, p1=-1).result == Result.ACCEPTED  # PX4: arms and starts
+    assert sim.ap.mode == Mode.MISSION and sim.ap.armed
     assert sim.run(60.0, until=lambda s: s.ap.mode == Mode.DISARMED)
     assert reached(sim.texts) == [0, 1]
     assert "disarmed after landing" in sim.texts

@@ -36,7 +36,8 @@ import threading
 import time
 
 import pytest
-from link_harness import HOME, REPO, env, fields, ground_station, item, stack, valid_frame, wait_ready
+from link_harness import (HOME, REPO, env, fields, ground_station, handled_message_ids, item, stack, valid_frame,
+                          wait_ready)
 from pymavlink.dialects.v20 import common as M
 
 pytestmark = pytest.mark.faults
@@ -46,15 +47,7 @@ N_SOCKETS = 16
 BURST = 200  # datagrams, then a pause: ~8k datagrams/s, about what the adapter reads on this machine
 ATHERIS_RUNS = 50_000
 
-HANDLED = [M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT, M.MAVLINK_MSG_ID_MISSION_COUNT,
-           M.MAVLINK_MSG_ID_MISSION_ITEM_INT, M.MAVLINK_MSG_ID_MISSION_ITEM, M.MAVLINK_MSG_ID_PARAM_SET,
-           M.MAVLINK_MSG_ID_PARAM_REQUEST_READ, M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
-           M.MAVLINK_MSG_ID_MISSION_REQUEST_INT, M.MAVLINK_MSG_ID_MISSION_REQUEST,
-           M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST, M.MAVLINK_MSG_ID_MISSION_SET_CURRENT,
-           M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL, M.MAVLINK_MSG_ID_MISSION_ACK,
-           M.MAVLINK_MSG_ID_MISSION_WRITE_PARTIAL_LIST, M.MAVLINK_MSG_ID_REQUEST_DATA_STREAM,
-           M.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL, M.MAVLINK_MSG_ID_PING, M.MAVLINK_MSG_ID_TIMESYNC,
-           M.MAVLINK_MSG_ID_HEARTBEAT]
+HANDLED = list(handled_message_ids())  # every message the adapter has a handler for
 KNOWN_IDS = set(M.mavlink_map)
 
 
@@ -276,7 +269,7 @@ def test_100k_fuzzed_frames_at_the_adapter_port(fuzz_stack):
     if True:
         # A well-formed client is still answered: parameter read and mission download.
         assert gcs.wait("HEARTBEAT", 5.0) is not None
-        pv = gcs.param_get("AP_TKO_ALT")
+        pv = gcs.param_get("MIS_TAKEOFF_ALT")
         # (the fuzz may well have cleared or replaced the mission: upload one, then download it)
         sent_items = [item(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_INT, lat=HOME[0], lon=HOME[1], z=HOME[2]),
                       item(1, M.MAV_CMD_NAV_TAKEOFF, lat=0, lon=0, z=5.0),

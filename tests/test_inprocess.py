@@ -30,6 +30,9 @@ class ConstantThrust(Controller):
         self.calls.append((t, x.copy(), ref.copy()))
         return self.thrust, np.array([0.0, 0.0, 0.01 * len(self.calls)])
 
+    def update_attitude(self, t, x, sigma_d, omega_d_body, thrust):
+        return thrust, np.zeros(3)
+
     def diagnostics(self):
         k = float(len(self.calls))
         return Diagnostics(np.full(3, k), np.full(3, -k), np.full(3, 0.1), np.full(3, 0.2))

@@ -10,7 +10,7 @@ import sys
 import time
 
 import pytest
-from link_harness import REPO, LinkRig, env, process, valid_frame
+from link_harness import REPO, LinkRig, env, handled_message_ids, process, valid_frame
 from pymavlink.dialects.v20 import common as M
 
 from controller.transport.ports import free_udp_port
@@ -21,13 +21,7 @@ from link.gcs import GroundStation
 
 def fuzz_datagrams(rng: random.Random, n: int):
     ids = sorted(M.mavlink_map)
-    ours = [M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT, M.MAVLINK_MSG_ID_MISSION_COUNT,
-            M.MAVLINK_MSG_ID_MISSION_ITEM_INT, M.MAVLINK_MSG_ID_MISSION_ITEM, M.MAVLINK_MSG_ID_PARAM_SET,
-            M.MAVLINK_MSG_ID_PARAM_REQUEST_READ, M.MAVLINK_MSG_ID_MISSION_REQUEST_INT,
-            M.MAVLINK_MSG_ID_MISSION_REQUEST, M.MAVLINK_MSG_ID_REQUEST_DATA_STREAM,
-            M.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL, M.MAVLINK_MSG_ID_MISSION_SET_CURRENT,
-            M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL, M.MAVLINK_MSG_ID_PING, M.MAVLINK_MSG_ID_TIMESYNC,
-            M.MAVLINK_MSG_ID_MISSION_ACK, M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST]
+    ours = handled_message_ids()
     for i in range(n):
         kind = rng.random()
         if kind < 0.15:
@@ -55,7 +49,9 @@ def test_dispatch_table_has_one_handler_per_message_named_after_it():
             "HEARTBEAT", "PING", "TIMESYNC", "COMMAND_LONG", "COMMAND_INT", "PARAM_REQUEST_LIST",
             "PARAM_REQUEST_READ", "PARAM_SET", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK",
             "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL",
-            "MISSION_WRITE_PARTIAL_LIST", "MISSION_SET_CURRENT", "REQUEST_DATA_STREAM", "FILE_TRANSFER_PROTOCOL"}
+            "MISSION_WRITE_PARTIAL_LIST", "MISSION_SET_CURRENT", "REQUEST_DATA_STREAM", "FILE_TRANSFER_PROTOCOL",
+            "SET_MODE", "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET",
+            "MANUAL_CONTROL"}
         for name, handler in table.items():
             assert name in {cls.msgname for cls in M.mavlink_map.values()}, name
             assert handler.__name__ == "handle_" + name.lower(), (name, handler)

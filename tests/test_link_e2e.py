@@ -10,6 +10,7 @@ refusals (a mission it cannot fly) reach the ground as MAV_MISSION_RESULTs.
 from __future__ import annotations
 
 import dataclasses
+import math
 import shutil
 import time
 
@@ -49,10 +50,10 @@ def test_fly_a_spiral_mission_end_to_end(flight):
     assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
     assert [fields(m) for m in gcs.download()] == [fields(m) for m in items]
 
-    # A parameter: the takeoff altitude (AP_TKO_ALT) used when a takeoff gives none.
-    v = gcs.param_set("AP_TKO_ALT", 4.5)
+    # A parameter: the takeoff altitude (MIS_TAKEOFF_ALT) used when a takeoff gives none.
+    v = gcs.param_set("MIS_TAKEOFF_ALT", 4.5)
     assert v is not None and v.param_value == pytest.approx(4.5)
-    assert gcs.param_get("AP_TKO_ALT").param_value == pytest.approx(4.5)
+    assert gcs.param_get("MIS_TAKEOFF_ALT").param_value == pytest.approx(4.5)
 
     # Arm (broadcast component, as MAVProxy sends it), take off with no altitude given.
     assert gcs.arm(target_component=0).result == M.MAV_RESULT_ACCEPTED
@@ -96,7 +97,7 @@ def test_fly_a_spiral_mission_end_to_end(flight):
     assert landed
     mc = gcs.wait("MISSION_CURRENT", 3.0)
     assert mc.total == len(items) and mc.mission_state == M.MISSION_STATE_COMPLETE
-    # Disarms by itself after touchdown (AP_DISARM_S).
+    # Disarms by itself after touchdown (COM_DISARM_LAND).
     assert gcs.wait("HEARTBEAT", 10.0, lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
 
     # Tracking error from telemetry: each position against the reference interpolated at its (simulated)
@@ -129,7 +130,11 @@ def test_controller_refusals_reach_the_ground(flight):
     assert ack is not None and ack.type == M.MAV_MISSION_INVALID  # the controller's answer (the adapter's are PARAMn)
     assert gcs.wait("STATUSTEXT", 3.0, lambda m: "refused by the controller" in m.text) is not None
     assert [fields(m) for m in gcs.download()] == before
-    # Disarmed: a mission start is denied, and says why.
-    assert gcs.start_mission().result == M.MAV_RESULT_DENIED
-    # Arming in the air is refused, taking off without being armed too.
-    assert gcs.takeoff(5.0).result == M.MAV_RESULT_DENIED
+    # On the ground: position mode needs a flight (PX4's commander: temporarily rejected), and says why.
+    n = len(gcs.seen.statustext)
+    assert gcs.set_mode(3, 0).result == M.MAV_RESULT_TEMPORARILY_REJECTED
+    gcs.collect(0.5)
+    assert any("not flying" in t for t in list(gcs.seen.statustext)[n:])
+    # A takeoff below the vehicle (param7 is AMSL) is refused by the adapter, with the reason.
+    ack = gcs.command_long(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 10.0)
+    assert ack.result == M.MAV_RESULT_DENIED

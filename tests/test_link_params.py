@@ -18,8 +18,8 @@ def rig(tmp_path_factory):
 
 def test_list_gives_every_parameter_as_real32_with_index_and_count(rig):
     vals = rig.gcs.param_list()
-    assert [(v.param_id, v.param_index, v.param_count) for v in vals] == [
-        ("WS_K1", 0, 3), ("WS_K2", 1, 3), ("ESO_W0", 2, 3)]
+    assert [(v.param_id, v.param_index, v.param_count) for v in vals] == [  # the controller's, then the simulator's
+        ("WS_K1", 0, 4), ("WS_K2", 1, 4), ("ESO_W0", 2, 4), ("SIM_BAT_DRAIN", 3, 4)]
     assert all(v.param_type == M.MAV_PARAM_TYPE_REAL32 for v in vals)
 
 
@@ -51,3 +51,16 @@ def test_unknown_name_set_is_refused_with_a_statustext(rig):
     n = len(rig.gcs.seen.statustext)
     assert rig.gcs.param_set("NOPE", 1.0, timeout=1.0, retries=0) is None  # no PARAM_VALUE for an unknown name
     assert any("NOPE" in t for t in list(rig.gcs.seen.statustext)[n:])
+
+
+def test_a_simulator_parameter_is_set_where_it_lives_even_before_any_list(tmp_path):
+    r = LinkRig(tmp_path, stub=True)
+    try:
+        v = r.gcs.param_set("SIM_BAT_DRAIN", 60.0)  # MAVSDK sets without listing first
+        assert v is not None and v.param_value == 60.0 and r.stub.sim_params["SIM_BAT_DRAIN"][0] == 60.0
+        assert r.gcs.param_get("SIM_BAT_DRAIN").param_value == 60.0
+        v = r.gcs.param_set("SIM_BAT_DRAIN", -5.0, retries=0)  # out of bounds: refused by the simulator
+        assert v is not None and v.param_value == 60.0
+    finally:
+        r.close()
+

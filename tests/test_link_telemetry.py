@@ -11,7 +11,8 @@ from link_harness import LinkRig
 from pymavlink.dialects.v20 import common as M
 
 from controller.math import mrp
-from controller.model.enums import Mode
+from controller.model.enums import Mode, StatusFlag
+from link import modes
 from link.geodesy import DEFAULT_HOME, Home
 
 
@@ -42,7 +43,23 @@ def test_heartbeat_identifies_a_px4_quadrotor(rig):
         rig.gcs.command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 0)
         rig.stub.status(20, 3.0, Mode.DISARMED, False)
     assert len(set(seen.values())) == len(Mode)  # one (custom mode, armed) per mode
-    assert seen[Mode.MISSION][0] == (4 << 16) | (4 << 24)  # PX4 AUTO.MISSION
+    px4 = {mode: (custom >> 16 & 255, custom >> 24) for mode, (custom, _) in seen.items()}
+    assert px4 == {Mode.DISARMED: (4, 1), Mode.ARMED: (4, 1), Mode.TAKEOFF: (4, 2), Mode.HOLD: (4, 3),
+                   Mode.MISSION: (4, 4), Mode.RTL: (4, 5), Mode.LAND: (4, 6), Mode.TRACK: (4, 11),
+                   Mode.POSITION: (3, 0), Mode.ORBIT: (3, 1), Mode.ALTITUDE: (2, 0), Mode.OFFBOARD: (6, 0)}
+
+
+def test_base_mode_flags_as_px4_derives_them(rig):
+    want = {Mode.MISSION: 29, Mode.POSITION: 81, Mode.ALTITUDE: 81, Mode.ORBIT: 17, Mode.OFFBOARD: 17}
+    got = {}
+    try:
+        for i, mode in enumerate(want):
+            rig.stub.status(30 + i, 4.0, mode, True)
+            hb = rig.gcs.wait("HEARTBEAT", 3.0, lambda h, m=mode: h.custom_mode == modes.custom_mode(m))
+            got[mode] = hb.base_mode & ~M.MAV_MODE_FLAG_SAFETY_ARMED
+    finally:
+        rig.stub.status(40, 5.0, Mode.DISARMED, False)
+    assert got == want
 
 
 def test_position_attitude_and_reference_follow_the_state(rig):
@@ -85,9 +102,63 @@ def test_position_attitude_and_reference_follow_the_state(rig):
 def test_sys_status_health_keeps_tools_quiet(rig):
     s = rig.gcs.wait("SYS_STATUS", 3.0)
     fence = M.MAV_SYS_STATUS_GEOFENCE
-    assert s.onboard_control_sensors_present & fence and s.onboard_control_sensors_enabled & fence
+    assert s.onboard_control_sensors_present & fence and not s.onboard_control_sensors_enabled & fence  # none set
     assert s.onboard_control_sensors_health & fence
     assert s.onboard_control_sensors_health & M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+
+
+def _sys_status(rig, accept):
+    rig.gcs.drain()
+    return rig.gcs.wait("SYS_STATUS", 3.0, accept)
+
+
+def test_fence_bits_follow_the_controller(rig):
+    fence = M.MAV_SYS_STATUS_GEOFENCE
+    try:
+        rig.stub.status(50, 6.0, Mode.HOLD, True, flags=StatusFlag.FENCE_ENABLED)
+        s = _sys_status(rig, lambda m: m.onboard_control_sensors_enabled & fence)
+        assert s is not None and s.onboard_control_sensors_health & fence
+        rig.stub.status(51, 6.1, Mode.RTL, True, flags=StatusFlag.FENCE_ENABLED | StatusFlag.FENCE_BREACHED)
+        s = _sys_status(rig, lambda m: not m.onboard_control_sensors_health & fence)
+        assert s is not None and s.onboard_control_sensors_enabled & fence
+    finally:
+        rig.stub.status(52, 6.2, Mode.DISARMED, False)
+
+
+def test_battery_in_sys_status_and_battery_status(rig):
+    rig.stub.battery(7.0, voltage_v=15.2, current_a=21.5, remaining=0.43)
+    s = _sys_status(rig, lambda m: m.voltage_battery != 0xFFFF)
+    assert (s.voltage_battery, s.current_battery, s.battery_remaining) == (15200, 2150, 43)
+    assert s.onboard_control_sensors_present & M.MAV_SYS_STATUS_SENSOR_BATTERY
+    b = rig.gcs.wait("BATTERY_STATUS", 3.0)
+    assert b.voltages[:4] == [3800] * 4 and b.voltages[4] == 0xFFFF  # 4 cells, the pack's voltage shared
+    assert (b.current_battery, b.current_consumed, b.battery_remaining) == (2150, 100, 43)
+    rig.stub.status(53, 7.0, Mode.HOLD, True, flags=StatusFlag.BATTERY_LOW)
+    b = rig.gcs.wait("BATTERY_STATUS", 3.0, lambda m: m.charge_state == M.MAV_BATTERY_CHARGE_STATE_LOW)
+    assert b is not None
+    rig.stub.status(54, 7.1, Mode.DISARMED, False)
+
+
+def test_attitude_target_global_target_and_orbit_status(rig):
+    sigma_d = np.array([0.0, 0.0, math.tan(0.3 / 4.0)])
+    try:
+        rig.stub.status(60, 8.0, Mode.ORBIT, True, target_ned=np.array([30.0, 0.0, -12.0]), orbit_radius=-15.0,
+                        sigma_d=sigma_d, omega_d_body=np.array([0.0, 0.0, 0.2]), thrust_norm=0.55)
+        o = rig.gcs.wait("ORBIT_EXECUTION_STATUS", 3.0)
+        lat, lon, alt = Home(*DEFAULT_HOME).to_geodetic(30.0, 0.0, -12.0)
+        assert o.radius == -15.0 and o.frame == M.MAV_FRAME_GLOBAL
+        assert (o.x, o.y) == (round(lat * 1e7), round(lon * 1e7)) and o.z == pytest.approx(alt, abs=1e-3)
+        a = rig.gcs.wait("ATTITUDE_TARGET", 3.0)
+        assert a.q == pytest.approx([math.cos(0.15), 0.0, 0.0, math.sin(0.15)], abs=1e-6)
+        assert a.body_yaw_rate == pytest.approx(0.2) and a.thrust == pytest.approx(0.55)
+        g = rig.gcs.wait("POSITION_TARGET_GLOBAL_INT", 3.0)
+        lat, lon, alt = Home(*DEFAULT_HOME).to_geodetic(1.0, 2.0, -3.0)  # the stub's reference
+        assert (g.lat_int, g.lon_int) == (round(lat * 1e7), round(lon * 1e7)) and g.alt == pytest.approx(alt)
+    finally:
+        rig.stub.status(61, 8.1, Mode.HOLD, True)
+    rig.gcs.drain()
+    assert not rig.gcs.collect(1.2, "ORBIT_EXECUTION_STATUS")  # only while orbiting
+    rig.stub.status(62, 8.2, Mode.DISARMED, False)
 
 
 def test_losing_the_controller_is_reported_within_a_second(rig):

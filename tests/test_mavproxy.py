@@ -46,8 +46,8 @@ def test_mavproxy_loads_lists_arms_starts_and_reads_telemetry(tmp_path):
             lat, lon, rel = (int(v) for v in m.groups())
             assert abs(lat - 473977420) < 2000 and abs(lon - 85455940) < 2000  # within ~20 m of home
             assert rel > 2000  # flying, above 2 m
-            mp.send("param show AP_TKO_ALT")
-            mp.expect(r"AP_TKO_ALT\s+[0-9.]+", 30)
+            mp.send("param show MIS_TAKEOFF_ALT")
+            mp.expect(r"MIS_TAKEOFF_ALT\s+[0-9.]+", 30)
             mp.send("long DO_SET_MODE 1 4 3")  # PX4 AUTO.LOITER by hand: hold where it is
             mp.expect(r"DO_SET_MODE: ACCEPTED", 30)
             mp.expect(r"Mode LOITER", 30)

@@ -75,7 +75,7 @@ from controller.autopilot.modes.orbit import OrbitRequest
 from controller.autopilot.settings import FlightSettings
 from controller.laws.base import Controller
 from controller.math.vec3 import all_finite as _all_finite
-from controller.model.enums import Command, Mode, Result, Severity
+from controller.model.enums import Command, Mode, Result, Severity, StatusFlag
 from controller.model.state import POS, REFERENCE_SIZE
 from controller.model.vehicle import VehicleModel
 from controller.params import param_table, with_param
@@ -113,7 +113,7 @@ class Autopilot:
     nominal : VehicleModel
         The controller's nominal model (kept for the node; the autopilot idles at 0 N).
     settings : FlightSettings
-        Initial vehicle settings (parameters ``AP_*``).
+        Initial vehicle settings (PX4-named parameters: ``MIS_TAKEOFF_ALT``, ``MPC_*``, ``RTL_*``, ...).
     capability : Capability
         What the vehicle flies: item kinds and the limits of an uploaded mission.
     resume_in_air : bool
@@ -157,6 +157,7 @@ class Autopilot:
         self._bad_state = False
         self._bad_output = False
         self._next: tuple = (None, math.nan, None)  # (trajectory, t, reference) sampled by prepare()
+        self._intent: tuple[Mode, Any] | None = None  # a mode chosen on the ground, flown once armed (PX4)
         self._commands: dict[Command, Callable[[CommandRequest], Reply]] = {
             Command.ARM: self._arm,
             Command.DISARM: self._disarm,
@@ -182,6 +183,13 @@ class Autopilot:
     def active_mode(self) -> FlightMode:
         """The flight mode in force."""
         return self._active
+
+    @property
+    def shown_mode(self) -> Mode:
+        """The mode the ground sees: the one in force, or on the ground the one chosen to fly once armed."""
+        if self._intent is not None and not self._active.flying:
+            return self._intent[0]
+        return self._active.mode
 
     @property
     def armed(self) -> bool:
@@ -365,6 +373,8 @@ class Autopilot:
             reset = new.flying and not old.flying
         old.deactivate()
         self._active = new
+        if new.flying or new.mode == Mode.DISARMED:
+            self._intent = None
         if reset:
             self._need_reset = True
         if new.mode != old.mode:
@@ -446,8 +456,39 @@ class Autopilot:
             self._event(Severity.WARNING, "armed in the air (forced)")
             self._switch(Mode.HOLD, reset=True, ref=state_reference(ctx.x, moving=True))
             return Reply(Result.ACCEPTED, "armed in the air: holding")
+        intent = self._intent
         self._switch(Mode.ARMED, None, then=(Severity.INFO, "armed"))
+        self._intent = intent
+        if intent is not None:
+            return self._fly_intent(*intent)
         return Reply(Result.ACCEPTED)
+
+    def _fly_intent(self, mode: Mode, params: Any) -> Reply:
+        """Armed on the ground in a mode chosen before arming: TAKEOFF and MISSION start, OFFBOARD takes the stream,
+        HOLD waits on the ground (PX4 does the same)."""
+        try:
+            if mode == Mode.TAKEOFF:
+                self._switch(Mode.TAKEOFF, params)
+            elif mode == Mode.MISSION:
+                reply = self._mission_start(CommandRequest(Command.MISSION_START, False, -1.0))
+                if reply.result != Result.ACCEPTED:
+                    self._intent = None
+                    self._event(Severity.WARNING, f"mission cannot start: {reply.text}")
+                return Reply(Result.ACCEPTED, "armed: " + reply.text)
+            elif mode == Mode.OFFBOARD:
+                self._switch(Mode.OFFBOARD)
+        except (ModeError, MissionError) as exc:
+            self._intent = None
+            self._event(Severity.WARNING, f"{mode.name} cannot start: {exc.text}")
+            return Reply(Result.ACCEPTED, f"armed; {mode.name} cannot start ({exc.text})")
+        return Reply(Result.ACCEPTED, f"armed: {mode.name}")
+
+    def _intend(self, mode: Mode, params: Any = None) -> Reply:
+        """Choose ``mode`` on the ground, disarmed: shown at once, flown once armed."""
+        if self._intent is None or self._intent[0] != mode:
+            self._event(Severity.INFO, f"mode {mode.name}: starts when armed")
+        self._intent = (mode, params)
+        return Reply(Result.ACCEPTED, f"{mode.name} once armed")
 
     def _disarm(self, req: CommandRequest) -> Reply:
         mode = self._active.mode
@@ -463,6 +504,8 @@ class Autopilot:
     def _takeoff(self, req: CommandRequest) -> Reply:
         cls = REGISTRY[Mode.TAKEOFF]
         alt = cls(self._ctx).check_altitude(req.p1)
+        if self._active.mode == Mode.DISARMED and self._ctx.x is not None and not self._ctx.in_air:
+            return self._intend(Mode.TAKEOFF, alt)  # QGroundControl: takeoff, then arm
         refused = self._precondition(cls)
         if refused is not None:
             return refused
@@ -508,13 +551,38 @@ class Autopilot:
         return Reply(Result.ACCEPTED, f"orbit of {abs(a.radius):g} m at {a.speed:g} m/s")
 
     def _set_mode(self, req: CommandRequest) -> Reply:
-        """A mode without a command of its own (POSITION, ALTITUDE, OFFBOARD), by its number."""
+        """A mode by its number, as a ground station's mode menu asks for it (DO_SET_MODE, SET_MODE).
+
+        In the air: the mode, from the reference in force (MISSION resumes at
+        its current item, TAKEOFF is refused). On the ground, as PX4: TAKEOFF,
+        MISSION, HOLD and OFFBOARD may be chosen while disarmed (shown at once,
+        flown once armed); armed on the ground, TAKEOFF and MISSION start now and
+        OFFBOARD flies the stream; the stick modes, LAND and RTL need a flight.
+        """
         try:
             mode = Mode(int(req.p1)) if math.isfinite(req.p1) else None
         except ValueError:
             mode = None
-        if mode not in (Mode.POSITION, Mode.ALTITUDE, Mode.OFFBOARD):
+        settable = (Mode.TAKEOFF, Mode.MISSION, Mode.HOLD, Mode.LAND, Mode.RTL, Mode.POSITION, Mode.ALTITUDE,
+                    Mode.OFFBOARD)
+        if mode not in settable:
             return Reply(Result.UNSUPPORTED, f"mode {req.p1:g} cannot be set this way")
+        active = self._active
+        if mode == Mode.TAKEOFF:
+            return self._takeoff(CommandRequest(Command.TAKEOFF, False, math.nan))
+        if active.mode == Mode.DISARMED and self._ctx.x is not None and not self._ctx.in_air:
+            if mode == Mode.MISSION and (self._progress.mission is None or not self._progress.mission.items):
+                return Reply(Result.DENIED, "no mission")
+            if mode == Mode.OFFBOARD:
+                REGISTRY[Mode.OFFBOARD](self._ctx).activate(self._ctx.t, self._current_ref())  # a stream, now?
+            if mode in (Mode.MISSION, Mode.HOLD, Mode.OFFBOARD):
+                return self._intend(mode)
+        if mode == Mode.MISSION:
+            if active.mode == Mode.MISSION:
+                return Reply(Result.ACCEPTED, "already in MISSION")
+            return self._mission_start(CommandRequest(Command.MISSION_START, False, -1.0))
+        if mode == Mode.HOLD and active.mode == Mode.ARMED:
+            return self._intend(Mode.HOLD)
         return self._fly_mode(mode, f"already in {mode.name}")
 
     def _mission_start(self, req: CommandRequest) -> Reply:
@@ -536,10 +604,14 @@ class Autopilot:
         if setting_current and mode != Mode.MISSION:
             progress.current = idx
             return Reply(Result.ACCEPTED, f"current item {idx} (seq {m.items[idx].seq})")
-        if mode == Mode.DISARMED:
-            return Reply(Result.DENIED, "not armed")
         if self._ctx.x is None:
             return Reply(Result.DENIED, "no vehicle state yet")
+        if mode == Mode.DISARMED:  # PX4: MISSION_START switches to the mission and arms
+            self._intent = None
+            armed = self._arm(CommandRequest(Command.ARM))
+            if self._active.mode != Mode.ARMED:
+                return armed
+            mode = Mode.ARMED
         start = MissionStart(idx, on_ground=mode == Mode.ARMED, restart=not setting_current)
         if setting_current:
             self._active.apply(self._ctx.t, self._current_ref(), start)
@@ -686,18 +758,38 @@ class Autopilot:
                 ref = np.zeros(REFERENCE_SIZE)
             try:
                 d = self.controller.diagnostics()
-                da, dr = np.asarray(d.dist_accel_ned, float), np.asarray(d.dist_rot, float)
+                diag = [np.asarray(v, float) for v in (d.dist_accel_ned, d.dist_rot, d.sigma_d, d.omega_d_body)]
             except Exception:  # a controller that has not run yet
-                da, dr = np.zeros(3), np.zeros(3)
-            if not np.all(np.isfinite(da)):
-                da = np.zeros(3)
-            if not np.all(np.isfinite(dr)):
-                dr = np.zeros(3)
+                diag = [np.zeros(3)] * 4
+            da, dr, sigma_d, omega_d = (v if v.shape == (3,) and np.all(np.isfinite(v)) else np.zeros(3)
+                                        for v in diag)
             p = self._progress
             a = self._active
             target = np.array(a.target_ned if a.target_ned is not None else (0.0, 0.0, 0.0), dtype=float)
             return StatusMsg(
-                seq, t, a.mode, self.armed, p.mission_id, p.current, p.reached,
+                seq, t, self.shown_mode, self.armed, p.mission_id, p.current, p.reached,
                 np.array(ref, dtype=float), da, dr, float(self._thrust), np.array(self._torque, dtype=float),
-                target, float(a.orbit_radius),
+                target, float(a.orbit_radius), sigma_d, omega_d, self._status_flags(), self._thrust_norm(),
             )
+
+    def _thrust_norm(self) -> float:
+        """The thrust of the last step as PX4 normalises it (``MPC_THR_HOVER`` at the nominal hover), in [0, 1]."""
+        hover = self._ctx.hover_thrust_n
+        if not hover > 0:
+            return 0.0
+        return min(max(self._thrust / hover * self._ctx.settings.hover_thrust, 0.0), 1.0)
+
+    def _status_flags(self) -> StatusFlag:
+        fs, s = self._failsafes, self._ctx.settings
+        flags = StatusFlag(0)
+        if not fs.fence.empty or s.gf_max_hor > 0 or s.gf_max_ver > 0:
+            flags |= StatusFlag.FENCE_ENABLED
+        if fs.breached is not None:
+            flags |= StatusFlag.FENCE_BREACHED
+        if fs.gcs_lost:
+            flags |= StatusFlag.DATA_LINK_LOST
+        if fs.battery.level >= 1:
+            flags |= StatusFlag.BATTERY_LOW
+        if fs.battery.level >= 2:
+            flags |= StatusFlag.BATTERY_CRITICAL
+        return flags

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import enum
 
-__all__ = ["Mode", "Command", "Result", "ItemKind", "Severity", "SimState"]
+__all__ = ["Mode", "Command", "Result", "ItemKind", "Severity", "SimState", "StatusFlag"]
 
 
 class Mode(enum.IntEnum):
@@ -97,3 +97,12 @@ class SimState(enum.IntEnum):
     WAITING_CONTROLLER = 1  # no controller, or a reply is late: the plant is held
     FINISHED = 2
 
+
+class StatusFlag(enum.IntFlag):
+    """What the controller's status says beyond its mode (for SYS_STATUS and the failsafe reports)."""
+
+    FENCE_ENABLED = 1  # a fence zone or a distance limit is in force
+    FENCE_BREACHED = 2
+    DATA_LINK_LOST = 4  # no ground-station heartbeat for COM_DL_LOSS_T
+    BATTERY_LOW = 8  # at or below BAT_LOW_THR
+    BATTERY_CRITICAL = 16  # at or below BAT_CRIT_THR

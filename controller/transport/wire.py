@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.model.enums import Command, ItemKind, Mode, Result, Severity, SimState
+from controller.model.enums import Command, ItemKind, Mode, Result, Severity, SimState, StatusFlag
 
 __all__ = [
     "WireError",
@@ -55,7 +55,8 @@ __all__ = [
     "COMMAND_BODY",
 ]
 
-VERSION = 3  # 2: StateMsg.t_next; 3: seven command parameters, MissionItem.param2, manual control, rally points
+VERSION = 4  # 2: StateMsg.t_next; 3: seven command parameters, MissionItem.param2, manual control, rally points;
+#             4: StatusMsg desired attitude and flags
 MAGIC = b"VT"
 _HEADER = struct.Struct("<2sBB")
 
@@ -204,7 +205,8 @@ class CommandMsg:
 # --------------------------------------------------------------------------
 # Controller status (to the ground)
 # --------------------------------------------------------------------------
-_STATUS = struct.Struct("<QdBBIii" + "d" * 32)
+_STATUS = struct.Struct("<QdBBIii" + "d" * 39 + "H")
+_STATUS_FLAGS = sum(int(f) for f in StatusFlag)
 
 
 @_message(3)
@@ -226,6 +228,10 @@ class StatusMsg:
     torque_d_body: np.ndarray  # (3,) N m
     target_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m: where a go-to, return or orbit goes
     orbit_radius: float = 0.0  # m, > 0 clockwise; 0: not orbiting
+    sigma_d: np.ndarray = field(default_factory=lambda: np.zeros(3))  # desired attitude (MRP) of the last step
+    omega_d_body: np.ndarray = field(default_factory=lambda: np.zeros(3))  # rad/s, desired body rate
+    flags: StatusFlag = StatusFlag(0)
+    thrust_norm: float = 0.0  # thrust_d as PX4 normalises it: MPC_THR_HOVER at the nominal hover, in [0, 1]
 
     def encode(self) -> bytes:
         return self._HEAD + _STATUS.pack(
@@ -243,6 +249,10 @@ class StatusMsg:
             *np.asarray(self.torque_d_body, dtype=float).tolist(),
             *np.asarray(self.target_ned, dtype=float).tolist(),
             self.orbit_radius,
+            *np.asarray(self.sigma_d, dtype=float).tolist(),
+            *np.asarray(self.omega_d_body, dtype=float).tolist(),
+            self.thrust_norm,
+            int(self.flags) & 0xFFFF,
         )
 
     @classmethod
@@ -251,7 +261,9 @@ class StatusMsg:
         if len(body) != _STATUS.size:
             raise WireError(f"StatusMsg: body is {len(body)} bytes, expected {_STATUS.size}")
         v = _STATUS.unpack(body)
-        _check_finite(v[7:], "StatusMsg")
+        _check_finite(v[7:46], "StatusMsg")
+        if v[46] & ~_STATUS_FLAGS:
+            raise WireError(f"StatusMsg: unknown flags {v[46]:#x}")
         try:
             mode = Mode(v[2])
         except ValueError as exc:
@@ -259,7 +271,7 @@ class StatusMsg:
         return cls(
             v[0], v[1], mode, bool(v[3]), v[4], v[5], v[6],
             np.array(v[7:25]), np.array(v[25:28]), np.array(v[28:31]), v[31], np.array(v[32:35]),
-            np.array(v[35:38]), v[38],
+            np.array(v[35:38]), v[38], np.array(v[39:42]), np.array(v[42:45]), StatusFlag(v[46]), v[45],
         )
 
 

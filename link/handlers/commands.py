@@ -1,58 +1,104 @@
-"""COMMAND_LONG and COMMAND_INT: every command gets a COMMAND_ACK.
+"""COMMAND_LONG, COMMAND_INT and SET_MODE: every command gets its COMMAND_ACK, as PX4 answers it.
 
 Vehicle commands go to the controller as :class:`controller.transport.wire.CommandRequest`
-(a zenoh query); the ack is sent when its :class:`controller.transport.wire.Reply`
-arrives, with the reply's result mapped to a MAV_RESULT. A client that
-repeats a command while it is in flight (MAVLink's retransmission with a
-higher ``confirmation``) is answered once, by the one ack. Commands the
-adapter answers itself (message rates, requests for messages, capabilities,
-home) are acked at once. Anything else: MAV_RESULT_UNSUPPORTED.
+(a zenoh query, positions converted to NED about home); the ack is sent when
+its :class:`controller.transport.wire.Reply` arrives, with the reply's result
+mapped to a MAV_RESULT. A client that repeats a command while it is in
+flight (MAVLink's retransmission with a higher ``confirmation``, or
+QGroundControl's three SET_MODE messages) is answered once, by the one ack.
+Commands the adapter answers itself (message rates, requests for messages,
+capabilities, home) are acked at once. Anything else: MAV_RESULT_UNSUPPORTED.
 
-Conventions:
-- ARM_DISARM: param1 1 arm / 0 disarm; param2 21196 forces (the controller
-  refuses arming in the air unless forced).
-- NAV_TAKEOFF: altitude above home, from param7 (COMMAND_LONG: relative, as
-  MAVProxy and ArduPilot send it; COMMAND_INT: z in its frame, absolute
-  frames converted with the home altitude). NaN: ``--takeoff-alt``, by
-  default 0, which the controller reads as its AP_TKO_ALT parameter.
-- DO_SET_MODE: PX4 custom modes (:mod:`link.modes`): AUTO.MISSION (main 4,
-  sub 4, what MAVSDK's ``start_mission`` sends) resumes the mission at its
-  current item, AUTO.LOITER holds, AUTO.LAND lands, AUTO.TAKEOFF takes off.
+PX4's conventions (v1.15, ``Commander.cpp`` and ``navigator_main.cpp``):
+
+- ARM_DISARM: param1 1 arm / 0 disarm; param2 21196 forces.
+- NAV_TAKEOFF: param7 is the altitude **above mean sea level** (COMMAND_LONG,
+  and COMMAND_INT in a GLOBAL frame; a RELATIVE_ALT frame is above home, a
+  LOCAL_NED z is down); NaN: ``MIS_TAKEOFF_ALT`` above home. A takeoff below
+  the vehicle is refused (PX4 raises it to ``MIS_TAKEOFF_ALT`` instead and
+  complains; refusing says the same thing without flying somewhere nobody
+  asked for).
+- NAV_RETURN_TO_LAUNCH: AUTO.RTL. NAV_LAND: AUTO.LAND here.
+- DO_SET_MODE and the SET_MODE message: the mode table of :mod:`link.modes`.
+- DO_REPOSITION (long or int): param1 ground speed (-1: default), param2
+  MAV_DO_REPOSITION_FLAGS_CHANGE_MODE (switch to AUTO.LOITER; without it
+  the go-to is taken only in AUTO.LOITER already: PX4's navigator does that
+  too, though its commander then acks UNSUPPORTED), param4 yaw in radians
+  (PX4 and MAVSDK use radians where common.xml says degrees; NaN: along
+  the way), param5/6 latitude/longitude, param7 altitude AMSL; NaN
+  latitude/longitude keep the horizontal position (QGC's change altitude), NaN
+  altitude keeps the altitude, all NaN is a pause (hold here).
+- DO_ORBIT: param1 radius (m, > 0 clockwise, NaN default), param2 speed
+  (m/s), param3 MAV_ORBIT_YAW_BEHAVIOUR, param4 orbits (PX4 ignores it, and so
+  do we: circle until told otherwise), param5/6 the centre (NaN: where the
+  vehicle is), param7 altitude AMSL (NaN: keep).
+- NAV_GUIDED_ENABLE: param1 > 0.5 enters OFFBOARD, otherwise leaves it for
+  AUTO.LOITER (PX4 v1.14 dropped this command; older PX4 and the issue's
+  clients use it).
 - MISSION_START: param1 is the first MAVLink item sequence number (0: the
   first flyable item); mapped to the controller's item index by the mission
   protocol (the ``seq_to_index`` it hands over).
-- NAV_TAKEOFF above the capability's ceiling
-  (:data:`~controller.autopilot.mission.capability.CAPABILITY` ``.limits.max_altitude_m``)
-  is denied here.
+
+Positions: COMMAND_LONG carries latitude and longitude in degrees (float);
+COMMAND_INT carries them as degE7 integers, INT32_MAX meaning "not given"
+(NaN), in MAV_FRAME_GLOBAL(_INT) (altitude AMSL), GLOBAL_RELATIVE_ALT(_INT)
+or GLOBAL_TERRAIN_ALT(_INT) (above home: the ground is flat at home's
+altitude); other frames: MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME. (PX4
+ignores COMMAND_INT's frame and reads z as AMSL; the frame is honoured here,
+which gives the same answer for the GLOBAL frames QGroundControl and MAVSDK
+send.) A value
+out of range (latitude beyond 90, an infinity, a radius below 1 m) is
+MAV_RESULT_DENIED with a STATUSTEXT saying which, and the flight goes on
+unaffected. A mode switch the vehicle cannot make now is
+MAV_RESULT_TEMPORARILY_REJECTED, as PX4's commander answers it.
+
+AUTOPILOT_VERSION reports the PX4 release whose behaviour this vehicle follows
+(:data:`PX4_VERSION`) as the flight software version, and this project's version
+in the middleware and OS fields; its capability bits say exactly what is
+supported (:data:`CAPABILITIES`). PROTOCOL_VERSION (REQUEST_MESSAGE 300 or
+REQUEST_PROTOCOL_VERSION) is answered with MAVLink 2.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+from importlib import metadata
 from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from controller.autopilot.mission.capability import CAPABILITY
-from controller.model.enums import Command, Result
+from controller.model.enums import Command, Mode, Result
 from controller.transport import wire
 from link import modes
 from link.context import Address, LinkContext
+from link.dialect import (MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME, MAVLINK_MSG_ID_PROTOCOL_VERSION,
+                          MAVLink_protocol_version_message)
 from link.streams.messages import BY_ID as STREAM_IDS
 
-__all__ = ["Commands", "FORCE_MAGIC", "CAPABILITIES"]
+__all__ = ["Commands", "FORCE_MAGIC", "CAPABILITIES", "PX4_VERSION", "sw_version"]
 
 M = mavlink
 FORCE_MAGIC = 21196
+INT_UNSET = 2**31 - 1  # COMMAND_INT x / y: "not given"
 
+#: The PX4 release whose behaviour (modes, parameters, failsafes, messages) this vehicle follows.
+PX4_VERSION = (1, 15, 4)
+
+#: What AUTOPILOT_VERSION says is supported: nothing more (no FTP, terrain, actuator targets, flight termination).
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
     | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
     | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
 )
-SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0, FIRMWARE_VERSION_TYPE_OFFICIAL
 
 _RESULT = {
     Result.ACCEPTED: M.MAV_RESULT_ACCEPTED,
@@ -63,6 +109,29 @@ _RESULT = {
     Result.UNKNOWN: M.MAV_RESULT_DENIED,
     Result.NO_SPACE: M.MAV_RESULT_DENIED,
 }
+#: Commands that switch modes: a switch refused for now is TEMPORARILY_REJECTED (PX4's commander).
+_MODE_SWITCHES = frozenset({
+    M.MAV_CMD_DO_SET_MODE, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_LAND, M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    M.MAV_CMD_DO_REPOSITION, M.MAV_CMD_DO_ORBIT, M.MAV_CMD_NAV_GUIDED_ENABLE, M.MAV_CMD_MISSION_START,
+    M.MAV_CMD_NAV_LOITER_UNLIM, M.MAV_CMD_DO_PAUSE_CONTINUE,
+})
+_GLOBAL_AMSL = (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT)
+_GLOBAL_RELATIVE = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                    M.MAV_FRAME_GLOBAL_TERRAIN_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT)
+
+
+def sw_version(major: int, minor: int, patch: int, kind: int = 255) -> int:
+    """AUTOPILOT_VERSION's version word: ``major << 24 | minor << 16 | patch << 8 | type`` (255: official)."""
+    return (major & 0xFF) << 24 | (minor & 0xFF) << 16 | (patch & 0xFF) << 8 | (kind & 0xFF)
+
+
+def _project_version() -> tuple[int, int, int]:
+    try:
+        text = metadata.version("vtol-sitl")
+    except metadata.PackageNotFoundError:
+        return (0, 0, 0)
+    parts = [int("".join(c for c in p if c.isdigit()) or 0) for p in text.split(".")[:3]]
+    return tuple((parts + [0, 0, 0])[:3])
 
 
 def _cmd_name(cmd: int) -> str:
@@ -70,8 +139,16 @@ def _cmd_name(cmd: int) -> str:
     return e.name.replace("MAV_CMD_", "") if e is not None else str(cmd)
 
 
+class Refused(Exception):
+    """A command refused by the adapter: its MAV_RESULT and the STATUSTEXT saying why ("" for none)."""
+
+    def __init__(self, result: int, text: str = "") -> None:
+        super().__init__(text)
+        self.result, self.text = result, text
+
+
 class Origin:
-    """A command as received: which, from whom (for its ack), in which frame (COMMAND_INT)."""
+    """A command as received: which, from whom (for its ack), in which frame (COMMAND_INT, else None)."""
 
     __slots__ = ("command", "sysid", "compid", "frame")
 
@@ -80,7 +157,7 @@ class Origin:
 
 
 class Commands:
-    """COMMAND_LONG and COMMAND_INT handlers.
+    """COMMAND_LONG, COMMAND_INT and SET_MODE handlers.
 
     Parameters
     ----------
@@ -104,15 +181,20 @@ class Commands:
             M.MAV_CMD_COMPONENT_ARM_DISARM: self.cmd_arm_disarm,
             M.MAV_CMD_NAV_TAKEOFF: self.cmd_takeoff,
             M.MAV_CMD_NAV_LAND: self.cmd_land,
+            M.MAV_CMD_NAV_RETURN_TO_LAUNCH: self.cmd_return_to_launch,
             M.MAV_CMD_MISSION_START: self.cmd_mission_start,
             M.MAV_CMD_DO_SET_MODE: self.cmd_set_mode,
             M.MAV_CMD_DO_SET_MISSION_CURRENT: self.cmd_set_mission_current,
             M.MAV_CMD_DO_PAUSE_CONTINUE: self.cmd_pause_continue,
             M.MAV_CMD_NAV_LOITER_UNLIM: self.cmd_hold,
+            M.MAV_CMD_DO_REPOSITION: self.cmd_reposition,
+            M.MAV_CMD_DO_ORBIT: self.cmd_orbit,
+            M.MAV_CMD_NAV_GUIDED_ENABLE: self.cmd_guided_enable,
             M.MAV_CMD_SET_MESSAGE_INTERVAL: self.cmd_set_message_interval,
             M.MAV_CMD_GET_MESSAGE_INTERVAL: self.cmd_get_message_interval,
             M.MAV_CMD_REQUEST_MESSAGE: self.cmd_request_message,
             M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self.cmd_request_autopilot_capabilities,
+            M.MAV_CMD_REQUEST_PROTOCOL_VERSION: self.cmd_request_protocol_version,
             M.MAV_CMD_GET_HOME_POSITION: self.cmd_get_home_position,
             M.MAV_CMD_DO_SET_HOME: self.cmd_set_home,
         }
@@ -123,9 +205,19 @@ class Commands:
         self._dispatch(Origin(m.command, m.get_srcSystem(), m.get_srcComponent(), None), p)
 
     def handle_command_int(self, m, addr: Address) -> None:
-        # x, y are integers (degE7 in global frames); z is a float.
-        p = (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z)
+        # x, y are integers (degE7 in global frames, INT32_MAX: not given); z is a float.
+        x = math.nan if m.x == INT_UNSET else float(m.x)
+        y = math.nan if m.y == INT_UNSET else float(m.y)
+        p = (m.param1, m.param2, m.param3, m.param4, x, y, m.z)
         self._dispatch(Origin(m.command, m.get_srcSystem(), m.get_srcComponent(), m.frame), p)
+
+    def handle_set_mode(self, m, addr: Address) -> None:
+        """The SET_MODE message (QGroundControl's way for PX4): DO_SET_MODE with the same table, acked as it."""
+        if m.target_system not in (0, self.ctx.cfg.sysid):
+            return
+        main, sub = modes.unpack(int(m.custom_mode))
+        p = (float(m.base_mode), float(main), float(sub), 0.0, 0.0, 0.0, 0.0)
+        self._dispatch(Origin(M.MAV_CMD_DO_SET_MODE, m.get_srcSystem(), m.get_srcComponent(), None), p)
 
     def _dispatch(self, cmd: Origin, p) -> None:
         key = (cmd.sysid, cmd.compid, cmd.command)
@@ -135,7 +227,12 @@ class Commands:
         if fn is None:
             self.ack(cmd, M.MAV_RESULT_UNSUPPORTED)
             return
-        result = fn(cmd, p)
+        try:
+            result = fn(cmd, p)
+        except Refused as exc:
+            if exc.text:
+                self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"{_cmd_name(cmd.command)}: {exc.text}")
+            result = exc.result
         if result is not None:
             self.ack(cmd, result)
 
@@ -165,9 +262,45 @@ class Commands:
                 return
             if rep.result != Result.ACCEPTED and rep.text:
                 self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"{_cmd_name(cmd.command)}: {rep.text}")
-            self.ack(cmd, _RESULT[rep.result])
+            result = _RESULT[rep.result]
+            if rep.result == Result.DENIED and cmd.command in _MODE_SWITCHES:
+                result = M.MAV_RESULT_TEMPORARILY_REJECTED
+            self.ack(cmd, result)
 
         self.ctx.remote.request(req.encode(), done)
+
+    # ------------------------------------------------------------ positions
+    @staticmethod
+    def _finite_or_nan(p, which: range, what: str) -> None:
+        for i in which:
+            if math.isinf(p[i]):
+                raise Refused(M.MAV_RESULT_DENIED, f"param{i + 1} ({what}) is infinite")
+
+    def _position(self, cmd: Origin, p) -> tuple[float, float, float]:
+        """Params 5, 6, 7 (or x, y, z) as (north, east, down) m about home; NaN where not given."""
+        self._finite_or_nan(p, range(4, 7), "position")
+        if cmd.frame is None:  # COMMAND_LONG: degrees, altitude AMSL
+            lat, lon, alt = p[4], p[5], p[6]
+            amsl = True
+        elif cmd.frame in _GLOBAL_AMSL or cmd.frame in _GLOBAL_RELATIVE:
+            lat, lon, alt = p[4] * 1e-7, p[5] * 1e-7, p[6]
+            amsl = cmd.frame in _GLOBAL_AMSL
+        else:
+            name = M.enums["MAV_FRAME"].get(cmd.frame)
+            raise Refused(MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME,
+                          f"frame {name.name if name else cmd.frame} unsupported: use a GLOBAL frame")
+        home = self.ctx.cfg.home
+        horizontal = math.isfinite(lat) and math.isfinite(lon)  # one of them alone: kept, as PX4 does
+        if horizontal and not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            raise Refused(M.MAV_RESULT_DENIED, f"latitude {lat:g} / longitude {lon:g} out of range")
+        if math.isfinite(alt):
+            rel = alt - home.alt if amsl else alt
+        else:
+            rel = math.nan
+        if horizontal:
+            n, e, d = home.to_ned(lat, lon, home.alt + (rel if math.isfinite(rel) else 0.0))
+            return n, e, (d if math.isfinite(rel) else math.nan)
+        return math.nan, math.nan, (-rel if math.isfinite(rel) else math.nan)
 
     # -------------------------------------------------------------- vehicle
     def cmd_arm_disarm(self, cmd: Origin, p):
@@ -180,37 +313,77 @@ class Commands:
             return M.MAV_RESULT_DENIED
         return None
 
-    def _takeoff_alt(self, cmd: Origin, z: float) -> tuple[float, int | None]:
-        """(altitude above home in m, None) from a takeoff command's z, or (nan, MAV_RESULT) on error."""
-        if not math.isfinite(z):
-            return math.nan, M.MAV_RESULT_DENIED
-        if cmd.frame in (None, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-            return z, None
-        if cmd.frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT):
-            return z - self.ctx.cfg.home.alt, None
+    def _takeoff_height(self, cmd: Origin, z: float) -> float:
+        """Height above home (m) of a takeoff command's altitude ``z`` in its frame."""
+        if cmd.frame is None or cmd.frame in _GLOBAL_AMSL:
+            return z - self.ctx.cfg.home.alt
+        if cmd.frame in _GLOBAL_RELATIVE:
+            return z
         if cmd.frame == M.MAV_FRAME_LOCAL_NED:
-            return -z, None
-        return math.nan, M.MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME
+            return -z
+        raise Refused(MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME, f"frame {cmd.frame} unsupported")
 
     def cmd_takeoff(self, cmd: Origin, p):
-        if math.isnan(p[6]):  # no altitude: --takeoff-alt, or (0) the controller's AP_TKO_ALT
-            self.forward(cmd, wire.CommandRequest(Command.TAKEOFF, False, float(self.ctx.cfg.takeoff_alt)))
+        z = p[6]
+        if math.isnan(z):  # no altitude: MIS_TAKEOFF_ALT above home (the controller's)
+            self.forward(cmd, wire.CommandRequest(Command.TAKEOFF, False, math.nan))
             return None
-        alt, err = self._takeoff_alt(cmd, p[6])
-        if err is not None:
-            return err
-        if not 0.0 < alt <= CAPABILITY.limits.max_altitude_m:
-            self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"takeoff altitude {alt:.1f} m out of range")
-            return M.MAV_RESULT_DENIED
-        self.forward(cmd, wire.CommandRequest(Command.TAKEOFF, False, float(alt)))
+        if math.isinf(z):
+            raise Refused(M.MAV_RESULT_DENIED, "altitude is infinite")
+        height = self._takeoff_height(cmd, z)
+        amsl = self.ctx.cfg.home.alt + height
+        ceiling = CAPABILITY.limits.max_altitude_m
+        here = -float(self.ctx.view.pos_ned()[2]) if self.ctx.view.state is not None else 0.0
+        if height <= 0.0 or height < here - 0.1:
+            raise Refused(M.MAV_RESULT_DENIED, f"altitude {amsl:.1f} m AMSL is not above the vehicle "
+                          f"({self.ctx.cfg.home.alt + max(here, 0.0):.1f} m AMSL; param7 is AMSL, as PX4 reads it)")
+        if height > ceiling:
+            raise Refused(M.MAV_RESULT_DENIED, f"altitude {height:.1f} m above home, at most {ceiling:g} m")
+        self.forward(cmd, wire.CommandRequest(Command.TAKEOFF, False, float(height)))
         return None
 
     def cmd_land(self, cmd: Origin, p):
         self.forward(cmd, wire.CommandRequest(Command.LAND))
         return None
 
+    def cmd_return_to_launch(self, cmd: Origin, p):
+        self.forward(cmd, wire.CommandRequest(Command.RETURN))
+        return None
+
     def cmd_hold(self, cmd: Origin, p):
         self.forward(cmd, wire.CommandRequest(Command.HOLD))
+        return None
+
+    def cmd_reposition(self, cmd: Origin, p):
+        self._finite_or_nan(p, range(0, 4), "speed, flags or yaw")
+        n, e, d = self._position(cmd, p)
+        flags = int(p[1]) if math.isfinite(p[1]) and p[1] >= 0 else 0
+        speed = p[0] if math.isfinite(p[0]) and p[0] > 0 else math.nan
+        yaw = p[3] if math.isfinite(p[3]) else math.nan  # radians, as PX4 and MAVSDK take it (common.xml: deg)
+        if not math.isnan(speed) and speed > 100.0:
+            raise Refused(M.MAV_RESULT_DENIED, f"ground speed {speed:g} m/s out of range")
+        change_mode = float(flags & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)
+        self.forward(cmd, wire.CommandRequest(Command.REPOSITION, False, speed, yaw, n, e, d, change_mode))
+        return None
+
+    def cmd_orbit(self, cmd: Origin, p):
+        self._finite_or_nan(p, range(0, 4), "radius, speed, yaw behaviour or orbits")
+        n, e, d = self._position(cmd, p)
+        radius, speed, yaw_behaviour = p[0], p[1], p[2]
+        if math.isfinite(speed) and speed <= 0.0:
+            raise Refused(M.MAV_RESULT_DENIED, f"speed {speed:g} m/s must be positive")
+        self.forward(cmd, wire.CommandRequest(Command.ORBIT, False, radius, speed, yaw_behaviour, n, e, d))
+        return None
+
+    def cmd_guided_enable(self, cmd: Origin, p):
+        if not math.isfinite(p[0]):
+            raise Refused(M.MAV_RESULT_DENIED, "param1 must be 0 or 1")
+        if p[0] > 0.5:
+            self.forward(cmd, wire.CommandRequest(Command.SET_MODE, False, float(Mode.OFFBOARD)))
+        elif self.ctx.view.mode == Mode.OFFBOARD:
+            self.forward(cmd, wire.CommandRequest(Command.HOLD))
+        else:
+            return M.MAV_RESULT_ACCEPTED
         return None
 
     def cmd_mission_start(self, cmd: Origin, p):
@@ -227,26 +400,24 @@ class Commands:
 
     def cmd_set_mode(self, cmd: Origin, p):
         base, main, sub = p[0], p[1], p[2]
-        if not (math.isfinite(base) and math.isfinite(main)):
+        if not (math.isfinite(base) and math.isfinite(main)) or not 0 <= base < 256 or not 0 <= main < 256:
             return M.MAV_RESULT_DENIED
         if not int(base) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return M.MAV_RESULT_UNSUPPORTED
-        want = (int(main), int(sub) if math.isfinite(sub) else 0)
-        mode = self.ctx.view.mode
-        if modes.unpack(modes.custom_mode(mode)) == want:
+        main_i = int(main)
+        sub_i = int(sub) if math.isfinite(sub) and 0 <= sub < 256 else 0
+        if main_i == modes.MAIN_AUTO and sub_i == 0:
+            sub_i = modes.SUB_MISSION  # PX4: AUTO without a sub mode is the mission
+        if main_i == modes.MAIN_POSCTL:
+            sub_i = 0  # PX4's DO_SET_MODE ignores POSCTL's sub mode: orbit is entered with DO_ORBIT
+        if modes.PX4_MODE[self.ctx.view.mode] == (main_i, sub_i):
             return M.MAV_RESULT_ACCEPTED
-        if want == (modes.MAIN_AUTO, modes.SUB_MISSION):
-            self.forward(cmd, wire.CommandRequest(Command.MISSION_START, False, self._resume_index()))
-        elif want == (modes.MAIN_AUTO, modes.SUB_LOITER):
-            self.forward(cmd, wire.CommandRequest(Command.HOLD))
-        elif want == (modes.MAIN_AUTO, modes.SUB_LAND):
-            self.forward(cmd, wire.CommandRequest(Command.LAND))
-        elif want == (modes.MAIN_AUTO, modes.SUB_TAKEOFF):
-            self.forward(cmd, wire.CommandRequest(Command.TAKEOFF, False, self.ctx.cfg.takeoff_alt))
-        elif want == (modes.MAIN_AUTO, modes.SUB_READY):
-            return M.MAV_RESULT_DENIED  # READY is where a landed vehicle ends up, not a mode to fly in
-        else:
+        req, why = modes.request_for(main_i, sub_i)
+        if req is None:
+            if why:
+                raise Refused(M.MAV_RESULT_TEMPORARILY_REJECTED, why)
             return M.MAV_RESULT_UNSUPPORTED
+        self.forward(cmd, req)
         return None
 
     def cmd_set_mission_current(self, cmd: Origin, p):
@@ -288,6 +459,9 @@ class Commands:
         if mid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             self.ack(cmd, M.MAV_RESULT_ACCEPTED)
             self.send_autopilot_version()
+        elif mid == MAVLINK_MSG_ID_PROTOCOL_VERSION:
+            self.ack(cmd, M.MAV_RESULT_ACCEPTED)
+            self.send_protocol_version()
         elif mid == M.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
             return M.MAV_RESULT_DENIED  # needs GET_MESSAGE_INTERVAL's argument
         elif mid in (M.MAVLINK_MSG_ID_PARAM_VALUE,):
@@ -304,12 +478,25 @@ class Commands:
         self.send_autopilot_version()
         return None
 
+    def cmd_request_protocol_version(self, cmd: Origin, p):
+        self.ack(cmd, M.MAV_RESULT_ACCEPTED)
+        self.send_protocol_version()
+        return None
+
     def cmd_get_home_position(self, cmd: Origin, p):
         self.ack(cmd, M.MAV_RESULT_ACCEPTED)
         self.ctx.send_stream("HOME_POSITION")
         return None
 
     def send_autopilot_version(self) -> None:
-        uid = (0x5654 << 48) | (self.ctx.cfg.sysid << 8) | self.ctx.cfg.compid  # "VT", system, component
+        """PX4's release as the flight software; this project's version as middleware and OS (git-less)."""
+        cfg = self.ctx.cfg
+        uid = (0x5654 << 48) | (cfg.sysid << 8) | cfg.compid  # "VT", system, component
+        ours = sw_version(*_project_version())
+        custom = list(hashlib.sha1(b"vtol-sitl %d.%d.%d" % _project_version()).digest()[:8])
         self.ctx.send(self.ctx.mav.autopilot_version_encode(
-            CAPABILITIES, SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, uid))
+            CAPABILITIES, sw_version(*PX4_VERSION), ours, ours, 0, [0] * 8, custom, [0] * 8, 0, 0, uid))
+
+    def send_protocol_version(self) -> None:
+        """MAVLink 2 (version 200, from 100 to 200), no spec or library hash."""
+        self.ctx.send(MAVLink_protocol_version_message(200, 100, 200, b"", b""))

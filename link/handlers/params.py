@@ -1,11 +1,14 @@
-"""The parameter protocol, served from the controller's parameter table.
+"""The parameter protocol, served from the controller's and the simulator's parameter tables.
 
-The controller owns the parameters (gains, ESO bandwidths, vehicle settings;
-:func:`controller.params.param_table`); the adapter holds no copy it would have
-to keep in sync. Each request becomes a :class:`controller.transport.wire.ParamRequest`
-query: PARAM_REQUEST_LIST and PARAM_REQUEST_READ (by index or by name) fetch
-the table (so indices and the count are always the controller's), PARAM_SET
-sets one value, which takes effect in the running controller.
+The controller owns its parameters (gains, ESO bandwidths, the PX4-named
+flight and failsafe settings; :func:`controller.params.param_table`), the
+simulator its own (the battery pack and PX4's ``SIM_BAT_*``); the adapter
+holds no copy it would have to keep in sync. Each request becomes a
+:class:`controller.transport.wire.ParamRequest` query: PARAM_REQUEST_LIST and
+PARAM_REQUEST_READ (by index or by name) fetch both tables, the controller's
+first (so indices and the count are always theirs; a simulator that does not
+answer leaves its part out), PARAM_SET sets one value where it lives, which
+takes effect in the running process.
 
 Every parameter is MAV_PARAM_TYPE_REAL32: tools disagree on how integers are
 packed into the float field, reals they all read the same. A float32 from the
@@ -51,6 +54,8 @@ class Params:
     def __init__(self, ctx: LinkContext) -> None:
         self.ctx = ctx
         self.table: list[tuple[str, float]] | None = None  # last fetched, for indices
+        self._sim_names: set[str] = set()  # the names the simulator serves
+        self._ctl_table: list[tuple[str, float]] = []
         self._fetching = False
         self._waiting: list = []  # callbacks waiting for the fetch in flight
 
@@ -72,21 +77,69 @@ class Params:
         self._fetching = True
         self.ctx.remote.request(wire.ParamRequest(wire.ParamOp.LIST).encode(), self._fetched)
 
-    def _fetched(self, payload: bytes | None, err: str) -> None:
-        self._fetching = False
+    @staticmethod
+    def _table_of(payload: bytes | None, err: str) -> tuple[list[tuple[str, float]] | None, str]:
         if payload is None:
-            self._finish(None, err)
-            return
+            return None, err
         try:
             rep = wire.ParamReply.decode(payload)
         except wire.WireError as exc:
-            self._finish(None, f"bad reply ({exc})")
-            return
+            return None, f"bad reply ({exc})"
         if rep.result != Result.ACCEPTED:
-            self._finish(None, rep.text or rep.result.name)
+            return None, rep.text or rep.result.name
+        return [(n, float(v)) for n, v in rep.params], ""
+
+    def _fetched(self, payload: bytes | None, err: str) -> None:
+        """The controller's table came (or not): now the simulator's."""
+        table, err = self._table_of(payload, err)
+        if table is None:
+            self._fetching = False
+            self._finish(None, err)
             return
-        self.table = [(n, float(v)) for n, v in rep.params]
+        self._ctl_table = table
+        self.ctx.remote.request(wire.ParamRequest(wire.ParamOp.LIST).encode(), self._fetched_sim, sim=True)
+
+    def _fetched_sim(self, payload: bytes | None, err: str) -> None:
+        self._fetching = False
+        sim, _ = self._table_of(payload, err)
+        ours = {n for n, _ in self._ctl_table}
+        sim = [(n, v) for n, v in (sim or []) if n not in ours]
+        self._sim_names = {n for n, _ in sim}
+        self.table = self._ctl_table + sim
         self._finish(self.table, "")
+
+    def _ask(self, req: wire.ParamRequest, done) -> None:
+        """``req`` to whichever process serves its name: the controller, or the simulator when the controller
+        does not know it (a set before any list, as MAVSDK does)."""
+        if req.name in self._sim_names:
+            self.ctx.remote.request(req.encode(), done, sim=True)
+            return
+
+        def from_controller(payload: bytes | None, err: str) -> None:
+            unknown = False
+            if payload is not None:
+                try:
+                    unknown = wire.ParamReply.decode(payload).result == Result.UNKNOWN
+                except wire.WireError:
+                    unknown = False
+            if not unknown:
+                done(payload, err)
+                return
+
+            def from_sim(payload2: bytes | None, err2: str) -> None:
+                ok = False
+                if payload2 is not None:
+                    try:
+                        ok = wire.ParamReply.decode(payload2).result != Result.UNKNOWN
+                    except wire.WireError:
+                        ok = False
+                if ok:
+                    self._sim_names.add(req.name)
+                done(payload2 if ok else payload, err2 if ok else err)
+
+            self.ctx.remote.request(req.encode(), from_sim, sim=True)
+
+        self.ctx.remote.request(req.encode(), from_controller)
 
     def _finish(self, table, err: str) -> None:
         waiting, self._waiting = self._waiting, []
@@ -174,7 +227,7 @@ class Params:
             if rep.result != Result.UNKNOWN:
                 self._send_current(name)
 
-        self.ctx.remote.request(wire.ParamRequest(wire.ParamOp.SET, name, value).encode(), done)
+        self._ask(wire.ParamRequest(wire.ParamOp.SET, name, value), done)
 
     def _send_current(self, name: str) -> None:
         """PARAM_VALUE with the value the controller holds (after a refused set)."""
@@ -194,4 +247,4 @@ class Params:
                 count = len(self.table) if self.table is not None else 0xFFFF
                 self._send_value(n, v, count, self._index_of(n))
 
-        self.ctx.remote.request(wire.ParamRequest(wire.ParamOp.GET, name).encode(), done)
+        self._ask(wire.ParamRequest(wire.ParamOp.GET, name), done)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import time
 
+from typing import Callable
+
 from link.context import Address, LinkContext
 
 __all__ = ["System"]
@@ -12,11 +14,13 @@ __all__ = ["System"]
 class System:
     """HEARTBEAT, PING and TIMESYNC handlers."""
 
-    def __init__(self, ctx: LinkContext) -> None:
+    def __init__(self, ctx: LinkContext, *, on_heartbeat: Callable[[object], None] = lambda m: None) -> None:
         self.ctx = ctx
+        self.on_heartbeat = on_heartbeat
 
     def handle_heartbeat(self, m, addr: Address) -> None:
-        """A ground station's heartbeat: nothing to do beyond remembering the peer (the adapter does)."""
+        """A ground station's heartbeat: the adapter remembers the peer; the data-link failsafe hears of it."""
+        self.on_heartbeat(m)
 
     def handle_ping(self, m, addr: Address) -> None:
         """PING with target 0 is a request: answer it to the sender."""

@@ -1,13 +1,17 @@
 """The telemetry messages, one builder per stream, and each stream's default rate and MAV_DATA_STREAM group.
 
-Messages: HEARTBEAT, SYS_STATUS, ATTITUDE, ATTITUDE_QUATERNION,
+Messages: HEARTBEAT, SYS_STATUS (with the simulated battery and the
+geofence bits), BATTERY_STATUS, ATTITUDE, ATTITUDE_QUATERNION,
 LOCAL_POSITION_NED, GLOBAL_POSITION_INT, GPS_RAW_INT, HOME_POSITION,
-GPS_GLOBAL_ORIGIN, VFR_HUD, EXTENDED_SYS_STATE, POSITION_TARGET_LOCAL_NED (the
-reference the controller tracks), MISSION_CURRENT, and the controller's ESO
-disturbance estimates as DEBUG_VECT ``ESO_ACC`` (translational, m/s^2, NED)
-and ``ESO_ROT`` (rotational, rad/s^2, body). Each is built from the vehicle as
-last heard (:class:`link.vehicle.VehicleView`); timestamps inside are
-simulated time. When they are sent is :mod:`link.streams.scheduler`'s.
+GPS_GLOBAL_ORIGIN, VFR_HUD, EXTENDED_SYS_STATE, POSITION_TARGET_LOCAL_NED and
+POSITION_TARGET_GLOBAL_INT (the reference the controller tracks: in OFFBOARD
+the shaped setpoint), ATTITUDE_TARGET (the desired attitude, rate and thrust
+of the last step), ORBIT_EXECUTION_STATUS (while orbiting), MISSION_CURRENT,
+and the controller's ESO disturbance estimates as DEBUG_VECT ``ESO_ACC``
+(translational, m/s^2, NED) and ``ESO_ROT`` (rotational, rad/s^2, body). Each
+is built from the vehicle as last heard (:class:`link.vehicle.VehicleView`);
+timestamps inside are simulated time. When they are sent is
+:mod:`link.streams.scheduler`'s.
 """
 
 from __future__ import annotations
@@ -18,9 +22,9 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from controller.model.enums import Mode
+from controller.model.enums import Mode, StatusFlag
 from controller.model.state import REF_ACC, REF_POS, REF_VEL, REF_YAW, REF_YAW_RATE
-from link import modes
+from link import attitude, modes
 from link.context import LinkContext
 
 __all__ = ["StreamSpec", "STREAMS", "BY_ID", "StreamMessages"]
@@ -35,7 +39,8 @@ _CONTROL = (
     | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
     | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
 )
-_FENCE = M.MAV_SYS_STATUS_GEOFENCE  # no fence, but "present, enabled, healthy" keeps tools quiet
+_FENCE = M.MAV_SYS_STATUS_GEOFENCE
+_BATTERY = M.MAV_SYS_STATUS_SENSOR_BATTERY
 _PREARM = M.MAV_SYS_STATUS_PREARM_CHECK
 
 
@@ -63,6 +68,12 @@ STREAMS: dict[str, StreamSpec] = {
         M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 10.0, M.MAV_DATA_STREAM_RAW_CONTROLLER
     ),
     "DEBUG_VECT": StreamSpec(M.MAVLINK_MSG_ID_DEBUG_VECT, 10.0, M.MAV_DATA_STREAM_RAW_CONTROLLER),
+    "POSITION_TARGET_GLOBAL_INT": StreamSpec(
+        M.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT, 4.0, M.MAV_DATA_STREAM_RAW_CONTROLLER
+    ),
+    "ATTITUDE_TARGET": StreamSpec(M.MAVLINK_MSG_ID_ATTITUDE_TARGET, 10.0, M.MAV_DATA_STREAM_RAW_CONTROLLER),
+    "BATTERY_STATUS": StreamSpec(M.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0, M.MAV_DATA_STREAM_EXTENDED_STATUS),
+    "ORBIT_EXECUTION_STATUS": StreamSpec(M.MAVLINK_MSG_ID_ORBIT_EXECUTION_STATUS, 2.0, None),
     "HOME_POSITION": StreamSpec(M.MAVLINK_MSG_ID_HOME_POSITION, 0.5, None),
     "GPS_GLOBAL_ORIGIN": StreamSpec(M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0.2, None),
 }
@@ -107,6 +118,10 @@ class StreamMessages:
             "GLOBAL_POSITION_INT": self.global_position_int,
             "VFR_HUD": self.vfr_hud,
             "POSITION_TARGET_LOCAL_NED": self.position_target_local_ned,
+            "POSITION_TARGET_GLOBAL_INT": self.position_target_global_int,
+            "ATTITUDE_TARGET": self.attitude_target,
+            "BATTERY_STATUS": self.battery_status,
+            "ORBIT_EXECUTION_STATUS": self.orbit_execution_status,
             "DEBUG_VECT": self.debug_vect,
             "HOME_POSITION": self.home_position,
             "GPS_GLOBAL_ORIGIN": self.gps_global_origin,
@@ -134,21 +149,49 @@ class StreamMessages:
         ]
 
     def sys_status(self) -> list:
+        """Sensors, controllers, prearm; the battery (voltage, current, charge) and the geofence as PX4 reports them:
+        GEOFENCE present always, enabled while a fence or distance limit is in force, healthy unless breached."""
         v = self.view
-        present = _SENSORS | _CONTROL | _FENCE | _PREARM
-        health = _FENCE
+        st = v.status
+        flags = st.flags if st is not None else StatusFlag(0)
+        present = _SENSORS | _CONTROL | _FENCE | _PREARM | _BATTERY
+        enabled = present & ~_FENCE | (_FENCE if flags & StatusFlag.FENCE_ENABLED else 0)
+        health = 0 if flags & StatusFlag.FENCE_BREACHED else _FENCE
         if v.sim_alive and v.state_fresh():
             health |= _SENSORS
         if v.controller_alive:
             health |= _CONTROL
         if v.sim_alive and v.controller_alive:
             health |= _PREARM
+        b = v.battery
+        if b is not None and not flags & StatusFlag.BATTERY_CRITICAL:
+            health |= _BATTERY
+        volt, amp, pct = (_clamp_int(b.voltage_v * 1000, 0, 0xFFFE), _clamp_int(b.current_a * 100, 0, 32767),
+                          _clamp_int(b.remaining * 100, 0, 100)) if b is not None else (0xFFFF, -1, -1)
         return [
             self.mav.sys_status_encode(
-                present, present, health, 0, 0xFFFF, -1, -1, 0,
+                present, enabled, health, 0, volt, amp, pct, 0,
                 min(self._link_errors(), 0xFFFF), 0, 0, 0, 0,
             )
         ]
+
+    def battery_status(self) -> list:
+        """The simulated pack: per-cell voltages (the pack's, evenly), current, charge used, state (PX4's levels)."""
+        v = self.view
+        b = v.battery
+        if b is None:
+            return []
+        cells = max(1, int(round(b.cells)))
+        mv = _clamp_int(b.voltage_v * 1000.0 / cells, 0, 0xFFFE)
+        voltages = [mv] * min(cells, 10) + [0xFFFF] * (10 - min(cells, 10))
+        ext = [mv] * max(0, min(cells - 10, 4)) + [0] * (4 - max(0, min(cells - 10, 4)))
+        flags = v.status.flags if v.status is not None else StatusFlag(0)
+        state = (M.MAV_BATTERY_CHARGE_STATE_CRITICAL if flags & StatusFlag.BATTERY_CRITICAL
+                 else M.MAV_BATTERY_CHARGE_STATE_LOW if flags & StatusFlag.BATTERY_LOW else M.MAV_BATTERY_CHARGE_STATE_OK)
+        return [self.mav.battery_status_encode(
+            0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 0x7FFF, voltages,
+            _clamp_int(b.current_a * 100, -1, 32767), _clamp_int(b.used_mah, -1, 2**31 - 1), -1,
+            _clamp_int(b.remaining * 100, 0, 100), 0, state, ext, 0, 0)]
 
     def gps_raw_int(self) -> list:
         v = self.view
@@ -252,6 +295,46 @@ class StreamMessages:
                 float(ref[REF_YAW]), float(ref[REF_YAW_RATE]),
             )
         ]
+
+    def position_target_global_int(self) -> list:
+        v = self.view
+        if v.status is None:
+            return []
+        ref = v.status.reference
+        lat, lon, alt = self.cfg.home.to_geodetic(*(float(a) for a in ref[REF_POS]))
+        vel, acc = ref[REF_VEL], ref[REF_ACC]
+        return [
+            self.mav.position_target_global_int_encode(
+                int(min(max(v.status.t, 0.0) * 1000, 2**32 - 1)), M.MAV_FRAME_GLOBAL_INT, 0,
+                _clamp_int(lat * 1e7, -900000000, 900000000), _clamp_int(lon * 1e7, -1800000000, 1800000000),
+                float(alt), *(float(a) for a in vel), *(float(a) for a in acc),
+                float(ref[REF_YAW]), float(ref[REF_YAW_RATE]),
+            )
+        ]
+
+    def attitude_target(self) -> list:
+        """The desired attitude (body FRD -> NED), body rate and collective thrust (normalised as PX4's, 0..1)."""
+        v = self.view
+        if v.status is None:
+            return []
+        st = v.status
+        q = [float(a) for a in attitude.quaternion(st.sigma_d)]
+        w = st.omega_d_body
+        thrust = float(st.thrust_norm)
+        return [self.mav.attitude_target_encode(int(min(max(st.t, 0.0) * 1000, 2**32 - 1)), 0, q,
+                                                float(w[0]), float(w[1]), float(w[2]), thrust)]
+
+    def orbit_execution_status(self) -> list:
+        """While orbiting: the signed radius (> 0 clockwise), the centre (degE7) and its altitude AMSL."""
+        v = self.view
+        st = v.status
+        if st is None or st.mode != Mode.ORBIT or st.orbit_radius == 0.0:
+            return []
+        lat, lon, alt = self.cfg.home.to_geodetic(*(float(a) for a in st.target_ned))
+        return [self.mav.orbit_execution_status_encode(
+            v.time_usec(), float(st.orbit_radius), M.MAV_FRAME_GLOBAL,
+            _clamp_int(lat * 1e7, -900000000, 900000000), _clamp_int(lon * 1e7, -1800000000, 1800000000),
+            float(alt))]
 
     def debug_vect(self) -> list:
         v = self.view

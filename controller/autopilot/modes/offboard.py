@@ -51,8 +51,7 @@ def _nan3(v) -> np.ndarray:
 class Offboard(FlightMode):
     """Streamed setpoints to a reference (module docstring)."""
 
-    mode = Mode.OFFBOARD
-    needs_flying = True
+    mode = Mode.OFFBOARD  # from the ground too, armed (MAVSDK's offboard examples start there)
 
     def activate(self, t, ref, params=None) -> None:
         ctx = self.ctx
