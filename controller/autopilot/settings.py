@@ -55,6 +55,10 @@ class FlightSettings:
     auto_up: float = gain(3.0, "MPC_Z_V_AUTO_UP", 0.5, 8.0, "m/s", "climb speed of autonomous vertical legs (return)")
     auto_down: float = gain(1.5, "MPC_Z_V_AUTO_DN", 0.5, 4.0, "m/s", "descent speed of autonomous vertical legs")
     yaw_rate_max_deg: float = gain(45.0, "MPC_YAWRAUTO_MAX", 5.0, 180.0, "deg/s", "peak planned yaw rate")
+    # PX4 multicopter defaults (rc.mc_defaults): a mission item is reached within these of where the plan reaches it
+    accept_radius: float = gain(2.0, "NAV_ACC_RAD", 0.05, 200.0, "m",
+                                "an item is reached within this horizontal distance")
+    accept_alt: float = gain(0.8, "NAV_MC_ALT_RAD", 0.05, 200.0, "m", "and within this height")
     yaw_mode: float = gain(0.0, "MPC_YAW_MODE", 0.0, 3.0, "",
                            "heading without an item yaw: 0 along the path, 1 towards home, 2 away from home, "
                            "3 along the trajectory", integer=True)
