@@ -114,6 +114,7 @@ class GroundStation:
                                                     source_component=source_component, dialect="all")
         self.listening = kind == "udpin"
         self.source_system = source_system
+        self.source_component = source_component
         self.target_system = target_system
         self.target_component = target_component
         self.seen = Observed()
