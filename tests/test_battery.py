@@ -45,7 +45,7 @@ def test_px4_drain_shortcut_and_floor():
 
 
 def test_bad_settings_are_refused_by_name():
-    with pytest.raises(ValueError, match="BAT_V_EMPTY"):
+    with pytest.raises(ValueError, match="BAT1_V_EMPTY"):
         BatterySettings(v_empty=4.1, v_charged=4.0)
     with pytest.raises(ValueError, match="capacity_mah"):
         BatterySettings(capacity_mah=math.nan)

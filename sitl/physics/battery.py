@@ -13,8 +13,8 @@ draw::
 (a hover figure used for every flight: forward flight, which needs less
 power, is counted as hover; said once here). The pack: ``n_cells`` in
 series, each with an open-circuit voltage linear in the state of charge
-between ``BAT_V_EMPTY`` and ``BAT_V_CHARGED`` (PX4's model for its estimate),
-the internal resistance ``BAT_R_INTERNAL`` per cell dropping the terminal
+between ``BAT1_V_EMPTY`` and ``BAT1_V_CHARGED`` (PX4's model for its estimate),
+the internal resistance ``BAT1_R_INTERNAL`` per cell dropping the terminal
 voltage under load; the charge drains by ``I dt``.
 
 PX4's SITL shortcut: with ``SIM_BAT_DRAIN`` > 0 the state of charge instead
@@ -42,13 +42,13 @@ UPDATE_S = 0.1  # s, simulated: how often the pack is integrated (and reported)
 
 @dataclass(frozen=True)
 class BatterySettings:
-    """The pack and the rotors that drain it (PX4's names where PX4 has the setting)."""
+    """The pack and the rotors that drain it (PX4 v1.15's names, BAT1_* for the first battery, where PX4 has the setting)."""
 
-    n_cells: float = gain(6.0, "BAT_N_CELLS", 1.0, 14.0, "", "cells in series", integer=True)
-    capacity_mah: float = gain(5000.0, "BAT_CAPACITY", 100.0, 100000.0, "mAh", "pack capacity")
-    v_charged: float = gain(4.05, "BAT_V_CHARGED", 3.5, 4.4, "V", "cell voltage when full (open circuit)")
-    v_empty: float = gain(3.5, "BAT_V_EMPTY", 2.8, 4.0, "V", "cell voltage when empty (open circuit)")
-    r_internal: float = gain(0.005, "BAT_R_INTERNAL", 0.0, 0.2, "Ohm", "internal resistance per cell")
+    n_cells: float = gain(6.0, "BAT1_N_CELLS", 1.0, 14.0, "", "cells in series", integer=True)
+    capacity_mah: float = gain(5000.0, "BAT1_CAPACITY", 100.0, 100000.0, "mAh", "pack capacity")
+    v_charged: float = gain(4.05, "BAT1_V_CHARGED", 3.5, 4.4, "V", "cell voltage when full (open circuit)")
+    v_empty: float = gain(3.5, "BAT1_V_EMPTY", 2.8, 4.0, "V", "cell voltage when empty (open circuit)")
+    r_internal: float = gain(0.005, "BAT1_R_INTERNAL", 0.0, 0.2, "Ohm", "internal resistance per cell")
     drain_s: float = gain(0.0, "SIM_BAT_DRAIN", 0.0, 86400.0, "s", "drain linearly in this time; 0 the pack model")
     min_pct: float = gain(50.0, "SIM_BAT_MIN_PCT", 0.0, 100.0, "%", "the charge never goes below this")
     rotors: float = gain(4.0, "SIM_ROTORS", 1.0, 12.0, "", "rotors sharing the thrust", integer=True)
@@ -64,7 +64,7 @@ class BatterySettings:
             if not (isinstance(v, (int, float)) and math.isfinite(v)) or v < 0:
                 raise ValueError(f"battery setting {f.name} = {v!r}: must be a finite number >= 0")
         if self.v_empty >= self.v_charged:
-            raise ValueError(f"battery: BAT_V_EMPTY {self.v_empty} V must be below BAT_V_CHARGED {self.v_charged} V")
+            raise ValueError(f"battery: BAT1_V_EMPTY {self.v_empty} V must be below BAT1_V_CHARGED {self.v_charged} V")
 
     def shaft_power(self, thrust: float) -> float:
         """Momentum-theory power (W) to produce ``thrust`` (N), shared by the rotors, at the rotors' shafts."""
