@@ -52,3 +52,14 @@ def _run_main_job(cmd: str, out: Path, summary: Path, tmp_path: Path) -> None:
     assert max(data["rms_m"]) < 0.05
     for name in ("flight.csv", "gcs.tlog", "vehicle.tlog", "summary.json", "path.png", "errors.png", "eso.png"):
         assert (out / name).stat().st_size > 0, name
+
+
+def test_the_readme_lists_every_vehicle_parameter_with_its_default():
+    from controller.autopilot.settings import FlightSettings
+    from controller.params import param_table
+    from sitl.physics.battery import BatterySettings
+
+    for cls in (FlightSettings, BatterySettings):
+        for spec in param_table(cls):
+            default = getattr(cls(), spec.field)
+            assert re.search(rf"\| `{spec.name}` \| {default:g} \|", README), spec.name
