@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
@@ -23,7 +23,8 @@ import numpy as np
 from controller.trajectory.spiral import SpiralShape
 from controller.model.vehicle import VehicleModel
 
-__all__ = ["Scenario", "ControllerSpec", "load_scenario", "shipped_scenarios", "make_trajectory", "make_controller"]
+__all__ = ["Scenario", "ControllerSpec", "load_scenario", "scenario_from_dict", "shipped_scenarios", "make_trajectory",
+           "make_controller"]
 
 
 @dataclass(frozen=True)
@@ -57,11 +58,15 @@ class Scenario:
     control_dt: float  # s
     duration: float  # s
     mass_ratios: tuple[float, ...]  # m0 / m
-    inertia_ratios: tuple[float, ...]  # J0 / J, paired with mass_ratios
+    inertia_ratios: tuple  # J0 / J, paired with mass_ratios: each one number, or (x, y, z) per axis
     rms_window_start: float  # s
     controllers: tuple[ControllerSpec, ...]
     paper_table_1: Mapping[str, tuple[float, float, float]]  # m, per axis
     source: str  # path or package resource it was read from
+    thrust_gain: float = 1.0  # true actuator effectiveness, delivered / commanded ([vehicle] thrust_gain)
+    torque_gain: float = 1.0  # ([vehicle] torque_gain)
+    nominal_thrust_lag: float | None = None  # s, the nominal model's lags ([nominal]); None: the vehicle's
+    nominal_torque_lag: float | None = None  # s
 
     @property
     def initial_state(self) -> np.ndarray:
@@ -69,8 +74,12 @@ class Scenario:
         return np.array(self.x0, dtype=np.float64)
 
     def nominal(self, index: int) -> VehicleModel:
-        """The controller's nominal model for ``mass_ratios[index]`` / ``inertia_ratios[index]``."""
-        return self.vehicle.scaled(self.mass_ratios[index], self.inertia_ratios[index])
+        """The controller's nominal model for ``mass_ratios[index]`` / ``inertia_ratios[index]``
+        (with the ``[nominal]`` actuator lags when the scenario sets them)."""
+        model = self.vehicle.scaled(self.mass_ratios[index], self.inertia_ratios[index])
+        lags = {k: v for k, v in (("thrust_lag", self.nominal_thrust_lag), ("torque_lag", self.nominal_torque_lag))
+                if v is not None}
+        return replace(model, **lags) if lags else model
 
     def controller(self, name: str) -> ControllerSpec:
         for c in self.controllers:
@@ -122,6 +131,12 @@ def load_scenario(name_or_path: str | Path = "paper") -> Scenario:
         d = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"{source}: {e}") from None
+    return scenario_from_dict(d, source)
+
+
+def scenario_from_dict(d: Mapping, source: str = "<dict>") -> Scenario:
+    """A :class:`Scenario` from the parsed TOML document ``d`` (the layout of ``paper.toml``);
+    raises ``ValueError`` naming ``source`` when invalid."""
     try:
         return _build(d, source)
     except KeyError as e:
@@ -162,9 +177,16 @@ def _build(d: dict, source: str) -> Scenario:
     if n_sub < 1 or abs(n_sub * plant_dt - control_dt) > 1e-9 * control_dt:
         raise ValueError("control_dt must be a whole multiple of plant_dt")
     mr = tuple(float(r) for r in s["mass_ratios"])
-    ir = tuple(float(r) for r in s.get("inertia_ratios", mr))
-    if len(ir) != len(mr) or not all(r > 0 for r in mr + ir):
-        raise ValueError("mass_ratios and inertia_ratios: positive, same length")
+    ir = tuple(tuple(float(a) for a in r) if isinstance(r, list) else float(r) for r in s.get("inertia_ratios", mr))
+    flat = [a for r in ir for a in (r if isinstance(r, tuple) else (r,))]
+    if (len(ir) != len(mr) or not all(r > 0 for r in mr + tuple(flat))
+            or any(isinstance(r, tuple) and len(r) != 3 for r in ir)):
+        raise ValueError("mass_ratios and inertia_ratios: positive, same length (an inertia ratio: one number or 3)")
+    gains_t, gains_q = float(v.get("thrust_gain", 1.0)), float(v.get("torque_gain", 1.0))
+    if not (math.isfinite(gains_t) and gains_t > 0 and math.isfinite(gains_q) and gains_q > 0):
+        raise ValueError("vehicle thrust_gain and torque_gain must be positive")
+    nom = d.get("nominal", {})
+    nom_lags = [_pos(nom, k) if k in nom else None for k in ("thrust_lag", "torque_lag")]
     gains = d.get("gains", {})
     ctrls = []
     for c in d.get("controllers", []):
@@ -183,7 +205,8 @@ def _build(d: dict, source: str) -> Scenario:
         ground=bool(g.get("enabled", False)), ground_height_ned=float(g.get("height_ned", 0.0)),
         plant_dt=plant_dt, control_dt=control_dt, duration=duration, mass_ratios=mr, inertia_ratios=ir,
         rms_window_start=float(s.get("rms_window_start", 10.0)), controllers=tuple(ctrls),
-        paper_table_1=MappingProxyType(table), source=source,
+        paper_table_1=MappingProxyType(table), source=source, thrust_gain=gains_t, torque_gain=gains_q,
+        nominal_thrust_lag=nom_lags[0], nominal_torque_lag=nom_lags[1],
     )
 
 

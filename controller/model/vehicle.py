@@ -37,11 +37,18 @@ class VehicleModel:
         """``m g``, N."""
         return self.mass * self.gravity
 
-    def scaled(self, mass_ratio: float, inertia_ratio: float | None = None) -> "VehicleModel":
-        """A nominal model with ``m0 = ratio m`` and ``J0 = ratio J`` (eq. 9 perturbation)."""
+    def scaled(self, mass_ratio: float, inertia_ratio=None) -> "VehicleModel":
+        """A nominal model with ``m0 = ratio m`` and ``J0 = ratio J`` (eq. 9 perturbation).
+
+        ``inertia_ratio``: one ratio for the three axes, or three (``Jx0/Jx, Jy0/Jy, Jz0/Jz``);
+        ``None`` takes ``mass_ratio``.
+        """
         ir = mass_ratio if inertia_ratio is None else inertia_ratio
+        per_axis = tuple(ir) if isinstance(ir, (tuple, list)) else (ir, ir, ir)
+        if len(per_axis) != 3:
+            raise ValueError(f"inertia_ratio: one number or three, got {ir!r}")
         return replace(
             self,
             mass=self.mass * mass_ratio,
-            inertia_diag=tuple(j * ir for j in self.inertia_diag),
+            inertia_diag=tuple(j * r for j, r in zip(self.inertia_diag, per_axis)),
         )

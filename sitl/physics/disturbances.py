@@ -28,10 +28,12 @@ __all__ = [
     "KIND_NONE",
     "KIND_CONSTANT",
     "KIND_HARMONIC",
+    "KIND_HARMONIC_PHASED",
     "Disturbance",
     "NoDisturbance",
     "ConstantDisturbance",
     "HarmonicDisturbance",
+    "PhasedHarmonicDisturbance",
     "PaperDisturbance",
     "evaluate_into",
     "compound_translational",
@@ -42,8 +44,9 @@ __all__ = [
 KIND_NONE = 0
 KIND_CONSTANT = 1  # params: force_ned(3), torque_body(3)
 KIND_HARMONIC = 2  # params: 6 channels x (c, a, w_a, b, w_b): c + a sin(w_a t) + b cos(w_b t)
+KIND_HARMONIC_PHASED = 3  # params: 6 channels x (c, a, w_a, p_a, b, w_b, p_b): c + a sin(w_a t + p_a) + b cos(w_b t + p_b)
 
-N_PARAMS_MAX = 30
+N_PARAMS_MAX = 42
 
 
 @njit(cache=True)
@@ -60,6 +63,11 @@ def evaluate_into(kind, p, t, y, out, o):
         for i in range(6):
             j = 5 * i
             out[o + i] = p[j] + p[j + 1] * math.sin(p[j + 2] * t) + p[j + 3] * math.cos(p[j + 4] * t)
+    elif kind == KIND_HARMONIC_PHASED:
+        for i in range(6):
+            j = 7 * i
+            out[o + i] = (p[j] + p[j + 1] * math.sin(p[j + 2] * t + p[j + 3])
+                          + p[j + 4] * math.cos(p[j + 5] * t + p[j + 6]))
     else:
         for i in range(6):
             out[o + i] = 0.0
@@ -125,6 +133,14 @@ class ConstantDisturbance(Disturbance):
         return f"ConstantDisturbance(force_ned={self.force_ned.tolist()}, torque_body={self.torque_body.tolist()})"
 
 
+def _coefficient_table(*columns) -> np.ndarray:
+    """``(6 channels, len(columns))`` table, each column a scalar or 6 values; raises ``ValueError`` if not finite."""
+    table = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (6,)) for v in columns], axis=1)
+    if not np.all(np.isfinite(table)):
+        raise ValueError("disturbance must be finite")
+    return table.copy()
+
+
 class HarmonicDisturbance(Disturbance):
     """Per channel ``c + a sin(w_a t) + b cos(w_b t)``; channels ``d1`` (N, NED) then ``d2`` (N m, body).
 
@@ -140,12 +156,36 @@ class HarmonicDisturbance(Disturbance):
 
     def __init__(self, const=0.0, sin_amp=0.0, sin_freq=0.0, cos_amp=0.0, cos_freq=0.0) -> None:
         super().__init__()
-        cols = [np.broadcast_to(np.asarray(v, dtype=float), (6,)) for v in (const, sin_amp, sin_freq, cos_amp, cos_freq)]
-        table = np.stack(cols, axis=1)  # (6 channels, 5 coefficients)
-        if not np.all(np.isfinite(table)):
-            raise ValueError("disturbance must be finite")
-        self.table = table.copy()
-        self.params[:] = table.reshape(-1)
+        self.table = _coefficient_table(const, sin_amp, sin_freq, cos_amp, cos_freq)  # (6 channels, 5)
+        self.params[: self.table.size] = self.table.reshape(-1)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(table={self.table.tolist()})"
+
+
+class PhasedHarmonicDisturbance(Disturbance):
+    """Per channel ``c + a sin(w_a t + p_a) + b cos(w_b t + p_b)``; channels ``d1`` (N, NED) then ``d2`` (N m, body).
+
+    :class:`HarmonicDisturbance` with a phase on each term (a kind of its own, so
+    the phase-free model keeps its kernel and its numbers).
+
+    Parameters
+    ----------
+    const, sin_amp, cos_amp : array_like (6,)
+        ``c``, ``a``, ``b`` for ``[d1x, d1y, d1z, d2x, d2y, d2z]``, N or N m.
+    sin_freq, cos_freq : float or array_like (6,)
+        ``w_a``, ``w_b``, rad/s.
+    sin_phase, cos_phase : float or array_like (6,)
+        ``p_a``, ``p_b``, rad.
+    """
+
+    kind = KIND_HARMONIC_PHASED
+
+    def __init__(self, const=0.0, sin_amp=0.0, sin_freq=0.0, sin_phase=0.0, cos_amp=0.0, cos_freq=0.0,
+                 cos_phase=0.0) -> None:
+        super().__init__()
+        self.table = _coefficient_table(const, sin_amp, sin_freq, sin_phase, cos_amp, cos_freq, cos_phase)
+        self.params[: self.table.size] = self.table.reshape(-1)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(table={self.table.tolist()})"
@@ -225,7 +265,8 @@ def from_spec(spec) -> Disturbance:
 
     ``{"kind": "none"}``, ``{"kind": "paper", "scale": s}``,
     ``{"kind": "constant", "force_ned": [...], "torque_body": [...]}`` or
-    ``{"kind": "harmonic", "const", "sin_amp", "sin_freq", "cos_amp", "cos_freq"}``.
+    ``{"kind": "harmonic", "const", "sin_amp", "sin_freq", "cos_amp", "cos_freq"}``; with
+    ``"sin_phase"`` or ``"cos_phase"`` (rad) a :class:`PhasedHarmonicDisturbance`.
     """
     kind = spec.get("kind", "none")
     if kind == "none":
@@ -234,6 +275,12 @@ def from_spec(spec) -> Disturbance:
         return PaperDisturbance(scale=float(spec.get("scale", 1.0)))
     if kind == "constant":
         return ConstantDisturbance(spec.get("force_ned", (0.0, 0.0, 0.0)), spec.get("torque_body", (0.0, 0.0, 0.0)))
+    if kind == "harmonic" and ("sin_phase" in spec or "cos_phase" in spec):
+        return PhasedHarmonicDisturbance(
+            const=spec.get("const", 0.0), sin_amp=spec.get("sin_amp", 0.0), sin_freq=spec.get("sin_freq", 0.0),
+            sin_phase=spec.get("sin_phase", 0.0), cos_amp=spec.get("cos_amp", 0.0),
+            cos_freq=spec.get("cos_freq", 0.0), cos_phase=spec.get("cos_phase", 0.0),
+        )
     if kind == "harmonic":
         return HarmonicDisturbance(
             const=spec.get("const", 0.0), sin_amp=spec.get("sin_amp", 0.0), sin_freq=spec.get("sin_freq", 0.0),

@@ -29,7 +29,7 @@ from numba import njit
 from controller.model.vehicle import VehicleModel
 from controller.model.state import STATE_SIZE
 from sitl.physics.actuators import lag_response, saturate_thrust, saturate_torque
-from sitl.physics.disturbances import Disturbance, NoDisturbance, evaluate_into
+from sitl.physics.disturbances import N_PARAMS_MAX, Disturbance, NoDisturbance, evaluate_into
 from sitl.physics.ground import Ground, lifts_off, touch_down
 from sitl.physics.rigid_body import rk4_step, shadow_inplace
 
@@ -40,8 +40,9 @@ _P_MASS, _P_JX, _P_JY, _P_JZ, _P_G = 0, 1, 2, 3, 4
 _P_LAG_T, _P_LAG_TAU, _P_TMAX, _P_TAUMAX, _P_DT = 5, 6, 7, 8, 9
 _P_GROUND, _P_GROUND_Z, _P_DKIND = 10, 11, 12
 _P_DECAY_T_HALF, _P_DECAY_T, _P_DECAY_TAU_HALF, _P_DECAY_TAU = 13, 14, 15, 16
+_P_GAIN_T, _P_GAIN_TAU = 17, 18
 _P_DIST = 20
-_N_P = _P_DIST + 32
+_N_P = _P_DIST + N_PARAMS_MAX
 
 # status array layout
 _S_T0, _S_K, _S_ON_GROUND, _S_TOUCHDOWNS, _S_TD_SPEED, _S_SHADOW = 0, 1, 2, 3, 4, 5
@@ -65,11 +66,12 @@ def _advance(x, p, s, thrust_d, tx, ty, tz, n):
     dpar = p[_P_DIST:]
     ground = p[_P_GROUND] != 0.0
     tmax = p[_P_TAUMAX]
-    # saturated commands (eq. 16 input)
-    cT = saturate_thrust(thrust_d, p[_P_TMAX])
-    c0 = saturate_torque(tx, tmax)
-    c1 = saturate_torque(ty, tmax)
-    c2 = saturate_torque(tz, tmax)
+    # saturated commands (eq. 16 input), times the actuators' gains (effectiveness; 1 = as commanded)
+    gq = p[_P_GAIN_TAU]
+    cT = saturate_thrust(thrust_d * p[_P_GAIN_T], p[_P_TMAX])
+    c0 = saturate_torque(tx * gq, tmax)
+    c1 = saturate_torque(ty * gq, tmax)
+    c2 = saturate_torque(tz * gq, tmax)
     eTh = p[_P_DECAY_T_HALF]
     eT = p[_P_DECAY_T]
     eQh = p[_P_DECAY_TAU_HALF]
@@ -138,6 +140,9 @@ class Plant:
         or hovering at the origin with ``T = m g`` when ``ground`` is ``None``.
     t0 : float
         Initial time, s.
+    thrust_gain, torque_gain : float
+        Actuator effectiveness: the actuators are driven to ``gain x`` the command
+        (before saturation); 1 (default) delivers what is commanded.
     """
 
     def __init__(
@@ -149,9 +154,13 @@ class Plant:
         dt: float = 0.001,
         x0: np.ndarray | None = None,
         t0: float = 0.0,
+        thrust_gain: float = 1.0,
+        torque_gain: float = 1.0,
     ) -> None:
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError("dt must be positive")
+        if not (math.isfinite(thrust_gain) and thrust_gain > 0 and math.isfinite(torque_gain) and torque_gain > 0):
+            raise ValueError("actuator gains must be positive")
         self.model = model
         self.disturbance = NoDisturbance() if disturbance is None else disturbance
         self.ground = ground
@@ -172,6 +181,8 @@ class Plant:
         p[_P_DECAY_T] = math.exp(-self.dt / model.thrust_lag)
         p[_P_DECAY_TAU_HALF] = math.exp(-0.5 * self.dt / model.torque_lag)
         p[_P_DECAY_TAU] = math.exp(-self.dt / model.torque_lag)
+        p[_P_GAIN_T] = float(thrust_gain)
+        p[_P_GAIN_TAU] = float(torque_gain)
         dp = np.asarray(self.disturbance.params, dtype=float)
         p[_P_DIST:_P_DIST + dp.shape[0]] = dp
         self._p = p
@@ -188,6 +199,7 @@ class Plant:
         return cls(
             scenario.vehicle, disturbance=from_spec(scenario.disturbance), ground=ground,
             dt=scenario.plant_dt, x0=scenario.initial_state, t0=scenario.t0,
+            thrust_gain=scenario.thrust_gain, torque_gain=scenario.torque_gain,
         )
 
     def reset(self, x0: np.ndarray | None = None, t0: float = 0.0) -> None:

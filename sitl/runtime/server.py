@@ -209,19 +209,12 @@ def build_plant(scenario=None, *, disturbance: str = "none", ground: bool = True
     ground at the origin, ``disturbance`` "none" or "paper".
     """
     from controller.model.vehicle import VehicleModel
-    from sitl.physics.disturbances import NoDisturbance, PaperDisturbance, from_spec
+    from sitl.physics.disturbances import NoDisturbance, PaperDisturbance
     from sitl.physics.ground import Ground
     from sitl.physics.plant import Plant
 
     if scenario is not None:
-        return Plant(
-            scenario.vehicle,
-            disturbance=from_spec(scenario.disturbance),
-            ground=Ground(scenario.ground_height_ned) if scenario.ground else None,
-            dt=scenario.plant_dt,
-            x0=scenario.initial_state,
-            t0=scenario.t0,
-        )
+        return Plant.from_scenario(scenario)
     dist = {"none": NoDisturbance, "paper": PaperDisturbance}[disturbance]()
     return Plant(VehicleModel(), disturbance=dist, ground=Ground() if ground else None, dt=plant_dt)
 
