@@ -1,0 +1,238 @@
+"""A campaign spec (TOML, documented field by field in ``campaigns/README.md``), read and checked.
+
+:func:`load_spec` reads and validates everything before anything runs: the
+fields and their types, the scenario and its controllers, every input's name
+and distribution, and the sampled values against each input's domain. A
+problem raises :class:`SpecError`, whose text is one line naming the file and
+the field::
+
+    campaigns/x.toml: inputs.m0_ratio: unknown distribution 'gauss' (fixed, uniform, normal, loguniform, choice)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from sitl.campaign.case import INPUTS, case_document
+from sitl.campaign.sampling import DESIGNS, Distribution, parse_distribution, sample
+
+__all__ = ["SpecError", "Criteria", "CampaignSpec", "load_spec", "canonical_hash"]
+
+_TOP = {"name", "description", "scenario", "controllers", "cases", "seed", "design", "duration",
+        "rms_window_start", "inputs", "criteria", "run"}
+
+
+class SpecError(ValueError):
+    """A bad spec: ``str()`` is ``"FILE: FIELD: what is wrong"``."""
+
+    def __init__(self, source: str, field_name: str, message: str) -> None:
+        self.source, self.field, self.message = source, field_name, message
+        super().__init__(f"{source}: {field_name}: {message}" if field_name else f"{source}: {message}")
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """Pass/fail of one flight (every bound optional; ``None``: not checked)."""
+
+    rms_max: float | None = None  # m, RMS of |position error| over t >= rms_window_start
+    max_error_max: float | None = None  # m, max |position error| over t >= rms_window_start
+    tilt_max_deg: float | None = None  # deg, max angle of the body z axis from the vertical, whole run
+    ground_ned: float | None = None  # m, a ground strike when the down position reaches it (NED)
+    settle_tol: float = 0.1  # m, |error| band of the settled time
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    name: str
+    description: str
+    source: str  # the spec file, as given
+    scenario_source: str  # the scenario, shipped name or resolved path
+    scenario_doc: Mapping[str, Any]  # the scenario TOML, parsed
+    controllers: tuple[str, ...]
+    cases: int
+    seed: int
+    design: str
+    duration: float  # s
+    rms_window_start: float  # s, after t0
+    inputs: Mapping[str, Distribution]  # spec order
+    criteria: Criteria
+    batch: int  # rows per Parquet part (at most)
+    flush_seconds: float  # a part at least this often while rows come in
+    values: Mapping[str, np.ndarray] = field(repr=False, default_factory=dict)  # sampled, (cases,) each
+
+    @property
+    def sampled_inputs(self) -> list[str]:
+        return [k for k, d in self.inputs.items() if not d.fixed]
+
+
+def canonical_hash(obj) -> str:
+    """sha256 of ``obj`` as canonical JSON (sorted keys, floats as repr), hex."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, separators=(",", ":"), default=_plain).encode()).hexdigest()
+
+
+def _plain(o):
+    if isinstance(o, (tuple, np.ndarray)):
+        return list(o)
+    if isinstance(o, np.generic):
+        return o.item()
+    raise TypeError(type(o))
+
+
+def _scenario_doc(source: str, spec_dir: Path) -> tuple[str, dict]:
+    from importlib import resources
+
+    if source.endswith(".toml") or "/" in source:
+        p = Path(source)
+        if not p.is_absolute():
+            p = spec_dir / p
+        if not p.is_file():
+            raise ValueError(f"no scenario file {p}")
+        return str(p), tomllib.loads(p.read_text())
+    res = resources.files("controller") / "scenarios" / f"{source}.toml"
+    if not res.is_file():
+        from controller.scenario import shipped_scenarios
+
+        raise ValueError(f"no scenario {source!r} (shipped: {', '.join(shipped_scenarios())})")
+    return source, tomllib.loads(res.read_text())
+
+
+def _get(d: Mapping, key: str, kinds, src: str, prefix: str = "", default=None, required=False):
+    name = prefix + key
+    if key not in d:
+        if required:
+            raise SpecError(src, name, "missing")
+        return default
+    v = d[key]
+    kinds = kinds if isinstance(kinds, tuple) else (kinds,)
+    if not isinstance(v, kinds) or (isinstance(v, bool) and bool not in kinds):  # (a bool is an int)
+        raise SpecError(src, name, f"expected {' or '.join(k.__name__ for k in kinds)}, got {v!r}")
+    if isinstance(v, float) and not math.isfinite(v):
+        raise SpecError(src, name, f"not finite: {v!r}")
+    return v
+
+
+def _unknown(d: Mapping, known: set, src: str, prefix: str = "") -> None:
+    extra = sorted(set(d) - known)
+    if extra:
+        raise SpecError(src, prefix + extra[0], f"unknown field (known: {', '.join(sorted(known))})")
+
+
+def load_spec(path: str | Path) -> CampaignSpec:
+    """Read and check a campaign spec; raises :class:`SpecError` (one line naming the field)."""
+    src = str(path)
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise SpecError(src, "", e.strerror or str(e)) from None
+    try:
+        d = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise SpecError(src, "", f"not TOML: {e}") from None
+    return spec_from_dict(d, src, p.resolve().parent)
+
+
+def spec_from_dict(d: Mapping, src: str = "<spec>", spec_dir: Path = Path(".")) -> CampaignSpec:
+    """:func:`load_spec` on a parsed document (``spec_dir``: where relative scenario paths start)."""
+    from controller.scenario import scenario_from_dict
+
+    _unknown(d, _TOP, src)
+    sc_name = _get(d, "scenario", str, src, default="paper")
+    try:
+        sc_source, sc_doc = _scenario_doc(sc_name, spec_dir)
+        scenario = scenario_from_dict(sc_doc, sc_source)
+    except (ValueError, tomllib.TOMLDecodeError) as e:
+        raise SpecError(src, "scenario", str(e)) from None
+    names = [c.name for c in scenario.controllers]
+    ctrls = _get(d, "controllers", list, src, default=names)
+    if not ctrls or not all(isinstance(c, str) for c in ctrls):
+        raise SpecError(src, "controllers", "a non-empty list of controller names")
+    bad = [c for c in ctrls if c not in names]
+    if bad:
+        raise SpecError(src, "controllers", f"unknown controller {bad[0]!r} (scenario {scenario.name}: {', '.join(names)})")
+    if len(set(ctrls)) != len(ctrls):
+        raise SpecError(src, "controllers", "a controller is listed twice")
+    cases = _get(d, "cases", int, src, required=True)
+    if cases < 1:
+        raise SpecError(src, "cases", f"must be at least 1, got {cases}")
+    seed = _get(d, "seed", int, src, default=0)
+    if seed < 0:
+        raise SpecError(src, "seed", f"must be >= 0, got {seed}")
+    design = _get(d, "design", str, src, default="lhs")
+    if design not in DESIGNS:
+        raise SpecError(src, "design", f"unknown design {design!r} ({', '.join(DESIGNS)})")
+    duration = float(_get(d, "duration", (int, float), src, default=scenario.duration))
+    if not duration > 0:
+        raise SpecError(src, "duration", f"must be positive, got {duration:g}")
+    steps = duration / scenario.control_dt
+    if abs(steps - round(steps)) > 1e-6:
+        raise SpecError(src, "duration", f"must be a whole number of control periods ({scenario.control_dt:g} s)")
+    window = float(_get(d, "rms_window_start", (int, float), src, default=scenario.rms_window_start))
+    if not 0 <= window < duration:
+        raise SpecError(src, "rms_window_start", f"must be in [0, duration = {duration:g}) s, got {window:g}")
+
+    raw_inputs = _get(d, "inputs", dict, src, default={})
+    inputs: dict[str, Distribution] = {}
+    for k, v in raw_inputs.items():
+        if k not in INPUTS:
+            raise SpecError(src, f"inputs.{k}", f"unknown input (known: {', '.join(INPUTS)})")
+        try:
+            inputs[k] = parse_distribution(v)
+        except ValueError as e:
+            raise SpecError(src, f"inputs.{k}", str(e)) from None
+        lo, hi = inputs[k].bounds()
+        inp = INPUTS[k]
+        for end in (lo, hi):
+            if math.isfinite(end) and not inp.admits(end):
+                unit = f" {inp.unit}" if inp.unit else ""
+                raise SpecError(src, f"inputs.{k}", f"can give {end:g}{unit}, outside {inp.domain} ({inp.help})")
+
+    crit = _get(d, "criteria", dict, src, default={})
+    known_c = {"rms_max", "max_error_max", "tilt_max_deg", "ground_ned", "settle_tol"}
+    _unknown(crit, known_c, src, "criteria.")
+    cvals = {}
+    for k in known_c:
+        v = _get(crit, k, (int, float), src, "criteria.")
+        if v is not None:
+            if k != "ground_ned" and not v > 0:
+                raise SpecError(src, f"criteria.{k}", f"must be positive, got {v:g}")
+            cvals[k] = float(v)
+    if "ground_ned" not in cvals and scenario.ground:
+        cvals["ground_ned"] = scenario.ground_height_ned
+    criteria = Criteria(**cvals)
+
+    run = _get(d, "run", dict, src, default={})
+    _unknown(run, {"batch", "flush_seconds"}, src, "run.")
+    batch = _get(run, "batch", int, src, "run.", default=16)
+    if batch < 1:
+        raise SpecError(src, "run.batch", f"must be at least 1, got {batch}")
+    flush = float(_get(run, "flush_seconds", (int, float), src, "run.", default=2.0))
+    if not flush > 0:
+        raise SpecError(src, "run.flush_seconds", f"must be positive, got {flush:g}")
+
+    values = sample(inputs, design, cases, seed)
+    for k, col in values.items():  # e.g. a truncated normal's tail, or a choice value
+        inp = INPUTS[k]
+        bad_v = [float(v) for v in col if not inp.admits(float(v))]
+        if bad_v:
+            raise SpecError(src, f"inputs.{k}", f"sampled {bad_v[0]:g}, outside {inp.domain}")
+    try:  # the inputs fit the scenario (e.g. disturbance inputs need a harmonic disturbance)
+        case_document(sc_doc, {k: float(v[0]) for k, v in values.items()}, duration=duration)
+    except ValueError as e:
+        raise SpecError(src, "inputs", str(e)) from None
+
+    name = _get(d, "name", str, src, default=Path(src).stem)
+    return CampaignSpec(
+        name=name, description=_get(d, "description", str, src, default=""), source=src,
+        scenario_source=sc_source, scenario_doc=sc_doc, controllers=tuple(ctrls), cases=cases, seed=seed,
+        design=design, duration=duration, rms_window_start=window, inputs=inputs, criteria=criteria,
+        batch=batch, flush_seconds=flush, values=values,
+    )

@@ -1,0 +1,143 @@
+"""One flight of a campaign: a case's scenario, one controller, flown and measured.
+
+:func:`make_tasks` turns a spec into the campaign's tasks, in table order
+(case-major, then the spec's controllers), each a plain ``dict`` a worker can
+receive; :func:`run_task` flies one and returns its row. A task's ``key`` is a
+hash of everything that decides its row (the case's scenario document, the
+controller, the duration, the RMS window, the criteria, the path), so a row
+already written is never flown again and the same inputs give the same key on
+any machine. ``case_key`` hashes the case alone: the controllers of a case
+share it (paired design).
+
+Two paths fly a task:
+
+- ``inprocess`` (default): :func:`sitl.runtime.inprocess.fly` in the worker;
+- ``stack``: the scenario document written to a TOML file and flown through the
+  three processes (``python -m sitl --scenario FILE --speed 0 --record CSV``,
+  ``python -m controller --scenario FILE --controller NAME``, ``python -m link``)
+  by :class:`sitl.runtime.launcher.Stack`; metrics from the simulator's CSV.
+
+A flight that diverges or raises is a failed row (``finite`` false, the error
+in ``reason``), never an exception out of the worker.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sitl.campaign.case import case_document
+from sitl.campaign.metrics import failed_metrics, flight_metrics
+from sitl.campaign.spec import CampaignSpec, canonical_hash
+
+__all__ = ["MODES", "make_tasks", "run_task", "fly_stack"]
+
+MODES = ("inprocess", "stack")
+
+
+def make_tasks(spec: CampaignSpec, cases: int | None = None, controllers=None, mode: str = "inprocess") -> list[dict]:
+    """The tasks of the first ``cases`` cases (default all) for ``controllers`` (default the spec's)."""
+    n = spec.cases if cases is None else cases
+    ctrls = list(spec.controllers if controllers is None else controllers)
+    crit = {k: getattr(spec.criteria, k) for k in spec.criteria.__dataclass_fields__}
+    tasks = []
+    for i in range(n):
+        inputs = {k: float(v[i]) for k, v in spec.values.items()}
+        doc = case_document(spec.scenario_doc, inputs, duration=spec.duration, rms_window_start=spec.rms_window_start)
+        case_key = canonical_hash({"scenario": doc, "duration": spec.duration, "window": spec.rms_window_start})[:16]
+        for c in ctrls:
+            key = canonical_hash({"case": case_key, "controller": c, "criteria": crit, "mode": mode})[:16]
+            tasks.append({
+                "key": key, "case_key": case_key, "case": i, "controller": c, "inputs": inputs, "doc": doc,
+                "duration": spec.duration, "window": spec.rms_window_start, "criteria": crit, "mode": mode,
+            })
+    return tasks
+
+
+def _criteria(d: dict):
+    from sitl.campaign.spec import Criteria
+
+    return Criteria(**d)
+
+
+def _fly_inprocess(scenario, controller: str, duration: float):
+    from controller.scenario import make_controller, make_trajectory
+    from sitl.physics.plant import Plant
+    from sitl.runtime.inprocess import fly
+
+    log = fly(Plant.from_scenario(scenario), make_controller(scenario, controller, 0), make_trajectory(scenario),
+              duration, scenario.control_dt)
+    return log.t, log.x, log.ref[:, 0:3]
+
+
+def fly_stack(doc: dict, controller: str, duration: float, work_dir: str | Path | None = None,
+              ready_timeout: float = 90.0):
+    """Fly scenario document ``doc`` through the three processes; returns ``(t, x, ref_pos)``.
+
+    Raises ``RuntimeError`` when a process dies or the simulator fails.
+    """
+    import tomli_w
+
+    from controller.scenario import make_trajectory, scenario_from_dict
+    from sitl.runtime.launcher import LaunchError, Stack, StackOptions, free_udp_port
+
+    with tempfile.TemporaryDirectory(prefix="vtol-campaign-", dir=work_dir) as tmp:
+        tmp = Path(tmp)
+        path = tmp / "case.toml"
+        path.write_text(tomli_w.dumps(doc))
+        record = tmp / "record.csv"
+        opts = StackOptions(
+            speed=0.0, record=record, mavsdk=False, fixed_vehicle_ports=False, gcs_port=free_udp_port(),
+            log_dir=tmp / "logs", ready_timeout=ready_timeout,
+            sim_args=["--scenario", str(path), "--duration", repr(float(duration))],
+            controller_args=["--scenario", str(path), "--controller", controller, "--nominal-index", "0"],
+        )
+        stack = Stack(opts)
+        try:
+            try:
+                stack.start()
+                stack.watch(poll=0.05)  # until a process ends: the simulator, at the end of the flight
+            except LaunchError:
+                pass  # a short flight can end before the adapter is ready: the simulator's status decides
+        finally:
+            stack.stop()
+        sim = next(p for p in stack.processes if p.name == "sim")
+        if sim.returncode != 0:
+            raise RuntimeError(f"stack: {sim.why()}")
+        data = np.loadtxt(record, delimiter=",", skiprows=1, ndmin=2)
+        n = int(round(duration / scenario_from_dict(doc, "case").control_dt))
+        if data.shape[0] != n:
+            raise RuntimeError(f"stack: the simulator recorded {data.shape[0]} of {n} control periods")
+    t, x = data[:, 1], data[:, 2:18]
+    traj = make_trajectory(scenario_from_dict(doc, "case"))
+    ref = np.array([traj.sample(tk)[0:3] for tk in t]).reshape(-1, 3)
+    return t, x, ref
+
+
+def run_task(task: dict) -> dict:
+    """Fly one task (:func:`make_tasks`) and return its row: ids, inputs, metrics, wall time, worker."""
+    from controller.scenario import scenario_from_dict
+
+    wall0 = time.perf_counter()
+    scenario = scenario_from_dict(task["doc"], "case")
+    crit = _criteria(task["criteria"])
+    try:
+        if task["mode"] == "stack":
+            t, x, ref = fly_stack(task["doc"], task["controller"], task["duration"])
+        else:
+            t, x, ref = _fly_inprocess(scenario, task["controller"], task["duration"])
+        m = flight_metrics(t, x[:, 0:3], ref, x[:, 6:9], scenario.t0, task["window"], crit)
+    except (ValueError, ArithmeticError, RuntimeError, np.linalg.LinAlgError) as e:
+        m = failed_metrics(f"diverged: {type(e).__name__}: {e}", math.nan)
+    row = {"key": task["key"], "case_key": task["case_key"], "case": task["case"], "controller": task["controller"]}
+    row.update(task["inputs"])
+    row.update(m)
+    row["wall_s"] = time.perf_counter() - wall0
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    return row

@@ -1,0 +1,152 @@
+"""Real processes for the campaign tests: the ``vtol-sitl campaign`` command, a ``dask scheduler``
+with ``dask worker`` processes on 127.0.0.1 (free ports), and tables compared row for row."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = ROOT / "campaigns" / "quick.toml"
+VOLATILE = ("wall_s", "worker")
+
+
+def env() -> dict:
+    e = dict(os.environ)
+    e["PYTHONPATH"] = str(ROOT) + (os.pathsep + e["PYTHONPATH"] if e.get("PYTHONPATH") else "")
+    e["PYTHONUNBUFFERED"] = "1"
+    return e
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def campaign(*args, **kw) -> subprocess.Popen:
+    """``python -m sitl.cli campaign ARGS`` in its own session, output to pipes."""
+    return subprocess.Popen([sys.executable, "-m", "sitl.cli", "campaign", *map(str, args)], env=env(), cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, **kw)
+
+
+def run_campaign(*args, timeout: float = 300) -> subprocess.CompletedProcess:
+    p = campaign(*args)
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        stop_session(p)
+        raise
+    return subprocess.CompletedProcess(p.args, p.returncode, out, err)
+
+
+def session_pids(sid: int) -> list[int]:
+    """Processes of session ``sid`` still alive (the campaign's own and its workers)."""
+    pids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = Path(f"/proc/{d}/stat").read_text()
+            except OSError:
+                continue
+            fields = stat[stat.rindex(")") + 2:].split()
+            if int(fields[3]) == sid and fields[0] != "Z":
+                pids.append(int(d))
+    return pids
+
+
+def stop_session(p: subprocess.Popen, wait: float = 15.0) -> list[int]:
+    """Wait up to ``wait`` s for every process of ``p``'s session to end, then SIGKILL the ones left
+    (each by its pid; they were all started by this test); returns the pids that had to be killed."""
+    deadline = time.monotonic() + wait
+    while time.monotonic() < deadline:
+        if p.poll() is not None and not session_pids(p.pid):
+            return []
+        time.sleep(0.1)
+    left = session_pids(p.pid)
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    if p.poll() is None:
+        p.wait(5)
+    return left
+
+
+def wait_for_rows(out: Path, n_parts: int = 1, timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if len(list((out / "rows").glob("part-*.parquet"))) >= n_parts:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"no rows in {out} after {timeout} s")
+
+
+def rows(path: Path) -> list[tuple]:
+    """The table's rows without the volatile columns, NaN as None (so equal tables compare equal)."""
+    t = pq.read_table(path)
+    cols = [c for c in t.column_names if c not in VOLATILE]
+    data = [t.column(c).to_pylist() for c in cols]
+    fix = [[None if isinstance(v, float) and math.isnan(v) else v for v in col] for col in data]
+    return list(zip(*fix))
+
+
+class DaskCluster:
+    """``dask scheduler`` + ``n`` ``dask worker --no-nanny`` processes on 127.0.0.1 (free ports)."""
+
+    def __init__(self, n_workers: int = 2, log_dir: Path | None = None) -> None:
+        self.port = free_port()
+        self.address = f"tcp://127.0.0.1:{self.port}"
+        self.n = n_workers
+        self.log_dir = log_dir
+        self.scheduler: subprocess.Popen | None = None
+        self.workers: list[subprocess.Popen] = []
+
+    def _start(self, argv, name):
+        log = open(self.log_dir / f"{name}.log", "wb") if self.log_dir else subprocess.DEVNULL
+        return subprocess.Popen([sys.executable, "-m", *argv], env=env(), cwd=ROOT, stdout=log,
+                                stderr=subprocess.STDOUT, start_new_session=True)
+
+    def start(self) -> "DaskCluster":
+        self.scheduler = self._start(["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port",
+                                      str(self.port), "--no-dashboard"], "scheduler")
+        for i in range(self.n):
+            self.workers.append(self._start(
+                ["distributed.cli.dask_worker", self.address, "--nthreads", "1", "--no-nanny", "--host",
+                 "127.0.0.1", "--no-dashboard", "--name", f"w{i}"], f"worker{i}"))
+        from distributed import Client
+
+        with Client(self.address, timeout="30s") as c:
+            c.wait_for_workers(self.n, timeout=60)
+        return self
+
+    def stop(self) -> None:
+        for p in self.workers + [self.scheduler]:
+            if p is not None and p.poll() is None:
+                p.terminate()
+        for p in self.workers + [self.scheduler]:
+            if p is not None:
+                try:
+                    p.wait(10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait(5)
+
+    def __enter__(self) -> "DaskCluster":
+        try:
+            return self.start()
+        except BaseException:
+            self.stop()
+            raise
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
