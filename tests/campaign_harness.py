@@ -117,12 +117,13 @@ class DaskCluster:
                                 stderr=subprocess.STDOUT, start_new_session=True)
 
     def start(self) -> "DaskCluster":
+        http = ["--no-dashboard", "--dashboard-address", "127.0.0.1:0"]  # its HTTP endpoint on loopback too
         self.scheduler = self._start(["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port",
-                                      str(self.port), "--no-dashboard"], "scheduler")
+                                      str(self.port), *http], "scheduler")
         for i in range(self.n):
             self.workers.append(self._start(
                 ["distributed.cli.dask_worker", self.address, "--nthreads", "1", "--no-nanny", "--host",
-                 "127.0.0.1", "--no-dashboard", "--name", f"w{i}"], f"worker{i}"))
+                 "127.0.0.1", *http, "--name", f"w{i}"], f"worker{i}"))
         from distributed import Client
 
         with Client(self.address, timeout="30s") as c:
@@ -150,3 +151,21 @@ class DaskCluster:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+_REFERENCE: dict = {}
+
+
+def reference_rows() -> list[tuple]:
+    """The quick spec's table flown once per test session on a 2-worker LocalCluster (cached)."""
+    if "rows" not in _REFERENCE:
+        import atexit
+        import shutil
+        import tempfile
+
+        tmp = Path(tempfile.mkdtemp(prefix="campaign-reference-"))
+        atexit.register(shutil.rmtree, tmp, True)
+        r = run_campaign(QUICK, "--out", tmp / "out", "--workers", "2", "--no-plots")
+        assert r.returncode == 0, r.stderr
+        _REFERENCE["rows"] = rows(tmp / "out" / "results.parquet")
+    return _REFERENCE["rows"]

@@ -129,3 +129,27 @@ def test_compound_disturbances_match_finite_differences():
     d2p = compound_rotational(xm, d[1:-1, 3:6], model.inertia_diag, nominal.inertia_diag)
     np.testing.assert_allclose(d2p, d2p_fd, atol=1e-4)
     assert np.max(np.abs(d2p)) > 0.1
+
+
+def test_phased_harmonic_is_the_harmonic_with_phases():
+    from sitl.physics.disturbances import PhasedHarmonicDisturbance, from_spec
+
+    const, a, b = [0.5, 0, 0, 0, 0, 0.1], [0.2, 0.1, 0.1, 0.1, 0.1, 0.1], [1.5, 1.0, 2.5, 0.1, 0.1, 0.1]
+    t = np.linspace(0.0, 30.0, 61)
+    plain = HarmonicDisturbance(const, a, math.pi, b, math.pi / 10).evaluate_many(t)
+    zero = PhasedHarmonicDisturbance(const, a, math.pi, 0.0, b, math.pi / 10, 0.0).evaluate_many(t)
+    np.testing.assert_array_equal(zero, plain)
+    ph = from_spec({"kind": "harmonic", "const": const, "sin_amp": a, "sin_freq": math.pi, "sin_phase": 0.4,
+                    "cos_amp": b, "cos_freq": math.pi / 10, "cos_phase": [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]})
+    assert isinstance(ph, PhasedHarmonicDisturbance)
+    want = (np.array(const) + np.array(a) * np.sin(math.pi * t[:, None] + 0.4)
+            + np.array(b) * np.cos(math.pi / 10 * t[:, None] + np.arange(6.0)))
+    np.testing.assert_allclose(ph.evaluate_many(t), want, rtol=0, atol=1e-14)
+    assert type(from_spec({"kind": "harmonic", "sin_amp": a})) is HarmonicDisturbance  # no phase: the old kind
+    # in the plant: the phased model is integrated like any other (a constant channel = ConstantDisturbance)
+    f = [0.0, 0.0, -4.0, 0.0, 0.0, 0.0]
+    p1 = Plant(MODEL, ground=None, disturbance=PhasedHarmonicDisturbance(const=f, sin_phase=1.0))
+    p2 = Plant(MODEL, ground=None, disturbance=ConstantDisturbance(force_ned=f[:3]))
+    for p in (p1, p2):
+        p.step(MODEL.hover_thrust, np.zeros(3), n=500)
+    np.testing.assert_array_equal(p1.x, p2.x)

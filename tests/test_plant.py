@@ -223,3 +223,20 @@ def test_t_after_is_the_time_the_plant_will_read():
         ahead = p.t_after(n)
         p.step(MODEL.mass * 9.81, ZERO, n)
         assert p.t == ahead  # bit-equal: announced to the controller as StateMsg.t_next
+
+
+def test_actuator_gains_scale_the_delivered_command():
+    x0 = _state(thrust=MODEL.hover_thrust)
+    same = Plant(MODEL, ground=None, x0=x0, thrust_gain=1.0, torque_gain=1.0)
+    ref = Plant(MODEL, ground=None, x0=x0)
+    for p in (same, ref):
+        p.step(45.0, np.array([0.01, -0.02, 0.03]), n=300)
+    assert np.array_equal(same.x, ref.x)  # gain 1: bit for bit the plant without gains
+    p = Plant(MODEL, ground=None, x0=x0, thrust_gain=0.8, torque_gain=1.5)
+    p.step(40.0, np.array([0.0, 0.0, 0.02]), n=2000)  # 2 s = 40 lags: settled
+    assert p.x[12] == pytest.approx(32.0, rel=1e-9) and p.x[15] == pytest.approx(0.03, rel=1e-9)
+    sat = Plant(MODEL, ground=None, x0=x0, thrust_gain=2.0)
+    sat.step(80.0, ZERO, n=2000)
+    assert sat.x[12] == pytest.approx(MODEL.thrust_max)  # the gain acts before the saturation
+    with pytest.raises(ValueError, match="gains"):
+        Plant(MODEL, thrust_gain=0.0)

@@ -68,3 +68,27 @@ def test_bad_files_are_rejected(tmp_path):
         load_scenario(bad)
     with pytest.raises(ValueError):
         load_scenario("no_such_scenario")
+
+
+def test_per_axis_inertia_nominal_lags_and_actuator_gains(tmp_path):
+    text = (load_scenario.__globals__["resources"].files("controller") / "scenarios" / "paper.toml").read_text()
+    f = tmp_path / "s.toml"
+    f.write_text(text.replace("inertia_ratios = [0.9, 1.0, 1.1]", "inertia_ratios = [[0.8, 0.9, 1.2], 1.0, 1.1]")
+                 .replace("torque_max = 3.0", "torque_max = 3.0\nthrust_gain = 0.9\ntorque_gain = 1.2\nthrust_lag = 0.1\n"
+                          "[nominal]\nthrust_lag = 0.05")
+                 .replace("thrust_lag = 0.05                         # s, open", "# (moved)"))
+    s = load_scenario(f)
+    assert s.inertia_ratios == ((0.8, 0.9, 1.2), 1.0, 1.1)
+    nom = s.nominal(0)
+    np.testing.assert_allclose(nom.inertia_diag, [0.064, 0.072, 0.168])
+    assert s.vehicle.thrust_lag == 0.1 and nom.thrust_lag == 0.05 and nom.torque_lag == 0.05
+    assert (s.thrust_gain, s.torque_gain) == (0.9, 1.2)
+    assert s.nominal(1).inertia_diag == s.vehicle.inertia_diag
+    paper = load_scenario("paper")
+    assert (paper.thrust_gain, paper.torque_gain, paper.nominal_thrust_lag) == (1.0, 1.0, None)
+    f.write_text(text.replace("inertia_ratios = [0.9, 1.0, 1.1]", "inertia_ratios = [[0.8, 0.9], 1.0, 1.1]"))
+    with pytest.raises(ValueError, match="inertia"):
+        load_scenario(f)
+    f.write_text(text.replace("torque_max = 3.0", "torque_max = 3.0\nthrust_gain = -1.0"))
+    with pytest.raises(ValueError, match="gain"):
+        load_scenario(f)

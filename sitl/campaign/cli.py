@@ -91,26 +91,35 @@ def report(spec, store, tasks, out: Path, stats: dict, plots: bool = True) -> st
     return text
 
 
-def main(argv: list[str] | None = None, prog: str = "vtol-sitl campaign") -> int:
-    args = build_parser(prog).parse_args(argv)
+def _plan(args):
+    """``(spec, controllers)`` from the command line, or the one line that says what is wrong."""
     from sitl.campaign.spec import SpecError, load_spec
 
     try:
         spec = load_spec(args.spec)
     except SpecError as e:
-        return _fail(str(e))
+        return str(e)
     if args.cases is not None and not 1 <= args.cases <= spec.cases:
-        return _fail(f"--cases {args.cases}: between 1 and the spec's {spec.cases}")
+        return f"--cases {args.cases}: between 1 and the spec's {spec.cases}"
     ctrls = list(spec.controllers)
     if args.controllers:
         ctrls = [c.strip() for c in args.controllers.split(",") if c.strip()]
         bad = [c for c in ctrls if c not in spec.controllers]
         if bad or not ctrls:
-            return _fail(f"--controllers: {bad[0] if bad else '(none)'} is not in the spec ({', '.join(spec.controllers)})")
+            return f"--controllers: {bad[0] if bad else '(none)'} is not in the spec ({', '.join(spec.controllers)})"
     if not args.serial and args.scheduler is None and args.workers < 1:
-        return _fail(f"--workers {args.workers}: at least 1")
+        return f"--workers {args.workers}: at least 1"
     if not args.connect_timeout > 0:
-        return _fail("--connect-timeout must be positive")
+        return "--connect-timeout must be positive"
+    return spec, ctrls
+
+
+def main(argv: list[str] | None = None, prog: str = "vtol-sitl campaign") -> int:
+    args = build_parser(prog).parse_args(argv)
+    plan = _plan(args)
+    if isinstance(plan, str):
+        return _fail(plan)
+    spec, ctrls = plan
 
     from sitl.campaign.results import ResultStore
     from sitl.campaign.runner import SchedulerUnreachable, local_client, remote_client, run_campaign
@@ -132,7 +141,11 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl campaign") -> int
         "rms_window_start_s": spec.rms_window_start, "mode": tasks[0]["mode"], "rows": len(tasks),
     }, indent=2) + "\n")
     stats = {"cases": n_cases, "flown": 0, "skipped": 0, "elapsed": 0.0}
-    if not args.report_only:
+    done = {t["key"] for t in tasks} <= store.keys()
+    if done and not args.report_only:
+        stats["skipped"] = len(tasks)
+        print(f"campaign {spec.name}: all {len(tasks)} rows already in {out}", flush=True)
+    if not (args.report_only or done):
         client = None
         previous = signal.signal(signal.SIGTERM, _sigterm)
         try:

@@ -52,11 +52,9 @@ def local_client(n_workers: int):
     """A ``distributed.Client`` on a new ``LocalCluster`` of ``n_workers`` processes on 127.0.0.1."""
     from distributed import Client, LocalCluster
 
-    env = worker_env()
-    os.environ["PYTHONPATH"] = env["PYTHONPATH"]  # spawned workers inherit it before the nanny's env applies
-    cluster = LocalCluster(
+    cluster = LocalCluster(  # everything on 127.0.0.1, free ports (the scheduler's HTTP endpoint too)
         n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1", scheduler_port=0,
-        dashboard_address=None, silence_logs=logging.ERROR, env=env,
+        dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, env=worker_env(),
     )
     return Client(cluster)
 

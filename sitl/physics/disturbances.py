@@ -141,7 +141,16 @@ def _coefficient_table(*columns) -> np.ndarray:
     return table.copy()
 
 
-class HarmonicDisturbance(Disturbance):
+class _TableDisturbance(Disturbance):
+    """A model given by a coefficient table, one row per channel (``self.table``)."""
+
+    table: np.ndarray
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(table={self.table.tolist()})"
+
+
+class HarmonicDisturbance(_TableDisturbance):
     """Per channel ``c + a sin(w_a t) + b cos(w_b t)``; channels ``d1`` (N, NED) then ``d2`` (N m, body).
 
     Parameters
@@ -159,24 +168,12 @@ class HarmonicDisturbance(Disturbance):
         self.table = _coefficient_table(const, sin_amp, sin_freq, cos_amp, cos_freq)  # (6 channels, 5)
         self.params[: self.table.size] = self.table.reshape(-1)
 
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}(table={self.table.tolist()})"
 
+class PhasedHarmonicDisturbance(_TableDisturbance):
+    """Per channel ``c + a sin(w_a t + p_a) + b cos(w_b t + p_b)``: :class:`HarmonicDisturbance`
+    (same parameters) with a phase on each term, ``sin_phase`` and ``cos_phase`` (rad, one or 6).
 
-class PhasedHarmonicDisturbance(Disturbance):
-    """Per channel ``c + a sin(w_a t + p_a) + b cos(w_b t + p_b)``; channels ``d1`` (N, NED) then ``d2`` (N m, body).
-
-    :class:`HarmonicDisturbance` with a phase on each term (a kind of its own, so
-    the phase-free model keeps its kernel and its numbers).
-
-    Parameters
-    ----------
-    const, sin_amp, cos_amp : array_like (6,)
-        ``c``, ``a``, ``b`` for ``[d1x, d1y, d1z, d2x, d2y, d2z]``, N or N m.
-    sin_freq, cos_freq : float or array_like (6,)
-        ``w_a``, ``w_b``, rad/s.
-    sin_phase, cos_phase : float or array_like (6,)
-        ``p_a``, ``p_b``, rad.
+    A kind of its own, so the phase-free model keeps its kernel and its numbers.
     """
 
     kind = KIND_HARMONIC_PHASED
@@ -186,9 +183,6 @@ class PhasedHarmonicDisturbance(Disturbance):
         super().__init__()
         self.table = _coefficient_table(const, sin_amp, sin_freq, sin_phase, cos_amp, cos_freq, cos_phase)
         self.params[: self.table.size] = self.table.reshape(-1)
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}(table={self.table.tolist()})"
 
 
 class PaperDisturbance(HarmonicDisturbance):

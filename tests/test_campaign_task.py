@@ -1,0 +1,51 @@
+"""sitl.campaign.task: keys, one flight in process, the same flight through the three processes, a
+diverged flight as a failed row."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from sitl.campaign.spec import load_spec, spec_from_dict
+from sitl.campaign.task import make_tasks, run_task
+from tests.campaign_harness import QUICK
+
+
+def test_tasks_are_paired_and_keyed_by_their_inputs():
+    spec = load_spec(QUICK)
+    tasks = make_tasks(spec, 3)
+    assert [(t["case"], t["controller"]) for t in tasks[:5]] == [
+        (0, "wang_su_paper"), (0, "wang_su_repaired"), (0, "se3"), (0, "backstepping"), (1, "wang_su_paper")]
+    assert len({t["case_key"] for t in tasks}) == 3 and len({t["key"] for t in tasks}) == 12
+    assert len({t["case_key"] for t in tasks[:4]}) == 1  # every controller flies the same case
+    assert all(t["inputs"] == tasks[0]["inputs"] for t in tasks[:4])
+    again = make_tasks(load_spec(QUICK), 3)
+    assert [t["key"] for t in again] == [t["key"] for t in tasks]  # same spec, same keys
+    other = make_tasks(dataclasses.replace(spec, duration=12.0), 3)
+    assert not {t["key"] for t in other} & {t["key"] for t in tasks}
+    stack = make_tasks(spec, 3, mode="stack")
+    assert [t["case_key"] for t in stack] == [t["case_key"] for t in tasks]
+    assert not {t["key"] for t in stack} & {t["key"] for t in tasks}
+
+
+def test_diverged_flight_is_a_failed_row():
+    spec = spec_from_dict({"cases": 1, "duration": 2.0, "rms_window_start": 1.0, "controllers": ["wang_su_repaired"],
+                           "inputs": {"dist_scale": 1e200}})
+    row = run_task(make_tasks(spec)[0])
+    assert row["finite"] is False and row["passed"] is False
+    assert row["reason"].startswith("diverged: ValueError: non-finite actuator command")
+    assert math.isnan(row["rms_w"]) and row["wall_s"] > 0
+
+
+@pytest.mark.timeout(240)
+def test_stack_flight_equals_the_inprocess_flight():
+    """Every input of the quick spec goes through the scenario file to the simulator and controller processes."""
+    spec = dataclasses.replace(load_spec(QUICK), duration=3.0, rms_window_start=1.0)
+    a = run_task(make_tasks(spec, 1, ["wang_su_repaired"])[0])
+    b = run_task(make_tasks(spec, 1, ["wang_su_repaired"], mode="stack")[0])
+    assert a["finite"] and b["finite"]
+    for k in a:
+        if k not in ("key", "wall_s", "worker"):
+            assert a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]), k  # bit for bit (NaN = NaN)
