@@ -76,3 +76,18 @@ def test_disturbance_inputs_need_a_harmonic_disturbance():
     none = case_document(dict(BASE, disturbance={"kind": "none"}), {"wind_e": 2.0})
     f, _ = from_spec(scenario_from_dict(none, "c").disturbance).evaluate(3.0)
     assert f.tolist() == [0.0, 2.0, 0.0]
+
+
+def test_hover_override_holds_the_reference_and_the_step_is_the_initial_error():
+    from sitl.campaign.spec import load_spec
+    from sitl.campaign.task import make_tasks
+    from tests.campaign_harness import ROOT
+
+    spec = load_spec(ROOT / "campaigns" / "hover-step.toml")
+    task = make_tasks(spec, 1, ["wang_su_repaired"])[0]
+    sc = scenario_from_dict(task["doc"], "case")
+    traj = make_trajectory(sc)
+    for t in (0.0, 7.3, 19.9):
+        np.testing.assert_allclose(traj.sample(t)[0:3], [0.0, 0.0, -5.0], atol=1e-12)
+    step = [task["inputs"][f"init_err_{a}"] for a in "ned"]
+    np.testing.assert_allclose(sc.initial_state[0:3], np.array([0.0, 0.0, -5.0]) + step)

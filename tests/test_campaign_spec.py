@@ -30,6 +30,8 @@ def test_shipped_specs_load():
     lo, hi = env_spec.values["m0_ratio"].min(), env_spec.values["m0_ratio"].max()
     assert 0.7 <= lo < 0.71 and 1.29 < hi <= 1.3  # a Latin hypercube fills the range
     assert np.abs(env_spec.values["init_err_e"]).max() <= 3.0
+    hs = load_spec(ROOT / "campaigns" / "hover-step.toml")
+    assert hs.scenario_doc["trajectory"]["radius"] == 0.0 and hs.design == "sobol"
     q = load_spec(QUICK)
     assert q.cases == 40 and q.duration <= 20 and "init_yaw_deg" not in q.sampled_inputs
     assert set(q.values["torque_gain"]) <= {0.9, 1.0, 1.1}
@@ -57,7 +59,15 @@ BAD = [
     ('design = "grid"', "design: unknown design 'grid' (random, lhs, sobol)"),
     ('cases = 0', "cases: must be at least 1, got 0"),
     ('cases = "many"', "cases: expected int, got 'many'"),
-    ('controllers = ["pid"]', "controllers: unknown controller 'pid' (scenario paper: wang_su_paper,"),
+    ('controllers = ["pid"]', "controllers[0]: unknown controller 'pid' (scenario paper: wang_su_paper,"),
+    ('controllers = ["se3", "se3"]', "controllers[1]: controller 'se3' is listed twice"),
+    ('controllers = [{ name = "soft", from = "pid" }]', "controllers[0].from: unknown controller 'pid'"),
+    ('controllers = [{ name = "se3", gains = { kx = "high" } }]', "controllers[0].gains.kx: expected int or float"),
+    ('controllers = [{ name = "se3", gains = { k_x = 1.0 } }]', "controllers[0]: se3: unknown SE3Gains fields ['k_x']"),
+    ('controllers = [{ name = "se3", gain = 1.0 }]', "controllers[0].gain: unknown field"),
+    ('[inputs.gains.pid]\nkx = 1.0', "inputs.gains.pid: not a controller of this campaign"),
+    ('[inputs.gains.se3]\nk_x = { dist = "uniform", low = 1.0, high = 2.0 }', "inputs.gains.se3: se3: unknown SE3Gains"),
+    ('[inputs.gains.se3]\nkx = { dist = "uniform", low = -1.0, high = 2.0 }', "inputs.gains.se3.kx: can give -1"),
     ('scenario = "nowhere"', "scenario: no scenario 'nowhere'"),
     ('duration = -1.0', "duration: must be positive"),
     ('duration = 10.0001', "duration: must be a whole number of control periods"),
@@ -66,6 +76,9 @@ BAD = [
     ('[criteria]\ntilt = 60', "criteria.tilt: unknown field"),
     ('[run]\nbatch = 0', "run.batch: must be at least 1, got 0"),
     ('colour = "red"', "colour: unknown field"),
+    ('[override.trajectory]\nradiuss = 0.0', "override.trajectory.radiuss: not in the scenario"),
+    ('[override]\ntrajectory = 1.0', "override.trajectory: a table (it is one in the scenario)"),
+    ('[override.simulation]\nplant_dt = 0.0015', "override: control_dt must be a whole multiple of plant_dt"),
     ('cases = [', "not TOML"),
 ]
 
@@ -124,3 +137,26 @@ def test_bad_command_line_values(tmp_path, capsys):
     assert "--controllers: pid is not in the spec" in capsys.readouterr().err
     assert cli.main([str(tmp_path / "missing.toml")]) == 2
     assert "missing.toml: No such file or directory" in capsys.readouterr().err
+
+
+def test_presets_and_gain_inputs():
+    from controller.scenario import make_controller, scenario_from_dict
+    from sitl.campaign.spec import spec_from_dict
+    from sitl.campaign.task import make_tasks
+
+    s = spec_from_dict({
+        "cases": 3, "duration": 12.0,
+        "controllers": ["wang_su_paper", {"name": "wang_su_repaired", "gains": {"k2": 4.0}},
+                        {"name": "se3_soft", "from": "se3", "label": "SE(3), soft", "gains": {"kx": 8.0}}],
+        "inputs": {"gains": {"wang_su_repaired": {"k_a1": {"dist": "uniform", "low": 1.0, "high": 2.0}}}},
+    })
+    assert s.controllers == ("wang_su_paper", "wang_su_repaired", "se3_soft")
+    assert s.sampled_inputs == ["gains.wang_su_repaired.k_a1"]
+    task = make_tasks(s, 1)[1]
+    sc = scenario_from_dict(task["doc"], "case")
+    rep = make_controller(sc, "wang_su_repaired", 0).gains
+    prt = make_controller(sc, "wang_su_paper", 0).gains
+    assert rep.k2 == 4.0 and rep.k_a1 == task["inputs"]["gains.wang_su_repaired.k_a1"] and 1.0 <= rep.k_a1 < 2.0
+    assert prt.k2 == 3.5 and prt.k_a1 == 1.5  # the printed law kept the table the two shared
+    assert make_controller(sc, "se3_soft", 0).gains.kx == 8.0 and sc.controller("se3_soft").label == "SE(3), soft"
+    assert make_controller(sc, "se3", 0).gains.kx == 16.0  # the original is still there (the stack finds both)

@@ -11,7 +11,8 @@ file for the three-process stack, so both paths fly the same case.
 The true vehicle stays the base scenario's; the controller's nominal model
 carries the model error (``m0 = m0_ratio m``, ``J0 = j0_ratio J`` per axis,
 the nominal actuator lags the base scenario's while the true ones are scaled
-by ``*_lag_ratio``).
+by ``*_lag_ratio``). A gain input ``gains.CONTROLLER.FIELD`` changes that
+controller's gain only.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["Input", "INPUTS", "case_document", "initial_attitude_mrp"]
+__all__ = ["Input", "INPUTS", "GAIN_INPUT", "gain_input", "case_document", "with_controller_gains",
+           "initial_attitude_mrp"]
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,38 @@ INPUTS: dict[str, Input] = _inputs(
 )
 
 
+#: A controller gain as an input: ``gains.CONTROLLER.FIELD`` (a field of the controller's gains dataclass).
+GAIN_INPUT = Input("gains.CONTROLLER.FIELD", "", 0.0, _INF, True, "a gain of one controller (the others keep theirs)")
+
+
+def gain_input(name: str) -> tuple[str, str] | None:
+    """``(controller, field)`` of a gain input name ``gains.CONTROLLER.FIELD``, else None."""
+    parts = name.split(".")
+    return (parts[1], parts[2]) if len(parts) == 3 and parts[0] == "gains" and all(parts) else None
+
+
+def with_controller_gains(d: dict, controller: str, gains: Mapping[str, float], *, new_name: str | None = None,
+                          label: str | None = None) -> None:
+    """In scenario document ``d`` (changed in place): ``controller`` with ``gains`` over its own, in a gains
+    table of its own (controllers that shared a table keep theirs); ``new_name``: a new controller entry
+    (a preset of ``controller``) instead."""
+    ctrls = d.get("controllers", [])
+    src = next((c for c in ctrls if c.get("name") == controller), None)
+    if src is None:
+        raise ValueError(f"no controller {controller!r} in the scenario")
+    entry = src if new_name is None else dict(copy.deepcopy(src), name=new_name)
+    if new_name is not None:
+        ctrls.append(entry)
+    if label is not None:
+        entry["label"] = label
+    tables = d.setdefault("gains", {})
+    own = f"campaign_{entry['name']}"
+    table = dict(tables.get(src.get("gains", ""), {}))
+    table.update({k: float(v) for k, v in gains.items()})
+    tables[own] = table
+    entry["gains"] = own
+
+
 def initial_attitude_mrp(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """MRP of the body-to-earth rotation ``Rz(yaw) Ry(pitch) Rx(roll)`` (rad)."""
     from controller.math.mrp import from_dcm, shadow
@@ -103,11 +137,18 @@ def case_document(base: Mapping[str, Any], inputs: Mapping[str, float], *, durat
     hold one entry (index 0). Raises ``ValueError`` for an input that needs a
     harmonic disturbance when the scenario has another kind.
     """
-    unknown = set(inputs) - set(INPUTS)
+    unknown = {k for k in inputs if k not in INPUTS and gain_input(k) is None}
     if unknown:
         raise ValueError(f"unknown inputs {sorted(unknown)}")
     d = copy.deepcopy(dict(base))
     get = inputs.get
+    per_controller: dict[str, dict[str, float]] = {}
+    for k, v in inputs.items():
+        g = gain_input(k)
+        if g is not None:
+            per_controller.setdefault(g[0], {})[g[1]] = float(v)
+    for c, gains in per_controller.items():
+        with_controller_gains(d, c, gains)
     sim = d.setdefault("simulation", {})
     if duration is not None:
         sim["duration"] = float(duration)

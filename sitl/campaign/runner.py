@@ -99,12 +99,16 @@ class RunStats:
     def elapsed(self) -> float:
         return time.perf_counter() - self.t0
 
-    def line(self) -> str:
+    def line(self, width: int = 24) -> str:
+        """``[#######.........]  120/400  2.1 flights/s, 3 failed, 57 s elapsed, ETA 2 min 13 s``."""
         todo = self.planned - self.skipped
+        have = self.skipped + self.done
         rate = self.done / self.elapsed if self.elapsed > 0 else 0.0
         eta = (todo - self.done) / rate if rate > 0 else float("nan")
-        return (f"[{self.skipped + self.done:5d}/{self.planned}] {rate:6.2f} flights/s, {self.failed} failed, "
-                f"{self.elapsed:6.1f} s elapsed, ETA {eta:6.0f} s")
+        fill = int(round(width * have / self.planned)) if self.planned else width
+        eta_s = "?" if eta != eta else (f"{int(eta // 60)} min {int(eta % 60):02d} s" if eta >= 60 else f"{eta:.0f} s")
+        return (f"[{'#' * fill}{'.' * (width - fill)}] {have:5d}/{self.planned}  {rate:5.2f} flights/s, "
+                f"{self.failed} failed, {self.elapsed:.0f} s elapsed, ETA {eta_s}")
 
 
 def run_campaign(tasks: list[dict], store: ResultStore, client=None, *, batch: int = 16, flush_seconds: float = 2.0,

@@ -21,12 +21,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from sitl.campaign.case import INPUTS, case_document
+from sitl.campaign.case import GAIN_INPUT, INPUTS, case_document, gain_input, with_controller_gains
 from sitl.campaign.sampling import DESIGNS, Distribution, parse_distribution, sample
 
 __all__ = ["SpecError", "Criteria", "CampaignSpec", "load_spec", "canonical_hash"]
 
-_TOP = {"name", "description", "scenario", "controllers", "cases", "seed", "design", "duration",
+_TOP = {"name", "description", "scenario", "override", "controllers", "cases", "seed", "design", "duration",
         "rms_window_start", "inputs", "criteria", "run"}
 
 
@@ -125,6 +125,89 @@ def _unknown(d: Mapping, known: set, src: str, prefix: str = "") -> None:
         raise SpecError(src, prefix + extra[0], f"unknown field (known: {', '.join(sorted(known))})")
 
 
+def _override(doc: dict, over: Mapping, src: str, where: str) -> None:
+    """Deep-merge ``over`` into the scenario document ``doc``: tables merge, values replace; only keys
+    the scenario has (so a misspelt one is an error naming it)."""
+    for k, v in over.items():
+        if k not in doc:
+            raise SpecError(src, f"{where}.{k}", f"not in the scenario (it has: {', '.join(doc)})")
+        if isinstance(doc[k], dict):
+            if not isinstance(v, dict):
+                raise SpecError(src, f"{where}.{k}", "a table (it is one in the scenario)")
+            _override(doc[k], v, src, f"{where}.{k}")
+        else:
+            doc[k] = v
+
+
+def _controllers(d: Mapping, src: str, sc_doc: dict, scenario) -> tuple[dict, list[str]]:
+    """The campaign's controllers: names of the scenario's, or ``{name, from, label, gains}`` presets
+    (added to a copy of the scenario document, which is returned)."""
+    names = [c.name for c in scenario.controllers]
+    raw = _get(d, "controllers", list, src, default=names)
+    if not raw:
+        raise SpecError(src, "controllers", "a non-empty list of controller names or presets")
+    doc = json.loads(json.dumps(sc_doc))  # a deep copy (TOML data is JSON data)
+    ctrls = []
+    for i, c in enumerate(raw):
+        where = f"controllers[{i}]"
+        if isinstance(c, dict):
+            _unknown(c, {"name", "from", "label", "gains"}, src, where + ".")
+            name = _get(c, "name", str, src, where + ".", required=True)
+            base = _get(c, "from", str, src, where + ".", default=name)
+            label = _get(c, "label", str, src, where + ".")
+            gains = _get(c, "gains", dict, src, where + ".", default={})
+            for k in gains:
+                _get(gains, k, (int, float), src, f"{where}.gains.")
+            if base not in names:
+                raise SpecError(src, f"{where}.from" if "from" in c else f"{where}.name",
+                                f"unknown controller {base!r} (scenario {scenario.name}: {', '.join(names)})")
+            if name != base and name in names:
+                raise SpecError(src, f"{where}.name", f"{name!r} is already a controller of the scenario")
+            with_controller_gains(doc, base, gains, new_name=None if name == base else name, label=label)
+        elif isinstance(c, str):
+            name = c
+            if name not in names:
+                raise SpecError(src, where, f"unknown controller {name!r} (scenario {scenario.name}: {', '.join(names)})")
+        else:
+            raise SpecError(src, where, f"a controller name or a table {{name, from, label, gains}}, got {c!r}")
+        if name in ctrls:
+            raise SpecError(src, where, f"controller {name!r} is listed twice")
+        ctrls.append(name)
+    return doc, ctrls
+
+
+def _flat_inputs(raw: Mapping, ctrls: list[str], src: str) -> dict:
+    """``[inputs]`` with ``[inputs.gains.CONTROLLER]`` tables flattened to ``gains.CONTROLLER.FIELD``."""
+    flat = {}
+    for k, v in raw.items():
+        if k != "gains":
+            flat[k] = v
+            continue
+        if not isinstance(v, dict):
+            raise SpecError(src, "inputs.gains", "a table of controllers, each a table of gains")
+        for c, fields in v.items():
+            if c not in ctrls:
+                raise SpecError(src, f"inputs.gains.{c}", f"not a controller of this campaign ({', '.join(ctrls)})")
+            if not isinstance(fields, dict):
+                raise SpecError(src, f"inputs.gains.{c}", "a table of gains, e.g. k2 = { dist = \"uniform\", ... }")
+            for f, dist in fields.items():
+                flat[f"gains.{c}.{f}"] = dist
+    return flat
+
+
+def _check_controllers(doc: dict, ctrls: list[str], inputs: Mapping, src: str) -> None:
+    """Every controller builds on a case's scenario (its module imports, its gains exist)."""
+    from controller.scenario import make_controller, scenario_from_dict
+
+    sc = scenario_from_dict(doc, src)
+    for i, c in enumerate(ctrls):
+        try:
+            make_controller(sc, c, 0)
+        except (ValueError, ImportError, AttributeError, TypeError) as e:
+            sampled = [k for k in inputs if k.startswith(f"gains.{c}.")]
+            raise SpecError(src, f"inputs.gains.{c}" if sampled else f"controllers[{i}]", str(e)) from None
+
+
 def load_spec(path: str | Path) -> CampaignSpec:
     """Read and check a campaign spec; raises :class:`SpecError` (one line naming the field)."""
     src = str(path)
@@ -151,15 +234,13 @@ def spec_from_dict(d: Mapping, src: str = "<spec>", spec_dir: Path = Path(".")) 
         scenario = scenario_from_dict(sc_doc, sc_source)
     except (ValueError, tomllib.TOMLDecodeError) as e:
         raise SpecError(src, "scenario", str(e)) from None
-    names = [c.name for c in scenario.controllers]
-    ctrls = _get(d, "controllers", list, src, default=names)
-    if not ctrls or not all(isinstance(c, str) for c in ctrls):
-        raise SpecError(src, "controllers", "a non-empty list of controller names")
-    bad = [c for c in ctrls if c not in names]
-    if bad:
-        raise SpecError(src, "controllers", f"unknown controller {bad[0]!r} (scenario {scenario.name}: {', '.join(names)})")
-    if len(set(ctrls)) != len(ctrls):
-        raise SpecError(src, "controllers", "a controller is listed twice")
+    if "override" in d:
+        _override(sc_doc, _get(d, "override", dict, src), src, "override")
+        try:
+            scenario = scenario_from_dict(sc_doc, sc_source)
+        except ValueError as e:
+            raise SpecError(src, "override", str(e)) from None
+    sc_doc, ctrls = _controllers(d, src, sc_doc, scenario)
     cases = _get(d, "cases", int, src, required=True)
     if cases < 1:
         raise SpecError(src, "cases", f"must be at least 1, got {cases}")
@@ -179,17 +260,17 @@ def spec_from_dict(d: Mapping, src: str = "<spec>", spec_dir: Path = Path(".")) 
     if not 0 <= window < duration:
         raise SpecError(src, "rms_window_start", f"must be in [0, duration = {duration:g}) s, got {window:g}")
 
-    raw_inputs = _get(d, "inputs", dict, src, default={})
+    raw_inputs = _flat_inputs(_get(d, "inputs", dict, src, default={}), ctrls, src)
     inputs: dict[str, Distribution] = {}
     for k, v in raw_inputs.items():
-        if k not in INPUTS:
-            raise SpecError(src, f"inputs.{k}", f"unknown input (known: {', '.join(INPUTS)})")
+        if k not in INPUTS and gain_input(k) is None:
+            raise SpecError(src, f"inputs.{k}", f"unknown input (known: {', '.join(INPUTS)}, gains.CONTROLLER.FIELD)")
         try:
             inputs[k] = parse_distribution(v)
         except ValueError as e:
             raise SpecError(src, f"inputs.{k}", str(e)) from None
         lo, hi = inputs[k].bounds()
-        inp = INPUTS[k]
+        inp = INPUTS.get(k, GAIN_INPUT)
         for end in (lo, hi):
             if math.isfinite(end) and not inp.admits(end):
                 unit = f" {inp.unit}" if inp.unit else ""
@@ -220,14 +301,15 @@ def spec_from_dict(d: Mapping, src: str = "<spec>", spec_dir: Path = Path(".")) 
 
     values = sample(inputs, design, cases, seed)
     for k, col in values.items():  # e.g. a truncated normal's tail, or a choice value
-        inp = INPUTS[k]
+        inp = INPUTS.get(k, GAIN_INPUT)
         bad_v = [float(v) for v in col if not inp.admits(float(v))]
         if bad_v:
             raise SpecError(src, f"inputs.{k}", f"sampled {bad_v[0]:g}, outside {inp.domain}")
     try:  # the inputs fit the scenario (e.g. disturbance inputs need a harmonic disturbance)
-        case_document(sc_doc, {k: float(v[0]) for k, v in values.items()}, duration=duration)
+        case0 = case_document(sc_doc, {k: float(v[0]) for k, v in values.items()}, duration=duration)
     except ValueError as e:
         raise SpecError(src, "inputs", str(e)) from None
+    _check_controllers(case0, ctrls, inputs, src)
 
     name = _get(d, "name", str, src, default=Path(src).stem)
     return CampaignSpec(

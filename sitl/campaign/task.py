@@ -50,11 +50,13 @@ def make_tasks(spec: CampaignSpec, cases: int | None = None, controllers=None, m
     for i in range(n):
         inputs = {k: float(v[i]) for k, v in spec.values.items()}
         doc = case_document(spec.scenario_doc, inputs, duration=spec.duration, rms_window_start=spec.rms_window_start)
-        case_key = canonical_hash({"scenario": doc, "duration": spec.duration, "window": spec.rms_window_start})[:16]
+        case_key = canonical_hash({"scenario": doc, "duration": spec.duration, "window": spec.rms_window_start,
+                                   "seed": spec.seed})[:16]
         for c in ctrls:
             key = canonical_hash({"case": case_key, "controller": c, "criteria": crit, "mode": mode})[:16]
             tasks.append({
-                "key": key, "case_key": case_key, "case": i, "controller": c, "inputs": inputs, "doc": doc,
+                "key": key, "case_key": case_key, "case": i, "seed": spec.seed, "controller": c, "inputs": inputs,
+                "doc": doc,
                 "duration": spec.duration, "window": spec.rms_window_start, "criteria": crit, "mode": mode,
             })
     return tasks
@@ -135,7 +137,8 @@ def run_task(task: dict) -> dict:
         m = flight_metrics(t, x[:, 0:3], ref, x[:, 6:9], scenario.t0, task["window"], crit)
     except (ValueError, ArithmeticError, RuntimeError, np.linalg.LinAlgError) as e:
         m = failed_metrics(f"diverged: {type(e).__name__}: {e}", math.nan)
-    row = {"key": task["key"], "case_key": task["case_key"], "case": task["case"], "controller": task["controller"]}
+    row = {"key": task["key"], "case_key": task["case_key"], "case": task["case"], "seed": task["seed"],
+           "controller": task["controller"]}
     row.update(task["inputs"])
     row.update(m)
     row["wall_s"] = time.perf_counter() - wall0
