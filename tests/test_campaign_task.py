@@ -49,3 +49,15 @@ def test_stack_flight_equals_the_inprocess_flight():
     for k in a:
         if k not in ("key", "wall_s", "worker"):
             assert a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]), k  # bit for bit (NaN = NaN)
+
+
+def test_any_other_failure_is_an_error_row():
+    from sitl.campaign.task import failed_row
+
+    spec = spec_from_dict({"cases": 1, "duration": 2.0, "rms_window_start": 1.0, "controllers": ["se3"]})
+    task = dict(make_tasks(spec)[0], controller="no_such_controller")
+    row = run_task(task)
+    assert row["passed"] is False and row["reason"] == "error: KeyError: 'no_such_controller'"
+    lost = failed_row(task, "error: KilledWorker: x")
+    assert lost["reason"] == "error: KilledWorker: x" and lost["worker"] == "" and math.isnan(lost["wall_s"])
+    assert set(lost) == set(row)

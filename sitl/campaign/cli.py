@@ -2,7 +2,7 @@
 
 The spec is read and checked before anything runs (a bad field: one line
 naming it, exit status 2). The flights go to Dask: a ``LocalCluster`` of
-``--workers`` processes on 127.0.0.1 (default 2), an existing scheduler
+``--workers`` processes on 127.0.0.1 (default one per core), an existing scheduler
 (``--scheduler tcp://HOST:PORT``; unreachable: one line within
 ``--connect-timeout`` s, exit 2), or ``--serial`` (a plain loop, no Dask).
 Rows go to ``OUT/rows/*.parquet`` as flights finish; rerunning the same
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import signal
 import sys
@@ -34,8 +35,9 @@ def build_parser(prog: str = "vtol-sitl campaign") -> argparse.ArgumentParser:
     p.add_argument("spec", metavar="SPEC", help="campaign spec TOML (see campaigns/README.md)")
     p.add_argument("--out", default=None, metavar="DIR", help="results folder (default out/campaign/NAME)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=2, metavar="N",
-                       help="worker processes of a local Dask cluster on 127.0.0.1 (default 2)")
+    where.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="worker processes of a local Dask cluster on 127.0.0.1 (default: one per core, "
+                            f"{os.cpu_count() or 1} here)")
     where.add_argument("--scheduler", default=None, metavar="ADDR",
                        help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786 (its workers must import this code)")
     where.add_argument("--serial", action="store_true", help="no Dask: fly in a plain loop in this process")
@@ -107,6 +109,8 @@ def _plan(args):
         bad = [c for c in ctrls if c not in spec.controllers]
         if bad or not ctrls:
             return f"--controllers: {bad[0] if bad else '(none)'} is not in the spec ({', '.join(spec.controllers)})"
+    if args.workers is None:
+        args.workers = os.cpu_count() or 1
     if not args.serial and args.scheduler is None and args.workers < 1:
         return f"--workers {args.workers}: at least 1"
     if not args.connect_timeout > 0:
@@ -151,6 +155,9 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl campaign") -> int
         try:
             if args.scheduler:
                 client = remote_client(args.scheduler, args.connect_timeout)
+                if not client.scheduler_info()["workers"]:
+                    print(f"campaign: the scheduler at {args.scheduler} has no workers yet: the flights wait for them",
+                          file=sys.stderr, flush=True)
             elif not args.serial:
                 client = local_client(args.workers)
             where = ("a plain loop" if client is None else

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from sitl.campaign.results import ResultStore
-from sitl.campaign.task import run_task
+from sitl.campaign.task import failed_row, run_task
 
 __all__ = ["SchedulerUnreachable", "local_client", "remote_client", "run_campaign", "iter_results",
            "worker_env", "RunStats"]
@@ -80,9 +80,14 @@ def iter_results(tasks: list[dict], client=None) -> Iterable[dict]:
     from distributed import as_completed
 
     futures = [client.submit(run_task, t, key=f"flight-{t['key']}", pure=False) for t in tasks]
+    task_of = {f.key: t for f, t in zip(futures, tasks)}
     try:
         for fut in as_completed(futures):
-            yield fut.result()
+            try:
+                row = fut.result()
+            except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the task took down every worker it met
+                row = failed_row(task_of[fut.key], f"error: {type(e).__name__}: {e}")
+            yield row
             fut.release()
     finally:
         client.cancel([f for f in futures if not f.done()])

@@ -17,8 +17,9 @@ Two paths fly a task:
   ``python -m controller --scenario FILE --controller NAME``, ``python -m link``)
   by :class:`sitl.runtime.launcher.Stack`; metrics from the simulator's CSV.
 
-A flight that diverges or raises is a failed row (``finite`` false, the error
-in ``reason``), never an exception out of the worker.
+A flight that diverges (a non-finite command or state, an overflow) is a failed
+row with ``reason`` ``diverged: ...``; any other exception a failed row with
+``error: ...``; never an exception out of the worker.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from sitl.campaign.case import case_document
 from sitl.campaign.metrics import failed_metrics, flight_metrics
 from sitl.campaign.spec import CampaignSpec, canonical_hash
 
-__all__ = ["MODES", "make_tasks", "run_task", "fly_stack"]
+__all__ = ["MODES", "make_tasks", "run_task", "failed_row", "fly_stack"]
 
 MODES = ("inprocess", "stack")
 
@@ -127,20 +128,30 @@ def run_task(task: dict) -> dict:
     from controller.scenario import scenario_from_dict
 
     wall0 = time.perf_counter()
-    scenario = scenario_from_dict(task["doc"], "case")
-    crit = _criteria(task["criteria"])
     try:
+        scenario = scenario_from_dict(task["doc"], "case")
         if task["mode"] == "stack":
             t, x, ref = fly_stack(task["doc"], task["controller"], task["duration"])
         else:
             t, x, ref = _fly_inprocess(scenario, task["controller"], task["duration"])
-        m = flight_metrics(t, x[:, 0:3], ref, x[:, 6:9], scenario.t0, task["window"], crit)
-    except (ValueError, ArithmeticError, RuntimeError, np.linalg.LinAlgError) as e:
+        m = flight_metrics(t, x[:, 0:3], ref, x[:, 6:9], scenario.t0, task["window"], _criteria(task["criteria"]))
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as e:  # a non-finite command, an overflow
         m = failed_metrics(f"diverged: {type(e).__name__}: {e}", math.nan)
+    except Exception as e:  # noqa: BLE001 - any other failure is this flight's row, not the campaign's end
+        m = failed_metrics(f"error: {type(e).__name__}: {e}", math.nan)
+    return _row(task, m, time.perf_counter() - wall0)
+
+
+def _row(task: dict, metrics: dict, wall: float, worker: str | None = None) -> dict:
     row = {"key": task["key"], "case_key": task["case_key"], "case": task["case"], "seed": task["seed"],
            "controller": task["controller"]}
     row.update(task["inputs"])
-    row.update(m)
-    row["wall_s"] = time.perf_counter() - wall0
-    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    row.update(metrics)
+    row["wall_s"] = wall
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}" if worker is None else worker
     return row
+
+
+def failed_row(task: dict, reason: str) -> dict:
+    """The row of a task that produced no result at all (e.g. its workers kept dying)."""
+    return _row(task, failed_metrics(reason), math.nan, worker="")
