@@ -32,10 +32,16 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def campaign(*args, **kw) -> subprocess.Popen:
-    """``python -m sitl.cli campaign ARGS`` in its own session, output to pipes."""
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def campaign(*args, sigint_ignored: bool = False, **kw) -> subprocess.Popen:
+    """``python -m sitl.cli campaign ARGS`` in its own session (its own process group), output to pipes;
+    ``sigint_ignored``: started as a shell starts ``cmd &`` (SIGINT ignored)."""
     return subprocess.Popen([sys.executable, "-m", "sitl.cli", "campaign", *map(str, args)], env=env(), cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, **kw)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=_ignore_sigint if sigint_ignored else None, **kw)
 
 
 def run_campaign(*args, timeout: float = 300) -> subprocess.CompletedProcess:

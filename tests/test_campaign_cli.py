@@ -3,6 +3,7 @@ row per task; the report files; --stack through the three processes; --fresh and
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 
@@ -26,11 +27,17 @@ def _flown(stdout_md: str) -> tuple[int, int]:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
 def test_resume_after_the_campaign_is_stopped(tmp_path, sig):
+    """SIGINT as a Ctrl-C sends it: to the whole process group (workers too), the campaign started with
+    SIGINT ignored as ``cmd &`` starts it; SIGKILL to the campaign alone."""
     out = tmp_path / "out"
-    p = campaign(QUICK, "--out", out, "--workers", "2", "--cases", CASES, "--no-plots")
+    p = campaign(QUICK, "--out", out, "--workers", "2", "--cases", CASES, "--no-plots",
+                 sigint_ignored=sig == signal.SIGINT)
     try:
         wait_for_rows(out)
-        p.send_signal(sig)
+        if sig == signal.SIGINT:
+            os.killpg(p.pid, signal.SIGINT)
+        else:
+            p.send_signal(sig)
         _, err = p.communicate(timeout=60)
         left = stop_session(p)  # the local cluster's workers end with the campaign, SIGKILL or not
     finally:

@@ -152,6 +152,7 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl campaign") -> int
     if not (args.report_only or done):
         client = None
         previous = signal.signal(signal.SIGTERM, _sigterm)
+        previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)  # even if started with it ignored (&)
         try:
             if args.scheduler:
                 client = remote_client(args.scheduler, args.connect_timeout)
@@ -174,13 +175,15 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl campaign") -> int
                   file=sys.stderr, flush=True)
             return EXIT_INTERRUPTED
         finally:
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second Ctrl-C or SIGTERM must not cut the close short
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
             if client is not None:
                 cluster = client.cluster
                 client.close()
                 if cluster is not None:
                     cluster.close()
             signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGINT, previous_int)
         store.compact()
     print(report(spec, store, tasks, out, stats, plots=not args.no_plots))
     print(f"wrote {out / 'results.parquet'}, {out / 'summary.md'}")

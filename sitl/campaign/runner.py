@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Callable, Iterable
@@ -52,10 +54,18 @@ def local_client(n_workers: int):
     """A ``distributed.Client`` on a new ``LocalCluster`` of ``n_workers`` processes on 127.0.0.1."""
     from distributed import Client, LocalCluster
 
-    cluster = LocalCluster(  # everything on 127.0.0.1, free ports (the scheduler's HTTP endpoint too)
-        n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1", scheduler_port=0,
-        dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, env=worker_env(),
-    )
+    # The workers start with SIGINT ignored (inherited): a Ctrl-C reaches the whole process group, and
+    # stopping is this process's job (it writes the finished rows, then closes the cluster).
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        cluster = LocalCluster(  # everything on 127.0.0.1, free ports (the scheduler's HTTP endpoint too)
+            n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1", scheduler_port=0,
+            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, env=worker_env(),
+        )
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
     return Client(cluster)
 
 
