@@ -44,7 +44,7 @@ def campaign(*args, sigint_ignored: bool = False, **kw) -> subprocess.Popen:
                             preexec_fn=_ignore_sigint if sigint_ignored else None, **kw)
 
 
-def run_campaign(*args, timeout: float = 300) -> subprocess.CompletedProcess:
+def run_campaign(*args, timeout: float = 800) -> subprocess.CompletedProcess:
     p = campaign(*args)
     try:
         out, err = p.communicate(timeout=timeout)
@@ -88,7 +88,7 @@ def stop_session(p: subprocess.Popen, wait: float = 15.0) -> list[int]:
     return left
 
 
-def wait_for_rows(out: Path, n_parts: int = 1, timeout: float = 120.0) -> None:
+def wait_for_rows(out: Path, n_parts: int = 1, timeout: float = 600.0) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if len(list((out / "rows").glob("part-*.parquet"))) >= n_parts:

@@ -15,7 +15,7 @@ from sitl.campaign.results import ResultStore
 from tests.campaign_harness import QUICK, campaign, reference_rows, rows, run_campaign, session_pids, \
     stop_session, wait_for_rows
 
-pytestmark = pytest.mark.timeout(300)
+pytestmark = pytest.mark.timeout(900)  # minutes on a loaded 2-core machine; seconds on an idle one
 CASES = 20
 N = CASES * 4
 

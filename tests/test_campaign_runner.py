@@ -14,7 +14,7 @@ import pytest
 from tests.campaign_harness import QUICK, DaskCluster, free_port, reference_rows, rows, run_campaign, \
     campaign, stop_session, wait_for_rows
 
-pytestmark = pytest.mark.timeout(300)
+pytestmark = pytest.mark.timeout(900)  # minutes on a loaded 2-core machine; seconds on an idle one
 N_CONTROLLERS = 4
 
 
