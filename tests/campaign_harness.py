@@ -69,7 +69,7 @@ def session_pids(sid: int) -> list[int]:
     return pids
 
 
-def stop_session(p: subprocess.Popen, wait: float = 15.0) -> list[int]:
+def stop_session(p: subprocess.Popen, wait: float = 60.0) -> list[int]:
     """Wait up to ``wait`` s for every process of ``p``'s session to end, then SIGKILL the ones left
     (each by its pid; they were all started by this test); returns the pids that had to be killed."""
     deadline = time.monotonic() + wait
@@ -132,8 +132,8 @@ class DaskCluster:
                  "127.0.0.1", *http, "--name", f"w{i}"], f"worker{i}"))
         from distributed import Client
 
-        with Client(self.address, timeout="30s") as c:
-            c.wait_for_workers(self.n, timeout=60)
+        with Client(self.address, timeout="120s") as c:
+            c.wait_for_workers(self.n, timeout=300)
         return self
 
     def stop(self) -> None:

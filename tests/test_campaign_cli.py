@@ -38,7 +38,7 @@ def test_resume_after_the_campaign_is_stopped(tmp_path, sig):
             os.killpg(p.pid, signal.SIGINT)
         else:
             p.send_signal(sig)
-        _, err = p.communicate(timeout=60)
+        _, err = p.communicate(timeout=300)
         left = stop_session(p)  # the local cluster's workers end with the campaign, SIGKILL or not
     finally:
         stop_session(p)

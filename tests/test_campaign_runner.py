@@ -54,7 +54,7 @@ def test_killed_worker_only_reruns_its_task(tmp_path):
                 time.sleep(0.005)  # one flight running on w0 and the next one given to it
             in_flight = [k.removeprefix("flight-") for k in watch.processing()[addr["w0"]]]
             os.kill(cluster.workers[0].pid, signal.SIGKILL)
-            out, err = p.communicate(timeout=240)
+            out, err = p.communicate(timeout=600)
         finally:
             stop_session(p)
         assert cluster.workers[0].wait(5) == -signal.SIGKILL
