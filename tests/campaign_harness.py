@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -175,3 +176,21 @@ def reference_rows() -> list[tuple]:
         assert r.returncode == 0, r.stderr
         _REFERENCE["rows"] = rows(tmp / "out" / "results.parquet")
     return _REFERENCE["rows"]
+
+
+def synthetic(n=30, seed=0):
+    """Two controllers on the same cases: the error grows with ``a`` and does not depend on ``b``."""
+    rng = np.random.default_rng(seed)
+    a, b = rng.random(n), rng.random(n)
+    cols = {"controller": np.array(["c1"] * n + ["c2"] * n, dtype=object),
+            "a": np.concatenate([a, a]), "b": np.concatenate([b, b])}
+    e1 = 0.01 + 0.1 * a
+    e2 = 0.02 + 0.3 * a ** 2
+    e2[0] = math.nan  # one diverged flight
+    cols["rms_w"] = np.concatenate([e1, e2])
+    cols["passed"] = cols["rms_w"] <= 0.2
+    cols["reason"] = np.array(["" if p else "rms x m > 0.2 m" for p in cols["passed"]], dtype=object)
+    cols["reason"][n] = "diverged: ValueError: x"
+    cols["max_err_w"] = cols["rms_w"] * 1.5
+    cols["settle_time"] = np.full(2 * n, 3.0)
+    return cols

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from sitl.campaign import report
 from sitl.campaign.plots import write_plots
-from tests.test_campaign_report import synthetic
+from campaign_harness import synthetic
 
 
 def test_three_figures(tmp_path):
