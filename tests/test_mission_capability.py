@@ -68,3 +68,14 @@ def test_the_planner_judges_by_the_same_table():
                               MissionItem(ItemKind.WAYPOINT, 1, (1.0, 0.0, -5.0))))
     with pytest.raises(MissionError):
         validate(fast, (0.0, 0.0, 0.0), small)
+
+
+def test_a_signed_radius_takes_either_sign_but_not_nearly_zero():
+    radius = CAPABILITY.items[ItemKind.LOITER_TURNS].params[2]
+    assert radius.accepts(-7.5) and radius.accepts(1.0) and radius.accepts(-1000.0)
+    assert not radius.accepts(0.0) and not radius.accepts(-0.5) and not radius.accepts(1000.5)
+    assert "|radius| >= 1" in radius.describe()
+    turns = MissionRequest(1, (MissionItem(ItemKind.LOITER_TURNS, 0, (5.0, 0.0, -5.0), 1.0, param2=0.5),))
+    with pytest.raises(MissionError) as exc:
+        validate(turns, (0.0, 0.0, 0.0))  # the planner reads the same range
+    assert exc.value.result == Result.INVALID and "|radius| >= 1" in exc.value.text

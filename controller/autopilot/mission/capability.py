@@ -54,6 +54,7 @@ class ParamRange:
     integer: bool = False
     extra: tuple[float, ...] = ()  # values outside [lo, hi] that mean something (MAVLink's -1)
     lo_open: bool = False  # (lo, hi] instead of [lo, hi]
+    min_abs: float = 0.0  # |v| below this is refused (a signed radius: the sign is a direction, 0 is no circle)
 
     def accepts(self, v: float) -> bool:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -64,11 +65,15 @@ class ParamRange:
             return True
         if not math.isfinite(v) or v > self.hi or v < self.lo or (self.lo_open and v == self.lo):
             return False
+        if abs(v) < self.min_abs:
+            return False
         return not self.integer or v == int(v)
 
     def describe(self) -> str:
         lo = "(" if self.lo_open else "["
         s = f"{self.name} in {lo}{self.lo:g}, {self.hi:g}] {self.unit}".rstrip()
+        if self.min_abs > 0.0:
+            s += f", |{self.name}| >= {self.min_abs:g}"
         if self.extra:
             s += " or " + ", ".join(f"{v:g}" for v in self.extra)
         if self.allow_nan:
@@ -154,7 +159,8 @@ def _table(limits: MissionLimits) -> Mapping[ItemKind, ItemSpec]:
                  doc="fly there and hold until the mission is moved on or another mode is chosen"),
         ItemSpec(ItemKind.LOITER_TURNS, nav,
                  (ParamRange("turns", "", 0.0, 100.0, lo_open=True), None,
-                  ParamRange("radius", "m", -limits.max_range_m, limits.max_range_m), None), here_ok=True, wire_param=1,
+                  ParamRange("radius", "m", -limits.max_range_m, limits.max_range_m, min_abs=1.0), None), here_ok=True,
+                 wire_param=1,
                  doc="circle the point that many turns at the radius (> 0 clockwise, |radius| >= 1 m), then go on"),
         ItemSpec(ItemKind.DELAY, frozenset({Frame.NONE}) | nav,
                  (ParamRange("delay", "s", 0.0, limits.max_hold_s), None, None, None),

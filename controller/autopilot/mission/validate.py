@@ -125,9 +125,9 @@ def validate(request: MissionRequest, current_pos_ned, capability: Capability = 
         rng = spec.params[spec.wire_param - 1] if spec.wire_param else None
         if rng is not None and not rng.accepts(it.param) and not (kind == ItemKind.CHANGE_SPEED and it.param < 0.0):
             raise MissionError(Result.INVALID, f"{where}: {it.param:g} is not a {rng.describe()}", i)
-        if kind == ItemKind.LOITER_TURNS and not 1.0 <= abs(it.param2) <= limits.max_range_m:
-            raise MissionError(Result.INVALID, f"{where}: loiter radius {it.param2:g} m, |radius| in [1, "
-                               f"{limits.max_range_m:g}] m", i)
+        radius = spec.params[2] if kind == ItemKind.LOITER_TURNS else None  # param3: the signed radius
+        if radius is not None and not radius.accepts(it.param2):
+            raise MissionError(Result.INVALID, f"{where}: {it.param2:g} is not a {radius.describe()}", i)
         if kind == ItemKind.JUMP:
             if not (float(it.param).is_integer() and 0 <= it.param <= 100):
                 raise MissionError(Result.INVALID, f"{where}: jump repeat count {it.param:g} not in 0..100", i)
