@@ -215,6 +215,8 @@ class Adapter:
         log.info("STATUSTEXT %d: %s", severity, text)
         data = text.encode("utf-8", "replace")[: 50 * 20]
         chunks = [data[i : i + 50] for i in range(0, max(len(data), 1), 50)]
+        if len(chunks) > 1 and len(chunks[-1]) == 50:
+            chunks.append(b"")  # MAVLink: a chunk with a NUL ends the text; a full last one would leave it open
         if len(chunks) == 1:
             self.send(self.mav.statustext_encode(severity, chunks[0], 0, 0))
             return

@@ -7,11 +7,14 @@ drive the adapter with it, so both speak the protocols the same way:
   adapter sends (its default); ``"udpout:HOST:PORT"`` sends to an adapter
   that listens, which learns of us from our heartbeats. Source system 255,
   component 190 (MAV_COMP_ID_MISSIONPLANNER), MAVLink 2;
-- the mission protocol, for any ``mission_type``: upload (MISSION_COUNT,
-  then each MISSION_REQUEST_INT / MISSION_REQUEST answered with its item;
-  an optional ``on_request`` hook answers instead, so fault tests can drop,
-  duplicate or reorder items), download, clear, set current; 1.5 s per
-  answer and 5 retries, the protocol's defaults;
+- the mission protocol, for any ``mission_type`` (mission, fence, rally
+  points): upload (MISSION_COUNT, then each MISSION_REQUEST_INT /
+  MISSION_REQUEST answered with its item; an optional ``on_request`` hook
+  answers instead, so fault tests can drop, duplicate or reorder items),
+  download, clear, set current; 1.5 s per answer and 5 retries, the
+  protocol's defaults; :meth:`GroundStation.upload_plan` uploads a mission
+  file's fence, rally points and mission, in that order (so the vehicle
+  judges the mission against the fence it will fly in);
 - COMMAND_LONG and COMMAND_INT until their COMMAND_ACK (2 s, 3 tries with a
   rising ``confirmation``; MAV_RESULT_IN_PROGRESS waits for the final ack),
   and helpers for arm, disarm, takeoff, land, mission start and PX4 modes;
@@ -19,7 +22,8 @@ drive the adapter with it, so both speak the protocols the same way:
 - messages: :meth:`GroundStation.recv`, :meth:`~GroundStation.wait` with a
   predicate, :meth:`~GroundStation.collect`, :meth:`~GroundStation.drain`.
   Everything heard from the vehicle goes through the bookkeeping of
-  :class:`Observed` (armed, landed state, items reached, STATUSTEXTs);
+  :class:`Observed` (armed, landed state, items reached, STATUSTEXTs, their
+  MAVLink 2 chunks joined); :meth:`~GroundStation.wait_text` waits for one;
 - an optional ``.tlog`` of both directions (what ``mavlogdump.py`` reads).
 
 A request that gets no answer returns None (a refusal returns the vehicle's
@@ -40,10 +44,14 @@ from typing import Callable, Iterable, Sequence
 
 from link.mission.item import MISSION, Item
 
+FENCE, RALLY = 1, 2  # MAV_MISSION_TYPE_FENCE, MAV_MISSION_TYPE_RALLY
+#: What each mission type is called in errors.
+MISSION_TYPE_NAMES = {MISSION: "mission", FENCE: "fence", RALLY: "rally points"}
+
 __all__ = [
     "GroundStation", "GroundStationError", "Observed", "GCS_SYSID", "GCS_COMPID",
     "MISSION_TIMEOUT_S", "MISSION_RETRIES", "COMMAND_TIMEOUT_S", "COMMAND_TRIES",
-    "PARAM_TIMEOUT_S", "PARAM_RETRIES", "FORCE_MAGIC",
+    "PARAM_TIMEOUT_S", "PARAM_RETRIES", "FORCE_MAGIC", "FENCE", "RALLY", "MISSION_TYPE_NAMES",
 ]
 
 GCS_SYSID = 255
@@ -84,6 +92,7 @@ class Observed:
     reached: set[int] = field(default_factory=set)  # MISSION_ITEM_REACHED seqs
     current: int | None = None  # MISSION_CURRENT seq
     statustext: collections.deque = field(default_factory=lambda: collections.deque(maxlen=STATUSTEXTS_KEPT))
+    texts_heard: int = 0  # STATUSTEXTs heard so far (whole texts, chunks joined): a mark for :meth:`GroundStation.wait_text`
     time_boot_ms: int = 0
 
 
@@ -116,6 +125,7 @@ class GroundStation:
         self.target_system = target_system
         self.target_component = target_component
         self.seen = Observed()
+        self._chunks: dict[int, list[str]] = {}  # STATUSTEXT id -> the chunks heard so far
         self._tlog = open(Path(tlog), "wb") if tlog is not None else None
         if self._tlog is not None:
             # .tlog: each message as sent or received, after a big-endian 64-bit time in microseconds.
@@ -172,8 +182,23 @@ class GroundStation:
         elif t == "MISSION_CURRENT":
             seen.current = int(msg.seq)
         elif t == "STATUSTEXT":
-            seen.statustext.append(msg.text)
+            self._statustext(msg)
         return msg
+
+    def _statustext(self, msg) -> None:
+        """Note a STATUSTEXT; MAVLink 2 chunks (same ``id``) are joined, up to the first chunk under 50 bytes."""
+        text = msg.text
+        if getattr(msg, "id", 0):
+            parts = self._chunks.setdefault(msg.id, [])
+            parts.append(text)
+            if len(text.encode("utf-8", "replace")) >= 50 and len(parts) < 32:
+                return  # more to come
+            del self._chunks[msg.id]
+            text = "".join(parts)
+            while len(self._chunks) > 8:  # chunks whose end never came
+                self._chunks.pop(next(iter(self._chunks)))
+        self.seen.statustext.append(text)
+        self.seen.texts_heard += 1
 
     def wait(self, types: str | Iterable[str], timeout: float = 3.0, accept: Callable | None = None):
         """The first message of ``types`` (a name or names) for which ``accept(msg)`` holds, within ``timeout`` s."""
@@ -186,6 +211,25 @@ class GroundStation:
             msg = self.recv(min(left, 0.1))
             if msg is not None and msg.get_type() in types and (accept is None or accept(msg)):
                 return msg
+
+    def wait_text(self, contains: str, timeout: float = 3.0, *, since: int | None = None) -> str | None:
+        """The first whole STATUSTEXT (chunks joined) holding ``contains`` heard after mark ``since``, within ``timeout`` s.
+
+        ``since`` is a ``seen.texts_heard`` taken before (default: now).
+        """
+        mark = self.seen.texts_heard if since is None else since
+        deadline = time.monotonic() + timeout
+        while True:
+            new = self.seen.texts_heard - mark
+            if new > 0:
+                for text in list(self.seen.statustext)[-min(new, len(self.seen.statustext)):]:
+                    if contains in text:
+                        return text
+                mark = self.seen.texts_heard
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            self.recv(min(left, 0.1))
 
     def collect(self, seconds: float, types: str | Iterable[str] | None = None) -> list:
         """Every message (of ``types``, if given) heard in the next ``seconds`` s."""
@@ -309,8 +353,9 @@ class GroundStation:
             silent = 0
             if msg.get_type() == "MISSION_ACK":
                 if check and msg.type != m.MAV_MISSION_ACCEPTED:
-                    raise GroundStationError("the vehicle refused the mission: "
-                                             + self._result_name("MAV_MISSION_RESULT", msg.type))
+                    name = MISSION_TYPE_NAMES.get(mission_type, "upload")
+                    raise GroundStationError(f"the vehicle refused the {name}: "
+                                             + self._result_name("MAV_MISSION_RESULT", msg.type) + self._why(name, 1.0))
                 return msg
             seq = int(msg.seq)
             if not 0 <= seq < len(items):
@@ -321,6 +366,23 @@ class GroundStation:
                     else [self._item_message(items[seq], seq, legacy, mission_type)])
             for f in last:
                 self.mav.send(f)
+
+    def _why(self, name: str, timeout: float) -> str:
+        """`` (the vehicle's STATUSTEXT)`` that follows the refusal of an upload of ``name``, if one comes in time."""
+        txt = self.wait_text(f"{name} ", timeout)
+        return f" ({txt})" if txt is not None else ""
+
+    def upload_plan(self, mission, *, check: bool = True) -> list:
+        """Upload a :class:`link.mission_files.Mission`'s fence and rally points (when it has them), then its items.
+
+        Returns the MISSION_ACKs in that order; with ``check`` the first
+        refusal raises :class:`GroundStationError` naming the type.
+        """
+        acks = []
+        for mission_type, items in ((FENCE, mission.fence), (RALLY, mission.rally), (MISSION, mission.items)):
+            if items or mission_type == MISSION:
+                acks.append(self.upload(items, mission_type=mission_type, check=check))
+        return acks
 
     def download(self, *, mission_type: int = MISSION, as_int: bool = True, timeout: float = MISSION_TIMEOUT_S,
                  retries: int = MISSION_RETRIES) -> list:

@@ -116,6 +116,15 @@ def test_events_become_statustext_long_ones_chunked(rig):
     assert "".join(m.text for m in parts) == "x" * 120 and parts[0].severity == 3
 
 
+def test_a_text_of_whole_chunks_ends_with_an_empty_one_and_the_ground_station_joins_them(rig):
+    rig.gcs.drain()
+    mark = rig.gcs.seen.texts_heard
+    rig.stub.event("y" * 100, 4)
+    parts = [m for m in rig.gcs.collect(1.0, "STATUSTEXT") if m.text.startswith("y") or m.chunk_seq == 2]
+    assert [(m.chunk_seq, len(m.text)) for m in parts] == [(0, 50), (1, 50), (2, 0)]  # the NUL chunk ends it
+    assert rig.gcs.wait_text("yyy", 0.5, since=mark) == "y" * 100
+
+
 def test_request_data_stream_sets_group_rates(rig):
     gcs = rig.gcs
     gcs.mav.request_data_stream_send(1, 1, M.MAV_DATA_STREAM_EXTRA1, 25, 1)
