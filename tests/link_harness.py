@@ -207,8 +207,8 @@ class MAVProxy:
 class StubVehicle:
     """The controller and simulator, as the adapter sees them over zenoh, scripted by a test.
 
-    Answers ``Keys.request`` queries like a controller (missions stored whole,
-    commands and parameters with bounds), holds the liveliness tokens, and
+    Answers ``Keys.request`` queries like a controller (missions, fences and
+    rally points stored whole, commands and parameters with bounds), holds the liveliness tokens, and
     publishes whatever state and status the test sets. It stands in for the
     other two processes so the adapter's MAVLink side can be tested alone;
     the end-to-end tests use the real ones.
@@ -229,8 +229,12 @@ class StubVehicle:
         self.params = {"WS_K1": [2.0, 0.1, 10.0], "WS_K2": [3.0, 0.1, 10.0], "ESO_W0": [20.0, 1.0, 200.0]}
         self.missions: list = []
         self.commands: list = []
+        self.fences: list = []
+        self.rallies: list = []
         self.mission_result = Result.ACCEPTED
         self.command_result = Result.ACCEPTED
+        self.fence_result = Result.ACCEPTED
+        self.rally_result = Result.ACCEPTED
         self.queryable = self.session.declare_queryable(self.keys.request, self._on_query)
         self.tokens = {}
         self.alive("controller")
@@ -255,6 +259,11 @@ class StubVehicle:
         elif isinstance(req, wire.CommandRequest):
             self.commands.append(req)
             rep = wire.Reply(self.command_result)
+        elif isinstance(req, (wire.FenceRequest, wire.RallyRequest)):
+            fence = isinstance(req, wire.FenceRequest)
+            (self.fences if fence else self.rallies).append(req)
+            result = self.fence_result if fence else self.rally_result
+            rep = wire.Reply(result, "" if result == 0 else "stub says no")
         elif isinstance(req, wire.ParamRequest):
             rep = self._param(req)
         else:

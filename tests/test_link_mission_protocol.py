@@ -1,4 +1,4 @@
-"""link.handlers.missions over real UDP: every failure path, and atomic uploads.
+"""link.handlers.missions over real UDP: every failure path, and atomic uploads, for missions, fences and rally points.
 
 The adapter runs as a process; the ground station (link.gcs) talks to it. The
 controller is the scripted stub of tests/link_harness.py over real zenoh
@@ -9,6 +9,7 @@ fail cleanly too.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 import time
 
@@ -16,7 +17,10 @@ import pytest
 from link_harness import HOME, LinkRig, fields, item
 from pymavlink.dialects.v20 import common as M
 
+from controller.transport import wire
 from link.gcs import GroundStation, GroundStationError
+from link.geodesy import Home
+from link.mission.item import Item
 
 
 @pytest.fixture(scope="module")
@@ -80,8 +84,16 @@ def test_refused_by_controller_leaves_the_mission_untouched(rig):
 
 
 @pytest.mark.parametrize("bad, result", [
-    (item(1, M.MAV_CMD_NAV_RETURN_TO_LAUNCH), M.MAV_MISSION_UNSUPPORTED),
-    (item(1, M.MAV_CMD_DO_JUMP, M.MAV_FRAME_MISSION), M.MAV_MISSION_UNSUPPORTED),
+    (item(1, M.MAV_CMD_DO_SET_SERVO, M.MAV_FRAME_MISSION), M.MAV_MISSION_UNSUPPORTED),
+    (item(1, M.MAV_CMD_NAV_LOITER_TO_ALT), M.MAV_MISSION_UNSUPPORTED),
+    (item(1, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, p1=3), M.MAV_MISSION_UNSUPPORTED),  # a fence item
+    (item(1, M.MAV_CMD_NAV_RALLY_POINT), M.MAV_MISSION_UNSUPPORTED),
+    (item(1, M.MAV_CMD_NAV_DELAY, M.MAV_FRAME_MISSION, p1=-1, p2=12, p3=30), M.MAV_MISSION_INVALID_PARAM1),
+    (item(1, M.MAV_CMD_NAV_LOITER_TURNS, p1=2, p3=0.5), M.MAV_MISSION_INVALID_PARAM3),  # |radius| < 1 m
+    (item(1, M.MAV_CMD_NAV_LOITER_TURNS, p1=0, p3=5), M.MAV_MISSION_INVALID_PARAM1),  # no turns
+    (item(1, M.MAV_CMD_DO_JUMP, M.MAV_FRAME_MISSION, p1=1, p2=1.5), M.MAV_MISSION_INVALID_PARAM2),
+    (item(1, M.MAV_CMD_DO_JUMP, M.MAV_FRAME_MISSION, p1=9, p2=1), M.MAV_MISSION_INVALID_PARAM1),  # past the end
+    (item(1, M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_FRAME_MISSION, p1=2, p2=1.0), M.MAV_MISSION_INVALID_PARAM1),  # climb
     (item(1, frame=M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT), M.MAV_MISSION_UNSUPPORTED_FRAME),
     (item(1, frame=M.MAV_FRAME_BODY_FRD), M.MAV_MISSION_UNSUPPORTED_FRAME),
     (item(1, lat=math.nan, as_int=False), M.MAV_MISSION_INVALID_PARAM5_X),
@@ -190,12 +202,15 @@ def test_second_client_is_denied_while_an_upload_runs(rig):
     assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
 
 
-@pytest.mark.parametrize("mtype", [M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY])
-def test_fence_and_rally_are_unsupported(rig, mtype):
-    for ack in (rig.gcs.upload([item(0)] * 3, mission_type=mtype), rig.gcs.clear(mission_type=mtype)):
-        assert ack is not None and ack.type == M.MAV_MISSION_UNSUPPORTED and ack.mission_type == mtype
-    with pytest.raises(GroundStationError, match="refused at MISSION_COUNT: MAV_MISSION_UNSUPPORTED"):
-        rig.gcs.download(mission_type=mtype)
+def test_an_unknown_mission_type_is_unsupported_and_type_all_is_invalid_but_for_clear(rig):
+    for mtype, result in ((7, M.MAV_MISSION_UNSUPPORTED), (M.MAV_MISSION_TYPE_ALL, M.MAV_MISSION_INVALID)):
+        ack = rig.gcs.upload([item(0)] * 3, mission_type=mtype)
+        assert ack is not None and ack.type == result and ack.mission_type == mtype
+        with pytest.raises(GroundStationError, match="refused at MISSION_COUNT: " + M.enums["MAV_MISSION_RESULT"][
+                result].name):
+            rig.gcs.download(mission_type=mtype)
+    ack = rig.gcs.clear(mission_type=7)
+    assert ack is not None and ack.type == M.MAV_MISSION_UNSUPPORTED and ack.mission_type == 7
 
 
 def test_partial_write_is_unsupported(rig):
@@ -248,3 +263,190 @@ def test_no_controller_means_mission_error(tmp_path):
         assert r.gcs.download() == []
     finally:
         r.close()
+
+
+# ------------------------------------------------------------------ fence and rally (mission types 1, 2)
+FENCE, RALLY = M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY
+
+
+def vertex(north, east, count=4, cmd=M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION):
+    """A fence vertex (an Item: the ground station numbers and sends it as MISSION_ITEM_INT of mission type FENCE)."""
+    lat, lon, _ = Home(*HOME).to_geodetic(north, east, 0.0)
+    return Item(cmd, M.MAV_FRAME_GLOBAL, (count, 0, 0, 0), lat, lon, 0.0, 0)
+
+
+def good_fence():
+    square = [vertex(n, e) for n, e in ((-60, -60), (-60, 60), (60, 60), (60, -60))]
+    lat, lon, _ = Home(*HOME).to_geodetic(30, 30, 0.0)
+    circle = Item(M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, M.MAV_FRAME_GLOBAL_INT, (8.5, 0, 0, 0), lat, lon, 0, 0)
+    ret = Item(M.MAV_CMD_NAV_FENCE_RETURN_POINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, (0, 0, 0, 0), HOME[0], HOME[1],
+               12.0, 0)
+    return square + [circle, ret]
+
+
+def sent(items, mission_type):
+    """The items as the ground station sends them: MISSION_ITEM_INT of ``mission_type``, sequence = index."""
+    return [it.to_int(k, mission_type=mission_type) for k, it in enumerate(items)]
+
+
+def rally_points(n=2):
+    out = []
+    for k in range(n):
+        lat, lon, _ = Home(*HOME).to_geodetic(20.0 * (k + 1), -10.0, 0.0)
+        out.append(Item(M.MAV_CMD_NAV_RALLY_POINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, (0, 0, 0, 0), lat, lon,
+                        15.0 + k, 0))
+    return out
+
+
+def test_fence_upload_download_clear_round_trip_and_the_controller_gets_zones(rig):
+    rig.stub.fence_result = 0
+    n = len(rig.stub.fences)
+    asked = []
+
+    def answer(req, times):
+        asked.append((req.get_type(), req.mission_type))
+        return [sent(good_fence(), FENCE)[req.seq]]
+
+    ack = rig.gcs.upload(good_fence(), mission_type=FENCE, on_request=answer)
+    assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED and ack.mission_type == FENCE
+    assert asked == [("MISSION_REQUEST_INT", FENCE)] * 6
+    got = rig.gcs.download(mission_type=FENCE)
+    assert all(m.mission_type == FENCE for m in got)
+    assert [fields(m) for m in got] == [fields(m) for m in sent(good_fence(), FENCE)]  # as sent, float32 as it travels
+    req = rig.stub.fences[n]
+    assert [(z[0], len(z[1]), z[2]) for z in req.zones] == [(True, 4, 0.0), (False, 1, 8.5)]
+    assert req.zones[0][1][0] == pytest.approx((-60.0, -60.0), abs=1e-2)
+    assert req.zones[1][1][0] == pytest.approx((30.0, 30.0), abs=1e-2)
+    assert req.return_ned == pytest.approx((0.0, 0.0, -12.0), abs=1e-2)
+    ack = rig.gcs.clear(mission_type=FENCE)
+    assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED and ack.mission_type == FENCE
+    assert rig.stub.fences[-1].encode() == wire.FenceRequest().encode()
+    assert rig.gcs.download(mission_type=FENCE) == []
+
+
+NAN_VERTEX = M.MAVLink_mission_item_message(1, 1, 1, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                                            0, 0, 4, 0, 0, 0, math.nan, HOME[1], 0, FENCE)  # seq 1: float x NaN
+
+
+@pytest.mark.parametrize("bad, result, text", [
+    (lambda f: [vertex(0, 0, 2), vertex(10, 0, 2)], M.MAV_MISSION_ERROR, "3 or more vertices, not 2"),
+    (lambda f: f[:2] + [vertex(60, 60, 5)] + f[3:], M.MAV_MISSION_ERROR, "5-vertex polygon inside a 4-vertex"),
+    (lambda f: f[:3] + f[4:], M.MAV_MISSION_ERROR, "after 3 of the 4 vertices"),  # one vertex missing
+    (lambda f: f[:3], M.MAV_MISSION_ERROR, "ends after 3 of the 4 vertices"),  # the last one, at the end
+    (lambda f: f[:1] + [NAN_VERTEX] + f[2:], M.MAV_MISSION_INVALID_PARAM5_X, "latitude nan"),
+    (lambda f: [vertex(0, 0, 3, M.MAV_CMD_NAV_WAYPOINT)], M.MAV_MISSION_UNSUPPORTED, "not a fence item"),
+    (lambda f: [vertex(1500, 0, 3), vertex(1510, 0, 3), vertex(1505, 9, 3)], M.MAV_MISSION_INVALID_PARAM5_X,
+     "km from home"),
+])
+def test_a_bad_fence_is_refused_with_its_result_a_statustext_and_the_old_fence_intact(rig, bad, result, text):
+    rig.stub.fence_result = 0
+    assert rig.gcs.upload(good_fence(), mission_type=FENCE).type == M.MAV_MISSION_ACCEPTED
+    before = [fields(m) for m in rig.gcs.download(mission_type=FENCE)]
+    n = len(rig.stub.fences)
+    items = bad(good_fence())
+    mark = rig.gcs.seen.texts_heard
+    ack = rig.gcs.upload(items, mission_type=FENCE)
+    assert ack is not None and ack.type == result and ack.mission_type == FENCE, ack
+    txt = rig.gcs.wait_text("fence upload refused: " + M.enums["MAV_MISSION_RESULT"][result].name, 2.0, since=mark)
+    assert txt is not None and text in txt, txt
+    assert len(rig.stub.fences) == n  # never offered to the controller
+    assert [fields(m) for m in rig.gcs.download(mission_type=FENCE)] == before
+
+
+def test_a_fence_the_controller_refuses_leaves_the_old_one(rig):
+    rig.stub.fence_result = 0
+    assert rig.gcs.upload(good_fence(), mission_type=FENCE).type == M.MAV_MISSION_ACCEPTED
+    before = [fields(m) for m in rig.gcs.download(mission_type=FENCE)]
+    rig.stub.fence_result = 4  # INVALID
+    try:
+        ack = rig.gcs.upload(good_fence()[:4], mission_type=FENCE)
+        assert ack.type == M.MAV_MISSION_INVALID and ack.mission_type == FENCE
+        assert rig.gcs.wait_text("fence refused by the controller: stub says no", 2.0, since=0) is not None
+    finally:
+        rig.stub.fence_result = 0
+    assert [fields(m) for m in rig.gcs.download(mission_type=FENCE)] == before
+
+
+def test_rally_upload_download_clear(rig):
+    rig.stub.rally_result = 0
+    ack = rig.gcs.upload(rally_points(3), mission_type=RALLY)
+    assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED and ack.mission_type == RALLY
+    got_f = rig.gcs.download(mission_type=RALLY, as_int=False)
+    assert [m.get_type() for m in got_f] == ["MISSION_ITEM"] * 3 and all(m.mission_type == RALLY for m in got_f)
+    assert [fields(m) for m in rig.gcs.download(mission_type=RALLY)] == [fields(m) for m in sent(rally_points(3), RALLY)]
+    req = rig.stub.rallies[-1]
+    assert len(req.points) == 3 and req.points[1] == pytest.approx((40.0, -10.0, -16.0), abs=1e-2)
+    bad = dataclasses.replace(rally_points(1)[0], alt=math.nan)
+    assert rig.gcs.upload([bad], mission_type=RALLY).type == M.MAV_MISSION_INVALID_PARAM7
+    assert rig.gcs.upload(good_fence()[:1], mission_type=RALLY).type == M.MAV_MISSION_UNSUPPORTED  # a fence item
+    assert rig.gcs.upload([rally_points(1)[0]] * 51, mission_type=RALLY).type == M.MAV_MISSION_NO_SPACE
+    assert len(rig.gcs.download(mission_type=RALLY)) == 3  # all refused: the points in force stay
+    assert rig.gcs.upload([], mission_type=RALLY).type == M.MAV_MISSION_ACCEPTED  # count 0: clear
+    assert rig.stub.rallies[-1] == wire.RallyRequest() and rig.gcs.download(mission_type=RALLY) == []
+
+
+def test_clear_all_types_at_once(rig):
+    rig.stub.mission_result = rig.stub.fence_result = rig.stub.rally_result = 0
+    assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
+    assert rig.gcs.upload(good_fence(), mission_type=FENCE).type == M.MAV_MISSION_ACCEPTED
+    assert rig.gcs.upload(rally_points(), mission_type=RALLY).type == M.MAV_MISSION_ACCEPTED
+    ack = rig.gcs.clear(mission_type=M.MAV_MISSION_TYPE_ALL)
+    assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED and ack.mission_type == M.MAV_MISSION_TYPE_ALL
+    for mtype in (0, FENCE, RALLY):
+        assert rig.gcs.download(mission_type=mtype) == []
+    assert rig.stub.missions[-1].items == () and rig.stub.fences[-1].encode() == wire.FenceRequest().encode()
+    assert rig.stub.rallies[-1] == wire.RallyRequest()
+    # One type refused: the others are cleared, the ack is MAV_MISSION_ERROR (PX4's), and a STATUSTEXT says which.
+    assert rig.gcs.upload(good_fence(), mission_type=FENCE).type == M.MAV_MISSION_ACCEPTED
+    rig.stub.fence_result = 1
+    try:
+        ack = rig.gcs.clear(mission_type=M.MAV_MISSION_TYPE_ALL)
+        assert ack.type == M.MAV_MISSION_ERROR
+        assert rig.gcs.wait_text("clear: fence refused by the controller", 2.0, since=0) is not None
+    finally:
+        rig.stub.fence_result = 0
+    assert len(rig.gcs.download(mission_type=FENCE)) == 6
+
+
+def test_an_item_of_another_type_mid_upload_ends_it_with_an_error(rig):
+    def mixed(req, times):
+        return [sent(rally_points(2), RALLY)[1]] if req.seq == 1 else [sent(good_fence(), FENCE)[req.seq]]
+
+    ack = rig.gcs.upload(good_fence(), mission_type=FENCE, on_request=mixed)
+    assert ack is not None and ack.type == M.MAV_MISSION_ERROR and ack.mission_type == FENCE
+
+
+def test_ignored_payload_items_are_announced_once_per_upload(rig):
+    rig.stub.mission_result = 0
+    items = [item(0, M.MAV_CMD_NAV_TAKEOFF, lat=0, lon=0, z=5.0),
+             item(1, M.MAV_CMD_DO_SET_CAM_TRIGG_DIST, M.MAV_FRAME_MISSION, p1=20, lat=0, lon=0, z=0),
+             item(2, M.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, M.MAV_FRAME_MISSION, p1=-90, lat=0, lon=0, z=0),
+             item(3),
+             item(4, M.MAV_CMD_DO_SET_CAM_TRIGG_DIST, M.MAV_FRAME_MISSION, lat=0, lon=0, z=0),
+             item(5, M.MAV_CMD_NAV_LAND, lat=0, lon=0, z=0)]
+    for _ in range(2):
+        mark = rig.gcs.seen.texts_heard
+        assert rig.gcs.upload(items).type == M.MAV_MISSION_ACCEPTED
+        rig.gcs.collect(1.0)
+        texts = [t for t in list(rig.gcs.seen.statustext)[-(rig.gcs.seen.texts_heard - mark):] if "ignored" in t]
+        assert texts == ["3 payload items ignored: DO_SET_CAM_TRIGG_DIST x2, DO_GIMBAL_MANAGER_PITCHYAW"]
+    assert [w.kind.name for w in rig.stub.missions[-1].items] == ["TAKEOFF", "IGNORED", "IGNORED", "WAYPOINT",
+                                                                   "IGNORED", "LAND"]
+
+
+def test_a_restarted_controller_is_handed_the_fence_the_rally_points_and_the_mission_in_that_order(rig):
+    rig.stub.mission_result = rig.stub.fence_result = rig.stub.rally_result = 0
+    assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
+    assert rig.gcs.upload(good_fence(), mission_type=FENCE).type == M.MAV_MISSION_ACCEPTED
+    assert rig.gcs.upload(rally_points(), mission_type=RALLY).type == M.MAV_MISSION_ACCEPTED
+    counts = (len(rig.stub.missions), len(rig.stub.fences), len(rig.stub.rallies))
+    rig.stub.dead("controller")
+    assert rig.gcs.wait("STATUSTEXT", 5.0, lambda m: m.text == "controller lost") is not None
+    mark = rig.gcs.seen.texts_heard
+    rig.stub.alive("controller")
+    rig.gcs.collect(3.0)
+    texts = [t for t in list(rig.gcs.seen.statustext)[-(rig.gcs.seen.texts_heard - mark):] if "handed" in t]
+    assert texts == ["fence handed to the restarted controller", "rally points handed to the restarted controller",
+                     "mission handed to the restarted controller"]
+    assert (len(rig.stub.missions), len(rig.stub.fences), len(rig.stub.rallies)) == tuple(c + 1 for c in counts)
+    assert rig.stub.fences[-1].zones and len(rig.stub.rallies[-1].points) == 2 and rig.stub.missions[-1].items

@@ -1,37 +1,62 @@
-"""The MAVLink mission protocol (mission type MISSION), with atomic uploads.
+"""The MAVLink mission protocol for its three mission types (mission, fence, rally points), with atomic uploads.
+
+One code path serves MAV_MISSION_TYPE_MISSION, _FENCE and _RALLY; what
+differs between them (which items each accepts, what the whole becomes for
+the controller) is a :class:`link.mission.plans.PlanType`. Every message
+carries ``mission_type`` back: MISSION_COUNT, MISSION_REQUEST(_INT),
+MISSION_ITEM(_INT) and MISSION_ACK answer in the type they were asked in.
+Another type is MAV_MISSION_UNSUPPORTED; MAV_MISSION_TYPE_ALL, meaningful
+only to MISSION_CLEAR_ALL, is MAV_MISSION_INVALID elsewhere (PX4's answer).
 
 Upload: MISSION_COUNT -> the vehicle asks for each item with
 MISSION_REQUEST_INT (MISSION_REQUEST once the client has shown it speaks only
-the legacy MISSION_ITEM) -> MISSION_ACK. Each item is checked as it arrives
-(command, frame, parameters, coordinates) and a bad one ends the upload with
-the matching MAV_MISSION_RESULT. Out-of-sequence items are answered by asking
-again for the expected one; duplicates are ignored; an unanswered request is
-repeated every 250 ms (1500 ms for the first item), at most 5 times, then the
-upload is cancelled (MAV_MISSION_OPERATION_CANCELLED). When the last item is
-in, the whole mission is converted to local NED about home
-(:class:`controller.transport.wire.MissionItem`) and offered to the controller
-(:class:`controller.transport.wire.MissionRequest`); only if it accepts is the stored
-mission replaced, and its :class:`~controller.transport.wire.Reply` becomes the ack. So
-the running mission is untouched by any failed, cancelled or refused upload.
+the legacy MISSION_ITEM) -> MISSION_ACK. More items than the type holds is
+MAV_MISSION_NO_SPACE on the count alone. Each item is checked as it arrives
+(:mod:`link.mission.checks`: command, frame, parameters, coordinates; a
+fence's polygons against the items before) and a bad one ends the upload
+with the matching MAV_MISSION_RESULT and a STATUSTEXT. An item of another
+mission type during an upload ends it with MAV_MISSION_ERROR (PX4 does).
+Out-of-sequence items are answered by asking again for the expected one;
+duplicates are ignored; an unanswered request is repeated every 250 ms
+(1500 ms for the first item), at most 5 times, then the upload is cancelled
+(MAV_MISSION_OPERATION_CANCELLED). When the last item is in, the whole
+upload is converted to local NED about home (:mod:`link.mission.convert`)
+and offered to the controller (:class:`~controller.transport.wire.MissionRequest`,
+:class:`~controller.transport.wire.FenceRequest` or
+:class:`~controller.transport.wire.RallyRequest`); only if it accepts is the
+held plan of that type replaced, and its :class:`~controller.transport.wire.Reply`
+becomes the ack. So the mission, fence or rally points in force are
+untouched by any failed, cancelled or refused upload. One transfer at a
+time: a count from another client meanwhile is MAV_MISSION_DENIED.
 
 Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then MISSION_REQUEST_INT /
 MISSION_REQUEST -> MISSION_ITEM_INT / MISSION_ITEM, exactly the items
-uploaded. Clear: MISSION_CLEAR_ALL (or a count of 0). Set current:
-MISSION_SET_CURRENT. Fence and rally: MAV_MISSION_UNSUPPORTED for every
-operation. Partial writes: MAV_MISSION_UNSUPPORTED (uploads are whole).
+uploaded, of the type asked. Clear: MISSION_CLEAR_ALL of one type (or a count
+of 0) offers the controller the empty request of that type;
+MAV_MISSION_TYPE_ALL clears all three (mission, fence, rally) and is acked
+ACCEPTED when all three were, MAV_MISSION_ERROR otherwise, as PX4 does. Set
+current: MISSION_SET_CURRENT (the mission). Partial writes:
+MAV_MISSION_UNSUPPORTED (uploads are whole).
 
-Items: what the vehicle's capability table says it flies
+Mission items: what the vehicle's capability table says it flies
 (:data:`controller.autopilot.mission.capability.CAPABILITY`, in MAVLink
-numbers by :mod:`link.mission.mapping`): NAV_TAKEOFF, NAV_WAYPOINT (param1
-hold time becomes a loiter), NAV_SPLINE_WAYPOINT, NAV_LOITER_TIME, NAV_LAND,
-DO_CHANGE_SPEED. Frames: GLOBAL / GLOBAL_INT (altitude AMSL),
-GLOBAL_RELATIVE_ALT(_INT) (above home), LOCAL_NED; DO_CHANGE_SPEED also
-MISSION. Each item is checked on its own by :func:`link.mission.checks.check_item`,
-the whole mission (range, ceiling) by :func:`link.mission.convert.to_wire`.
-Latitude and longitude 0, 0 (or NaN in the float message) in a global frame
-mean "here": the previous item's horizontal position (for the first one,
-where the vehicle is). Items are kept as :class:`link.mission.item.Item`,
-so a download is bit-identical to the upload (MISSION_ITEM_INT or MISSION_ITEM).
+numbers by :mod:`link.mission.mapping`): NAV_TAKEOFF (and NAV_VTOL_TAKEOFF),
+NAV_WAYPOINT (param1 hold time becomes a loiter), NAV_SPLINE_WAYPOINT,
+NAV_LOITER_TIME, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_DELAY, NAV_LAND (and
+NAV_VTOL_LAND), NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED, DO_JUMP, and the
+payload items a vehicle without a camera or gimbal flies past (camera
+trigger, capture, gimbal, region of interest; :data:`link.mission.mapping.IGNORED_COMMANDS`),
+announced once per accepted upload in one STATUSTEXT ``"N payload items
+ignored: ..."``. Anything else is MAV_MISSION_UNSUPPORTED. Frames: GLOBAL /
+GLOBAL_INT (altitude AMSL), GLOBAL_RELATIVE_ALT(_INT) (above home),
+LOCAL_NED; the items without a position also MISSION. Latitude and
+longitude 0, 0 (or NaN in the float message) in a global frame mean "here":
+the previous item's horizontal position (for the first one, where the
+vehicle is). Fence items: polygon vertices (inclusion, exclusion), circles
+and a return point; rally points: NAV_RALLY_POINT; both in global frames
+(:mod:`link.mission.checks` lists the results). Items are kept as
+:class:`link.mission.item.Item`, so a download is bit-identical to the
+upload (MISSION_ITEM_INT or MISSION_ITEM).
 
 Home at seq 0: QGC WPL files, and MAVProxy's ``wp load``, carry home as item
 0, a NAV_WAYPOINT in the absolute GLOBAL frame. Decision: an item 0 that is a
@@ -41,10 +66,18 @@ home (home is the simulation origin, ``--home``). Tools that do not send home
 (MAVSDK, QGroundControl for PX4) use relative-altitude frames, so their item
 0 is flown.
 
-Restarts: the accepted mission is also written to ``--mission-store`` (a
-small JSON file, :mod:`link.mission.store`). An adapter restarted while the controller holds a mission
-adopts the stored one only when its id (a hash of the content) is the one
-the controller's status reports, so a stale file is never served.
+Restarts: the plans held are also written to ``--mission-store`` (a small
+JSON file, :mod:`link.mission.store`), each time one is replaced. An adapter
+restarted while the controller holds a mission adopts the stored plans only
+when the mission's id (a hash of its content) is the one the controller's
+status reports: that controller took the stored mission, fence and rally
+points from this store's writer and never restarted since, so a stale file
+is never served. (The status carries no fence or rally id: an adapter that
+restarts while the controller holds a fence but no mission does not know the
+fence again until it is uploaded again.) A controller that restarts (it comes
+back holding nothing) is handed the fence, then the rally points, then the
+mission the adapter holds, in that order so the mission is judged against the
+fence, each with a STATUSTEXT.
 
 Progress: the controller's status reports the index of the item being flown
 and the last one reached (indices into the items it was given); they are
@@ -56,29 +89,30 @@ from __future__ import annotations
 
 import logging
 import time
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from controller.autopilot.mission.capability import CAPABILITY
 from controller.model.enums import Command, Mode, Result
 from controller.transport import wire
 from link.context import Address, LinkContext
-from link.mission.checks import check_item, result_name
-from link.mission.convert import is_home_entry, to_wire
+from link.mission.checks import result_name
+from link.mission.convert import is_home_entry
 from link.mission.item import Item
-from link.mission.store import StoredMission, load_mission, save_mission
+from link.mission.mapping import command_name
+from link.mission.plans import FENCE, MISSION, PLAN_TYPES, RALLY, PlanType
+from link.mission.store import StoredPlan, load_plans, save_plans
 
 __all__ = ["MissionProtocol", "MAX_COUNT", "FIRST_ITEM_TIMEOUT_S", "ITEM_TIMEOUT_S", "MAX_RETRIES"]
 
 M = mavlink
-MISSION = M.MAV_MISSION_TYPE_MISSION
 FIRST_ITEM_TIMEOUT_S = 1.5
 ITEM_TIMEOUT_S = 0.25
 MAX_RETRIES = 5
-MAX_COUNT = CAPABILITY.limits.max_items  # MAVLink items (incl. home); flyable items can only be fewer or equal
+MAX_COUNT = PLAN_TYPES[MISSION].max_count  # MAVLink items (incl. home); flyable items can only be fewer or equal
+HANDOVER_ORDER = (FENCE, RALLY, MISSION)  # to a restarted controller: the mission last, judged against the fence
 
 _REPLY = {
     Result.ACCEPTED: M.MAV_MISSION_ACCEPTED,
@@ -93,11 +127,12 @@ _REPLY = {
 
 @dataclass
 class Upload:
-    """An upload in progress: who, how many, what came so far."""
+    """An upload in progress: who, which type, how many, what came so far."""
 
     sysid: int
     compid: int
     count: int
+    mission_type: int = MISSION
     items: list[Item] = field(default_factory=list)
     legacy: bool = False  # the client sent MISSION_ITEM: ask with MISSION_REQUEST
     deadline: float = 0.0
@@ -106,29 +141,36 @@ class Upload:
 
 
 class MissionProtocol:
-    """The mission handlers, the mission held, and the progress reported (MISSION_CURRENT, MISSION_ITEM_REACHED)."""
+    """The mission protocol handlers, the plans held (mission, fence, rally), and the mission's progress."""
 
     def __init__(self, ctx: LinkContext) -> None:
         self.ctx = ctx
         self.store = Path(ctx.cfg.mission_store) if ctx.cfg.mission_store else None
         self._store_tried: set[int] = set()  # mission ids looked up in the store already
-        self.mission = StoredMission()
+        self.plans: dict[int, StoredPlan] = {t: StoredPlan() for t in PLAN_TYPES}
         self.upload: Upload | None = None
         self.reached_seq = -1  # last MISSION_ITEM_REACHED sent
         self.current_seq = 0
         self.results: dict[int, int] = {}  # MAV_MISSION_RESULT -> count (for tests and reports)
 
+    @property
+    def mission(self) -> StoredPlan:
+        """The mission held (mission type MISSION)."""
+        return self.plans[MISSION]
+
     # ---------------------------------------------------------- index <-> seq
     def seq_to_index(self, seq: int) -> int:
         """Index of the first controller item at or after MAVLink ``seq`` (0 when none)."""
-        for i, w in enumerate(self.mission.wire_items):
+        wire_items = self.mission.wire_items
+        for i, w in enumerate(wire_items):
             if w.seq >= seq:
                 return i
-        return 0 if not self.mission.wire_items else len(self.mission.wire_items) - 1
+        return 0 if not wire_items else len(wire_items) - 1
 
     def index_to_seq(self, index: int) -> int | None:
-        if 0 <= index < len(self.mission.wire_items):
-            return self.mission.wire_items[index].seq
+        wire_items = self.mission.wire_items
+        if 0 <= index < len(wire_items):
+            return wire_items[index].seq
         return None
 
     # ---------------------------------------------------------------- sending
@@ -139,56 +181,56 @@ class MissionProtocol:
     def _request(self, up: Upload) -> None:
         seq = len(up.items)
         if up.legacy:
-            self.ctx.send(self.ctx.mav.mission_request_encode(up.sysid, up.compid, seq, MISSION))
+            self.ctx.send(self.ctx.mav.mission_request_encode(up.sysid, up.compid, seq, up.mission_type))
         else:
-            self.ctx.send(self.ctx.mav.mission_request_int_encode(up.sysid, up.compid, seq, MISSION))
+            self.ctx.send(self.ctx.mav.mission_request_int_encode(up.sysid, up.compid, seq, up.mission_type))
         up.deadline = time.monotonic() + (FIRST_ITEM_TIMEOUT_S if seq == 0 else ITEM_TIMEOUT_S)
 
     def _fail(self, up: Upload, result: int, text: str = "") -> None:
         if self.upload is up:
             self.upload = None
-        self._ack(up.sysid, up.compid, result)
-        msg = f"mission upload refused: {result_name(result)}" + (f" ({text})" if text else "")
+        self._ack(up.sysid, up.compid, result, up.mission_type)
+        msg = f"{PLAN_TYPES[up.mission_type].name} upload refused: {result_name(result)}" + (f" ({text})" if text else "")
         self.ctx.statustext(M.MAV_SEVERITY_WARNING, msg)
 
-    def _not_mission(self, m) -> bool:
-        """Fence / rally / other types: a clean UNSUPPORTED. True when handled here."""
+    def _plan_type(self, m) -> PlanType | None:
+        """The type ``m`` is about; None (answered here: UNSUPPORTED, or INVALID for TYPE_ALL) when none of ours."""
         mt = getattr(m, "mission_type", MISSION)
-        if mt == MISSION:
-            return False
-        self._ack(m.get_srcSystem(), m.get_srcComponent(), M.MAV_MISSION_UNSUPPORTED, mt)
-        return True
+        kind = PLAN_TYPES.get(mt)
+        if kind is None:
+            result = M.MAV_MISSION_INVALID if mt == M.MAV_MISSION_TYPE_ALL else M.MAV_MISSION_UNSUPPORTED
+            self._ack(m.get_srcSystem(), m.get_srcComponent(), result, mt)
+        return kind
 
     # ----------------------------------------------------------------- upload
     def handle_mission_count(self, m, addr: Address) -> None:
-        if self._not_mission(m):
+        kind = self._plan_type(m)
+        if kind is None:
             return
+        mt = kind.mission_type
         src = (m.get_srcSystem(), m.get_srcComponent())
         up = self.upload
         if up is not None and ((up.sysid, up.compid) != src or up.waiting_controller):
-            self._ack(*src, M.MAV_MISSION_DENIED)  # busy with another transfer
+            self._ack(*src, M.MAV_MISSION_DENIED, mt)  # busy with another transfer
             return
-        if m.count > MAX_COUNT:
+        if m.count > kind.max_count:
             self.upload = None
-            self._ack(*src, M.MAV_MISSION_NO_SPACE)
-            self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"mission of {m.count} items refused: at most {MAX_COUNT}")
+            self._ack(*src, M.MAV_MISSION_NO_SPACE, mt)
+            self.ctx.statustext(M.MAV_SEVERITY_WARNING,
+                                f"{kind.name} of {m.count} items refused: at most {kind.max_count}")
             return
         if m.count == 0:
             self.upload = None
-            self._replace(src, [], [])
+            self._clear(src, (mt,), mt)
             return
-        self.upload = Upload(src[0], src[1], m.count)
+        self.upload = Upload(src[0], src[1], m.count, mt)
         self._request(self.upload)
 
     def handle_mission_item_int(self, m, addr: Address) -> None:
-        if self._not_mission(m):
-            return
         self._item(m, legacy=False)
 
     def handle_mission_item(self, m, addr: Address) -> None:
         """Legacy float item: accepted like the INT one; further requests use MISSION_REQUEST."""
-        if self._not_mission(m):
-            return
         self._item(m, legacy=True)
 
     def _item(self, m, legacy: bool) -> None:
@@ -198,6 +240,10 @@ class MissionProtocol:
             return  # stray (e.g. a late duplicate after the ack): nothing to answer
         if up.waiting_controller:
             return
+        mt = getattr(m, "mission_type", MISSION)
+        if mt != up.mission_type:
+            self._fail(up, M.MAV_MISSION_ERROR, f"an item of mission type {mt} during the upload")
+            return
         expected = len(up.items)
         if m.seq < expected:
             return  # a duplicate, answered before
@@ -205,10 +251,11 @@ class MissionProtocol:
             self._request(up)  # out of sequence: ask again for the one we need
             return
         up.legacy = legacy
+        kind = PLAN_TYPES[mt]
         it = Item.from_message(m)
-        verdict = check_item(it)
+        verdict = kind.check(it, up.items)
         if not verdict.accepted:
-            self._fail(up, verdict.result, f"item {m.seq} {_cmd(it.command)}")
+            self._fail(up, verdict.result, f"item {m.seq}: {verdict.text}")
             return
         up.items.append(it)
         up.retries = 0
@@ -216,58 +263,63 @@ class MissionProtocol:
             self._request(up)
             return
         start = self.ctx.view.pos_ned()
-        conv = to_wire(up.items, self.ctx.cfg.home, self.ctx.cfg.cruise_speed, (float(start[0]), float(start[1])))
+        conv = kind.convert(up.items, self.ctx.cfg.home, self.ctx.cfg.cruise_speed, (float(start[0]), float(start[1])))
         if conv.result != M.MAV_MISSION_ACCEPTED:
             self._fail(up, conv.result, conv.text)
             return
         up.waiting_controller = True
-        self._replace(src, up.items, conv.items, conv.cruise_speed, up)
 
-    def _replace(self, src, items: list[Item], wire_items: list[wire.MissionItem], cruise: float = 0.0,
-                 up: Upload | None = None) -> None:
-        """Offer the new mission to the controller; store it and ack only if it accepts."""
-        if wire_items:
-            body = wire.MissionRequest(0, tuple(wire_items), cruise).encode()
-            # Content hash as the id; 31 bits because StatusMsg carries it as a signed int32.
-            mission_id = (zlib.crc32(body) & 0x7FFFFFFF) or 1
-        else:
-            mission_id = 0
-        req = wire.MissionRequest(mission_id, tuple(wire_items), cruise)
-
-        def done(payload: bytes | None, err: str) -> None:
-            if self.upload is up and up is not None:
+        def done(result: int, text: str) -> None:
+            if self.upload is up:
                 self.upload = None
+            self._ack(*src, result, mt)
+            if result == M.MAV_MISSION_ACCEPTED:
+                note = kind.announce(up.items)
+                if note:
+                    self.ctx.statustext(M.MAV_SEVERITY_INFO, note)
+            else:
+                self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"{kind.name} {text}")
+
+        self._offer(kind, StoredPlan(tuple(up.items), conv.request, conv.plan_id), done)
+
+    def _offer(self, kind: PlanType, plan: StoredPlan, done: Callable[[int, str], None]) -> None:
+        """Offer ``plan`` to the controller; hold (and store) it only if it accepts; then ``done(result, why)``.
+
+        ``why`` reads after the type's name: "not stored: no controller link",
+        "refused by the controller: ...".
+        """
+
+        def answered(payload: bytes | None, err: str) -> None:
             if payload is None:
-                self._ack(*src, M.MAV_MISSION_ERROR)
-                self.ctx.statustext(M.MAV_SEVERITY_ERROR, f"mission not stored: {err}")
+                done(M.MAV_MISSION_ERROR, f"not stored: {err}")
                 return
             try:
                 rep = wire.Reply.decode(payload)
             except wire.WireError as exc:
-                self._ack(*src, M.MAV_MISSION_ERROR)
-                self.ctx.statustext(M.MAV_SEVERITY_ERROR, f"mission: bad reply ({exc})")
+                done(M.MAV_MISSION_ERROR, f"not stored: bad reply ({exc})")
                 return
             result = _REPLY[rep.result]
             if result == M.MAV_MISSION_ACCEPTED:
-                self.mission = StoredMission(tuple(items), tuple(wire_items), mission_id)
-                if self.store is not None:
-                    try:
-                        save_mission(self.store, self.mission)
-                    except OSError as exc:
-                        self.ctx.rlog("mission-store", logging.WARNING, "cannot write %s: %s", self.store, exc)
-                self.reached_seq = -1
-                self.current_seq = self.mission.wire_items[0].seq if self.mission.wire_items else 0
-                self._ack(*src, result)  # (the controller's own event announces it)
-                self.ctx.send_stream("MISSION_CURRENT")
-            else:
-                self._ack(*src, result)
-                self.ctx.statustext(M.MAV_SEVERITY_WARNING, "mission refused by the controller: "
-                                    + (rep.text or rep.result.name.lower()))
+                self._hold(kind.mission_type, plan)  # (the controller's own event announces it)
+            done(result, "refused by the controller: " + (rep.text or rep.result.name.lower()))
 
         if self.ctx.remote is None:
-            done(None, "no controller link")
+            answered(None, "no controller link")
             return
-        self.ctx.remote.request(req.encode(), done)
+        self.ctx.remote.request(plan.request.encode(), answered)
+
+    def _hold(self, mission_type: int, plan: StoredPlan) -> None:
+        """``plan`` is now what the vehicle holds of its type: keep it, write the store, reset the progress."""
+        self.plans[mission_type] = plan
+        if self.store is not None:
+            try:
+                save_plans(self.store, self.plans)
+            except OSError as exc:
+                self.ctx.rlog("mission-store", logging.WARNING, "cannot write %s: %s", self.store, exc)
+        if mission_type == MISSION:
+            self.reached_seq = -1
+            self.current_seq = plan.wire_items[0].seq if plan.wire_items else 0
+            self.ctx.send_stream("MISSION_CURRENT")
 
     def tick(self, now: float) -> None:
         """Repeat an unanswered item request; give up after the retries."""
@@ -276,9 +328,9 @@ class MissionProtocol:
             return
         if up.retries >= MAX_RETRIES:
             self.upload = None
-            self._ack(up.sysid, up.compid, M.MAV_MISSION_OPERATION_CANCELLED)
-            self.ctx.statustext(M.MAV_SEVERITY_WARNING,
-                                f"mission upload timed out at item {len(up.items)} of {up.count}")
+            self._ack(up.sysid, up.compid, M.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
+            self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"{PLAN_TYPES[up.mission_type].name} upload timed out at "
+                                                        f"item {len(up.items)} of {up.count}")
             return
         up.retries += 1
         self._request(up)
@@ -287,25 +339,29 @@ class MissionProtocol:
         """The client cancels an upload with an error ack (acks after a download need nothing)."""
         up = self.upload
         if up is not None and (up.sysid, up.compid) == (m.get_srcSystem(), m.get_srcComponent()) \
-                and not up.waiting_controller and getattr(m, "mission_type", MISSION) == MISSION:
+                and not up.waiting_controller and getattr(m, "mission_type", MISSION) == up.mission_type:
             self.upload = None
 
     # --------------------------------------------------------------- download
     def handle_mission_request_list(self, m, addr: Address) -> None:
-        if self._not_mission(m):
+        kind = self._plan_type(m)
+        if kind is None:
             return
         self.ctx.send(self.ctx.mav.mission_count_encode(m.get_srcSystem(), m.get_srcComponent(),
-                                                        len(self.mission.items), MISSION))
+                                                        len(self.plans[kind.mission_type].items), kind.mission_type))
 
     def _download(self, m, as_int: bool) -> None:
-        if self._not_mission(m):
+        kind = self._plan_type(m)
+        if kind is None:
             return
+        mt = kind.mission_type
         src = (m.get_srcSystem(), m.get_srcComponent())
-        if not 0 <= m.seq < len(self.mission.items):
-            self._ack(*src, M.MAV_MISSION_INVALID_SEQUENCE)
+        items = self.plans[mt].items
+        if not 0 <= m.seq < len(items):
+            self._ack(*src, M.MAV_MISSION_INVALID_SEQUENCE, mt)
             return
-        it = self.mission.items[m.seq]
-        self.ctx.send(it.to_int(m.seq, *src) if as_int else it.to_float(m.seq, *src))
+        it = items[m.seq]
+        self.ctx.send(it.to_int(m.seq, *src, mt) if as_int else it.to_float(m.seq, *src, mt))
 
     def handle_mission_request_int(self, m, addr: Address) -> None:
         self._download(m, True)
@@ -317,14 +373,45 @@ class MissionProtocol:
     def handle_mission_clear_all(self, m, addr: Address) -> None:
         mt = getattr(m, "mission_type", MISSION)
         src = (m.get_srcSystem(), m.get_srcComponent())
-        if mt not in (MISSION, M.MAV_MISSION_TYPE_ALL):
+        if mt == M.MAV_MISSION_TYPE_ALL:
+            types = tuple(PLAN_TYPES)
+        elif mt in PLAN_TYPES:
+            types = (mt,)
+        else:
             self._ack(*src, M.MAV_MISSION_UNSUPPORTED, mt)
             return
         if self.upload is not None and (self.upload.sysid, self.upload.compid) != src:
             self._ack(*src, M.MAV_MISSION_DENIED, mt)
             return
         self.upload = None
-        self._replace(src, [], [])
+        self._clear(src, types, mt)
+
+    def _clear(self, src, types: tuple[int, ...], ack_type: int) -> None:
+        """Offer the controller the empty plan of each of ``types`` in turn, then one ack.
+
+        The ack is ACCEPTED when every type was cleared; otherwise the one
+        type's refusal, or MAV_MISSION_ERROR for several (PX4).
+        """
+        refused: list[tuple[int, str]] = []
+
+        def next_one(k: int) -> None:
+            if k == len(types):
+                if not refused:
+                    self._ack(*src, M.MAV_MISSION_ACCEPTED, ack_type)
+                    return
+                self._ack(*src, refused[0][0] if len(types) == 1 else M.MAV_MISSION_ERROR, ack_type)
+                self.ctx.statustext(M.MAV_SEVERITY_WARNING, "clear: " + "; ".join(text for _, text in refused))
+                return
+            kind = PLAN_TYPES[types[k]]
+
+            def done(result: int, text: str) -> None:
+                if result != M.MAV_MISSION_ACCEPTED:
+                    refused.append((result, f"{kind.name} {text}"))
+                next_one(k + 1)
+
+            self._offer(kind, StoredPlan((), kind.cleared(), 0), done)
+
+        next_one(0)
 
     def handle_mission_write_partial_list(self, m, addr: Address) -> None:
         mt = getattr(m, "mission_type", MISSION)
@@ -356,7 +443,7 @@ class MissionProtocol:
     # -------------------------------------------------------------- progress
     def on_status(self, old: wire.StatusMsg | None, new: wire.StatusMsg) -> None:
         """Turn the controller's progress into MISSION_CURRENT / MISSION_ITEM_REACHED."""
-        if new.mission_id != self.mission.mission_id:
+        if new.mission_id != self.mission.plan_id:
             if not self._adopt(new):
                 return  # not the mission we hold (a clear in flight, or one uploaded before a restart)
         cur = self.index_to_seq(new.mission_current)
@@ -371,47 +458,55 @@ class MissionProtocol:
         if reached < self.reached_seq:
             self.reached_seq = -1
         first = self.reached_seq + 1
+        items = self.mission.items
         for seq in range(first, reached + 1):
-            if seq < len(self.mission.items) and is_home_entry(seq, self.mission.items[seq]):
+            if seq < len(items) and is_home_entry(seq, items[seq]):
                 continue
             self.ctx.send(self.ctx.mav.mission_item_reached_encode(seq))
         self.reached_seq = max(self.reached_seq, reached)
 
     def controller_restarted(self) -> None:
-        """A controller came back (it holds no mission): offer it the mission we hold, same id."""
-        m = self.mission
-        if not m.wire_items or self.ctx.remote is None:
+        """A controller came back (it holds nothing): hand it the fence, the rally points and the mission we hold."""
+        todo = [t for t in HANDOVER_ORDER if self.plans[t].request is not None and self.plans[t].items]
+        if self.ctx.remote is None:
             return
-        req = wire.MissionRequest(m.mission_id, m.wire_items, self.ctx.cfg.cruise_speed)
 
-        def done(payload: bytes | None, err: str) -> None:
-            ok = False
-            if payload is not None:
-                try:
-                    ok = wire.Reply.decode(payload).result == Result.ACCEPTED
-                except wire.WireError:
-                    ok = False
-            if ok:
-                self.ctx.statustext(M.MAV_SEVERITY_INFO, "mission handed to the restarted controller")
-            else:
-                self.ctx.statustext(M.MAV_SEVERITY_WARNING, "restarted controller did not take the mission: "
-                                    + (err or "refused") + "; upload it again")
+        def next_one(k: int) -> None:
+            if k == len(todo):
+                return
+            kind, plan = PLAN_TYPES[todo[k]], self.plans[todo[k]]
+            if kind.mission_type == MISSION:  # the mission's own cruise speed is the adapter's --cruise-speed
+                req = plan.request
+                plan = StoredPlan(plan.items, wire.MissionRequest(req.mission_id, req.items, self.ctx.cfg.cruise_speed),
+                                  plan.plan_id)
 
-        self.ctx.remote.request(req.encode(), done)
+            def done(result: int, text: str) -> None:
+                if result == M.MAV_MISSION_ACCEPTED:
+                    self.ctx.statustext(M.MAV_SEVERITY_INFO, f"{kind.name} handed to the restarted controller")
+                else:
+                    self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"restarted controller did not take the {kind.name} "
+                                        f"({text}); upload it again")
+                next_one(k + 1)
+
+            self._offer(kind, plan, done)
+
+        next_one(0)
 
     def _adopt(self, st: wire.StatusMsg) -> bool:
-        """After a restart: take the stored mission if it is the one the controller flies."""
+        """After a restart: take the stored plans if the stored mission is the one the controller flies."""
         if self.store is None or st.mission_id == 0 or st.mission_id in self._store_tried or self.upload:
             return False
         self._store_tried.add(st.mission_id)
-        m = load_mission(self.store)
-        if m is None or m.mission_id != st.mission_id:
+        plans = load_plans(self.store)
+        if plans is None or MISSION not in plans or plans[MISSION].plan_id != st.mission_id:
             return False
-        self.mission = m
+        for t in PLAN_TYPES:
+            self.plans[t] = plans.get(t, StoredPlan())
         seq = self.index_to_seq(st.mission_reached)
         self.reached_seq = seq if seq is not None else -1  # no replay of what was reached before
         self.current_seq = self.index_to_seq(st.mission_current) or 0
-        self.ctx.statustext(M.MAV_SEVERITY_INFO, f"mission of {len(m.items)} items restored")
+        held = ", ".join(f"{len(self.plans[t].items)} {PLAN_TYPES[t].name} items" for t in PLAN_TYPES)
+        self.ctx.statustext(M.MAV_SEVERITY_INFO, f"restored from the store: {held}")
         return True
 
     def current_for_telemetry(self) -> tuple[int, int, int]:
@@ -423,15 +518,10 @@ class MissionProtocol:
         last = total - 1
         if self.reached_seq >= last:
             state = M.MISSION_STATE_COMPLETE
-        elif st is not None and st.mission_id == self.mission.mission_id and st.mode == Mode.MISSION:
+        elif st is not None and st.mission_id == self.mission.plan_id and st.mode == Mode.MISSION:
             state = M.MISSION_STATE_ACTIVE
         elif self.reached_seq >= 0:
             state = M.MISSION_STATE_PAUSED
         else:
             state = M.MISSION_STATE_NOT_STARTED
         return self.current_seq, total, state
-
-
-def _cmd(cmd: int) -> str:
-    e = M.enums["MAV_CMD"].get(cmd)
-    return e.name.replace("MAV_CMD_", "") if e is not None else f"command {cmd}"
