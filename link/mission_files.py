@@ -1,28 +1,49 @@
-"""Mission files: QGC WPL 110 (``.waypoints``) and QGroundControl ``.plan`` JSON.
+"""Mission files: QGC WPL 110 (``.waypoints``) and QGroundControl ``.plan`` JSON, with a plan's fence and rally points.
 
 Both formats are read to, and written from, one model: a :class:`Mission` is a
-:class:`Home` (the position the file states the mission is planned about) and
+:class:`Home` (the position the file states the mission is planned about),
 a tuple of :class:`link.mission.item.Item` (command, frame, param1..4,
-latitude/x, longitude/y, altitude/z: the link's one mission item type). The home is *not* among the items: a
-ground station uploading to this vehicle sends ``items`` as sequence 0..N-1,
-as QGroundControl does for a non-ArduPilot autopilot.
+latitude/x, longitude/y, altitude/z: the link's one mission item type) and,
+from a ``.plan``, the fence and rally points as the items a ground station
+uploads for mission types FENCE and RALLY. The home is *not* among the items:
+a ground station uploading to this vehicle sends ``items`` as sequence
+0..N-1, as QGroundControl does for a non-ArduPilot autopilot.
 
 - ``.waypoints`` (QGC WPL 110, what MAVProxy and Mission Planner load): the
   header line ``QGC WPL 110``, then one tab-separated line per item with the
   columns INDEX CURRENT_WP COORD_FRAME COMMAND P1 P2 P3 P4 LAT LON ALT
   AUTOCONTINUE. Line 0 is the home (frame ``MAV_FRAME_GLOBAL``, altitude above
-  mean sea level); mission items follow from index 1.
+  mean sea level); mission items follow from index 1. No fence, no rally points.
 - ``.plan`` (QGroundControl): ``fileType "Plan"``, ``version 1``, a
   ``mission`` of version 2 with ``plannedHomePosition [lat, lon, alt]`` and
-  ``SimpleItem`` entries whose ``params`` are the seven MAVLink parameters
-  (NaN written as ``null``, as QGroundControl does), plus empty ``geoFence``
-  and ``rallyPoints``.
+  its ``items``: ``SimpleItem`` entries whose ``params`` are the seven
+  MAVLink parameters (NaN written as ``null``, as QGroundControl does), and
+  ``ComplexItem`` entries of the transect styles (``complexItemType``
+  ``"survey"`` and ``"CorridorScan"``): QGroundControl stores the simple items
+  it generated for one inside it (``TransectStyleComplexItem.Items``,
+  ``TransectStyleComplexItem::_save``), and uploads those; they are read as
+  the items in its place (flattened: a plan written back holds them as
+  SimpleItems). Other complex items (structure scan, landing patterns) are
+  refused. ``geoFence`` version 2: ``polygons`` (``inclusion`` and
+  ``polygon`` ``[[lat, lon], ...]``), ``circles`` (``inclusion`` and
+  ``circle`` ``{center: [lat, lon], radius}``) and an optional
+  ``breachReturn`` ``[lat, lon, alt]``, read to the items
+  QGroundControl's ``GeoFenceManager::sendToVehicle`` uploads: every vertex a
+  NAV_FENCE_POLYGON_VERTEX_INCLUSION/EXCLUSION in MAV_FRAME_GLOBAL with param1
+  the vertex count, a circle a NAV_FENCE_CIRCLE_INCLUSION/EXCLUSION with
+  param1 the radius, the return point a NAV_FENCE_RETURN_POINT in
+  MAV_FRAME_GLOBAL_RELATIVE_ALT; a geoFence of version 1 is ignored, as
+  QGroundControl ignores it. ``rallyPoints`` version 2: ``points``
+  ``[[lat, lon, alt], ...]``, each a NAV_RALLY_POINT in
+  MAV_FRAME_GLOBAL_RELATIVE_ALT (``RallyPointManager``). Fence and rally
+  items go with ``autocontinue`` 0, as QGroundControl sends them.
 
 Command and frame numbers are pymavlink's (``MAV_CMD_*``, ``MAV_FRAME_*``: the
 same numbers as ``mavutil.mavlink``). Whether the vehicle flies a mission
 (:func:`check_flyable`) is the capability table's answer, item by item
-(:func:`link.mission.checks.check_item`). Nothing here depends on the wire
-schema or the simulator.
+(:func:`link.mission.checks.check_item`), and for the fence and the rally
+points :func:`link.mission.checks.check_fence_item` and ``check_rally_item``.
+Nothing here depends on the wire schema or the simulator.
 """
 
 from __future__ import annotations
@@ -36,9 +57,10 @@ from pathlib import Path
 from pymavlink.dialects.v20 import all as mavlink
 
 from link import geodesy
-from link.mission.checks import check_item
+from link.mission.checks import check_fence_item, check_item, check_rally_item, open_polygon, vertex_count
 from link.mission.item import GLOBAL_FRAMES, LOCAL_FRAMES, RELATIVE_ALT_FRAMES, Item
-from link.mission.mapping import NAV_COMMANDS
+from link.mission.mapping import FENCE_CIRCLE_COMMANDS, FENCE_INCLUSION_COMMANDS, FENCE_POLYGON_COMMANDS, \
+    NAV_COMMANDS, RALLY_COMMAND
 
 __all__ = [
     "MissionFileError", "Home", "DEFAULT_HOME", "Mission", "FORMATS",
@@ -52,6 +74,10 @@ PLAN_MISSION_VERSION = 2  # "mission.version"
 GROUND_STATION = "vtol-sitl"
 ALTITUDE_MODE_RELATIVE = 1  # QGroundControl AltMode: altitude relative to home
 ALTITUDE_MODE_ABSOLUTE = 2  # QGroundControl AltMode: altitude above mean sea level
+GEOFENCE_VERSION = 2  # "geoFence.version" (GeoFenceController::_jsonCurrentVersion)
+FENCE_SHAPE_VERSION = 1  # a polygon's or circle's "version" (QGCFencePolygon, QGCFenceCircle)
+RALLY_VERSION = 2  # "rallyPoints.version"
+TRANSECT_COMPLEX_ITEMS = ("survey", "CorridorScan")  # complexItemType of TransectStyleComplexItem subclasses
 
 class MissionFileError(ValueError):
     """A mission file that cannot be read, or a mission the vehicle cannot fly."""
@@ -84,13 +110,15 @@ DEFAULT_HOME = Home(*geodesy.DEFAULT_HOME)
 
 @dataclass(frozen=True)
 class Mission:
-    """A home and the items to upload (sequence 0..N-1); speeds as a ``.plan`` states them."""
+    """A home and the items to upload (sequence 0..N-1); speeds as a ``.plan`` states them; its fence and rally points."""
 
     home: Home
     items: tuple[Item, ...]
     cruise_speed: float | None = None  # m/s, QGroundControl "cruiseSpeed" (None: not stated)
     hover_speed: float | None = None  # m/s, QGroundControl "hoverSpeed" (None: not stated)
     firmware_type: int = mavlink.MAV_AUTOPILOT_PX4  # MAV_AUTOPILOT of .plan: the adapter presents itself as PX4
+    fence: tuple[Item, ...] = ()  # mission type FENCE: polygons' vertices, then circles, then the return point
+    rally: tuple[Item, ...] = ()  # mission type RALLY: the rally points
 
     def home_item(self) -> Item:
         """The home as WPL line 0 carries it (NAV_WAYPOINT, MAV_FRAME_GLOBAL, altitude AMSL)."""
@@ -211,7 +239,7 @@ def plan_dict(mission: Mission) -> dict:
     cruise = mission.cruise_speed if mission.cruise_speed is not None else speed
     return {
         "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "geoFence": _fence_dict(mission),
         "groundStation": GROUND_STATION,
         "mission": {
             "cruiseSpeed": _json_num(cruise),
@@ -224,9 +252,39 @@ def plan_dict(mission: Mission) -> dict:
             "vehicleType": mavlink.MAV_TYPE_QUADROTOR,
             "version": PLAN_MISSION_VERSION,
         },
-        "rallyPoints": {"points": [], "version": 2},
+        "rallyPoints": {"points": [_point(mission, it) for it in mission.rally], "version": RALLY_VERSION},
         "version": PLAN_FILE_VERSION,
     }
+
+
+def _point(mission: Mission, item: Item) -> list:
+    """``[lat, lon, alt above home]`` of a fence return point or rally point, as a .plan holds it."""
+    alt = item.alt if item.frame in RELATIVE_ALT_FRAMES else item.alt - mission.home.alt
+    return [_json_num(item.lat), _json_num(item.lon), _json_num(alt)]
+
+
+def _fence_dict(mission: Mission) -> dict:
+    """The fence as QGroundControl's ``geoFence`` (polygons, circles, breachReturn; version 2)."""
+    polygons, circles, out = [], [], {}
+    vertices: list[Item] = []
+    for it in mission.fence:
+        if it.command in FENCE_POLYGON_COMMANDS:
+            vertices.append(it)
+            if len(vertices) == vertex_count(it):
+                polygons.append({"inclusion": it.command in FENCE_INCLUSION_COMMANDS,
+                                 "polygon": [[_json_num(v.lat), _json_num(v.lon)] for v in vertices],
+                                 "version": FENCE_SHAPE_VERSION})
+                vertices = []
+        elif it.command in FENCE_CIRCLE_COMMANDS:
+            circles.append({"circle": {"center": [_json_num(it.lat), _json_num(it.lon)],
+                                       "radius": _json_num(it.params[0])},
+                            "inclusion": it.command in FENCE_INCLUSION_COMMANDS, "version": FENCE_SHAPE_VERSION})
+        elif it.command == mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT:
+            out["breachReturn"] = _point(mission, it)
+    if vertices:
+        raise MissionFileError(f"the fence's last polygon has {len(vertices)} of its {vertex_count(vertices[0])} "
+                               "vertices")
+    return {**out, "circles": circles, "polygons": polygons, "version": GEOFENCE_VERSION}
 
 
 def _mission_speed(mission: Mission) -> float:
@@ -268,23 +326,10 @@ def parse_plan(obj, source: str = "<plan>") -> Mission:
     items = []
     for n, raw in enumerate(raw_items):
         where = f"{source}: mission item {n}"
-        if not isinstance(raw, dict):
-            raise MissionFileError(f"{where}: not an object")
-        if raw.get("type") != "SimpleItem":
-            raise MissionFileError(f"{where}: type {raw.get('type')!r}; only SimpleItem is supported")
-        params = raw.get("params")
-        if not isinstance(params, list) or len(params) != 7:
-            raise MissionFileError(f"{where}: params must be a list of 7")
-        p = [_plan_number(v, where, nullable=True) for v in params]
-        for key in ("command", "frame"):
-            if isinstance(raw.get(key), bool) or not isinstance(raw.get(key), int):
-                raise MissionFileError(f"{where}: {key} must be an integer")
-        auto = raw.get("autoContinue", True)
-        if not isinstance(auto, bool):
-            raise MissionFileError(f"{where}: autoContinue must be true or false")
-        item = Item(raw["command"], raw["frame"], tuple(p[:4]), p[4], p[5], p[6], auto)
-        _check_item(item, where)
-        items.append(item)
+        if isinstance(raw, dict) and raw.get("type") == "ComplexItem":
+            items.extend(_complex_items(raw, where))
+        else:
+            items.append(_simple_item(raw, where))
 
     def speed(key):
         v = mission.get(key)
@@ -293,7 +338,115 @@ def parse_plan(obj, source: str = "<plan>") -> Mission:
     fw = mission.get("firmwareType", mavlink.MAV_AUTOPILOT_PX4)
     if isinstance(fw, bool) or not isinstance(fw, int):
         raise MissionFileError(f"{source}: firmwareType must be an integer")
-    return Mission(home, tuple(items), speed("cruiseSpeed"), speed("hoverSpeed"), fw)
+    fence = _fence_items(obj.get("geoFence"), source)
+    rally = _rally_items(obj.get("rallyPoints"), source)
+    return Mission(home, tuple(items), speed("cruiseSpeed"), speed("hoverSpeed"), fw, fence, rally)
+
+
+def _simple_item(raw, where: str) -> Item:
+    """A ``SimpleItem`` entry (QGroundControl's ``MissionItem::save``)."""
+    if not isinstance(raw, dict):
+        raise MissionFileError(f"{where}: not an object")
+    if raw.get("type") != "SimpleItem":
+        raise MissionFileError(f"{where}: type {raw.get('type')!r}; only SimpleItem and the "
+                               f"{' and '.join(TRANSECT_COMPLEX_ITEMS)} ComplexItems are supported")
+    params = raw.get("params")
+    if not isinstance(params, list) or len(params) != 7:
+        raise MissionFileError(f"{where}: params must be a list of 7")
+    p = [_plan_number(v, where, nullable=True) for v in params]
+    for key in ("command", "frame"):
+        if isinstance(raw.get(key), bool) or not isinstance(raw.get(key), int):
+            raise MissionFileError(f"{where}: {key} must be an integer")
+    auto = raw.get("autoContinue", True)
+    if not isinstance(auto, bool):
+        raise MissionFileError(f"{where}: autoContinue must be true or false")
+    item = Item(raw["command"], raw["frame"], tuple(p[:4]), p[4], p[5], p[6], auto)
+    _check_item(item, where)
+    return item
+
+
+def _complex_items(raw: dict, where: str) -> list[Item]:
+    """The simple items a survey or corridor scan generated, as QGroundControl stores them inside it."""
+    kind = raw.get("complexItemType")
+    if kind not in TRANSECT_COMPLEX_ITEMS:
+        raise MissionFileError(f"{where}: ComplexItem {kind!r}; only {' and '.join(TRANSECT_COMPLEX_ITEMS)} "
+                               "(their generated items) are supported")
+    inner = raw.get("TransectStyleComplexItem")
+    generated = inner.get("Items") if isinstance(inner, dict) else None
+    if not isinstance(generated, list) or not generated:
+        raise MissionFileError(f"{where}: {kind} without its generated items (TransectStyleComplexItem.Items)")
+    return [_simple_item(sub, f"{where} ({kind} item {k})") for k, sub in enumerate(generated)]
+
+
+def _latlon(value, where: str, n: int = 2) -> list[float]:
+    if not isinstance(value, list) or len(value) != n:
+        raise MissionFileError(f"{where}: expected [{', '.join(('lat', 'lon', 'alt')[:n])}]")
+    out = [_plan_number(v, where) for v in value]
+    if not (-90.0 <= out[0] <= 90.0 and -180.0 <= out[1] <= 180.0):
+        raise MissionFileError(f"{where}: latitude {out[0]} or longitude {out[1]} out of range")
+    return out
+
+
+def _version(obj: dict, key: str, where: str, expected: int) -> None:
+    if obj.get("version") != expected:
+        raise MissionFileError(f"{where}: {key} version {obj.get('version')!r}, expected {expected}")
+
+
+def _fence_items(fence, source: str) -> tuple[Item, ...]:
+    """``geoFence`` -> the fence items QGroundControl uploads (module docstring); version 1 or none: no fence."""
+    if fence is None:
+        return ()
+    if not isinstance(fence, dict):
+        raise MissionFileError(f"{source}: geoFence must be an object")
+    if fence.get("version", 1) == 1:
+        return ()  # QGroundControl ignores a version 1 fence
+    _version(fence, "geoFence", source, GEOFENCE_VERSION)
+    items: list[Item] = []
+    for key in ("polygons", "circles"):
+        if not isinstance(fence.get(key, []), list):
+            raise MissionFileError(f"{source}: geoFence.{key} must be a list")
+    for k, poly in enumerate(fence.get("polygons", [])):
+        where = f"{source}: geoFence polygon {k}"
+        if not isinstance(poly, dict) or not isinstance(poly.get("polygon"), list):
+            raise MissionFileError(f"{where}: expected {{inclusion, polygon: [[lat, lon], ...]}}")
+        inclusion = poly.get("inclusion", True)
+        if not isinstance(inclusion, bool):
+            raise MissionFileError(f"{where}: inclusion must be true or false")
+        cmd = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION if inclusion else \
+            mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+        vertices = [_latlon(v, where) for v in poly["polygon"]]
+        items.extend(Item(cmd, mavlink.MAV_FRAME_GLOBAL, (float(len(vertices)), 0.0, 0.0, 0.0), lat, lon, 0.0, False)
+                     for lat, lon in vertices)
+    for k, circ in enumerate(fence.get("circles", [])):
+        where = f"{source}: geoFence circle {k}"
+        inner = circ.get("circle") if isinstance(circ, dict) else None
+        if not isinstance(inner, dict):
+            raise MissionFileError(f"{where}: expected {{inclusion, circle: {{center: [lat, lon], radius}}}}")
+        inclusion = circ.get("inclusion", True)
+        if not isinstance(inclusion, bool):
+            raise MissionFileError(f"{where}: inclusion must be true or false")
+        lat, lon = _latlon(inner.get("center"), where)
+        radius = _plan_number(inner.get("radius"), where)
+        cmd = mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION if inclusion else mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+        items.append(Item(cmd, mavlink.MAV_FRAME_GLOBAL, (radius, 0.0, 0.0, 0.0), lat, lon, 0.0, False))
+    if "breachReturn" in fence:
+        lat, lon, alt = _latlon(fence["breachReturn"], f"{source}: geoFence breachReturn", 3)
+        items.append(Item(mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                          (0.0, 0.0, 0.0, 0.0), lat, lon, alt, False))
+    return tuple(items)
+
+
+def _rally_items(rally, source: str) -> tuple[Item, ...]:
+    """``rallyPoints`` -> NAV_RALLY_POINT items (altitude above home)."""
+    if rally is None:
+        return ()
+    if not isinstance(rally, dict) or not isinstance(rally.get("points", []), list):
+        raise MissionFileError(f"{source}: rallyPoints must be an object with a list of points")
+    if not rally.get("points"):
+        return ()
+    _version(rally, "rallyPoints", source, RALLY_VERSION)
+    return tuple(Item(RALLY_COMMAND, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, (0.0, 0.0, 0.0, 0.0), *_latlon(
+        p, f"{source}: rally point {k}", 3), False) for k, p in enumerate(rally["points"]))
 
 
 # --------------------------------------------------------------------------
@@ -317,7 +470,9 @@ def check_flyable(mission: Mission) -> None:
 
     Each item is judged as the mission protocol judges it on upload
     (:func:`link.mission.checks.check_item`, from the capability table): its
-    command, its frame, its parameters and its position.
+    command, its frame, its parameters and its position; the fence's items
+    and rally points likewise (:func:`link.mission.checks.check_fence_item`,
+    ``check_rally_item``).
     """
     if not mission.items:
         raise MissionFileError("the mission has no items")
@@ -325,6 +480,17 @@ def check_flyable(mission: Mission) -> None:
         verdict = check_item(item)
         if not verdict.accepted:
             raise MissionFileError(f"item {seq}: {verdict.text}")
+    for seq, item in enumerate(mission.fence):
+        verdict = check_fence_item(item, mission.fence[:seq])
+        if not verdict.accepted:
+            raise MissionFileError(f"fence item {seq}: {verdict.text}")
+    opened = open_polygon(mission.fence)
+    if opened is not None:
+        raise MissionFileError(f"the fence ends after {opened[2]} of the {opened[1]} vertices of its last polygon")
+    for seq, item in enumerate(mission.rally):
+        verdict = check_rally_item(item)
+        if not verdict.accepted:
+            raise MissionFileError(f"rally point {seq}: {verdict.text}")
 
 
 # --------------------------------------------------------------------------

@@ -8,7 +8,8 @@ What it does, in order:
    with the simulator unpaced (``--speed 0``), the adapter's home set to the
    mission's home and its MAVLink sent to a UDP port this process listens on;
 3. as a ground station (:class:`link.gcs.GroundStation`): waits until the
-   vehicle is ready, uploads the mission (MISSION_COUNT, answering each
+   vehicle is ready, uploads a ``.plan``'s fence and rally points, then the
+   mission (each: MISSION_COUNT of its mission type, answering each
    MISSION_REQUEST_INT with MISSION_ITEM_INT, until MISSION_ACK), arms
    (COMMAND_LONG MAV_CMD_COMPONENT_ARM_DISARM), starts it
    (MAV_CMD_MISSION_START), counts MISSION_ITEM_REACHED and waits for the
@@ -101,10 +102,11 @@ class Progress:
 
 
 def estimate_duration(mission) -> float:
-    """s, a rough flight time of ``mission`` (for the progress bar only)."""
+    """s, a rough flight time of ``mission`` (for the progress bar and the simulator's time limit only)."""
     from pymavlink.dialects.v20 import all as m
 
     from link.mission.item import GLOBAL_FRAMES
+    from link.mission.mapping import spec_of
 
     speed = 2.0
     pts = [(0.0, 0.0, 0.0)]
@@ -113,6 +115,12 @@ def estimate_duration(mission) -> float:
         if it.command == m.MAV_CMD_DO_CHANGE_SPEED and it.params[1] > 0:
             speed = it.params[1]
             continue
+        if it.command == m.MAV_CMD_NAV_DELAY:
+            total += max(it.params[0], 0.0)
+            continue
+        spec = spec_of(it.command)
+        if spec is None or not spec.positional:
+            continue  # no position: a jump, a return, a payload item
         if it.frame in GLOBAL_FRAMES:
             alt = it.alt if it.frame in (m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) \
                 else it.alt - mission.home.alt
@@ -120,16 +128,18 @@ def estimate_duration(mission) -> float:
             p = (n, e, -alt)
         else:
             p = (it.lat, it.lon, it.alt)
-        if it.command == m.MAV_CMD_NAV_TAKEOFF:
+        if it.command in (m.MAV_CMD_NAV_TAKEOFF, m.MAV_CMD_NAV_VTOL_TAKEOFF):
             p = (pts[-1][0], pts[-1][1], p[2])
             total += abs(p[2] - pts[-1][2]) / 1.0 + 3.0
-        elif it.command == m.MAV_CMD_NAV_LAND:
+        elif it.command in (m.MAV_CMD_NAV_LAND, m.MAV_CMD_NAV_VTOL_LAND):
             total += math.dist(pts[-1][:2], p[:2]) / speed + abs(pts[-1][2]) / 0.6 + 4.0
             p = (p[0], p[1], 0.0)
         else:
             total += math.dist(pts[-1], p) / speed
             if it.command == m.MAV_CMD_NAV_LOITER_TIME:
                 total += it.params[0]
+            elif it.command == m.MAV_CMD_NAV_LOITER_TURNS:
+                total += 2.0 * math.pi * abs(it.params[2]) * it.params[0] / speed
         pts.append(p)
     return total + 3.0
 
@@ -226,8 +236,10 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
         gcs.wait_ready(READY_TIMEOUT_S)
         startup = time.monotonic() - w_start
         n = len(mission.items)
-        gcs.upload(mission.items, check=True)
-        log(f"uploaded {n} items from {mission_path}")
+        gcs.upload_plan(mission, check=True)
+        extra = "".join(f", {len(items)} {what}" for what, items in (("fence items", mission.fence),
+                                                                      ("rally points", mission.rally)) if items)
+        log(f"uploaded {n} items{extra} from {mission_path}")
         gcs.arm(check=True)
         gcs.start_mission(check=True)
         w0 = time.monotonic()

@@ -43,11 +43,11 @@ def test_missing_mission_is_one_line():
 def test_unflyable_mission_is_refused_before_anything_starts(tmp_path):
     m = Mission(DEFAULT_HOME, (Item(M.MAV_CMD_NAV_TAKEOFF, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, (0, 0, 0, 0),
                                     DEFAULT_HOME.lat, DEFAULT_HOME.lon, 5.0),
-                               Item(M.MAV_CMD_DO_JUMP, M.MAV_FRAME_MISSION, (1, 2, 0, 0))))
-    path = write_mission(m, tmp_path / "jump.plan")
+                               Item(M.MAV_CMD_DO_SET_SERVO, M.MAV_FRAME_MISSION, (1, 1500, 0, 0))))
+    path = write_mission(m, tmp_path / "servo.plan")
     r = run_cli("fly", str(path), "--output", str(tmp_path / "out"))
     assert r.returncode == 2
-    assert r.stderr.strip() == "vtol-sitl: error: item 1: MAV_CMD_DO_JUMP is not a command this vehicle flies"
+    assert r.stderr.strip() == "vtol-sitl: error: item 1: MAV_CMD_DO_SET_SERVO is not a command this vehicle flies"
     assert not (tmp_path / "out").exists()
 
 

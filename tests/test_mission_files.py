@@ -156,7 +156,9 @@ def _plan(**mission):
         (_plan(plannedHomePosition=[1, 2]), "plannedHomePosition"),
         (_plan(plannedHomePosition=[1, 2, "x"]), "not a number"),
         (_plan(items={}), "items must be a list"),
-        (_plan(items=[{"type": "ComplexItem", "complexItemType": "survey"}]), "only SimpleItem"),
+        (_plan(items=[{"type": "ComplexItem", "complexItemType": "survey"}]), "without its generated items"),
+        (_plan(items=[{"type": "ComplexItem", "complexItemType": "StructureScan"}]), "only survey and CorridorScan"),
+        (_plan(items=[{"type": "Waypoint"}]), "only SimpleItem and the survey and CorridorScan"),
         (_plan(items=[{"type": "SimpleItem", "command": 16, "frame": 3, "params": [0] * 6}]), "list of 7"),
         (_plan(items=[{"type": "SimpleItem", "command": "16", "frame": 3, "params": [0] * 7}]),
          "command must be an integer"),
@@ -196,9 +198,9 @@ def test_home_parse():
 
 def test_check_flyable():
     check_flyable(mixed_mission())
-    jump = Mission(HOME, (Item(M.MAV_CMD_DO_JUMP, M.MAV_FRAME_MISSION, (1, 3, 0, 0)),))
-    with pytest.raises(MissionFileError, match="item 0: MAV_CMD_DO_JUMP is not a command"):
-        check_flyable(jump)
+    servo = Mission(HOME, (Item(M.MAV_CMD_DO_SET_SERVO, M.MAV_FRAME_MISSION, (1, 1500, 0, 0)),))
+    with pytest.raises(MissionFileError, match="item 0: MAV_CMD_DO_SET_SERVO is not a command"):
+        check_flyable(servo)
     terrain = Mission(HOME, (Item(M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT, (0, 0, 0, 0),
                                   HOME.lat, HOME.lon, 5),))
     with pytest.raises(MissionFileError, match="MAV_FRAME_GLOBAL_TERRAIN_ALT is not supported"):
