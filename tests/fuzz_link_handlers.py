@@ -8,7 +8,9 @@ An in-process :class:`link.adapter.Adapter` (no zenoh: requests fail fast as
 "no controller link") receives each input as a datagram. Inputs are either
 raw bytes, or a well-formed frame of one of the handled messages packed by
 pymavlink from fuzzer-chosen field values (NaN, inf, huge, negative...), so
-the handlers themselves are explored, not just the parser. A handler that
+the handlers themselves are explored, not just the parser; mission types and
+mission item commands are drawn from the vehicle's (mission, fence, rally
+points) half the time. A handler that
 raises (the adapter catches, counts and logs it) is turned back into a crash
 for the fuzzer. Exit status 0 when the runs finish clean.
 """
@@ -35,7 +37,7 @@ with atheris.instrument_imports():
     from link import adapter as _adapter  # noqa: F401
     from link import context, mission, mission_files  # noqa: F401
     from link.handlers import commands, ftp, missions, params, system  # noqa: F401
-    from link.mission import checks, convert, item, mapping, store  # noqa: F401
+    from link.mission import checks, convert, item, mapping, plans, store  # noqa: F401
     from link.streams import messages, scheduler  # noqa: F401
 from pymavlink.dialects.v20 import common as M  # noqa: E402
 
@@ -55,6 +57,10 @@ _INT = {"int8_t": (-128, 127), "uint8_t": (0, 255), "int16_t": (-32768, 32767), 
         "int32_t": (-2**31, 2**31 - 1), "uint32_t": (0, 2**32 - 1), "int64_t": (-2**63, 2**63 - 1),
         "uint64_t": (0, 2**64 - 1), "uint8_t_mavlink_version": (0, 255)}
 
+MISSION_TYPES = [0, 1, 2, 255]
+#: Mission, fence and rally commands (the mission kinds, the payload items flown past, fence items, a rally point).
+ITEM_COMMANDS = sorted(set(mapping.KIND_OF_COMMAND) | set(mapping.FENCE_COMMANDS) | {mapping.RALLY_COMMAND})
+
 ADAPTER = Adapter(LinkConfig(mavlink=Endpoint("udpin", "127.0.0.1", 0)))
 GCS = M.MAVLink(None, 255, 190)
 
@@ -67,6 +73,10 @@ def frame(fdp: atheris.FuzzedDataProvider) -> bytes:
         n = alens[name]
         if name in ("target_system", "target_component"):
             args.append(1 if fdp.ConsumeBool() else fdp.ConsumeIntInRange(0, 255))
+        elif name == "mission_type" and fdp.ConsumeBool():
+            args.append(fdp.PickValueInList(MISSION_TYPES))  # mission, fence, rally, all
+        elif name == "command" and cls.msgname.startswith("MISSION_ITEM") and fdp.ConsumeBool():
+            args.append(fdp.PickValueInList(ITEM_COMMANDS))
         elif ftype == "char":
             args.append(fdp.ConsumeBytes(n))
         elif ftype in ("float", "double"):

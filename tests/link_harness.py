@@ -82,10 +82,10 @@ def wait_ready(gcs: GroundStation, proc: ManagedProcess, timeout: float = 60.0) 
 
 # ------------------------------------------------------------------ mission items
 def item(seq, cmd=M.MAV_CMD_NAV_WAYPOINT, frame=REL, p1=0.0, p2=0.0, p3=0.0, p4=math.nan,
-         lat=HOME[0] + 0.0001, lon=HOME[1], z=10.0, as_int=True):
-    """A MISSION_ITEM_INT (or, ``as_int=False``, MISSION_ITEM) as a ground station sends it."""
+         lat=HOME[0] + 0.0001, lon=HOME[1], z=10.0, as_int=True, mission_type=M.MAV_MISSION_TYPE_MISSION):
+    """A MISSION_ITEM_INT (or, ``as_int=False``, MISSION_ITEM) of ``mission_type`` as a ground station sends it."""
     it = Item(cmd, frame, (p1, p2, p3, p4), lat, lon, z)
-    return it.to_int(seq) if as_int else it.to_float(seq)
+    return it.to_int(seq, mission_type=mission_type) if as_int else it.to_float(seq, mission_type=mission_type)
 
 
 def mission_items(path: Path) -> list:
@@ -124,8 +124,26 @@ def _value(rng: random.Random, ftype: str):
     return rng.randint(lo, hi)
 
 
+#: The mission types and the commands a fuzzed mission item is drawn from, often (the rest are random numbers).
+FUZZ_MISSION_TYPES = (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY,
+                      M.MAV_MISSION_TYPE_ALL)
+FUZZ_ITEM_COMMANDS = (
+    M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_VTOL_TAKEOFF, M.MAV_CMD_NAV_LAND,
+    M.MAV_CMD_NAV_VTOL_LAND, M.MAV_CMD_NAV_LOITER_UNLIM, M.MAV_CMD_NAV_LOITER_TURNS, M.MAV_CMD_NAV_LOITER_TIME,
+    M.MAV_CMD_NAV_DELAY, M.MAV_CMD_DO_JUMP, M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_DO_CHANGE_SPEED,
+    M.MAV_CMD_DO_SET_CAM_TRIGG_DIST, M.MAV_CMD_DO_MOUNT_CONTROL, M.MAV_CMD_DO_SET_ROI_LOCATION,
+    M.MAV_CMD_CONDITION_GATE, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+    M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, M.MAV_CMD_NAV_FENCE_RETURN_POINT,
+    M.MAV_CMD_NAV_RALLY_POINT,
+)
+
+
 def valid_frame(rng: random.Random, msg_id: int, sysid=255, compid=190, target=(1, 1)) -> bytes:
-    """A well-formed frame of ``msg_id`` (packed by pymavlink) with random, often absurd, field values."""
+    """A well-formed frame of ``msg_id`` (packed by pymavlink) with random, often absurd, field values.
+
+    A ``mission_type`` is often one of the three types (or ALL), a mission
+    item's ``command`` often one the vehicle knows (mission, fence, rally).
+    """
     cls = M.mavlink_map[msg_id]
     args = []
     alens = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
@@ -135,6 +153,10 @@ def valid_frame(rng: random.Random, msg_id: int, sysid=255, compid=190, target=(
             args.append(target[0])
         elif name == "target_component" and rng.random() < 0.9:
             args.append(rng.choice([target[1], 0]))
+        elif name == "mission_type" and rng.random() < 0.7:
+            args.append(rng.choice(FUZZ_MISSION_TYPES))
+        elif name == "command" and cls.msgname.startswith("MISSION_ITEM") and rng.random() < 0.6:
+            args.append(rng.choice(FUZZ_ITEM_COMMANDS))
         elif ftype == "char":
             args.append(bytes(rng.choice([rng.randbytes(alen), b"WS_K1", b""]))[:alen])
         elif alen:

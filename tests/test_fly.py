@@ -152,3 +152,42 @@ def test_fly_shipped_mission_lands_within_accuracy(tmp_path, name):
     _check_outputs(out, summary, MISSIONS / name)
     assert json.loads((out / "summary.json").read_text()) == summary
     print(name, summary)
+
+
+def _tlog(path):
+    os.environ["MAVLINK20"] = "1"
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(path), dialect="all")
+    while (m := log.recv_match()) is not None:
+        yield m
+
+
+@pytest.mark.slow
+def test_fly_the_qgroundcontrol_survey_with_its_fence_and_rally_points(tmp_path):
+    """QGC's survey plan (camera trigger distance, gimbal, a survey ComplexItem, fence, rally points) flies to landed."""
+    out = tmp_path / "out"
+    r = run_cli("fly", "missions/qgc-survey.plan", "--output", str(out), "--no-plots", "--no-progress")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "uploaded 17 items, 6 fence items, 2 rally points" in r.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["landed"] and summary["items_reached"] == summary["items"] == 17
+    acks, counts, texts, chunks = [], [], [], {}
+    for m in _tlog(out / "gcs.tlog"):
+        t = m.get_type()
+        if t == "MISSION_ACK" and m.get_srcSystem() == 1:
+            acks.append((m.mission_type, m.type))
+        elif t == "MISSION_COUNT" and m.get_srcSystem() == 255:
+            counts.append((m.mission_type, m.count))
+        elif t == "STATUSTEXT":
+            parts = chunks.setdefault(m.id, []) if m.id else []
+            parts.append(m.text)
+            if len(m.text) < 50 or not m.id:
+                texts.append("".join(parts))
+                chunks.pop(m.id, None)
+    assert counts == [(M.MAV_MISSION_TYPE_FENCE, 6), (M.MAV_MISSION_TYPE_RALLY, 2), (M.MAV_MISSION_TYPE_MISSION, 17)]
+    assert acks == [(M.MAV_MISSION_TYPE_FENCE, 0), (M.MAV_MISSION_TYPE_RALLY, 0), (M.MAV_MISSION_TYPE_MISSION, 0)]
+    ignored = [t for t in texts if "payload items ignored" in t]
+    assert ignored == ["9 payload items ignored: DO_GIMBAL_MANAGER_PITCHYAW, SET_CAMERA_MODE, DO_SET_CAM_TRIGG_DIST x4, "
+                       "DO_MOUNT_CONTROL, DO_SET_ROI_NONE, IMAGE_STOP_CAPTURE"]  # once, for the one upload
+    assert "geofence: 2 zones" in texts and "2 rally points" in texts

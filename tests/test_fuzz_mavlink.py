@@ -16,7 +16,8 @@ peers) the test sends at least 100,000 datagrams of these kinds:
 
 A separate ground station counts HEARTBEAT and ATTITUDE before, during and
 after; the adapter must stay up, keep its telemetry rate and then answer a
-well-formed client (parameter read, mission download). Counts are printed.
+well-formed client (parameter read; mission, fence and rally upload and
+download). Counts are printed.
 
 The coverage-guided target (atheris over the adapter's handlers,
 tests/fuzz_link_handlers.py) runs as a bounded subprocess.
@@ -73,6 +74,8 @@ def _flood_frames(mav: M.MAVLink) -> list[bytes]:
     return [
         mav.param_request_list_encode(1, 1).pack(mav),
         mav.mission_request_list_encode(1, 1, 0).pack(mav),
+        mav.mission_request_list_encode(1, 1, M.MAV_MISSION_TYPE_FENCE).pack(mav),
+        mav.mission_request_list_encode(1, 1, M.MAV_MISSION_TYPE_RALLY).pack(mav),
         mav.command_long_encode(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
                                 0, 0, 0, 0, 0, 0).pack(mav),
         mav.ping_encode(1, 2, 0, 0).pack(mav),
@@ -274,10 +277,12 @@ def test_100k_fuzzed_frames_at_the_adapter_port(fuzz_stack):
             k.close()
         s.gcs = gcs = ground_station(s.gcs_port)
     if True:
-        # A well-formed client is still answered: parameter read and mission download.
+        # A well-formed client is still answered: parameter read, mission, fence and rally points.
         assert gcs.wait("HEARTBEAT", 5.0) is not None
-        pv = gcs.param_get("AP_TKO_ALT")
-        # (the fuzz may well have cleared or replaced the mission: upload one, then download it)
+        pv = gcs.param_get("MIS_TAKEOFF_ALT")
+        # (the fuzz may well have cleared or replaced the mission, the fence or the rally points (mission types
+        # and commands of every kind are in the corpus): clear all three, upload each, then download it)
+        cleared = gcs.clear(mission_type=M.MAV_MISSION_TYPE_ALL)
         sent_items = [item(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_INT, lat=HOME[0], lon=HOME[1], z=HOME[2]),
                       item(1, M.MAV_CMD_NAV_TAKEOFF, lat=0, lon=0, z=5.0),
                       item(2, lat=HOME[0] + 0.0001, lon=HOME[1], z=5.0),
@@ -285,6 +290,16 @@ def test_100k_fuzzed_frames_at_the_adapter_port(fuzz_stack):
         up = gcs.upload(sent_items)
         got_items = gcs.download()
         cnt = len(got_items)
+        fence = [item(k, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, M.MAV_FRAME_GLOBAL_INT, p1=4, lat=a, lon=b, z=0,
+                      mission_type=M.MAV_MISSION_TYPE_FENCE)
+                 for k, (a, b) in enumerate(((HOME[0] - 0.001, HOME[1] - 0.001), (HOME[0] + 0.001, HOME[1] - 0.001),
+                                             (HOME[0] + 0.001, HOME[1] + 0.001), (HOME[0] - 0.001, HOME[1] + 0.001)))]
+        rally = [item(0, M.MAV_CMD_NAV_RALLY_POINT, lat=HOME[0] + 0.0002, lon=HOME[1], z=10.0,
+                      mission_type=M.MAV_MISSION_TYPE_RALLY)]
+        up_fence = gcs.upload(fence, mission_type=M.MAV_MISSION_TYPE_FENCE)
+        up_rally = gcs.upload(rally, mission_type=M.MAV_MISSION_TYPE_RALLY)
+        got_fence = gcs.download(mission_type=M.MAV_MISSION_TYPE_FENCE)
+        got_rally = gcs.download(mission_type=M.MAV_MISSION_TYPE_RALLY)
 
         decoded = tlog_inbound(s.tlog)
         total = sum(sent.values())
@@ -303,8 +318,12 @@ def test_100k_fuzzed_frames_at_the_adapter_port(fuzz_stack):
         assert hb1 >= 0.7 and hb2 >= 0.6  # 1 Hz heartbeat held through the flood and after it
         assert att1 >= 0.5 * att0 and att2 >= 0.7 * att0  # the attitude stream held too
         assert pv is not None and math.isfinite(pv.param_value)
+        assert cleared is not None and cleared.type == M.MAV_MISSION_ACCEPTED
         assert up is not None and up.type == M.MAV_MISSION_ACCEPTED
         assert [fields(m) for m in got_items] == [fields(m) for m in sent_items]
+        assert up_fence.type == up_rally.type == M.MAV_MISSION_ACCEPTED
+        assert [fields(m) for m in got_fence] == [fields(m) for m in fence]
+        assert [fields(m) for m in got_rally] == [fields(m) for m in rally]
         assert replies["PARAM_VALUE"] + replies["MISSION_COUNT"] + replies["COMMAND_ACK"] > 0  # it did listen
         log = s.log("link")
         assert "Traceback" not in log and "handler for" not in log, log[-3000:]

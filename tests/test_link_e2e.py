@@ -4,7 +4,8 @@ One flight per test module (the machine is shared; a flight costs tens of
 seconds): upload a spiral mission, download and compare it, set a parameter
 and see it take effect, arm, take off, fly the mission to its end with a
 MISSION_ITEM_REACHED for every item, land. Then the controller's own
-refusals (a mission it cannot fly) reach the ground as MAV_MISSION_RESULTs.
+refusals (a mission it cannot fly) reach the ground as MAV_MISSION_RESULTs,
+and a fence it holds refuses a mission outside it (bad fences leave it in force).
 """
 
 from __future__ import annotations
@@ -49,10 +50,10 @@ def test_fly_a_spiral_mission_end_to_end(flight):
     assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
     assert [fields(m) for m in gcs.download()] == [fields(m) for m in items]
 
-    # A parameter: the takeoff altitude (AP_TKO_ALT) used when a takeoff gives none.
-    v = gcs.param_set("AP_TKO_ALT", 4.5)
+    # A parameter: the takeoff altitude (MIS_TAKEOFF_ALT) used when a takeoff gives none.
+    v = gcs.param_set("MIS_TAKEOFF_ALT", 4.5)
     assert v is not None and v.param_value == pytest.approx(4.5)
-    assert gcs.param_get("AP_TKO_ALT").param_value == pytest.approx(4.5)
+    assert gcs.param_get("MIS_TAKEOFF_ALT").param_value == pytest.approx(4.5)
 
     # Arm (broadcast component, as MAVProxy sends it), take off with no altitude given.
     assert gcs.arm(target_component=0).result == M.MAV_RESULT_ACCEPTED
@@ -133,3 +134,63 @@ def test_controller_refusals_reach_the_ground(flight):
     assert gcs.start_mission().result == M.MAV_RESULT_DENIED
     # Arming in the air is refused, taking off without being armed too.
     assert gcs.takeoff(5.0).result == M.MAV_RESULT_DENIED
+
+
+def _fence_items(half=40.0, count=4):
+    home = Home(*HOME)
+    corners = ((-half, -half), (-half, half), (half, half), (half, -half))[:max(count, 2)]
+    return [Item(M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, M.MAV_FRAME_GLOBAL, (count, 0, 0, 0),
+                 *home.to_geodetic(n, e, 0.0)[:2], 0.0, 0) for n, e in corners]
+
+
+def _mission_to(north):
+    home = Home(*HOME)
+    lat, lon, _ = home.to_geodetic(north, 0.0, 0.0)
+    return [Item(M.MAV_CMD_NAV_TAKEOFF, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, (0, 0, 0, float("nan")), 0, 0, 5.0),
+            Item(M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, (0, 0, 0, float("nan")), lat, lon, 5.0),
+            Item(M.MAV_CMD_NAV_LAND, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, (0, 0, 0, float("nan")), 0, 0, 0.0)]
+
+
+def test_a_fence_the_controller_holds_refuses_missions_outside_it_and_bad_fences_leave_it(flight):
+    gcs = flight.gcs
+    fence_type, rally_type = M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY
+    assert gcs.upload(_mission_to(20.0)).type == M.MAV_MISSION_ACCEPTED  # inside the fence to come
+    held = [fields(m) for m in gcs.download()]
+    mark = gcs.seen.texts_heard
+    assert gcs.upload(_fence_items(), mission_type=fence_type).type == M.MAV_MISSION_ACCEPTED
+    assert gcs.wait_text("geofence: 1 zones", 3.0, since=mark) is not None  # the controller's own word
+    fence = [fields(m) for m in gcs.download(mission_type=fence_type)]
+    assert fence == [fields(i.to_int(k, mission_type=fence_type)) for k, i in enumerate(_fence_items())]
+
+    def outside_refused():
+        mark = gcs.seen.texts_heard
+        ack = gcs.upload(_mission_to(60.0))
+        assert ack.type == M.MAV_MISSION_DENIED
+        assert gcs.wait_text("outside the geofence", 3.0, since=mark) is not None
+        assert [fields(m) for m in gcs.download()] == held
+
+    outside_refused()
+    nan_vertex = _fence_items()[0].to_float(0, mission_type=fence_type)
+    nan_vertex.x = float("nan")
+    for bad, result in (([nan_vertex] + _fence_items()[1:], M.MAV_MISSION_INVALID_PARAM5_X),
+                        (_fence_items(count=2), M.MAV_MISSION_ERROR),  # 2 vertices
+                        (_fence_items(count=4)[:3], M.MAV_MISSION_ERROR),  # says 4, gives 3
+                        (_fence_items(count=3) + _fence_items(count=3)[:1], M.MAV_MISSION_ERROR)):  # 3, then a 4th
+        mark = gcs.seen.texts_heard
+        assert gcs.upload(bad, mission_type=fence_type).type == result
+        assert gcs.wait_text("fence upload refused", 3.0, since=mark) is not None
+        assert [fields(m) for m in gcs.download(mission_type=fence_type)] == fence
+        outside_refused()  # the fence in force is still the controller's
+    # Rally points go to the controller as they are; cleared, the fence lets the mission out.
+    home = Home(*HOME)
+    rally = [Item(M.MAV_CMD_NAV_RALLY_POINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, (0, 0, 0, 0),
+                  *home.to_geodetic(-20.0, 15.0, 0.0)[:2], 12.0, 0)]
+    mark = gcs.seen.texts_heard
+    assert gcs.upload(rally, mission_type=rally_type).type == M.MAV_MISSION_ACCEPTED
+    assert gcs.wait_text("1 rally points", 3.0, since=mark) is not None
+    assert [fields(m) for m in gcs.download(mission_type=rally_type)] == [fields(rally[0].to_int(0, mission_type=2))]
+    assert gcs.clear(mission_type=fence_type).type == M.MAV_MISSION_ACCEPTED
+    assert gcs.download(mission_type=fence_type) == []
+    assert gcs.upload(_mission_to(60.0)).type == M.MAV_MISSION_ACCEPTED
+    assert gcs.clear(mission_type=M.MAV_MISSION_TYPE_ALL).type == M.MAV_MISSION_ACCEPTED
+    assert all(gcs.download(mission_type=t) == [] for t in (0, fence_type, rally_type))

@@ -1,4 +1,5 @@
-"""The adapter under faults (issue 6): the processes around it die and come back.
+"""The adapter under faults (issue 6): the processes around it die and come back, and the fence, rally points and
+mission it holds come back with them.
 
 Real processes over real zenoh and UDP. Marked ``faults`` (and ``slow``). The
 flood of bad frames (100,000 at the full stack) and the atheris target are in
@@ -11,8 +12,11 @@ import math
 import time
 
 import pytest
-from link_harness import REPO, fields, ground_station, mission_items, stack, wait_heartbeat, wait_ready
+from link_harness import HOME, REPO, fields, ground_station, mission_items, stack, wait_heartbeat, wait_ready
 from pymavlink.dialects.v20 import common as M
+
+from link.geodesy import Home
+from link.mission.item import Item
 
 pytestmark = [pytest.mark.faults, pytest.mark.slow]
 
@@ -33,12 +37,36 @@ def fly_until(gcs, seq, timeout=120.0):
     raise AssertionError(f"item {seq} not reached; got {got}")
 
 
+FENCE, RALLY = M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY
+
+
+def fence_and_rally():
+    """A square inclusion fence of 120 m about home (the spiral flies inside it) and one rally point."""
+    home = Home(*HOME)
+    square = [Item(M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, M.MAV_FRAME_GLOBAL, (4, 0, 0, 0),
+                   *home.to_geodetic(n, e, 0.0)[:2], 0.0, 0) for n, e in ((-60, -60), (-60, 60), (60, 60), (60, -60))]
+    rally = [Item(M.MAV_CMD_NAV_RALLY_POINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, (0, 0, 0, 0),
+                  *home.to_geodetic(-15.0, 10.0, 0.0)[:2], 10.0, 0)]
+    return square, rally
+
+
 def start_mission(gcs):
+    """Upload the fence, the rally point and the mission; arm; start."""
+    square, rally = fence_and_rally()
+    gcs.upload(square, mission_type=FENCE, check=True)
+    gcs.upload(rally, mission_type=RALLY, check=True)
     items = mission_items(MISSION)
     gcs.upload(items, check=True)
     gcs.arm(check=True)
     gcs.start_mission(check=True)
     return items
+
+
+def same_fence_and_rally(gcs) -> bool:
+    square, rally = fence_and_rally()
+    return ([fields(m) for m in gcs.download(mission_type=FENCE)] == [fields(i.to_int(k, mission_type=FENCE))
+                                                                      for k, i in enumerate(square)]
+            and [fields(m) for m in gcs.download(mission_type=RALLY)] == [fields(rally[0].to_int(0, mission_type=RALLY))])
 
 
 def test_controller_killed_mid_flight_is_reported_held_and_resumed(tmp_path):
@@ -65,9 +93,12 @@ def test_controller_killed_mid_flight_is_reported_held_and_resumed(tmp_path):
             gcs.drain()
             b = gcs.wait("LOCAL_POSITION_NED", 2.0)
             assert a.z < -1.0 and math.dist((a.x, a.y, a.z), (b.x, b.y, b.z)) < 0.01
-            # Restart: it comes up holding where the vehicle is and gets the mission back.
+            # Restart: it comes up holding where the vehicle is and gets the fence, the rally point and the mission back.
+            mark = gcs.seen.texts_heard
             s.start("controller")
-            assert gcs.wait("STATUSTEXT", 30.0, lambda m: "handed to the restarted" in m.text) is not None
+            for what in ("fence", "rally points", "mission"):
+                assert gcs.wait_text(f"{what} handed to the restarted", 30.0, since=mark) is not None, what
+            assert gcs.wait_text("geofence: 1 zones", 5.0, since=mark) is not None  # the controller took it
             assert gcs.wait("HEARTBEAT", 10.0, lambda m: m.system_status == M.MAV_STATE_ACTIVE
                             and m.custom_mode == LOITER) is not None
             # Resume from item 6; the rest of the mission is flown and the vehicle lands.
@@ -102,5 +133,6 @@ def test_adapter_killed_mid_flight_flight_goes_on_and_a_gcs_reconnects(tmp_path)
             reached = fly_until(gcs, len(items) - 1, 180)
             assert reached[-1] == len(items) - 1 and min(reached) > 3
             assert [fields(m) for m in gcs.download()] == [fields(m) for m in items]
+            assert same_fence_and_rally(gcs)  # adopted from the store with the mission the controller flies
         finally:
             gcs.close()

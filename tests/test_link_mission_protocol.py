@@ -435,6 +435,8 @@ def test_ignored_payload_items_are_announced_once_per_upload(rig):
 
 
 def test_a_restarted_controller_is_handed_the_fence_the_rally_points_and_the_mission_in_that_order(rig):
+    from controller.model.enums import Mode
+
     rig.stub.mission_result = rig.stub.fence_result = rig.stub.rally_result = 0
     assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
     assert rig.gcs.upload(good_fence(), mission_type=FENCE).type == M.MAV_MISSION_ACCEPTED
@@ -444,9 +446,121 @@ def test_a_restarted_controller_is_handed_the_fence_the_rally_points_and_the_mis
     assert rig.gcs.wait("STATUSTEXT", 5.0, lambda m: m.text == "controller lost") is not None
     mark = rig.gcs.seen.texts_heard
     rig.stub.alive("controller")
-    rig.gcs.collect(3.0)
+    rig.gcs.collect(1.0)
+    assert (len(rig.stub.missions), len(rig.stub.fences), len(rig.stub.rallies)) == counts  # not before its status
+    rig.stub.status(1, 0.5, Mode.HOLD, False, 0)  # a restarted controller holds no mission
+    rig.gcs.collect(2.0)
     texts = [t for t in list(rig.gcs.seen.statustext)[-(rig.gcs.seen.texts_heard - mark):] if "handed" in t]
     assert texts == ["fence handed to the restarted controller", "rally points handed to the restarted controller",
                      "mission handed to the restarted controller"]
     assert (len(rig.stub.missions), len(rig.stub.fences), len(rig.stub.rallies)) == tuple(c + 1 for c in counts)
     assert rig.stub.fences[-1].zones and len(rig.stub.rallies[-1].points) == 2 and rig.stub.missions[-1].items
+
+
+def test_a_controller_whose_token_only_flickered_is_not_handed_the_mission_it_flies(rig):
+    from controller.model.enums import Mode
+
+    rig.stub.mission_result = 0
+    assert rig.gcs.upload(good_mission()).type == M.MAV_MISSION_ACCEPTED
+    mission_id = rig.stub.missions[-1].mission_id
+    rig.stub.status(1, 1.0, Mode.MISSION, True, mission_id, 2, 1)
+    counts = (len(rig.stub.missions), len(rig.stub.fences), len(rig.stub.rallies))
+    rig.stub.dead("controller")
+    assert rig.gcs.wait("STATUSTEXT", 5.0, lambda m: m.text == "controller lost") is not None
+    mark = rig.gcs.seen.texts_heard
+    rig.stub.alive("controller")
+    rig.gcs.collect(0.5)
+    rig.stub.status(2, 1.5, Mode.MISSION, True, mission_id, 3, 2)  # still flying ours: the same controller
+    rig.gcs.collect(1.5)
+    assert (len(rig.stub.missions), len(rig.stub.fences), len(rig.stub.rallies)) == counts
+    assert not [t for t in list(rig.gcs.seen.statustext)[-(rig.gcs.seen.texts_heard - mark):] if "handed" in t]
+
+
+# ------------------------------------------------------------------ fuzzing the three types in-process
+class AnsweringRemote:
+    """A controller link that answers every request at once (mostly ACCEPTED), decoding it with the wire schema."""
+
+    def __init__(self, rng) -> None:
+        self.rng = rng
+        self.accepted: dict[type, object] = {}
+
+    def request(self, payload: bytes, on_done) -> None:
+        from controller.model.enums import Result
+
+        req = wire.decode(payload)  # every request the adapter builds is a valid record
+        result = Result.ACCEPTED if self.rng.random() < 0.8 else self.rng.choice(list(Result))
+        if result == Result.ACCEPTED:
+            self.accepted[type(req)] = req
+        on_done(wire.Reply(result, "fuzz").encode(), "")
+
+    def close(self) -> None:
+        pass
+
+
+def test_fuzzed_upload_sequences_of_every_type_keep_only_valid_plans():
+    """Random uploads (counts, items of every command and type, NaN, out of order), in process: nothing raises,
+    and what each type holds is exactly what passed every check and the controller took."""
+    import random
+
+    from link.adapter import Adapter
+    from link.config import Endpoint, LinkConfig
+    from link.mission.plans import PLAN_TYPES
+    from link_harness import FUZZ_ITEM_COMMANDS
+
+    rng = random.Random(10)
+    remote = AnsweringRemote(rng)
+    adapter = Adapter(LinkConfig(mavlink=Endpoint("udpin", "127.0.0.1", 0)), remote=remote)
+    held = collections.Counter()
+    gcs = M.MAVLink(None, 255, 190)
+    home = Home(*HOME)
+    sent = collections.Counter()
+    try:
+        for _ in range(3000):
+            mtype = rng.choice([0, 0, 1, 1, 2, 2, 255, 9])
+            n = rng.choice([0, 1, 2, 3, 4, 5, 6, rng.randrange(0, 600)])
+            adapter.handle_datagram(gcs.mission_count_encode(1, 1, n, mtype).pack(gcs), ("127.0.0.1", 9))
+            plausible = rng.random() < 0.4  # commands and frames of the type uploaded, mostly
+            for seq in range(min(n, 8)):
+                if rng.random() < 0.05:
+                    seq = rng.randrange(0, 10)
+                cmd = rng.choice(FUZZ_ITEM_COMMANDS + (rng.randrange(0, 65536),))
+                frame = rng.choice([0, 2, 3, 5, 6, 1, 10, rng.randrange(0, 30)])
+                if plausible and mtype == 2:
+                    cmd, frame = M.MAV_CMD_NAV_RALLY_POINT, rng.choice([0, 3, 5, 6])
+                elif plausible and mtype == 1:
+                    cmd = rng.choice([M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION])
+                    frame = rng.choice([0, 3, 5, 6])
+                north, east = rng.uniform(-300, 300), rng.uniform(-300, 300)
+                lat, lon, _ = home.to_geodetic(north, east, 0.0)
+                p = [rng.choice([0.0, 1.0, 3.0, 4.0, -1.0, math.nan, rng.uniform(-50, 50)]) for _ in range(4)]
+                if plausible and mtype == 1:
+                    p[0] = float(n) if cmd in (5001, 5002) or rng.random() < 0.2 else rng.uniform(1, 50)
+                z = rng.choice([0.0, 10.0, math.nan, -5.0, 400.0] + [10.0, 20.0] * plausible)
+                if rng.random() < 0.5:
+                    msg = gcs.mission_item_int_encode(1, 1, seq, frame, cmd, 0, 1, *p, int(lat * 1e7), int(lon * 1e7),
+                                                      z, rng.choice([mtype, mtype, 0, 1, 2]))
+                else:
+                    msg = gcs.mission_item_encode(1, 1, seq, frame, cmd, 0, 1, *p, rng.choice([lat, math.nan]), lon,
+                                                  z, rng.choice([mtype, mtype, 0, 1, 2]))
+                adapter.handle_datagram(msg.pack(gcs), ("127.0.0.1", 9))
+                sent[mtype] += 1
+            if rng.random() < 0.05:
+                adapter.handle_datagram(gcs.mission_clear_all_encode(1, 1, rng.choice([0, 1, 2, 255])).pack(gcs),
+                                        ("127.0.0.1", 9))
+            adapter.missions.upload = None  # the next sequence starts afresh
+            for mtype, plan in adapter.missions.plans.items():  # what is held passed every check, and was taken
+                kind = PLAN_TYPES[mtype]
+                assert all(kind.check(it, plan.items[:k]).accepted for k, it in enumerate(plan.items)), mtype
+                if plan.items:
+                    held[mtype] += 1
+                    conv = kind.convert(list(plan.items), home, 0.0, (0.0, 0.0))
+                    assert conv.result == M.MAV_MISSION_ACCEPTED and conv.request.encode() == plan.request.encode()
+                    assert remote.accepted[type(plan.request)].encode() == plan.request.encode()
+        assert adapter.stats.handler_errors == 0
+        results = adapter.missions.results
+        assert results.get(M.MAV_MISSION_ACCEPTED, 0) > 100 and results.get(M.MAV_MISSION_ERROR, 0) > 10
+        assert min(held[t] for t in PLAN_TYPES) > 10, held  # every type held something a while
+        print(f"\nfuzzed uploads: items sent by type {dict(sent)}; acks {dict(sorted(results.items()))}; "
+              f"sequences with a plan held, by type {dict(held)}")
+    finally:
+        adapter.close()

@@ -46,8 +46,8 @@ def test_mavproxy_loads_lists_arms_starts_and_reads_telemetry(tmp_path):
             lat, lon, rel = (int(v) for v in m.groups())
             assert abs(lat - 473977420) < 2000 and abs(lon - 85455940) < 2000  # within ~20 m of home
             assert rel > 2000  # flying, above 2 m
-            mp.send("param show AP_TKO_ALT")
-            mp.expect(r"AP_TKO_ALT\s+[0-9.]+", 30)
+            mp.send("param show MIS_TAKEOFF_ALT")
+            mp.expect(r"MIS_TAKEOFF_ALT\s+[0-9.]+", 30)
             mp.send("long DO_SET_MODE 1 4 3")  # PX4 AUTO.LOITER by hand: hold where it is
             mp.expect(r"DO_SET_MODE: ACCEPTED", 30)
             mp.expect(r"Mode LOITER", 30)
@@ -72,3 +72,54 @@ def _same_items(listed: list[str], mission) -> bool:
         if any(abs(x - y) > 1e-5 * max(1.0, abs(y)) for x, y in zip(ra, rb)):
             return False
     return True
+
+
+def _wpl(rows) -> str:
+    """QGC WPL 110 lines, every row an item (MAVProxy's rally and fence files hold no home line)."""
+    lines = ["QGC WPL 110"]
+    for k, (frame, cmd, p1, lat, lon, alt) in enumerate(rows):
+        lines.append("\t".join(str(v) for v in (k, 0, frame, cmd, p1, 0, 0, 0, f"{lat:.8f}", f"{lon:.8f}", alt, 0)))
+    return "\n".join(lines) + "\n"
+
+
+def test_mavproxy_rally_and_fence_modules_upload_and_list_through_the_mission_protocol(tmp_path):
+    """MAVProxy's rally and fence modules (mission types RALLY and FENCE): load, ACCEPTED, list back the same."""
+    from pymavlink.dialects.v20 import common as M
+
+    from link.geodesy import Home
+
+    home = Home(47.397742, 8.545594, 488.0)
+    at = lambda n, e: home.to_geodetic(n, e, 0.0)[:2]  # noqa: E731
+    rally = [(M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_RALLY_POINT, 0, *at(30, -20), 15),
+             (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_RALLY_POINT, 0, *at(-25, 10), 20)]
+    fence = [(M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 4, *at(n, e), 0)
+             for n, e in ((-80, -80), (-80, 80), (80, 80), (80, -80))]
+    fence += [(M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 10, *at(40, 40), 0)]
+    (tmp_path / "rally.wpl").write_text(_wpl(rally))
+    (tmp_path / "fence.wpl").write_text(_wpl(fence))
+    home_dir = tmp_path / "home"
+    home_dir.mkdir()
+    with stack(tmp_path, speed=1.0) as s:
+        mp = MAVProxy(s.gcs_port, tmp_path, home_dir)
+        try:
+            mp.expect(r"Detected vehicle 1:1", 60)
+            mp.expect(r"Received (\d+) parameters", 60)
+            mp.send(f"rally load {tmp_path / 'rally.wpl'}")
+            mp.expect(r"Got MISSION_ACK: TYPE_RALLY: ACCEPTED", 30)
+            mp.send("rally list")
+            assert int(mp.expect(r"Saved (\d+) rally items to (\S+)", 30).group(1)) == 2
+            mp.send(f"fence load {tmp_path / 'fence.wpl'}")
+            mp.expect(r"Got MISSION_ACK: TYPE_FENCE: ACCEPTED", 30)
+            mp.send("fence list")
+            saved = mp.expect(r"Saved (\d+) fence items to (\S+)", 30)
+            assert int(saved.group(1)) == 5
+            listed = [ln.split("\t") for ln in (tmp_path / saved.group(2)).read_text().splitlines()[1:]]  # its cwd
+            assert [(int(r[2]), int(r[3]), float(r[4])) for r in listed] == [(f[0], f[1], f[2]) for f in fence]
+            assert all(abs(float(r[8]) - f[3]) < 1e-6 and abs(float(r[9]) - f[4]) < 1e-6 for r, f in zip(listed, fence))
+            mp.send("rally clear")
+            mp.expect(r"Got MISSION_ACK: TYPE_RALLY: ACCEPTED", 30)
+            out = "\n".join(mp.lines)
+            assert "fence breach" not in out.lower() and "Traceback" not in s.log("link")
+            assert "2 rally points" in s.log("link") and "geofence: 2 zones" in s.log("link")
+        finally:
+            mp.close()

@@ -1,7 +1,9 @@
-"""link.mission_files: QGC WPL 110 and .plan, written and read back; errors; what the vehicle flies; MAVLink items."""
+"""link.mission_files: QGC WPL 110 and .plan (with fence, rally points, complex items), written and read back; errors;
+what the vehicle flies; MAVLink items."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -244,3 +246,113 @@ def test_numbers_are_mavutils():
     for name in ("MAV_CMD_NAV_TAKEOFF", "MAV_CMD_NAV_SPLINE_WAYPOINT", "MAV_CMD_NAV_LAND", "MAV_CMD_DO_CHANGE_SPEED",
                  "MAV_FRAME_GLOBAL_RELATIVE_ALT", "MAV_FRAME_MISSION", "MAV_TYPE_QUADROTOR", "MAV_AUTOPILOT_PX4"):
         assert getattr(item.mavlink, name) == getattr(mavutil.mavlink, name)
+
+
+# --------------------------------------------------------------------------- fence, rally points, complex items
+def _at(north, east):
+    return HOME.to_geodetic(north, east, 0.0)[:2]
+
+
+def fenced_mission() -> Mission:
+    g, rel = M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT
+    inc, exc = M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+    square = [Item(inc, g, (4.0, 0, 0, 0), *_at(n, e), 0.0, False) for n, e in ((-50, -50), (-50, 50), (50, 50),
+                                                                                 (50, -50))]
+    triangle = [Item(exc, g, (3.0, 0, 0, 0), *_at(n, e), 0.0, False) for n, e in ((10, 10), (20, 10), (15, 20))]
+    circle = Item(M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, g, (7.5, 0, 0, 0), *_at(-20, -20), 0.0, False)
+    ret = Item(M.MAV_CMD_NAV_FENCE_RETURN_POINT, rel, (0, 0, 0, 0), *_at(-5, 0), 12.0, False)
+    rally = tuple(Item(M.MAV_CMD_NAV_RALLY_POINT, rel, (0, 0, 0, 0), *_at(n, e), alt, False)
+                  for n, e, alt in ((30, -30, 20.0), (-30, 30, 25.5)))
+    return Mission(HOME, mixed_mission().items, 3.0, 2.5, fence=tuple(square + triangle + [circle, ret]), rally=rally)
+
+
+def test_plan_round_trip_with_fence_and_rally_points(tmp_path):
+    m = fenced_mission()
+    path = write_mission(m, tmp_path / "f.plan")
+    assert read_mission(path) == m
+    plan = json.loads(path.read_text())
+    fence = plan["geoFence"]
+    assert fence["version"] == 2 and len(fence["polygons"]) == 2 and len(fence["circles"]) == 1
+    assert fence["polygons"][0]["inclusion"] is True and fence["polygons"][1]["inclusion"] is False
+    assert len(fence["polygons"][0]["polygon"]) == 4 and fence["polygons"][0]["version"] == 1
+    assert fence["circles"][0] == {"circle": {"center": list(_at(-20, -20)), "radius": 7.5}, "inclusion": False,
+                                   "version": 1}
+    assert fence["breachReturn"] == [*_at(-5, 0), 12]
+    assert plan["rallyPoints"] == {"points": [[*_at(30, -30), 20], [*_at(-30, 30), 25.5]], "version": 2}
+    check_flyable(m)
+
+
+def test_what_qgroundcontrol_writes_is_read_to_what_it_uploads():
+    plan = _plan()
+    plan["geoFence"] = {"circles": [{"circle": {"center": [47.1, 8.1], "radius": 30}, "inclusion": True,
+                                     "version": 1}],
+                        "polygons": [{"inclusion": False, "polygon": [[47.0, 8.0], [47.0, 8.001], [47.001, 8.0]],
+                                      "version": 1}],
+                        "version": 2}
+    plan["rallyPoints"] = {"points": [[47.2, 8.2, 40]], "version": 2}
+    m = parse_plan(plan)
+    assert [(i.command, i.frame, i.params[0], i.autocontinue) for i in m.fence] == \
+        [(M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, M.MAV_FRAME_GLOBAL, 3.0, False)] * 3 + \
+        [(M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_FRAME_GLOBAL, 30.0, False)]
+    assert (m.fence[1].lat, m.fence[1].lon) == (47.0, 8.001)
+    assert m.rally == (Item(M.MAV_CMD_NAV_RALLY_POINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, (0, 0, 0, 0), 47.2, 8.2, 40.0,
+                            False),)
+    plan["geoFence"] = {"polygon": [[1, 2]], "version": 1}  # QGroundControl ignores a version 1 fence
+    assert parse_plan(plan).fence == ()
+
+
+def test_survey_and_corridor_scan_complex_items_are_their_generated_items_in_place():
+    wp = {"autoContinue": True, "command": 16, "doJumpId": 3, "frame": 3, "params": [0, 0, 0, None, 47.1, 8.1, 15],
+          "type": "SimpleItem"}
+    trig = {"autoContinue": True, "command": 206, "doJumpId": 4, "frame": 2, "params": [25, 0, 1, 0, 0, 0, 0],
+            "type": "SimpleItem"}
+    items = plan_dict(mixed_mission())["mission"]["items"]
+    for kind, extra in (("survey", {"angle": 0, "polygon": [[47.1, 8.1]]}), ("CorridorScan", {"CorridorWidth": 50})):
+        complex_item = {"TransectStyleComplexItem": {"Items": [wp, trig, wp], "version": 2},
+                        "complexItemType": kind, "type": "ComplexItem", "version": 5, **extra}
+        m = parse_plan(_plan(items=items[:2] + [complex_item] + items[2:]))
+        assert len(m.items) == len(items) + 3
+        assert [i.command for i in m.items[2:5]] == [16, 206, 16] and m.items[2].lat == 47.1
+        assert math.isnan(m.items[2].params[3]) and m.items[5] == mixed_mission().items[2]
+
+
+@pytest.mark.parametrize("fence, match", [
+    ({"version": 3, "polygons": [], "circles": []}, "geoFence version 3"),
+    ({"version": 2, "polygons": {}, "circles": []}, "geoFence.polygons must be a list"),
+    ({"version": 2, "polygons": [{"inclusion": True}], "circles": []}, "polygon 0: expected"),
+    ({"version": 2, "polygons": [{"inclusion": 1, "polygon": []}], "circles": []}, "inclusion must be"),
+    ({"version": 2, "polygons": [{"polygon": [[91, 0], [0, 0], [0, 1]]}], "circles": []}, "out of range"),
+    ({"version": 2, "polygons": [], "circles": [{"circle": {"center": [1, 2]}}]}, "circle 0: None is not a number"),
+    ({"version": 2, "polygons": [], "circles": [], "breachReturn": [1, 2]}, r"breachReturn: expected \[lat, lon, alt\]"),
+    ([], "geoFence must be an object"),
+])
+def test_bad_fences_in_a_plan_are_refused_with_the_reason(fence, match):
+    plan = _plan()
+    plan["geoFence"] = fence
+    with pytest.raises(MissionFileError, match=match):
+        parse_plan(plan)
+
+
+def test_bad_rally_points_in_a_plan_are_refused_with_the_reason():
+    for rally, match in (({"points": [[1, 2]], "version": 2}, "rally point 0: expected"),
+                         ({"points": [[1, 2, 3]], "version": 1}, "rallyPoints version 1"),
+                         ({"points": {}}, "rallyPoints must be")):
+        plan = _plan()
+        plan["rallyPoints"] = rally
+        with pytest.raises(MissionFileError, match=match):
+            parse_plan(plan)
+
+
+def test_check_flyable_judges_the_fence_and_the_rally_points_as_an_upload_does():
+    m = fenced_mission()
+    two = dataclasses.replace(m, fence=tuple(dataclasses.replace(i, params=(2.0, 0, 0, 0)) for i in m.fence[:2]))
+    with pytest.raises(MissionFileError, match="fence item 0: .* 3 or more vertices, not 2"):
+        check_flyable(two)
+    open_polygon = dataclasses.replace(m, fence=m.fence[:3])
+    with pytest.raises(MissionFileError, match="the fence ends after 3 of the 4 vertices"):
+        check_flyable(open_polygon)
+    bad_rally = dataclasses.replace(m, rally=(dataclasses.replace(m.rally[0], frame=M.MAV_FRAME_LOCAL_NED),))
+    with pytest.raises(MissionFileError, match="rally point 0: .* rally points are global"):
+        check_flyable(bad_rally)
+    with pytest.raises(MissionFileError, match="last polygon has 3 of its 4 vertices"):
+        plan_dict(open_polygon)

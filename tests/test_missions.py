@@ -1,4 +1,4 @@
-"""The shipped missions (missions/): up to date, loadable by pymavlink and QGroundControl, the paper's shape."""
+"""The shipped missions (missions/): up to date, loadable by pymavlink and QGroundControl, the paper's shape; the fixtures."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 from pymavlink import mavutil, mavwp
 
 from link.mission.item import GLOBAL_FRAMES
-from link.mission_files import read_mission
+from link.mission_files import check_flyable, read_mission
 from link.spiral_mission import geodetic_to_ned
 from sitl import cli
 
@@ -35,7 +35,9 @@ def _output(argv: list[str]) -> str:
     return argv[argv.index("--output") + 1]
 
 
-SHIPPED = sorted(p.name for p in MISSIONS.iterdir() if p.suffix in (".waypoints", ".plan"))
+#: Hand-made fixtures, described in missions/README.md, not made by its commands.
+FIXTURES = ("qgc-survey.plan",)
+SHIPPED = sorted(p.name for p in MISSIONS.iterdir() if p.suffix in (".waypoints", ".plan") and p.name not in FIXTURES)
 NAMES = sorted({Path(n).stem for n in SHIPPED})
 
 
@@ -163,3 +165,26 @@ def test_readme_states_the_home_the_files_state():
     home = read_mission(MISSIONS / "paper-spiral.plan").home
     text = README.read_text()
     assert re.search(rf"{home.lat}\b.*{home.lon}\b", text)
+
+
+@pytest.mark.parametrize("name", FIXTURES)
+def test_every_fixture_is_described_in_the_readme_and_flyable(name):
+    assert (MISSIONS / name).is_file() and f"`{name}`" in README.read_text()
+    mission = read_mission(MISSIONS / name)
+    check_flyable(mission)
+    assert mission.home == read_mission(MISSIONS / "paper-spiral.plan").home
+
+
+def test_the_survey_fixture_is_a_qgroundcontrol_survey_with_camera_gimbal_fence_and_rally_points():
+    plan = json.loads((MISSIONS / "qgc-survey.plan").read_text())
+    survey = [it for it in plan["mission"]["items"] if it["type"] == "ComplexItem"]
+    assert [it["complexItemType"] for it in survey] == ["survey"]
+    inner = survey[0]["TransectStyleComplexItem"]["Items"]
+    assert {it["command"] for it in inner} == {M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_DO_SET_CAM_TRIGG_DIST}
+    commands = {it["command"] for it in plan["mission"]["items"] if it["type"] == "SimpleItem"}
+    assert {M.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, M.MAV_CMD_DO_MOUNT_CONTROL, M.MAV_CMD_SET_CAMERA_MODE} <= commands
+    fence = plan["geoFence"]
+    assert fence["version"] == 2 and fence["polygons"][0]["inclusion"] and not fence["circles"][0]["inclusion"]
+    assert len(fence["breachReturn"]) == 3 and len(plan["rallyPoints"]["points"]) == 2
+    m = read_mission(MISSIONS / "qgc-survey.plan")
+    assert len(m.items) == 3 + len(inner) + 4 and len(m.fence) == 6 and len(m.rally) == 2

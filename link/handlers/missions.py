@@ -74,10 +74,13 @@ status reports: that controller took the stored mission, fence and rally
 points from this store's writer and never restarted since, so a stale file
 is never served. (The status carries no fence or rally id: an adapter that
 restarts while the controller holds a fence but no mission does not know the
-fence again until it is uploaded again.) A controller that restarts (it comes
-back holding nothing) is handed the fence, then the rally points, then the
-mission the adapter holds, in that order so the mission is judged against the
-fence, each with a STATUSTEXT.
+fence again until it is uploaded again.) A controller that restarts is handed
+the fence, then the rally points, then the mission the adapter holds, in that
+order so the mission is judged against the fence, each with a STATUSTEXT; it
+is handed them at its first status, and only if that status does not report
+the mission held (a liveliness token that only flickered on a loaded machine
+is the same controller, still flying the mission: handing it the mission
+again would replace it and stop the vehicle in HOLD).
 
 Progress: the controller's status reports the index of the item being flown
 and the last one reached (indices into the items it was given); they are
@@ -152,6 +155,7 @@ class MissionProtocol:
         self.reached_seq = -1  # last MISSION_ITEM_REACHED sent
         self.current_seq = 0
         self.results: dict[int, int] = {}  # MAV_MISSION_RESULT -> count (for tests and reports)
+        self._handover_pending = False  # a controller came back: hand it our plans at its first status
 
     @property
     def mission(self) -> StoredPlan:
@@ -442,7 +446,9 @@ class MissionProtocol:
 
     # -------------------------------------------------------------- progress
     def on_status(self, old: wire.StatusMsg | None, new: wire.StatusMsg) -> None:
-        """Turn the controller's progress into MISSION_CURRENT / MISSION_ITEM_REACHED."""
+        """Turn the controller's progress into MISSION_CURRENT / MISSION_ITEM_REACHED (and hand over after a restart)."""
+        if self._handover_pending:
+            self._handover(new)
         if new.mission_id != self.mission.plan_id:
             if not self._adopt(new):
                 return  # not the mission we hold (a clear in flight, or one uploaded before a restart)
@@ -466,7 +472,20 @@ class MissionProtocol:
         self.reached_seq = max(self.reached_seq, reached)
 
     def controller_restarted(self) -> None:
-        """A controller came back (it holds nothing): hand it the fence, the rally points and the mission we hold."""
+        """A controller's liveliness came back: hand it what we hold once its first status says it holds nothing.
+
+        A restarted controller reports no mission (id 0); one whose token only
+        flickered (a loaded machine) still reports ours and keeps everything:
+        handing it the mission again would replace the one it flies (and stop
+        it in HOLD), so it is not handed anything.
+        """
+        self._handover_pending = True
+
+    def _handover(self, st: wire.StatusMsg) -> None:
+        """The first status after a controller came back: hand it the fence, the rally points and the mission."""
+        self._handover_pending = False
+        if self.mission.plan_id != 0 and st.mission_id == self.mission.plan_id:
+            return  # the same controller: it never lost what we hold
         todo = [t for t in HANDOVER_ORDER if self.plans[t].request is not None and self.plans[t].items]
         if self.ctx.remote is None:
             return

@@ -75,7 +75,7 @@ class Conversion:
 
     result: int
     items: list[wire.MissionItem] = field(default_factory=list)
-    cruise_speed: float = 0.0  # m/s, 0: the controller's AP_CRUISE
+    cruise_speed: float = 0.0  # m/s, 0: the controller's MPC_XY_CRUISE
     text: str = ""
     request: object | None = None
     plan_id: int = 0
