@@ -53,13 +53,16 @@ def test_takeoff_param7_is_amsl_as_px4_reads_it(rig):
     assert long(NAN).result == M.MAV_RESULT_ACCEPTED  # MAVSDK: all NaN -> MIS_TAKEOFF_ALT
     ack = rig.gcs.command_int(M.MAV_CMD_NAV_TAKEOFF, frame=M.MAV_FRAME_GLOBAL, z=HOME_ALT + 7.0)
     assert ack.result == M.MAV_RESULT_ACCEPTED
-    ack = rig.gcs.command_int(M.MAV_CMD_NAV_TAKEOFF, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, z=9.0)
+    # PX4 ignores COMMAND_INT's frame: z is AMSL in a RELATIVE_ALT frame too.
+    ack = rig.gcs.command_int(M.MAV_CMD_NAV_TAKEOFF, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, z=HOME_ALT + 9.0)
     assert ack.result == M.MAV_RESULT_ACCEPTED
     alts = [c.p1 for c in rig.stub.commands[n:]]
     assert alts[0] == pytest.approx(12.0) and math.isnan(alts[1]) and alts[2:] == pytest.approx([7.0, 9.0])
-    # 12 m AMSL is below a 488 m home: refused, with the reason, and not forwarded.
+    # 12 m AMSL is below a 488 m home: refused, with the reason, and not forwarded; in either message.
     assert long(12.0).result == M.MAV_RESULT_DENIED
     assert "AMSL" in last_text(rig)
+    ack = rig.gcs.command_int(M.MAV_CMD_NAV_TAKEOFF, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, z=9.0)
+    assert ack.result == M.MAV_RESULT_DENIED and "AMSL" in last_text(rig)
     assert long(math.inf).result == M.MAV_RESULT_DENIED
     assert len(rig.stub.commands) == n + 4
 
@@ -156,9 +159,9 @@ def test_reposition_forms_qgc_and_mavsdk_send(rig):
     # MAVSDK goto_location: GLOBAL_INT, param4 yaw in radians, speed unset.
     assert gcs.command_int(M.MAV_CMD_DO_REPOSITION, NAN, 1, NAN, 1.5, frame=M.MAV_FRAME_GLOBAL_INT,
                            x=round(lat * 1e7), y=round(lon * 1e7), z=HOME_ALT + 5.0).result == 0
-    # INT32_MAX: latitude / longitude not given.
+    # INT32_MAX: latitude / longitude not given; z AMSL whatever the frame (PX4 ignores it).
     assert gcs.command_int(M.MAV_CMD_DO_REPOSITION, 3.0, 1, 0, NAN, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                           x=2**31 - 1, y=2**31 - 1, z=15.0).result == 0
+                           x=2**31 - 1, y=2**31 - 1, z=HOME_ALT + 15.0).result == 0
     got = rig.stub.commands[n:]
     assert all(c.command == Command.REPOSITION and c.p6 == 1.0 for c in got)
     pause, goto, alt, mavsdk, rel = got
@@ -189,6 +192,14 @@ def test_bad_reposition_and_orbit_fields_are_refused_with_a_reason(rig):
         assert len(gcs.seen.statustext) > before
     ack = gcs.command_int(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, frame=M.MAV_FRAME_LOCAL_NED, x=0, y=0, z=-5.0)
     assert ack.result == 9  # MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME
+    # MAVProxy's `guided LAT LON 20` (RELATIVE_ALT frame, 20 typed): PX4 flies to 20 m AMSL, into the ground
+    # under a 488 m home; refused here, saying that z is AMSL.
+    lat, lon = _north_of_home(20.0)
+    for cmd in (M.MAV_CMD_DO_REPOSITION, M.MAV_CMD_DO_ORBIT):
+        ack = gcs.command_int(cmd, -1 if cmd == M.MAV_CMD_DO_REPOSITION else 5, 1, 0, 0,
+                              frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT, x=round(lat * 1e7), y=round(lon * 1e7), z=20.0)
+        assert ack.result == M.MAV_RESULT_DENIED
+        assert "is AMSL whatever COMMAND_INT's frame says" in last_text(rig)
     assert len(rig.stub.commands) == n  # none reached the controller
 
 
@@ -199,8 +210,9 @@ def test_orbit_as_qgc_and_mavsdk_send_it(rig):
     # QGC: COMMAND_INT, signed radius, yaw behaviour 5 (unchanged), centre, AMSL altitude.
     assert gcs.command_int(M.MAV_CMD_DO_ORBIT, -15.0, NAN, 5, NAN, frame=M.MAV_FRAME_GLOBAL,
                            x=round(lat * 1e7), y=round(lon * 1e7), z=HOME_ALT + 12.0).result == 0
-    # MAVSDK do_orbit: COMMAND_LONG, centre in degrees.
-    assert gcs.command_long(M.MAV_CMD_DO_ORBIT, 8.0, 2.0, 0, NAN, lat, lon, HOME_ALT + 6.0).result == 0
+    # MAVSDK do_orbit: COMMAND_INT in MAV_FRAME_GLOBAL_RELATIVE_ALT with an AMSL z (PX4 ignores the frame).
+    assert gcs.command_int(M.MAV_CMD_DO_ORBIT, 8.0, 2.0, 0, NAN, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                           x=round(lat * 1e7), y=round(lon * 1e7), z=HOME_ALT + 6.0).result == 0
     # Centre and altitude NaN: around where the vehicle is.
     assert gcs.command_long(M.MAV_CMD_DO_ORBIT, 5.0, 1.0, 0, NAN, NAN, NAN, NAN).result == 0
     qgc, mavsdk, here = rig.stub.commands[n:]

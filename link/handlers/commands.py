@@ -12,9 +12,9 @@ capabilities, home) are acked at once. Anything else: MAV_RESULT_UNSUPPORTED.
 PX4's conventions (v1.15, ``Commander.cpp`` and ``navigator_main.cpp``):
 
 - ARM_DISARM: param1 1 arm / 0 disarm; param2 21196 forces.
-- NAV_TAKEOFF: param7 is the altitude **above mean sea level** (COMMAND_LONG,
-  and COMMAND_INT in a GLOBAL frame; a RELATIVE_ALT frame is above home, a
-  LOCAL_NED z is down); NaN: ``MIS_TAKEOFF_ALT`` above home. A takeoff below
+- NAV_TAKEOFF: param7 is the altitude **above mean sea level** (COMMAND_LONG
+  and COMMAND_INT alike, whatever the frame says: see below); NaN:
+  ``MIS_TAKEOFF_ALT`` above home. A takeoff below
   the vehicle is refused (PX4 raises it to ``MIS_TAKEOFF_ALT`` instead and
   complains; refusing says the same thing without flying somewhere nobody
   asked for).
@@ -41,12 +41,14 @@ PX4's conventions (v1.15, ``Commander.cpp`` and ``navigator_main.cpp``):
 
 Positions: COMMAND_LONG carries latitude and longitude in degrees (float);
 COMMAND_INT carries them as degE7 integers, INT32_MAX meaning "not given"
-(NaN), in MAV_FRAME_GLOBAL(_INT) (altitude AMSL), GLOBAL_RELATIVE_ALT(_INT)
-or GLOBAL_TERRAIN_ALT(_INT) (above home: the ground is flat at home's
-altitude); other frames: MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME. (PX4
-ignores COMMAND_INT's frame and reads z as AMSL; the frame is honoured here,
-which gives the same answer for the GLOBAL frames QGroundControl and MAVSDK
-send.) A value
+(NaN). The altitude is **AMSL in every global frame**: PX4's
+``mavlink_receiver`` copies COMMAND_INT's z into param7 and ignores the
+frame, and clients count on it (MAVSDK's ``do_orbit`` sends
+MAV_FRAME_GLOBAL_RELATIVE_ALT with an AMSL z; MAVProxy's ``guided`` sends
+its frame with the number typed, which PX4 flies as AMSL). A position below
+home is refused with a STATUSTEXT saying that z is AMSL (PX4 would fly
+into the ground). Local frames: MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME (PX4
+would read them as global too). A value
 out of range (latitude beyond 90, an infinity, a radius below 1 m) is
 MAV_RESULT_DENIED with a STATUSTEXT saying which, and the flight goes on
 unaffected. A mode switch the vehicle cannot make now is
@@ -115,9 +117,9 @@ _MODE_SWITCHES = frozenset({
     M.MAV_CMD_DO_REPOSITION, M.MAV_CMD_DO_ORBIT, M.MAV_CMD_NAV_GUIDED_ENABLE, M.MAV_CMD_MISSION_START,
     M.MAV_CMD_NAV_LOITER_UNLIM, M.MAV_CMD_DO_PAUSE_CONTINUE,
 })
-_GLOBAL_AMSL = (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT)
-_GLOBAL_RELATIVE = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                    M.MAV_FRAME_GLOBAL_TERRAIN_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT)
+#: COMMAND_INT frames whose x, y are degE7 (z AMSL in all of them: PX4 ignores the frame).
+_GLOBAL = (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+           M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT)
 
 
 def sw_version(major: int, minor: int, patch: int, kind: int = 255) -> int:
@@ -279,24 +281,18 @@ class Commands:
     def _position(self, cmd: Origin, p) -> tuple[float, float, float]:
         """Params 5, 6, 7 (or x, y, z) as (north, east, down) m about home; NaN where not given."""
         self._finite_or_nan(p, range(4, 7), "position")
-        if cmd.frame is None:  # COMMAND_LONG: degrees, altitude AMSL
+        self._check_frame(cmd)
+        if cmd.frame is None:  # COMMAND_LONG: degrees
             lat, lon, alt = p[4], p[5], p[6]
-            amsl = True
-        elif cmd.frame in _GLOBAL_AMSL or cmd.frame in _GLOBAL_RELATIVE:
+        else:  # COMMAND_INT: degE7; z AMSL whatever the frame (PX4)
             lat, lon, alt = p[4] * 1e-7, p[5] * 1e-7, p[6]
-            amsl = cmd.frame in _GLOBAL_AMSL
-        else:
-            name = M.enums["MAV_FRAME"].get(cmd.frame)
-            raise Refused(MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME,
-                          f"frame {name.name if name else cmd.frame} unsupported: use a GLOBAL frame")
         home = self.ctx.cfg.home
         horizontal = math.isfinite(lat) and math.isfinite(lon)  # one of them alone: kept, as PX4 does
         if horizontal and not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
             raise Refused(M.MAV_RESULT_DENIED, f"latitude {lat:g} / longitude {lon:g} out of range")
-        if math.isfinite(alt):
-            rel = alt - home.alt if amsl else alt
-        else:
-            rel = math.nan
+        rel = alt - home.alt if math.isfinite(alt) else math.nan
+        if rel < 0.0:
+            raise Refused(M.MAV_RESULT_DENIED, self._below_home(cmd, alt))
         if horizontal:
             n, e, d = home.to_ned(lat, lon, home.alt + (rel if math.isfinite(rel) else 0.0))
             return n, e, (d if math.isfinite(rel) else math.nan)
@@ -313,25 +309,29 @@ class Commands:
             return M.MAV_RESULT_DENIED
         return None
 
-    def _takeoff_height(self, cmd: Origin, z: float) -> float:
-        """Height above home (m) of a takeoff command's altitude ``z`` in its frame."""
-        if cmd.frame is None or cmd.frame in _GLOBAL_AMSL:
-            return z - self.ctx.cfg.home.alt
-        if cmd.frame in _GLOBAL_RELATIVE:
-            return z
-        if cmd.frame == M.MAV_FRAME_LOCAL_NED:
-            return -z
-        raise Refused(MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME, f"frame {cmd.frame} unsupported")
+    @staticmethod
+    def _check_frame(cmd: Origin) -> None:
+        """COMMAND_INT in a local frame: refused (x, y are read as degE7, z as AMSL, in every global frame)."""
+        if cmd.frame is not None and cmd.frame not in _GLOBAL:
+            name = M.enums["MAV_FRAME"].get(cmd.frame)
+            raise Refused(MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME,
+                          f"frame {name.name if name else cmd.frame} unsupported: use a GLOBAL frame")
+
+    def _below_home(self, cmd: Origin, alt: float) -> str:
+        home_alt = self.ctx.cfg.home.alt
+        said = "" if cmd.frame is None else " whatever COMMAND_INT's frame says"
+        return (f"altitude {alt:.1f} m AMSL is below home ({home_alt:.1f} m AMSL): z is AMSL{said}, as PX4 reads it")
 
     def cmd_takeoff(self, cmd: Origin, p):
+        self._check_frame(cmd)
         z = p[6]
         if math.isnan(z):  # no altitude: MIS_TAKEOFF_ALT above home (the controller's)
             self.forward(cmd, wire.CommandRequest(Command.TAKEOFF, False, math.nan))
             return None
         if math.isinf(z):
             raise Refused(M.MAV_RESULT_DENIED, "altitude is infinite")
-        height = self._takeoff_height(cmd, z)
-        amsl = self.ctx.cfg.home.alt + height
+        amsl = z  # AMSL, whatever COMMAND_INT's frame says (PX4)
+        height = amsl - self.ctx.cfg.home.alt
         ceiling = CAPABILITY.limits.max_altitude_m
         here = -float(self.ctx.view.pos_ned()[2]) if self.ctx.view.state is not None else 0.0
         if height <= 0.0 or height < here - 0.1:
