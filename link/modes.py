@@ -13,10 +13,10 @@ message:
 ===========  ======================  ===========================================
 Mode         PX4 custom mode         asked for with that mode
 ===========  ======================  ===========================================
-DISARMED     AUTO.READY (4, 1)       refused (where a landed vehicle rests)
-ARMED        AUTO.READY (4, 1)
+DISARMED     AUTO.LOITER (4, 3)      (PX4 rests on the ground in Hold)
+ARMED        AUTO.LOITER (4, 3)
 TAKEOFF      AUTO.TAKEOFF (4, 2)     takeoff to ``MIS_TAKEOFF_ALT``
-HOLD         AUTO.LOITER (4, 3)      hold where the reference is
+HOLD         AUTO.LOITER (4, 3)      hold where the reference is (on the ground: chosen, flown once in the air)
 MISSION      AUTO.MISSION (4, 4)     the mission from its current item
 RTL          AUTO.RTL (4, 5)         return (home or the closest rally point)
 LAND         AUTO.LAND (4, 6)        land here
@@ -26,6 +26,13 @@ ORBIT        POSCTL.ORBIT (3, 1)     POSCTL (PX4 ignores POSCTL's sub mode: DO_O
 ALTITUDE     ALTCTL (2, 0)           sticks: climb rate, altitude held
 OFFBOARD     OFFBOARD (6, 0)         the setpoints being streamed
 ===========  ======================  ===========================================
+
+On the ground the vehicle shows Hold, as PX4 v1.14+ does (commander's
+``UserModeIntention`` starts in, and falls back after a disarm to,
+``NAVIGATION_STATE_AUTO_LOITER``): MAVSDK reports HOLD, QGroundControl
+"Hold", MAVProxy "LOITER". PX4 never shows AUTO.READY (4, 1); asked for, it
+is refused as PX4's commander refuses an unknown AUTO sub mode. Whether the
+vehicle is flying is EXTENDED_SYS_STATE's landed state, as in PX4.
 
 TRACK flies a built-in reference (the paper's scenario): not a mission and
 not offboard, it is shown as PX4's first external mode (v1.15's ROS 2 modes
@@ -66,8 +73,8 @@ SUB_ORBIT = 1  # POSCTL's sub mode
 
 #: Each controller mode as the PX4 (main, sub) mode a ground station sees.
 PX4_MODE = {
-    Mode.DISARMED: (MAIN_AUTO, SUB_READY),
-    Mode.ARMED: (MAIN_AUTO, SUB_READY),
+    Mode.DISARMED: (MAIN_AUTO, SUB_LOITER),
+    Mode.ARMED: (MAIN_AUTO, SUB_LOITER),
     Mode.TAKEOFF: (MAIN_AUTO, SUB_TAKEOFF),
     Mode.MISSION: (MAIN_AUTO, SUB_MISSION),
     Mode.HOLD: (MAIN_AUTO, SUB_LOITER),
@@ -109,7 +116,7 @@ _REQUESTS: dict[tuple[int, int], tuple[wire.CommandRequest | None, str]] = {
     (MAIN_POSCTL, 0): (_set(Mode.POSITION), ""),
     (MAIN_ALTCTL, 0): (_set(Mode.ALTITUDE), ""),
     (MAIN_OFFBOARD, 0): (_set(Mode.OFFBOARD), ""),
-    (MAIN_AUTO, SUB_READY): (None, "READY is where a landed vehicle rests, not a mode to fly in"),
+    (MAIN_AUTO, SUB_READY): (None, "unsupported auto mode READY (PX4 has no such state since v1.14)"),
     (MAIN_AUTO, SUB_EXTERNAL1): (None, "EXTERNAL1 (the built-in track) starts with the simulator's scenario"),
 }
 

@@ -59,13 +59,9 @@ def test_fly_a_spiral_mission_end_to_end(flight):
     assert gcs.arm(target_component=0).result == M.MAV_RESULT_ACCEPTED
     assert gcs.wait("HEARTBEAT", 3.0, lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
     assert gcs.takeoff().result == M.MAV_RESULT_ACCEPTED
-    deadline = time.monotonic() + 120
-    alt = None
-    while time.monotonic() < deadline:
-        hb = gcs.wait("HEARTBEAT", 2.0)
-        if hb is not None and hb.custom_mode == (4 << 16) | (3 << 24):  # AUTO.LOITER: takeoff done
-            alt = gcs.wait("GLOBAL_POSITION_INT", 2.0).relative_alt / 1000.0
-            break
+    # (AUTO.LOITER is also where it rests on the ground, as PX4: the end of the takeoff is its STATUSTEXT)
+    assert gcs.wait("STATUSTEXT", 120.0, lambda m: "takeoff complete" in m.text) is not None
+    alt = gcs.wait("GLOBAL_POSITION_INT", 2.0).relative_alt / 1000.0
     assert alt == pytest.approx(4.5, abs=0.3)  # the parameter took effect in the running controller
 
     # Mission start; every item reached; landing. Position and reference at 100 Hz (wall clock: the
