@@ -29,7 +29,9 @@ import pytest  # noqa: E402
 from pymavlink import mavwp  # noqa: E402
 from pymavlink.dialects.v20 import common as M  # noqa: E402
 
-from controller.transport.bus import Topology  # noqa: E402
+from controller.transport.access import (  # noqa: E402
+    CREDENTIAL_FILE, Credential, ZenohAuth, default_credential_path, ensure_credential, make_credential)
+from controller.transport.bus import BusConfig, Topology, open_session  # noqa: E402
 from controller.transport.ports import free_tcp_port, free_udp_port  # noqa: E402
 from link.gcs import GroundStation  # noqa: E402
 from link.mission.item import Item  # noqa: E402
@@ -63,6 +65,21 @@ def alive(proc: ManagedProcess):
         if not proc.alive:
             raise AssertionError(proc.why())
     return check
+
+
+def credential(folder: Path) -> Credential:
+    """A new zenoh credential in ``folder`` (as the launcher makes one per run)."""
+    return make_credential(Path(folder) / CREDENTIAL_FILE)
+
+
+def default_credential() -> Credential:
+    """The credential that processes started without ``--zenoh-credential`` use (the session's state folder)."""
+    return ensure_credential(default_credential_path())
+
+
+def session(cred: Credential, role: str, *endpoints: str):
+    """A zenoh session authenticated as ``role`` (``observer``, ``sim``, ``controller``, ``link``)."""
+    return open_session(BusConfig(connect=tuple(endpoints), auth=ZenohAuth(cred, role)))
 
 
 # ------------------------------------------------------------------ ground station
@@ -214,18 +231,19 @@ class StubVehicle:
     the end-to-end tests use the real ones.
     """
 
-    def __init__(self, endpoint: str, vehicle: str = "1") -> None:
+    def __init__(self, endpoint: str, cred: Credential, vehicle: str = "1") -> None:
         import numpy as np
         import zenoh
 
         from controller.transport import wire
         from controller.model.enums import Result
         from controller.transport.keys import Keys
-        from controller.transport.bus import BusConfig, open_session
 
         self.np, self.wire, self.zenoh = np, wire, zenoh
         self.keys = Keys(vehicle)
-        self.session = open_session(BusConfig(connect=(endpoint,)))
+        # two sessions, one per role it plays (the adapter's access control checks who puts what)
+        self.session = session(cred, "controller", endpoint)
+        self.sim_session = session(cred, "sim", endpoint)
         self.params = {"WS_K1": [2.0, 0.1, 10.0], "WS_K2": [3.0, 0.1, 10.0], "ESO_W0": [20.0, 1.0, 200.0]}
         self.missions: list = []
         self.commands: list = []
@@ -237,7 +255,8 @@ class StubVehicle:
         self.alive("sim")
 
     def alive(self, role: str) -> None:
-        self.tokens[role] = self.session.liveliness().declare_token(self.keys.alive(role))
+        s = self.sim_session if role == "sim" else self.session
+        self.tokens[role] = s.liveliness().declare_token(self.keys.alive(role))
 
     def dead(self, role: str) -> None:
         self.tokens.pop(role).undeclare()
@@ -283,7 +302,7 @@ class StubVehicle:
               on_ground=True) -> None:
         x = self.np.zeros(16)
         x[0:3], x[3:6], x[6:9] = pos_ned, vel_ned, sigma
-        self.session.put(self.keys.telemetry, self.wire.StateMsg(seq, t, x, on_ground).encode())
+        self.sim_session.put(self.keys.telemetry, self.wire.StateMsg(seq, t, x, on_ground).encode())
 
     def status(self, seq: int, t: float, mode, armed: bool, mission_id: int = 0, current: int = -1,
                reached: int = -1, dist=(0.1, 0.2, 0.3)) -> None:
@@ -299,6 +318,7 @@ class StubVehicle:
 
     def close(self) -> None:
         self.session.close()
+        self.sim_session.close()
 
 
 class LinkRig:
@@ -309,8 +329,10 @@ class LinkRig:
         self.gcs_port = free_udp_port()
         self.zenoh_port = free_tcp_port()
         self.tlog = tmp_path / "link.tlog"
+        self.cred = credential(tmp_path)
         self.args = ["-m", "link", "--mavlink", f"udpout:127.0.0.1:{self.gcs_port}",
                      "--listen", f"tcp/127.0.0.1:{self.zenoh_port}", "--tlog", str(self.tlog),
+                     "--zenoh-credential", str(self.cred.path),
                      "--request-timeout", "1.0", "--mission-store", str(tmp_path / "mission.json"), *extra]
         self._cm = process(self.args, tmp_path / "link.log")
         self.gcs = ground_station(self.gcs_port)
@@ -319,7 +341,7 @@ class LinkRig:
         try:
             wait_heartbeat(self.gcs, self.proc)
             if stub:
-                self.stub = StubVehicle(f"tcp/127.0.0.1:{self.zenoh_port}")
+                self.stub = StubVehicle(f"tcp/127.0.0.1:{self.zenoh_port}", self.cred)
                 # the adapter sees both tokens: STANDBY
                 self.gcs.wait_heartbeat(10.0, ready=True, check=alive(self.proc))
         except BaseException:
@@ -356,10 +378,12 @@ class Stack:
         self.gcs_port = free_udp_port()
         self.tmp = tmp_path
         self.tlog = tmp_path / "flight.tlog"
+        self.cred = credential(tmp_path)  # per run, as the launcher does
+        auth = ("--zenoh-credential", str(self.cred.path))
         self.cmds = {
-            "sim": ["-m", "sitl", "--speed", f"{speed:g}", *self.topo.args("sim"), *sim_args],
-            "controller": ["-m", "controller", *self.topo.args("controller"), *controller_args],
-            "link": ["-m", "link", *self.topo.args("link"), "--mavlink", f"udpout:127.0.0.1:{self.gcs_port}",
+            "sim": ["-m", "sitl", "--speed", f"{speed:g}", *self.topo.args("sim"), *auth, *sim_args],
+            "controller": ["-m", "controller", *self.topo.args("controller"), *auth, *controller_args],
+            "link": ["-m", "link", *self.topo.args("link"), *auth, "--mavlink", f"udpout:127.0.0.1:{self.gcs_port}",
                      "--tlog", str(self.tlog), "--mission-store", str(tmp_path / "mission.json"), *link_args],
         }
         self.procs: dict[str, ManagedProcess] = {}
@@ -384,6 +408,10 @@ class Stack:
 
     def log(self, role: str) -> str:
         return "".join(f.read_text(errors="replace") for f in sorted(self.tmp.glob(f"{role}*.log")))
+
+    def session(self, role: str, *endpoints: str):
+        """A zenoh session of this run's credential as ``role``, to the simulator and the controller by default."""
+        return session(self.cred, role, *(endpoints or (self.topo.sim_endpoint, self.topo.controller_endpoint)))
 
     def link_address(self) -> tuple[str, int]:
         """Where the adapter's socket is (from its log)."""

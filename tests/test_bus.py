@@ -55,7 +55,10 @@ def test_topology_roles_and_args():
 def test_arguments_and_role_defaults():
     p = argparse.ArgumentParser()
     add_bus_arguments(p)
-    assert bus_config_from_args(p.parse_args([]), "link") == Topology().link()
+    assert bus_config_from_args(p.parse_args(["--zenoh-credential", "none"]), "link") == Topology().link()
+    authed = bus_config_from_args(p.parse_args([]), "link")  # the state folder's credential, as the link
+    assert authed.auth is not None and authed.auth.role == "link" and authed.connect == Topology().link().connect
+    assert bus_config_from_args(p.parse_args(["--zenoh-config", "x.json5"]), "link").auth is None  # it overrides
     cfg = bus_config_from_args(p.parse_args(["--connect", "tcp/10.0.0.2:9000", "--zenoh-lease-ms", "500"]), "link")
     assert cfg.connect == ("tcp/10.0.0.2:9000",) and cfg.lease_ms == 500
     with pytest.raises(FileNotFoundError):

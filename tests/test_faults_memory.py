@@ -159,10 +159,8 @@ def test_flood_from_200_ports_memory_peers_missions_and_pending_commands_bounded
 
 
 def test_event_storm_is_rate_limited_to_the_ground(flooded):
-    from controller.transport.bus import BusConfig, open_session
-
     s = flooded
-    spy = open_session(BusConfig(connect=(s.link_zenoh,)))
+    spy = s.session("controller", s.link_zenoh)  # events come from the controller
     try:
         pub = spy.declare_publisher(Keys("1").event)
         from controller.transport.bus import wait_matching
@@ -218,11 +216,9 @@ def test_tlog_stops_at_its_cap(flooded):
 
 def test_state_and_status_inputs_keep_only_the_latest(flooded):
     """A state storm over zenoh does not pile up: telemetry keeps showing the newest state."""
-    from controller.transport.bus import BusConfig, open_session
-
     s = flooded
     pid = s.procs["link"].pid
-    spy = open_session(BusConfig(connect=(s.link_zenoh,)))
+    spy = s.session("sim", s.link_zenoh)  # telemetry comes from the simulator
     try:
         pub = spy.declare_publisher(Keys("1").telemetry)  # what the simulator sends the adapter
         from controller.transport.bus import wait_matching

@@ -254,7 +254,7 @@ def test_forged_non_finite_state_never_reaches_mavlink(tmp_path):
 
     r = LinkRig(tmp_path, stub=True)
     try:
-        put = lambda x: r.stub.session.put(r.stub.keys.telemetry, wire.encode_state(7, 1.0, x, False))  # noqa: E731
+        put = lambda x: r.stub.sim_session.put(r.stub.keys.telemetry, wire.encode_state(7, 1.0, x, False))  # noqa: E731
         marker = np.zeros(16)
         marker[0], marker[2] = 123.0, -4.0
         marker[6] = 0.1

@@ -19,6 +19,7 @@ import numpy as np
 from controller.transport import wire
 from controller.model.enums import Result, SimState
 from controller.transport.keys import Keys
+from controller.transport.access import ZenohAuth, default_credential_path, ensure_credential
 from controller.transport.bus import BusConfig, Topology, open_session, wait_matching
 from controller.scenario import load_scenario, make_controller, make_trajectory
 from sitl.runtime.inprocess import fly
@@ -214,18 +215,24 @@ def test_garbage_payloads_rejected_run_goes_on(tmp_path):
     topo = Topology.free()
     out = tmp_path / "run.csv"
     s = c = None
-    spy = None
+    spies = []
     try:
         s = sim(topo, "1", out, duration, speed=1.0)
         c = ctl(topo, "1")
         s.wait_for("controller connected")
         keys = Keys("1")
-        spy = open_session(BusConfig(connect=(topo.sim_endpoint, topo.controller_endpoint)))
+        # insiders (the default credential of the state folder, as the processes use) in the roles whose keys
+        # they put on: the access-control list would drop a command from anyone but the controller
+        cred = ensure_credential(default_credential_path())
+        both = (topo.sim_endpoint, topo.controller_endpoint)
+        spy, as_ctl, as_sim, as_link = spies = [open_session(BusConfig(connect=ep, auth=ZenohAuth(cred, role)))
+                                                for role, ep in (("observer", both), ("controller", both[:1]),
+                                                                 ("sim", both[1:]), ("link", both[1:]))]
         got = {"status": [], "sim": []}
         spy.declare_subscriber(keys.status, lambda smp: got["status"].append(smp.payload.to_bytes()))
         spy.declare_subscriber(keys.sim, lambda smp: got["sim"].append(smp.payload.to_bytes()))
-        cmd_pub = spy.declare_publisher(keys.command)
-        state_pub = spy.declare_publisher(keys.state)
+        cmd_pub = as_ctl.declare_publisher(keys.command)
+        state_pub = as_sim.declare_publisher(keys.state)
         assert wait_matching(cmd_pub, 10.0) and wait_matching(state_pub, 10.0)
         import struct
 
@@ -243,7 +250,7 @@ def test_garbage_payloads_rejected_run_goes_on(tmp_path):
         # the controller answers requests on its queryable, garbage with INVALID
         replies = []
         for payload in (wire.ParamRequest(wire.ParamOp.LIST).encode(), b"\x00junk"):
-            for r in spy.get(keys.request, payload=payload, timeout=5.0):
+            for r in as_link.get(keys.request, payload=payload, timeout=5.0):
                 replies.append(wire.decode(r.ok.payload.to_bytes()))
         assert len(replies) == 2
         assert isinstance(replies[0], wire.ParamReply)
@@ -252,8 +259,8 @@ def test_garbage_payloads_rejected_run_goes_on(tmp_path):
         assert s.finish(60) == 0, s.text()
         c.wait_for("rejected", timeout=5.0)
     finally:
-        if spy is not None:
-            spy.close()
+        for x in spies:
+            x.close()
         _kill_all(s, c)
     assert "malformed command" in s.text()
     assert out.read_bytes() == expected  # rejected payloads never reached plant or controller

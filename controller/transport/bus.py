@@ -44,11 +44,20 @@ about a second instead of zenoh's 10 s; a killed peer is seen through its
 liveliness token within milliseconds. Peers that disagree on ``lowlatency``
 still connect.
 
+Authentication: every session of the default is authenticated
+(zenoh's user/password) and under an access-control list, with the
+credential file given by ``--zenoh-credential FILE`` (the launcher makes one
+per run) or else ``zenoh.credential`` in the state folder (``--state-dir``,
+default the per-user one), made on first use; ``--zenoh-credential none``
+turns it off. :mod:`controller.transport.access` says what is checked and
+where; ``benchmarks/README.md`` what it costs (nothing measurable on the
+lockstep step).
+
 Runs across hosts: ``--listen tcp/<ip>:<port>`` on one side and
-``--connect tcp/<ip>:<port>`` on the other, or ``--zenoh-config FILE`` in
-zenoh's own JSON5 format (used as it is; ``--listen``/``--connect`` are added
-to it). Listening on anything but loopback exposes the vehicle's command keys
-to that network: zenoh here has no authentication.
+``--connect tcp/<ip>:<port>`` on the other (copy the credential file to the
+other host: both sides must hold the same one), or ``--zenoh-config FILE`` in
+zenoh's own JSON5 format (used as it is, without the credential; ``--listen``/
+``--connect`` are added to it).
 """
 
 from __future__ import annotations
@@ -65,6 +74,7 @@ from typing import Callable
 
 import zenoh
 
+from controller.transport.access import ZenohAuth, default_credential_path, ensure_credential, load_credential
 from controller.transport.ports import free_tcp_port
 
 __all__ = [
@@ -74,6 +84,7 @@ __all__ = [
     "open_session",
     "add_bus_arguments",
     "bus_config_from_args",
+    "auth_from_args",
     "tcp_endpoint",
     "unix_endpoint",
     "sim_socket_endpoint",
@@ -121,13 +132,19 @@ class BusConfig:
     config_file: str | None = None  # zenoh JSON5 config; listen/connect are added to it
     lowlatency: bool = True  # transport.unicast.lowlatency (qos off); ignored with config_file
     lease_ms: int = DEFAULT_LEASE_MS  # transport.link.tx.lease, ms; ignored with config_file
+    auth: ZenohAuth | None = None  # user/password and the access-control list; ignored with config_file
 
     def to_dict(self) -> dict:
         """The zenoh configuration of the embedded default (without ``config_file``)."""
         transport: dict = {"link": {"tx": {"lease": int(self.lease_ms)}}}
         if self.lowlatency:
             transport["unicast"] = {"lowlatency": True, "qos": {"enabled": False}}
+        extra: dict = {}
+        if self.auth is not None:
+            extra = self.auth.to_dict()
+            transport.update(extra.pop("transport"))
         return {
+            **extra,
             "mode": "peer",
             "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
             # zenoh's peer default listens on tcp/[::]:0 (every interface): never that.
@@ -234,14 +251,22 @@ def open_session(cfg: BusConfig) -> "zenoh.Session":
 
 
 def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--listen``, ``--connect`` (repeatable), ``--zenoh-config``, ``--zenoh-lease-ms``, ``--zenoh-no-lowlatency``."""
+    """``--listen``, ``--connect`` (repeatable), ``--zenoh-config``, ``--zenoh-credential``, ``--state-dir``,
+    ``--zenoh-lease-ms``, ``--zenoh-no-lowlatency``."""
     g = parser.add_argument_group("zenoh")
     g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
                    help="zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable)")
     g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                    help="zenoh endpoint to connect to (repeatable)")
     g.add_argument("--zenoh-config", default=None, metavar="FILE",
-                   help="zenoh JSON5 config file (zenoh's own format) for runs across hosts")
+                   help="zenoh JSON5 config file (zenoh's own format) for runs across hosts; used as it is, "
+                        "instead of the credential and access control")
+    g.add_argument("--zenoh-credential", default=None, metavar="FILE",
+                   help="the run's zenoh users and passwords (a 0600 file, zenoh's dictionary format; "
+                        "default: zenoh.credential in --state-dir, made on first use; 'none': no authentication)")
+    g.add_argument("--state-dir", default=None, metavar="DIR",
+                   help="folder kept across runs (0700): the zenoh credential, and the MAVLink adapter's signing "
+                        "clock (default: $XDG_STATE_HOME/vtol-sitl or ~/.local/state/vtol-sitl)")
     g.add_argument("--zenoh-lease-ms", type=int, default=DEFAULT_LEASE_MS, metavar="MS",
                    help=f"link lease: a hung peer is dropped after about this (default {DEFAULT_LEASE_MS})")
     g.add_argument("--zenoh-no-lowlatency", action="store_true",
@@ -257,8 +282,9 @@ def bus_config_from_args(args: argparse.Namespace, role: str | None = None) -> B
     """
     lease = getattr(args, "zenoh_lease_ms", DEFAULT_LEASE_MS)
     lowlatency = not getattr(args, "zenoh_no_lowlatency", False)
+    auth = None if args.zenoh_config else auth_from_args(args, role or "observer")
     if role is not None and not (args.listen or args.connect or args.zenoh_config):
-        return replace(Topology().for_role(role), lease_ms=lease, lowlatency=lowlatency)
+        return replace(Topology().for_role(role), lease_ms=lease, lowlatency=lowlatency, auth=auth)
     listen = tuple(args.listen)
     if role == "sim" and not args.zenoh_config and not any(e.startswith("unixsock") for e in listen):
         for e in args.listen:  # the local socket of each TCP port, for a default controller on this host
@@ -266,7 +292,21 @@ def bus_config_from_args(args: argparse.Namespace, role: str | None = None) -> B
                 sock = sim_socket_endpoint(int(e.rsplit(":", 1)[-1]))
                 if sock not in listen:
                     listen += (sock,)
-    return BusConfig(listen, tuple(args.connect), args.zenoh_config, lowlatency=lowlatency, lease_ms=lease)
+    return BusConfig(listen, tuple(args.connect), args.zenoh_config, lowlatency=lowlatency, lease_ms=lease, auth=auth)
+
+
+def auth_from_args(args: argparse.Namespace, role: str) -> ZenohAuth | None:
+    """The credential of parsed ``args`` for ``role``: ``--zenoh-credential``, else the state folder's.
+
+    Raises :class:`controller.transport.access.CredentialError` (one line) when
+    the file cannot be used.
+    """
+    given = getattr(args, "zenoh_credential", None)
+    if given is not None and given.lower() == "none":
+        return None
+    if given is not None:
+        return ZenohAuth(load_credential(given), role)
+    return ZenohAuth(ensure_credential(default_credential_path(getattr(args, "state_dir", None))), role)
 
 
 def wait_matching(publisher, timeout: float) -> bool:

@@ -1,10 +1,37 @@
-"""Zenoh key expressions of one vehicle: ``vtol/<vehicle>/...``."""
+"""Zenoh key expressions of one vehicle: ``vtol/<vehicle>/...``, and which process may write each.
+
+:data:`PUBLISHERS`, :data:`ANSWERERS` and :data:`QUERIERS` say, for every key
+below ``vtol/<vehicle>/``, which role (``sim``, ``controller``, ``link``) may
+put on it, answer queries on it and send queries to it; a liveliness token
+``alive/<role>`` belongs to that role alone. It is what each process does
+today and the source of zenoh's access-control list
+(:func:`controller.transport.access.acl_config`), so a key added here
+without an entry there is caught by ``tests/test_access.py``.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Keys"]
+__all__ = ["Keys", "PUBLISHERS", "ANSWERERS", "QUERIERS", "TOKEN_ROLES"]
+
+#: key leaf -> the roles that put on it.
+PUBLISHERS: dict[str, tuple[str, ...]] = {
+    "state": ("sim",),
+    "command": ("controller",),
+    "telemetry": ("sim",),
+    "status": ("controller",),
+    "sim": ("sim",),
+    "event": ("sim", "controller", "link"),
+    "setpoint": ("link",),
+    "battery": ("sim",),
+}
+#: queryable key leaf -> the role that answers (declares the queryable, replies).
+ANSWERERS: dict[str, tuple[str, ...]] = {"request": ("controller",), "sim_params": ("sim",)}
+#: queryable key leaf -> the roles that query it.
+QUERIERS: dict[str, tuple[str, ...]] = {"request": ("link",), "sim_params": ("link",)}
+#: the roles that hold a liveliness token ``alive/<role>``.
+TOKEN_ROLES = ("sim", "controller", "link")
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,13 @@ own session so a Ctrl-C in the terminal reaches only the launcher, which then
 stops the children in order. Output of each child goes to a log file whose
 last lines are quoted when it dies.
 
+Zenoh is authenticated (:mod:`controller.transport.access`): the stack makes
+a credential per run, ``zenoh.credential`` (0600) in the run's folder, or
+uses the one of ``state_dir`` (``--state-dir``: kept across runs, with the
+adapters' signing clocks), and hands its path to the three processes of every
+vehicle with ``--zenoh-credential``; its own session (the readiness watch)
+joins as the read-only ``observer``.
+
 ``vtol-sitl up`` (:func:`main`) runs the stack in real time and prints how to
 connect QGroundControl, MAVProxy and MAVSDK.
 """
@@ -191,6 +198,8 @@ class StackOptions:
     log_dir: Path | None = None  # default: a fresh temporary folder
     record: Path | None = None  # simulator CSV of every control period (vehicle 1 only)
     tlog: Path | None = None  # adapter tlog (vehicle 1; others get -<n> before the suffix)
+    state_dir: Path | None = None  # kept across runs: zenoh credential, signing clocks (None: a credential per run)
+    signing_key: Path | None = None  # MAVLink 2 signing key file for every adapter
     sim_args: list[str] = field(default_factory=list)
     controller_args: list[str] = field(default_factory=list)
     link_args: list[str] = field(default_factory=list)
@@ -213,6 +222,15 @@ class Stack:
             raise LaunchError(f"--vehicles {options.vehicles}: between 1 and 50")
         self.log_dir = Path(options.log_dir or tempfile.mkdtemp(prefix="vtol-sitl-"))
         self.log_dir.mkdir(parents=True, exist_ok=True)
+        from controller.transport.access import CREDENTIAL_FILE, ensure_credential, make_credential
+        from controller.transport.statedir import private_dir
+
+        if options.state_dir is not None:
+            self.credential = ensure_credential(private_dir(options.state_dir) / CREDENTIAL_FILE)
+        else:
+            path = self.log_dir / CREDENTIAL_FILE
+            path.unlink(missing_ok=True)  # a folder given with --logs again: a new credential every run
+            self.credential = make_credential(path)
         self.ports: list[VehiclePorts] = []
         self.processes: list[ManagedProcess] = []
         self._probes: list[socket.socket] = []
@@ -247,18 +265,23 @@ class Stack:
         o = self.options
         topo = Topology(p.sim_port, p.controller_port)
         py = [o.python, "-m"]
+        auth = ["--zenoh-credential", str(self.credential.path)]
         if role == "sim":
-            args = py + ["sitl", "--vehicle", p.vehicle, "--speed", f"{o.speed:g}", *topo.args("sim")]
+            args = py + ["sitl", "--vehicle", p.vehicle, "--speed", f"{o.speed:g}", *topo.args("sim"), *auth]
             if o.record is not None and p.index == 0:
                 args += ["--record", str(o.record)]
             return args + self._cpu(0) + list(o.sim_args)
         if role == "controller":
-            return py + ["controller", "--vehicle", p.vehicle, *topo.args("controller"), *self._cpu(1),
+            return py + ["controller", "--vehicle", p.vehicle, *topo.args("controller"), *auth, *self._cpu(1),
                          *o.controller_args]
         if role == "link":
-            args = py + ["link", "--vehicle", p.vehicle, "--sysid", str(p.sysid), *topo.args("link"),
+            args = py + ["link", "--vehicle", p.vehicle, "--sysid", str(p.sysid), *topo.args("link"), *auth,
                          "--mavlink", f"udpout:{LOOPBACK}:{p.gcs_port}", "--bind-port", str(p.mavlink_port),
                          "--out", f"{LOOPBACK}:{p.probe_port}"]
+            if o.state_dir is not None:
+                args += ["--state-dir", str(o.state_dir)]
+            if o.signing_key is not None:
+                args += ["--signing-key", str(o.signing_key)]
             if p.mavsdk_port is not None:
                 args += ["--out", f"{LOOPBACK}:{p.mavsdk_port}"]
             if o.home:
@@ -281,6 +304,7 @@ class Stack:
     # ------------------------------------------------------------ lifecycle
     def start(self) -> None:
         """Start every process and wait until all are ready (raises :class:`LaunchError`)."""
+        from controller.transport.access import ZenohAuth
         from controller.transport.bus import BusConfig, LivelinessWatch, open_session, tcp_endpoint
         from controller.transport.keys import Keys
 
@@ -288,7 +312,7 @@ class Stack:
         connect = []
         for p in self.ports:
             connect += [tcp_endpoint(p.sim_port), tcp_endpoint(p.controller_port)]
-        self._session = open_session(BusConfig(connect=tuple(connect)))
+        self._session = open_session(BusConfig(connect=tuple(connect), auth=ZenohAuth(self.credential, "observer")))
         for p in self.ports:
             keys = Keys(p.vehicle)
             self._watches.append((p, LivelinessWatch(self._session, keys.alive("sim")),
@@ -457,6 +481,11 @@ def build_parser(prog: str = "vtol-sitl up") -> argparse.ArgumentParser:
                    help="external disturbance in the simulator (default: the simulator's, none)")
     p.add_argument("--logs", default=None, metavar="DIR", help="folder for the processes' logs (default: temporary)")
     p.add_argument("--tlog", default=None, metavar="PATH", help="adapter tlog (vehicle n>1 gets -n before .tlog)")
+    p.add_argument("--state-dir", default=None, metavar="DIR",
+                   help="folder kept across runs (0700): the zenoh credential and the adapters' signing clocks "
+                        "(default: a new credential in the run's folder every run)")
+    p.add_argument("--signing-key", default=None, metavar="FILE",
+                   help="MAVLink 2 signing for every adapter (see python -m link --help): unsigned input refused")
     return p
 
 
@@ -468,11 +497,17 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl up") -> int:
         Home.parse(args.home)  # one clear line if malformed
     if not 1 <= args.gcs_port <= 65535:
         raise LaunchError(f"--gcs-port {args.gcs_port}: not a port")
+    if args.signing_key:
+        from link.signing import load_signing_key
+
+        load_signing_key(args.signing_key)  # one clear line if missing or empty
     opts = StackOptions(
         vehicles=args.vehicles, speed=args.speed, home=args.home, gcs_port=args.gcs_port,
         mavsdk=not args.no_mavsdk, log_dir=Path(args.logs) if args.logs else None,
         tlog=Path(args.tlog) if args.tlog else None,
         sim_args=["--disturbance", args.disturbance] if args.disturbance else [],
+        state_dir=Path(args.state_dir) if args.state_dir else None,
+        signing_key=Path(args.signing_key) if args.signing_key else None,
     )
     stack = Stack(opts)
 
