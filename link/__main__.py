@@ -48,7 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--compid", type=int, default=1, help="MAVLink component id (default 1, AUTOPILOT1)")
     g.add_argument("--signing-key", default=None, metavar="FILE",
                    help="MAVLink 2 signing: file with a passphrase (key = sha256, as MAVProxy's "
-                        "'signing setup'), 64 hex digits or 32 raw bytes; unsigned input is refused")
+                        "'signing setup'), 64 hex digits or 32 raw bytes; everything sent is signed, and unsigned, "
+                        "badly signed, replayed or too old input is refused; the signing clock and stream table are "
+                        "kept in --state-dir (default: the --tlog's folder, else the per-user state folder)")
     g.add_argument("--tlog", default=None, metavar="PATH", help="record every frame in and out to this .tlog")
     g.add_argument("--tlog-max-mb", type=float, default=512.0, help="stop recording past this size")
     v = p.add_argument_group("vehicle")
@@ -96,7 +98,9 @@ def config_from_args(args: argparse.Namespace) -> LinkConfig:
         store = str(Path(tempfile.gettempdir()) / f"vtol-link-{args.vehicle}-{args.sysid}.json")
     else:
         store = None if args.mission_store.lower() == "none" else args.mission_store
+    signing_key = _signing_key(args.signing_key)
     return LinkConfig(
+        signing_state=_signing_state(args) if signing_key is not None else None,
         mission_store=store,
         mavlink=endpoint,
         outs=tuple(parse_hostport(o.split(":", 1)[1] if o.startswith(("udp:", "udpout:")) else o, "--out")
@@ -109,7 +113,7 @@ def config_from_args(args: argparse.Namespace) -> LinkConfig:
         home=home,
         tlog=args.tlog,
         tlog_max_bytes=int(args.tlog_max_mb * 1024 * 1024),
-        signing_key=_signing_key(args.signing_key),
+        signing_key=signing_key,
         request_timeout=args.request_timeout,
         takeoff_alt=args.takeoff_alt,
         cruise_speed=args.cruise_speed,
@@ -117,6 +121,26 @@ def config_from_args(args: argparse.Namespace) -> LinkConfig:
         mode_statustext=args.mode_statustext,
         on_sim_loss=args.on_sim_loss,
     )
+
+
+def _signing_state(args: argparse.Namespace) -> str:
+    """The signing state file: in --state-dir, else beside the tlog, else in the per-user state folder.
+
+    PX4 keeps its signing timestamp on the storage it logs to; the tlog's
+    folder is this adapter's.
+    """
+    from pathlib import Path
+
+    from controller.transport.statedir import default_state_dir
+    from link.signing_state import state_file_name
+
+    if args.state_dir:
+        folder = Path(args.state_dir)
+    elif args.tlog:
+        folder = Path(args.tlog).absolute().parent
+    else:
+        folder = default_state_dir()
+    return str(folder / state_file_name(args.vehicle, args.sysid))
 
 
 def _signing_key(path: str | None) -> bytes | None:
@@ -142,10 +166,18 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as exc:
             raise ConfigError(str(exc)) from exc
         try:
-            remote = Remote(bus_config_from_args(args, "link"), keys, request_timeout=cfg.request_timeout)
+            bus = bus_config_from_args(args, "link")
+        except OSError as exc:  # the credential: missing, unreadable, open to others
+            raise ConfigError(str(exc)) from exc
+        try:
+            remote = Remote(bus, keys, request_timeout=cfg.request_timeout)
         except Exception as exc:  # zenoh: bad endpoint, port in use, bad config file
             raise ConfigError(f"zenoh: {exc}") from exc
-        adapter = Adapter(cfg, remote)
+        try:
+            adapter = Adapter(cfg, remote)
+        except BaseException:
+            remote.close()
+            raise
     except (ConfigError, FileNotFoundError) as exc:
         print(f"link: {exc}", file=sys.stderr)
         return 2

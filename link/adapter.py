@@ -1,22 +1,34 @@
 """The MAVLink adapter: a UDP endpoint that makes the simulated vehicle look like an autopilot.
 
 One thread, one ``select`` loop, non-blocking sockets. Datagrams are parsed
-by pymavlink (a parser per remote address, reset after every datagram since
-a UDP datagram carries whole frames); every well-formed message is recorded
-to the tlog and dispatched to the one handler for its type, by the table of
+by one pymavlink parser (reset after every datagram, since a UDP datagram
+carries whole frames); every well-formed message is recorded to the tlog and
+dispatched to the one handler for its type, by the table of
 :meth:`Adapter.dispatch_table` (PX4's mavlink receiver is the model: one
 ``handle_<message>`` per message). The handlers live in the protocol parts
 (:mod:`link.handlers`, :mod:`link.streams`), each built here on a
 :class:`link.context.LinkContext` and given the few services of the other
-parts it needs as explicit callables. Everything sent goes through :meth:`Adapter.send`, which packs
-with pymavlink (signing when a key is set), records and transmits to every
-endpoint: the fixed ``udpout`` target, the ``--out`` targets, and every peer
-that talked to us lately (at most :data:`MAX_PEERS`).
+parts it needs as explicit callables.
+
+Where frames go (:mod:`link.endpoints`): telemetry to every endpoint (the
+fixed ``udpout`` target, the ``--out`` targets, and every peer that talked to
+us lately, at most :data:`MAX_PEERS`), each a link with its own sequence
+numbers and signing ``link_id``; an answer (whatever a handler sends, now or
+from a callback later) only to the endpoint that asked, at most
+:data:`link.endpoints.ANSWER_MAX_BYTES` per datagram and within that
+address's byte budget. So no datagram from one address makes the adapter send
+anything to another.
+
+Signing (``--signing-key``; :mod:`link.signing_state`): one stream table and
+one clock for the whole adapter, kept in the state folder; everything sent is
+signed, and an unsigned, badly signed, replayed or too old frame is refused
+before anything looks at it (counted, logged rate-limited): its sender is
+neither answered nor made a peer.
 
 Nothing a client sends can crash the loop or make it grow: garbage, bad CRCs,
 unknown ids and bad signatures are counted and dropped; an exception in a
-handler is logged (rate-limited) and the loop goes on; parsers, peers, the
-tlog and requests in flight are all bounded.
+handler is logged (rate-limited) and the loop goes on; peers, answer budgets,
+signing streams, the tlog and requests in flight are all bounded.
 """
 
 from __future__ import annotations
@@ -36,26 +48,25 @@ from controller.transport.keys import Keys
 from link import modes
 from link.config import ConfigError, LinkConfig
 from link.context import Address, Handler, LinkContext, RateLimitedLog
+from link.endpoints import MAX_PEERS, PEER_TIMEOUT_S, Endpoints, Scope
 from link.handlers.commands import Commands
 from link.handlers.ftp import Ftp
 from link.handlers.missions import MissionProtocol
 from link.handlers.params import Params
 from link.handlers.system import System
 from link.streams.messages import StreamMessages
+from link.signing_state import Refusal, SigningState, SigningStateError, Verdict
 from link.streams.scheduler import Streams
 from link.tlog import TlogWriter
 from link.vehicle import VehicleView
 
-__all__ = ["Adapter", "Stats", "MAX_PEERS"]
+__all__ = ["Adapter", "Stats", "MAX_PEERS", "PEER_TIMEOUT_S"]
 
 log = logging.getLogger("link")
 
-MAX_PEERS = 8  # remembered ground stations (answered without being configured)
-PEER_TIMEOUT_S = 60.0  # a peer silent this long is forgotten
-MAX_PARSERS = 64  # per-address parsers (LRU)
 MAX_DATAGRAMS_PER_WAKE = 256  # then service timers, so a flood cannot starve telemetry
 LOOP_MAX_SLEEP_S = 0.02  # zenoh input is polled at least this often
-SIGNING_EPOCH = 1420070400  # 2015-01-01, MAVLink 2 signing timestamps count 10 us from here
+UPLOAD_MESSAGES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM")
 
 
 @dataclass
@@ -65,12 +76,17 @@ class Stats:
     datagrams: int = 0
     messages: int = 0
     bad_frames: int = 0  # garbage, bad CRC, bad length
-    rejected_signature: int = 0  # unsigned or wrongly signed while signing is on
+    rejected_signature: int = 0  # every frame the signing check refused (the next four, and a full table)
+    unsigned: int = 0
+    badly_signed: int = 0
+    replayed: int = 0  # timestamp not after its stream's last
+    too_old: int = 0  # a new stream more than a minute behind the vehicle's clock
     unknown_ids: int = 0
     foreign_target: int = 0  # addressed to another system/component
     handler_errors: int = 0
     sent: int = 0
     send_errors: int = 0
+    answers_dropped: int = 0  # over the answer budget of a datagram or of an address
 
 
 class Adapter:
@@ -107,31 +123,37 @@ class Adapter:
             raise ConfigError(f"cannot bind UDP {where[0]}:{where[1]}: {exc.strerror or exc}") from exc
         self.targets += [self._resolve(h, p) for h, p in cfg.outs]
         self.local_address = self.sock.getsockname()
-        self.peers: collections.OrderedDict[tuple[str, int], float] = collections.OrderedDict()
-        self._parsers: collections.OrderedDict[tuple[str, int], M.MAVLink] = collections.OrderedDict()
 
-        # The encoder: pymavlink packs (and signs) into self.write.
-        self.mav = M.MAVLink(self, srcSystem=cfg.sysid, srcComponent=cfg.compid)
-        self.mav.robust_parsing = True
-        if cfg.signing_key is not None:
-            self.mav.signing.secret_key = cfg.signing_key
-            self.mav.signing.sign_outgoing = True
-            self.mav.signing.link_id = 0
-            self.mav.signing.timestamp = self._signing_now()
-        self._out_frames: list[bytes] = []
+        # Signing, the endpoints, the parser. self.mav only builds messages (``ctx.mav.<m>_encode``);
+        # each endpoint packs with its own encoder (sequence, link id) and the one signing clock.
+        try:
+            self.signing = SigningState(cfg.signing_key, cfg.signing_state) if cfg.signing_key is not None else None
+        except (SigningStateError, OSError) as exc:
+            self.sock.close()
+            if self.tlog is not None:
+                self.tlog.close()
+            raise ConfigError(str(exc)) from exc
+        self.endpoints = Endpoints(self.targets, cfg.sysid, cfg.compid, self.signing)
+        self.mav = M.MAVLink(None, srcSystem=cfg.sysid, srcComponent=cfg.compid)
+        self._parser = _SigningParser(self.signing, cfg.sysid, cfg.compid)
+        self._scope: Scope | None = None  # the datagram being answered, while a handler runs
+        self._upload: tuple[object, Address] | None = None  # the mission upload in progress and who sends it
         self._statustext_id = 0
         self._statustext_budget = 20.0  # token bucket: STATUSTEXT per second, burst 20
         self._statustext_t = time.monotonic()
 
         # The protocol parts, and the services they give one another.
         ctx = LinkContext(cfg=cfg, mav=self.mav, send=self.send, statustext=self.statustext, view=self.view,
-                          remote=remote, rlog=self.rlog, send_stream=self._send_stream)
+                          remote=_BoundRemote(remote, self.bind) if remote is not None else None, rlog=self.rlog,
+                          send_stream=self._send_stream, bind=self.bind)
         self.system = System(ctx)
         self.missions = MissionProtocol(ctx)
         self.streams = Streams(ctx, StreamMessages(ctx, mission_current=self.missions.current_for_telemetry,
-                                                   link_errors=lambda: self.stats.bad_frames))
+                                                   link_errors=lambda: self.stats.bad_frames),
+                               links=self.endpoints.all, send_to=self.send_to, link_of=self.endpoints.link_for)
         self.commands = Commands(ctx, seq_to_index=self.missions.seq_to_index,
-                                 set_interval=self.streams.set_interval, get_interval_us=self.streams.get_interval_us)
+                                 set_interval=lambda mid, us: self.streams.set_interval(mid, us, self._asker()),
+                                 get_interval_us=lambda mid: self.streams.get_interval_us(mid, self._asker()))
         self.params = Params(ctx)
         self.ftp = Ftp(ctx)
         self.handlers = self.dispatch_table()
@@ -170,35 +192,70 @@ class Adapter:
         except OSError as exc:
             raise ConfigError(f"cannot resolve {host}:{port}: {exc}") from exc
 
-    @staticmethod
-    def _signing_now() -> int:
-        return int((time.time() - SIGNING_EPOCH) * 1e5)
+    @property
+    def peers(self):
+        """The remembered peers: address -> :class:`link.endpoints.Link`."""
+        return self.endpoints.peers
 
-    def write(self, buf: bytes) -> None:
-        """pymavlink's file interface: one packed frame."""
-        self._out_frames.append(bytes(buf))
+    def _asker(self):
+        """The endpoint of the ground station being answered now, or None."""
+        return self.endpoints.link_for(self._scope.addr) if self._scope is not None else None
+
+    def bind(self, fn):
+        """``fn``, to run later as an answer to the datagram being handled now (see LinkContext.bind)."""
+        scope = self._scope
+        if scope is None:
+            return fn
+
+        def bound(*args, **kw):
+            prev, self._scope = self._scope, scope
+            try:
+                return fn(*args, **kw)
+            finally:
+                self._scope = prev
+
+        return bound
 
     def send(self, msg) -> None:
-        """Pack ``msg`` (pymavlink message), record it and send it to every endpoint."""
-        try:
-            self.mav.send(msg)
-        except Exception as exc:  # a field out of range for its type: a bug, not a crash
-            self.stats.handler_errors += 1
-            self.rlog("pack-" + msg.get_type(), logging.ERROR, "cannot pack %s: %s", msg.get_type(), exc)
-            self._out_frames.clear()
+        """Send ``msg`` (pymavlink message): the answer to the asker while answering, else to every endpoint."""
+        scope = self._scope
+        if scope is None:
+            self.send_to(msg, self.endpoints.all())
             return
-        frames, self._out_frames = self._out_frames, []
-        dests = list(dict.fromkeys(self.targets + list(self.peers)))
-        for frame in frames:
-            if self.tlog is not None:
+        link = self.endpoints.link_for(scope.addr)
+        if link is None:  # the asker was forgotten meanwhile (a full peer table)
+            self.stats.answers_dropped += 1
+            return
+        self.send_to(msg, [link], scope)
+
+    def send_to(self, msg, links: list, scope: Scope | None = None) -> None:
+        """Pack ``msg`` for each of ``links`` (signed when a key is set), record one copy, send it.
+
+        With ``scope``, each frame must fit the answer budget (else it is dropped and counted).
+        """
+        recorded = False
+        for link in links:
+            try:
+                frame = self.endpoints.pack(link, msg)
+            except Exception as exc:  # a field out of range for its type: a bug, not a crash
+                self.stats.handler_errors += 1
+                self.rlog("pack-" + msg.get_type(), logging.ERROR, "cannot pack %s: %s", msg.get_type(), exc)
+                return
+            if scope is not None and not self.endpoints.admit(scope, len(frame)):
+                self.stats.answers_dropped += 1
+                self.rlog("answer-budget", logging.WARNING, "answer to %s:%d over its budget: %s dropped",
+                          *scope.addr, msg.get_type())
+                continue
+            if not recorded and self.tlog is not None:
                 self.tlog.write(frame)
-            for d in dests:
-                try:
-                    self.sock.sendto(frame, d)
-                    self.stats.sent += 1
-                except OSError as exc:  # refused, unreachable, buffer full: drop, never block
-                    self.stats.send_errors += 1
-                    self.rlog("send", logging.DEBUG, "sendto %s: %s", d, exc)
+                recorded = True
+            try:
+                self.sock.sendto(frame, link.addr)
+                self.stats.sent += 1
+            except OSError as exc:  # refused, unreachable, buffer full: drop, never block
+                self.stats.send_errors += 1
+                self.rlog("send", logging.DEBUG, "sendto %s: %s", link.addr, exc)
+            self.endpoints.sent(link)
 
     def _send_stream(self, name: str) -> bool:
         return self.streams.send_now(name)
@@ -223,30 +280,15 @@ class Adapter:
             self.send(self.mav.statustext_encode(severity, c, self._statustext_id, i))
 
     # ------------------------------------------------------------------ input
-    def _parser(self, addr: Address) -> M.MAVLink:
-        p = self._parsers.get(addr)
-        if p is None:
-            p = M.MAVLink(None, srcSystem=self.cfg.sysid, srcComponent=self.cfg.compid)
-            p.robust_parsing = True
-            if self.cfg.signing_key is not None:
-                p.signing.secret_key = self.cfg.signing_key
-                p.signing.timestamp = self._signing_now()
-                p.signing.allow_unsigned_callback = lambda mav, msg_id: False
-            self._parsers[addr] = p
-            if len(self._parsers) > MAX_PARSERS:
-                self._parsers.popitem(last=False)
-        else:
-            self._parsers.move_to_end(addr)
-        return p
-
     def handle_datagram(self, data: bytes, addr: Address) -> None:
-        """Parse one datagram from ``addr`` and dispatch its messages."""
+        """Parse one datagram from ``addr`` and dispatch its messages (answers go back to ``addr`` only)."""
         self.stats.datagrams += 1
         if not data or data[0] not in (M.PROTOCOL_MARKER_V2, M.PROTOCOL_MARKER_V1):
             # Senders put whole frames in a datagram: one that does not start with a frame is noise.
             self.stats.bad_frames += 1
             return
-        p = self._parser(addr)
+        p = self._parser
+        p.refusals.clear()
         try:
             msgs = p.parse_buffer(data) or []
         except Exception as exc:  # pymavlink raises for some malformed input even when robust
@@ -258,31 +300,73 @@ class Adapter:
         p.buf_index = 0
         p.expected_length = M.HEADER_LEN_V1 + 2
         p.have_prefix_error = False
+        refusals, p.refusals = p.refusals, []
+        scope = Scope(addr)
         for m in msgs:
             if isinstance(m, M.MAVLink_bad_data):
-                if "signature" in str(getattr(m, "reason", "")).lower():
-                    self.stats.rejected_signature += 1
-                    self.rlog("signature", logging.WARNING, "refused unsigned or badly signed frame from %s", addr)
-                else:
+                if "signature" not in str(getattr(m, "reason", "")).lower():  # (those are in refusals)
                     self.stats.bad_frames += 1
                 continue
-            self.handle_message(m, addr)
+            self.handle_message(m, addr, scope)
+        for r in refusals:
+            self._refused(r, addr)
 
-    def handle_message(self, m, addr: Address) -> None:
-        """Record and dispatch one decoded message."""
-        self.stats.messages += 1
-        if self.tlog is not None:
-            try:
-                self.tlog.write(bytes(m.get_msgbuf()))
-            except Exception:
-                pass
-        if isinstance(m, M.MAVLink_unknown):
-            self.stats.unknown_ids += 1
-            self._remember(addr)
+    def _refused(self, r: Refusal, addr: Address) -> None:
+        """Count and log (rate-limited, per reason) a frame the signing check refused."""
+        self.stats.rejected_signature += 1
+        v = r.verdict
+        if v in (Verdict.UNSIGNED, Verdict.BAD_SIGNATURE):
+            if v == Verdict.UNSIGNED:
+                self.stats.unsigned += 1
+            else:
+                self.stats.badly_signed += 1
+            self.rlog("signature", logging.WARNING, "refused unsigned or badly signed frame from %s:%d (%s)",
+                      *addr, v.value)
             return
+        link, sysid, compid = r.stream if r.stream is not None else (-1, -1, -1)
+        if v == Verdict.REPLAY:
+            self.stats.replayed += 1
+            self.rlog("signing-replay", logging.WARNING, "refused replayed signed frame from %s:%d: stream (link %d, "
+                      "system %d, component %d) timestamp %d is not after its last, %d (%d replays refused)",
+                      *addr, link, sysid, compid, r.timestamp, r.last, self.stats.replayed)
+        elif v == Verdict.TOO_OLD:
+            self.stats.too_old += 1
+            behind = (self.signing.local_timestamp() - r.timestamp) / 1e5 if self.signing is not None else 0.0
+            self.rlog("signing-old", logging.WARNING, "refused signed frame from %s:%d: new stream (link %d, system "
+                      "%d, component %d) %.1f s behind the vehicle's clock (at most 60 s; %d refused)",
+                      *addr, link, sysid, compid, behind, self.stats.too_old)
+        else:
+            self.rlog("signing-full", logging.WARNING, "refused signed frame from %s:%d: new stream (link %d, system "
+                      "%d, component %d) and the stream table is full", *addr, link, sysid, compid)
+
+    def _signed_unknown(self, m, addr: Address) -> bool:
+        """A frame of an unknown id while signing is on: pymavlink does not check those, so check it here."""
+        buf = bytes(m.get_msgbuf())
+        assert self.signing is not None
+        if len(buf) < 10 or buf[0] != M.PROTOCOL_MARKER_V2 or not buf[2] & M.MAVLINK_IFLAG_SIGNED:
+            self._refused(self.signing.refusal(self.signing.note_unsigned(), None, 0, 0), addr)
+            return False
+        v = self.signing.check(buf, buf[5], buf[6])
+        if v != Verdict.OK:
+            self._refused(self.signing.refusal(v, buf, buf[5], buf[6]), addr)
+            return False
+        return True
+
+    def handle_message(self, m, addr: Address, scope: Scope | None = None) -> None:
+        """Record and dispatch one decoded (and, with signing, verified) message from ``addr``."""
+        if isinstance(m, M.MAVLink_unknown):
+            if self.signing is not None and not self._signed_unknown(m, addr):
+                return
+            self.stats.messages += 1
+            self.stats.unknown_ids += 1
+            self._record(m)
+            self.endpoints.remember(addr, time.monotonic())
+            return
+        self.stats.messages += 1
+        self._record(m)
         if m.get_srcSystem() == self.cfg.sysid and m.get_srcComponent() == self.cfg.compid:
             return  # our own frame coming back
-        self._remember(addr)
+        self.endpoints.remember(addr, time.monotonic())
         ts = getattr(m, "target_system", None)
         if ts is not None and ts not in (0, self.cfg.sysid):
             self.stats.foreign_target += 1
@@ -291,21 +375,29 @@ class Adapter:
         if tc is not None and tc not in (0, self.cfg.compid):
             self.stats.foreign_target += 1
             return
-        h = self.handlers.get(m.get_type())
+        name = m.get_type()
+        h = self.handlers.get(name)
         if h is None:
             return
+        prev, self._scope = self._scope, scope if scope is not None else Scope(addr)
         try:
             h(m, addr)
         except Exception:
             self.stats.handler_errors += 1
-            self.rlog("handler-" + m.get_type(), logging.ERROR, "handler for %s failed:\n%s",
-                      m.get_type(), traceback.format_exc())
+            self.rlog("handler-" + name, logging.ERROR, "handler for %s failed:\n%s", name, traceback.format_exc())
+        finally:
+            self._scope = prev
+        if name in UPLOAD_MESSAGES:
+            up = self.missions.upload
+            if up is not None and (self._upload is None or self._upload[0] is not up):
+                self._upload = (up, addr)  # its retries answer this address
 
-    def _remember(self, addr: Address) -> None:
-        self.peers[addr] = time.monotonic()
-        self.peers.move_to_end(addr)
-        while len(self.peers) > MAX_PEERS:
-            self.peers.popitem(last=False)
+    def _record(self, m) -> None:
+        if self.tlog is not None:
+            try:
+                self.tlog.write(bytes(m.get_msgbuf()))
+            except Exception:
+                pass
 
     # ------------------------------------------------------------ zenoh side
     def _poll_remote(self) -> None:
@@ -386,30 +478,105 @@ class Adapter:
                 self.handle_datagram(data, addr)
         self.service(time.monotonic())
 
+    def _mission_tick(self, now: float) -> None:
+        """The mission protocol's timers; a retry answers the address the upload comes from."""
+        up = self.missions.upload
+        scope = Scope(self._upload[1]) if up is not None and self._upload and self._upload[0] is up else None
+        if up is None:
+            self._upload = None
+        prev, self._scope = self._scope, scope
+        try:
+            self.missions.tick(now)
+        finally:
+            self._scope = prev
+
+    def _flush_signing(self, now: float) -> None:
+        if self.signing is not None:
+            self.signing.flush(now)
+
     def service(self, now: float) -> None:
-        """Zenoh input, mission timeouts, telemetry, tlog flush; a failure in one is logged, never fatal."""
-        for name, fn in (("zenoh", self._poll_remote), ("missions", lambda: self.missions.tick(now)),
+        """Zenoh input, mission timeouts, telemetry, tlog and signing state; a failure is logged, never fatal."""
+        for name, fn in (("zenoh", self._poll_remote), ("missions", lambda: self._mission_tick(now)),
                          ("telemetry", lambda: self.streams.tick(now)),
-                         ("tlog", self.tlog.tick if self.tlog is not None else (lambda: None))):
+                         ("tlog", self.tlog.tick if self.tlog is not None else (lambda: None)),
+                         ("signing state", lambda: self._flush_signing(now))):
             try:
                 fn()
             except Exception:
                 self.stats.handler_errors += 1
                 self.rlog("service-" + name, logging.ERROR, "%s failed:\n%s", name, traceback.format_exc())
-        for addr, seen in list(self.peers.items()):
-            if now - seen > PEER_TIMEOUT_S:
-                del self.peers[addr]
+        self.endpoints.expire(now)
 
     def run(self) -> None:
         log.info("MAVLink on udp %s:%d -> %s", *self.local_address,
                  ", ".join(f"{h}:{p}" for h, p in self.targets) or "peers that talk to it")
+        sg = self.signing
+        if sg is not None and sg.restored:
+            log.info("signing: %d streams and the clock restored from %s", sg.restored_streams, sg.path)
+        elif sg is not None:
+            log.info("signing: a new state file, %s", sg.path)
         while not self._stop:
             self.step()
 
     def close(self) -> None:
         log.info("stats %s", self.stats)
+        if self.signing is not None:
+            try:
+                self.signing.flush(force=True)
+            except SigningStateError as exc:
+                log.error("%s", exc)
         self.sock.close()
         if self.tlog is not None:
             self.tlog.close()
         if self.remote is not None:
             self.remote.close()
+
+
+class _BoundRemote:
+    """The zenoh side as the protocol parts see it: each request's callback answers its asker."""
+
+    def __init__(self, remote, bind) -> None:
+        self._remote, self._bind = remote, bind
+
+    def request(self, payload: bytes, on_done) -> None:
+        self._remote.request(payload, self._bind(on_done))
+
+    def __getattr__(self, name: str):
+        return getattr(self._remote, name)
+
+
+class _SigningParser(M.MAVLink):
+    """The adapter's one parser: signatures checked against the adapter's one :class:`SigningState`.
+
+    Refused frames are noted in :attr:`refusals` (pymavlink turns them into
+    bad data). Every unsigned frame is refused: PX4 also lets RADIO_STATUS,
+    ADSB_VEHICLE and COLLISION in unsigned, and this vehicle handles none of
+    them.
+    """
+
+    def __init__(self, state: SigningState | None, sysid: int, compid: int) -> None:
+        super().__init__(None, srcSystem=sysid, srcComponent=compid)
+        self.robust_parsing = True
+        self.state = state
+        self.refusals: list[Refusal] = []
+        self._signed_refused = False
+        if state is not None:
+            self.signing.secret_key = state.key  # makes pymavlink ask check_signature / the callback
+            self.signing.allow_unsigned_callback = self._unsigned
+
+    def check_signature(self, msgbuf, srcSystem: int, srcComponent: int) -> bool:
+        assert self.state is not None
+        v = self.state.check(msgbuf, srcSystem, srcComponent)
+        if v == Verdict.OK:
+            return True
+        self.refusals.append(self.state.refusal(v, msgbuf, srcSystem, srcComponent))
+        self._signed_refused = True  # pymavlink asks the unsigned callback next: not a second refusal
+        return False
+
+    def _unsigned(self, mav, msg_id: int) -> bool:
+        if self._signed_refused:
+            self._signed_refused = False
+            return False
+        assert self.state is not None
+        self.refusals.append(self.state.refusal(self.state.note_unsigned(), None, 0, 0))
+        return False

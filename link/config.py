@@ -73,6 +73,7 @@ class LinkConfig:
     tlog: str | None = None
     tlog_max_bytes: int = 512 * 1024 * 1024
     signing_key: bytes | None = None  # 32-byte MAVLink 2 secret key
+    signing_state: str | None = None  # file keeping the signing clock and stream table (None: in memory only)
     request_timeout: float = 2.0  # s, zenoh query to the controller
     takeoff_alt: float = 0.0  # m above home when a takeoff gives none (0: the controller's AP_TKO_ALT)
     thrust_max: float = 100.0  # N, for VFR_HUD throttle percent

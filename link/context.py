@@ -4,7 +4,8 @@ Each part (commands, parameters, the mission protocol, FTP, the telemetry
 streams...) receives the same narrow context: the configuration, the
 encoder, ``send`` and ``statustext``, the vehicle as last heard, the zenoh
 side and a rate-limited log, plus ``send_stream`` (one telemetry stream now,
-out of its schedule). Anything else a part needs from another part is handed
+out of its schedule) and ``bind`` (a callback answering the same ground
+station later). Anything else a part needs from another part is handed
 to its constructor as an explicit callable by :class:`link.adapter.Adapter`,
 the one place that wires the parts together.
 """
@@ -14,7 +15,7 @@ from __future__ import annotations
 import collections
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Callable
 
 from pymavlink.dialects.v20 import common as M
@@ -78,6 +79,12 @@ class LinkContext:
     send_stream : callable
         ``send_stream(name)``: send telemetry stream ``name`` (e.g.
         ``"MISSION_CURRENT"``) now; False when it had nothing to send.
+    bind : callable
+        ``bind(fn)``: ``fn``, made to answer the same ground station as the
+        message being handled now when it runs later (a callback waiting for
+        something else): what it sends goes to that asker only, within the
+        same answer budget (:mod:`link.endpoints`). Requests through
+        ``remote`` are bound already.
     """
 
     cfg: LinkConfig
@@ -88,3 +95,4 @@ class LinkContext:
     remote: "Remote | None"
     rlog: RateLimitedLog
     send_stream: Callable[[str], bool]
+    bind: Callable[[Callable], Callable] = field(default=lambda fn: fn)

@@ -70,11 +70,32 @@ def signed_stack(tmp_path_factory):
             gcs.close()
 
 
-def _armed(gcs) -> bool:
+def _armed(gcs, expect: bool = False, within: float = 3.0) -> bool:
+    """Armed, as the HEARTBEATs of the next ``within`` s say: the first that shows ``expect``, else the last.
+
+    (An accepted arm shows in the heartbeat up to two heartbeats later: the
+    controller's status is decimated.)
+    """
     gcs.drain()
-    hb = gcs.wait("HEARTBEAT", 3.0)
-    assert hb is not None
-    return bool(hb.base_mode & ARMED)
+    deadline = time.monotonic() + within
+    last = None
+    while time.monotonic() < deadline:
+        hb = gcs.wait("HEARTBEAT", max(0.1, deadline - time.monotonic()))
+        if hb is None:
+            break
+        last = bool(hb.base_mode & ARMED)
+        if last == expect:
+            return last
+    assert last is not None, "no HEARTBEAT"
+    return last
+
+
+def _never_armed(gcs, within: float = 3.0) -> bool:
+    """No HEARTBEAT of the next ``within`` s shows the vehicle armed (a refused arm had no effect)."""
+    gcs.drain()
+    beats = gcs.collect(within, "HEARTBEAT")
+    assert beats, "no HEARTBEAT"
+    return not any(hb.base_mode & ARMED for hb in beats)
 
 
 def _refusals(s) -> int:
@@ -107,7 +128,7 @@ def test_unsigned_or_wrongly_signed_command_is_refused_and_logged(signed_stack, 
         assert gcs.arm(tries=1) is None  # no COMMAND_ACK
     finally:
         gcs.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
-    assert not _armed(gcs)  # and no effect
+    assert _never_armed(gcs)  # and no effect
     assert "refused unsigned or badly signed frame" in signed_stack.log("link")  # logged (rate-limited)
 
 
@@ -115,7 +136,7 @@ def test_signed_command_is_obeyed(signed_stack):
     gcs = signed_stack.gcs
     ack = gcs.arm(timeout=5.0)
     assert ack is not None and ack._signed and ack.result == M.MAV_RESULT_ACCEPTED
-    assert _armed(gcs)
+    assert _armed(gcs, expect=True)
     ack = gcs.disarm(timeout=5.0)
     assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED
     assert not _armed(gcs)
@@ -160,4 +181,4 @@ def test_mavproxy_with_and_without_the_key(signed_stack, tmp_path):
     finally:
         s.gcs = ground_station(s.gcs_port)
         s.gcs.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
-    assert not _armed(s.gcs)
+    assert _never_armed(s.gcs)

@@ -63,7 +63,7 @@ class Params:
         """Fetch the table, then ``then(table or None)``; concurrent callers share one query."""
         if len(self._waiting) >= MAX_QUEUED_READS:
             return
-        self._waiting.append(then)
+        self._waiting.append(self.ctx.bind(then))  # each answers its own asker, not the first one's
         if self._fetching:
             return
         if self.ctx.remote is None:
