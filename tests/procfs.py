@@ -16,3 +16,18 @@ def socket_inodes(pid: int | str = "self") -> set[str]:
         if target.startswith("socket:["):
             inodes.add(target[8:-1])
     return inodes
+
+
+def udp_rx_queue(pid: int, port: int) -> int | None:
+    """Bytes waiting in the receive queue of process ``pid``'s UDP socket on local ``port`` (None: no such socket)."""
+    inodes = socket_inodes(pid)
+    for proto in ("udp", "udp6"):
+        try:
+            lines = open(f"/proc/{pid}/net/{proto}").read().splitlines()[1:]
+        except OSError:
+            continue
+        for ln in lines:
+            f = ln.split()
+            if f[9] in inodes and int(f[1].rsplit(":", 1)[1], 16) == port:
+                return int(f[4].split(":")[1], 16)
+    return None

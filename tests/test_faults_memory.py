@@ -27,6 +27,7 @@ import time
 import numpy as np
 import pytest
 from link_harness import ground_station, stack, wait_ready
+from procfs import udp_rx_queue
 from pymavlink.dialects.v20 import common as M
 
 from controller.model.enums import Severity
@@ -61,6 +62,22 @@ def _read_ids(sock, into: collections.Counter) -> None:
             into[M.mavlink_map[mid].msgname if mid in M.mavlink_map else mid] += 1
             if mid == M.MAVLINK_MSG_ID_MISSION_ACK and len(data) >= 13:
                 into[f"MISSION_ACK:{data[12]}"] += 1  # payload byte 2: type (result)
+
+
+def _wait_backlog_drained(pid: int, port: int, timeout: float = 60.0) -> float:
+    """Wait until the adapter's UDP receive queue has stayed empty for 0.5 s; seconds waited."""
+    t0 = time.monotonic()
+    empty_since = None
+    while time.monotonic() - t0 < timeout:
+        now = time.monotonic()
+        if udp_rx_queue(pid, port) == 0:
+            empty_since = empty_since or now
+            if now - empty_since >= 0.5:
+                return now - t0
+        else:
+            empty_since = None
+        time.sleep(0.05)
+    raise AssertionError(f"the adapter's socket still holds {udp_rx_queue(pid, port)} bytes after {timeout:g} s")
 
 
 @pytest.fixture(scope="module")
@@ -119,12 +136,18 @@ def test_flood_from_200_ports_memory_peers_missions_and_pending_commands_bounded
                 time.sleep(0.05)
             t_flood = time.monotonic() - t0
             time.sleep(2.0)
+            # Under load the adapter decodes a few thousand datagrams a second, so the flood may still sit in
+            # its socket buffer; until that backlog is gone its peer table keeps turning over (each sender is a
+            # peer for a moment and gets a frame or two), which is not what is measured below: wait for it.
+            backlog_s = _wait_backlog_drained(pid, s.addr[1])
             for i, k in enumerate(socks):
                 _read_ids(k, got[i])
             rss1 = rss_kb(pid)
         finally:
             os.kill(s.procs["controller"].pid, signal.SIGCONT)
-        # Who still gets telemetry: listen 2.5 s on every sender.
+        # Who still gets telemetry: listen 2.5 s on every sender (after dropping what came before).
+        for k in socks:
+            _read_ids(k, collections.Counter())
         late = [collections.Counter() for _ in socks]
         deadline = time.monotonic() + 2.5
         while time.monotonic() < deadline:
@@ -136,7 +159,8 @@ def test_flood_from_200_ports_memory_peers_missions_and_pending_commands_bounded
         for c in got:
             total.update(c)
         n_sent = sum(v for k, v in sent.items() if k != "error")
-        print(f"\nmemory: {n_sent} datagrams from {N_PORTS} ports in {t_flood:.1f} s; adapter RSS "
+        print(f"\nmemory: adapter backlog drained {backlog_s:.1f} s after the flood")
+        print(f"memory: {n_sent} datagrams from {N_PORTS} ports in {t_flood:.1f} s; adapter RSS "
               f"{rss0} -> {rss1} kB ({rss1 - rss0:+d}); senders still fed telemetry: {fed} (cap {MAX_PEERS})")
         print("memory: answers to the flood: "
               + str({k: v for k, v in total.items() if k in ("MISSION_ACK", "COMMAND_ACK", "PARAM_VALUE",
