@@ -120,6 +120,11 @@ def raw_bytes(k: socket.socket, seconds: float) -> list[bytes]:
 def never_armed(gcs, within: float = 3.0) -> bool:
     gcs.drain()
     beats = gcs.collect(within, "HEARTBEAT")
+    deadline = time.monotonic() + 10.0
+    while len(beats) < 2 and time.monotonic() < deadline:  # a busy machine: at least two heartbeats
+        hb = gcs.wait("HEARTBEAT", max(0.1, deadline - time.monotonic()))
+        if hb is not None:
+            beats.append(hb)
     assert beats, "no HEARTBEAT"
     return not any(hb.base_mode & ARMED for hb in beats)
 
@@ -197,7 +202,7 @@ def test_replayed_arm_from_another_port_refused_counted_logged_once(signed_stack
     print(f"\nreplay from another port: {new}")
     assert answered == []  # the replayer is neither answered nor made a peer
     assert len(new) == 1  # logged once
-    assert f"from 127.0.0.1:{port}: stream (link 0, system 255, component 190)" in new[0], new
+    assert f"from 127.0.0.1:{port}: stream (link {arm[-13]}, system 255, component 190)" in new[0], new
     assert re.search(r"\(\d+ replays? refused\)", new[0])  # counted
 
 

@@ -94,6 +94,11 @@ def _never_armed(gcs, within: float = 3.0) -> bool:
     """No HEARTBEAT of the next ``within`` s shows the vehicle armed (a refused arm had no effect)."""
     gcs.drain()
     beats = gcs.collect(within, "HEARTBEAT")
+    deadline = time.monotonic() + 10.0
+    while len(beats) < 2 and time.monotonic() < deadline:  # a busy machine: at least two heartbeats
+        hb = gcs.wait("HEARTBEAT", max(0.1, deadline - time.monotonic()))
+        if hb is not None:
+            beats.append(hb)
     assert beats, "no HEARTBEAT"
     return not any(hb.base_mode & ARMED for hb in beats)
 
