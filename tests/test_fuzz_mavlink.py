@@ -276,7 +276,7 @@ def test_100k_fuzzed_frames_at_the_adapter_port(fuzz_stack):
     if True:
         # A well-formed client is still answered: parameter read and mission download.
         assert gcs.wait("HEARTBEAT", 5.0) is not None
-        pv = gcs.param_get("AP_TKO_ALT")
+        pv = gcs.param_get("MIS_TAKEOFF_ALT")  # (AP_TKO_ALT until the parameters took PX4's names)
         # (the fuzz may well have cleared or replaced the mission: upload one, then download it)
         sent_items = [item(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_INT, lat=HOME[0], lon=HOME[1], z=HOME[2]),
                       item(1, M.MAV_CMD_NAV_TAKEOFF, lat=0, lon=0, z=5.0),
