@@ -33,7 +33,6 @@ signing streams, the tlog and requests in flight are all bounded.
 
 from __future__ import annotations
 
-import collections
 import logging
 import select
 import socket

@@ -97,6 +97,19 @@ def wait_ready(gcs: GroundStation, proc: ManagedProcess, timeout: float = 60.0) 
     gcs.wait_ready(timeout, check=alive(proc))
 
 
+def never_armed(gcs: GroundStation, within: float = 3.0) -> bool:
+    """No HEARTBEAT of the next ``within`` s (at least two of them) shows the vehicle armed."""
+    gcs.drain()
+    beats = gcs.collect(within, "HEARTBEAT")
+    deadline = time.monotonic() + 10.0
+    while len(beats) < 2 and time.monotonic() < deadline:  # a busy machine: at least two heartbeats
+        hb = gcs.wait("HEARTBEAT", max(0.1, deadline - time.monotonic()))
+        if hb is not None:
+            beats.append(hb)
+    assert beats, "no HEARTBEAT"
+    return not any(hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED for hb in beats)
+
+
 # ------------------------------------------------------------------ mission items
 def item(seq, cmd=M.MAV_CMD_NAV_WAYPOINT, frame=REL, p1=0.0, p2=0.0, p3=0.0, p4=math.nan,
          lat=HOME[0] + 0.0001, lon=HOME[1], z=10.0, as_int=True):
@@ -435,3 +448,24 @@ def stack(tmp_path: Path, **kw):
         yield s
     finally:
         s.close()
+
+
+@contextlib.contextmanager
+def signed_stack(tmp_path: Path, passphrase: str, *link_args: str):
+    """A started :class:`Stack` whose adapter signs with ``passphrase``, and a ready ground station with the key.
+
+    ``s.gcs`` is the ground station (closed on exit, whichever one it is then).
+    """
+    from link.signing import passphrase_to_key
+
+    keyfile = Path(tmp_path) / "signing.key"
+    keyfile.write_text(passphrase + "\n")
+    with stack(tmp_path, speed=1.0, link_args=("--signing-key", str(keyfile), *link_args)) as s:
+        s.gcs = gcs = ground_station(s.gcs_port)
+        try:
+            gcs.setup_signing(passphrase_to_key(passphrase), sign_outgoing=True)
+            gcs.wait_heartbeat(90.0, ready=True, check=alive(s.procs["link"]))
+            yield s
+        finally:
+            for g in {id(gcs): gcs, id(s.gcs): s.gcs}.values():
+                g.close()

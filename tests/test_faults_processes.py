@@ -31,7 +31,7 @@ from pathlib import Path
 
 import pytest
 from link_harness import HOME, fields, ground_station, item, stack, wait_heartbeat, wait_ready
-from procfs import socket_inodes
+from procfs import net_sockets
 from pymavlink.dialects.v20 import common as M
 
 pytestmark = pytest.mark.faults
@@ -169,25 +169,8 @@ def test_simulator_killed_the_others_say_so_and_exit_or_wait(tmp_path, policy):
 
 def _listening(pid: int) -> list[tuple[str, str, int]]:
     """(proto, local ip, port) of every TCP listen / UDP socket the process holds (from /proc)."""
-    inodes = socket_inodes(pid)
-    out = []
-    for proto in ("tcp", "udp", "tcp6", "udp6"):
-        try:
-            lines = open(f"/proc/{pid}/net/{proto}").read().splitlines()[1:]
-        except OSError:
-            continue
-        for ln in lines:
-            f = ln.split()
-            local, state, inode = f[1], f[3], f[9]
-            if inode not in inodes or (proto.startswith("tcp") and state != "0A"):  # 0A: LISTEN
-                continue
-            hexip, hexport = local.split(":")
-            if len(hexip) == 8:
-                ip = ".".join(str(int(hexip[i:i + 2], 16)) for i in (6, 4, 2, 0))
-            else:
-                ip = "::1" if hexip == "00000000000000000000000001000000" else hexip
-            out.append((proto, ip, int(hexport, 16)))
-    return out
+    return [(proto, ip, port) for proto, ip, port, state, _ in net_sockets(pid)
+            if not proto.startswith("tcp") or state == "0A"]  # 0A: LISTEN
 
 
 def test_every_process_binds_loopback_only(tmp_path):

@@ -29,7 +29,6 @@ import collections
 import json
 import os
 import re
-import signal
 import socket
 import stat
 import subprocess
@@ -37,7 +36,9 @@ import sys
 import time
 
 import pytest
-from link_harness import REPO, LinkRig, alive, credential, env, ground_station, stack, wait_ready
+from link_harness import (REPO, LinkRig, alive, credential, env, ground_station, never_armed, stack,
+                          wait_ready)
+from link_harness import signed_stack as signed_stack_of
 from pymavlink.dialects.v20 import common as M
 
 from link.endpoints import ANSWER_MAX_BYTES, PEER_BURST_BYTES, PEER_RATE_BPS
@@ -117,18 +118,6 @@ def raw_bytes(k: socket.socket, seconds: float) -> list[bytes]:
         time.sleep(0.01)
 
 
-def never_armed(gcs, within: float = 3.0) -> bool:
-    gcs.drain()
-    beats = gcs.collect(within, "HEARTBEAT")
-    deadline = time.monotonic() + 10.0
-    while len(beats) < 2 and time.monotonic() < deadline:  # a busy machine: at least two heartbeats
-        hb = gcs.wait("HEARTBEAT", max(0.1, deadline - time.monotonic()))
-        if hb is not None:
-            beats.append(hb)
-    assert beats, "no HEARTBEAT"
-    return not any(hb.base_mode & ARMED for hb in beats)
-
-
 def wait_armed(gcs, want: bool, within: float = 6.0) -> bool:
     deadline = time.monotonic() + within
     while time.monotonic() < deadline:
@@ -142,21 +131,11 @@ def wait_armed(gcs, want: bool, within: float = 6.0) -> bool:
 @pytest.fixture(scope="module")
 def signed_stack(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("replay")
-    keyfile = tmp / "signing.key"
-    keyfile.write_text(PASSPHRASE + "\n")
-    state = tmp / "state"
-    with stack(tmp, speed=1.0, link_args=("--signing-key", str(keyfile), "--state-dir", str(state))) as s:
-        s.state_dir = state
-        gcs = ground_station(s.gcs_port)
-        gcs.setup_signing(KEY, sign_outgoing=True)
+    with signed_stack_of(tmp, PASSPHRASE, "--state-dir", str(tmp / "state")) as s:
+        s.state_dir = tmp / "state"
         s.sent = []  # (message, frame as it went out) of everything the ground station sends
-        gcs.mav.set_send_callback(lambda m: s.sent.append((m, bytes(m.get_msgbuf()))))
-        try:
-            gcs.wait_heartbeat(90.0, ready=True, check=alive(s.procs["link"]))
-            s.gcs = gcs
-            yield s
-        finally:
-            gcs.close()
+        s.gcs.mav.set_send_callback(lambda m: s.sent.append((m, bytes(m.get_msgbuf()))))
+        yield s
 
 
 def _arm_frames(s) -> tuple[bytes, bytes]:
@@ -184,21 +163,26 @@ def _quiet_log(s, pattern: str, period: float = 5.2) -> None:
         time.sleep(period)
 
 
-def test_replayed_arm_from_another_port_refused_counted_logged_once(signed_stack):
-    s = signed_stack
+def _replay(s, send) -> tuple[list[str], bytes]:
+    """Arm and disarm, wait 2 s, ``send(arm frame)`` again: (the new refusal lines, the frame)."""
     arm, _ = _arm_frames(s)
     time.sleep(2.0)
     _quiet_log(s, "refused replayed")
     before = len(_lines(s, "refused replayed"))
+    send(arm)
+    assert never_armed(s.gcs, 3.0)  # the vehicle does not arm again
+    return _lines(s, "refused replayed")[before:], arm
+
+
+def test_replayed_arm_from_another_port_refused_counted_logged_once(signed_stack):
+    s = signed_stack
     replayer = udp_socket()
     port = replayer.getsockname()[1]
     try:
-        replayer.sendto(arm, s.link_address())
-        assert never_armed(s.gcs, 3.0)  # the vehicle does not arm again
+        new, arm = _replay(s, lambda f: replayer.sendto(f, s.link_address()))
         answered = raw_bytes(replayer, 0.5)
     finally:
         replayer.close()
-    new = _lines(s, "refused replayed")[before:]
     print(f"\nreplay from another port: {new}")
     assert answered == []  # the replayer is neither answered nor made a peer
     assert len(new) == 1  # logged once
@@ -208,14 +192,8 @@ def test_replayed_arm_from_another_port_refused_counted_logged_once(signed_stack
 
 def test_replayed_arm_from_the_same_port_refused(signed_stack):
     s = signed_stack
-    arm, _ = _arm_frames(s)
-    time.sleep(2.0)
-    _quiet_log(s, "refused replayed")
-    before = len(_lines(s, "refused replayed"))
     count0 = max([int(m) for m in re.findall(r"\((\d+) replays? refused\)", s.log("link"))] or [0])
-    s.gcs.conn.write(arm)  # from the ground station's own socket
-    assert never_armed(s.gcs, 3.0)
-    new = _lines(s, "refused replayed")[before:]
+    new, _ = _replay(s, s.gcs.conn.write)  # from the ground station's own socket
     print(f"\nreplay from the same port: {new}")
     assert len(new) == 1 and f"127.0.0.1:{s.gcs_port}:" in new[0]
     assert f"({count0 + 1} replays refused)" in new[0]

@@ -13,7 +13,8 @@ import re
 import time
 
 import pytest
-from link_harness import MAVProxy, alive, ground_station, stack
+from link_harness import MAVProxy, ground_station, never_armed
+from link_harness import signed_stack as signed_stack_of
 from pymavlink.dialects.v20 import common as M
 
 from link.signing import SigningKeyError, key_from_bytes, load_signing_key, passphrase_to_key
@@ -56,18 +57,8 @@ def test_key_file_forms(tmp_path):
 # ------------------------------------------------------- real processes
 @pytest.fixture(scope="module")
 def signed_stack(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("signing")
-    keyfile = tmp / "signing.key"
-    keyfile.write_text(PASSPHRASE + "\n")
-    with stack(tmp, speed=1.0, link_args=("--signing-key", str(keyfile))) as s:
-        gcs = ground_station(s.gcs_port)
-        gcs.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
-        try:
-            gcs.wait_heartbeat(60.0, ready=True, check=alive(s.procs["link"]))
-            s.gcs = gcs
-            yield s
-        finally:
-            gcs.close()
+    with signed_stack_of(tmp_path_factory.mktemp("signing"), PASSPHRASE) as s:
+        yield s
 
 
 def _armed(gcs, expect: bool = False, within: float = 3.0) -> bool:
@@ -88,19 +79,6 @@ def _armed(gcs, expect: bool = False, within: float = 3.0) -> bool:
             return last
     assert last is not None, "no HEARTBEAT"
     return last
-
-
-def _never_armed(gcs, within: float = 3.0) -> bool:
-    """No HEARTBEAT of the next ``within`` s shows the vehicle armed (a refused arm had no effect)."""
-    gcs.drain()
-    beats = gcs.collect(within, "HEARTBEAT")
-    deadline = time.monotonic() + 10.0
-    while len(beats) < 2 and time.monotonic() < deadline:  # a busy machine: at least two heartbeats
-        hb = gcs.wait("HEARTBEAT", max(0.1, deadline - time.monotonic()))
-        if hb is not None:
-            beats.append(hb)
-    assert beats, "no HEARTBEAT"
-    return not any(hb.base_mode & ARMED for hb in beats)
 
 
 def _refusals(s) -> int:
@@ -133,7 +111,7 @@ def test_unsigned_or_wrongly_signed_command_is_refused_and_logged(signed_stack, 
         assert gcs.arm(tries=1) is None  # no COMMAND_ACK
     finally:
         gcs.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
-    assert _never_armed(gcs)  # and no effect
+    assert never_armed(gcs)  # and no effect
     assert "refused unsigned or badly signed frame" in signed_stack.log("link")  # logged (rate-limited)
 
 
@@ -186,4 +164,4 @@ def test_mavproxy_with_and_without_the_key(signed_stack, tmp_path):
     finally:
         s.gcs = ground_station(s.gcs_port)
         s.gcs.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
-    assert _never_armed(s.gcs)
+    assert never_armed(s.gcs)

@@ -45,14 +45,18 @@ def private_dir(path: str | os.PathLike) -> Path:
         st = p.stat()
     except OSError as exc:
         raise StateDirError(f"state folder {p}: {exc.strerror or exc}") from exc
-    if not stat.S_ISDIR(st.st_mode):
-        raise StateDirError(f"state folder {p}: not a folder")
-    if st.st_uid != os.geteuid():
-        raise StateDirError(f"state folder {p} belongs to another user (uid {st.st_uid})")
+    _ours(st, p, "state folder", stat.S_ISDIR, "a folder")
     if st.st_mode & 0o022 and not st.st_mode & stat.S_ISVTX:
         raise StateDirError(f"state folder {p} is writable by other users (mode {stat.S_IMODE(st.st_mode):04o}): "
                             f"chmod 700 {p}")
     return p
+
+
+def _ours(st: os.stat_result, path: Path, what: str, kind, kind_name: str) -> None:
+    if not kind(st.st_mode):
+        raise StateDirError(f"{what} {path}: not {kind_name}")
+    if st.st_uid != os.geteuid():
+        raise StateDirError(f"{what} {path} belongs to another user (uid {st.st_uid})")
 
 
 def check_private_file(path: Path, what: str) -> os.stat_result:
@@ -61,10 +65,7 @@ def check_private_file(path: Path, what: str) -> os.stat_result:
         st = os.stat(path)
     except OSError as exc:
         raise StateDirError(f"{what} {path}: {exc.strerror or exc}") from exc
-    if not stat.S_ISREG(st.st_mode):
-        raise StateDirError(f"{what} {path}: not a regular file")
-    if st.st_uid != os.geteuid():
-        raise StateDirError(f"{what} {path} belongs to another user (uid {st.st_uid})")
+    _ours(st, path, what, stat.S_ISREG, "a regular file")
     if st.st_mode & 0o077:
         raise StateDirError(f"{what} {path} is open to other users (mode {stat.S_IMODE(st.st_mode):04o}): "
                             f"chmod 600 {path}")
