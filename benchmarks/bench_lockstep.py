@@ -21,22 +21,34 @@ Prints:
 The four measurements are interleaved in chunks (all children stay up) and
 each figure is the median of its chunk means, so a change of machine load
 hits all of them alike. ``--variants`` adds the alternatives that were
-measured to choose the defaults.
+measured to choose the defaults; ``--auth`` only those of zenoh's
+authentication (issue 15): the default (user/password and the access-control
+list, as every process of the stack runs), no authentication (before issue
+15), user/password without the list, and TLS with client and server
+certificates made for the run (over TCP: TLS needs it), for the raw round
+trip and the two-process step, each interleaved with the default.
+
+Every session here authenticates as the stack's do (``--zenoh-credential``,
+a credential made for the run).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from controller.transport.access import ZenohAuth, make_credential  # noqa: E402
 from controller.transport.bus import BusConfig, LivelinessWatch, Topology, open_session, tcp_endpoint  # noqa: E402
 from controller.transport.ports import free_tcp_port  # noqa: E402
 import numpy as np  # noqa: E402
@@ -51,9 +63,80 @@ PIN = False  # set by main(): simulator side on core 0, controller / echo on cor
 KEYS = Keys("bench")
 
 
+AUTHS = ("usrpwd", "none", "usrpwd-noacl", "tls")  # usrpwd: user/password + access control, the default
+# this run's credential and certificates, shared with the children
+_OWN_WORK = "VTOL_BENCH_WORK" not in os.environ
+_WORK = Path(os.environ.get("VTOL_BENCH_WORK") or tempfile.mkdtemp(prefix="vtol-bench-"))
+
+
+def _credential():
+    path = _WORK / "zenoh.credential"
+    if not path.exists():
+        make_credential(path)
+    from controller.transport.access import load_credential
+
+    return load_credential(path)
+
+
+def _certificates() -> dict:
+    """A CA, a server and a client certificate for 127.0.0.1 (openssl), made once per run."""
+    ca = _WORK / "ca.pem"
+    if not ca.exists():
+        if shutil.which("openssl") is None:
+            raise RuntimeError("the TLS variant needs the openssl command")
+
+        def run(*args):
+            subprocess.run(["openssl", *args], check=True, capture_output=True, cwd=_WORK)
+
+        ec = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:P-256", "-nodes"]
+        run("req", "-x509", *ec, "-keyout", "ca.key", "-out", "ca.pem", "-days", "1", "-subj", "/CN=vtol-bench-ca")
+        (_WORK / "san.ext").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\n")
+        for name in ("server", "client"):
+            run("req", *ec, "-keyout", f"{name}.key", "-out", f"{name}.csr", "-subj", f"/CN={name}")
+            run("x509", "-req", "-in", f"{name}.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial",
+                "-out", f"{name}.pem", "-days", "1", "-extfile", "san.ext")
+    w = _WORK
+    return {"root_ca_certificate": str(w / "ca.pem"), "listen_private_key": str(w / "server.key"),
+            "listen_certificate": str(w / "server.pem"), "enable_mtls": True,
+            "connect_private_key": str(w / "client.key"), "connect_certificate": str(w / "client.pem"),
+            "verify_name_on_connect": False}
+
+
+def bus(auth: str, role: str, listen=(), connect=(), lowlatency: bool = True) -> BusConfig:
+    """The session of ``role`` with authentication ``auth`` (one of :data:`AUTHS`)."""
+    if auth == "none":
+        return BusConfig(listen=tuple(listen), connect=tuple(connect), lowlatency=lowlatency)
+    cfg = BusConfig(listen=tuple(listen), connect=tuple(connect), lowlatency=lowlatency,
+                    auth=ZenohAuth(_credential(), role))
+    if auth == "usrpwd":
+        return cfg
+    d = cfg.to_dict()
+    if auth == "tls":
+        d = BusConfig(lowlatency=lowlatency).to_dict()
+        d["transport"]["link"]["tls"] = _certificates()
+    else:
+        d.pop("access_control")
+    path = _WORK / f"{auth}-{role}-{os.getpid()}-{free_tcp_port()}.json5"
+    path.write_text(json.dumps(d))
+    return BusConfig(listen=tuple(listen), connect=tuple(connect), config_file=str(path))
+
+
+def bus_args(cfg: BusConfig) -> list[str]:
+    """Command-line arguments of a process with session ``cfg`` (its endpoints and its authentication)."""
+    out: list[str] = []
+    for e in cfg.listen:
+        out += ["--listen", e]
+    for e in cfg.connect:
+        out += ["--connect", e]
+    if cfg.config_file:
+        return out + ["--zenoh-config", cfg.config_file]
+    return out + ["--zenoh-credential", str(cfg.auth.credential.path) if cfg.auth else "none"]
+
+
 def _env() -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["VTOL_BENCH_WORK"] = str(_WORK)
     return env
 
 
@@ -68,14 +151,14 @@ def _stop(*children) -> None:
 # ----------------------------------------------------------------------
 # children
 # ----------------------------------------------------------------------
-def echo_main(endpoint: str, lowlatency: bool, busy_us: float = 0.0) -> None:
+def echo_main(endpoint: str, lowlatency: bool, busy_us: float = 0.0, auth: str = "usrpwd") -> None:
     """Child of the raw round trip: answer every state-sized sample with a command-sized one.
 
     ``busy_us``: spin that long before answering (stands for the controller's compute).
     """
     import zenoh
 
-    s = open_session(BusConfig(connect=(endpoint,), lowlatency=lowlatency))
+    s = open_session(bus(auth, "controller", connect=(endpoint,), lowlatency=lowlatency))
     pub = s.declare_publisher("bench/command", express=True)
     sub = s.declare_subscriber("bench/state", zenoh.handlers.FifoChannel(256))
     reply = bytes(COMMAND_BYTES)
@@ -92,7 +175,7 @@ def echo_main(endpoint: str, lowlatency: bool, busy_us: float = 0.0) -> None:
 
 def state_listener_main(endpoint: str) -> None:
     """Child standing in for the MAVLink adapter: subscribes to every state, does nothing with it."""
-    s = open_session(BusConfig(connect=(endpoint,)))
+    s = open_session(bus("usrpwd", "link", connect=(endpoint,)))
     s.declare_subscriber(KEYS.state, lambda sample: None)
     token = s.liveliness().declare_token(KEYS.alive("link"))  # noqa: F841 (kept alive)
     while True:
@@ -105,15 +188,18 @@ def state_listener_main(endpoint: str) -> None:
 class RawPinger:
     """A zenoh session and an echo child: ``round_trips(n)`` -> mean seconds."""
 
-    def __init__(self, lowlatency: bool = True, transport: str = "unix", busy_us: float = 0.0) -> None:
+    def __init__(self, lowlatency: bool = True, transport: str = "unix", busy_us: float = 0.0,
+                 auth: str = "usrpwd") -> None:
         import zenoh
 
-        if transport == "tcp":
+        if auth == "tls":
+            self.ep = f"tls/127.0.0.1:{free_tcp_port()}"
+        elif transport == "tcp":
             self.ep = tcp_endpoint(free_tcp_port())
         else:
             self.ep = f"unixsock-stream//tmp/vtol-bench-{os.getpid()}-{free_tcp_port()}.sock"
-        self.s = open_session(BusConfig(listen=(self.ep,), lowlatency=lowlatency))
-        args = [sys.executable, __file__, "--echo", self.ep, "--busy-us", str(busy_us)]
+        self.s = open_session(bus(auth, "sim", listen=(self.ep,), lowlatency=lowlatency))
+        args = [sys.executable, __file__, "--echo", self.ep, "--busy-us", str(busy_us), "--auth", auth]
         args += [] if lowlatency else ["--no-lowlatency"]
         self.child = subprocess.Popen(args, env=_env())
         if PIN:
@@ -226,16 +312,20 @@ class TwoProcess:
 
     def __init__(self, pilot: str = "autopilot", receive: str = "recv", controller_receive: str = "recv",
                  listener: bool = False, lowlatency: bool = True, spin_us: float = 1000.0,
-                 local_socket: bool = True, controller_args: tuple[str, ...] = ()) -> None:
-        from dataclasses import replace
-
+                 local_socket: bool = True, controller_args: tuple[str, ...] = (), auth: str = "usrpwd") -> None:
         from sitl.runtime.lockstep import LockstepConfig
         from sitl.runtime.server import SimServer, build_plant
 
         sc = _scenario()
         topo = Topology.free(local_socket=local_socket)
+        sim_cfg, ctl_cfg = topo.sim(), topo.controller()
+        if auth == "tls":  # TLS runs over TCP only: no unix socket
+            sim_ep = f"tls/127.0.0.1:{topo.sim_port}"
+            sim_cfg = BusConfig(listen=(sim_ep,))
+            ctl_cfg = BusConfig(listen=(f"tls/127.0.0.1:{topo.controller_port}",), connect=(sim_ep,))
+        ctl = bus(auth, "controller", ctl_cfg.listen, ctl_cfg.connect)
         args = [sys.executable, "-m", "controller", "--scenario", "paper", "--pilot", pilot, "-q",
-                "--vehicle", KEYS.vehicle, "--receive", controller_receive, *topo.args("controller")]
+                "--vehicle", KEYS.vehicle, "--receive", controller_receive, *bus_args(ctl)]
         if not lowlatency:
             args.append("--zenoh-no-lowlatency")
         args += ["--spin-us", str(spin_us), *controller_args]
@@ -245,7 +335,7 @@ class TwoProcess:
         if listener:
             self.children.append(subprocess.Popen([sys.executable, __file__, "--listen-state", topo.sim_endpoint],
                                                   env=_env(), stderr=subprocess.DEVNULL))
-        self.session = open_session(replace(topo.sim(), lowlatency=lowlatency))
+        self.session = open_session(bus(auth, "sim", sim_cfg.listen, lowlatency=lowlatency))
         self.srv = SimServer(self.session, KEYS, build_plant(sc), LockstepConfig(control_dt=CONTROL_DT, speed=0),
                              receive=receive, quiet=True, spin=spin_us * 1e-6)
         if not self.srv.peer.controller.wait(60.0):
@@ -272,13 +362,33 @@ class TwoProcess:
         self.session.close()
 
 
-def interleaved(subjects: dict, n_of: dict, chunks: int) -> dict:
-    """Median over ``chunks`` of each subject's chunk mean (seconds per step / round trip)."""
+def pair(make_base, make_alt, fn: str, n: int, chunks: int) -> dict:
+    """Median seconds of ``fn(n)`` (a method name) of a fresh default and a variant, interleaved; both closed.
+
+    Also ``"ratios"``: variant / default, chunk by chunk (the two run back to back, so load hits both).
+    """
+    base = alt = None
+    try:
+        base, alt = make_base(), make_alt()
+        raw = interleaved({"base": getattr(base, fn), "alt": getattr(alt, fn)}, {"base": n, "alt": n}, chunks,
+                          medians=False)
+    finally:
+        for x in (base, alt):
+            if x is not None:
+                x.close()
+    out = {k: statistics.median(v) for k, v in raw.items()}
+    out["ratios"] = sorted(x / y for x, y in zip(raw["alt"], raw["base"]))
+    return out
+
+
+def interleaved(subjects: dict, n_of: dict, chunks: int, medians: bool = True) -> dict:
+    """Median over ``chunks`` of each subject's chunk mean (seconds per step / round trip); the lists if not
+    ``medians``."""
     out = {k: [] for k in subjects}
     for _ in range(chunks):
         for k, fn in subjects.items():
             out[k].append(fn(n_of[k]))
-    return {k: statistics.median(v) for k, v in out.items()}
+    return {k: statistics.median(v) for k, v in out.items()} if medians else out
 
 
 # ----------------------------------------------------------------------
@@ -288,6 +398,12 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1000, help="control periods per lockstep chunk (2 ms each)")
     ap.add_argument("--raw", type=int, default=1000, help="raw round trips per chunk")
     ap.add_argument("--variants", action="store_true", help="also the alternatives measured to pick the defaults")
+    ap.add_argument("--auth-variants", nargs="?", const="none,usrpwd-noacl,tls", default=None, metavar="LIST",
+                    help="only the authentication variants against the default (user/password + access control): "
+                         "none, usrpwd-noacl, tls (default all three)")
+    ap.add_argument("--two-only", action="store_true",
+                    help="only the two-process lockstep (us per step), for timing whole runs against one another")
+    ap.add_argument("--auth", default="usrpwd", choices=AUTHS, help=argparse.SUPPRESS)
     ap.add_argument("--no-pin", action="store_true",
                     help="do not pin the simulator side to core 0 and the controller to core 1")
     ap.add_argument("--echo", default=None, help=argparse.SUPPRESS)
@@ -296,7 +412,7 @@ def main() -> None:
     ap.add_argument("--busy-us", type=float, default=0.0, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.echo:
-        echo_main(a.echo, not a.no_lowlatency, a.busy_us)
+        echo_main(a.echo, not a.no_lowlatency, a.busy_us, a.auth)
         return
     if a.listen_state:
         state_listener_main(a.listen_state)
@@ -305,6 +421,18 @@ def main() -> None:
     PIN = not a.no_pin and len(os.sched_getaffinity(0)) >= 2
     if PIN:
         os.sched_setaffinity(0, {0})
+
+    if a.auth_variants:
+        auth_variants(a)
+        return
+    if a.two_only:
+        two = TwoProcess()
+        try:
+            t = statistics.median(two.steps(a.steps) for _ in range(a.chunks))
+        finally:
+            two.close()
+        print(f"two-process lockstep over zenoh: {t * 1e6:.1f} us/step (median of {a.chunks} x {a.steps} steps)")
+        return
 
     print(f"vtol-sitl lockstep benchmark: paper scenario, 1 kHz RK4 plant, 500 Hz control, Wang-Su (repaired) "
           f"in controller.autopilot.manager.Autopilot (Mode.TRACK); medians of {a.chunks} interleaved chunks of "
@@ -342,14 +470,7 @@ def main() -> None:
     print("variants (each against a fresh baseline of the default, interleaved):")
 
     def versus(label, make, n):
-        base = alt = None
-        try:
-            base, alt = TwoProcess(), make()
-            mv = interleaved({"base": base.steps, "alt": alt.steps}, {"base": n, "alt": n}, max(3, a.chunks // 2))
-        finally:
-            for x in (base, alt):
-                if x is not None:
-                    x.close()
+        mv = pair(TwoProcess, make, "steps", n, max(3, a.chunks // 2))
         print(f"  {label:36s} : {CONTROL_DT / mv['alt']:6.1f}x real time  {mv['alt'] * 1e6:7.1f} us/step"
               f"   (default here: {mv['base'] * 1e6:6.1f} us/step)")
 
@@ -363,17 +484,31 @@ def main() -> None:
     versus("+ a 3rd process subscribed to state", lambda: TwoProcess(listener=True), a.steps)
     for label, kw in (("raw, lowlatency off", dict(lowlatency=False)), ("raw, tcp loopback", dict(transport="tcp")),
                       ("raw, echo spins 60 us before replying", dict(busy_us=60.0))):
-        base = alt = None
-        try:
-            base, alt = RawPinger(), RawPinger(**kw)
-            mv = interleaved({"base": base.round_trips, "alt": alt.round_trips}, {"base": a.raw, "alt": a.raw},
-                             max(3, a.chunks // 2))
-        finally:
-            for x in (base, alt):
-                if x is not None:
-                    x.close()
+        mv = pair(RawPinger, lambda: RawPinger(**kw), "round_trips", a.raw, max(3, a.chunks // 2))
         print(f"  {label:36s} : mean {mv['alt'] * 1e6:6.1f} us   (default here: {mv['base'] * 1e6:6.1f} us)")
 
 
+def auth_variants(a) -> None:
+    """Each authentication variant interleaved against the default (user/password + access control)."""
+    print(f"authentication variants, each interleaved with the default (user/password + access-control list); "
+          f"medians of {a.chunks} chunks; load {os.getloadavg()[0]:.2f}")
+    labels = {"none": "no authentication (before issue 15)", "usrpwd-noacl": "user/password, no access control",
+              "tls": "TLS, client + server certificates (tcp)"}
+    for auth in a.auth_variants.split(","):
+        if auth not in labels:
+            raise SystemExit(f"--auth-variants: {auth!r} is not one of {', '.join(labels)}")
+        for what, cls, fn, n in (("raw round trip", RawPinger, "round_trips", a.raw),
+                                 ("two-process step", TwoProcess, "steps", a.steps)):
+            mv = pair(cls, lambda: cls(auth=auth), fn, n, a.chunks)  # noqa: B023 (called at once)
+            q = statistics.quantiles(mv["ratios"], n=4) if len(mv["ratios"]) > 1 else [mv["ratios"][0]] * 3
+            print(f"  {labels[auth]:42s} {what:16s}: {mv['alt'] * 1e6:6.1f} us   (default here: "
+                  f"{mv['base'] * 1e6:6.1f} us); default / variant, chunk by chunk: median {1 / q[1]:.3f}, "
+                  f"quartiles {1 / q[2]:.3f}-{1 / q[0]:.3f}, range {1 / mv['ratios'][-1]:.3f}-{1 / mv['ratios'][0]:.3f}")
+
+
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    finally:
+        if _OWN_WORK:
+            shutil.rmtree(_WORK, ignore_errors=True)
