@@ -73,6 +73,7 @@ class LinkConfig:
     tlog: str | None = None
     tlog_max_bytes: int = 512 * 1024 * 1024
     signing_key: bytes | None = None  # 32-byte MAVLink 2 secret key
+    signing_state: str | None = None  # file keeping the signing clock and stream table (None: in memory only)
     request_timeout: float = 2.0  # s, zenoh query to the controller
     thrust_max: float = 100.0  # N, for VFR_HUD throttle percent
     cruise_speed: float = 0.0  # m/s, mission speed until a DO_CHANGE_SPEED item (0: the controller's MPC_XY_CRUISE)

@@ -31,7 +31,9 @@ import pytest  # noqa: E402
 from pymavlink import mavwp  # noqa: E402
 from pymavlink.dialects.v20 import common as M  # noqa: E402
 
-from controller.transport.bus import Topology  # noqa: E402
+from controller.transport.access import (  # noqa: E402
+    CREDENTIAL_FILE, Credential, ZenohAuth, default_credential_path, ensure_credential, make_credential)
+from controller.transport.bus import BusConfig, Topology, open_session  # noqa: E402
 from controller.transport.ports import free_tcp_port, free_udp_port  # noqa: E402
 from link.gcs import GroundStation  # noqa: E402
 from link.mission.item import Item  # noqa: E402
@@ -67,6 +69,21 @@ def alive(proc: ManagedProcess):
     return check
 
 
+def credential(folder: Path) -> Credential:
+    """A new zenoh credential in ``folder`` (as the launcher makes one per run)."""
+    return make_credential(Path(folder) / CREDENTIAL_FILE)
+
+
+def default_credential() -> Credential:
+    """The credential that processes started without ``--zenoh-credential`` use (the session's state folder)."""
+    return ensure_credential(default_credential_path())
+
+
+def session(cred: Credential, role: str, *endpoints: str):
+    """A zenoh session authenticated as ``role`` (``observer``, ``sim``, ``controller``, ``link``)."""
+    return open_session(BusConfig(connect=tuple(endpoints), auth=ZenohAuth(cred, role)))
+
+
 # ------------------------------------------------------------------ ground station
 def ground_station(port: int, **kw) -> GroundStation:
     """A ground station listening on udp 127.0.0.1:port (where the adapter sends)."""
@@ -80,6 +97,19 @@ def wait_heartbeat(gcs: GroundStation, proc: ManagedProcess, timeout: float = 20
 def wait_ready(gcs: GroundStation, proc: ManagedProcess, timeout: float = 60.0) -> None:
     """STANDBY with a position: the stack is up."""
     gcs.wait_ready(timeout, check=alive(proc))
+
+
+def never_armed(gcs: GroundStation, within: float = 3.0) -> bool:
+    """No HEARTBEAT of the next ``within`` s (at least two of them) shows the vehicle armed."""
+    gcs.drain()
+    beats = gcs.collect(within, "HEARTBEAT")
+    deadline = time.monotonic() + 10.0
+    while len(beats) < 2 and time.monotonic() < deadline:  # a busy machine: at least two heartbeats
+        hb = gcs.wait("HEARTBEAT", max(0.1, deadline - time.monotonic()))
+        if hb is not None:
+            beats.append(hb)
+    assert beats, "no HEARTBEAT"
+    return not any(hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED for hb in beats)
 
 
 # ------------------------------------------------------------------ mission items
@@ -238,18 +268,19 @@ class StubVehicle:
     the end-to-end tests use the real ones.
     """
 
-    def __init__(self, endpoint: str, vehicle: str = "1") -> None:
+    def __init__(self, endpoint: str, cred: Credential, vehicle: str = "1") -> None:
         import numpy as np
         import zenoh
 
         from controller.transport import wire
         from controller.model.enums import Result
         from controller.transport.keys import Keys
-        from controller.transport.bus import BusConfig, open_session
 
         self.np, self.wire, self.zenoh = np, wire, zenoh
         self.keys = Keys(vehicle)
-        self.session = open_session(BusConfig(connect=(endpoint,)))
+        # two sessions, one per role it plays (the adapter's access control checks who puts what)
+        self.session = session(cred, "controller", endpoint)
+        self.sim_session = session(cred, "sim", endpoint)
         self.params = {"WS_K1": [2.0, 0.1, 10.0], "WS_K2": [3.0, 0.1, 10.0], "ESO_W0": [20.0, 1.0, 200.0]}
         self.missions: list = []
         self.commands: list = []
@@ -262,7 +293,7 @@ class StubVehicle:
         self.queryable = self.session.declare_queryable(self.keys.request, self._on_query)
         self.setpoints: list = []  # what the adapter published on Keys.setpoint, decoded
         self.sim_params = {"SIM_BAT_DRAIN": [0.0, 0.0, 86400.0]}
-        self._sim_q = self.session.declare_queryable(self.keys.sim_params, self._on_sim_params)
+        self._sim_q = self.sim_session.declare_queryable(self.keys.sim_params, self._on_sim_params)
         self._sp_sub = self.session.declare_subscriber(
             self.keys.setpoint, lambda s: self.setpoints.append(self.wire.decode(s.payload.to_bytes())))
         self.tokens = {}
@@ -270,7 +301,8 @@ class StubVehicle:
         self.alive("sim")
 
     def alive(self, role: str) -> None:
-        self.tokens[role] = self.session.liveliness().declare_token(self.keys.alive(role))
+        s = self.sim_session if role == "sim" else self.session
+        self.tokens[role] = s.liveliness().declare_token(self.keys.alive(role))
 
     def dead(self, role: str) -> None:
         self.tokens.pop(role).undeclare()
@@ -326,7 +358,7 @@ class StubVehicle:
               on_ground=True) -> None:
         x = self.np.zeros(16)
         x[0:3], x[3:6], x[6:9] = pos_ned, vel_ned, sigma
-        self.session.put(self.keys.telemetry, self.wire.StateMsg(seq, t, x, on_ground).encode())
+        self.sim_session.put(self.keys.telemetry, self.wire.StateMsg(seq, t, x, on_ground).encode())
 
     def status(self, seq: int, t: float, mode, armed: bool, mission_id: int = 0, current: int = -1,
                reached: int = -1, dist=(0.1, 0.2, 0.3), **extra) -> None:
@@ -338,7 +370,7 @@ class StubVehicle:
         self.session.put(self.keys.status, msg.encode())
 
     def battery(self, t: float, voltage_v: float = 15.6, current_a: float = 12.0, remaining: float = 0.8) -> None:
-        self.session.put(self.keys.battery, self.wire.BatteryMsg(t, voltage_v, current_a, remaining, 100.0,
+        self.sim_session.put(self.keys.battery, self.wire.BatteryMsg(t, voltage_v, current_a, remaining, 100.0,
                                                                  4.0).encode())
 
     def event(self, text: str, severity: int = 6) -> None:
@@ -346,6 +378,7 @@ class StubVehicle:
 
     def close(self) -> None:
         self.session.close()
+        self.sim_session.close()
 
 
 class LinkRig:
@@ -356,8 +389,10 @@ class LinkRig:
         self.gcs_port = free_udp_port()
         self.zenoh_port = free_tcp_port()
         self.tlog = tmp_path / "link.tlog"
+        self.cred = credential(tmp_path)
         self.args = ["-m", "link", "--mavlink", f"udpout:127.0.0.1:{self.gcs_port}",
                      "--listen", f"tcp/127.0.0.1:{self.zenoh_port}", "--tlog", str(self.tlog),
+                     "--zenoh-credential", str(self.cred.path),
                      "--request-timeout", "1.0", "--mission-store", str(tmp_path / "mission.json"), *extra]
         self._cm = process(self.args, tmp_path / "link.log")
         self.gcs = ground_station(self.gcs_port)
@@ -366,7 +401,7 @@ class LinkRig:
         try:
             wait_heartbeat(self.gcs, self.proc)
             if stub:
-                self.stub = StubVehicle(f"tcp/127.0.0.1:{self.zenoh_port}")
+                self.stub = StubVehicle(f"tcp/127.0.0.1:{self.zenoh_port}", self.cred)
                 # the adapter sees both tokens: STANDBY
                 self.gcs.wait_heartbeat(10.0, ready=True, check=alive(self.proc))
         except BaseException:
@@ -403,10 +438,12 @@ class Stack:
         self.gcs_port = free_udp_port()
         self.tmp = tmp_path
         self.tlog = tmp_path / "flight.tlog"
+        self.cred = credential(tmp_path)  # per run, as the launcher does
+        auth = ("--zenoh-credential", str(self.cred.path))
         self.cmds = {
-            "sim": ["-m", "sitl", "--speed", f"{speed:g}", *self.topo.args("sim"), *sim_args],
-            "controller": ["-m", "controller", *self.topo.args("controller"), *controller_args],
-            "link": ["-m", "link", *self.topo.args("link"), "--mavlink", f"udpout:127.0.0.1:{self.gcs_port}",
+            "sim": ["-m", "sitl", "--speed", f"{speed:g}", *self.topo.args("sim"), *auth, *sim_args],
+            "controller": ["-m", "controller", *self.topo.args("controller"), *auth, *controller_args],
+            "link": ["-m", "link", *self.topo.args("link"), *auth, "--mavlink", f"udpout:127.0.0.1:{self.gcs_port}",
                      "--tlog", str(self.tlog), "--mission-store", str(tmp_path / "mission.json"), *link_args],
         }
         self.procs: dict[str, ManagedProcess] = {}
@@ -431,6 +468,10 @@ class Stack:
 
     def log(self, role: str) -> str:
         return "".join(f.read_text(errors="replace") for f in sorted(self.tmp.glob(f"{role}*.log")))
+
+    def session(self, role: str, *endpoints: str):
+        """A zenoh session of this run's credential as ``role``, to the simulator and the controller by default."""
+        return session(self.cred, role, *(endpoints or (self.topo.sim_endpoint, self.topo.controller_endpoint)))
 
     def link_address(self) -> tuple[str, int]:
         """Where the adapter's socket is (from its log)."""
@@ -472,3 +513,23 @@ def handled_message_ids() -> tuple[int, ...]:
         a.close()
     return tuple(sorted(mid for mid, cls in M.mavlink_map.items() if cls.msgname in names))
 
+
+@contextlib.contextmanager
+def signed_stack(tmp_path: Path, passphrase: str, *link_args: str):
+    """A started :class:`Stack` whose adapter signs with ``passphrase``, and a ready ground station with the key.
+
+    ``s.gcs`` is the ground station (closed on exit, whichever one it is then).
+    """
+    from link.signing import passphrase_to_key
+
+    keyfile = Path(tmp_path) / "signing.key"
+    keyfile.write_text(passphrase + "\n")
+    with stack(tmp_path, speed=1.0, link_args=("--signing-key", str(keyfile), *link_args)) as s:
+        s.gcs = gcs = ground_station(s.gcs_port)
+        try:
+            gcs.setup_signing(passphrase_to_key(passphrase), sign_outgoing=True)
+            gcs.wait_heartbeat(90.0, ready=True, check=alive(s.procs["link"]))
+            yield s
+        finally:
+            for g in {id(gcs): gcs, id(s.gcs): s.gcs}.values():
+                g.close()

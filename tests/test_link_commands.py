@@ -10,6 +10,7 @@ from pymavlink.dialects.v20 import common as M
 
 from controller.autopilot.mission.capability import CAPABILITY
 from controller.model.enums import Command, Mode, Result
+from link import modes
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +89,9 @@ def test_do_set_mode_table(rig, px4, mode):
     ack = rig.gcs.command_long(M.MAV_CMD_DO_SET_MODE, 129, *px4)
     assert ack.result == M.MAV_RESULT_ACCEPTED
     got = rig.stub.commands[n:]
-    assert [(c.command, c.p1) for c in got] == [(Command.SET_MODE, float(mode))]
+    # Disarmed on the ground the vehicle is in Hold already (PX4 v1.14+): accepted, nothing to ask for.
+    want = [] if px4 == modes.PX4_MODE[Mode.DISARMED] else [(Command.SET_MODE, float(mode))]
+    assert [(c.command, c.p1) for c in got] == want
 
 
 def test_set_mode_message_has_the_same_table_and_one_ack_for_qgcs_three(rig):
@@ -101,7 +104,10 @@ def test_set_mode_message_has_the_same_table_and_one_ack_for_qgcs_three(rig):
         assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED  # acked as PX4 acks it: DO_SET_MODE
         rig.gcs.collect(0.3)
         got = [(c.command, c.p1) for c in rig.stub.commands[n:]]
-        assert 1 <= len(got) <= 3 and set(got) == {(Command.SET_MODE, float(mode))}
+        if (main, sub) == modes.PX4_MODE[Mode.DISARMED]:
+            assert got == []  # Hold: where a landed vehicle is already
+        else:
+            assert 1 <= len(got) <= 3 and set(got) == {(Command.SET_MODE, float(mode))}
 
 
 def test_set_mode_refusals(rig):

@@ -13,7 +13,8 @@ import re
 import time
 
 import pytest
-from link_harness import MAVProxy, alive, ground_station, stack
+from link_harness import MAVProxy, ground_station, never_armed
+from link_harness import signed_stack as signed_stack_of
 from pymavlink.dialects.v20 import common as M
 
 from link.signing import SigningKeyError, key_from_bytes, load_signing_key, passphrase_to_key
@@ -56,25 +57,28 @@ def test_key_file_forms(tmp_path):
 # ------------------------------------------------------- real processes
 @pytest.fixture(scope="module")
 def signed_stack(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("signing")
-    keyfile = tmp / "signing.key"
-    keyfile.write_text(PASSPHRASE + "\n")
-    with stack(tmp, speed=1.0, link_args=("--signing-key", str(keyfile))) as s:
-        gcs = ground_station(s.gcs_port)
-        gcs.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
-        try:
-            gcs.wait_heartbeat(60.0, ready=True, check=alive(s.procs["link"]))
-            s.gcs = gcs
-            yield s
-        finally:
-            gcs.close()
+    with signed_stack_of(tmp_path_factory.mktemp("signing"), PASSPHRASE) as s:
+        yield s
 
 
-def _armed(gcs) -> bool:
+def _armed(gcs, expect: bool = False, within: float = 3.0) -> bool:
+    """Armed, as the HEARTBEATs of the next ``within`` s say: the first that shows ``expect``, else the last.
+
+    (An accepted arm shows in the heartbeat up to two heartbeats later: the
+    controller's status is decimated.)
+    """
     gcs.drain()
-    hb = gcs.wait("HEARTBEAT", 3.0)
-    assert hb is not None
-    return bool(hb.base_mode & ARMED)
+    deadline = time.monotonic() + within
+    last = None
+    while time.monotonic() < deadline:
+        hb = gcs.wait("HEARTBEAT", max(0.1, deadline - time.monotonic()))
+        if hb is None:
+            break
+        last = bool(hb.base_mode & ARMED)
+        if last == expect:
+            return last
+    assert last is not None, "no HEARTBEAT"
+    return last
 
 
 def _refusals(s) -> int:
@@ -107,7 +111,7 @@ def test_unsigned_or_wrongly_signed_command_is_refused_and_logged(signed_stack, 
         assert gcs.arm(tries=1) is None  # no COMMAND_ACK
     finally:
         gcs.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
-    assert not _armed(gcs)  # and no effect
+    assert never_armed(gcs)  # and no effect
     assert "refused unsigned or badly signed frame" in signed_stack.log("link")  # logged (rate-limited)
 
 
@@ -115,7 +119,7 @@ def test_signed_command_is_obeyed(signed_stack):
     gcs = signed_stack.gcs
     ack = gcs.arm(timeout=5.0)
     assert ack is not None and ack._signed and ack.result == M.MAV_RESULT_ACCEPTED
-    assert _armed(gcs)
+    assert _armed(gcs, expect=True)
     ack = gcs.disarm(timeout=5.0)
     assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED
     assert not _armed(gcs)
@@ -160,4 +164,4 @@ def test_mavproxy_with_and_without_the_key(signed_stack, tmp_path):
     finally:
         s.gcs = ground_station(s.gcs_port)
         s.gcs.setup_signing(passphrase_to_key(PASSPHRASE), sign_outgoing=True)
-    assert not _armed(s.gcs)
+    assert never_armed(s.gcs)
