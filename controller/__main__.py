@@ -47,6 +47,9 @@ def build_parser(prog: str = "python -m controller") -> argparse.ArgumentParser:
     p.add_argument("--spin-us", type=float, default=1000.0, metavar="US",
                    help="when states come faster than this, poll for the next one this long before "
                         "sleeping (default 1000; 0: always sleep)")
+    p.add_argument("--record", default=None, metavar="PATH",
+                   help="keep the full-rate record (per step: mode, reference, ESO estimates) here: Parquet, or "
+                        "CSV for a .csv path; written on exit")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings on stderr")
     add_cpu_argument(p)
     add_bus_arguments(p)
@@ -125,9 +128,14 @@ def main(argv: list[str] | None = None, prog: str = "python -m controller") -> i
             code["rc"] = 3
             stop.set()
 
-    node = ControllerNode(session, keys, pilot, status_every=args.status_every,
-                          status_max_hz=args.status_max_hz, on_sim_change=on_sim, receive=args.receive,
-                          spin=args.spin_us * 1e-6)
+    try:
+        node = ControllerNode(session, keys, pilot, status_every=args.status_every,
+                              status_max_hz=args.status_max_hz, on_sim_change=on_sim, receive=args.receive,
+                              spin=args.spin_us * 1e-6, record=args.record)
+    except Exception as exc:  # the record cannot be written
+        session.close()
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     node.start()
     if not args.quiet:

@@ -351,7 +351,9 @@ class Adapter:
         for s in r.sim_statuses():
             old = self.view.sim
             self.view.sim = s
-            if old is None or old.state != s.state:
+            if SimState.PAUSED in (s.state, getattr(old, "state", None)):
+                pass  # a test's clock standing between its steps: nothing for a ground station to hear
+            elif old is None or old.state != s.state:
                 if s.state == SimState.WAITING_CONTROLLER:
                     self.statustext(M.MAV_SEVERITY_WARNING, "simulator waiting for the controller")
                 elif s.state == SimState.FINISHED:

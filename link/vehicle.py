@@ -15,7 +15,7 @@ import numpy as np
 
 from controller.math import mrp
 from controller.transport import wire
-from controller.model.enums import Mode
+from controller.model.enums import Mode, SimState
 from controller.model.state import OMEGA, POS, SIGMA, THRUST, VEL
 from link.geodesy import Home
 
@@ -64,7 +64,12 @@ class VehicleView:
         return None if self.state is None else bool(self.state.on_ground)
 
     def state_fresh(self) -> bool:
-        return self.state is not None and time.monotonic() - self.state_rx < STATE_STALE_S
+        """A state came within :data:`STATE_STALE_S` (wall), or the simulator's clock stands at the last one."""
+        if self.state is None:
+            return False
+        if self.sim is not None and self.sim.state == SimState.PAUSED:
+            return True
+        return time.monotonic() - self.state_rx < STATE_STALE_S
 
     def time_boot_ms(self) -> int:
         """Simulated time in ms when there is a state (so a tlog lines up with the flight), else uptime."""

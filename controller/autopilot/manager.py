@@ -674,6 +674,31 @@ class Autopilot:
     # ------------------------------------------------------------------
     # Telemetry
     # ------------------------------------------------------------------
+    def record_row(self, seq: int, t: float) -> tuple:
+        """The full-rate record's row of the last step (:data:`~controller.transport.record.CONTROL_COLUMNS`).
+
+        The same numbers as :meth:`status` (mode, armed, mission id, current
+        and reached item, reference position and yaw, ESO estimates), read
+        without building a message: it is called every control period when
+        the controller records.
+        """
+        with self._lock:
+            a = self._active
+            mode = a.mode
+            ref = self._ref
+            if ref is None or mode in (Mode.DISARMED, Mode.ARMED):
+                x = self._ctx.x
+                ref = state_reference(x) if x is not None else np.zeros(REFERENCE_SIZE)
+            try:
+                d = self.controller.diagnostics()
+                da, dr = d.dist_accel_ned.tolist(), d.dist_rot.tolist()
+            except Exception:  # a controller that has not run yet
+                da = dr = [0.0, 0.0, 0.0]
+            p = self._progress
+            r = ref[0:3].tolist()
+            return (int(mode), 1 if mode != Mode.DISARMED else 0, p.mission_id, p.current, p.reached,
+                    r[0], r[1], r[2], float(ref[15]), da[0], da[1], da[2], dr[0], dr[1], dr[2])
+
     def status(self, seq: int, t: float) -> StatusMsg:
         """What the autopilot is doing, for the ground (all fields finite)."""
         with self._lock:

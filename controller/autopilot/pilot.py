@@ -74,6 +74,12 @@ class TrackPilot:
     def drain_events(self) -> list[EventMsg]:
         return []
 
+    def record_row(self, seq: int, t: float) -> tuple:
+        """The full-rate record's row of this step (:data:`~controller.transport.record.CONTROL_COLUMNS`)."""
+        from controller.transport.record import status_row
+
+        return status_row(self.status(seq, t))
+
     def status(self, seq: int, t: float) -> StatusMsg:
         d = self.controller.diagnostics()
         return StatusMsg(

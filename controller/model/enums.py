@@ -96,4 +96,5 @@ class SimState(enum.IntEnum):
     RUNNING = 0
     WAITING_CONTROLLER = 1  # no controller, or a reply is late: the plant is held
     FINISHED = 2
+    PAUSED = 3  # the clock stands still at a step (clock control: a test runs it with run_for)
 

@@ -61,6 +61,10 @@ class Keys:
     def sim_params(self) -> str:  # link -> sim queryable: ParamRequest for the simulator's settings (SIM_*, BAT_*)
         return f"{self.prefix}/sim_params"
 
+    @property
+    def clock(self) -> str:  # harness -> sim queryable: ClockRequest -> ClockReply, FlushRequest -> Reply
+        return f"{self.prefix}/clock"
+
     def alive(self, role: str) -> str:  # liveliness tokens: sim, controller, link
         return f"{self.prefix}/alive/{role}"
 

@@ -22,7 +22,11 @@ Two layers:
     on ``Keys.request`` as a queryable, publishes ``StatusMsg`` every
     ``status_every`` steps (at most ``status_max_hz`` of wall time) and the
     pilot's ``EventMsg`` lines, holds the liveliness token
-    ``Keys.alive("controller")`` and watches the simulator's.
+    ``Keys.alive("controller")`` and watches the simulator's. It answers a
+    ``StatusRequest`` with the pilot's ``StatusMsg`` of the last step (exact
+    while the simulator's clock stands) and, with ``record``, keeps the
+    full-rate record (:mod:`controller.transport.record`, one row per new step, written
+    on a ``FlushRequest`` and on close).
 
 The *pilot* is what :class:`Pilot` says: the
 :class:`~controller.autopilot.manager.Autopilot` (modes, missions,
@@ -92,6 +96,9 @@ class Pilot(Protocol):
     def handle_rally(self, req: wire.RallyRequest) -> wire.Reply: ...
 
     def handle_fence(self, req: wire.FenceRequest) -> wire.Reply: ...
+
+    def record_row(self, seq: int, t: float) -> tuple:
+        """The full-rate record's row of the last step (:data:`~controller.transport.record.CONTROL_COLUMNS`)."""
 
     def handle_battery(self, msg: wire.BatteryMsg) -> None: ...
 
@@ -216,12 +223,20 @@ class ControllerNode:
         ...but at most this often (wall clock; 0: no limit).
     on_sim_change : callable(bool), optional
         Called when the simulator's liveliness token appears / disappears.
+    record : path, optional
+        Keep the full-rate record here (Parquet, or CSV for a ``.csv`` path).
     """
 
     def __init__(self, session, keys: Keys, pilot, *, status_every: int = 10, status_max_hz: float = 50.0,
                  on_sim_change: Callable[[bool], None] | None = None, receive: str = "recv",
-                 spin: float = 0.001) -> None:
+                 spin: float = 0.001, record=None) -> None:
         import zenoh
+
+        self.recorder = None
+        if record is not None:
+            from controller.transport.record import CONTROL_COLUMNS, CONTROL_INTS, RecordWriter
+
+            self.recorder = RecordWriter(record, CONTROL_COLUMNS, lambda item: item, ints=CONTROL_INTS)
 
         self._zenoh = zenoh
         self.session = session
@@ -289,6 +304,11 @@ class ControllerNode:
             except Exception:
                 pass
         self.sim.close()
+        if self.recorder is not None:
+            try:
+                self.recorder.close()
+            except Exception:
+                log.exception("the record was not written")
 
     def event(self, severity: Severity, text: str) -> None:
         """Say ``text`` on stderr and as an ``EventMsg``."""
@@ -351,6 +371,10 @@ class ControllerNode:
             return
         self._cmd_pub.put(reply)
         if loop.steps != steps:  # a new step, not a repeat
+            rec = self.recorder
+            if rec is not None:
+                seq, t = loop.last_seq, loop.last_t
+                rec.append((seq, t, *self.pilot.record_row(seq, t)))
             loop.prepare()
             self._n += 1
             if self._n >= self.status_every:
@@ -416,6 +440,18 @@ class ControllerNode:
                 self.bad_requests += 1
                 log.error("request rejected: %s", exc)
                 query.reply(self.keys.request, wire.Reply(Result.INVALID, str(exc)).encode())
+                return
+            if isinstance(msg, wire.StatusRequest):
+                if self.loop.last_seq is None:
+                    reply = wire.Reply(Result.DENIED, "no state yet")
+                else:
+                    with self.loop.lock:
+                        reply = self.pilot.status(self.loop.last_seq, self.loop.last_t)
+                query.reply(self.keys.request, reply.encode())
+                return
+            if isinstance(msg, wire.FlushRequest):
+                rows = self.recorder.flush() if self.recorder is not None else 0
+                query.reply(self.keys.request, wire.Reply(Result.ACCEPTED, str(rows)).encode())
                 return
             with self.loop.lock:
                 if isinstance(msg, wire.CommandRequest):

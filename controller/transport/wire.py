@@ -46,6 +46,11 @@ __all__ = [
     "AttitudeSetpointMsg",
     "RallyRequest",
     "MAX_RALLY_POINTS",
+    "ClockOp",
+    "ClockRequest",
+    "ClockReply",
+    "StatusRequest",
+    "FlushRequest",
     "decode",
     "encode_state",
     "VERSION",
@@ -769,3 +774,126 @@ class RallyRequest:
         points = tuple(_POINT.unpack_from(body, 2 + i * _POINT.size) for i in range(n))
         _check_finite([v for p in points for v in p], "RallyRequest")
         return cls(points)
+
+
+# --------------------------------------------------------------------------
+# Clock control (test harness -> sim, queries on Keys.clock) and snapshots
+# --------------------------------------------------------------------------
+class ClockOp(enum.IntEnum):
+    """What a :class:`ClockRequest` asks of the simulator's clock."""
+
+    STATUS = 1  # only say where the clock is
+    RUN = 2  # integrate ``steps`` more control periods, then stand still (answered when it does)
+    PAUSE = 3  # stand still at the next control period (answered when it does)
+    FREE = 4  # run on without a limit (answered at once)
+
+
+_CLOCK = struct.Struct("<BQd")
+
+
+@_message(22)
+@dataclass(frozen=True)
+class ClockRequest:
+    """Control the simulator's clock (lockstep gate); answered with a :class:`ClockReply`.
+
+    ``speed``: the pacing from now on (0: as fast as lockstep allows, 1: wall
+    clock), NaN: unchanged. ``steps`` is used by RUN only.
+    """
+
+    op: ClockOp
+    steps: int = 0  # control periods to integrate (RUN)
+    speed: float = math.nan
+
+    def encode(self) -> bytes:
+        return self._HEAD + _CLOCK.pack(int(self.op), int(self.steps), self.speed)
+
+    @classmethod
+    def decode(cls, buf) -> "ClockRequest":
+        body = _body(buf, cls)
+        if len(body) != _CLOCK.size:
+            raise WireError("ClockRequest: wrong length")
+        op, steps, speed = _CLOCK.unpack(body)
+        try:
+            op = ClockOp(op)
+        except ValueError as exc:
+            raise WireError(f"ClockRequest: unknown op {op}") from exc
+        if not math.isnan(speed) and not (math.isfinite(speed) and speed >= 0.0):
+            raise WireError("ClockRequest: speed must be >= 0 (or NaN: unchanged)")
+        if steps > 2**40:
+            raise WireError(f"ClockRequest: {steps} steps is more than any run")
+        return cls(op, steps, speed)
+
+
+_CLOCKREPLY = struct.Struct("<BQdB16dB")
+
+
+@_message(23)
+@dataclass(frozen=True)
+class ClockReply:
+    """Where the simulator's clock stands: step ``seq`` at ``t``, the true state ``x`` of that step.
+
+    ``paused``: the clock stands still at ``seq`` (state ``seq`` was answered
+    by the controller and is not integrated yet); otherwise it runs and
+    ``seq``, ``t``, ``x`` are a snapshot. ``result`` is not ACCEPTED when the
+    request was refused or cut short (the simulator stopped), ``text`` says why.
+    """
+
+    result: Result
+    seq: int
+    t: float  # s, simulated
+    paused: bool
+    x: np.ndarray  # (16,), layout POS, VEL, SIGMA, OMEGA, THRUST, TORQUE
+    on_ground: bool = False
+    text: str = ""
+
+    def encode(self) -> bytes:
+        return self._HEAD + _CLOCKREPLY.pack(int(self.result), self.seq, self.t, bool(self.paused),
+                                             *np.asarray(self.x, dtype=float).tolist(),
+                                             bool(self.on_ground)) + _text(self.text, 200)
+
+    @classmethod
+    def decode(cls, buf) -> "ClockReply":
+        body = bytes(_body(buf, cls))
+        if len(body) < _CLOCKREPLY.size:
+            raise WireError("ClockReply: truncated")
+        v = _CLOCKREPLY.unpack_from(body, 0)
+        _check_finite(v[2:3] + v[4:20], "ClockReply")
+        try:
+            result = Result(v[0])
+        except ValueError as exc:
+            raise WireError(f"ClockReply: unknown result {v[0]}") from exc
+        text, off = _read_text(body, _CLOCKREPLY.size, "ClockReply")
+        if off != len(body):
+            raise WireError("ClockReply: trailing bytes")
+        return cls(result, v[1], v[2], bool(v[3]), np.array(v[4:20]), bool(v[20]), text)
+
+
+@_message(24)
+@dataclass(frozen=True)
+class StatusRequest:
+    """Ask the controller for its :class:`StatusMsg` now (on ``Keys.request``): exact at a standing clock."""
+
+    def encode(self) -> bytes:
+        return self._HEAD
+
+    @classmethod
+    def decode(cls, buf) -> "StatusRequest":
+        if len(_body(buf, cls)) != 0:
+            raise WireError("StatusRequest: trailing bytes")
+        return cls()
+
+
+@_message(25)
+@dataclass(frozen=True)
+class FlushRequest:
+    """Write the full-rate record so far to disk (controller on ``Keys.request``, simulator on ``Keys.clock``);
+    answered with a :class:`Reply` whose text is the number of rows written."""
+
+    def encode(self) -> bytes:
+        return self._HEAD
+
+    @classmethod
+    def decode(cls, buf) -> "FlushRequest":
+        if len(_body(buf, cls)) != 0:
+            raise WireError("FlushRequest: trailing bytes")
+        return cls()

@@ -189,8 +189,14 @@ class StackOptions:
     mavsdk: bool = True  # also send to 14540 + i for MAVSDK
     fixed_vehicle_ports: bool = True  # 14580 + i when free (else any free port)
     log_dir: Path | None = None  # default: a fresh temporary folder
-    record: Path | None = None  # simulator CSV of every control period (vehicle 1 only)
+    record: Path | None = None  # simulator record of every control period (vehicle 1 only; .csv: CSV, else Parquet)
+    controller_record: Path | None = None  # the controller's record of every control period (vehicle 1 only)
     tlog: Path | None = None  # adapter tlog (vehicle 1; others get -<n> before the suffix)
+    paused: bool = False  # simulators start with the clock standing (run by clock requests, Keys.clock)
+    seed: int | None = None  # the simulators' --seed (None: theirs, 0)
+    key_prefix: str = ""  # zenoh key chunk of vehicle i: <key_prefix><i + 1> (a prefix of its own: no crosstalk)
+    mavlink_port: int | None = None  # UDP the adapter of vehicle 1 binds (None: 14580 + i or any free port)
+    mavsdk_port: int | None = None  # UDP vehicle 1 also sends to for MAVSDK (None: 14540 + i, or free if not fixed)
     sim_args: list[str] = field(default_factory=list)
     controller_args: list[str] = field(default_factory=list)
     link_args: list[str] = field(default_factory=list)
@@ -225,17 +231,28 @@ class Stack:
                 topo = Topology.free()
             used |= {topo.sim_port, topo.controller_port}
             mport = VEHICLE_PORT_BASE + i
-            if not (options.fixed_vehicle_ports and mport not in used and udp_port_free(mport)):
+            if i == 0 and options.mavlink_port is not None:
+                mport = options.mavlink_port
+            elif not (options.fixed_vehicle_ports and mport not in used and udp_port_free(mport)):
                 mport = free_udp_port(avoid=used)
             used.add(mport)
+            sdk = None
+            if options.mavsdk:
+                if i == 0 and options.mavsdk_port is not None:
+                    sdk = options.mavsdk_port
+                elif options.fixed_vehicle_ports:
+                    sdk = MAVSDK_PORT + i
+                else:
+                    sdk = free_udp_port(avoid=used)
+                used.add(sdk)
             probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             probe.bind((LOOPBACK, 0))
             probe.setblocking(False)
             self._probes.append(probe)
             self.ports.append(VehiclePorts(
-                index=i, vehicle=str(i + 1), sysid=i + 1, sim_port=topo.sim_port,
+                index=i, vehicle=f"{options.key_prefix}{i + 1}", sysid=i + 1, sim_port=topo.sim_port,
                 controller_port=topo.controller_port, mavlink_port=mport, gcs_port=options.gcs_port,
-                mavsdk_port=MAVSDK_PORT + i if options.mavsdk else None,
+                mavsdk_port=sdk,
                 probe_port=probe.getsockname()[1],
             ))
 
@@ -251,9 +268,14 @@ class Stack:
             args = py + ["sitl", "--vehicle", p.vehicle, "--speed", f"{o.speed:g}", *topo.args("sim")]
             if o.record is not None and p.index == 0:
                 args += ["--record", str(o.record)]
+            if o.paused:
+                args += ["--paused"]
+            if o.seed is not None:
+                args += ["--seed", str(int(o.seed))]
             return args + self._cpu(0) + list(o.sim_args)
         if role == "controller":
-            return py + ["controller", "--vehicle", p.vehicle, *topo.args("controller"), *self._cpu(1),
+            rec = ["--record", str(o.controller_record)] if o.controller_record is not None and p.index == 0 else []
+            return py + ["controller", "--vehicle", p.vehicle, *topo.args("controller"), *self._cpu(1), *rec,
                          *o.controller_args]
         if role == "link":
             args = py + ["link", "--vehicle", p.vehicle, "--sysid", str(p.sysid), *topo.args("link"),

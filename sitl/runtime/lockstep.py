@@ -27,14 +27,26 @@ Faults never reach the plant and never hang the loop silently:
 
 Wall-clock time is used only to detect a dead or late peer and for pacing
 (``speed``); everything the vehicle sees runs on simulated time.
+
+The gate (a clock under a test's control): step ``k`` is integrated only while
+``k`` is below a limit (:meth:`Lockstep.allow`, :meth:`Lockstep.pause`,
+:meth:`Lockstep.free`; unlimited by default). At the limit the scheduler has
+published state ``k`` and received its command, and stands still before
+integrating it (:attr:`Lockstep.paused`, ``on_pause(seq, t, payload)`` called
+once): simulated time does not move, so whatever a ground station does
+meanwhile (an upload, arming) reaches the controller before state ``k + 1``,
+whatever the wall clock or the machine's load. A run with pauses is
+bit-identical to one without. The step path pays one comparison for it.
 """
 
 from __future__ import annotations
 
 import logging
+import dataclasses
 import math
 import queue
 import struct
+import threading
 import time
 from dataclasses import dataclass
 from typing import Callable, Iterable, Protocol
@@ -192,6 +204,11 @@ class Lockstep:
         self._started = False
         self.first_run_wall: float | None = None  # clock() when the first command arrived
         self.first_run_t: float | None = None  # simulated time then
+        # the gate (module docstring): step seq is integrated only while seq < _limit
+        self._limit: float = math.inf
+        self._gate = threading.Condition()
+        self.paused = False  # standing at the gate (state seq answered, not integrated)
+        self.on_pause: Callable[[int, float, bytes], None] | None = None
 
     # ------------------------------------------------------------------
     @property
@@ -202,6 +219,59 @@ class Lockstep:
         """Make :meth:`step` / :meth:`run` return as soon as possible (any thread)."""
         self._stopped = True
         self.peer.wake()
+        with self._gate:
+            self._gate.notify_all()
+
+    # ------------------------------------------------------------------ the gate
+    def allow(self, steps: int) -> int:
+        """Integrate ``steps`` more control periods from the step at the gate (or the next one), then stand still.
+
+        Returns the step the clock will stand at (any thread).
+        """
+        with self._gate:
+            self._limit = self.seq + max(int(steps), 0)
+            self._gate.notify_all()
+            return int(self._limit)
+
+    def pause(self) -> int:
+        """Stand still at the next control period; returns the step it will stand at (any thread)."""
+        with self._gate:
+            self._limit = self.seq
+            self._gate.notify_all()
+            return self.seq
+
+    def free(self) -> None:
+        """Run on without a limit (any thread)."""
+        with self._gate:
+            self._limit = math.inf
+            self._gate.notify_all()
+
+    @property
+    def limit(self) -> float:
+        """The step the clock stands still at (``inf``: none)."""
+        return self._limit
+
+    def set_speed(self, speed: float) -> None:
+        """Pace at ``speed`` from now on (0: as fast as lockstep allows)."""
+        self.config = dataclasses.replace(self.config, speed=float(speed))
+        self._wall0 = None
+
+    def _wait_gate(self, seq: int, t: float, payload: bytes) -> bool:
+        """Stand still before integrating step ``seq`` until the limit moves past it; False if stopped."""
+        with self._gate:
+            if seq < self._limit:
+                return True
+            self.paused = True
+        try:
+            if self.on_pause is not None:
+                self.on_pause(seq, t, payload)
+            with self._gate:
+                while seq >= self._limit and not self._stopped:
+                    self._gate.wait(0.5)
+        finally:
+            self.paused = False
+            self._wall0 = None  # restart pacing from here
+        return not self._stopped
 
     def _event(self, severity: Severity, text: str) -> None:
         log.log(logging.WARNING if severity <= Severity.WARNING else logging.INFO, "%s", text)
@@ -236,6 +306,8 @@ class Lockstep:
             self._pace(t)
         cmd = self._exchange(seq, t, payload)
         if cmd is None:
+            return False
+        if seq >= self._limit and not self._wait_gate(seq, t, payload):
             return False
         thrust, torque = cmd
         if self.recorder is not None:

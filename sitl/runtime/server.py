@@ -5,7 +5,20 @@
 (:class:`ZenohPeer`), announces the simulator (liveliness token
 ``Keys.alive("sim")``), publishes ``SimStatusMsg`` about twice a second of
 wall time and every hold/resume notice as an ``EventMsg`` (and on stderr),
-and optionally records every control period to a CSV file.
+and optionally records every control period (``--record``: Parquet, or CSV
+for a ``.csv`` path; :mod:`controller.transport.record`).
+
+Clock control (``Keys.clock``, a queryable): a
+:class:`~controller.transport.wire.ClockRequest` runs the lockstep gate
+(:mod:`sitl.runtime.lockstep`): RUN ``n`` steps and stand still (answered
+when the clock stands, with the true state there), PAUSE, FREE, STATUS; a
+:class:`~controller.transport.wire.FlushRequest` writes the record so far.
+``--paused`` starts with the clock standing at the first state (answered by
+the controller, so it has the vehicle's state), which is how a run that
+uploads and arms over MAVLink first starts at a fixed simulated time. While
+the clock stands the decimated telemetry carries the state it stands at and
+``SimStatusMsg`` says PAUSED. ``--seed`` is the seed every random draw of
+the simulator comes from.
 
 Receive path (measured, ``benchmarks/README.md``): the command subscriber's
 FIFO channel, polled with ``try_recv()`` + ``sched_yield()`` for up to
@@ -32,6 +45,7 @@ import time
 from pathlib import Path
 
 
+from controller.transport.record import RecordWriter
 from controller.transport import wire
 from controller.transport.affinity import add_cpu_argument, pin
 from controller.transport.bus import LivelinessWatch, add_bus_arguments, bus_config_from_args, open_session
@@ -42,7 +56,8 @@ from controller.params import param_table, with_param
 from sitl.physics.battery import UPDATE_S, Battery, BatterySettings
 from sitl.runtime.lockstep import Lockstep, LockstepConfig
 
-__all__ = ["ZenohPeer", "Recorder", "write_flightlog_csv", "SimServer", "build_plant", "main"]
+__all__ = ["ZenohPeer", "Recorder", "RECORD_HEADER", "RECORD_COLUMNS", "write_flightlog_csv", "SimServer",
+           "build_plant", "main"]
 
 log = logging.getLogger("sitl.runtime.server")
 
@@ -88,6 +103,14 @@ class ZenohPeer:
     @property
     def peer_present(self) -> bool:
         return self.controller.present
+
+    def publish_telemetry(self, payload: bytes) -> None:
+        """Give the ground link this state now (the clock stands at it), whatever the decimation."""
+        self._telemetry_next = time.perf_counter() + self._telemetry_period
+        try:
+            self._telemetry.put(payload)
+        except Exception:
+            pass
 
     def publish_state(self, payload: bytes) -> None:
         self._pub.put(payload)
@@ -157,7 +180,9 @@ class ZenohPeer:
 # ----------------------------------------------------------------------
 # Recording
 # ----------------------------------------------------------------------
-RECORD_HEADER = "seq,t," + ",".join(f"x{i}" for i in range(16)) + ",thrust_d,torque_d_x,torque_d_y,torque_d_z\n"
+RECORD_COLUMNS = (["seq", "t"] + [f"x{i}" for i in range(16)]
+                  + ["thrust_d", "torque_d_x", "torque_d_y", "torque_d_z"])
+RECORD_HEADER = ",".join(RECORD_COLUMNS) + "\n"
 
 
 def _row(seq, t, x, thrust, torque) -> str:
@@ -166,30 +191,34 @@ def _row(seq, t, x, thrust, torque) -> str:
             + f",{float(thrust)!r},{float(torque[0])!r},{float(torque[1])!r},{float(torque[2])!r}\n")
 
 
-class Recorder:
-    """CSV of every control period: the published state and the applied command (exact floats)."""
+def _expand(item) -> list[float]:
+    seq, t, x, thrust, torque = item
+    return [seq, t, *x.tolist(), thrust, *torque]
 
-    def __init__(self, path: str | Path, flush_every: int = 2000) -> None:
+
+class Recorder:
+    """Every control period: the published state and the applied command (exact floats), Parquet or CSV.
+
+    Rows are kept as they come and written by :class:`controller.transport.record.RecordWriter`
+    (columns :data:`RECORD_COLUMNS`; a ``.csv`` path gives CSV with
+    :data:`RECORD_HEADER`, anything else Parquet).
+    """
+
+    def __init__(self, path: str | Path, spill_rows: int | None = None) -> None:
         self.path = Path(path)
-        self._f = open(self.path, "w", encoding="ascii", newline="\n")
-        self._f.write(RECORD_HEADER)
-        self._rows: list = []
-        self._flush_every = flush_every
+        kw = {} if spill_rows is None else {"spill_rows": spill_rows}
+        self.writer = RecordWriter(self.path, RECORD_COLUMNS, _expand, ints=("seq",), **kw)
+        self._append = self.writer.append
 
     def __call__(self, seq, t, x, on_ground, thrust, torque) -> None:
-        self._rows.append((seq, t, x, thrust, torque))
-        if len(self._rows) >= self._flush_every:
-            self.flush()
+        self._append((seq, t, x, thrust, torque))
 
-    def flush(self) -> None:
-        self._f.write("".join(_row(s, t, x.tolist(), T, tq) for s, t, x, T, tq in self._rows))
-        self._rows.clear()
-        self._f.flush()
+    def flush(self) -> int:
+        """Write the rows so far; the rows written in all."""
+        return self.writer.flush()
 
     def close(self) -> None:
-        if not self._f.closed:
-            self.flush()
-            self._f.close()
+        self.writer.close()
 
 
 def write_flightlog_csv(flight_log, path: str | Path) -> None:
@@ -205,19 +234,24 @@ def write_flightlog_csv(flight_log, path: str | Path) -> None:
 # The simulator
 # ----------------------------------------------------------------------
 def build_plant(scenario=None, *, disturbance: str = "none", ground: bool = True,
-                plant_dt: float = 0.001):
+                plant_dt: float = 0.001, seed: int = 0):
     """The plant of ``scenario`` (a :class:`controller.scenario.Scenario`), or a default one.
 
     Without a scenario: the default :class:`VehicleModel`, at rest on the
-    ground at the origin, ``disturbance`` "none" or "paper".
+    ground at the origin, ``disturbance`` "none" or "paper". ``seed``: the
+    seed of every random draw of the plant, kept as ``plant.rng`` (a
+    :class:`numpy.random.Generator`; nothing draws from it yet: the shipped
+    disturbances are deterministic functions of time and state).
     """
+    import numpy as np
+
     from controller.model.vehicle import VehicleModel
     from sitl.physics.disturbances import NoDisturbance, PaperDisturbance, from_spec
     from sitl.physics.ground import Ground
     from sitl.physics.plant import Plant
 
     if scenario is not None:
-        return Plant(
+        plant = Plant(
             scenario.vehicle,
             disturbance=from_spec(scenario.disturbance),
             ground=Ground(scenario.ground_height_ned) if scenario.ground else None,
@@ -225,8 +259,12 @@ def build_plant(scenario=None, *, disturbance: str = "none", ground: bool = True
             x0=scenario.initial_state,
             t0=scenario.t0,
         )
-    dist = {"none": NoDisturbance, "paper": PaperDisturbance}[disturbance]()
-    return Plant(VehicleModel(), disturbance=dist, ground=Ground() if ground else None, dt=plant_dt)
+    else:
+        dist = {"none": NoDisturbance, "paper": PaperDisturbance}[disturbance]()
+        plant = Plant(VehicleModel(), disturbance=dist, ground=Ground() if ground else None, dt=plant_dt)
+    plant.seed = int(seed)
+    plant.rng = np.random.default_rng(int(seed))
+    return plant
 
 
 class SimServer:
@@ -234,8 +272,10 @@ class SimServer:
 
     def __init__(self, session, keys: Keys, plant, config: LockstepConfig, *,
                  record: str | Path | None = None, receive: str = "recv", quiet: bool = False,
-                 spin: float = 0.001, battery: BatterySettings | None = BatterySettings()) -> None:
+                 spin: float = 0.001, battery: BatterySettings | None = BatterySettings(),
+                 paused: bool = False, seed: int = 0) -> None:
         self.session = session
+        self.seed = int(seed)
         self.keys = keys
         self.quiet = quiet
         self._event_pub = session.declare_publisher(keys.event)
@@ -248,10 +288,20 @@ class SimServer:
         self._params = session.declare_queryable(keys.sim_params, self._on_params)
         observe = self._observe if (self.battery is not None) else self.recorder
         self.lockstep = Lockstep(plant, self.peer, config, on_event=self.event, recorder=observe)
+        self._clock_lock = threading.Lock()
+        self._pending: list[tuple[int, object]] = []  # (the step a RUN or PAUSE stands at, its query)
+        self._paused_at: int | None = None  # the step the clock stands at, while it does
+        self._stand_state: tuple | None = None  # (seq, t, x, on_ground) there
+        self._stand_payload: bytes | None = None  # and its StateMsg
+        self.lockstep.on_pause = self._on_pause
+        if paused:
+            self.lockstep.pause()
+        self._clock = session.declare_queryable(keys.clock, self._on_clock)
         self._token = session.liveliness().declare_token(keys.alive("sim"))
         self._done = threading.Event()
         self._status = threading.Thread(target=self._status_loop, name="sim-status", daemon=True)
         self._wall0 = time.perf_counter()
+        self.finished = False
         self._status.start()
 
     def event(self, severity: Severity, text: str) -> None:
@@ -302,9 +352,104 @@ class SimServer:
                 reply = wire.ParamReply(Result.INVALID, ((req.name, dict(table)[req.name]),), str(exc))
         query.reply(self.keys.sim_params, reply.encode())
 
+    # ------------------------------------------------------------ clock control
+    def _snapshot(self) -> tuple[int, float, object, bool]:
+        p = self.lockstep.plant
+        return self.lockstep.seq, float(p.t), p.x, bool(p.on_ground)
+
+    def _clock_reply(self, query, paused: bool, result: Result = Result.ACCEPTED, text: str = "",
+                     where: tuple | None = None) -> None:
+        seq, t, x, on_ground = where if where is not None else self._snapshot()
+        try:
+            query.reply(self.keys.clock, wire.ClockReply(result, seq, t, paused, x, on_ground, text).encode())
+        except Exception:
+            log.exception("clock reply not sent")
+        finally:
+            try:
+                query.drop()  # the final reply: the asker stops waiting
+            except Exception:
+                pass
+
+    def _on_pause(self, seq: int, t: float, payload: bytes) -> None:
+        """The lockstep stands at step ``seq``: tell the ground, answer the requests waiting for it."""
+        self.peer.publish_telemetry(payload)
+        self._stand_payload = payload
+        p = self.lockstep.plant
+        with self._clock_lock:
+            self._paused_at = seq
+            self._stand_state = (seq, t, p.x, bool(p.on_ground))
+            done = [q for target, q in self._pending if target <= seq]
+            self._pending = [(target, q) for target, q in self._pending if target > seq]
+        for q in done:
+            self._clock_reply(q, True, where=self._stand_state)
+        self._publish_status(self.lockstep.t, time.perf_counter(), SimState.PAUSED)
+
+    def _release_pending(self, why: str) -> None:
+        with self._clock_lock:
+            pending, self._pending = self._pending, []
+        for _, q in pending:
+            self._clock_reply(q, False, Result.FAILED, why)
+
+    def _on_clock(self, query) -> None:
+        """``Keys.clock``: ClockRequest (the gate) and FlushRequest (the record)."""
+        try:
+            buf = query.payload.to_bytes() if query.payload is not None else b""
+            try:
+                req = wire.decode(buf)
+                if not isinstance(req, (wire.ClockRequest, wire.FlushRequest)):
+                    raise wire.WireError(f"{type(req).__name__} is not a clock request")
+            except wire.WireError as exc:
+                self._clock_reply(query, self.lockstep.paused, Result.INVALID, str(exc))
+                return
+            if isinstance(req, wire.FlushRequest):
+                rows = self.recorder.flush() if self.recorder is not None else 0
+                query.reply(self.keys.clock, wire.Reply(Result.ACCEPTED, str(rows)).encode())
+                query.drop()
+                return
+            self._clock_request(query, req)
+        except Exception:
+            log.exception("clock request failed")
+
+    def _clock_request(self, query, req) -> None:
+        ls = self.lockstep
+        if not math.isnan(req.speed):
+            ls.set_speed(req.speed)
+        if req.op == wire.ClockOp.STATUS:
+            with self._clock_lock:
+                at = self._stand_state if ls.paused and self._paused_at is not None else None
+            self._clock_reply(query, at is not None, where=at)
+            return
+        if self._done.is_set() or self.finished:
+            self._clock_reply(query, False, Result.FAILED, f"the simulation finished at t={ls.t:.3f} s")
+            return
+        superseded = []
+        with self._clock_lock:
+            superseded, self._pending = self._pending, []
+            if req.op == wire.ClockOp.FREE:
+                ls.free()
+                self._paused_at = None
+                now = None
+            else:
+                target = ls.allow(req.steps) if req.op == wire.ClockOp.RUN else ls.pause()
+                if self._paused_at is not None and ls.paused and target == self._paused_at:
+                    now = self._stand_state  # standing there already
+                else:
+                    if self._paused_at is not None and target != self._paused_at:
+                        self._paused_at = None  # it moves on
+                    self._pending.append((target, query))
+                    now = False
+        for _, q in superseded:
+            self._clock_reply(q, False, Result.FAILED, "superseded by a later clock request")
+        if now is None:
+            self._clock_reply(query, False)
+        elif now is not False:
+            self._clock_reply(query, True, where=now)
+
     def _status_loop(self) -> None:
         last_t, last_w = self.lockstep.t, time.perf_counter()
         while not self._done.wait(0.5):
+            if self.lockstep.paused and self._stand_payload is not None:
+                self.peer.publish_telemetry(self._stand_payload)  # a ground link that came late hears it too
             self._publish_status(last_t, last_w)
             last_t, last_w = self.lockstep.t, time.perf_counter()
 
@@ -313,7 +458,9 @@ class SimServer:
         t = ls.t
         w = time.perf_counter()
         rtf = (t - last_t) / (w - last_w) if w > last_w else 0.0
-        msg = wire.SimStatusMsg(ls.seq, t, ls.state if state is None else state, ls.config.speed,
+        if state is None:
+            state = SimState.PAUSED if ls.paused else ls.state
+        msg = wire.SimStatusMsg(ls.seq, t, state, ls.config.speed,
                                 rtf if math.isfinite(rtf) else 0.0)
         try:
             self._sim_pub.put(msg.encode())
@@ -328,6 +475,8 @@ class SimServer:
         try:
             done = ls.run(duration=duration)
         finally:
+            self.finished = True
+            self._release_pending(f"the simulation stopped at t={ls.t:.3f} s")
             if self.recorder is not None:
                 self.recorder.close()
         if ls.first_run_wall is not None:  # from the first command on, not the wait for a controller
@@ -344,8 +493,9 @@ class SimServer:
 
     def close(self) -> None:
         self._done.set()
+        self._release_pending("the simulator is closing")
         self.peer.close()
-        for obj in (self._token, self._event_pub, self._sim_pub, self._battery_pub, self._params):
+        for obj in (self._token, self._event_pub, self._sim_pub, self._battery_pub, self._params, self._clock):
             try:
                 obj.undeclare()
             except Exception:
@@ -369,8 +519,14 @@ def build_parser(prog: str = "python -m sitl") -> argparse.ArgumentParser:
                    help="pacing: 0 = as fast as lockstep allows, 1 = wall clock (default), s = s x wall clock")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="simulated seconds to run, then exit (default: the scenario's, or forever)")
-    p.add_argument("--record", default=None, metavar="CSV",
-                   help="write every control period (state sent, command applied) to this CSV")
+    p.add_argument("--record", default=None, metavar="PATH",
+                   help="write every control period (state sent, command applied) here: Parquet, or CSV for "
+                        "a .csv path")
+    p.add_argument("--paused", action="store_true",
+                   help="start with the clock standing at the first state; it runs on clock requests "
+                        "(vtol/ID/clock) only")
+    p.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="seed of every random draw in the simulator (default 0)")
     p.add_argument("--reply-timeout", type=float, default=0.25, metavar="S",
                    help="wall seconds without a reply before the vehicle is held (default 0.25)")
     p.add_argument("--receive", choices=("recv", "queue"), default="recv", help=argparse.SUPPRESS)
@@ -397,11 +553,12 @@ def main(argv: list[str] | None = None, prog: str = "python -m sitl") -> int:
             from controller.scenario import load_scenario
 
             scenario = load_scenario(args.scenario)
-            plant = build_plant(scenario)
+            plant = build_plant(scenario, seed=args.seed)
             control_dt = scenario.control_dt
             duration = scenario.duration if args.duration is None else args.duration
         else:
-            plant = build_plant(disturbance=args.disturbance, ground=not args.no_ground, plant_dt=args.plant_dt)
+            plant = build_plant(disturbance=args.disturbance, ground=not args.no_ground, plant_dt=args.plant_dt,
+                                seed=args.seed)
             control_dt = args.control_dt
             duration = args.duration
         config = LockstepConfig(control_dt=control_dt, speed=args.speed, reply_timeout=args.reply_timeout)
@@ -414,8 +571,13 @@ def main(argv: list[str] | None = None, prog: str = "python -m sitl") -> int:
     except Exception as exc:  # zenoh refuses an endpoint or a config
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
-    server = SimServer(session, keys, plant, config, record=args.record, receive=args.receive, quiet=args.quiet,
-                       spin=args.spin_us * 1e-6)
+    try:
+        server = SimServer(session, keys, plant, config, record=args.record, receive=args.receive,
+                           quiet=args.quiet, spin=args.spin_us * 1e-6, paused=args.paused, seed=args.seed)
+    except Exception as exc:  # the record cannot be written
+        session.close()
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
     if not args.quiet:
         ep = ", ".join(bus.listen) or "(config file)"
         print(f"sim[{keys.vehicle}]: listening on {ep}; speed {args.speed:g}; "
