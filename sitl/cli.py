@@ -74,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
 def user_error_text(exc: BaseException) -> str | None:
     """The one line to show for an error a user can cause, or None for a bug (traceback)."""
     names = {cls.__name__ for cls in type(exc).__mro__}
-    if names & {"MissionFileError", "LaunchError", "FlightError", "WireError", "ZError"}:
+    if names & {"MissionFileError", "LaunchError", "FlightError", "VehicleError", "WireError", "ZError"}:
         return str(exc)
     if isinstance(exc, FileNotFoundError):
         return f"{exc.filename or exc}: no such file or directory"

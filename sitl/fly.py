@@ -1,32 +1,39 @@
-"""``vtol-sitl fly MISSION``: fly a mission file headless, in lockstep, as fast as it goes.
+"""``vtol-sitl fly MISSION``: fly a mission headless, in lockstep, as fast as it goes, the same every time.
 
 What it does, in order:
 
 1. reads the mission (``.waypoints`` or ``.plan``, :mod:`link.mission_files`) and
    checks that the vehicle flies every item;
-2. starts simulator, controller and MAVLink adapter (:class:`sitl.runtime.launcher.Stack`)
-   with the simulator unpaced (``--speed 0``), the adapter's home set to the
-   mission's home and its MAVLink sent to a UDP port this process listens on;
-3. as a ground station (:class:`link.gcs.GroundStation`): waits until the
-   vehicle is ready, uploads the mission (MISSION_COUNT, answering each
-   MISSION_REQUEST_INT with MISSION_ITEM_INT, until MISSION_ACK), arms
-   (COMMAND_LONG MAV_CMD_COMPONENT_ARM_DISARM), starts it
-   (MAV_CMD_MISSION_START), counts MISSION_ITEM_REACHED and waits for the
-   landing (the last item reached and EXTENDED_SYS_STATE on the ground, or
-   the vehicle disarmed);
-4. stops the stack and joins, by step number, the simulator's recording of
-   every control period (the true state) with the controller's StatusMsg
-   (the reference it tracked and its ESO estimates), heard over zenoh
-   (:mod:`sitl.report`);
-5. writes into the output folder: ``gcs.tlog`` (every MAVLink message this
-   ground station sent and received), ``vehicle.tlog`` (the adapter's),
-   ``flight.csv`` (the joined table), ``sim-record.csv`` (the simulator's
-   recording), ``path.png``, ``errors.png``, ``eso.png`` and ``summary.json``;
-   prints the RMS tracking error per axis.
+2. starts simulator, controller and MAVLink adapter as a stepped
+   :class:`sitl.api.Vehicle`: the simulator's clock stands still at the first
+   state (answered by the controller) and runs only when told to; the
+   adapter's home is the mission's home;
+3. as a ground station (:class:`link.gcs.GroundStation`), while the clock
+   stands: waits until the vehicle is ready, uploads the mission
+   (MISSION_COUNT, answering each MISSION_REQUEST_INT with MISSION_ITEM_INT,
+   until MISSION_ACK), arms (COMPONENT_ARM_DISARM) and starts it
+   (MAV_CMD_MISSION_START). So the mission starts at simulated time 0
+   whatever the wall clock or the machine's load;
+4. runs the clock (``run_until``, a look every second of simulated time at
+   the controller's status and the true state) until the last item is
+   reached and the vehicle is on the ground or disarmed, or it was disarmed
+   on the ground before the end;
+5. stops the stack and joins, by step number, the simulator's record of
+   every control period (the true state, the command) with the controller's
+   (mode, reference, ESO estimates): the full-rate record (:mod:`sitl.report`);
+6. writes into the output folder: ``record.parquet`` (or ``record.csv`` with
+   ``--record-format csv``), ``gcs.tlog`` (every MAVLink message this ground
+   station sent and received), ``vehicle.tlog`` (the adapter's), ``path.png``,
+   ``errors.png``, ``eso.png``, ``summary.json`` and the processes' logs in
+   ``logs/``; prints the RMS tracking error per axis.
 
-The tracking error is the position minus the controller's reference while
-the mission is flown (mode MISSION, from the start of the takeoff to the
-touchdown of the landing).
+Every figure comes from the full-rate record: the tracking error is the
+position minus the controller's reference while the mission is flown (mode
+MISSION, off the ground), ``sim_s`` from the first step in MISSION to the
+first step disarmed after it. ``digest`` is the sha256 of the record's
+canonical bytes (:func:`sitl.report.record_digest`): the same mission,
+options and ``--seed`` give the same digest and the same summary, all but
+the wall figures (``wall_s``, ``realtime_factor``, ``startup_wall_s``).
 """
 
 from __future__ import annotations
@@ -40,10 +47,12 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["FlightError", "FlightResult", "Progress", "estimate_duration", "fly", "main"]
+__all__ = ["FlightError", "FlightResult", "Progress", "estimate_duration", "fly", "flight_over", "main",
+           "WALL_KEYS"]
 
-READY_TIMEOUT_S = 30.0  # s for the vehicle to say it is ready once the stack is up
-STATUS_STALL_S = 10.0  # s of wall time without a controller StatusMsg: the flight is declared stuck
+READY_TIMEOUT_S = 90.0  # s for the stack and a ready vehicle (numba compiles on a fresh machine)
+CHECK_EVERY_S = 1.0  # s simulated between two looks at whether the flight is over
+WALL_KEYS = ("wall_s", "realtime_factor", "startup_wall_s")  # the summary's figures that depend on the wall clock
 
 
 class FlightError(RuntimeError):
@@ -153,149 +162,110 @@ class FlightResult:
     output: str = ""
     startup_wall_s: float = 0.0
     samples: int = 0
+    steps: int = 0
+    seed: int = 0
+    digest: str = ""
+    record: str = ""
 
     def summary(self) -> dict:
         return {
             "mission": self.mission, "items": self.items, "items_reached": self.items_reached,
             "landed": self.landed, "rms_m": self.rms_m, "max_error_m": self.max_error_m,
-            "sim_s": self.sim_s, "wall_s": self.wall_s, "realtime_factor": self.realtime_factor,
-            "output": self.output, "startup_wall_s": self.startup_wall_s, "samples": self.samples,
+            "sim_s": self.sim_s, "samples": self.samples, "steps": self.steps, "seed": self.seed,
+            "digest": self.digest, "record": self.record, "output": self.output,
+            "wall_s": self.wall_s, "realtime_factor": self.realtime_factor, "startup_wall_s": self.startup_wall_s,
         }
 
 
-def _status_log(session, keys):
-    """Subscribe to the controller's StatusMsg; returns (payload list, subscriber)."""
-    payloads: list[bytes] = []
-    append = payloads.append
-    sub = session.declare_subscriber(keys.status, lambda s: append(s.payload.to_bytes()))
-    return payloads, sub
+def flight_over(v) -> bool:
+    """The last item reached and the vehicle on the ground or disarmed; or disarmed on the ground after flying."""
+    from sitl.api import AIRBORNE_M
 
-
-def _last_t(payloads: list[bytes]) -> float | None:
-    from controller.transport import wire
-
-    for buf in reversed(payloads[-4:]):
-        try:
-            return wire.StatusMsg.decode(buf).t
-        except wire.WireError:
-            continue
-    return None
+    st, s = v.status, v.state
+    on_ground = s.on_ground or s.altitude_m < AIRBORNE_M
+    if v.mission_items and st.mission_reached >= v.mission_items - 1 and (on_ground or not st.armed):
+        return True
+    return v.was_airborne and not st.armed and on_ground
 
 
 def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
-        disturbance: str | None = None, progress: bool = True, plots: bool = True,
-        stack_options: dict | None = None, log=print) -> FlightResult:
-    """Fly ``mission_path`` headless; write the outputs into ``output``; return the summary."""
-    import dataclasses
+        disturbance: str | None = None, controller: str | None = None, seed: int = 0,
+        record_format: str = "parquet", progress: bool = True, plots: bool = True, log=print) -> FlightResult:
+    """Fly ``mission_path`` headless; write the outputs into ``output``; return the summary.
 
-    from controller.transport.keys import Keys
-    from controller.transport.ports import free_udp_port
-    from link.gcs import GroundStation, GroundStationError
+    ``speed``: pacing while the clock runs (0: as fast as lockstep allows,
+    1: real time); ``timeout``: wall seconds the flight may take.
+    """
     from link.mission_files import check_flyable, read_mission
-    from sitl import report
-    from sitl.runtime.launcher import Stack, StackOptions
+    from sitl.api import Vehicle, VehicleError
 
     mission_path = Path(mission_path)
     mission = read_mission(mission_path)
     check_flyable(mission)
     estimate = estimate_duration(mission)
-    sim_limit = 2.0 * estimate + 120.0  # s simulated: the simulator stops there whatever happens
+    sim_limit = 2.0 * estimate + 120.0  # s simulated: the flight is given up there
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
-    record = out / "sim-record.csv"
+    for old in ("flight.csv", "sim-record.csv", "record.csv", "record.parquet"):
+        (out / old).unlink(missing_ok=True)  # a previous flight's outputs are not this one's
     w_start = time.monotonic()
-    gcs_port = free_udp_port()
-    home = mission.home
-    sim_args = ["--duration", f"{sim_limit:.0f}"] + (["--disturbance", disturbance] if disturbance else [])
-    opts = StackOptions(
-        vehicles=1, speed=speed, home=f"{home.lat!r},{home.lon!r},{home.alt!r}", gcs_port=gcs_port,
-        mavsdk=False, fixed_vehicle_ports=False, log_dir=out / "logs", record=record,
-        tlog=out / "vehicle.tlog", sim_args=sim_args,
-    )
-    opts = dataclasses.replace(opts, **(stack_options or {}))
-    stack = Stack(opts)
-    gcs = GroundStation(f"udpin:127.0.0.1:{gcs_port}", tlog=out / "gcs.tlog")
-
-    status_payloads: list[bytes] = []
-    sub = None
+    n = len(mission.items)
+    log(f"starting simulator, controller and MAVLink adapter (logs in {out / 'logs'})")
     try:
-        log(f"starting simulator, controller and MAVLink adapter (logs in {stack.log_dir})")
-        stack.start()
-        payloads, sub = _status_log(stack.session, Keys(stack.ports[0].vehicle))
-        status_payloads = payloads
-        gcs.wait_ready(READY_TIMEOUT_S)
+        v = Vehicle(mission_path, controller=controller, disturbance=disturbance, seed=seed, artifacts=out,
+                    record_format=record_format, pace=speed, check_every=CHECK_EVERY_S,
+                    ready_timeout=READY_TIMEOUT_S)
+    except VehicleError as exc:
+        raise FlightError(str(exc)) from None
+    try:
         startup = time.monotonic() - w_start
-        n = len(mission.items)
-        gcs.upload(mission.items, check=True)
+        v.upload_mission()
         log(f"uploaded {n} items from {mission_path}")
-        gcs.arm(check=True)
-        gcs.start_mission(check=True)
-        w0 = time.monotonic()
-        t_start = _last_t(payloads)
+        v.start_mission()
         bar = Progress(estimate, n, enabled=progress)
-        last = n - 1
-        done_at = None
-        seen_status, status_wall = len(payloads), time.monotonic()
-        while True:
-            dead = stack.dead()
-            if dead is not None:
-                if dead.name == "sim" and dead.returncode == 0:
-                    raise FlightError(f"the flight did not finish within {sim_limit:.0f} s of simulated time "
-                                      f"({len(gcs.seen.reached)}/{n} items reached)")
-                raise FlightError(f"{dead.why()} (log: {dead.log_path})")
-            gcs.recv(0.05)
-            if len(payloads) != seen_status:
-                seen_status, status_wall = len(payloads), time.monotonic()
-            elif time.monotonic() - status_wall > STATUS_STALL_S:
-                ctl = stack.log_dir / "controller-1.log"
-                raise FlightError(f"no status from the controller for {STATUS_STALL_S:g} s (log: {ctl})")
-            t_now = _last_t(payloads)
-            if t_start is None:
-                t_start = t_now
-            if t_now is not None:
-                bar.update(t_now, len(gcs.seen.reached))
-            s = gcs.seen
-            on_ground = s.landed_state == gcs.mavlink.MAV_LANDED_STATE_ON_GROUND
-            if last in s.reached and (on_ground or not s.armed):
-                if done_at is None:
-                    done_at = time.monotonic()
-                # a moment more for the last status and the disarm
-                if time.monotonic() - done_at > 0.5:
-                    break
-            if s.ever_armed and not s.armed and s.ever_in_air and on_ground and last not in s.reached:
-                break  # disarmed on the ground before the end: report what was reached
+        w0 = time.monotonic()
+
+        def look(veh) -> None:
+            bar.update(veh.t, max(veh.status.mission_reached + 1, 0))
             if time.monotonic() - w0 > timeout:
                 raise FlightError(f"the flight did not finish within {timeout:g} s of wall time "
-                                  f"({len(s.reached)}/{n} items reached)")
+                                  f"({max(veh.status.mission_reached + 1, 0)}/{n} items reached)")
+
+        try:
+            v.run_until(flight_over, sim_limit, on_check=look)
+        except VehicleError as exc:
+            if "still false" in str(exc):
+                raise FlightError(f"the flight did not finish within {sim_limit:.0f} s of simulated time "
+                                  f"({max(v.status.mission_reached + 1, 0)}/{n} items reached)") from None
+            raise FlightError(str(exc)) from None
         wall = time.monotonic() - w0
-        if t_now is not None:
-            bar.update(t_now, len(gcs.seen.reached), final=True)
-        landed = last in gcs.seen.reached and gcs.seen.ever_in_air
-    except GroundStationError as exc:
+        bar.update(v.t, max(v.status.mission_reached + 1, 0), final=True)
+    except VehicleError as exc:
+        v.close(write_record=False)
         raise FlightError(str(exc)) from None
-    finally:
-        if sub is not None:
-            try:
-                sub.undeclare()
-            except Exception:
-                pass
-        stack.stop()
-        gcs.close()
+    except BaseException:
+        v.close(write_record=False)
+        raise
+    v.close(write_record=False)
     try:
-        table = report.join_flight(record, status_payloads)
-    except report.ReportError as exc:
+        record = v.record()
+    except VehicleError as exc:
         raise FlightError(str(exc)) from None
-    report.write_flight_csv(table, out / "flight.csv")
-    rms, max_err, samples = report.error_summary(table)
-    sim_s = float(t_now - t_start) if t_now is not None and t_start is not None else 0.0
+    from sitl import report
+
+    path = report.write_record(record, v.record_path)
+    v.remove_process_records()
+    fig = report.flight_figures(record, n)
     result = FlightResult(
-        mission=str(mission_path), items=len(mission.items), items_reached=len(gcs.seen.reached),
-        landed=bool(landed), rms_m=rms, max_error_m=max_err, sim_s=sim_s,
-        wall_s=float(wall), realtime_factor=float(sim_s / wall) if wall > 0 else 0.0,
-        output=str(out), startup_wall_s=float(startup), samples=samples,
+        mission=str(mission_path), items=n, items_reached=fig.items_reached, landed=fig.landed,
+        rms_m=fig.rms_m, max_error_m=fig.max_error_m, sim_s=fig.sim_s, wall_s=float(wall),
+        realtime_factor=float(fig.sim_s / wall) if wall > 0 else 0.0, output=str(out),
+        startup_wall_s=float(startup), samples=fig.samples, steps=fig.steps, seed=int(seed), digest=fig.digest,
+        record=path.name,
     )
     (out / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
     if plots:
+        table = report.flight_table(record)
         report.write_plots(table, report.tracking_error(table)[1], mission, out, mission_path.stem)
     return result
 
@@ -322,6 +292,10 @@ def build_parser(prog: str = "vtol-sitl fly") -> argparse.ArgumentParser:
                         "wang_su_repaired)")
     p.add_argument("--timeout", type=float, default=900.0, metavar="S",
                    help="wall seconds the flight may take (default 900)")
+    p.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="seed of everything random in the simulator (default 0): same seed, same flight")
+    p.add_argument("--record-format", choices=("parquet", "csv"), default="parquet",
+                   help="the full-rate record: record.parquet (default) or record.csv")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -350,15 +324,15 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl fly") -> int:
     out = Path(args.output) if args.output else Path("out") / path.stem
     if args.json_path:
         _make_parent(Path(args.json_path))  # before the flight, so a bad path costs no flight
-    extra = {"controller_args": ["--controller", args.controller]} if args.controller else None
     res = fly(path, out, timeout=args.timeout, speed=args.speed, disturbance=args.disturbance,
-              progress=not args.no_progress, plots=not args.no_plots, stack_options=extra)
+              controller=args.controller, seed=args.seed, record_format=args.record_format,
+              progress=not args.no_progress, plots=not args.no_plots)
     rms = ", ".join(f"{v:.4f}" for v in res.rms_m)
     print(f"{'landed' if res.landed else 'NOT landed'}: {res.items_reached}/{res.items} items reached; "
           f"RMS tracking error [north, east, down] = [{rms}] m, max {res.max_error_m:.4f} m; "
           f"{res.sim_s:.1f} s simulated in {res.wall_s:.1f} s ({res.realtime_factor:.1f}x real time)")
-    print(f"wrote {out}/: flight.csv, gcs.tlog, vehicle.tlog, sim-record.csv, summary.json"
-          + ("" if args.no_plots else ", path.png, errors.png, eso.png"))
+    print(f"wrote {out}/: {res.record}, gcs.tlog, vehicle.tlog, summary.json"
+          + ("" if args.no_plots else ", path.png, errors.png, eso.png") + f", logs/; record {res.digest}")
     if args.json_path:
         Path(args.json_path).write_text(json.dumps(res.summary(), indent=2) + "\n")
     return 0 if res.landed and res.items_reached == res.items else 1

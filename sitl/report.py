@@ -1,31 +1,49 @@
-"""What a flight of ``vtol-sitl fly`` leaves behind: the joined table, the tracking error, the CSV and the plots.
+"""What a flight leaves behind: the full-rate record, its figures and digest, the plots.
 
-The simulator records the true state of every control period (``--record``,
-one row per step); the controller's StatusMsg of each step, heard over zenoh,
-carries the reference it tracked and its ESO estimates. :func:`join_flight`
-joins them by step number into one table (:data:`FLIGHT_COLUMNS`);
-:func:`tracking_error` is the position minus the reference while the mission
-is flown off the ground; :func:`error_summary` its RMS per axis and largest
-norm; :func:`write_flight_csv` and :func:`write_plots` write ``flight.csv``,
-``path.png``, ``errors.png`` and ``eso.png``.
+The simulator records the true state and applied command of every control
+period (``python -m sitl --record``), the controller the mode, reference and
+ESO estimates of every step (``python -m controller --record``):
+:func:`join_records` joins them by step number into the flight's full-rate
+record (:data:`RECORD_COLUMNS`, written by :func:`write_record` as Parquet or
+CSV); :func:`record_digest` is the sha256 of its canonical bytes (each column's
+name, then its values as little-endian int64 or float64, in
+:data:`RECORD_COLUMNS` order), so two flights compare with one string whatever
+the file format. Every figure comes from the record, never from streams
+decimated by the wall clock: :func:`flight_table` adds the tracking error
+and Euler angles (:data:`FLIGHT_COLUMNS`), :func:`tracking_error` is the
+position minus the reference while the mission is flown off the ground,
+:func:`error_summary` its RMS per axis and largest norm, :func:`flight_figures`
+everything ``vtol-sitl fly`` reports; :func:`write_plots` writes ``path.png``,
+``errors.png`` and ``eso.png``.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ReportError", "FLIGHT_COLUMNS", "AIRBORNE_M", "join_flight", "tracking_error", "error_summary",
-           "write_flight_csv", "write_plots"]
+from controller.transport.record import CONTROL_COLUMNS, CONTROL_INTS, RecordError, read_record, write_columns
+
+__all__ = ["ReportError", "RECORD_COLUMNS", "RECORD_INTS", "FLIGHT_COLUMNS", "AIRBORNE_M", "join_records",
+           "read_flight_record", "write_record", "record_digest", "flight_table", "tracking_error",
+           "error_summary", "Figures", "flight_figures", "write_plots"]
 
 AIRBORNE_M = 0.01  # m above the ground plane (at home, down = 0): counted as flying
 
+_STATE_NAMES = ([f"pos_{a}" for a in "ned"] + [f"vel_{a}" for a in "ned"] + [f"sigma_{i}" for i in (1, 2, 3)]
+                + [f"omega_{a}" for a in "xyz"] + ["thrust"] + [f"torque_{a}" for a in "xyz"])
 
-class ReportError(RuntimeError):
-    """The flight left nothing to report on (one line for the user)."""
-
+#: The flight's full-rate record: one row per control period. The true state (``pos_*`` m NED,
+#: ``vel_*`` m/s NED, ``sigma_*`` MRP body FRD -> NED, ``omega_*`` rad/s body, the actuators'
+#: ``thrust`` N and ``torque_*`` N m body), the command applied (``thrust_d`` N, ``torque_d_*`` N m),
+#: and the controller's side (:data:`controller.transport.record.CONTROL_COLUMNS`).
+RECORD_COLUMNS = (["seq", "t"] + _STATE_NAMES + ["thrust_d", "torque_d_x", "torque_d_y", "torque_d_z"]
+                  + CONTROL_COLUMNS[2:])
+RECORD_INTS = frozenset(CONTROL_INTS)
 
 FLIGHT_COLUMNS = (
     ["seq", "t", "mode", "armed", "mission_current", "mission_reached"]
@@ -36,42 +54,78 @@ FLIGHT_COLUMNS = (
 )
 
 
-def join_flight(record_csv: Path, status_payloads: list[bytes]) -> dict[str, np.ndarray]:
-    """One row per StatusMsg whose step the simulator recorded: state, reference, error, estimates."""
-    from controller.math import mrp
-    from controller.transport import wire
-    from controller.model.state import POS, REF_POS, REF_YAW, SIGMA, VEL
+class ReportError(RuntimeError):
+    """The flight left nothing to report on (one line for the user)."""
 
-    statuses = []
-    for buf in status_payloads:
-        try:
-            statuses.append(wire.StatusMsg.decode(buf))
-        except wire.WireError:
-            continue
-    if not Path(record_csv).is_file():
-        raise ReportError(f"the simulator left no recording ({record_csv})")
-    rec = np.loadtxt(record_csv, delimiter=",", skiprows=1, ndmin=2)
-    if rec.size == 0:
-        raise ReportError("the simulator's recording is empty")
-    seq_index = {int(s): i for i, s in enumerate(rec[:, 0])}
-    rows = []
-    for st in statuses:
-        i = seq_index.get(int(st.seq))
-        if i is None:
-            continue
-        x = rec[i, 2:18]
-        if abs(rec[i, 1] - st.t) > 1e-9:
-            continue  # a status not of this step (should not happen)
-        pos, vel = x[POS], x[VEL]
-        ref = st.reference[REF_POS]
-        eul = mrp.to_euler(np.ascontiguousarray(x[SIGMA]))
-        rows.append([st.seq, st.t, int(st.mode), int(st.armed), st.mission_current, st.mission_reached,
-                     *pos, *vel, *ref, *(pos - ref), *eul, st.reference[REF_YAW], st.thrust_d,
-                     *st.dist_accel_ned, *st.dist_rot])
-    if not rows:
-        raise ReportError("no controller status matched the simulator's recording")
-    arr = np.array(sorted(rows, key=lambda r: r[0]), dtype=float)
-    return {name: arr[:, k] for k, name in enumerate(FLIGHT_COLUMNS)}
+
+def join_records(sim: dict[str, np.ndarray], control: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The full-rate record (:data:`RECORD_COLUMNS`): the steps both processes recorded, by step number.
+
+    ``sim``: the simulator's record (``seq, t, x0..x15, thrust_d, torque_d_*``);
+    ``control``: the controller's (:data:`controller.transport.record.CONTROL_COLUMNS`).
+    A step whose times differ (it should not happen) is left out.
+    """
+    if len(sim.get("seq", ())) == 0:
+        raise ReportError("the simulator's record is empty")
+    if len(control.get("seq", ())) == 0:
+        raise ReportError("the controller's record is empty")
+    s_seq = np.asarray(sim["seq"], dtype=np.int64)
+    c_seq = np.asarray(control["seq"], dtype=np.int64)
+    # the last row of a step wins (a restarted controller may have answered a step again)
+    c_last = {int(q): i for i, q in enumerate(c_seq)}
+    si, ci = [], []
+    for i, q in enumerate(s_seq):
+        j = c_last.get(int(q))
+        if j is not None and sim["t"][i] == control["t"][j]:
+            si.append(i)
+            ci.append(j)
+    if not si:
+        raise ReportError("no step of the controller's record matches the simulator's")
+    si, ci = np.array(si), np.array(ci)
+    out: dict[str, np.ndarray] = {"seq": s_seq[si], "t": np.asarray(sim["t"], float)[si]}
+    for k, name in enumerate(_STATE_NAMES):
+        out[name] = np.asarray(sim[f"x{k}"], float)[si]
+    for name in ("thrust_d", "torque_d_x", "torque_d_y", "torque_d_z"):
+        out[name] = np.asarray(sim[name], float)[si]
+    for name in CONTROL_COLUMNS[2:]:
+        out[name] = np.asarray(control[name], np.int64 if name in CONTROL_INTS else float)[ci]
+    return {name: out[name] for name in RECORD_COLUMNS}
+
+
+def read_flight_record(sim_path: Path, control_path: Path) -> dict[str, np.ndarray]:
+    """:func:`join_records` of the two processes' records on disk (whole or, mid-run, their parts)."""
+    try:
+        return join_records(read_record(sim_path), read_record(control_path))
+    except RecordError as exc:
+        raise ReportError(str(exc)) from None
+
+
+def write_record(record: dict[str, np.ndarray], path: Path) -> Path:
+    """The full-rate record to ``path``: Parquet, or CSV for a ``.csv`` path."""
+    return write_columns(record, path, RECORD_COLUMNS, RECORD_INTS)
+
+
+def record_digest(record: dict[str, np.ndarray]) -> str:
+    """``sha256:<hex>`` of the record's canonical bytes (module docstring): equal flights, equal digests."""
+    h = hashlib.sha256()
+    for name in RECORD_COLUMNS:
+        h.update(name.encode() + b"\0")
+        dtype = "<i8" if name in RECORD_INTS else "<f8"
+        h.update(np.ascontiguousarray(np.asarray(record[name]).astype(dtype)).tobytes())
+    return "sha256:" + h.hexdigest()
+
+
+def flight_table(record: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """:data:`FLIGHT_COLUMNS` of a record: the tracking error and the Euler angles added."""
+    from controller.math import mrp
+
+    table = {name: record[name] for name in FLIGHT_COLUMNS if name in record}
+    for a in "ned":
+        table[f"err_{a}"] = record[f"pos_{a}"] - record[f"ref_{a}"]
+    sig = np.column_stack([record["sigma_1"], record["sigma_2"], record["sigma_3"]])
+    eul = np.array([mrp.to_euler(np.ascontiguousarray(s)) for s in sig]) if len(sig) else np.empty((0, 3))
+    table["roll"], table["pitch"], table["yaw"] = eul[:, 0], eul[:, 1], eul[:, 2]
+    return {name: table[name] for name in FLIGHT_COLUMNS}
 
 
 def tracking_error(table: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -83,7 +137,8 @@ def tracking_error(table: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray
     """
     from controller.model.enums import Mode
 
-    err = np.column_stack([table["err_n"], table["err_e"], table["err_d"]])
+    err = np.column_stack([table["pos_n"] - table["ref_n"], table["pos_e"] - table["ref_e"],
+                           table["pos_d"] - table["ref_d"]])
     airborne = table["pos_d"] < -AIRBORNE_M
     mask = (table["mode"] == int(Mode.MISSION)) & (table["armed"] > 0) & airborne
     return err, mask
@@ -98,14 +153,45 @@ def error_summary(table: dict[str, np.ndarray]) -> tuple[list[float], float, int
     return [float(v) for v in rms], float(np.max(np.linalg.norm(err[mask], axis=1))), int(mask.sum())
 
 
-def write_flight_csv(table: dict[str, np.ndarray], path: Path) -> None:
-    ints = {"seq", "mode", "armed", "mission_current", "mission_reached"}
-    cols = [table[c] for c in FLIGHT_COLUMNS]
-    with open(path, "w", encoding="ascii", newline="\n") as f:
-        f.write(",".join(FLIGHT_COLUMNS) + "\n")
-        for k in range(len(cols[0])):
-            f.write(",".join(str(int(c[k])) if name in ints else repr(float(c[k]))
-                             for name, c in zip(FLIGHT_COLUMNS, cols)) + "\n")
+@dataclass(frozen=True)
+class Figures:
+    """What a flight's record says (all of it a function of the mission, the options and the seed)."""
+
+    items_reached: int  # mission items reached (the controller's last reached index + 1, of the last mission)
+    landed: bool  # every item reached, airborne at some point, on the ground at the end
+    rms_m: list[float]  # RMS tracking error north, east, down (m) over the samples flown in MISSION
+    max_error_m: float  # largest tracking error norm (m)
+    samples: int  # control periods in the RMS
+    sim_s: float  # simulated s from the mission start (the first step in MISSION) to the end of the flight
+    steps: int  # rows of the record
+    digest: str  # record_digest
+
+
+def flight_figures(record: dict[str, np.ndarray], n_items: int) -> Figures:
+    """:class:`Figures` of a mission of ``n_items`` items flown as ``record`` says.
+
+    The end of the flight: the first step after the mission start where the
+    vehicle is disarmed, else the last step of the record.
+    """
+    from controller.model.enums import Mode
+
+    mode, armed, t = record["mode"], record["armed"], record["t"]
+    started = np.flatnonzero(mode == int(Mode.MISSION))
+    if started.size:
+        i0 = int(started[0])
+        after = np.flatnonzero(armed[i0:] == 0)
+        i1 = i0 + int(after[0]) if after.size else len(t) - 1
+        sim_s = float(t[i1] - t[i0])
+        mid = record["mission_id"][i0]
+        ours = record["mission_id"] == mid
+        reached = int(record["mission_reached"][ours].max()) + 1 if ours.any() else 0
+    else:
+        sim_s, reached = 0.0, 0
+    rms, max_err, samples = error_summary(record)
+    airborne = record["pos_d"] < -AIRBORNE_M
+    landed = bool(reached >= n_items and airborne.any() and not airborne[-1])
+    return Figures(items_reached=min(reached, n_items), landed=landed, rms_m=rms, max_error_m=max_err,
+                   samples=samples, sim_s=sim_s, steps=int(len(t)), digest=record_digest(record))
 
 
 def write_plots(table: dict[str, np.ndarray], mask: np.ndarray, mission, out: Path,

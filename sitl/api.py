@@ -1,0 +1,754 @@
+"""The public Python API: a simulated vehicle (or several) under a test's control.
+
+::
+
+    from sitl.api import Vehicle, landed, spiral_mission
+
+    with Vehicle(spiral_mission()) as v:        # simulator, controller, MAVLink adapter, in lockstep
+        v.upload_mission()                      # over MAVLink, while the clock stands still
+        v.start_mission()                       # arm, MISSION_START
+        v.run_until(landed, sim_timeout=300)    # the simulator runs only inside run_for / run_until
+        assert max(v.figures().rms_m) < 0.05
+
+A :class:`Vehicle` starts the three processes (:class:`sitl.runtime.launcher.Stack`)
+with ports, a zenoh key prefix and a folder of its own, so many run side by
+side (pytest-xdist, several vehicles in one test) with no crosstalk. Two clocks:
+
+- **stepped** (``speed=None``, the default): the simulator's clock stands still
+  (the lockstep gate, :mod:`sitl.runtime.lockstep`) except inside
+  :meth:`Vehicle.run_for` and :meth:`Vehicle.run_until`. Whatever the test does
+  between them over MAVLink (``v.gcs``, a pymavlink
+  :class:`~link.gcs.GroundStation`, or MAVSDK at :attr:`Vehicle.mavsdk_address`)
+  reaches the vehicle at the same simulated time whatever the wall clock or
+  the machine's load, so the flight is the same bit for bit. Acknowledged
+  exchanges (uploads, commands, parameters) are complete when their answer
+  comes; a stream sent without an answer (MANUAL_CONTROL, offboard setpoints)
+  is applied at the step it reaches the controller, which a stepped test
+  should not count on;
+- **free-running** (``speed=N``: N times the wall clock, 0 as fast as lockstep
+  allows): for scripts that sleep on the wall clock (MAVSDK's own timers);
+  ``run_for`` and ``run_until`` then only wait.
+
+What a test reads: :attr:`Vehicle.state` (the simulator's true state, exact at
+a standing clock), :attr:`Vehicle.status` (the controller's
+:class:`~controller.transport.wire.StatusMsg`, asked for at that step),
+:attr:`Vehicle.events` (every event line of simulator and controller),
+:attr:`Vehicle.tlog` and :attr:`Vehicle.gcs_tlog`, and :meth:`Vehicle.record`
+(the full-rate record so far, :mod:`sitl.report`) with :meth:`Vehicle.figures`.
+Predicates for :meth:`Vehicle.run_until` take the vehicle: :func:`landed`,
+:func:`airborne`, :func:`mission_done`, or any function or lambda (a
+predicate that reads MAVLink messages is judged when they happen to come, so
+it is not deterministic: use ``state`` and ``status``).
+
+Bad use is one :class:`VehicleError` naming the thing (a mission file that
+does not parse, a controller that does not exist, a port in use, a predicate
+that never held), raised after everything started is stopped and the
+temporary folder removed. :meth:`Vehicle.close` (or leaving the ``with``)
+stops the processes (the adapter, the controller, the simulator, each
+SIGTERM then SIGKILL), writes the full-rate record into the artifacts
+folder when it is kept, and removes a temporary folder.
+
+:class:`Fleet` is several vehicles with one clock: ``run_for`` runs them all.
+"""
+
+from __future__ import annotations
+
+import inspect
+import itertools
+import math
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from controller.model.enums import Mode, Result
+from controller.model.state import OMEGA, POS, SIGMA, THRUST, TORQUE, VEL
+from controller.transport.record import RecordError
+from controller.transport import wire
+from link.gcs import GroundStation, GroundStationError
+from link.mission_files import DEFAULT_HOME, Home, Mission, MissionFileError, check_flyable, read_mission
+from link.spiral_mission import SpiralMissionSpec, spiral_mission
+from sitl import report
+from sitl.runtime.launcher import LaunchError, Stack, StackOptions
+
+__all__ = [
+    "Vehicle", "Fleet", "VehicleError", "ConditionTimeout", "TrueState", "landed", "airborne", "mission_done",
+    "controller_names", "CONTROL_DT_S", "AIRBORNE_M", "Mission", "read_mission", "spiral_mission",
+    "SpiralMissionSpec",
+]
+
+CONTROL_DT_S = 0.002  # s, the simulator's control period (python -m sitl --control-dt default)
+AIRBORNE_M = report.AIRBORNE_M  # m above home: counted as flying
+READY_TIMEOUT_S = 90.0  # s for the stack and a ready HEARTBEAT with a position (numba compiles on a fresh machine)
+QUERY_TIMEOUT_S = 10.0  # s for the controller or the simulator to answer a query
+DISTURBANCES = ("none", "paper")
+_counter = itertools.count(1)
+
+
+class VehicleError(RuntimeError):
+    """Bad use of the API, or a vehicle that failed (one line for the user)."""
+
+
+class ConditionTimeout(VehicleError, AssertionError):
+    """:meth:`Vehicle.run_until`: the predicate did not hold within its simulated time."""
+
+
+@dataclass(frozen=True)
+class TrueState:
+    """The simulator's true state at step ``seq`` (frames and units as :mod:`controller.model.state`)."""
+
+    seq: int
+    t: float  # s, simulated
+    pos_ned: np.ndarray  # m
+    vel_ned: np.ndarray  # m/s
+    sigma: np.ndarray  # MRP of body FRD -> NED
+    omega_body: np.ndarray  # rad/s
+    thrust_n: float  # actual thrust of the actuators, N
+    torque_body: np.ndarray  # actual torque, N m
+    on_ground: bool
+    paused: bool  # the clock stands at this step
+
+    @classmethod
+    def from_reply(cls, r: wire.ClockReply) -> "TrueState":
+        x = np.asarray(r.x, dtype=float)
+        return cls(int(r.seq), float(r.t), x[POS].copy(), x[VEL].copy(), x[SIGMA].copy(), x[OMEGA].copy(),
+                   float(x[THRUST]), x[TORQUE].copy(), bool(r.on_ground), bool(r.paused))
+
+    @property
+    def altitude_m(self) -> float:
+        """m above home."""
+        return float(-self.pos_ned[2])
+
+
+# ---------------------------------------------------------------------------- predicates
+def landed(v: "Vehicle") -> bool:
+    """The vehicle flew (was seen airborne), is back on the ground and disarmed."""
+    st = v.state
+    return v.was_airborne and st.altitude_m < AIRBORNE_M and not v.status.armed
+
+
+def airborne(v: "Vehicle") -> bool:
+    """More than :data:`AIRBORNE_M` above home."""
+    return v.state.altitude_m > AIRBORNE_M
+
+
+def mission_done(v: "Vehicle") -> bool:
+    """The controller reached the last item of the mission it holds."""
+    st = v.status
+    n = v.mission_items
+    return n > 0 and st.mission_reached >= n - 1
+
+
+def _describe(pred: Callable) -> str:
+    """A predicate's name for an error message: a function's name, a lambda's source text."""
+    name = getattr(pred, "__name__", None) or repr(pred)
+    if name == "<lambda>":
+        try:
+            src = inspect.getsource(pred).strip()
+            i = src.find("lambda")
+            src = src[i:] if i >= 0 else src
+            depth = 0
+            for k, c in enumerate(src):  # cut at the end of the lambda (a closing bracket or comma outside it)
+                if c in "([{":
+                    depth += 1
+                elif c in ")]}":
+                    if depth == 0:
+                        src = src[:k]
+                        break
+                    depth -= 1
+                elif c == "," and depth == 0:
+                    src = src[:k]
+                    break
+            return src.strip()
+        except (OSError, TypeError):
+            return "<lambda>"
+    return name
+
+
+def _call(pred: Callable, v: "Vehicle") -> bool:
+    try:
+        return bool(pred(v))
+    except TypeError as exc:
+        if "positional argument" in str(exc):
+            return bool(pred())  # a predicate of no arguments
+        raise
+
+
+def controller_names() -> list[str]:
+    """The controllers a vehicle can fly (the ``[[controllers]]`` of ``controller/scenarios/paper.toml``)."""
+    from controller.scenario import load_scenario
+
+    return [c.name for c in load_scenario("paper").controllers]
+
+
+def _udp_in_use(port: int) -> bool:
+    from controller.transport.ports import udp_port_free
+
+    return not udp_port_free(port)
+
+
+# ---------------------------------------------------------------------------- the vehicle
+class Vehicle:
+    """One simulated vehicle: the stack in lockstep, a ground station, the clock under the test's control.
+
+    Parameters
+    ----------
+    mission : path or Mission, optional
+        A ``.waypoints`` or ``.plan`` file (or a :class:`~link.mission_files.Mission`):
+        read and checked at once; its home is the vehicle's unless ``home``
+        is given; :meth:`upload_mission` uploads it.
+    controller : str, optional
+        A controller of :func:`controller_names` (default ``wang_su_repaired``).
+    disturbance : {"none", "paper"}, optional
+        The simulator's external disturbance (default none).
+    home : str or (lat, lon, alt), optional
+        deg, deg, m AMSL (default: the mission's, else 47.397742, 8.545594, 488).
+    speed : float, optional
+        None (default): stepped clock; N >= 0: free-running at N x the wall
+        clock (0: as fast as lockstep allows).
+    pace : float
+        Stepped clock: the pacing inside :meth:`run_for` (0, the default: as
+        fast as lockstep allows; 1: real time).
+    seed : int
+        Seed of everything random in the simulator.
+    artifacts : path, optional
+        Folder for the logs, tlogs and records, kept after :meth:`close`
+        (default: a temporary folder, removed unless ``keep``).
+    keep : bool
+        Keep the temporary folder.
+    record_format : {"parquet", "csv"}
+        Format of the full-rate record written at :meth:`close`.
+    gcs_port, mavlink_port, mavsdk_port : int, optional
+        UDP ports (127.0.0.1): where :attr:`gcs` listens, where the adapter
+        listens, where it also sends for MAVSDK (default: free ones).
+    check_every : float
+        s, simulated: how often :meth:`run_until` looks at its predicate (default 0.5).
+    ready_timeout : float
+        s, wall: for the stack to start and the vehicle to be ready.
+    """
+
+    def __init__(self, mission: str | os.PathLike | Mission | None = None, *, controller: str | None = None,
+                 disturbance: str | None = None, home: str | Sequence[float] | None = None,
+                 speed: float | None = None, pace: float = 0.0, seed: int = 0,
+                 artifacts: str | os.PathLike | None = None, keep: bool = False, record_format: str = "parquet",
+                 gcs_port: int | None = None, mavlink_port: int | None = None, mavsdk_port: int | None = None,
+                 check_every: float = 0.5, ready_timeout: float = READY_TIMEOUT_S) -> None:
+        self._stack: Stack | None = None
+        self.gcs: GroundStation | None = None
+        self._dir: Path | None = None
+        self._own_dir = False
+        self._closed = False
+        self._events_sub = None
+        self.events: list[wire.EventMsg] = []
+        self.mission_path: Path | None = None
+        self.mission: Mission | None = self._read_mission(mission)
+        self.home = self._home(home)
+        self.controller = controller or "wang_su_repaired"
+        if self.controller not in (names := controller_names()):
+            raise VehicleError(f"controller {self.controller!r}: no such controller (one of {', '.join(names)})")
+        if disturbance is not None and disturbance not in DISTURBANCES:
+            raise VehicleError(f"disturbance {disturbance!r}: one of {', '.join(DISTURBANCES)}")
+        if speed is not None and not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed >= 0):
+            raise VehicleError(f"speed {speed!r}: None (stepped) or a number >= 0")
+        if not (isinstance(pace, (int, float)) and math.isfinite(pace) and pace >= 0):
+            raise VehicleError(f"pace {pace!r}: a number >= 0 (0: as fast as lockstep allows)")
+        if record_format not in ("parquet", "csv"):
+            raise VehicleError(f"record_format {record_format!r}: 'parquet' or 'csv'")
+        if not (math.isfinite(check_every) and check_every > 0):
+            raise VehicleError(f"check_every {check_every!r}: a positive number of simulated seconds")
+        for what, port in (("gcs_port", gcs_port), ("mavlink_port", mavlink_port), ("mavsdk_port", mavsdk_port)):
+            if port is not None and (not isinstance(port, int) or not 1 <= port <= 65535):
+                raise VehicleError(f"{what} {port!r}: not a UDP port")
+            if port is not None and _udp_in_use(port):
+                raise VehicleError(f"{what} {port}: UDP port 127.0.0.1:{port} is in use")
+        self.speed = speed
+        self.pace = float(pace)
+        self.stepped = speed is None
+        self.seed = int(seed)
+        self.disturbance = disturbance
+        self.record_format = record_format
+        self.check_every = float(check_every)
+        self.keep = bool(keep)
+        self._state: TrueState | None = None
+        self._status: wire.StatusMsg | None = None
+        self._status_seq: int | None = None
+        self.was_airborne = False
+        try:
+            self._start(artifacts, gcs_port, mavlink_port, mavsdk_port, ready_timeout)
+        except BaseException as exc:
+            self._teardown(keep_dir=self.keep or not self._own_dir)
+            if isinstance(exc, (LaunchError, GroundStationError)):
+                raise VehicleError(str(exc)) from None
+            raise
+
+    # ------------------------------------------------------------ set-up
+    def _read_mission(self, mission) -> Mission | None:
+        if mission is None or isinstance(mission, Mission):
+            m = mission
+        else:
+            self.mission_path = Path(mission)
+            try:
+                m = read_mission(self.mission_path)
+            except MissionFileError as exc:
+                raise VehicleError(str(exc)) from None
+        if m is not None:
+            try:
+                check_flyable(m)
+            except MissionFileError as exc:
+                where = self.mission_path or "the mission"
+                raise VehicleError(f"{where}: {exc}") from None
+        return m
+
+    def _home(self, home) -> Home:
+        try:
+            if home is None:
+                return self.mission.home if self.mission is not None else DEFAULT_HOME
+            if isinstance(home, str):
+                return Home.parse(home)
+            return Home(*(float(v) for v in home))
+        except (MissionFileError, TypeError, ValueError) as exc:
+            raise VehicleError(f"home {home!r}: {exc}") from None
+
+    def _start(self, artifacts, gcs_port, mavlink_port, mavsdk_port, ready_timeout) -> None:
+        from controller.transport.ports import free_udp_port
+
+        if artifacts is None:
+            self._dir = Path(tempfile.mkdtemp(prefix="vtol-sitl-"))
+            self._own_dir = True
+        else:
+            self._dir = Path(artifacts).resolve()
+            try:
+                self._dir.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise VehicleError(f"artifacts {artifacts}: cannot create it ({exc.strerror or exc})") from None
+        d = self._dir
+        self.gcs_port = gcs_port or free_udp_port()
+        h = self.home
+        ext = ".csv" if self.record_format == "csv" else ".parquet"
+        self._sim_record = d / "logs" / f"sim-record{ext}"
+        self._control_record = d / "logs" / f"controller-record{ext}"
+        opts = StackOptions(
+            vehicles=1, speed=self.pace if self.speed is None else float(self.speed),
+            home=f"{h.lat!r},{h.lon!r},{h.alt!r}", gcs_port=self.gcs_port, mavsdk=True,
+            fixed_vehicle_ports=False, log_dir=d / "logs", record=self._sim_record,
+            controller_record=self._control_record, tlog=d / "vehicle.tlog", paused=self.stepped,
+            seed=self.seed, key_prefix=f"t{os.getpid()}x{next(_counter)}v", mavlink_port=mavlink_port,
+            mavsdk_port=mavsdk_port, ready_timeout=ready_timeout,
+            sim_args=["--disturbance", self.disturbance] if self.disturbance else [],
+            controller_args=["--controller", self.controller],
+            link_args=["--mission-store", str(d / "logs" / "mission.json")],
+        )
+        self.gcs = GroundStation(f"udpin:127.0.0.1:{self.gcs_port}", tlog=d / "gcs.tlog")
+        self._stack = Stack(opts)
+        self.ports = self._stack.ports[0]
+        from controller.transport.keys import Keys
+
+        self.keys = Keys(self.ports.vehicle)
+        self._stack.start()
+        events = self.events
+        self._events_sub = self._stack.session.declare_subscriber(
+            self.keys.event, lambda s: self._on_event(events, s))
+        self.gcs.wait_ready(ready_timeout, check=self._check_alive)
+        self._refresh_state()
+
+    @staticmethod
+    def _on_event(events: list, sample) -> None:
+        try:
+            events.append(wire.EventMsg.decode(sample.payload.to_bytes()))
+        except wire.WireError:
+            pass
+
+    # ------------------------------------------------------------ addresses and files
+    @property
+    def folder(self) -> Path:
+        """The vehicle's folder: ``logs/`` (process logs, the processes' records), the tlogs, the record."""
+        return self._dir
+
+    @property
+    def mavsdk_address(self) -> str:
+        """What to give MAVSDK's ``System.connect`` (the adapter sends there too)."""
+        return f"udpin://127.0.0.1:{self.ports.mavsdk_port}"
+
+    @property
+    def mavlink_address(self) -> str:
+        """A pymavlink connection string for another ground station (the adapter listens there)."""
+        return f"udpout:127.0.0.1:{self.ports.mavlink_port}"
+
+    @property
+    def tlog(self) -> Path:
+        """The adapter's tlog (every MAVLink message it sent and received)."""
+        return self._dir / "vehicle.tlog"
+
+    @property
+    def gcs_tlog(self) -> Path:
+        """The tlog of :attr:`gcs`."""
+        return self._dir / "gcs.tlog"
+
+    @property
+    def record_path(self) -> Path:
+        """Where :meth:`close` (and :meth:`write_record`) write the full-rate record."""
+        return self._dir / ("record.csv" if self.record_format == "csv" else "record.parquet")
+
+    @property
+    def log_paths(self) -> list[Path]:
+        """The processes' logs."""
+        return sorted((self._dir / "logs").glob("*.log"))
+
+    def artifact_paths(self) -> dict[str, list[Path]]:
+        """Every artifact there is now, by kind: tlog, record, plots, logs."""
+        d = self._dir
+        return {
+            "tlog": [p for p in (self.tlog, self.gcs_tlog) if p.exists()],
+            "record": [p for p in (self.record_path,) if p.exists()],
+            "plots": [p for p in (d / "path.png", d / "errors.png", d / "eso.png") if p.exists()],
+            "logs": self.log_paths,
+        }
+
+    # ------------------------------------------------------------ health
+    def _check_alive(self) -> None:
+        dead = self._stack.dead() if self._stack is not None else None
+        if dead is not None:
+            raise VehicleError(f"{dead.why()} (log: {dead.log_path})")
+
+    # ------------------------------------------------------------ queries
+    def _query(self, key: str, msg, wall_timeout: float = QUERY_TIMEOUT_S):
+        """Send ``msg`` to the queryable at ``key``; its decoded reply (polling the ground station meanwhile)."""
+        if self._closed:
+            raise VehicleError("the vehicle is closed")
+        replies = self._stack.session.get(key, payload=msg.encode(), timeout=wall_timeout + 5.0)
+        deadline = time.monotonic() + wall_timeout
+        while True:
+            try:
+                r = replies.try_recv()
+            except Exception:  # closed: no answer at all
+                self._check_alive()
+                raise VehicleError(f"{type(msg).__name__}: no answer from {key}") from None
+            if r is not None:
+                if r.ok is None:
+                    raise VehicleError(f"{type(msg).__name__}: {key} answered with an error")
+                try:
+                    return wire.decode(r.ok.payload.to_bytes())
+                except wire.WireError as exc:
+                    raise VehicleError(f"{type(msg).__name__}: bad answer from {key}: {exc}") from None
+            self._check_alive()
+            if time.monotonic() > deadline:
+                raise VehicleError(f"{type(msg).__name__}: no answer from {key} within {wall_timeout:g} s "
+                                   f"(logs in {self._dir / 'logs'})")
+            self.gcs.recv(0.002)  # keep the ground station's view (and its tlog) current meanwhile
+
+    def _clock(self, op: wire.ClockOp, steps: int = 0, wall_timeout: float = QUERY_TIMEOUT_S) -> wire.ClockReply:
+        r = self._query(self.keys.clock, wire.ClockRequest(op, steps), wall_timeout)
+        if not isinstance(r, wire.ClockReply):
+            raise VehicleError(f"clock: unexpected answer {type(r).__name__}")
+        if r.result != Result.ACCEPTED:
+            raise VehicleError(f"clock: {r.text or Result(r.result).name}")
+        self._note_state(r)
+        return r
+
+    def _note_state(self, r: wire.ClockReply) -> None:
+        self._state = TrueState.from_reply(r)
+        if self._state.altitude_m > AIRBORNE_M:
+            self.was_airborne = True
+
+    def _refresh_state(self) -> TrueState:
+        self._clock(wire.ClockOp.STATUS)
+        return self._state
+
+    # ------------------------------------------------------------ what a test reads
+    @property
+    def state(self) -> TrueState:
+        """The simulator's true state: where the clock stands (stepped), or a snapshot now (free-running)."""
+        if not self.stepped or self._state is None:
+            return self._refresh_state()
+        return self._state
+
+    @property
+    def t(self) -> float:
+        """s, simulated: where the clock stands (or stood at the last look, free-running)."""
+        return self.state.t
+
+    @property
+    def status(self) -> wire.StatusMsg:
+        """The controller's status of the last step (asked for once per clock position when stepped)."""
+        seq = self._state.seq if self._state is not None else None
+        if self.stepped and self._status is not None and self._status_seq == seq:
+            return self._status
+        r = self._query(self.keys.request, wire.StatusRequest())
+        if not isinstance(r, wire.StatusMsg):
+            raise VehicleError(f"controller status: {getattr(r, 'text', type(r).__name__)}")
+        self._status, self._status_seq = r, seq
+        return r
+
+    @property
+    def mission_items(self) -> int:
+        """Items of the vehicle's mission (0 without one)."""
+        return len(self.mission.items) if self.mission is not None else 0
+
+    # ------------------------------------------------------------ the clock
+    def run_for(self, sim_s: float, *, wall_timeout: float | None = None) -> TrueState:
+        """Run ``sim_s`` seconds of simulated time (stepped: then the clock stands still again); the state there.
+
+        Free-running: waits until the clock has advanced that much.
+        ``wall_timeout`` (s, default 60 + 20 x ``sim_s``) bounds the wait.
+        """
+        if not (isinstance(sim_s, (int, float)) and math.isfinite(sim_s) and sim_s >= 0):
+            raise VehicleError(f"run_for({sim_s!r}): simulated seconds >= 0")
+        limit = 60.0 + 20.0 * sim_s if wall_timeout is None else float(wall_timeout)
+        if self.stepped:
+            steps = int(round(sim_s / CONTROL_DT_S))
+            self._clock(wire.ClockOp.RUN, steps, wall_timeout=limit)
+            return self._state
+        t_end = self.t + sim_s
+        deadline = time.monotonic() + limit
+        while self._refresh_state().t < t_end - 1e-9:
+            if time.monotonic() > deadline:
+                raise VehicleError(f"run_for({sim_s:g}): the clock did not advance that far within {limit:g} s")
+            self.gcs.recv(0.01)
+        return self._state
+
+    def run_until(self, pred: Callable[["Vehicle"], bool], sim_timeout: float, *,
+                  check_every: float | None = None, on_check: Callable[["Vehicle"], None] | None = None) -> float:
+        """Run until ``pred(vehicle)`` holds, looked at every ``check_every`` s of simulated time.
+
+        Returns the simulated time it held at. Raises :class:`ConditionTimeout`
+        naming the predicate when it does not hold within ``sim_timeout``
+        simulated seconds. ``on_check(vehicle)`` is called at every look.
+        """
+        every = self.check_every if check_every is None else float(check_every)
+        if not (math.isfinite(sim_timeout) and sim_timeout >= 0):
+            raise VehicleError(f"run_until: sim_timeout {sim_timeout!r} must be >= 0 simulated seconds")
+        t0 = self.t
+        t_end = t0 + sim_timeout
+        while True:
+            if on_check is not None:
+                on_check(self)
+            if _call(pred, self):
+                return self.t
+            left = t_end - self.t
+            if left <= 1e-9:
+                raise ConditionTimeout(
+                    f"run_until({_describe(pred)}): still false after {sim_timeout:g} s of simulated time "
+                    f"(t = {t0:.3f} .. {self.t:.3f} s; logs in {self._dir / 'logs'})")
+            self.run_for(min(every, left))
+
+    def pause(self) -> TrueState:
+        """Stand the clock still (a free-running vehicle becomes stepped)."""
+        self._clock(wire.ClockOp.PAUSE)
+        self.stepped = True
+        return self._state
+
+    def resume(self) -> None:
+        """Let the clock run free (at the speed the vehicle was started with)."""
+        self._clock(wire.ClockOp.FREE)
+        self.stepped = False
+
+    # ------------------------------------------------------------ missions over MAVLink
+    def upload_mission(self, mission: str | os.PathLike | Mission | None = None):
+        """Upload ``mission`` (default: the vehicle's) over MAVLink; the MISSION_ACK. Raises when refused."""
+        m = self.mission if mission is None else self._read_mission(mission)
+        if m is None:
+            raise VehicleError("upload_mission: the vehicle has no mission; give one")
+        if mission is not None:
+            self.mission = m
+        try:
+            return self.gcs.upload(m.items, check=True)
+        except GroundStationError as exc:
+            self._check_alive()
+            raise VehicleError(str(exc)) from None
+
+    def start_mission(self) -> None:
+        """Arm and MISSION_START over MAVLink. Raises when refused."""
+        try:
+            self.gcs.arm(check=True)
+            self.gcs.start_mission(check=True)
+        except GroundStationError as exc:
+            self._check_alive()
+            raise VehicleError(str(exc)) from None
+
+    # ------------------------------------------------------------ the record
+    def _flush(self) -> None:
+        for key in (self.keys.clock, self.keys.request):
+            r = self._query(key, wire.FlushRequest())
+            if not isinstance(r, wire.Reply) or r.result != Result.ACCEPTED:
+                raise VehicleError(f"record flush at {key}: {getattr(r, 'text', r)}")
+
+    def record(self) -> dict[str, np.ndarray]:
+        """The full-rate record so far (:data:`sitl.report.RECORD_COLUMNS`: one row per control period)."""
+        if not self._closed:
+            self._flush()
+        try:
+            return report.read_flight_record(self._sim_record, self._control_record)
+        except report.ReportError as exc:
+            raise VehicleError(f"record: {exc}") from None
+
+    def figures(self, record: dict[str, np.ndarray] | None = None) -> report.Figures:
+        """:func:`sitl.report.flight_figures` of the record (RMS, largest error, items, landed, digest)."""
+        return report.flight_figures(self.record() if record is None else record, self.mission_items)
+
+    def write_record(self, plots: bool = True) -> Path:
+        """Write the record so far to :attr:`record_path` (and, with ``plots``, path/errors/eso.png)."""
+        rec = self.record()
+        report.write_record(rec, self.record_path)
+        if plots and len(rec["t"]):
+            table = report.flight_table(rec)
+            mission = self.mission or Mission(self.home, ())
+            name = self.mission_path.stem if self.mission_path else "flight"
+            report.write_plots(table, report.tracking_error(table)[1], mission, self._dir, name)
+        return self.record_path
+
+    def remove_process_records(self) -> None:
+        """Remove the processes' own records from ``logs/`` (the full-rate record has all they hold)."""
+        for p in (self._sim_record, self._control_record):
+            p.unlink(missing_ok=True)
+
+    # ------------------------------------------------------------ the end
+    def _teardown(self, keep_dir: bool) -> None:
+        if self._events_sub is not None:
+            try:
+                self._events_sub.undeclare()
+            except Exception:
+                pass
+            self._events_sub = None
+        try:
+            if self._stack is not None:
+                self._stack.stop()
+        finally:
+            if self.gcs is not None:
+                self.gcs.close()
+            if self._dir is not None and not keep_dir:
+                shutil.rmtree(self._dir, ignore_errors=True)
+
+    def close(self, *, write_record: bool | None = None, plots: bool = False) -> None:
+        """Stop the processes; write the full-rate record when the folder is kept; remove a temporary folder.
+
+        ``write_record`` (default: when the folder is kept) writes
+        :attr:`record_path` from the processes' records, with ``plots`` the
+        PNGs too.
+        """
+        if self._closed:
+            return
+        keep_dir = self.keep or not self._own_dir
+        self._teardown(keep_dir=True)
+        self._closed = True
+        if write_record is None:
+            write_record = keep_dir
+        try:
+            if write_record:
+                try:
+                    self.write_record(plots=plots)
+                    self.remove_process_records()
+                except (VehicleError, RecordError, report.ReportError):
+                    pass  # nothing was recorded (a start that failed): nothing to write
+        finally:
+            if not keep_dir:
+                shutil.rmtree(self._dir, ignore_errors=True)
+
+    def __enter__(self) -> "Vehicle":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        where = "closed" if self._closed else f"t={self._state.t:.3f} s" if self._state else "starting"
+        return f"<Vehicle {self.keys.vehicle if hasattr(self, 'keys') else '?'} {where} in {self._dir}>"
+
+
+# ---------------------------------------------------------------------------- several
+class Fleet:
+    """Several :class:`Vehicle` s with one clock (each with its own processes, ports and folder).
+
+    ``Fleet(3, mission=...)`` starts three alike; ``Fleet([dict(...), dict(...)])``
+    one per set of keyword arguments. Index it (``fleet[0]``) or iterate;
+    :meth:`run_for` runs every vehicle's clock by the same simulated time.
+    """
+
+    def __init__(self, vehicles: int | Sequence[dict], **common) -> None:
+        specs = [dict(common) for _ in range(vehicles)] if isinstance(vehicles, int) else \
+            [{**common, **v} for v in vehicles]
+        if not specs:
+            raise VehicleError("Fleet: no vehicles")
+        self.vehicles: list[Vehicle] = []
+        try:
+            for spec in specs:
+                self.vehicles.append(Vehicle(**spec))
+        except BaseException:
+            self.close()
+            raise
+
+    def __getitem__(self, i: int) -> Vehicle:
+        return self.vehicles[i]
+
+    def __iter__(self):
+        return iter(self.vehicles)
+
+    def __len__(self) -> int:
+        return len(self.vehicles)
+
+    def run_for(self, sim_s: float) -> list[TrueState]:
+        """Run every vehicle ``sim_s`` s of simulated time (all at once); their states there."""
+        steps = int(round(sim_s / CONTROL_DT_S))
+        pending = []
+        for v in self.vehicles:
+            if v.stepped:
+                replies = v._stack.session.get(v.keys.clock, payload=wire.ClockRequest(wire.ClockOp.RUN, steps)
+                                               .encode(), timeout=65.0 + 20.0 * sim_s)
+                pending.append((v, replies))
+        for v, replies in pending:
+            deadline = time.monotonic() + 60.0 + 20.0 * sim_s
+            while True:
+                try:
+                    r = replies.try_recv()
+                except Exception:
+                    v._check_alive()
+                    raise VehicleError("clock: no answer from the simulator") from None
+                if r is not None:
+                    msg = wire.decode(r.ok.payload.to_bytes()) if r.ok is not None else None
+                    if not isinstance(msg, wire.ClockReply) or msg.result != Result.ACCEPTED:
+                        raise VehicleError(f"clock: {getattr(msg, 'text', 'error')}")
+                    v._note_state(msg)
+                    break
+                v._check_alive()
+                if time.monotonic() > deadline:
+                    raise VehicleError(f"clock: no answer within {60.0 + 20.0 * sim_s:g} s")
+                for w in self.vehicles:
+                    w.gcs.recv(0.0)
+                time.sleep(0.001)
+        for v in self.vehicles:
+            if not v.stepped:
+                v.run_for(sim_s)
+        return [v.state for v in self.vehicles]
+
+    def run_until(self, pred: Callable[["Fleet"], bool], sim_timeout: float, check_every: float = 0.5) -> float:
+        """Run all until ``pred(fleet)`` holds; raises :class:`ConditionTimeout` naming it."""
+        t0 = self.vehicles[0].t
+        while True:
+            if _call(pred, self):
+                return self.vehicles[0].t
+            left = t0 + sim_timeout - self.vehicles[0].t
+            if left <= 1e-9:
+                raise ConditionTimeout(f"run_until({_describe(pred)}): still false after {sim_timeout:g} s "
+                                       "of simulated time")
+            self.run_for(min(check_every, left))
+
+    def close(self) -> None:
+        """Close every vehicle (all of them, even when one fails)."""
+        errors = []
+        for v in self.vehicles:
+            try:
+                v.close()
+            except Exception as exc:  # pragma: no cover - close is best effort
+                errors.append(exc)
+        if errors:
+            raise errors[0]
+
+    def __enter__(self) -> "Fleet":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
