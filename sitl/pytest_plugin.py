@@ -51,6 +51,7 @@ __all__ = ["pytest_addoption", "pytest_configure", "pytest_runtest_makereport", 
 
 _VEHICLE = pytest.StashKey()
 _REPORTS = pytest.StashKey()
+_SPEED = pytest.StashKey()
 
 
 def pytest_addoption(parser) -> None:
@@ -67,6 +68,7 @@ def pytest_configure(config) -> None:
         "markers",
         "vtol(mission=None, controller=None, disturbance=None, home=None, speed=None, seed=0, ...): "
         "options of the vtol_vehicle fixture (keyword arguments of sitl.api.Vehicle)")
+    config.stash[_SPEED] = _speed_option(config)  # a bad --vtol-speed stops the run before any test
 
 
 def _speed_option(config):
@@ -95,7 +97,7 @@ def vehicle_options(request) -> dict:
     elif param is not None:
         opts["mission"] = param
     if "speed" not in opts:
-        opts["speed"] = _speed_option(request.config)
+        opts["speed"] = request.config.stash.get(_SPEED, None)
     mission = opts.get("mission")
     if isinstance(mission, (str, Path)) and not Path(mission).is_absolute():
         beside = Path(request.node.fspath).parent / mission
@@ -129,7 +131,9 @@ def pytest_runtest_makereport(item, call):
             rep.sections.append(("vtol-sitl", f"record not written: {exc}"))
     if rep.failed or (keep and rep.when == "call"):
         rep.sections.append(("vtol-sitl artifacts", artifact_text(vehicle)))
-        rep.user_properties.append(("vtol_artifacts", str(vehicle.folder)))
+        prop = ("vtol_artifacts", str(vehicle.folder))
+        if prop not in item.user_properties:  # JUnit XML takes the properties of the item's last report
+            item.user_properties.append(prop)
 
 
 @pytest.fixture

@@ -14,11 +14,13 @@ import pytest
 from pymavlink.dialects.v20 import all as M
 
 from controller.model.enums import Mode
-from controller.transport import wire
+from controller.transport.record import CONTROL_COLUMNS, read_record
 from link.mission.item import Item
 from link.mission_files import DEFAULT_HOME, Mission, read_mission, write_mission
-from sitl.fly import Progress, estimate_duration
-from sitl.report import FLIGHT_COLUMNS, error_summary, join_flight, tracking_error
+from sitl.fly import WALL_KEYS, Progress, estimate_duration
+from sitl.report import (FLIGHT_COLUMNS, RECORD_COLUMNS, error_summary, flight_figures, flight_table, join_records,
+                         record_digest, tracking_error)
+from sitl.runtime.server import RECORD_COLUMNS as SIM_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
@@ -76,34 +78,50 @@ def test_progress_bar_lines_when_not_a_tty():
     assert lines[-1].startswith("[" + "#" * 30 + "]") and "item 5/5" in lines[-1]
 
 
-def test_join_flight_pairs_status_with_the_recorded_step(tmp_path):
-    """Rows are matched by step number; the error is position minus the reference of that step."""
-    from sitl.runtime.server import RECORD_HEADER
+def _records(n=30):
+    sim = {c: np.zeros(n) for c in SIM_COLUMNS}
+    sim["seq"] = np.arange(n)
+    sim["t"] = np.arange(n) * 0.002
+    sim["x0"], sim["x1"], sim["x2"] = np.arange(n) * 0.1, -np.arange(n) * 0.2, np.full(n, -1.0)
+    sim["thrust_d"] = np.full(n, 39.2)
+    ctl = {c: np.zeros(n) for c in CONTROL_COLUMNS}
+    ctl["seq"], ctl["t"] = sim["seq"].copy(), sim["t"].copy()
+    ctl["mode"], ctl["armed"], ctl["mission_id"] = np.full(n, int(Mode.MISSION)), np.ones(n), np.ones(n)
+    ctl["mission_reached"] = np.minimum(np.arange(n) // 10, 2)
+    ctl["ref_n"], ctl["ref_e"], ctl["ref_d"] = sim["x0"] - 0.05, sim["x1"], np.full(n, -1.5)
+    ctl["eso_acc_d"] = np.full(n, 0.3)
+    return sim, ctl
 
-    rec = tmp_path / "rec.csv"
-    rows = []
-    for seq in range(30):
-        t = seq * 0.002
-        x = np.zeros(16)
-        x[0:3] = (seq * 0.1, -seq * 0.2, -1.0)
-        rows.append(f"{seq},{t!r}," + ",".join(map(repr, x.tolist())) + ",39.2,0.0,0.0,0.0\n")
-    rec.write_text(RECORD_HEADER + "".join(rows))
-    payloads = []
-    for seq in range(0, 30, 10):
-        ref = np.zeros(18)
-        ref[0:3] = (seq * 0.1 - 0.05, -seq * 0.2, -1.5)
-        payloads.append(wire.StatusMsg(seq, seq * 0.002, Mode.MISSION, True, 1, 3, -1, ref,
-                                       np.array([0.1, 0.2, 0.3]), np.zeros(3), 39.2, np.zeros(3)).encode())
-    payloads.append(b"garbage")
-    table = join_flight(rec, payloads)
+
+def test_join_records_pairs_the_steps_and_every_figure_comes_from_them():
+    """Rows are matched by step number; the error is position minus the reference of that step."""
+    sim, ctl = _records()
+    ctl = {k: v[5:] for k, v in ctl.items()}  # the controller recorded from step 5 on
+    rec = join_records(sim, ctl)
+    assert list(rec) == RECORD_COLUMNS
+    assert list(rec["seq"]) == list(range(5, 30))
+    table = flight_table(rec)
     assert list(table) == FLIGHT_COLUMNS
-    assert list(table["seq"]) == [0, 10, 20]
     err, mask = tracking_error(table)
-    assert mask.all()
-    assert np.allclose(err, [[0.05, 0.0, 0.5]] * 3)
+    assert mask.all() and np.allclose(err, [[0.05, 0.0, 0.5]] * 25)
     rms, largest, samples = error_summary(table)
-    assert np.allclose(rms, [0.05, 0.0, 0.5]) and np.isclose(largest, np.hypot(0.05, 0.5)) and samples == 3
-    assert np.allclose(table["eso_acc_d"], 0.3)
+    assert np.allclose(rms, [0.05, 0.0, 0.5]) and np.isclose(largest, np.hypot(0.05, 0.5)) and samples == 25
+    fig = flight_figures(rec, n_items=3)
+    assert fig.items_reached == 3 and fig.samples == 25 and fig.steps == 25
+    assert fig.sim_s == pytest.approx(24 * 0.002)  # never disarmed: to the last step
+    assert not fig.landed  # still in the air at the end
+
+
+def test_digest_is_of_the_numbers_not_the_file():
+    sim, ctl = _records()
+    rec = join_records(sim, ctl)
+    d = record_digest(rec)
+    assert d.startswith("sha256:") and d == record_digest({k: v.copy() for k, v in rec.items()})
+    as_floats = {k: v.astype(float) for k, v in rec.items()}  # as a CSV reads back
+    assert record_digest(as_floats) == d
+    rec["pos_n"] = rec["pos_n"].copy()
+    rec["pos_n"][7] = np.nextafter(rec["pos_n"][7], 1.0)  # one bit of one number
+    assert record_digest(rec) != d
 
 
 # --------------------------------------------------------------------------- real flights
@@ -117,10 +135,13 @@ def _check_outputs(out: Path, summary: dict, mission: Path) -> None:
     assert 0.0 < summary["max_error_m"] < MAX_ERROR_LIMIT_M, summary
     assert summary["sim_s"] > 10 and summary["wall_s"] > 0
     assert summary["realtime_factor"] == pytest.approx(summary["sim_s"] / summary["wall_s"])
-    for name in ("flight.csv", "gcs.tlog", "vehicle.tlog", "path.png", "errors.png", "eso.png", "summary.json"):
+    for name in ("record.parquet", "gcs.tlog", "vehicle.tlog", "path.png", "errors.png", "eso.png", "summary.json"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
-    header = (out / "flight.csv").read_text().splitlines()[0].split(",")
-    assert header == FLIGHT_COLUMNS
+    rec = read_record(out / "record.parquet")
+    assert list(rec) == RECORD_COLUMNS and len(rec["t"]) == summary["steps"]
+    assert np.array_equal(rec["seq"], np.arange(len(rec["seq"])))  # every control period, from step 0
+    assert record_digest(rec) == summary["digest"]
+    assert not list(out.glob("logs/*record*"))  # the processes' records are in the flight's
     # both tlogs read with pymavlink's log reader, and hold the upload and the flight
     os.environ["MAVLINK20"] = "1"
     from pymavlink import mavutil
@@ -152,3 +173,19 @@ def test_fly_shipped_mission_lands_within_accuracy(tmp_path, name):
     _check_outputs(out, summary, MISSIONS / name)
     assert json.loads((out / "summary.json").read_text()) == summary
     print(name, summary)
+
+
+@pytest.mark.slow
+def test_two_flights_are_the_same_bit_for_bit_whatever_the_format(tmp_path):
+    """The same mission twice (once with a CSV record): the same summary and digest, wall figures aside."""
+    runs = []
+    for k, fmt in enumerate(("parquet", "csv")):
+        js = tmp_path / f"s{k}.json"
+        r = run_cli("fly", "missions/spiral-short.waypoints", "--output", str(tmp_path / "out"), "--json", str(js),
+                    "--no-progress", "--no-plots", "--record-format", fmt)
+        assert r.returncode == 0, r.stdout + r.stderr
+        runs.append(json.loads(js.read_text()))
+    assert runs[1]["record"] == "record.csv" and (tmp_path / "out" / "record.csv").stat().st_size > 0
+    same = [{k: v for k, v in s.items() if k not in WALL_KEYS + ("record",)} for s in runs]
+    assert same[0] == same[1]
+    assert runs[0]["digest"].startswith("sha256:") and runs[0]["landed"] and runs[0]["items_reached"] == 19

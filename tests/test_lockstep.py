@@ -255,3 +255,56 @@ def test_each_state_announces_the_exact_time_of_the_next():
     # bit-equal, not close: the controller samples its reference at t_next ahead of time
     assert all(a.t_next == b.t for a, b in zip(states, states[1:]))
     assert all(s.t_next > s.t for s in states)
+
+
+# ----------------------------------------------------------------------
+# The gate: the clock stands still at a limit and runs on when allowed
+# ----------------------------------------------------------------------
+def _gated(limit_steps):
+    loop = _loop()
+    rows, rec = _rows()
+    plant = build_plant(SC)
+    ls = Lockstep(plant, InMemoryPeer(loop.on_state), LockstepConfig(control_dt=DT), recorder=rec)
+    return ls, rows
+
+
+def test_gate_stands_still_and_a_run_with_pauses_equals_one_without():
+    steps = 200
+    _, clean = _clean_run(steps)
+    ls, rows = _gated(0)
+    stood: list[tuple[int, float]] = []
+    ls.on_pause = lambda seq, t, payload: stood.append((seq, t))
+    ls.pause()
+    done = threading.Event()
+    worker = threading.Thread(target=lambda: (ls.run(steps=steps), done.set()), daemon=True)
+    worker.start()
+    for chunk in (0, 1, 37, 62):  # 0: standing stays standing
+        deadline = time.monotonic() + 10
+        target = ls.allow(chunk) if chunk else ls.seq
+        while not (ls.paused and ls.seq == target) and not done.is_set():
+            assert time.monotonic() < deadline, "the gate did not close"
+            time.sleep(0.001)
+        assert ls.paused and len(rows) == target  # standing at `target`: nothing integrated past it
+        assert ls.t == pytest.approx(target * DT, abs=1e-12)
+    ls.free()
+    worker.join(10)
+    assert done.is_set()
+    assert [s for s, _ in stood] == [0, 1, 38, 100]  # on_pause once per standstill, at its step
+    assert len(rows) == steps
+    for a, b in zip(rows, clean):  # bit for bit, pauses or not
+        assert a[0] == b[0] and a[1] == b[1] and np.array_equal(a[2], b[2]) and a[3] == b[3] and a[4] == b[4]
+
+
+def test_stop_wakes_a_standing_clock():
+    ls, rows = _gated(0)
+    ls.pause()
+    result = {}
+    worker = threading.Thread(target=lambda: result.setdefault("done", ls.run(steps=10)), daemon=True)
+    worker.start()
+    deadline = time.monotonic() + 10
+    while not ls.paused:
+        assert time.monotonic() < deadline
+        time.sleep(0.001)
+    ls.stop()
+    worker.join(5)
+    assert not worker.is_alive() and result["done"] == 0 and rows == []

@@ -50,5 +50,5 @@ def _run_main_job(cmd: str, out: Path, summary: Path, tmp_path: Path) -> None:
     data = json.loads(summary.read_text())
     assert data["landed"] is True and data["items_reached"] == data["items"] == 35
     assert max(data["rms_m"]) < 0.05
-    for name in ("flight.csv", "gcs.tlog", "vehicle.tlog", "summary.json", "path.png", "errors.png", "eso.png"):
+    for name in ("record.parquet", "gcs.tlog", "vehicle.tlog", "summary.json", "path.png", "errors.png", "eso.png"):
         assert (out / name).stat().st_size > 0, name

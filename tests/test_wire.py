@@ -49,6 +49,10 @@ def _all_messages():
         ParamRequest(ParamOp.SET, "WS_K2", 3.5),
         ParamReply(Result.ACCEPTED, (("WS_K2", 3.5), ("WS_K3", 2.0)), "ok"),
         Reply(Result.DENIED, "arming refused: in the air"),
+        wire.ClockRequest(wire.ClockOp.RUN, 250, 0.0),
+        wire.ClockReply(Result.ACCEPTED, 250, 0.5, True, np.arange(16, dtype=float) * 0.25, True, "standing"),
+        wire.StatusRequest(),
+        wire.FlushRequest(),
     ]
 
 
@@ -151,3 +155,24 @@ def test_state_announces_the_next_time_or_nan():
     for bad in (math.inf, -math.inf):
         with pytest.raises(WireError, match="t_next"):
             StateMsg.decode(StateMsg(3, 0.006, x, True, bad).encode())
+
+
+def test_clock_records_checked_on_decode():
+    """The clock-control records are checked like the others: unknown op, bad speed, non-finite state."""
+    good = wire.ClockRequest(wire.ClockOp.PAUSE).encode()
+    assert (wire.decode(good).op, wire.decode(good).steps) == (wire.ClockOp.PAUSE, 0)
+    assert math.isnan(wire.decode(good).speed)  # NaN: the pacing is left as it is
+    bad_op = good[:4] + bytes([99]) + good[5:]
+    with pytest.raises(WireError, match="unknown op 99"):
+        wire.decode(bad_op)
+    for speed in (-1.0, math.inf):
+        with pytest.raises(WireError, match="speed"):
+            wire.decode(wire.ClockRequest(wire.ClockOp.FREE, 0, speed).encode())
+    x = np.zeros(16)
+    x[4] = math.nan
+    with pytest.raises(WireError, match="non-finite"):
+        wire.decode(wire.ClockReply(Result.ACCEPTED, 1, 0.002, True, x).encode())
+    for msg in (wire.StatusRequest(), wire.FlushRequest()):
+        with pytest.raises(WireError, match="trailing"):
+            wire.decode(msg.encode() + b"x")
+    assert Keys("7").clock == "vtol/7/clock"
