@@ -192,6 +192,25 @@ def _udp_in_use(port: int) -> bool:
     return not udp_port_free(port)
 
 
+class _Reply:
+    """A zenoh query's reply handler: the first good payload, and an event set when the query is over."""
+
+    def __init__(self, key: str, what: str, deadline: float) -> None:
+        import threading
+
+        self.key, self.what, self.deadline = key, what, deadline  # deadline: time.monotonic()
+        self.payload: bytes | None = None
+        self.done = threading.Event()
+
+    def __call__(self, reply) -> None:
+        if self.payload is None and reply.ok is not None:
+            self.payload = reply.ok.payload.to_bytes()
+            self.done.set()
+
+    def drop(self) -> None:  # zenoh: no more replies
+        self.done.set()
+
+
 # ---------------------------------------------------------------------------- the vehicle
 class Vehicle:
     """One simulated vehicle: the stack in lockstep, a ground station, the clock under the test's control.
@@ -416,33 +435,41 @@ class Vehicle:
             raise VehicleError(f"{dead.why()} (log: {dead.log_path})")
 
     # ------------------------------------------------------------ queries
-    def _query(self, key: str, msg, wall_timeout: float = QUERY_TIMEOUT_S):
-        """Send ``msg`` to the queryable at ``key``; its decoded reply (polling the ground station meanwhile)."""
+    def _ask(self, key: str, msg, wall_timeout: float) -> "_Reply":
+        """Send ``msg`` to the queryable at ``key``; the handler its reply will come to."""
+        import zenoh
+
         if self._closed:
             raise VehicleError("the vehicle is closed")
-        replies = self._stack.session.get(key, payload=msg.encode(), timeout=wall_timeout + 5.0)
-        deadline = time.monotonic() + wall_timeout
-        while True:
-            try:
-                r = replies.try_recv()
-            except Exception:  # closed: no answer at all
-                self._check_alive()
-                raise VehicleError(f"{type(msg).__name__}: no answer from {key}") from None
-            if r is not None:
-                if r.ok is None:
-                    raise VehicleError(f"{type(msg).__name__}: {key} answered with an error")
-                try:
-                    return wire.decode(r.ok.payload.to_bytes())
-                except wire.WireError as exc:
-                    raise VehicleError(f"{type(msg).__name__}: bad answer from {key}: {exc}") from None
+        waiter = _Reply(key, type(msg).__name__, time.monotonic() + wall_timeout)
+        self._stack.session.get(key, zenoh.handlers.Callback(waiter, waiter.drop), payload=msg.encode(),
+                                timeout=wall_timeout + 5.0)
+        return waiter
+
+    def _answer(self, waiter: "_Reply"):
+        """The decoded reply of :meth:`_ask` (reading the ground station while it comes)."""
+        while not waiter.done.wait(0.02):  # woken at once by the reply
             self._check_alive()
-            if time.monotonic() > deadline:
-                raise VehicleError(f"{type(msg).__name__}: no answer from {key} within {wall_timeout:g} s "
+            if time.monotonic() > waiter.deadline:
+                raise VehicleError(f"{waiter.what}: no answer from {waiter.key} within the time given "
                                    f"(logs in {self._dir / 'logs'})")
-            self.gcs.recv(0.002)  # keep the ground station's view (and its tlog) current meanwhile
+            self.gcs.drain()  # keep the ground station's view (and its tlog) current meanwhile
+        if waiter.payload is None:
+            self._check_alive()
+            raise VehicleError(f"{waiter.what}: no answer from {waiter.key}")
+        try:
+            return wire.decode(waiter.payload)
+        except wire.WireError as exc:
+            raise VehicleError(f"{waiter.what}: bad answer from {waiter.key}: {exc}") from None
+
+    def _query(self, key: str, msg, wall_timeout: float = QUERY_TIMEOUT_S):
+        """Send ``msg`` to the queryable at ``key``; its decoded reply."""
+        return self._answer(self._ask(key, msg, wall_timeout))
 
     def _clock(self, op: wire.ClockOp, steps: int = 0, wall_timeout: float = QUERY_TIMEOUT_S) -> wire.ClockReply:
-        r = self._query(self.keys.clock, wire.ClockRequest(op, steps), wall_timeout)
+        return self._clock_done(self._answer(self._ask(self.keys.clock, wire.ClockRequest(op, steps), wall_timeout)))
+
+    def _clock_done(self, r) -> wire.ClockReply:
         if not isinstance(r, wire.ClockReply):
             raise VehicleError(f"clock: unexpected answer {type(r).__name__}")
         if r.result != Result.ACCEPTED:
@@ -693,32 +720,11 @@ class Fleet:
     def run_for(self, sim_s: float) -> list[TrueState]:
         """Run every vehicle ``sim_s`` s of simulated time (all at once); their states there."""
         steps = int(round(sim_s / CONTROL_DT_S))
-        pending = []
-        for v in self.vehicles:
-            if v.stepped:
-                replies = v._stack.session.get(v.keys.clock, payload=wire.ClockRequest(wire.ClockOp.RUN, steps)
-                                               .encode(), timeout=65.0 + 20.0 * sim_s)
-                pending.append((v, replies))
-        for v, replies in pending:
-            deadline = time.monotonic() + 60.0 + 20.0 * sim_s
-            while True:
-                try:
-                    r = replies.try_recv()
-                except Exception:
-                    v._check_alive()
-                    raise VehicleError("clock: no answer from the simulator") from None
-                if r is not None:
-                    msg = wire.decode(r.ok.payload.to_bytes()) if r.ok is not None else None
-                    if not isinstance(msg, wire.ClockReply) or msg.result != Result.ACCEPTED:
-                        raise VehicleError(f"clock: {getattr(msg, 'text', 'error')}")
-                    v._note_state(msg)
-                    break
-                v._check_alive()
-                if time.monotonic() > deadline:
-                    raise VehicleError(f"clock: no answer within {60.0 + 20.0 * sim_s:g} s")
-                for w in self.vehicles:
-                    w.gcs.recv(0.0)
-                time.sleep(0.001)
+        limit = 60.0 + 20.0 * sim_s
+        asked = [(v, v._ask(v.keys.clock, wire.ClockRequest(wire.ClockOp.RUN, steps), limit))
+                 for v in self.vehicles if v.stepped]
+        for v, waiter in asked:
+            v._clock_done(v._answer(waiter))
         for v in self.vehicles:
             if not v.stepped:
                 v.run_for(sim_s)
