@@ -245,6 +245,8 @@ class Vehicle:
     gcs_port, mavlink_port, mavsdk_port : int, optional
         UDP ports (127.0.0.1): where :attr:`gcs` listens, where the adapter
         listens, where it also sends for MAVSDK (default: free ones).
+    mavsdk : bool
+        The adapter also sends to :attr:`mavsdk_address` (default True).
     check_every : float
         s, simulated: how often :meth:`run_until` looks at its predicate (default 0.5).
     ready_timeout : float
@@ -256,7 +258,7 @@ class Vehicle:
                  speed: float | None = None, pace: float = 0.0, seed: int = 0,
                  artifacts: str | os.PathLike | None = None, keep: bool = False, record_format: str = "parquet",
                  gcs_port: int | None = None, mavlink_port: int | None = None, mavsdk_port: int | None = None,
-                 check_every: float = 0.5, ready_timeout: float = READY_TIMEOUT_S) -> None:
+                 mavsdk: bool = True, check_every: float = 0.5, ready_timeout: float = READY_TIMEOUT_S) -> None:
         self._stack: Stack | None = None
         self.gcs: GroundStation | None = None
         self._dir: Path | None = None
@@ -293,6 +295,7 @@ class Vehicle:
         self.record_format = record_format
         self.check_every = float(check_every)
         self.keep = bool(keep)
+        self._mavsdk = bool(mavsdk)
         self._state: TrueState | None = None
         self._status: wire.StatusMsg | None = None
         self._status_seq: int | None = None
@@ -353,7 +356,7 @@ class Vehicle:
         self._control_record = d / "logs" / f"controller-record{ext}"
         opts = StackOptions(
             vehicles=1, speed=self.pace if self.speed is None else float(self.speed),
-            home=f"{h.lat!r},{h.lon!r},{h.alt!r}", gcs_port=self.gcs_port, mavsdk=True,
+            home=f"{h.lat!r},{h.lon!r},{h.alt!r}", gcs_port=self.gcs_port, mavsdk=self._mavsdk,
             fixed_vehicle_ports=False, log_dir=d / "logs", record=self._sim_record,
             controller_record=self._control_record, tlog=d / "vehicle.tlog", paused=self.stepped,
             seed=self.seed, key_prefix=f"t{os.getpid()}x{next(_counter)}v", mavlink_port=mavlink_port,
@@ -391,6 +394,8 @@ class Vehicle:
     @property
     def mavsdk_address(self) -> str:
         """What to give MAVSDK's ``System.connect`` (the adapter sends there too)."""
+        if self.ports.mavsdk_port is None:
+            raise VehicleError("this vehicle was started with mavsdk=False")
         return f"udpin://127.0.0.1:{self.ports.mavsdk_port}"
 
     @property

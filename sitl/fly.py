@@ -213,7 +213,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     log(f"starting simulator, controller and MAVLink adapter (logs in {out / 'logs'})")
     try:
         v = Vehicle(mission_path, controller=controller, disturbance=disturbance, seed=seed, artifacts=out,
-                    record_format=record_format, pace=speed, check_every=CHECK_EVERY_S,
+                    record_format=record_format, pace=speed, mavsdk=False, check_every=CHECK_EVERY_S,
                     ready_timeout=READY_TIMEOUT_S)
     except VehicleError as exc:
         raise FlightError(str(exc)) from None

@@ -868,32 +868,27 @@ class ClockReply:
         return cls(result, v[1], v[2], bool(v[3]), np.array(v[4:20]), bool(v[20]), text)
 
 
-@_message(24)
-@dataclass(frozen=True)
-class StatusRequest:
-    """Ask the controller for its :class:`StatusMsg` now (on ``Keys.request``): exact at a standing clock."""
+class _EmptyBody:
+    """A request that is its header alone."""
 
     def encode(self) -> bytes:
         return self._HEAD
 
     @classmethod
-    def decode(cls, buf) -> "StatusRequest":
+    def decode(cls, buf):
         if len(_body(buf, cls)) != 0:
-            raise WireError("StatusRequest: trailing bytes")
+            raise WireError(f"{cls.__name__}: trailing bytes")
         return cls()
+
+
+@_message(24)
+@dataclass(frozen=True)
+class StatusRequest(_EmptyBody):
+    """Ask the controller for its :class:`StatusMsg` now (on ``Keys.request``): exact at a standing clock."""
 
 
 @_message(25)
 @dataclass(frozen=True)
-class FlushRequest:
+class FlushRequest(_EmptyBody):
     """Write the full-rate record so far to disk (controller on ``Keys.request``, simulator on ``Keys.clock``);
     answered with a :class:`Reply` whose text is the number of rows written."""
-
-    def encode(self) -> bytes:
-        return self._HEAD
-
-    @classmethod
-    def decode(cls, buf) -> "FlushRequest":
-        if len(_body(buf, cls)) != 0:
-            raise WireError("FlushRequest: trailing bytes")
-        return cls()
