@@ -15,6 +15,8 @@ from controller.transport.affinity import add_cpu_argument, pin
 from controller.transport.bus import add_bus_arguments, bus_config_from_args, open_session
 from controller.transport.keys import Keys
 
+log = logging.getLogger("controller")
+
 
 def build_parser(prog: str = "python -m controller") -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -92,11 +94,54 @@ def make_pilot_factory(args):
 
 
 def warm_up(factory, t0: float, x0: np.ndarray) -> None:
-    """Compile (or load from the numba cache) every kernel on a throwaway pilot."""
+    """Compile (or load from the numba cache) every kernel on a throwaway pilot.
+
+    An Autopilot on the ground also plans and flies a takeoff and a short
+    mission of spline waypoints, so that the first request of a ground station
+    on a fresh install does not wait for numba (seconds: longer than the
+    adapter waits for an answer).
+    """
     p = factory()
     p.reset(t0, x0)
     p.step(0, t0, x0, False)
     p.status(0, t0)
+    if hasattr(p, "handle_mission") and not np.any(x0[:3]):
+        _warm_up_planning(factory(), t0, x0)
+
+
+def _warm_up_planning(p, t0: float, x0: np.ndarray) -> None:
+    from controller.model.enums import Command, ItemKind
+    from controller.transport import wire
+
+    dt = 0.002
+    seq = 1
+    p.reset(t0, x0)
+    p.step(0, t0, x0, True)  # on the ground at home
+
+    def fly(n: int) -> None:
+        nonlocal seq
+        for _ in range(n):
+            t = t0 + seq * dt
+            p.step(seq, t, x0, True)
+            p.prepare(t + dt)
+            seq += 1
+
+    try:
+        p.handle_command(wire.CommandRequest(Command.ARM))
+        p.handle_command(wire.CommandRequest(Command.TAKEOFF, p1=2.0))
+        fly(3)
+        p.handle_command(wire.CommandRequest(Command.LAND))
+        fly(3)
+        items = (wire.MissionItem(ItemKind.TAKEOFF, 0, (0.0, 0.0, -2.0)),
+                 wire.MissionItem(ItemKind.SPLINE_WAYPOINT, 1, (1.0, 0.0, -2.0)),
+                 wire.MissionItem(ItemKind.SPLINE_WAYPOINT, 2, (2.0, 1.0, -2.5)),
+                 wire.MissionItem(ItemKind.WAYPOINT, 3, (2.0, 2.0, -2.0)),
+                 wire.MissionItem(ItemKind.LAND, 4, (2.0, 2.0, 0.0)))
+        p.handle_mission(wire.MissionRequest(1, items, 1.0))
+        p.handle_command(wire.CommandRequest(Command.MISSION_START, p1=0.0))
+        fly(3)
+    except Exception:  # a warm-up only: whatever it did not reach compiles on first use
+        log.debug("warm-up of the planners stopped", exc_info=True)
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m controller") -> int:

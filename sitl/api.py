@@ -84,7 +84,8 @@ __all__ = [
 
 CONTROL_DT_S = 0.002  # s, the simulator's control period (python -m sitl --control-dt default)
 AIRBORNE_M = report.AIRBORNE_M  # m above home: counted as flying
-READY_TIMEOUT_S = 90.0  # s for the stack and a ready HEARTBEAT with a position (numba compiles on a fresh machine)
+READY_TIMEOUT_S = 180.0  # s for the stack and a ready vehicle (numba compiles every kernel on a fresh install)
+REQUEST_TIMEOUT_S = 5.0  # s the adapter waits for the controller's answer (under the ground station's 3 x 2 s)
 QUERY_TIMEOUT_S = 10.0  # s for the controller or the simulator to answer a query
 DISTURBANCES = ("none", "paper")
 _counter = itertools.count(1)
@@ -363,7 +364,8 @@ class Vehicle:
             mavsdk_port=mavsdk_port, ready_timeout=ready_timeout,
             sim_args=["--disturbance", self.disturbance] if self.disturbance else [],
             controller_args=["--controller", self.controller],
-            link_args=["--mission-store", str(d / "logs" / "mission.json")],
+            link_args=["--mission-store", str(d / "logs" / "mission.json"),
+                       "--request-timeout", f"{REQUEST_TIMEOUT_S:g}"],
         )
         self.gcs = GroundStation(f"udpin:127.0.0.1:{self.gcs_port}", tlog=d / "gcs.tlog")
         self._stack = Stack(opts)
