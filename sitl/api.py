@@ -85,6 +85,7 @@ __all__ = [
 CONTROL_DT_S = 0.002  # s, the simulator's control period (python -m sitl --control-dt default)
 AIRBORNE_M = report.AIRBORNE_M  # m above home: counted as flying
 READY_TIMEOUT_S = 180.0  # s for the stack and a ready vehicle (numba compiles every kernel on a fresh install)
+LEASE_MS = 10000  # ms, zenoh link lease of a test's stack: a starved process is not taken for a hung one
 REQUEST_TIMEOUT_S = 5.0  # s the adapter waits for the controller's answer (under the ground station's 3 x 2 s)
 QUERY_TIMEOUT_S = 10.0  # s for the controller or the simulator to answer a query
 DISTURBANCES = ("none", "paper")
@@ -353,6 +354,10 @@ class Vehicle:
         self.gcs_port = gcs_port or free_udp_port()
         h = self.home
         ext = ".csv" if self.record_format == "csv" else ".parquet"
+        # A machine loaded far beyond its cores starves processes for seconds: with zenoh's 1 s default
+        # lease their links drop and come back, which the adapter reads as a restarted controller. A
+        # killed process is still seen at once (its sockets close).
+        lease = ["--zenoh-lease-ms", str(LEASE_MS)]
         self._sim_record = d / "logs" / f"sim-record{ext}"
         self._control_record = d / "logs" / f"controller-record{ext}"
         opts = StackOptions(
@@ -361,11 +366,11 @@ class Vehicle:
             fixed_vehicle_ports=False, log_dir=d / "logs", record=self._sim_record,
             controller_record=self._control_record, tlog=d / "vehicle.tlog", paused=self.stepped,
             seed=self.seed, key_prefix=f"t{os.getpid()}x{next(_counter)}v", mavlink_port=mavlink_port,
-            mavsdk_port=mavsdk_port, ready_timeout=ready_timeout,
-            sim_args=["--disturbance", self.disturbance] if self.disturbance else [],
-            controller_args=["--controller", self.controller],
-            link_args=["--mission-store", str(d / "logs" / "mission.json"),
-                       "--request-timeout", f"{REQUEST_TIMEOUT_S:g}"],
+            mavsdk_port=mavsdk_port, ready_timeout=ready_timeout, lease_ms=LEASE_MS,
+            sim_args=lease + (["--disturbance", self.disturbance] if self.disturbance else []),
+            controller_args=lease + ["--controller", self.controller],
+            link_args=lease + ["--mission-store", str(d / "logs" / "mission.json"),
+                               "--request-timeout", f"{REQUEST_TIMEOUT_S:g}"],
         )
         self.gcs = GroundStation(f"udpin:127.0.0.1:{self.gcs_port}", tlog=d / "gcs.tlog")
         self._stack = Stack(opts)

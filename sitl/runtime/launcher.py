@@ -197,6 +197,7 @@ class StackOptions:
     key_prefix: str = ""  # zenoh key chunk of vehicle i: <key_prefix><i + 1> (a prefix of its own: no crosstalk)
     mavlink_port: int | None = None  # UDP the adapter of vehicle 1 binds (None: 14580 + i or any free port)
     mavsdk_port: int | None = None  # UDP vehicle 1 also sends to for MAVSDK (None: 14540 + i, or free if not fixed)
+    lease_ms: int | None = None  # zenoh link lease of the launcher's own session (None: the default)
     sim_args: list[str] = field(default_factory=list)
     controller_args: list[str] = field(default_factory=list)
     link_args: list[str] = field(default_factory=list)
@@ -310,7 +311,8 @@ class Stack:
         connect = []
         for p in self.ports:
             connect += [tcp_endpoint(p.sim_port), tcp_endpoint(p.controller_port)]
-        self._session = open_session(BusConfig(connect=tuple(connect)))
+        lease = {} if self.options.lease_ms is None else {"lease_ms": int(self.options.lease_ms)}
+        self._session = open_session(BusConfig(connect=tuple(connect), **lease))
         for p in self.ports:
             keys = Keys(p.vehicle)
             self._watches.append((p, LivelinessWatch(self._session, keys.alive("sim")),
