@@ -31,7 +31,7 @@ side (pytest-xdist, several vehicles in one test) with no crosstalk. Two clocks:
 
 What a test reads: :attr:`Vehicle.state` (the simulator's true state, exact at
 a standing clock), :attr:`Vehicle.status` (the controller's
-:class:`~controller.transport.wire.StatusMsg`, asked for at that step),
+:class:`~controller.transport.wire.StatusMsg` of that step, asked for at each read),
 :attr:`Vehicle.events` (every event line of simulator and controller),
 :attr:`Vehicle.tlog` and :attr:`Vehicle.gcs_tlog`, and :meth:`Vehicle.record`
 (the full-rate record so far, :mod:`sitl.report`) with :meth:`Vehicle.figures`.
@@ -299,8 +299,6 @@ class Vehicle:
         self.keep = bool(keep)
         self._mavsdk = bool(mavsdk)
         self._state: TrueState | None = None
-        self._status: wire.StatusMsg | None = None
-        self._status_seq: int | None = None
         self.was_airborne = False
         try:
             self._start(artifacts, gcs_port, mavlink_port, mavsdk_port, ready_timeout)
@@ -513,14 +511,10 @@ class Vehicle:
 
     @property
     def status(self) -> wire.StatusMsg:
-        """The controller's status of the last step (asked for once per clock position when stepped)."""
-        seq = self._state.seq if self._state is not None else None
-        if self.stepped and self._status is not None and self._status_seq == seq:
-            return self._status
+        """The controller's status of the last step, asked for now (so it shows what a ground station just did)."""
         r = self._query(self.keys.request, wire.StatusRequest())
         if not isinstance(r, wire.StatusMsg):
             raise VehicleError(f"controller status: {getattr(r, 'text', type(r).__name__)}")
-        self._status, self._status_seq = r, seq
         return r
 
     @property

@@ -177,6 +177,9 @@ def test_run_until_that_never_holds_names_it_and_close_leaves_nothing(private_tm
         assert not v.state.paused
         st = v.pause()
         assert st.paused and v.state.t == st.t and v.status.seq == st.seq
+        assert not v.status.armed
+        v.gcs.arm(check=True)  # while the clock stands: the status says so at once, the clock has not moved
+        assert v.status.armed and v.state.seq == st.seq
         rec = v.record()  # mid-run, through the flush
         assert rec["seq"][-1] == st.seq - 1 and len(rec["seq"]) == st.seq
     finally:
