@@ -194,6 +194,10 @@ def _udp_in_use(port: int) -> bool:
     return not udp_port_free(port)
 
 
+class _Unanswered(VehicleError):
+    """A query that ended without an answer (no queryable reached, or the link dropped meanwhile)."""
+
+
 class _Reply:
     """A zenoh query's reply handler: the first good payload, and an event set when the query is over."""
 
@@ -466,18 +470,40 @@ class Vehicle:
             self.gcs.drain()  # keep the ground station's view (and its tlog) current meanwhile
         if waiter.payload is None:
             self._check_alive()
-            raise VehicleError(f"{waiter.what}: no answer from {waiter.key}")
+            raise _Unanswered(f"{waiter.what}: no answer from {waiter.key}")
         try:
             return wire.decode(waiter.payload)
         except wire.WireError as exc:
             raise VehicleError(f"{waiter.what}: bad answer from {waiter.key}: {exc}") from None
 
     def _query(self, key: str, msg, wall_timeout: float = QUERY_TIMEOUT_S):
-        """Send ``msg`` to the queryable at ``key``; its decoded reply."""
-        return self._answer(self._ask(key, msg, wall_timeout))
+        """Send ``msg`` (a request that does the same when asked twice) to ``key``; its decoded reply.
+
+        Asked again while it goes unanswered (a link that dropped on a starved machine), up to ``wall_timeout``.
+        """
+        deadline = time.monotonic() + wall_timeout
+        while True:
+            try:
+                return self._answer(self._ask(key, msg, max(deadline - time.monotonic(), 1.0)))
+            except _Unanswered:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
 
     def _clock(self, op: wire.ClockOp, steps: int = 0, wall_timeout: float = QUERY_TIMEOUT_S) -> wire.ClockReply:
-        return self._clock_done(self._answer(self._ask(self.keys.clock, wire.ClockRequest(op, steps), wall_timeout)))
+        """A clock request, asked again when it went unanswered (a link that dropped on a starved machine).
+
+        Only requests that do the same when asked twice (STATUS, PAUSE, FREE, RUN_TO) are asked again.
+        """
+        deadline = time.monotonic() + wall_timeout
+        while True:
+            try:
+                return self._clock_done(self._answer(self._ask(self.keys.clock, wire.ClockRequest(op, steps),
+                                                               max(deadline - time.monotonic(), 1.0))))
+            except _Unanswered:
+                if op == wire.ClockOp.RUN or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
 
     def _clock_done(self, r) -> wire.ClockReply:
         if not isinstance(r, wire.ClockReply):
@@ -533,8 +559,8 @@ class Vehicle:
             raise VehicleError(f"run_for({sim_s!r}): simulated seconds >= 0")
         limit = 60.0 + 20.0 * sim_s if wall_timeout is None else float(wall_timeout)
         if self.stepped:
-            steps = int(round(sim_s / CONTROL_DT_S))
-            self._clock(wire.ClockOp.RUN, steps, wall_timeout=limit)
+            target = self._state.seq + int(round(sim_s / CONTROL_DT_S))
+            self._clock(wire.ClockOp.RUN_TO, target, wall_timeout=limit)
             return self._state
         t_end = self.t + sim_s
         deadline = time.monotonic() + limit
@@ -727,10 +753,14 @@ class Fleet:
         """Run every vehicle ``sim_s`` s of simulated time (all at once); their states there."""
         steps = int(round(sim_s / CONTROL_DT_S))
         limit = 60.0 + 20.0 * sim_s
-        asked = [(v, v._ask(v.keys.clock, wire.ClockRequest(wire.ClockOp.RUN, steps), limit))
+        asked = [(v, v._state.seq + steps, v._ask(v.keys.clock, wire.ClockRequest(wire.ClockOp.RUN_TO,
+                                                                                    v._state.seq + steps), limit))
                  for v in self.vehicles if v.stepped]
-        for v, waiter in asked:
-            v._clock_done(v._answer(waiter))
+        for v, target, waiter in asked:
+            try:
+                v._clock_done(v._answer(waiter))
+            except _Unanswered:
+                v._clock(wire.ClockOp.RUN_TO, target, wall_timeout=limit)  # asked again: it does it once
         for v in self.vehicles:
             if not v.stepped:
                 v.run_for(sim_s)

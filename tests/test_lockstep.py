@@ -308,3 +308,19 @@ def test_stop_wakes_a_standing_clock():
     ls.stop()
     worker.join(5)
     assert not worker.is_alive() and result["done"] == 0 and rows == []
+
+
+def test_run_to_a_step_twice_runs_once():
+    ls, rows = _gated(0)
+    ls.pause()
+    worker = threading.Thread(target=lambda: ls.run(steps=100), daemon=True)
+    worker.start()
+    for _ in range(2):  # the same absolute request again (an answer that was lost): nothing more is integrated
+        assert ls.allow_to(40) == 40
+        deadline = time.monotonic() + 10
+        while not (ls.paused and ls.seq == 40):
+            assert time.monotonic() < deadline
+            time.sleep(0.001)
+    assert len(rows) == 40 and ls.allow_to(10) == 40  # never back: at least the step at the gate
+    ls.stop()
+    worker.join(5)

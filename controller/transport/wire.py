@@ -786,6 +786,7 @@ class ClockOp(enum.IntEnum):
     RUN = 2  # integrate ``steps`` more control periods, then stand still (answered when it does)
     PAUSE = 3  # stand still at the next control period (answered when it does)
     FREE = 4  # run on without a limit (answered at once)
+    RUN_TO = 5  # integrate up to step ``steps`` (absolute), then stand still: the same request twice does it once
 
 
 _CLOCK = struct.Struct("<BQd")
@@ -797,11 +798,11 @@ class ClockRequest:
     """Control the simulator's clock (lockstep gate); answered with a :class:`ClockReply`.
 
     ``speed``: the pacing from now on (0: as fast as lockstep allows, 1: wall
-    clock), NaN: unchanged. ``steps`` is used by RUN only.
+    clock), NaN: unchanged. ``steps`` is used by RUN and RUN_TO only.
     """
 
     op: ClockOp
-    steps: int = 0  # control periods to integrate (RUN)
+    steps: int = 0  # control periods to integrate (RUN), or the step to stand at (RUN_TO)
     speed: float = math.nan
 
     def encode(self) -> bytes:

@@ -233,6 +233,13 @@ class Lockstep:
             self._gate.notify_all()
             return int(self._limit)
 
+    def allow_to(self, seq: int) -> int:
+        """Integrate up to step ``seq`` (not before the step at the gate), then stand still; returns the step."""
+        with self._gate:
+            self._limit = max(int(seq), self.seq)
+            self._gate.notify_all()
+            return int(self._limit)
+
     def pause(self) -> int:
         """Stand still at the next control period; returns the step it will stand at (any thread)."""
         with self._gate:

@@ -10,8 +10,9 @@ for a ``.csv`` path; :mod:`controller.transport.record`).
 
 Clock control (``Keys.clock``, a queryable): a
 :class:`~controller.transport.wire.ClockRequest` runs the lockstep gate
-(:mod:`sitl.runtime.lockstep`): RUN ``n`` steps and stand still (answered
-when the clock stands, with the true state there), PAUSE, FREE, STATUS; a
+(:mod:`sitl.runtime.lockstep`): RUN ``n`` steps (or RUN_TO step ``n``) and
+stand still (answered when the clock stands, with the true state there),
+PAUSE, FREE, STATUS; a
 :class:`~controller.transport.wire.FlushRequest` writes the record so far.
 ``--paused`` starts with the clock standing at the first state (answered by
 the controller, so it has the vehicle's state), which is how a run that
@@ -430,7 +431,12 @@ class SimServer:
                 self._paused_at = None
                 now = None
             else:
-                target = ls.allow(req.steps) if req.op == wire.ClockOp.RUN else ls.pause()
+                if req.op == wire.ClockOp.RUN:
+                    target = ls.allow(req.steps)
+                elif req.op == wire.ClockOp.RUN_TO:
+                    target = ls.allow_to(req.steps)
+                else:
+                    target = ls.pause()
                 if self._paused_at is not None and ls.paused and target == self._paused_at:
                     now = self._stand_state  # standing there already
                 else:
