@@ -44,7 +44,7 @@ def test_a_credential_others_can_open_is_refused(tmp_path, mode):
 
 def test_malformed_or_missing_credentials_are_one_line_errors(tmp_path):
     f = tmp_path / "c"
-    for text, what in (("sim:a\ncontroller:b\n", "no password for link, observer"), ("nonsense\n", "line 1")):
+    for text, what in (("sim:a\ncontroller:b\n", "no password for link, operator, observer"), ("nonsense\n", "line 1")):
         f.write_text(text)
         os.chmod(f, 0o600)
         with pytest.raises(CredentialError, match=what):
@@ -95,7 +95,12 @@ def test_access_control_covers_every_key_with_the_roles_that_use_it():
     assert "vtol/*/command" in denied_put["sim"] and "vtol/*/state" in denied_put["controller"]
     assert "vtol/*/state" not in denied_put["sim"]
     assert rules["observer-no-write"]["key_exprs"] == ["**"]
-    assert rules["link-no-answer"]["key_exprs"] == ["vtol/*/request", "vtol/*/sim_params"]
+    assert rules["link-no-answer"]["key_exprs"] == ["vtol/*/clock", "vtol/*/request", "vtol/*/sim_params"]
+    # what runs the stack queries the clock and the controller (status, flush), and writes nothing
+    assert rules["operator-no-query"]["key_exprs"] == ["vtol/*/sim_params"]
+    assert "vtol/*/clock" in rules["link-no-query"]["key_exprs"]
+    assert set(rules["operator-no-put"]["key_exprs"]) == {f"vtol/*/{k}" for k in PUBLISHERS}
+    assert rules["operator-no-answer"]["key_exprs"] == ["vtol/*/clock", "vtol/*/request", "vtol/*/sim_params"]
     assert rules["sim-no-token"]["key_exprs"] == ["vtol/*/alive/controller", "vtol/*/alive/link"]
     every_policy_has_its_subject = all(p["subjects"] == [f"user-{p['rules'][0].split('-no-')[0]}"]
                                        for p in acl["policies"])

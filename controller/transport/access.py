@@ -7,7 +7,9 @@ process that opens a connection proves it knows the password of its user
 (an HMAC of the password keyed by the listener's random nonce; the password
 itself never travels), and a listener accepts only the users of its
 dictionary file. The users are the roles, ``sim``, ``controller``, ``link``,
-and ``observer`` (read-only: the launcher's readiness watch, tools, tests).
+``operator`` (what runs the stack: the launcher and :class:`sitl.api.Vehicle`,
+which query the clock, the controller's status and the record flush) and
+``observer`` (read-only: tools, tests).
 
 The credential is one file in zenoh's dictionary format, one
 ``role:password`` line per role, 256 random bits each, mode 0600: made per
@@ -66,7 +68,7 @@ __all__ = [
     "acl_config",
 ]
 
-ROLES = ("sim", "controller", "link", "observer")
+ROLES = ("sim", "controller", "link", "operator", "observer")
 CREDENTIAL_FILE = "zenoh.credential"  # in the state folder or the run's folder
 PASSWORD_BYTES = 32  # random bytes per role, written as 64 hex digits
 
@@ -193,7 +195,7 @@ def acl_config() -> dict:
                           "key_exprs": keys})
             policies.append({"id": f"policy-{rid}", "rules": [rid], "subjects": [f"user-{role}"]})
 
-    for role in TOKEN_ROLES:
+    for role in (*TOKEN_ROLES, "operator"):
         deny(role, "put", _DATA, _leaves(PUBLISHERS, role))
         deny(role, "answer", _ANSWER, _leaves(ANSWERERS, role))
         deny(role, "query", ["query"], _leaves(QUERIERS, role))

@@ -27,9 +27,10 @@ PUBLISHERS: dict[str, tuple[str, ...]] = {
     "battery": ("sim",),
 }
 #: queryable key leaf -> the role that answers (declares the queryable, replies).
-ANSWERERS: dict[str, tuple[str, ...]] = {"request": ("controller",), "sim_params": ("sim",)}
+ANSWERERS: dict[str, tuple[str, ...]] = {"request": ("controller",), "sim_params": ("sim",), "clock": ("sim",)}
 #: queryable key leaf -> the roles that query it.
-QUERIERS: dict[str, tuple[str, ...]] = {"request": ("link",), "sim_params": ("link",)}
+#: (``operator``: what runs the stack, the launcher and :class:`sitl.api.Vehicle`: the clock, status and flush)
+QUERIERS: dict[str, tuple[str, ...]] = {"request": ("link", "operator"), "sim_params": ("link",), "clock": ("operator",)}
 #: the roles that hold a liveliness token ``alive/<role>``.
 TOKEN_ROLES = ("sim", "controller", "link")
 
@@ -87,6 +88,10 @@ class Keys:
     @property
     def sim_params(self) -> str:  # link -> sim queryable: ParamRequest for the simulator's settings (SIM_*, BAT_*)
         return f"{self.prefix}/sim_params"
+
+    @property
+    def clock(self) -> str:  # harness -> sim queryable: ClockRequest -> ClockReply, FlushRequest -> Reply
+        return f"{self.prefix}/clock"
 
     def alive(self, role: str) -> str:  # liveliness tokens: sim, controller, link
         return f"{self.prefix}/alive/{role}"
