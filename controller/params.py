@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["gain", "ParamSpec", "param_table", "with_param"]
+__all__ = ["gain", "ParamSpec", "param_table", "with_param", "check_fields"]
 
 
 def gain(default: float, name: str, lo: float, hi: float, unit: str = "", doc: str = "",
@@ -65,3 +65,26 @@ def with_param(gains, name: str, value: float):
                 raise ValueError(f"{name}: {value} is not a whole number")
             return dataclasses.replace(gains, **{spec.field: float(value)})
     raise KeyError(name)
+
+
+def check_fields(obj, *, signed: tuple[str, ...] = (), positive: tuple[str, ...] = ()) -> None:
+    """Refuse a parameters dataclass whose numbers are not finite or have the wrong sign.
+
+    Every field holding a number or a tuple of numbers must be finite; it must
+    also be ``>= 0`` unless named in ``signed``, and ``> 0`` when named in
+    ``positive``. The ``ValueError`` names the class and the field. Fields
+    holding anything else (strings, nested dataclasses) are left to the class.
+    """
+    cls = type(obj).__name__
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        items = value if isinstance(value, tuple) else (value,)
+        if not all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in items) or not items:
+            continue
+        for a in items:
+            if not math.isfinite(a):
+                raise ValueError(f"{cls}.{f.name}: {a!r} is not a finite number")
+            if f.name in positive and not a > 0:
+                raise ValueError(f"{cls}.{f.name}: {a!r} must be positive")
+            if f.name not in signed and a < 0:
+                raise ValueError(f"{cls}.{f.name}: {a!r} must not be negative")

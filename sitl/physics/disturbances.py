@@ -23,16 +23,19 @@ import numpy as np
 from numba import njit
 
 from controller.math.mrp import thrust_axis_ned
+from sitl.physics.wind import W_NP, DragParams, drag_into, pack_drag
 
 __all__ = [
     "KIND_NONE",
     "KIND_CONSTANT",
     "KIND_HARMONIC",
+    "KIND_WIND",
     "Disturbance",
     "NoDisturbance",
     "ConstantDisturbance",
     "HarmonicDisturbance",
     "PaperDisturbance",
+    "WindDisturbance",
     "evaluate_into",
     "compound_translational",
     "compound_rotational",
@@ -42,8 +45,9 @@ __all__ = [
 KIND_NONE = 0
 KIND_CONSTANT = 1  # params: force_ned(3), torque_body(3)
 KIND_HARMONIC = 2  # params: 6 channels x (c, a, w_a, b, w_b): c + a sin(w_a t) + b cos(w_b t)
+KIND_WIND = 3  # params: the harmonic table, then the wind and drag model of sitl.physics.wind (W_*)
 
-N_PARAMS_MAX = 30
+N_PARAMS_MAX = W_NP
 
 
 @njit(cache=True)
@@ -56,10 +60,12 @@ def evaluate_into(kind, p, t, y, out, o):
     if kind == KIND_CONSTANT:
         for i in range(6):
             out[o + i] = p[i]
-    elif kind == KIND_HARMONIC:
+    elif kind == KIND_HARMONIC or kind == KIND_WIND:
         for i in range(6):
             j = 5 * i
             out[o + i] = p[j] + p[j + 1] * math.sin(p[j + 2] * t) + p[j + 3] * math.cos(p[j + 4] * t)
+        if kind == KIND_WIND:
+            drag_into(p, y, out, o)
     else:
         for i in range(6):
             out[o + i] = 0.0
@@ -145,7 +151,7 @@ class HarmonicDisturbance(Disturbance):
         if not np.all(np.isfinite(table)):
             raise ValueError("disturbance must be finite")
         self.table = table.copy()
-        self.params[:] = table.reshape(-1)
+        self.params[:30] = table.reshape(-1)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(table={self.table.tolist()})"
@@ -175,6 +181,34 @@ class PaperDisturbance(HarmonicDisturbance):
 
     def __repr__(self) -> str:
         return f"PaperDisturbance(scale={self.scale})"
+
+
+class WindDisturbance(Disturbance):
+    """A base disturbance (none, constant or harmonic, e.g. the paper's (59)-(60)) plus the drag of the wind.
+
+    The drag model is :func:`sitl.physics.wind.drag_into` with ``drag``'s
+    coefficients and the vehicle's true ``mass``; the wind velocity lives in
+    :attr:`params` (``W_VEL``) and is rewritten every plant step by the wind
+    process (:class:`sitl.physics.world.World`). Evaluated here, it is the
+    force for the wind in :attr:`params` at the time of the call.
+    """
+
+    kind = KIND_WIND
+
+    def __init__(self, base: Disturbance, drag: DragParams, mass: float, home_alt: float = 0.0) -> None:
+        super().__init__()
+        if base.kind == KIND_CONSTANT:
+            self.params[0:30:5] = base.params[0:6]
+        elif base.kind == KIND_HARMONIC:
+            self.params[0:30] = base.params[0:30]
+        elif base.kind != KIND_NONE:
+            raise ValueError(f"{base!r} cannot be combined with wind")
+        self.base = base
+        self.drag = drag
+        pack_drag(drag, float(mass), float(home_alt), self.params)
+
+    def __repr__(self) -> str:
+        return f"WindDisturbance({self.base!r}, {self.drag!r})"
 
 
 def compound_translational(x: np.ndarray, d1_ned: np.ndarray, mass: float, mass0: float) -> np.ndarray:

@@ -33,7 +33,7 @@ from sitl.physics.disturbances import Disturbance, NoDisturbance, evaluate_into
 from sitl.physics.ground import Ground, lifts_off, touch_down
 from sitl.physics.rigid_body import rk4_step, shadow_inplace
 
-__all__ = ["Plant"]
+__all__ = ["Plant", "advance"]
 
 # parameter array layout
 _P_MASS, _P_JX, _P_JY, _P_JZ, _P_G = 0, 1, 2, 3, 4
@@ -41,11 +41,14 @@ _P_LAG_T, _P_LAG_TAU, _P_TMAX, _P_TAUMAX, _P_DT = 5, 6, 7, 8, 9
 _P_GROUND, _P_GROUND_Z, _P_DKIND = 10, 11, 12
 _P_DECAY_T_HALF, _P_DECAY_T, _P_DECAY_TAU_HALF, _P_DECAY_TAU = 13, 14, 15, 16
 _P_DIST = 20
-_N_P = _P_DIST + 32
+_N_P = _P_DIST + 48
 
 # status array layout
 _S_T0, _S_K, _S_ON_GROUND, _S_TOUCHDOWNS, _S_TD_SPEED, _S_SHADOW = 0, 1, 2, 3, 4, 5
 _N_S = 8
+# the layout entries a kernel stepping the plant itself reads (sitl.physics.world)
+P_MASS, P_G, P_DT, P_DKIND, P_DIST = _P_MASS, _P_G, _P_DT, _P_DKIND, _P_DIST
+S_T0, S_K, S_ON_GROUND = _S_T0, _S_K, _S_ON_GROUND
 
 
 @njit(cache=True)
@@ -118,6 +121,9 @@ def _advance(x, p, s, thrust_d, tx, ty, tz, n):
         x[15] = u1[3]
         s[_S_K] += 1.0
     return 0
+
+
+advance = _advance  # for kernels that step the plant together with wind and sensors
 
 
 class Plant:
@@ -234,6 +240,16 @@ class Plant:
         """The simulated time :attr:`t` will read after ``n`` more RK4 steps (the same arithmetic), s."""
         s = self._s
         return s[_S_T0] + (s[_S_K] + n) * self.dt
+
+    @property
+    def disturbance_params(self) -> np.ndarray:
+        """The disturbance parameters the kernel reads, as a writable view (the wind writes its velocity)."""
+        return self._p[_P_DIST:]
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x, p, s)``: the state, parameter and status arrays of :func:`advance`, for kernels that step
+        the plant themselves (:mod:`sitl.physics.world`)."""
+        return self._x, self._p, self._s
 
     @property
     def steps(self) -> int:
