@@ -34,6 +34,12 @@ def build_parser(prog: str = "python -m controller") -> argparse.ArgumentParser:
     p.add_argument("--pilot", choices=("autopilot", "track"), default="autopilot",
                    help="autopilot (modes, missions, parameters; default) or track (the bare controller "
                         "on the scenario's trajectory, needs --scenario)")
+    p.add_argument("--estimator", choices=("truth", "ekf"), default="truth",
+                   help="what the laws fly on: the simulator's true state (default, the paper's setting) or "
+                        "the error-state EKF on the simulated sensors (needs a simulator with --sensors)")
+    p.add_argument("--home", default=None, metavar="LAT,LON,ALT",
+                   help="home position (deg, deg, m AMSL) where the EKF predicts the magnetic field "
+                        "(default PX4's, 47.397742,8.545594,488; the simulator's --home)")
     p.add_argument("--status-every", type=int, default=10, metavar="N",
                    help="publish a StatusMsg every N control steps (default 10)")
     p.add_argument("--status-max-hz", type=float, default=50.0, metavar="HZ",
@@ -88,12 +94,33 @@ def make_pilot_factory(args):
     return factory, scenario.t0 if tracking else 0.0, x0
 
 
-def warm_up(factory, t0: float, x0: np.ndarray) -> None:
-    """Compile (or load from the numba cache) every kernel on a throwaway pilot."""
+def make_estimator(args):
+    """The estimator of ``--estimator`` (``--home`` sets where the EKF predicts the magnetic field)."""
+    from controller.estimation.base import make_estimator as make
+
+    if args.estimator != "ekf":
+        return make(args.estimator)
+    config = {}
+    if args.home:
+        try:
+            lat, lon, _ = (float(a) for a in args.home.split(","))
+        except ValueError:
+            raise ValueError(f"--home {args.home!r}: expected LAT,LON,ALT") from None
+        config = {"home_lat": lat, "home_lon": lon}
+    return make("ekf", **config)
+
+
+def warm_up(factory, t0: float, x0: np.ndarray, estimator=None) -> None:
+    """Compile (or load from the numba cache) every kernel on a throwaway pilot (and estimator)."""
     p = factory()
     p.reset(t0, x0)
     p.step(0, t0, x0, False)
     p.status(0, t0)
+    if estimator is not None:
+        from controller.model.measurements import empty_measurements
+
+        estimator.reset(t0, x0)
+        estimator.update(t0, x0, empty_measurements())
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m controller") -> int:
@@ -104,8 +131,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m controller") -> i
     try:
         keys = Keys(args.vehicle)
         factory, t0, x0 = make_pilot_factory(args)
-        warm_up(factory, t0, x0)
+        warm_up(factory, t0, x0, make_estimator(args))
         pilot = factory()
+        estimator = make_estimator(args)
         bus = bus_config_from_args(args, role="controller")
         pin(args.cpu)
         session = open_session(bus)
@@ -127,12 +155,13 @@ def main(argv: list[str] | None = None, prog: str = "python -m controller") -> i
 
     node = ControllerNode(session, keys, pilot, status_every=args.status_every,
                           status_max_hz=args.status_max_hz, on_sim_change=on_sim, receive=args.receive,
-                          spin=args.spin_us * 1e-6)
+                          spin=args.spin_us * 1e-6, estimator=estimator)
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     node.start()
     if not args.quiet:
         ep = ", ".join(bus.connect) or "(config file)"
-        print(f"controller[{keys.vehicle}]: ready ({args.pilot}, {args.controller}); connecting to {ep}",
+        print(f"controller[{keys.vehicle}]: ready ({args.pilot}, {args.controller}, estimator {args.estimator}); "
+              f"connecting to {ep}",
               file=sys.stderr, flush=True)
     try:
         while not stop.wait(0.5):

@@ -64,7 +64,7 @@ CONTROLLER_LAYERS = {
     "params": set(),
     "laws": {"math", "model", "params"},
     "trajectory": {"model"},
-    "estimation": {"model"},
+    "estimation": {"model", "math", "params"},
     "transport": {"model", "estimation"},
     "autopilot": {"math", "model", "params", "laws", "trajectory", "transport"},
     "scenario": {"model", "trajectory", "laws"},

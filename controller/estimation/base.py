@@ -3,9 +3,13 @@
 The controller process hands every state message to an :class:`Estimator`
 before the autopilot sees it; the autopilot and the control laws use only the
 estimate. :class:`~controller.estimation.truth.TruthEstimator` passes the
-simulator's true state through (the paper's setting, Section VI); an
-estimator fusing simulated sensors takes its place without changing the
-autopilot or the laws.
+simulator's true state through (the paper's setting, Section VI);
+:class:`~controller.estimation.ekf.Ekf` fuses the simulated sensors that
+come with the state (a ``SensedStateMsg``: ``update(t, x, meas)``, ``meas``
+the block of :mod:`controller.model.measurements`) and never reads ``x``
+after :meth:`Estimator.reset`. A plain ``StateMsg`` is handed over as
+``update(t, x)``; an estimator with ``needs_measurements`` cannot fly on
+one and the controller says so.
 """
 
 from __future__ import annotations
@@ -14,7 +18,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Estimator"]
+__all__ = ["Estimator", "make_estimator", "ESTIMATORS"]
+
+ESTIMATORS = ("truth", "ekf")
 
 
 @runtime_checkable
@@ -26,5 +32,20 @@ class Estimator(Protocol):
     def reset(self, t: float, x: np.ndarray) -> None:
         """Start again from the state ``x`` (16,) at ``t`` (s): a new flight or a restarted process."""
 
-    def update(self, t: float, x: np.ndarray) -> np.ndarray:
-        """The estimate (16, layout of :mod:`controller.model.state`) at ``t`` from the message's ``x``."""
+    def update(self, t: float, x: np.ndarray, meas: np.ndarray | None = None) -> np.ndarray:
+        """The estimate (16, layout of :mod:`controller.model.state`) at ``t`` from the message's ``x``
+        and, when the simulator sends sensors, the period's samples ``meas``."""
+
+
+def make_estimator(name: str, **config) -> Estimator:
+    """``"truth"`` (:class:`~controller.estimation.truth.TruthEstimator`) or ``"ekf"``
+    (:class:`~controller.estimation.ekf.Ekf`, ``config`` the :class:`~controller.estimation.ekf.EkfConfig` fields)."""
+    if name == "truth":
+        from controller.estimation.truth import TruthEstimator
+
+        return TruthEstimator()
+    if name == "ekf":
+        from controller.estimation.ekf import Ekf, EkfConfig
+
+        return Ekf(EkfConfig(**config))
+    raise ValueError(f"estimator {name!r}: one of {', '.join(ESTIMATORS)}")

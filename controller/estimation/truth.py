@@ -11,9 +11,10 @@ class TruthEstimator:
     """``update(t, x)`` returns ``x`` itself (no copy: the autopilot copies what it keeps)."""
 
     name = "truth"
+    needs_measurements = False
 
     def reset(self, t: float, x: np.ndarray) -> None:
         pass
 
-    def update(self, t: float, x: np.ndarray) -> np.ndarray:
+    def update(self, t: float, x: np.ndarray, meas: np.ndarray | None = None) -> np.ndarray:
         return x

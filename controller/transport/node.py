@@ -4,7 +4,9 @@ Two layers:
 
 :class:`ControlLoop`
     Transport-free. ``on_state(payload) -> command payload`` for one
-    ``StateMsg``: decodes and checks it (a malformed or non-finite state is
+    ``StateMsg`` or ``SensedStateMsg`` (the state with the period's sensor
+    samples, handed to the estimator as ``update(t, x, meas)``): decodes and
+    checks it (a malformed or non-finite state is
     rejected and logged, never reaches the control law), answers a repeated
     state from its cache without stepping the controller again (the
     simulator re-sends state ``k`` while it waits), re-initialises the pilot
@@ -45,6 +47,7 @@ import numpy as np
 
 from controller.transport import wire
 from controller.model.enums import Result
+from controller.model.measurements import empty_measurements
 from controller.transport.bus import LivelinessWatch
 from controller.transport.keys import Keys
 from controller.estimation.base import Estimator
@@ -63,6 +66,9 @@ _CMD = wire.COMMAND_BODY
 _CMD_HEAD = wire.CommandMsg._HEAD
 _REPLY = struct.Struct(f"<{len(_CMD_HEAD)}s{_CMD.format.lstrip('<')}")  # header and body in one pack
 assert len(wire.encode_state(0, 0.0, np.zeros(16), False)) == _STATE_LEN
+_SENSED_HEAD = wire.SensedStateMsg._HEAD
+_SEQ_T = struct.Struct("<Qd")
+_SENSED_X_END = _X_OFFSET + 16 * 8  # a SensedStateMsg starts as a StateMsg: seq, t and x at the same offsets
 
 
 @runtime_checkable
@@ -132,10 +138,14 @@ class ControlLoop:
         self.resets = 0
         self.rejected = 0
         self.duplicates = 0
+        self.meas = empty_measurements()  # the sensor block of the last SensedStateMsg
+        self._needs_meas = bool(getattr(self.estimator, "needs_measurements", False))
 
     def on_state(self, payload) -> bytes | None:
         """The command payload answering state ``payload``, or None when rejected."""
         if len(payload) != _STATE_LEN or payload[:4] != _STATE_HEAD:
+            if payload[:4] == _SENSED_HEAD:
+                return self._on_sensed(payload)
             return self._reject(payload)
         vals = _STATE.unpack_from(payload, 4)
         seq = vals[0]
@@ -148,7 +158,28 @@ class ControlLoop:
                 return self._reject(payload)
         except (OverflowError, ValueError):
             return self._reject(payload)
-        x = np.frombuffer(payload, np.float64, 16, _X_OFFSET)  # a read-only view: the pilot copies
+        if self._needs_meas:
+            return self._reject(payload, f"estimator {self.estimator.name} needs sensor samples: "
+                                         "the simulator sends none (start it with --sensors)")
+        return self._step(vals, np.frombuffer(payload, np.float64, 16, _X_OFFSET), None)
+
+    def _on_sensed(self, payload) -> bytes | None:
+        """A ``SensedStateMsg``: checked (:func:`controller.transport.wire.decode_sensed_into`), then as a state."""
+        if len(payload) >= _SENSED_X_END:  # a repeat: answered from the cache without decoding its sensors
+            seq, t = _SEQ_T.unpack_from(payload, 4)
+            if seq == self.last_seq and t == self.last_t:
+                self.duplicates += 1
+                return self.last_reply
+        try:
+            vals = wire.decode_sensed_into(payload, self.meas)
+        except wire.WireError as exc:
+            return self._reject(payload, str(exc))
+        return self._step(vals, np.frombuffer(payload, np.float64, 16, _X_OFFSET), self.meas)
+
+    def _step(self, vals: tuple, x: np.ndarray, meas: np.ndarray | None) -> bytes | None:
+        """A checked new state (``vals`` the StateMsg body, ``x`` a read-only view): estimator, pilot, reply."""
+        seq = vals[0]
+        t = vals[1]
         pilot = self.pilot
         if self.last_seq is None or seq != self.last_seq + 1:
             with self.lock:
@@ -157,7 +188,7 @@ class ControlLoop:
             self.resets += 1
             if self.last_seq is not None:
                 log.warning("state seq %d after %d: controller re-initialised from t=%.3f s", seq, self.last_seq, t)
-        x = self.estimator.update(t, x)
+        x = self.estimator.update(t, x) if meas is None else self.estimator.update(t, x, meas)
         with self._step_lock:
             thrust, torque = pilot.step(seq, t, x, vals[18] != 0)
         self.next_t = vals[19]
@@ -185,14 +216,15 @@ class ControlLoop:
             with self._step_lock:
                 self.pilot.prepare(t)
 
-    def _reject(self, payload) -> None:
+    def _reject(self, payload, why: str | None = None) -> None:
         self.rejected += 1
         if self.rejected <= 5 or self.rejected % 1000 == 0:
-            try:
-                wire.StateMsg.decode(payload)
-                why = "unexpected layout"
-            except wire.WireError as exc:
-                why = str(exc)
+            if why is None:
+                try:
+                    wire.StateMsg.decode(payload)
+                    why = "unexpected layout"
+                except wire.WireError as exc:
+                    why = str(exc)
             log.error("state #%d rejected: %s", self.rejected, why)
         return None
 
@@ -212,11 +244,13 @@ class ControllerNode:
         ...but at most this often (wall clock; 0: no limit).
     on_sim_change : callable(bool), optional
         Called when the simulator's liveliness token appears / disappears.
+    estimator : Estimator, optional
+        What the pilot flies on (:class:`ControlLoop`); default the truth.
     """
 
     def __init__(self, session, keys: Keys, pilot, *, status_every: int = 10, status_max_hz: float = 50.0,
                  on_sim_change: Callable[[bool], None] | None = None, receive: str = "recv",
-                 spin: float = 0.001) -> None:
+                 spin: float = 0.001, estimator: Estimator | None = None) -> None:
         import zenoh
 
         self._zenoh = zenoh
@@ -227,7 +261,7 @@ class ControllerNode:
         # status is for telemetry: faster than the ground can use only costs lockstep time
         # (Autopilot.status takes ~0.1 ms), so at most status_max_hz of wall time
         self.status_period = 1.0 / status_max_hz if status_max_hz > 0 else 0.0
-        self.loop = ControlLoop(pilot)
+        self.loop = ControlLoop(pilot, estimator=estimator)
         self._stop = False
         self._on_sim_change = on_sim_change
         self._cmd_pub = session.declare_publisher(keys.command, express=True)

@@ -47,6 +47,9 @@ __all__ = [
     "MAX_MISSION_ITEMS",
     "STATE_BODY",
     "COMMAND_BODY",
+    "SensedStateMsg",
+    "encode_sensed_state",
+    "decode_sensed_into",
 ]
 
 VERSION = 3  # 2: StateMsg.t_next; 3: seven command parameters, MissionItem.param2, manual control, rally points
@@ -600,3 +603,124 @@ class RallyRequest:
         points = tuple(_POINT.unpack_from(body, 2 + i * _POINT.size) for i in range(n))
         _check_finite([v for p in points for v in p], "RallyRequest")
         return cls(points)
+
+
+# --------------------------------------------------------------------------
+# Sensors on the lockstep (issue 14): the state and the period's sensor samples in one message
+# --------------------------------------------------------------------------
+from controller.model import measurements as _m  # noqa: E402  (kept with the messages that use it)
+
+_SENSOR_HEAD = struct.Struct("<4B")  # IMU samples, flags, GPS fix type, GPS satellites
+_SENSED_BASE = _HEADER.size + _STATE.size + _SENSOR_HEAD.size
+_SENSED_FIXED = 11 + _m.BARO_SIZE + _m.MAG_SIZE  # doubles after the IMU rows: GPS (11), baro, mag
+_SENSED_DOUBLES = [struct.Struct(f"<{_m.IMU_STRIDE * n + _SENSED_FIXED}d") for n in range(_m.MAX_IMU + 1)]
+_FLAG_BITS = 127
+_MAX_FIX = 8  # MAVLink GPS_FIX_TYPE: 0 .. 8
+
+
+@_message(17)
+@dataclass(frozen=True)
+class SensedStateMsg:
+    """:class:`StateMsg` plus the sensor samples of the control period that ended at ``t``.
+
+    What the simulator sends on ``Keys.state`` (and ``Keys.telemetry``)
+    instead of a ``StateMsg`` when it simulates sensors: one message per
+    control period, so sensors cost no extra round trip. ``meas`` is the
+    block of :mod:`controller.model.measurements` (IMU samples taken during
+    the period, the latest GPS, barometer and magnetometer samples with their
+    own times and *new* flags). ``x`` is the true state, for logging and
+    the truth estimator; an estimator flying on the sensors does not read it.
+
+    Body after the header: the ``StateMsg`` body, 4 bytes (IMU sample count,
+    flags, GPS fix type, satellites), then float64: ``7 n`` IMU values, GPS
+    (t, pos 3, vel 3, eph, epv, hdop, vdop), baro (t, Pa, deg C), mag (t,
+    3 gauss). Decoding checks the length against the count, that every float
+    is finite, the counts and enums in range, every sample no later than
+    ``t`` and IMU times in order, accuracies not negative and, with a
+    barometer, a positive pressure.
+    """
+
+    seq: int
+    t: float  # s, simulated
+    x: np.ndarray  # (16,), as StateMsg
+    on_ground: bool
+    t_next: float
+    meas: np.ndarray  # (MEAS_SIZE,), controller.model.measurements
+
+    def encode(self) -> bytes:
+        return encode_sensed_state(self.seq, self.t, self.x, self.on_ground, self.t_next, self.meas)
+
+    @classmethod
+    def decode(cls, buf) -> "SensedStateMsg":
+        _body(buf, cls)
+        meas = _m.empty_measurements()
+        v = decode_sensed_into(buf, meas)
+        return cls(v[0], v[1], np.array(v[2:18]), bool(v[18]), v[19], meas)
+
+
+def encode_sensed_state(seq: int, t: float, x: np.ndarray, on_ground: bool, t_next: float,
+                        meas: np.ndarray) -> bytes:
+    """The payload of a :class:`SensedStateMsg` (hot path: one pack per part)."""
+    n = int(meas[_m.M_N_IMU])
+    g = _m.M_GPS
+    return b"".join((
+        SensedStateMsg._HEAD,
+        _STATE.pack(seq, t, *x.tolist(), on_ground, t_next),
+        _SENSOR_HEAD.pack(n, int(meas[_m.M_FLAGS]), int(meas[g + _m.G_FIX]), int(meas[g + _m.G_SATS])),
+        meas[_m.M_IMU:_m.M_IMU + _m.IMU_STRIDE * n].tobytes(),
+        meas[g:g + 11].tobytes(),
+        meas[_m.M_BARO:_m.M_MAG + _m.MAG_SIZE].tobytes(),
+    ))
+
+
+def decode_sensed_into(buf, meas: np.ndarray) -> tuple:
+    """Check a :class:`SensedStateMsg` payload and fill ``meas`` (float64, C-contiguous) from it.
+
+    Returns the ``StateMsg`` body's values ``(seq, t, x0 .. x15, on_ground, t_next)``;
+    raises :class:`WireError`. ``meas`` is left untouched by a payload that fails.
+    """
+    if len(buf) < _SENSED_BASE or bytes(buf[:4]) != SensedStateMsg._HEAD:
+        raise WireError("SensedStateMsg: wrong header or truncated")
+    n, flags, fix, sats = _SENSOR_HEAD.unpack_from(buf, _SENSED_BASE - _SENSOR_HEAD.size)
+    if n > _m.MAX_IMU:
+        raise WireError(f"SensedStateMsg: {n} IMU samples, at most {_m.MAX_IMU}")
+    doubles = _SENSED_DOUBLES[n]
+    if len(buf) != _SENSED_BASE + doubles.size:
+        raise WireError(f"SensedStateMsg: {len(buf)} bytes for {n} IMU samples, expected {_SENSED_BASE + doubles.size}")
+    if flags > _FLAG_BITS or fix > _MAX_FIX:
+        raise WireError(f"SensedStateMsg: flags {flags} or GPS fix type {fix} out of range")
+    vals = _STATE.unpack_from(buf, _HEADER.size)
+    d = doubles.unpack_from(buf, _SENSED_BASE)
+    try:  # one C-level pass: a NaN or inf anywhere makes the sum non-finite
+        ok = math.isfinite(math.fsum(vals[1:18]) + math.fsum(d))
+    except (OverflowError, ValueError):
+        ok = False
+    if not ok:
+        raise WireError("SensedStateMsg: non-finite or out-of-range value")
+    t = vals[1]
+    if math.isinf(vals[19]):
+        raise WireError("SensedStateMsg: t_next is infinite")
+    k = _m.IMU_STRIDE * n
+    last = -math.inf
+    for j in range(0, k, _m.IMU_STRIDE):
+        if not last <= d[j] <= t:
+            raise WireError("SensedStateMsg: IMU sample times out of order or after the state")
+        last = d[j]
+    if d[k] > t or d[k + 11 + _m.B_T] > t or d[k + 11 + _m.BARO_SIZE + _m.MG_T] > t:
+        raise WireError("SensedStateMsg: a sensor sample after the state")
+    if min(d[k + 7:k + 11]) < 0:
+        raise WireError("SensedStateMsg: negative GPS accuracy")
+    if flags & _m.PRESENT_BARO and not d[k + 11 + _m.B_PRESSURE] > 0:
+        raise WireError("SensedStateMsg: barometer pressure not positive")
+    # the checked doubles go into the block as bytes: three copies, no conversion
+    src = memoryview(buf)[_SENSED_BASE:]
+    dst = memoryview(meas).cast("B")
+    k8 = 8 * k
+    dst[8 * _m.M_IMU:8 * _m.M_IMU + k8] = src[:k8]
+    dst[8 * _m.M_GPS:8 * _m.M_GPS + 88] = src[k8:k8 + 88]
+    dst[8 * _m.M_BARO:8 * (_m.M_MAG + _m.MAG_SIZE)] = src[k8 + 88:]
+    meas[_m.M_N_IMU] = n
+    meas[_m.M_FLAGS] = flags
+    meas[_m.M_GPS + _m.G_FIX] = fix
+    meas[_m.M_GPS + _m.G_SATS] = sats
+    return vals

@@ -8,8 +8,14 @@ Each control period ``k`` (``control_dt``, zero-order hold)::
 after ``controller.reset(t_0, x_0)``, the same first call a controller process
 makes on its first state message, so the lockstep run can equal this one bit
 for bit. Everything is logged into preallocated arrays at ``t_k`` (before the
-step): the state the controller saw, the reference, the command it returned
-and its diagnostics.
+step): the true state, the reference, the command it returned and its
+diagnostics.
+
+With an ``estimator`` (and a :class:`sitl.physics.world.World` carrying
+sensors as the plant) the controller flies on
+``estimator.update(t_k, x_k, world.measurements)`` instead of the true
+state, as a controller process with ``--estimator ekf`` does; the log also
+holds the estimates and the true disturbance (with the wind's drag).
 """
 
 from __future__ import annotations
@@ -39,6 +45,8 @@ class FlightLog:
     omega_d: np.ndarray  # (N, 3) desired angular rate, body, rad/s
     wall_time: float = 0.0  # s, wall-clock time the flight took
     meta: dict = field(default_factory=dict)
+    x_est: np.ndarray | None = None  # (N, 16) what the controller flew on, when it flew on an estimator
+    dist_true: np.ndarray | None = None  # (N, 6) the true d1 (N, NED) and d2 (N m, body), with a World
 
     @property
     def pos_error(self) -> np.ndarray:
@@ -60,7 +68,7 @@ class FlightLog:
         return span / self.wall_time if self.wall_time > 0 else float("inf")
 
 
-def fly(plant, controller, trajectory, duration: float, control_dt: float = 0.002) -> FlightLog:
+def fly(plant, controller, trajectory, duration: float, control_dt: float = 0.002, estimator=None) -> FlightLog:
     """Fly ``controller`` on ``plant`` along ``trajectory`` for ``duration`` s.
 
     Parameters
@@ -75,6 +83,8 @@ def fly(plant, controller, trajectory, duration: float, control_dt: float = 0.00
         Seconds to fly; ``round(duration / control_dt)`` control periods.
     control_dt : float
         Control period, s; a whole multiple of ``plant.dt``.
+    estimator : controller.estimation.base.Estimator, optional
+        What the controller flies on (reset from the plant's state first); None: the true state.
     """
     n_sub = round(control_dt / plant.dt)
     if n_sub < 1 or abs(n_sub * plant.dt - control_dt) > 1e-9 * control_dt:
@@ -95,12 +105,22 @@ def fly(plant, controller, trajectory, duration: float, control_dt: float = 0.00
     diagnostics = controller.diagnostics
     step = plant.step
     controller.reset(plant.t, plant.x)
+    xe = np.empty((N, STATE_SIZE)) if estimator is not None else None
+    dist = np.empty((N, 6)) if hasattr(plant, "disturbance_now") else None
+    if estimator is not None:
+        estimator.reset(plant.t, plant.x)
     wall0 = time.perf_counter()
     for k in range(N):
         tk = plant.t
         xk = plant.x
         rk = sample(tk)
-        T, tq = update(tk, xk, rk)
+        if xe is not None:
+            xe[k] = estimator.update(tk, xk, plant.measurements)
+            T, tq = update(tk, xe[k], rk)
+        else:
+            T, tq = update(tk, xk, rk)
+        if dist is not None:
+            dist[k] = plant.disturbance_now
         step(T, tq, n_sub)
         d = diagnostics()
         t[k] = tk
@@ -117,4 +137,5 @@ def fly(plant, controller, trajectory, duration: float, control_dt: float = 0.00
         t=t, x=xs, ref=refs, thrust_d=thrust_d, torque_d=torque_d,
         dist_accel_ned=dist_a, dist_rot=dist_r, sigma_d=sig_d, omega_d=om_d, wall_time=wall,
         meta={"controller": type(controller).__name__, "control_dt": control_dt, "plant_dt": plant.dt},
+        x_est=xe, dist_true=dist,
     )

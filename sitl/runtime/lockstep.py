@@ -143,8 +143,9 @@ class Lockstep:
 
     Parameters
     ----------
-    plant : sitl.physics.plant.Plant
-        Stepped ``round(control_dt / plant.dt)`` RK4 steps per control period.
+    plant : sitl.physics.plant.Plant or sitl.physics.world.World
+        Stepped ``round(control_dt / plant.dt)`` RK4 steps per control period;
+        a plant with an ``encode_state`` (a World with sensors) makes the state payload.
     peer : Peer
         The transport to the controller.
     config : LockstepConfig
@@ -175,6 +176,8 @@ class Lockstep:
         self.peer = peer
         self.config = config
         self.n_sub = n_sub
+        # a plant with sensors (sitl.physics.world.World) sends its samples with the state
+        self._encode = getattr(plant, "encode_state", wire.encode_state)
         self._on_event = on_event
         self.recorder = recorder
         self._clock = clock
@@ -231,7 +234,7 @@ class Lockstep:
         t = float(plant.t)
         x = plant.x
         on_ground = plant.on_ground
-        payload = wire.encode_state(seq, t, x, on_ground, float(plant.t_after(self.n_sub)))
+        payload = self._encode(seq, t, x, on_ground, float(plant.t_after(self.n_sub)))
         if self.config.speed > 0:
             self._pace(t)
         cmd = self._exchange(seq, t, payload)

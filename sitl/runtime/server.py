@@ -37,6 +37,7 @@ from controller.transport.affinity import add_cpu_argument, pin
 from controller.transport.bus import LivelinessWatch, add_bus_arguments, bus_config_from_args, open_session
 from controller.transport.keys import Keys
 from controller.model.enums import Severity, SimState
+from sitl.runtime.environment import add_environment_arguments, environment_from_args
 from sitl.runtime.lockstep import Lockstep, LockstepConfig
 
 __all__ = ["ZenohPeer", "Recorder", "write_flightlog_csv", "SimServer", "build_plant", "main"]
@@ -202,28 +203,31 @@ def write_flightlog_csv(flight_log, path: str | Path) -> None:
 # The simulator
 # ----------------------------------------------------------------------
 def build_plant(scenario=None, *, disturbance: str = "none", ground: bool = True,
-                plant_dt: float = 0.001):
+                plant_dt: float = 0.001, wind=None, drag=None, home_alt: float = 488.0):
     """The plant of ``scenario`` (a :class:`controller.scenario.Scenario`), or a default one.
 
     Without a scenario: the default :class:`VehicleModel`, at rest on the
-    ground at the origin, ``disturbance`` "none" or "paper".
+    ground at the origin, ``disturbance`` "none" or "paper". With an active
+    ``wind`` (:class:`sitl.physics.wind.WindParams`) the disturbance also
+    carries the drag of the wind (:class:`sitl.physics.disturbances.WindDisturbance`,
+    ``drag`` its coefficients, ``home_alt`` m AMSL for the air density).
     """
     from controller.model.vehicle import VehicleModel
-    from sitl.physics.disturbances import NoDisturbance, PaperDisturbance, from_spec
+    from sitl.physics.disturbances import NoDisturbance, PaperDisturbance, WindDisturbance, from_spec
     from sitl.physics.ground import Ground
     from sitl.physics.plant import Plant
+    from sitl.physics.wind import DragParams
 
     if scenario is not None:
-        return Plant(
-            scenario.vehicle,
-            disturbance=from_spec(scenario.disturbance),
-            ground=Ground(scenario.ground_height_ned) if scenario.ground else None,
-            dt=scenario.plant_dt,
-            x0=scenario.initial_state,
-            t0=scenario.t0,
-        )
-    dist = {"none": NoDisturbance, "paper": PaperDisturbance}[disturbance]()
-    return Plant(VehicleModel(), disturbance=dist, ground=Ground() if ground else None, dt=plant_dt)
+        model, dist = scenario.vehicle, from_spec(scenario.disturbance)
+        kw = dict(ground=Ground(scenario.ground_height_ned) if scenario.ground else None, dt=scenario.plant_dt,
+                  x0=scenario.initial_state, t0=scenario.t0)
+    else:
+        model, dist = VehicleModel(), {"none": NoDisturbance, "paper": PaperDisturbance}[disturbance]()
+        kw = dict(ground=Ground() if ground else None, dt=plant_dt)
+    if wind is not None and wind.active:
+        dist = WindDisturbance(dist, drag if drag is not None else DragParams(), model.mass, home_alt)
+    return Plant(model, disturbance=dist, **kw)
 
 
 class SimServer:
@@ -336,6 +340,7 @@ def build_parser(prog: str = "python -m sitl") -> argparse.ArgumentParser:
     g.add_argument("--plant-dt", type=float, default=0.001, metavar="S", help="RK4 step (default 0.001)")
     g.add_argument("--control-dt", type=float, default=0.002, metavar="S", help="control period (default 0.002)")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings on stderr")
+    add_environment_arguments(p)
     add_bus_arguments(p)
     return p
 
@@ -345,17 +350,20 @@ def main(argv: list[str] | None = None, prog: str = "python -m sitl") -> int:
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(levelname)s: %(message)s")
     try:
         keys = Keys(args.vehicle)
+        env = environment_from_args(args)
         if args.scenario:
             from controller.scenario import load_scenario
 
             scenario = load_scenario(args.scenario)
-            plant = build_plant(scenario)
+            plant = build_plant(scenario, **env.plant_options)
             control_dt = scenario.control_dt
             duration = scenario.duration if args.duration is None else args.duration
         else:
-            plant = build_plant(disturbance=args.disturbance, ground=not args.no_ground, plant_dt=args.plant_dt)
+            plant = build_plant(disturbance=args.disturbance, ground=not args.no_ground, plant_dt=args.plant_dt,
+                                **env.plant_options)
             control_dt = args.control_dt
             duration = args.duration
+        plant = env.world(plant)
         config = LockstepConfig(control_dt=control_dt, speed=args.speed, reply_timeout=args.reply_timeout)
         bus = bus_config_from_args(args, role="sim")
         pin(args.cpu)
