@@ -59,7 +59,7 @@ from controller.params import check_fields
 __all__ = [
     "Gust", "WindParams", "DragParams", "TURBULENCE_W20", "KNOT", "FOOT", "dryden_scales",
     "W_VEL", "W_MASS", "W_NP", "drag_into", "pack_drag", "pack_wind", "wind_step", "WIND_NP", "WIND_NS",
-    "MAX_GUSTS",
+    "MAX_GUSTS", "wind_record",
 ]
 
 KNOT = 0.514444  # m/s
@@ -273,3 +273,33 @@ def wind_step(prm, st, noise, k, t, dt, x, dpar, home_down):
     dpar[W_VEL + 1] = m1 + s * tu + c * tv + _gusts(prm, t, 1)
     dpar[W_VEL + 2] = m2 + tw + _gusts(prm, t, 2)
     return k
+
+
+@njit(cache=True)
+def _record(prm, st, noise, dt, x, dpar, out):
+    k = 0
+    for j in range(out.shape[0]):
+        k = wind_step(prm, st, noise[j], 0, j * dt, dt, x, dpar, 0.0)
+        for i in range(3):
+            out[j, i] = dpar[W_VEL + i]
+    return k
+
+
+def wind_record(params: WindParams, duration: float, dt: float = 0.01, height: float = 10.0,
+                velocity_ned=(0.0, 0.0, 0.0), seed: int = 0, chunk: int = 100_000) -> np.ndarray:
+    """The wind (N, 3 NED m/s) every ``dt`` s for ``duration`` s at a vehicle ``height`` m above home moving at
+    ``velocity_ned``: :func:`wind_step`, the kernel the simulator runs, for the turbulence's statistics."""
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))
+    prm, st = pack_wind(params, rng)
+    x = np.zeros(16)
+    x[2] = -height
+    x[3:6] = velocity_ned
+    dpar = np.zeros(W_NP)
+    n = int(round(duration / dt))
+    out = np.empty((n, 3))
+    noise = np.empty((chunk, WIND_NOISE_PER_STEP))
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        rng.standard_normal(out=noise[:b - a])
+        _record(prm, st, noise[:b - a], dt, x, dpar, out[a:b])
+    return out

@@ -126,7 +126,8 @@ def _period(x, p, s, dt, thrust, tx, ty, tz, n, sp, ss, meas, noise, cur, limit)
 
 @njit(cache=True)
 def _first_samples(x, p, s, t, sp, ss, meas, noise, cur):
-    """The magnetometer's and barometer's samples at the start, so the first state carries them."""
+    """The magnetometer's and barometer's samples at the start, so the first state carries them (and the
+    GPS receiver's first, delivered a latency later)."""
     flags = int(sp[_F])
     mflags = int(meas[M.M_FLAGS])
     if flags & _HAS_MAG:
@@ -138,6 +139,8 @@ def _first_samples(x, p, s, t, sp, ss, meas, noise, cur):
         cur[N_BARO] = baro_sample(sp[_O_BARO:], ss[_OS_BARO:], noise[N_BARO], cur[N_BARO], t, x[2], meas, M.M_BARO)
         ss[_S_BARO_DUE] = t + sp[_O_BARO]
         mflags |= M.NEW_BARO
+    if flags & _HAS_GPS:
+        cur[N_GPS], _ = gps_tick(sp[_O_GPS:], ss[_OS_GPS:], noise[N_GPS], cur[N_GPS], t, x, meas, M.M_GPS)
     meas[M.M_FLAGS] = mflags
 
 
