@@ -41,6 +41,17 @@ class Liveliness:
     changes: list[tuple[str, bool]] = field(default_factory=list)  # drained by the adapter
 
 
+class _AnyState:
+    """Decodes what the simulator publishes on ``Keys.telemetry``: a ``StateMsg`` or a ``SensedStateMsg``."""
+
+    @staticmethod
+    def decode(buf):
+        msg = wire.decode(buf)
+        if not isinstance(msg, (wire.StateMsg, wire.SensedStateMsg)):
+            raise wire.WireError(f"{type(msg).__name__} is not a state")
+        return msg
+
+
 class Remote:
     """Zenoh session of the MAVLink adapter for one vehicle."""
 
@@ -71,9 +82,10 @@ class Remote:
         """Readable when a request finished (for ``select``)."""
         return self._wake_r
 
-    def latest_state(self) -> wire.StateMsg | None:
-        """The newest plant state since the last call, or None."""
-        return self._drain_latest(self._state_sub, wire.StateMsg)
+    def latest_state(self) -> wire.StateMsg | wire.SensedStateMsg | None:
+        """The newest plant state since the last call (with the sensor samples when the simulator has
+        sensors), or None."""
+        return self._drain_latest(self._state_sub, _AnyState)
 
     def statuses(self) -> list[wire.StatusMsg]:
         return self._drain_all(self._status_sub, wire.StatusMsg)

@@ -325,6 +325,7 @@ class FlightResult:
     output: str = ""
     startup_wall_s: float = 0.0
     samples: int = 0
+    environment: dict = field(default_factory=dict)  # estimator, sensors, wind, seed
 
     def summary(self) -> dict:
         return {
@@ -332,6 +333,7 @@ class FlightResult:
             "landed": self.landed, "rms_m": self.rms_m, "max_error_m": self.max_error_m,
             "sim_s": self.sim_s, "wall_s": self.wall_s, "realtime_factor": self.realtime_factor,
             "output": self.output, "startup_wall_s": self.startup_wall_s, "samples": self.samples,
+            **self.environment,
         }
 
 
@@ -356,13 +358,19 @@ def _last_t(payloads: list[bytes]) -> float | None:
 
 def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
         disturbance: str | None = None, progress: bool = True, plots: bool = True,
-        stack_options: dict | None = None, log=print) -> FlightResult:
-    """Fly ``mission_path`` headless; write the outputs into ``output``; return the summary."""
+        stack_options: dict | None = None, log=print, estimator: str = "ekf", sensors: bool = True,
+        wind: str = "none", seed: int = 0) -> FlightResult:
+    """Fly ``mission_path`` headless; write the outputs into ``output``; return the summary.
+
+    The controller flies on ``estimator`` ("ekf": the EKF on the simulated
+    sensors; "truth": the simulator's state), in ``wind`` turbulence, with
+    the sensor noise and turbulence of ``seed``.
+    """
     import dataclasses
 
     from controller.transport.keys import Keys
     from link.mission_files import check_flyable, read_mission
-    from sitl.runtime.launcher import Stack, StackOptions, free_udp_port
+    from sitl.runtime.launcher import Stack, StackOptions, flight_environment_args, free_udp_port
 
     mission_path = Path(mission_path)
     mission = read_mission(mission_path)
@@ -375,13 +383,17 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     w_start = time.monotonic()
     gcs_port = free_udp_port()
     home = mission.home
-    sim_args = ["--duration", f"{sim_limit:.0f}"] + (["--disturbance", disturbance] if disturbance else [])
+    sim_env, ctl_env = flight_environment_args(estimator, sensors, wind, seed)
+    sim_args = ["--duration", f"{sim_limit:.0f}"] + (["--disturbance", disturbance] if disturbance else []) + sim_env
     opts = StackOptions(
         vehicles=1, speed=speed, home=f"{home.lat!r},{home.lon!r},{home.alt!r}", gcs_port=gcs_port,
         mavsdk=False, fixed_vehicle_ports=False, log_dir=out / "logs", record=record,
-        tlog=out / "vehicle.tlog", sim_args=sim_args,
+        tlog=out / "vehicle.tlog", sim_args=sim_args, controller_args=ctl_env,
     )
-    opts = dataclasses.replace(opts, **(stack_options or {}))
+    extra = dict(stack_options or {})
+    if "controller_args" in extra:  # e.g. --controller: after the estimator's
+        extra["controller_args"] = ctl_env + list(extra["controller_args"])
+    opts = dataclasses.replace(opts, **extra)
     stack = Stack(opts)
     gcs = GroundStation(gcs_port, out / "gcs.tlog")
 
@@ -458,6 +470,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
         landed=bool(landed), rms_m=[float(v) for v in rms], max_error_m=max_err, sim_s=sim_s,
         wall_s=float(wall), realtime_factor=float(sim_s / wall) if wall > 0 else 0.0,
         output=str(out), startup_wall_s=float(startup), samples=int(mask.sum()),
+        environment={"estimator": estimator, "sensors": bool(sensors), "wind": wind, "seed": int(seed)},
     )
     (out / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
     if plots:
@@ -633,6 +646,9 @@ def build_parser(prog: str = "vtol-sitl fly") -> argparse.ArgumentParser:
                    help="wall seconds the flight may take (default 900)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from sitl.runtime.launcher import add_flight_environment_arguments
+
+    add_flight_environment_arguments(p)
     return p
 
 
@@ -661,7 +677,8 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl fly") -> int:
         _make_parent(Path(args.json_path))  # before the flight, so a bad path costs no flight
     extra = {"controller_args": ["--controller", args.controller]} if args.controller else None
     res = fly(path, out, timeout=args.timeout, speed=args.speed, disturbance=args.disturbance,
-              progress=not args.no_progress, plots=not args.no_plots, stack_options=extra)
+              progress=not args.no_progress, plots=not args.no_plots, stack_options=extra,
+              estimator=args.estimator, sensors=not args.no_sensors, wind=args.wind, seed=args.seed)
     rms = ", ".join(f"{v:.4f}" for v in res.rms_m)
     print(f"{'landed' if res.landed else 'NOT landed'}: {res.items_reached}/{res.items} items reached; "
           f"RMS tracking error [north, east, down] = [{rms}] m, max {res.max_error_m:.4f} m; "

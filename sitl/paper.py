@@ -315,6 +315,11 @@ def build_parser(prog: str = "vtol-sitl paper") -> argparse.ArgumentParser:
                    help="the run drawn in Figs. 3-7 (default wang_su_repaired:0.9)")
     p.add_argument("--csv-every", type=int, default=10,
                    help="write every N-th control period to CSV (default 10: 50 Hz)")
+    p.add_argument("--noise", action="store_true",
+                   help="instead of Table I: RMS against the ESO bandwidths (WS_W0_*, WS_W1) on the true state and "
+                        "on the EKF with PX4's sensor noise, beside SE(3) and backstepping, and the ESO estimate "
+                        "under Dryden turbulence (sitl.paper_noise; the first of --ratios)")
+    p.add_argument("--seed", type=int, default=0, help="with --noise: seed of the sensor noise and turbulence")
     return p
 
 
@@ -378,6 +383,11 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl paper") -> int:
     if not any(abs(scenario.mass_ratios[i] - fig_ratio) < 1e-9 for i in idx):
         fig_ratio = scenario.mass_ratios[idx[0]]
 
+    if args.noise:
+        from sitl.paper_noise import noise_study
+
+        return noise_study(source, runnable, idx[0], scenario.mass_ratios[idx[0]], args.seed, args.duration,
+                           args.jobs, out, args.json_path, labels)
     jobs = [(n, i) for n in runnable for i in idx]
     for n in runnable:
         print(f"gains {n}: " + ", ".join(f"{k}={v:g}" for k, v in resolved[n].items()))

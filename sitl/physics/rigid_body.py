@@ -16,8 +16,9 @@ inputs ``u = [T, tau(3), d1(3), d2(3)]`` (10 entries): the actuator part is
 given at the start, the middle and the end of the step (the exact actuator
 response at those times); the disturbance part is evaluated by the
 disturbance model (:mod:`sitl.physics.disturbances`) at each stage's time
-*and state*, so a force that depends on the vehicle's velocity (drag in a
-wind) is integrated as part of eq. (5). For a model of time only, the two
+*and state*, so a force that depends on the vehicle's velocity (the drag in
+a wind of :class:`sitl.physics.disturbances.WindDisturbance`) is integrated
+as part of eq. (5). For a model of time only, the two
 middle stages see the same value, and the scheme is the classical
 non-autonomous RK4. The MRP is mapped to its shadow set
 after each step (:func:`shadow_inplace`), never inside the stages, so the

@@ -37,6 +37,8 @@ __all__ = [
     "free_udp_port",
     "udp_port_free",
     "main",
+    "add_flight_environment_arguments",
+    "flight_environment_args",
 ]
 
 GCS_PORT = 14550  # QGroundControl's (and MAVProxy's usual) listening port
@@ -259,13 +261,14 @@ class Stack:
         o = self.options
         topo = Topology(p.sim_port, p.controller_port)
         py = [o.python, "-m"]
+        home = ["--home", o.home] if o.home else []  # the sensors' and the EKF's home, as the adapter's
         if role == "sim":
-            args = py + ["sitl", "--vehicle", p.vehicle, "--speed", f"{o.speed:g}", *topo.args("sim")]
+            args = py + ["sitl", "--vehicle", p.vehicle, "--speed", f"{o.speed:g}", *topo.args("sim"), *home]
             if o.record is not None and p.index == 0:
                 args += ["--record", str(o.record)]
             return args + self._cpu(0) + list(o.sim_args)
         if role == "controller":
-            return py + ["controller", "--vehicle", p.vehicle, *topo.args("controller"), *self._cpu(1),
+            return py + ["controller", "--vehicle", p.vehicle, *topo.args("controller"), *self._cpu(1), *home,
                          *o.controller_args]
         if role == "link":
             args = py + ["link", "--vehicle", p.vehicle, "--sysid", str(p.sysid), *topo.args("link"),
@@ -472,7 +475,32 @@ def build_parser(prog: str = "vtol-sitl up") -> argparse.ArgumentParser:
                    help="external disturbance in the simulator (default: the simulator's, none)")
     p.add_argument("--logs", default=None, metavar="DIR", help="folder for the processes' logs (default: temporary)")
     p.add_argument("--tlog", default=None, metavar="PATH", help="adapter tlog (vehicle n>1 gets -n before .tlog)")
+    add_flight_environment_arguments(p)
     return p
+
+
+def add_flight_environment_arguments(p: argparse.ArgumentParser) -> None:
+    """``--estimator``, ``--no-sensors``, ``--wind``, ``--seed`` of ``vtol-sitl up`` and ``vtol-sitl fly``."""
+    p.add_argument("--estimator", choices=("ekf", "truth"), default="ekf",
+                   help="what the controller flies on: the EKF on the simulated sensors (default) or the "
+                        "simulator's true state")
+    p.add_argument("--no-sensors", action="store_true",
+                   help="simulate no sensors (with --estimator truth: the state alone, as before issue 14)")
+    p.add_argument("--wind", choices=("none", "light", "moderate", "severe"), default="none",
+                   help="Dryden turbulence in the simulator (default none)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the turbulence (default 0)")
+
+
+def flight_environment_args(estimator: str = "ekf", sensors: bool = True, wind: str = "none",
+                            seed: int = 0) -> tuple[list[str], list[str]]:
+    """``(simulator arguments, controller arguments)`` for an estimator, sensors, wind and seed."""
+    if estimator == "ekf" and not sensors:
+        raise LaunchError("--estimator ekf flies on the sensors: drop --no-sensors or use --estimator truth")
+    if seed < 0:
+        raise LaunchError(f"--seed {seed}: must not be negative")
+    sim = (["--sensors"] if sensors else []) + (["--wind", wind] if wind != "none" else [])
+    sim += ["--seed", str(seed)] if sensors or wind != "none" else []
+    return sim, ["--estimator", estimator]
 
 
 def main(argv: list[str] | None = None, prog: str = "vtol-sitl up") -> int:
@@ -483,11 +511,13 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl up") -> int:
         Home.parse(args.home)  # one clear line if malformed
     if not 1 <= args.gcs_port <= 65535:
         raise LaunchError(f"--gcs-port {args.gcs_port}: not a port")
+    sim_env, ctl_env = flight_environment_args(args.estimator, not args.no_sensors, args.wind, args.seed)
     opts = StackOptions(
         vehicles=args.vehicles, speed=args.speed, home=args.home, gcs_port=args.gcs_port,
         mavsdk=not args.no_mavsdk, log_dir=Path(args.logs) if args.logs else None,
         tlog=Path(args.tlog) if args.tlog else None,
-        sim_args=["--disturbance", args.disturbance] if args.disturbance else [],
+        sim_args=(["--disturbance", args.disturbance] if args.disturbance else []) + sim_env,
+        controller_args=ctl_env,
     )
     stack = Stack(opts)
 
