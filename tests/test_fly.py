@@ -19,9 +19,12 @@ from sitl.fly import FLIGHT_COLUMNS, Progress, estimate_duration, join_flight, t
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
-#: The flight core's accuracy on a mission: RMS per axis and largest error (m), no disturbance.
+#: The flight core's accuracy on a mission: RMS per axis and largest error (m), no disturbance, on the true state.
 RMS_LIMIT_M = 0.05
 MAX_ERROR_LIMIT_M = 0.15
+#: ...and flown on the EKF with PX4's sensor noise in moderate Dryden turbulence (issue 14).
+RMS_LIMIT_EKF_M = 0.3
+MAX_ERROR_LIMIT_EKF_M = 1.0
 
 
 def run_cli(*args, timeout=900):
@@ -102,14 +105,15 @@ def test_join_flight_pairs_status_with_the_recorded_step(tmp_path):
 
 
 # --------------------------------------------------------------------------- real flights
-def _check_outputs(out: Path, summary: dict, mission: Path) -> None:
+def _check_outputs(out: Path, summary: dict, mission: Path, rms_limit: float = RMS_LIMIT_M,
+                   max_limit: float = MAX_ERROR_LIMIT_M) -> None:
     n_items = len(read_mission(mission).items)
     assert summary["items"] == n_items
     assert summary["items_reached"] == n_items
     assert summary["landed"] is True
     assert len(summary["rms_m"]) == 3
-    assert all(0.0 < v < RMS_LIMIT_M for v in summary["rms_m"]), summary
-    assert 0.0 < summary["max_error_m"] < MAX_ERROR_LIMIT_M, summary
+    assert all(0.0 < v < rms_limit for v in summary["rms_m"]), summary
+    assert 0.0 < summary["max_error_m"] < max_limit, summary
     assert summary["sim_s"] > 10 and summary["wall_s"] > 0
     assert summary["realtime_factor"] == pytest.approx(summary["sim_s"] / summary["wall_s"])
     for name in ("flight.csv", "gcs.tlog", "vehicle.tlog", "path.png", "errors.png", "eso.png", "summary.json"):
@@ -134,16 +138,23 @@ def _check_outputs(out: Path, summary: dict, mission: Path) -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["spiral-short.waypoints", "paper-spiral.waypoints", "spiral-wide.plan"])
-def test_fly_shipped_mission_lands_within_accuracy(tmp_path, name):
+@pytest.mark.parametrize("environment", ["truth", "ekf-moderate"])
+def test_fly_shipped_mission_lands_within_accuracy(tmp_path, name, environment):
     out = tmp_path / "out"
     js = tmp_path / "summary.json"
-    r = run_cli("fly", f"missions/{name}", "--output", str(out), "--json", str(js), "--no-progress")
+    # on the true state (the flight core's own accuracy), and on the EKF (fly's default) in moderate turbulence
+    extra = ["--estimator", "truth", "--no-sensors"] if environment == "truth" else ["--wind", "moderate"]
+    r = run_cli("fly", f"missions/{name}", "--output", str(out), "--json", str(js), "--no-progress", *extra)
     assert r.returncode == 0, r.stdout + r.stderr
     summary = json.loads(js.read_text())
     assert set(summary) >= {"mission", "items", "items_reached", "landed", "rms_m", "max_error_m", "sim_s",
-                            "wall_s", "realtime_factor"}
+                            "wall_s", "realtime_factor", "estimator", "wind", "seed"}
     assert summary["mission"] == f"missions/{name}"
+    assert summary["estimator"] == ("truth" if environment == "truth" else "ekf")
     assert "landed" in r.stdout and "RMS tracking error" in r.stdout
-    _check_outputs(out, summary, MISSIONS / name)
+    if environment == "truth":
+        _check_outputs(out, summary, MISSIONS / name)
+    else:
+        _check_outputs(out, summary, MISSIONS / name, RMS_LIMIT_EKF_M, MAX_ERROR_LIMIT_EKF_M)
     assert json.loads((out / "summary.json").read_text()) == summary
     print(name, summary)

@@ -49,6 +49,6 @@ def _run_main_job(cmd: str, out: Path, summary: Path, tmp_path: Path) -> None:
     assert "landed: 35/35 items reached" in proc.stdout
     data = json.loads(summary.read_text())
     assert data["landed"] is True and data["items_reached"] == data["items"] == 35
-    assert max(data["rms_m"]) < 0.05
+    assert max(data["rms_m"]) < 0.3  # flown on the EKF with PX4's sensor noise (fly's default, issue 14)
     for name in ("flight.csv", "gcs.tlog", "vehicle.tlog", "summary.json", "path.png", "errors.png", "eso.png"):
         assert (out / name).stat().st_size > 0, name
