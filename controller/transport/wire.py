@@ -38,6 +38,12 @@ __all__ = [
     "ParamReply",
     "Reply",
     "ManualControlMsg",
+    "BatteryMsg",
+    "GroundLinkMsg",
+    "FenceRequest",
+    "MAX_FENCE_VERTICES",
+    "OffboardSetpointMsg",
+    "AttitudeSetpointMsg",
     "RallyRequest",
     "MAX_RALLY_POINTS",
     "decode",
@@ -97,6 +103,8 @@ _REGISTRY: dict[int, type] = {}
 
 def _message(type_id: int):
     def register(cls):
+        if type_id in _REGISTRY:  # two messages with one number: a merge that went wrong
+            raise ValueError(f"message type {type_id} is both {_REGISTRY[type_id].__name__} and {cls.__name__}")
         cls.TYPE = type_id
         cls._HEAD = _HEADER.pack(MAGIC, VERSION, type_id)
         _REGISTRY[type_id] = cls
@@ -574,6 +582,169 @@ class ManualControlMsg:
         return cls(*v)
 
 
+_OFFBOARD = struct.Struct("<11d")
+
+
+@_message(17)
+@dataclass(frozen=True)
+class OffboardSetpointMsg:
+    """An offboard setpoint, NED about home (the link has resolved the frame and checked the type mask).
+
+    Each of ``pos_ned``, ``vel_ned``, ``acc_ned`` (per axis), ``yaw`` and
+    ``yaw_rate`` is NaN when not given; infinities are refused.
+    """
+
+    pos_ned: tuple[float, float, float] = (math.nan, math.nan, math.nan)  # m
+    vel_ned: tuple[float, float, float] = (math.nan, math.nan, math.nan)  # m/s
+    acc_ned: tuple[float, float, float] = (math.nan, math.nan, math.nan)  # m/s^2
+    yaw: float = math.nan  # rad
+    yaw_rate: float = math.nan  # rad/s
+
+    def encode(self) -> bytes:
+        return self._HEAD + _OFFBOARD.pack(*self.pos_ned, *self.vel_ned, *self.acc_ned, self.yaw, self.yaw_rate)
+
+    @classmethod
+    def decode(cls, buf) -> "OffboardSetpointMsg":
+        body = _body(buf, cls)
+        if len(body) != _OFFBOARD.size:
+            raise WireError("OffboardSetpointMsg: wrong length")
+        v = _OFFBOARD.unpack(body)
+        _check_finite_or_nan(v, "OffboardSetpointMsg")
+        return cls(v[0:3], v[3:6], v[6:9], v[9], v[10])
+
+
+_ATTITUDE = struct.Struct("<7d")
+
+
+@_message(18)
+@dataclass(frozen=True)
+class AttitudeSetpointMsg:
+    """An offboard attitude setpoint: the MRP of ``R_d`` (NaN: rates only), body rates (rad/s, NaN: not
+    given) and the collective thrust, normalised to [0, 1] as PX4 takes it."""
+
+    sigma: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    rates_body: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    thrust: float = 0.0
+
+    def encode(self) -> bytes:
+        return self._HEAD + _ATTITUDE.pack(*self.sigma, *self.rates_body, self.thrust)
+
+    @classmethod
+    def decode(cls, buf) -> "AttitudeSetpointMsg":
+        body = _body(buf, cls)
+        if len(body) != _ATTITUDE.size:
+            raise WireError("AttitudeSetpointMsg: wrong length")
+        v = _ATTITUDE.unpack(body)
+        _check_finite_or_nan(v, "AttitudeSetpointMsg")
+        if not 0.0 <= v[6] <= 1.0:
+            raise WireError("AttitudeSetpointMsg: thrust outside [0, 1]")
+        if any(math.isnan(a) for a in v[0:3]) and any(math.isnan(a) for a in v[3:6]):
+            raise WireError("AttitudeSetpointMsg: neither an attitude nor body rates")
+        return cls(v[0:3], v[3:6], v[6])
+
+
+_BATTERY = struct.Struct("<6d")
+
+
+@_message(19)
+@dataclass(frozen=True)
+class BatteryMsg:
+    """The simulated pack (sim -> controller, link), every 0.1 s of simulated time."""
+
+    t: float  # s, simulated
+    voltage_v: float  # V, terminal
+    current_a: float  # A, drawn
+    remaining: float  # state of charge, 0..1
+    used_mah: float  # mAh since the start
+    cells: float  # in series
+
+    def encode(self) -> bytes:
+        return self._HEAD + _BATTERY.pack(self.t, self.voltage_v, self.current_a, self.remaining, self.used_mah,
+                                          self.cells)
+
+    @classmethod
+    def decode(cls, buf) -> "BatteryMsg":
+        body = _body(buf, cls)
+        if len(body) != _BATTERY.size:
+            raise WireError("BatteryMsg: wrong length")
+        v = _BATTERY.unpack(body)
+        _check_finite(v, "BatteryMsg")
+        if not 0.0 <= v[3] <= 1.0 or v[1] < 0.0 or v[5] < 1.0:
+            raise WireError("BatteryMsg: remaining outside [0, 1], negative voltage or no cell")
+        return cls(*v)
+
+
+@_message(20)
+@dataclass(frozen=True)
+class GroundLinkMsg:
+    """The link heard a ground station's HEARTBEAT (link -> controller, on Keys.setpoint): the data link lives."""
+
+    sysid: int = 255
+
+    def encode(self) -> bytes:
+        return self._HEAD + struct.pack("<B", self.sysid & 0xFF)
+
+    @classmethod
+    def decode(cls, buf) -> "GroundLinkMsg":
+        body = _body(buf, cls)
+        if len(body) != 1:
+            raise WireError("GroundLinkMsg: wrong length")
+        return cls(body[0])
+
+
+MAX_FENCE_VERTICES = 500
+_FENCE_HEAD = struct.Struct("<H3d")
+_ZONE = struct.Struct("<BBHd")  # shape (0 polygon, 1 circle), inclusion, vertices, radius
+
+
+@_message(21)
+@dataclass(frozen=True)
+class FenceRequest:
+    """Replace the geofence whole (NED about home, m); answered with a :class:`Reply`.
+
+    ``zones``: ``(inclusion, vertices_ne, radius)``: a polygon (``radius`` 0,
+    three or more vertices) or a circle (one vertex, the centre, and its
+    ``radius`` > 0). ``return_ned``: the fence's return point (NaN: none).
+    """
+
+    zones: tuple[tuple[bool, tuple[tuple[float, float], ...], float], ...] = ()
+    return_ned: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+
+    def encode(self) -> bytes:
+        n = sum(len(z[1]) for z in self.zones)
+        if n > MAX_FENCE_VERTICES:
+            raise WireError(f"FenceRequest: {n} vertices, at most {MAX_FENCE_VERTICES}")
+        parts = [self._HEAD, _FENCE_HEAD.pack(len(self.zones), *self.return_ned)]
+        for inclusion, vertices, radius in self.zones:
+            parts.append(_ZONE.pack(1 if radius > 0 else 0, bool(inclusion), len(vertices), radius))
+            parts.extend(struct.pack("<2d", *v) for v in vertices)
+        return b"".join(parts)
+
+    @classmethod
+    def decode(cls, buf) -> "FenceRequest":
+        body = bytes(_body(buf, cls))
+        if len(body) < _FENCE_HEAD.size:
+            raise WireError("FenceRequest: truncated")
+        n_zones, *ret = _FENCE_HEAD.unpack_from(body, 0)
+        _check_finite_or_nan(ret, "FenceRequest")
+        off, zones, total = _FENCE_HEAD.size, [], 0
+        for _ in range(n_zones):
+            if off + _ZONE.size > len(body):
+                raise WireError("FenceRequest: truncated zone")
+            shape, inclusion, nv, radius = _ZONE.unpack_from(body, off)
+            off += _ZONE.size
+            total += nv
+            if total > MAX_FENCE_VERTICES or off + 16 * nv > len(body):
+                raise WireError("FenceRequest: too many or truncated vertices")
+            vertices = tuple(struct.unpack_from("<2d", body, off + 16 * k) for k in range(nv))
+            off += 16 * nv
+            _check_finite([radius] + [c for v in vertices for c in v], "FenceRequest")
+            zones.append((bool(inclusion), vertices, radius if shape == 1 else 0.0))
+        if off != len(body):
+            raise WireError("FenceRequest: trailing bytes")
+        return cls(tuple(zones), tuple(ret))
+
+
 MAX_RALLY_POINTS = 50
 _POINT = struct.Struct("<3d")
 
@@ -618,7 +789,7 @@ _FLAG_BITS = 127
 _MAX_FIX = 8  # MAVLink GPS_FIX_TYPE: 0 .. 8
 
 
-@_message(17)
+@_message(30)  # 30 and up: sensors and estimation (issue 14)
 @dataclass(frozen=True)
 class SensedStateMsg:
     """:class:`StateMsg` plus the sensor samples of the control period that ended at ``t``.

@@ -78,7 +78,13 @@ class ModeContext:
     rally: tuple[tuple[float, float, float], ...] = ()  # rally points, NED about home, m
     manual: Any = None  # the latest ManualControlMsg
     manual_t: float = -math.inf  # s, simulated time it arrived
+    offboard: Any = None  # the latest OffboardSetpointMsg or AttitudeSetpointMsg
+    offboard_t: float = -math.inf  # s, simulated time it arrived
+    offboard_prev: Any = None  # the one before, and its time (to estimate a streamed path's rates)
+    offboard_prev_t: float = -math.inf
     home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the NED origin is home
+    battery: Any = None  # the latest BatteryMsg
+    hover_thrust_n: float = 0.0  # N, the nominal model's weight (attitude setpoints' thrust scale)
 
     @property
     def in_air(self) -> bool:
@@ -134,6 +140,9 @@ class FlightMode:
     target_ned: tuple[float, float, float] | None = None
     #: The orbit being flown (m, > 0 clockwise); 0 when not orbiting.
     orbit_radius: float = 0.0
+    #: ``(sigma_d, omega_d_body, thrust N)`` flown straight into the law's rotational loop instead of a
+    #: reference (an offboard attitude setpoint), or None.
+    attitude_setpoint: tuple | None = None
 
     def update(self, t: float, on_ground: bool) -> Transition | None:
         """After the control step at ``t``: progress on simulated time; the next mode when done."""
