@@ -341,6 +341,9 @@ class Adapter:
         st = r.latest_state()
         if st is not None:
             self.view.set_state(st)
+        est = r.latest_estimate()
+        if est is not None:
+            self.view.set_estimate(est)
         for s in r.statuses():
             old = self.view.status
             self.view.set_status(s)

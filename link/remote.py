@@ -63,6 +63,7 @@ class Remote:
         self.session = open_session(cfg)
         ring = zenoh.handlers.RingChannel
         self._state_sub = self.session.declare_subscriber(keys.telemetry, ring(1))
+        self._estimate_sub = self.session.declare_subscriber(keys.estimate, ring(1))
         self._status_sub = self.session.declare_subscriber(keys.status, ring(16))
         self._sim_sub = self.session.declare_subscriber(keys.sim, ring(4))
         self._event_sub = self.session.declare_subscriber(keys.event, ring(128))
@@ -88,6 +89,10 @@ class Remote:
         """The newest plant state since the last call (with the sensor samples when the simulator has
         sensors), or None."""
         return self._drain_latest(self._state_sub, _AnyState)
+
+    def latest_estimate(self) -> wire.EstimatorStatusMsg | None:
+        """The controller's newest estimator report since the last call (when it flies on one), or None."""
+        return self._drain_latest(self._estimate_sub, wire.EstimatorStatusMsg)
 
     def statuses(self) -> list[wire.StatusMsg]:
         return self._drain_all(self._status_sub, wire.StatusMsg)

@@ -4,6 +4,12 @@ Filled from zenoh by the adapter; read by telemetry and the handlers. The
 plant state arrives at the control rate (500 Hz simulated, faster in
 lockstep), only the latest is kept. Derived quantities (Euler angles,
 quaternion, geodetic position) are computed on demand, at telemetry rate.
+
+When the controller flies on an estimator it reports the estimate
+(``EstimatorStatusMsg``): position, velocity, attitude and rates then come
+from the estimate, as on a real vehicle, while it is fresh; otherwise from
+the simulator's state. With sensors the state carries the latest samples
+(:attr:`VehicleView.meas`).
 """
 
 from __future__ import annotations
@@ -35,6 +41,8 @@ class VehicleView:
         self.status: wire.StatusMsg | None = None
         self.status_rx = 0.0
         self.sim: wire.SimStatusMsg | None = None
+        self.estimate: wire.EstimatorStatusMsg | None = None
+        self.estimate_rx = 0.0
         self.controller_alive = False
         self.sim_alive = False
         self.controller_seen = False
@@ -45,6 +53,24 @@ class VehicleView:
     def set_state(self, msg: wire.StateMsg) -> None:
         self.state = msg
         self.state_rx = time.monotonic()
+
+    def set_estimate(self, msg: wire.EstimatorStatusMsg) -> None:
+        self.estimate = msg
+        self.estimate_rx = time.monotonic()
+
+    def estimate_fresh(self) -> bool:
+        return self.estimate is not None and time.monotonic() - self.estimate_rx < STATE_STALE_S
+
+    @property
+    def meas(self) -> np.ndarray | None:
+        """The sensor samples the latest state carried (controller.model.measurements), or None."""
+        return getattr(self.state, "meas", None)
+
+    def _nav(self) -> np.ndarray | None:
+        """What position, velocity, attitude and rates are read from: the fresh estimate, else the state."""
+        if self.estimate_fresh():
+            return self.estimate.x
+        return self.state.x if self.state is not None else None
 
     def set_status(self, msg: wire.StatusMsg) -> None:
         self.status = msg
@@ -76,28 +102,33 @@ class VehicleView:
         return int(min(max(t, 0.0) * 1e6, 2**63 - 1))
 
     def pos_ned(self) -> np.ndarray:
-        return self.state.x[POS] if self.state is not None else np.zeros(3)
+        x = self._nav()
+        return x[POS] if x is not None else np.zeros(3)
 
     def vel_ned(self) -> np.ndarray:
-        return self.state.x[VEL] if self.state is not None else np.zeros(3)
+        x = self._nav()
+        return x[VEL] if x is not None else np.zeros(3)
 
     def omega_body(self) -> np.ndarray:
-        return self.state.x[OMEGA] if self.state is not None else np.zeros(3)
+        x = self._nav()
+        return x[OMEGA] if x is not None else np.zeros(3)
 
     def thrust_n(self) -> float:
         return float(self.state.x[THRUST]) if self.state is not None else 0.0
 
     def euler(self) -> np.ndarray:
         """Roll, pitch, yaw (rad)."""
-        if self.state is None:
+        x = self._nav()
+        if x is None:
             return np.zeros(3)
-        return mrp.to_euler(np.ascontiguousarray(self.state.x[SIGMA]))
+        return mrp.to_euler(np.ascontiguousarray(x[SIGMA]))
 
     def quaternion(self) -> list[float]:
         """[w, x, y, z], body FRD -> NED (MAVLink's convention)."""
-        if self.state is None:
+        x = self._nav()
+        if x is None:
             return [1.0, 0.0, 0.0, 0.0]
-        q = mrp.to_quaternion(np.ascontiguousarray(self.state.x[SIGMA]))
+        q = mrp.to_quaternion(np.ascontiguousarray(x[SIGMA]))
         return [float(v) for v in q]
 
     def geodetic(self) -> tuple[float, float, float]:

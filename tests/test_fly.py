@@ -111,7 +111,7 @@ def test_join_flight_pairs_status_with_the_recorded_step(tmp_path):
 
 # --------------------------------------------------------------------------- real flights
 def _check_outputs(out: Path, summary: dict, mission: Path, rms_limit: float = RMS_LIMIT_M,
-                   max_limit: float = MAX_ERROR_LIMIT_M) -> None:
+                   max_limit: float = MAX_ERROR_LIMIT_M, also: set = frozenset()) -> None:
     n_items = len(read_mission(mission).items)
     assert summary["items"] == n_items
     assert summary["items_reached"] == n_items
@@ -138,7 +138,7 @@ def _check_outputs(out: Path, summary: dict, mission: Path, rms_limit: float = R
                 break
             types.add(m.get_type())
         assert {"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "COMMAND_ACK", "MISSION_ITEM_REACHED",
-                "LOCAL_POSITION_NED", "HEARTBEAT"} <= types, (tlog, types)
+                "LOCAL_POSITION_NED", "HEARTBEAT"} | set(also) <= types, (tlog, types)
 
 
 @pytest.mark.slow
@@ -160,6 +160,7 @@ def test_fly_shipped_mission_lands_within_accuracy(tmp_path, name, environment):
     if environment == "truth":
         _check_outputs(out, summary, MISSIONS / name)
     else:
-        _check_outputs(out, summary, MISSIONS / name, RMS_LIMIT_EKF_M, MAX_ERROR_LIMIT_EKF_M)
+        _check_outputs(out, summary, MISSIONS / name, RMS_LIMIT_EKF_M, MAX_ERROR_LIMIT_EKF_M,
+                       {"HIGHRES_IMU", "SCALED_IMU", "SCALED_PRESSURE", "ESTIMATOR_STATUS", "WIND_COV"})
     assert json.loads((out / "summary.json").read_text()) == summary
     print(name, summary)

@@ -127,9 +127,11 @@ STAT_NAMES = (
     "gps_fused", "baro_fused", "mag_fused", "numeric_restores",
     "vel_test_ratio", "pos_horiz_test_ratio", "pos_vert_test_ratio", "hgt_test_ratio", "mag_test_ratio",
     "t_gps", "t_baro", "t_mag",  # s, simulated time of the last fusion of each
+    "gps_last_rejected",  # 1: the last GPS sample with a fix failed the gate
 )
 (_S_IMU_D, _S_GPS_D, _S_BARO_D, _S_MAG_D, _S_GPS_R, _S_BARO_R, _S_MAG_R, _S_GPS_F, _S_BARO_F, _S_MAG_F,
- _S_NUM, _S_VEL_TR, _S_POSH_TR, _S_POSV_TR, _S_HGT_TR, _S_MAG_TR, _S_T_GPS, _S_T_BARO, _S_T_MAG) = range(19)
+ _S_NUM, _S_VEL_TR, _S_POSH_TR, _S_POSV_TR, _S_HGT_TR, _S_MAG_TR, _S_T_GPS, _S_T_BARO, _S_T_MAG,
+ _S_GPS_LAST_R) = range(20)
 _W_P_COV = _W_STATS + 24
 _HIST = 256  # control periods of history (0.5 s at 500 Hz)
 _HSTRIDE = 7  # t, p - corrections (3), v - corrections (3)
@@ -198,6 +200,8 @@ def _reset(w, c, t, x):
     w[_W_Q + 3] = 2.0 * s2 / (1.0 + ss)
     w[_W_T] = t
     w[_W_TGPS] = -1e300
+    for i in (_S_T_GPS, _S_T_BARO, _S_T_MAG):
+        w[_W_STATS + i] = -1e9  # never fused
     for i in range(3):
         w[_W_OMEGA + i] = x[9 + i]
     w[_W_HELD + 5] = -c[_C_GRAV]
@@ -459,9 +463,11 @@ def _update(w, c, meas, out):
             st[_S_VEL_TR] = max(ratios[3], max(ratios[4], ratios[5]))
             if ratios.max() > 1.0:
                 st[_S_GPS_R] += 1.0
+                st[_S_GPS_LAST_R] = 1.0
             else:
                 st[_S_GPS_F] += 1.0
                 st[_S_T_GPS] = meas[o]
+                st[_S_GPS_LAST_R] = 0.0
             w[_W_TGPS] = meas[o]
             _inject(w, dx)
     # a numerical failure: back to the state before this update
@@ -578,6 +584,26 @@ class Ekf:
         """Counters (dropped, rejected, fused samples), the latest innovation test ratios, last fusion times."""
         s = self._w[_W_STATS:_W_STATS + len(STAT_NAMES)]
         return {name: float(v) for name, v in zip(STAT_NAMES, s)}
+
+    def summary(self) -> dict:
+        """What a ground station is told (``controller.transport.wire.EstimatorStatusMsg`` fields):
+        the estimate, its 1-sigma, the biases, the latest test ratios, how long since each sensor was
+        fused (s) and the counters."""
+        s = self.stats
+        sd = np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
+        t = self.t if math.isfinite(self.t) else 0.0
+        return {
+            "t": t, "x": self._out[0:12].copy(), "pos_sd": sd[0:3], "vel_sd": sd[3:6], "att_sd": sd[6:9],
+            "gyro_bias": self.gyro_bias, "accel_bias": self.accel_bias, "baro_offset": self.baro_offset,
+            "vel_ratio": s["vel_test_ratio"], "pos_horiz_ratio": s["pos_horiz_test_ratio"],
+            "pos_vert_ratio": s["pos_vert_test_ratio"], "hgt_ratio": s["hgt_test_ratio"],
+            "mag_ratio": s["mag_test_ratio"],
+            "since_gps": min(t - s["t_gps"], 1e9), "since_baro": min(t - s["t_baro"], 1e9),
+            "since_mag": min(t - s["t_mag"], 1e9), "gps_glitch": bool(s["gps_last_rejected"]),
+            "dropped": int(s["imu_dropped"] + s["gps_dropped"] + s["baro_dropped"] + s["mag_dropped"]),
+            "gps_rejected": int(s["gps_rejected"]), "baro_rejected": int(s["baro_rejected"]),
+            "mag_rejected": int(s["mag_rejected"]),
+        }
 
     def error_state(self, x_true: np.ndarray) -> np.ndarray:
         """``[p - p_hat, v - v_hat, Log(R_hat^T R)]`` (9): the truth minus the estimate, the EKF's error convention."""

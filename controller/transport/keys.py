@@ -61,6 +61,10 @@ class Keys:
     def sim_params(self) -> str:  # link -> sim queryable: ParamRequest for the simulator's settings (SIM_*, BAT_*)
         return f"{self.prefix}/sim_params"
 
+    @property
+    def estimate(self) -> str:  # controller -> link: EstimatorStatusMsg (decimated), when it flies on an estimator
+        return f"{self.prefix}/estimate"
+
     def alive(self, role: str) -> str:  # liveliness tokens: sim, controller, link
         return f"{self.prefix}/alive/{role}"
 

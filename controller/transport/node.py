@@ -52,6 +52,7 @@ from controller.transport.bus import LivelinessWatch
 from controller.transport.keys import Keys
 from controller.estimation.base import Estimator
 from controller.estimation.truth import TruthEstimator
+from controller.estimation.wind import WindEstimator
 from controller.model.enums import Severity
 
 __all__ = ["Pilot", "ControlLoop", "ControllerNode"]
@@ -144,6 +145,7 @@ class ControlLoop:
         self.duplicates = 0
         self.meas = empty_measurements()  # the sensor block of the last SensedStateMsg
         self._needs_meas = bool(getattr(self.estimator, "needs_measurements", False))
+        self.on_ground = False  # the last state's
 
     def on_state(self, payload) -> bytes | None:
         """The command payload answering state ``payload``, or None when rejected."""
@@ -193,8 +195,9 @@ class ControlLoop:
             if self.last_seq is not None:
                 log.warning("state seq %d after %d: controller re-initialised from t=%.3f s", seq, self.last_seq, t)
         x = self.estimator.update(t, x) if meas is None else self.estimator.update(t, x, meas)
+        self.on_ground = vals[18] != 0
         with self._step_lock:
-            thrust, torque = pilot.step(seq, t, x, vals[18] != 0)
+            thrust, torque = pilot.step(seq, t, x, self.on_ground)
         self.next_t = vals[19]
         thrust = float(thrust)
         tx, ty, tz = torque.tolist() if isinstance(torque, np.ndarray) else map(float, torque)
@@ -249,7 +252,10 @@ class ControllerNode:
     on_sim_change : callable(bool), optional
         Called when the simulator's liveliness token appears / disappears.
     estimator : Estimator, optional
-        What the pilot flies on (:class:`ControlLoop`); default the truth.
+        What the pilot flies on (:class:`ControlLoop`); default the truth. One
+        that reports (``summary()``, the EKF) is published with each status
+        as an ``EstimatorStatusMsg`` on ``Keys.estimate``, with the wind read
+        back from the ESO (:mod:`controller.estimation.wind`).
     """
 
     def __init__(self, session, keys: Keys, pilot, *, status_every: int = 10, status_max_hz: float = 50.0,
@@ -266,6 +272,10 @@ class ControllerNode:
         # (Autopilot.status takes ~0.1 ms), so at most status_max_hz of wall time
         self.status_period = 1.0 / status_max_hz if status_max_hz > 0 else 0.0
         self.loop = ControlLoop(pilot, estimator=estimator)
+        # an estimator that reports (the EKF): its estimate and the wind go to the ground on Keys.estimate
+        self._estimate_pub = session.declare_publisher(keys.estimate) if hasattr(self.loop.estimator, "summary") \
+            else None
+        self._wind = WindEstimator()
         self._stop = False
         self._on_sim_change = on_sim_change
         self._cmd_pub = session.declare_publisher(keys.command, express=True)
@@ -403,6 +413,23 @@ class ControllerNode:
             self._status_pub.put(msg.encode())
         except Exception:
             log.exception("status not published")
+            return
+        if self._estimate_pub is not None:
+            self._publish_estimate(msg)
+
+    def _publish_estimate(self, status: wire.StatusMsg) -> None:
+        """The estimator's view (``EstimatorStatusMsg``), with the wind read back from the ESO's estimate."""
+        try:
+            with self.loop.lock:
+                s = self.loop.estimator.summary()
+            if self.loop.on_ground:  # the ESO sees the ground's reaction, not the wind: hold the last estimate
+                wind, var_h, acc_h = self._wind.wind, self._wind.var_horiz, float(math.hypot(*s["vel_sd"][0:2]))
+            else:
+                wind, var_h, acc_h = self._wind.update(s["t"], s["x"][3:6], status.dist_accel_ned, s["vel_sd"])
+            self._estimate_pub.put(wire.EstimatorStatusMsg(**s, wind_ned=wind, wind_var_horiz=var_h,
+                                                           wind_horiz_accuracy=acc_h).encode())
+        except Exception:
+            log.exception("estimate not published")
 
     def _publish_events(self) -> None:
         with self.loop.lock:

@@ -56,6 +56,7 @@ __all__ = [
     "SensedStateMsg",
     "encode_sensed_state",
     "decode_sensed_into",
+    "EstimatorStatusMsg",
 ]
 
 VERSION = 3  # 2: StateMsg.t_next; 3: seven command parameters, MissionItem.param2, manual control, rally points
@@ -895,3 +896,67 @@ def decode_sensed_into(buf, meas: np.ndarray) -> tuple:
     meas[_m.M_GPS + _m.G_FIX] = fix
     meas[_m.M_GPS + _m.G_SATS] = sats
     return vals
+
+
+_ESTIMATOR = struct.Struct("<d12d3d3d3d3d3dd5d3d3d2dB4I")
+
+
+@_message(31)
+@dataclass(frozen=True)
+class EstimatorStatusMsg:
+    """What the controller's estimator believes, for the ground (decimated like ``StatusMsg``, on ``Keys.estimate``).
+
+    Published only when the controller flies on an estimator
+    (:class:`controller.estimation.ekf.Ekf`); the MAVLink adapter turns it
+    into GLOBAL_POSITION_INT, ATTITUDE (the estimate, not the truth),
+    ESTIMATOR_STATUS and WIND_COV. ``since_*`` are the simulated seconds since
+    each sensor was last fused (1e9: never); ratios are innovation test ratios
+    (``innovation^2 / (gate^2 S)``, > 1: rejected).
+    """
+
+    t: float  # s, simulated
+    x: np.ndarray  # (12,) estimated pos (m, NED), vel (m/s), MRP, omega (rad/s, body)
+    pos_sd: np.ndarray  # (3,) m, 1-sigma
+    vel_sd: np.ndarray  # (3,) m/s
+    att_sd: np.ndarray  # (3,) rad, body axes
+    gyro_bias: np.ndarray  # (3,) rad/s
+    accel_bias: np.ndarray  # (3,) m/s^2
+    baro_offset: float  # m, pressure altitude minus height above home
+    vel_ratio: float
+    pos_horiz_ratio: float
+    pos_vert_ratio: float
+    hgt_ratio: float
+    mag_ratio: float
+    since_gps: float  # s
+    since_baro: float  # s
+    since_mag: float  # s
+    wind_ned: np.ndarray  # (3,) m/s, the wind read back from the ESO (vertical 0: not estimated)
+    wind_var_horiz: float  # m^2/s^2, variability of the horizontal wind estimate
+    wind_horiz_accuracy: float  # m/s, 1-sigma
+    gps_glitch: bool = False  # the last GPS sample failed the innovation gate
+    dropped: int = 0  # non-finite or out-of-order samples dropped
+    gps_rejected: int = 0  # GPS samples rejected by the gate
+    baro_rejected: int = 0
+    mag_rejected: int = 0
+
+    def encode(self) -> bytes:
+        f = lambda a: np.asarray(a, dtype=float).tolist()  # noqa: E731
+        return self._HEAD + _ESTIMATOR.pack(
+            self.t, *f(self.x), *f(self.pos_sd), *f(self.vel_sd), *f(self.att_sd), *f(self.gyro_bias),
+            *f(self.accel_bias), self.baro_offset, self.vel_ratio, self.pos_horiz_ratio, self.pos_vert_ratio,
+            self.hgt_ratio, self.mag_ratio, self.since_gps, self.since_baro, self.since_mag, *f(self.wind_ned),
+            self.wind_var_horiz, self.wind_horiz_accuracy, bool(self.gps_glitch), self.dropped & 0xFFFFFFFF,
+            self.gps_rejected & 0xFFFFFFFF, self.baro_rejected & 0xFFFFFFFF, self.mag_rejected & 0xFFFFFFFF)
+
+    @classmethod
+    def decode(cls, buf) -> "EstimatorStatusMsg":
+        body = _body(buf, cls)
+        if len(body) != _ESTIMATOR.size:
+            raise WireError(f"EstimatorStatusMsg: body is {len(body)} bytes, expected {_ESTIMATOR.size}")
+        v = _ESTIMATOR.unpack(body)
+        _check_finite(v[:42], "EstimatorStatusMsg")
+        if min(v[13:22]) < 0 or min(v[29:37]) < 0 or min(v[40:42]) < 0:
+            raise WireError("EstimatorStatusMsg: a negative deviation, test ratio, age or variance")
+        a = np.array
+        return cls(v[0], a(v[1:13]), a(v[13:16]), a(v[16:19]), a(v[19:22]), a(v[22:25]), a(v[25:28]), v[28],
+                   *v[29:37], a(v[37:40]), v[40], v[41], bool(v[42]), *v[43:47])

@@ -22,6 +22,7 @@ from controller.model.enums import Mode
 from controller.model.state import REF_ACC, REF_POS, REF_VEL, REF_YAW, REF_YAW_RATE
 from link import modes
 from link.context import LinkContext
+from link.streams.sensors import SENSOR_STREAMS, SensorMessages
 
 __all__ = ["StreamSpec", "STREAMS", "BY_ID", "StreamMessages"]
 
@@ -66,6 +67,7 @@ STREAMS: dict[str, StreamSpec] = {
     "HOME_POSITION": StreamSpec(M.MAVLINK_MSG_ID_HOME_POSITION, 0.5, None),
     "GPS_GLOBAL_ORIGIN": StreamSpec(M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0.2, None),
 }
+STREAMS.update({name: StreamSpec(*spec) for name, spec in SENSOR_STREAMS.items()})  # link.streams.sensors
 #: Message id -> stream name.
 BY_ID = {spec.msg_id: name for name, spec in STREAMS.items()}
 
@@ -111,6 +113,8 @@ class StreamMessages:
             "HOME_POSITION": self.home_position,
             "GPS_GLOBAL_ORIGIN": self.gps_global_origin,
         }
+        self.sensors = SensorMessages(ctx)
+        self._builders.update(self.sensors.builders)
 
     def builder(self, name: str) -> Callable[[], list]:
         """The builder of stream ``name`` (one of :data:`STREAMS`)."""
@@ -137,7 +141,11 @@ class StreamMessages:
         v = self.view
         present = _SENSORS | _CONTROL | _FENCE | _PREARM
         health = _FENCE
-        if v.sim_alive and v.state_fresh():
+        simulated = self.sensors.sensor_bits()  # the simulated sensors, when the simulator has them
+        if simulated is not None:
+            present = simulated[0] | _CONTROL | _FENCE | _PREARM
+            health |= simulated[1]
+        elif v.sim_alive and v.state_fresh():
             health |= _SENSORS
         if v.controller_alive:
             health |= _CONTROL
@@ -152,6 +160,9 @@ class StreamMessages:
 
     def gps_raw_int(self) -> list:
         v = self.view
+        receiver = self.sensors.gps_raw_int()  # the simulated receiver, when there is one
+        if receiver is not None:
+            return receiver
         if v.state is None:
             return [self.mav.gps_raw_int_encode(v.time_usec(), M.GPS_FIX_TYPE_NO_FIX, 0, 0, 0,
                                                 0xFFFF, 0xFFFF, 0xFFFF, 0xFFFF, 0)]
