@@ -226,7 +226,7 @@ class TwoProcess:
 
     def __init__(self, pilot: str = "autopilot", receive: str = "recv", controller_receive: str = "recv",
                  listener: bool = False, lowlatency: bool = True, spin_us: float = 1000.0,
-                 local_socket: bool = True, controller_args: tuple[str, ...] = ()) -> None:
+                 local_socket: bool = True, controller_args: tuple[str, ...] = (), sensors: bool = False) -> None:
         from dataclasses import replace
 
         from sitl.runtime.lockstep import LockstepConfig
@@ -239,6 +239,13 @@ class TwoProcess:
         if not lowlatency:
             args.append("--zenoh-no-lowlatency")
         args += ["--spin-us", str(spin_us), *controller_args]
+        plant = build_plant(sc)
+        if sensors:  # PX4's SITL sensors in the simulator, the EKF in the controller (issue 14)
+            from sitl.physics.world import World
+            from sitl.sensors.suite import SensorConfig
+
+            plant = World(plant, sensors=SensorConfig(), seed=0)
+            args += ["--estimator", "ekf"]
         if PIN:
             args += ["--cpu", "1"]  # this process (the simulator side) is on core 0
         self.children = [subprocess.Popen(args, env=_env(), stderr=subprocess.DEVNULL)]
@@ -246,7 +253,7 @@ class TwoProcess:
             self.children.append(subprocess.Popen([sys.executable, __file__, "--listen-state", topo.sim_endpoint],
                                                   env=_env(), stderr=subprocess.DEVNULL))
         self.session = open_session(replace(topo.sim(), lowlatency=lowlatency))
-        self.srv = SimServer(self.session, KEYS, build_plant(sc), LockstepConfig(control_dt=CONTROL_DT, speed=0),
+        self.srv = SimServer(self.session, KEYS, plant, LockstepConfig(control_dt=CONTROL_DT, speed=0),
                              receive=receive, quiet=True, spin=spin_us * 1e-6)
         if not self.srv.peer.controller.wait(60.0):
             self.close()
@@ -288,6 +295,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1000, help="control periods per lockstep chunk (2 ms each)")
     ap.add_argument("--raw", type=int, default=1000, help="raw round trips per chunk")
     ap.add_argument("--variants", action="store_true", help="also the alternatives measured to pick the defaults")
+    ap.add_argument("--sensors", action="store_true",
+                    help="also the lockstep with simulated sensors and the EKF, against the default (issue 14)")
     ap.add_argument("--no-pin", action="store_true",
                     help="do not pin the simulator side to core 0 and the controller to core 1")
     ap.add_argument("--echo", default=None, help=argparse.SUPPRESS)
@@ -336,7 +345,7 @@ def main() -> None:
     print(f"  ratio transport overhead / raw RTT   : {overhead / r:5.2f}   (target <= 1.5)")
     print(f"  ratio two-process step / raw RTT     : {t / r:5.2f}")
     print(f"  ratio in-process RTF / two-process   : {t / f:5.2f}")
-    if not a.variants:
+    if not (a.variants or a.sensors):
         return
 
     print("variants (each against a fresh baseline of the default, interleaved):")
@@ -353,6 +362,10 @@ def main() -> None:
         print(f"  {label:36s} : {CONTROL_DT / mv['alt']:6.1f}x real time  {mv['alt'] * 1e6:7.1f} us/step"
               f"   (default here: {mv['base'] * 1e6:6.1f} us/step)")
 
+    if a.sensors:
+        versus("sensors + EKF (--sensors, --estimator ekf)", lambda: TwoProcess(sensors=True), a.steps)
+    if not a.variants:
+        return
     versus("controller to simulator over tcp", lambda: TwoProcess(local_socket=False), a.steps)
     versus("controller --pilot track", lambda: TwoProcess(pilot="track"), a.steps)
     versus("controller receive: callback thread", lambda: TwoProcess(controller_receive="callback"), a.steps)

@@ -14,7 +14,10 @@ helps. Here the paper's scenario (spiral (58), disturbances (59)-(60),
 3. the repaired law at its default bandwidths on the EKF in moderate Dryden
    turbulence with a 5 m/s mean wind from the north (on top of (59)-(60)):
    the ESO's estimate ``z2`` against the true compound disturbance ``d1'``
-   (which now includes the drag of the wind).
+   (which now includes the drag of the wind);
+4. the EKF itself on that flight: its position, velocity and attitude
+   errors against the truth and its NEES (9 degrees of freedom) against the
+   95 % bounds, without and with a 10 s GPS outage.
 
 Printed: the RMS position error per axis after the transient (``t >= 10 s``)
 of every run; written with ``--out``: ``noise_trade.png`` (RMS norm against
@@ -34,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["W0_VALUES", "W1_VALUES", "run_noise_one", "noise_study"]
+__all__ = ["W0_VALUES", "W1_VALUES", "run_noise_one", "run_ekf_one", "EkfWatch", "noise_study"]
 
 W0_VALUES = (2.5, 5.0, 10.0, 20.0, 40.0, 80.0)  # rad/s, translational ESO bandwidth (x, y and z)
 W1_VALUES = (10.0, 20.0, 40.0, 80.0, 160.0, 320.0)  # rad/s, rotational ESO bandwidth
@@ -66,7 +69,7 @@ def run_noise_one(source: str, name: str, index: int, gains: dict, noise: bool, 
     t_from = sc.t0 + sc.rms_window_start
     res = {"name": name, "index": index, "gains": gains, "noise": noise, "wind": wind,
            "w0": getattr(ctrl.gains, "w0_xy", None), "w1": getattr(ctrl.gains, "w1", None),
-           "whole": log.rms().tolist(), "window": log.rms(t_from).tolist(), "wall": log.wall_time,
+           "whole": log.rms().tolist(), "window": _window(log, t_from), "wall": log.wall_time,
            "finite": bool(np.all(np.isfinite(log.x)))}
     if log.x_est is not None:
         e = log.x_est[:, 0:3] - log.x[:, 0:3]
@@ -80,9 +83,82 @@ def run_noise_one(source: str, name: str, index: int, gains: dict, noise: bool, 
         res["t"] = log.t[::dec]
         res["z2"] = log.dist_accel_ned[::dec]
         res["d1p"] = true[::dec]
-        sel = log.t >= t_from
+        sel = log.t >= min(t_from, log.t[-1])
         res["eso_error_rms"] = np.sqrt(np.mean((log.dist_accel_ned[sel] - true[sel]) ** 2, axis=0)).tolist()
         res["d1p_rms"] = np.sqrt(np.mean((true[sel] - true[sel].mean(axis=0)) ** 2, axis=0)).tolist()
+    return res
+
+
+def _window(log, t_from: float) -> list[float]:
+    """RMS per axis from ``t_from`` (nan when the flight ended before)."""
+    return log.rms(t_from).tolist() if log.t[-1] >= t_from else [math.nan] * 3
+
+
+class EkfWatch:
+    """An estimator wrapped to record, every period, its error against the truth, its NEES and its 1-sigma."""
+
+    name = "ekf"
+    needs_measurements = True
+
+    def __init__(self, ekf) -> None:
+        self.ekf = ekf
+        self.err, self.nees, self.sd, self.t = [], [], [], []
+
+    def reset(self, t, x):
+        self.ekf.reset(t, x)
+
+    def update(self, t, x, meas):
+        out = self.ekf.update(t, x, meas)
+        self.t.append(t)
+        self.err.append(self.ekf.error_state(x))
+        self.nees.append(self.ekf.nees(x))
+        self.sd.append(np.sqrt(np.diag(self.ekf.covariance)[:9]))
+        return out
+
+
+NEES_DOF = 9  # position, velocity, attitude
+
+
+def run_ekf_one(source: str, index: int, seed: int, duration: float | None, outage=None) -> dict:
+    """The repaired law on the EKF along the spiral: the EKF's errors against the truth and its consistency
+    (NEES), optionally through a GPS ``outage`` ``(start, duration)`` (s)."""
+    from scipy.stats import chi2
+
+    from controller.estimation.ekf import Ekf
+    from controller.scenario import load_scenario, make_controller, make_trajectory
+    from sitl.physics.world import World
+    from sitl.runtime.inprocess import fly
+    from sitl.runtime.server import build_plant
+    from sitl.sensors.gps import GpsParams
+    from sitl.sensors.suite import SensorConfig
+
+    sc = load_scenario(source)
+    dur = sc.duration if duration is None else duration
+    gps = GpsParams(outages=(tuple(outage),)) if outage else GpsParams()
+    world = World(build_plant(sc), sensors=SensorConfig(gps=gps), seed=seed)
+    est = EkfWatch(Ekf())
+    log = fly(world, make_controller(sc, "wang_su_repaired", index), make_trajectory(sc), dur, sc.control_dt,
+              estimator=est)
+    t = np.array(est.t)
+    err = np.array(est.err)
+    nees = np.array(est.nees)
+    lo, hi = chi2.ppf([0.025, 0.975], NEES_DOF)
+    res = {"outage": list(outage) if outage else None, "seed": seed, "duration_s": dur,
+           "pos_err_rms_m": np.sqrt(np.mean(err[:, 0:3] ** 2, axis=0)).tolist(),
+           "vel_err_rms_mps": np.sqrt(np.mean(err[:, 3:6] ** 2, axis=0)).tolist(),
+           "att_err_rms_deg": np.degrees(np.sqrt(np.mean(err[:, 6:9] ** 2, axis=0))).tolist(),
+           "nees_mean": float(nees.mean()), "nees_bounds": [float(lo), float(hi)],
+           "nees_inside": float(np.mean((nees >= lo) & (nees <= hi))),
+           "tracking_rms_m": _window(log, sc.t0 + sc.rms_window_start),
+           "stats": est.ekf.stats}
+    if outage:
+        a, b = outage[0], outage[0] + outage[1]
+        h = np.linalg.norm(err[:, 0:2], axis=1)
+        sd = np.array(est.sd)[:, 0]
+        res.update({"horiz_err_before_m": float(h[(t > a - 5) & (t < a)].max()),
+                    "horiz_err_worst_in_outage_m": float(h[(t >= a) & (t < b)].max()),
+                    "horiz_err_5s_after_m": float(h[(t > b + 5) & (t < b + 10)].max()),
+                    "horiz_sd_end_of_outage_m": float(sd[(t >= a) & (t < b)].max())})
     return res
 
 
@@ -109,7 +185,8 @@ def noise_study(source: str, names: list[str], index: int, ratio: float, seed: i
     """Run the study (module docstring); print the table, write the figures and the JSON."""
     from controller.scenario import load_scenario, make_controller
 
-    g = make_controller(load_scenario(source), "wang_su_repaired", index).gains
+    sc = load_scenario(source)
+    g = make_controller(sc, "wang_su_repaired", index).gains
     jobs = _jobs(names, index, seed, duration, g.w1)
     t0 = time.perf_counter()
     ctx = mp.get_context("fork") if sys.platform.startswith("linux") else mp.get_context("spawn")
@@ -117,8 +194,14 @@ def noise_study(source: str, names: list[str], index: int, ratio: float, seed: i
         futs = [pool.submit(run_noise_one, source, *j) for j in jobs]
         dryden = pool.submit(run_noise_one, source, "wang_su_repaired", index, {}, True, seed, duration,
                              "moderate", True) if "wang_su_repaired" in names else None
+        dur = sc.duration if duration is None else duration
+        ekf_runs = [pool.submit(run_ekf_one, source, index, seed, duration)]
+        if dur >= 35.0:  # room for 10 s of outage and 10 s after it
+            ekf_runs.append(pool.submit(run_ekf_one, source, index, seed, duration, (0.4 * dur, 10.0)))
         results = [f.result() for f in futs]
         dry = dryden.result() if dryden is not None else None
+        ekf = ekf_runs[0].result()
+        ekf_outage = ekf_runs[1].result() if len(ekf_runs) > 1 else None
     elapsed = time.perf_counter() - t0
     print(_table(results, labels, ratio))
     if dry is not None:
@@ -127,11 +210,21 @@ def noise_study(source: str, names: list[str], index: int, ratio: float, seed: i
               f"error RMS {e[0]:.3f} / {e[1]:.3f} / {e[2]:.3f} m/s^2 against a d1' varying by "
               f"{dry['d1p_rms'][0]:.3f} / {dry['d1p_rms'][1]:.3f} / {dry['d1p_rms'][2]:.3f} m/s^2 RMS; "
               f"tracking RMS {_fmt(dry['window'])} m")
-    print(f"\n{len(results) + (dry is not None)} runs in {elapsed:.1f} s wall")
+    print(f"\nThe EKF on the spiral (repaired law, PX4 sensor noise, seed {seed}): position error RMS "
+          f"{_fmt(ekf['pos_err_rms_m'])} m, attitude {' / '.join(f'{a:.3f}' for a in ekf['att_err_rms_deg'])} deg; "
+          f"NEES mean {ekf['nees_mean']:.2f} ({NEES_DOF} dof), {100 * ekf['nees_inside']:.1f} % of the run inside its "
+          f"95 % bounds [{ekf['nees_bounds'][0]:.2f}, {ekf['nees_bounds'][1]:.2f}]")
+    o = ekf_outage
+    if o is not None:
+        print(f"A 10 s GPS outage from t = {o['outage'][0]:g} s: horizontal error {o['horiz_err_before_m']:.3f} m "
+              f"before, {o['horiz_err_worst_in_outage_m']:.3f} m at worst (1-sigma {o['horiz_sd_end_of_outage_m']:.3f} "
+              f"m), {o['horiz_err_5s_after_m']:.3f} m 5-10 s after; NEES {100 * o['nees_inside']:.1f} % inside")
+    print(f"\n{len(results) + (dry is not None) + 1 + (o is not None)} runs in {elapsed:.1f} s wall")
     if json_path:
         doc = {"ratio": ratio, "seed": seed, "w0_values": W0_VALUES, "w1_values": W1_VALUES,
                "runs": results, "rms_window": "t >= 10 s", "units": "m",
-               "dryden": {k: v for k, v in (dry or {}).items() if k not in ("t", "z2", "d1p")}}
+               "dryden": {k: v for k, v in (dry or {}).items() if k not in ("t", "z2", "d1p")},
+               "ekf": ekf, "ekf_gps_outage": ekf_outage}
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(json_path).write_text(json.dumps(doc, indent=2) + "\n")
         print(f"wrote {json_path}")

@@ -13,34 +13,13 @@ from controller.model import measurements as M
 from controller.scenario import load_scenario, make_controller, make_trajectory
 from sitl.physics.plant import Plant
 from sitl.physics.world import World
+from sitl.paper_noise import EkfWatch as Watched
 from sitl.runtime.inprocess import fly
 from sitl.sensors.gps import GpsParams
 from sitl.sensors.suite import SensorConfig
 
 SC = load_scenario("paper")
 NEES_BOUNDS = chi2.ppf([0.025, 0.975], 9)  # one run, 9 degrees of freedom: 2.70 .. 19.02
-
-
-class Watched:
-    """The EKF, with its error against the truth and its NEES recorded at every period."""
-
-    name = "ekf"
-    needs_measurements = True
-
-    def __init__(self, ekf: Ekf):
-        self.ekf = ekf
-        self.err, self.nees, self.sd, self.t = [], [], [], []
-
-    def reset(self, t, x):
-        self.ekf.reset(t, x)
-
-    def update(self, t, x, meas):
-        out = self.ekf.update(t, x, meas)
-        self.t.append(t)
-        self.err.append(self.ekf.error_state(x))
-        self.nees.append(self.ekf.nees(x))
-        self.sd.append(np.sqrt(np.diag(self.ekf.covariance)[:9]))
-        return out
 
 
 def spiral(duration: float, seed: int, gps: GpsParams = GpsParams()):
