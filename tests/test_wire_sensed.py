@@ -40,7 +40,7 @@ def test_round_trip_keeps_every_bit(payloads):
         assert msg.encode() == p
     m = wire.SensedStateMsg.decode(payloads[50])
     assert m.meas[M.M_N_IMU] == 2 and int(m.meas[M.M_FLAGS]) & M.PRESENT_IMU
-    assert len(payloads[50]) == 4 + wire.STATE_BODY.size + 4 + 8 * (14 + 18)  # 417 bytes with 2 IMU samples
+    assert len(payloads[50]) == 4 + wire.STATE_BODY.size + 7 + 8 * (14 + 18)  # 424 bytes with 2 IMU samples
 
 
 def _mutate(p: bytes, offset: int, fmt: str, value) -> bytes:
@@ -50,7 +50,7 @@ def _mutate(p: bytes, offset: int, fmt: str, value) -> bytes:
 def test_malformed_payloads_are_refused(payloads):
     p = payloads[100]
     base = 4 + wire.STATE_BODY.size
-    imu = base + 4
+    imu = base + 7
     gps = imu + 8 * 14
     baro = gps + 8 * 11
     bad = {
@@ -105,7 +105,7 @@ def test_control_loop_flies_the_ekf_on_the_samples_and_refuses_what_it_cannot_us
     assert loop.on_state(wire.encode_state(100, 0.2, truth, False)) is None
     assert loop.rejected == 1 and len(pilot.seen) == n
     # a corrupted sensor block is refused like a corrupted state
-    bad = _mutate(payloads[100], 4 + wire.STATE_BODY.size + 4 + 8, "<d", math.nan)
+    bad = _mutate(payloads[100], 4 + wire.STATE_BODY.size + 7 + 8, "<d", math.nan)
     assert loop.on_state(bad) is None and loop.rejected == 2
 
 

@@ -24,7 +24,10 @@ Units: SI except the magnetic field (gauss, as MAVLink and PX4 give it).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 __all__ = [
     "MAX_IMU", "IMU_STRIDE", "M_N_IMU", "M_FLAGS", "M_IMU", "M_GPS", "M_BARO", "M_MAG", "MEAS_SIZE",
@@ -34,7 +37,7 @@ __all__ = [
     "B_T", "B_PRESSURE", "B_TEMPERATURE", "MG_T", "MG_FIELD",
     "PRESENT_IMU", "PRESENT_GPS", "PRESENT_BARO", "PRESENT_MAG", "NEW_GPS", "NEW_BARO", "NEW_MAG",
     "GPS_FIX_NONE", "GPS_FIX_2D", "GPS_FIX_3D",
-    "empty_measurements", "imu_rows",
+    "empty_measurements", "imu_rows", "fill_checked", "FILL_ERRORS", "WIRE_DOUBLES_FIXED",
 ]
 
 MAX_IMU = 16  # IMU samples per control period at most (1 kHz IMU, control down to 62.5 Hz)
@@ -71,3 +74,48 @@ def imu_rows(meas: np.ndarray) -> np.ndarray:
     """The IMU samples of a block as an ``(n, 7)`` view: t, gyro (3), accel (3)."""
     n = int(meas[M_N_IMU])
     return meas[M_IMU:M_IMU + n * IMU_STRIDE].reshape(n, IMU_STRIDE)
+
+
+WIRE_DOUBLES_FIXED = 11 + BARO_SIZE + MAG_SIZE  # on the wire after the IMU rows: GPS (no fix type, satellites)
+FILL_ERRORS = ("", "non-finite value", "IMU sample times out of order or after the state",
+               "a sensor sample after the state", "negative GPS accuracy", "barometer pressure not positive")
+
+
+@njit(cache=True)
+def fill_checked(d, n, flags, fix, sats, t, meas):
+    """Check a period's samples as they travel and copy them into the block ``meas``.
+
+    ``d``: ``7 n`` IMU values, then GPS (t, pos, vel, eph, epv, hdop, vdop),
+    barometer and magnetometer, float64; ``fix``, ``sats`` the GPS integers;
+    ``t`` the state's time. Returns 0, or the index into :data:`FILL_ERRORS`
+    of what is wrong (``meas`` then untouched): every value finite, IMU times
+    in order and none after ``t``, no sample after ``t``, accuracies not
+    negative, a positive pressure when there is a barometer.
+    """
+    k = IMU_STRIDE * n
+    for i in range(d.shape[0]):
+        if not math.isfinite(d[i]):
+            return 1
+    last = -math.inf
+    for j in range(0, k, IMU_STRIDE):
+        if not (last <= d[j] <= t):
+            return 2
+        last = d[j]
+    if d[k] > t or d[k + 11 + B_T] > t or d[k + 11 + BARO_SIZE + MG_T] > t:
+        return 3
+    for i in range(k + 7, k + 11):
+        if d[i] < 0.0:
+            return 4
+    if flags & PRESENT_BARO and not d[k + 11 + B_PRESSURE] > 0.0:
+        return 5
+    meas[M_N_IMU] = n
+    meas[M_FLAGS] = flags
+    for i in range(k):
+        meas[M_IMU + i] = d[i]
+    for i in range(11):
+        meas[M_GPS + i] = d[k + i]
+    meas[M_GPS + G_FIX] = fix
+    meas[M_GPS + G_SATS] = sats
+    for i in range(BARO_SIZE + MAG_SIZE):
+        meas[M_BARO + i] = d[k + 11 + i]
+    return 0

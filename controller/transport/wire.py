@@ -782,10 +782,8 @@ class RallyRequest:
 # --------------------------------------------------------------------------
 from controller.model import measurements as _m  # noqa: E402  (kept with the messages that use it)
 
-_SENSOR_HEAD = struct.Struct("<4B")  # IMU samples, flags, GPS fix type, GPS satellites
+_SENSOR_HEAD = struct.Struct("<4B3x")  # IMU samples, flags, GPS fix type, GPS satellites; the doubles 8-aligned
 _SENSED_BASE = _HEADER.size + _STATE.size + _SENSOR_HEAD.size
-_SENSED_FIXED = 11 + _m.BARO_SIZE + _m.MAG_SIZE  # doubles after the IMU rows: GPS (11), baro, mag
-_SENSED_DOUBLES = [struct.Struct(f"<{_m.IMU_STRIDE * n + _SENSED_FIXED}d") for n in range(_m.MAX_IMU + 1)]
 _FLAG_BITS = 127
 _MAX_FIX = 8  # MAVLink GPS_FIX_TYPE: 0 .. 8
 
@@ -804,7 +802,7 @@ class SensedStateMsg:
     the truth estimator; an estimator flying on the sensors does not read it.
 
     Body after the header: the ``StateMsg`` body, 4 bytes (IMU sample count,
-    flags, GPS fix type, satellites), then float64: ``7 n`` IMU values, GPS
+    flags, GPS fix type, satellites) and 3 of padding, then float64: ``7 n`` IMU values, GPS
     (t, pos 3, vel 3, eph, epv, hdop, vdop), baro (t, Pa, deg C), mag (t,
     3 gauss). Decoding checks the length against the count, that every float
     is finite, the counts and enums in range, every sample no later than
@@ -846,55 +844,36 @@ def encode_sensed_state(seq: int, t: float, x: np.ndarray, on_ground: bool, t_ne
 
 
 def decode_sensed_into(buf, meas: np.ndarray) -> tuple:
-    """Check a :class:`SensedStateMsg` payload and fill ``meas`` (float64, C-contiguous) from it.
+    """Check a :class:`SensedStateMsg` payload and fill ``meas`` (float64, MEAS_SIZE) from it.
 
     Returns the ``StateMsg`` body's values ``(seq, t, x0 .. x15, on_ground, t_next)``;
-    raises :class:`WireError`. ``meas`` is left untouched by a payload that fails.
+    raises :class:`WireError`. ``meas`` is left untouched by a payload that
+    fails. The samples are checked and copied by one numba kernel
+    (:func:`controller.model.measurements.fill_checked`) reading the
+    payload's float64s in place.
     """
     if len(buf) < _SENSED_BASE or bytes(buf[:4]) != SensedStateMsg._HEAD:
         raise WireError("SensedStateMsg: wrong header or truncated")
     n, flags, fix, sats = _SENSOR_HEAD.unpack_from(buf, _SENSED_BASE - _SENSOR_HEAD.size)
     if n > _m.MAX_IMU:
         raise WireError(f"SensedStateMsg: {n} IMU samples, at most {_m.MAX_IMU}")
-    doubles = _SENSED_DOUBLES[n]
-    if len(buf) != _SENSED_BASE + doubles.size:
-        raise WireError(f"SensedStateMsg: {len(buf)} bytes for {n} IMU samples, expected {_SENSED_BASE + doubles.size}")
+    count = _m.IMU_STRIDE * n + _m.WIRE_DOUBLES_FIXED
+    if len(buf) != _SENSED_BASE + 8 * count:
+        raise WireError(f"SensedStateMsg: {len(buf)} bytes for {n} IMU samples, expected {_SENSED_BASE + 8 * count}")
     if flags > _FLAG_BITS or fix > _MAX_FIX:
         raise WireError(f"SensedStateMsg: flags {flags} or GPS fix type {fix} out of range")
     vals = _STATE.unpack_from(buf, _HEADER.size)
-    d = doubles.unpack_from(buf, _SENSED_BASE)
-    try:  # one C-level pass: a NaN or inf anywhere makes the sum non-finite
-        ok = math.isfinite(math.fsum(vals[1:18]) + math.fsum(d))
+    try:
+        ok = math.isfinite(math.fsum(vals[1:18]))
     except (OverflowError, ValueError):
         ok = False
     if not ok:
-        raise WireError("SensedStateMsg: non-finite or out-of-range value")
-    t = vals[1]
+        raise WireError("SensedStateMsg: non-finite or out-of-range value in the state")
     if math.isinf(vals[19]):
         raise WireError("SensedStateMsg: t_next is infinite")
-    k = _m.IMU_STRIDE * n
-    last = -math.inf
-    for j in range(0, k, _m.IMU_STRIDE):
-        if not last <= d[j] <= t:
-            raise WireError("SensedStateMsg: IMU sample times out of order or after the state")
-        last = d[j]
-    if d[k] > t or d[k + 11 + _m.B_T] > t or d[k + 11 + _m.BARO_SIZE + _m.MG_T] > t:
-        raise WireError("SensedStateMsg: a sensor sample after the state")
-    if min(d[k + 7:k + 11]) < 0:
-        raise WireError("SensedStateMsg: negative GPS accuracy")
-    if flags & _m.PRESENT_BARO and not d[k + 11 + _m.B_PRESSURE] > 0:
-        raise WireError("SensedStateMsg: barometer pressure not positive")
-    # the checked doubles go into the block as bytes: three copies, no conversion
-    src = memoryview(buf)[_SENSED_BASE:]
-    dst = memoryview(meas).cast("B")
-    k8 = 8 * k
-    dst[8 * _m.M_IMU:8 * _m.M_IMU + k8] = src[:k8]
-    dst[8 * _m.M_GPS:8 * _m.M_GPS + 88] = src[k8:k8 + 88]
-    dst[8 * _m.M_BARO:8 * (_m.M_MAG + _m.MAG_SIZE)] = src[k8 + 88:]
-    meas[_m.M_N_IMU] = n
-    meas[_m.M_FLAGS] = flags
-    meas[_m.M_GPS + _m.G_FIX] = fix
-    meas[_m.M_GPS + _m.G_SATS] = sats
+    err = _m.fill_checked(np.frombuffer(buf, "<f8", count, _SENSED_BASE), n, flags, fix, sats, vals[1], meas)
+    if err:
+        raise WireError(f"SensedStateMsg: {_m.FILL_ERRORS[err]}")
     return vals
 
 
