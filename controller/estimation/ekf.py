@@ -295,6 +295,17 @@ def _inject(w, dx):
 
 
 @njit(cache=True)
+def _account(w, dx, st, rejected, i_rejected, i_fused, i_time, t):
+    """Count a sensor's sample as rejected or fused (with its time), then inject what was fused."""
+    if rejected:
+        st[i_rejected] += 1.0
+    else:
+        st[i_fused] += 1.0
+        st[i_time] = t
+    _inject(w, dx)
+
+
+@njit(cache=True)
 def _history_at(w, t):
     """Nominal position and velocity at time ``t`` (the nearest history entry, kept corrected)."""
     hist = w[_W_HIST:_W_HIST + _HIST * _HSTRIDE]
@@ -407,12 +418,7 @@ def _update(w, c, meas, out):
                 h[_EBB] = 1.0
                 ratio = _fuse(P, dx, h, hb - (-w[_W_P + 2] + w[_W_BB]), sd_m * sd_m, c[_C_GATE_BARO])
                 st[_S_HGT_TR] = ratio
-                if ratio > 1.0:
-                    st[_S_BARO_R] += 1.0
-                else:
-                    st[_S_BARO_F] += 1.0
-                    st[_S_T_BARO] = meas[o]
-                _inject(w, dx)
+                _account(w, dx, st, ratio > 1.0, _S_BARO_R, _S_BARO_F, _S_T_BARO, meas[o])
     # magnetometer
     if flags & M.NEW_MAG and flags & M.PRESENT_MAG:
         o = M.M_MAG
@@ -436,12 +442,7 @@ def _update(w, c, meas, out):
                 worst = max(worst, ratio)
                 rejected = rejected or ratio > 1.0
             st[_S_MAG_TR] = worst
-            if rejected:
-                st[_S_MAG_R] += 1.0
-            else:
-                st[_S_MAG_F] += 1.0
-                st[_S_T_MAG] = meas[o]
-            _inject(w, dx)
+            _account(w, dx, st, rejected, _S_MAG_R, _S_MAG_F, _S_T_MAG, meas[o])
     # GPS
     if flags & M.NEW_GPS and flags & M.PRESENT_GPS:
         o = M.M_GPS
@@ -461,15 +462,9 @@ def _update(w, c, meas, out):
             st[_S_POSH_TR] = max(ratios[0], ratios[1])
             st[_S_POSV_TR] = ratios[2]
             st[_S_VEL_TR] = max(ratios[3], max(ratios[4], ratios[5]))
-            if ratios.max() > 1.0:
-                st[_S_GPS_R] += 1.0
-                st[_S_GPS_LAST_R] = 1.0
-            else:
-                st[_S_GPS_F] += 1.0
-                st[_S_T_GPS] = meas[o]
-                st[_S_GPS_LAST_R] = 0.0
+            st[_S_GPS_LAST_R] = 1.0 if ratios.max() > 1.0 else 0.0
             w[_W_TGPS] = meas[o]
-            _inject(w, dx)
+            _account(w, dx, st, ratios.max() > 1.0, _S_GPS_R, _S_GPS_F, _S_T_GPS, meas[o])
     # a numerical failure: back to the state before this update
     ok = _finite(w, 0, _W_STATS)
     for i in range(N_ERR):
@@ -515,6 +510,11 @@ def _pack(cfg: EkfConfig) -> np.ndarray:
                          np.full(3, cfg.accel_bias_init), [cfg.init_baro_sigma]])
     c[_C_P0:_C_P0 + N_ERR] = p0 ** 2
     return c
+
+
+def _part(start: int, n: int, doc: str) -> property:
+    """A read-only property: a copy of ``n`` entries of the working array from ``start``."""
+    return property(lambda self: self._w[start:start + n].copy(), doc=doc)
 
 
 class Ekf:
@@ -563,17 +563,9 @@ class Ekf:
         """The error-state covariance (16, 16): dp, dv, dth (body), db_g, db_a, db_b."""
         return self._w[_W_P_COV:_W_P_COV + N_ERR * N_ERR].reshape(N_ERR, N_ERR).copy()
 
-    @property
-    def quaternion(self) -> np.ndarray:
-        return self._w[_W_Q:_W_Q + 4].copy()
-
-    @property
-    def gyro_bias(self) -> np.ndarray:
-        return self._w[_W_BG:_W_BG + 3].copy()
-
-    @property
-    def accel_bias(self) -> np.ndarray:
-        return self._w[_W_BA:_W_BA + 3].copy()
+    quaternion = _part(_W_Q, 4, "The attitude, Hamilton ``[w, x, y, z]``, body FRD to NED.")
+    gyro_bias = _part(_W_BG, 3, "The gyro bias, rad/s.")
+    accel_bias = _part(_W_BA, 3, "The accelerometer bias, m/s^2.")
 
     @property
     def baro_offset(self) -> float:

@@ -880,6 +880,14 @@ def decode_sensed_into(buf, meas: np.ndarray) -> tuple:
 _ESTIMATOR = struct.Struct("<d12d3d3d3d3d3dd5d3d3d2dB4I")
 
 
+def _unpack_fixed(buf, cls, st: struct.Struct) -> tuple:
+    """The values of a fixed-size record of type ``cls`` laid out as ``st`` (header and length checked)."""
+    body = _body(buf, cls)
+    if len(body) != st.size:
+        raise WireError(f"{cls.__name__}: body is {len(body)} bytes, expected {st.size}")
+    return st.unpack(body)
+
+
 @_message(31)
 @dataclass(frozen=True)
 class EstimatorStatusMsg:
@@ -929,10 +937,7 @@ class EstimatorStatusMsg:
 
     @classmethod
     def decode(cls, buf) -> "EstimatorStatusMsg":
-        body = _body(buf, cls)
-        if len(body) != _ESTIMATOR.size:
-            raise WireError(f"EstimatorStatusMsg: body is {len(body)} bytes, expected {_ESTIMATOR.size}")
-        v = _ESTIMATOR.unpack(body)
+        v = _unpack_fixed(buf, cls, _ESTIMATOR)
         _check_finite(v[:42], "EstimatorStatusMsg")
         if min(v[13:22]) < 0 or min(v[29:37]) < 0 or min(v[40:42]) < 0:
             raise WireError("EstimatorStatusMsg: a negative deviation, test ratio, age or variance")

@@ -78,22 +78,19 @@ class SensorMessages:
             return None, 0
         return m, int(m[Ms.M_FLAGS])
 
-    @staticmethod
-    def _imu(m) -> tuple[list[float], list[float]] | None:
-        n = int(m[Ms.M_N_IMU])
-        if n == 0:
+    def _imu(self):
+        """``(meas, accel, gyro)`` of the latest IMU sample, or None."""
+        m, flags = self._samples()
+        if m is None or not flags & Ms.PRESENT_IMU or int(m[Ms.M_N_IMU]) == 0:
             return None
-        o = Ms.M_IMU + (n - 1) * Ms.IMU_STRIDE
-        return [float(a) for a in m[o + 4:o + 7]], [float(a) for a in m[o + 1:o + 4]]
+        o = Ms.M_IMU + (int(m[Ms.M_N_IMU]) - 1) * Ms.IMU_STRIDE
+        return m, [float(a) for a in m[o + 4:o + 7]], [float(a) for a in m[o + 1:o + 4]]
 
     def highres_imu(self) -> list:
-        m, flags = self._samples()
-        if m is None or not flags & Ms.PRESENT_IMU:
-            return []
-        imu = self._imu(m)
+        imu = self._imu()
         if imu is None:
             return []
-        acc, gyro = imu
+        m, acc, gyro = imu
         mag = [float(a) for a in m[Ms.M_MAG + 1:Ms.M_MAG + 4]]
         p = float(m[Ms.M_BARO + Ms.B_PRESSURE])
         alt = _pressure_altitude(p) if p > 0 else 0.0
@@ -101,13 +98,10 @@ class SensorMessages:
                                             float(m[Ms.M_BARO + Ms.B_TEMPERATURE]), _HIGHRES_FIELDS)]
 
     def scaled_imu(self) -> list:
-        m, flags = self._samples()
-        if m is None or not flags & Ms.PRESENT_IMU:
-            return []
-        imu = self._imu(m)
+        imu = self._imu()
         if imu is None:
             return []
-        acc, gyro = imu
+        m, acc, gyro = imu
         g0 = 9.80665
         i16 = (-32768, 32767)
         mag = m[Ms.M_MAG + 1:Ms.M_MAG + 4]
