@@ -145,8 +145,15 @@ _NW_ALL = _NW + _W_HIST
 @njit(cache=True)
 def _quat_dcm(w, o):
     """``R`` (body to NED) of the quaternion at ``w[o:o+4]``."""
-    a, b, c, d = w[o], w[o + 1], w[o + 2], w[o + 3]
     R = np.empty((3, 3))
+    _quat_dcm_into(w, o, R)
+    return R
+
+
+@njit(cache=True)
+def _quat_dcm_into(w, o, R):
+    """``R`` (body to NED) of the quaternion at ``w[o:o+4]`` into ``R`` (3x3), without allocating."""
+    a, b, c, d = w[o], w[o + 1], w[o + 2], w[o + 3]
     R[0, 0] = a * a + b * b - c * c - d * d
     R[0, 1] = 2.0 * (b * c - a * d)
     R[0, 2] = 2.0 * (b * d + a * c)
@@ -156,7 +163,6 @@ def _quat_dcm(w, o):
     R[2, 0] = 2.0 * (b * d - a * c)
     R[2, 1] = 2.0 * (c * d + a * b)
     R[2, 2] = a * a - b * b - c * c + d * d
-    return R
 
 
 @njit(cache=True)
@@ -347,6 +353,7 @@ def _update(w, c, meas, out):
     t_total = 0.0
     sw0 = sw1 = sw2 = sf0 = sf1 = sf2 = 0.0
     used = 0
+    R = np.empty((3, 3))
     for i in range(n):
         o = M.M_IMU + i * M.IMU_STRIDE
         ti = meas[o]
@@ -365,7 +372,7 @@ def _update(w, c, meas, out):
         f0 = w[_W_HELD + 3] - w[_W_BA]
         f1 = w[_W_HELD + 4] - w[_W_BA + 1]
         f2 = w[_W_HELD + 5] - w[_W_BA + 2]
-        R = _quat_dcm(w, _W_Q)
+        _quat_dcm_into(w, _W_Q, R)
         for j in range(3):
             a = R[j, 0] * f0 + R[j, 1] * f1 + R[j, 2] * f2 + (g if j == 2 else 0.0)
             w[_W_P + j] += w[_W_V + j] * dt + 0.5 * a * dt * dt
@@ -380,7 +387,7 @@ def _update(w, c, meas, out):
         sf1 += f1 * dt
         sf2 += f2 * dt
         used += 1
-    R = _quat_dcm(w, _W_Q)
+    _quat_dcm_into(w, _W_Q, R)
     if used > 0:
         inv = 1.0 / t_total
         _predict_cov(P, R, sf0 * inv, sf1 * inv, sf2 * inv, sw0 * inv, sw1 * inv, sw2 * inv, t_total, c)
@@ -425,7 +432,7 @@ def _update(w, c, meas, out):
         if not _finite(meas, o, o + 4):
             st[_S_MAG_D] += 1.0
         else:
-            R = _quat_dcm(w, _W_Q)
+            _quat_dcm_into(w, _W_Q, R)
             e0, e1, e2 = c[_C_FIELD], c[_C_FIELD + 1], c[_C_FIELD + 2]
             m0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2  # R^T m_earth
             m1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2

@@ -28,7 +28,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from controller.math.mrp import dcm
 from controller.model import measurements as M
 from controller.model.geomagnetic import dipole_field_ned
 from controller.transport import wire
@@ -64,19 +63,39 @@ _NS = _OS_AUX + 9
 
 
 @njit(cache=True)
-def _specific_force(x, p, s, t, scratch):
-    """True specific force (m/s^2, body) of the plant state ``x`` at ``t``."""
-    C = dcm(x[6:9])
+def _dcm_into(x, C):
+    """``C(sigma)`` (earth to body) of the plant state's MRP into ``C`` (3x3), without allocating."""
+    s0, s1, s2 = x[6], x[7], x[8]
+    ss = s0 * s0 + s1 * s1 + s2 * s2
+    den = (1.0 + ss) * (1.0 + ss)
+    a = 4.0 * (1.0 - ss) / den
+    b = 8.0 / den
+    # C = I - a [s x] + b [s x]^2, [s x]^2 = s s^T - |s|^2 I
+    C[0, 0] = 1.0 + b * (s0 * s0 - ss)
+    C[1, 1] = 1.0 + b * (s1 * s1 - ss)
+    C[2, 2] = 1.0 + b * (s2 * s2 - ss)
+    C[0, 1] = a * s2 + b * s0 * s1
+    C[1, 0] = -a * s2 + b * s0 * s1
+    C[0, 2] = -a * s1 + b * s0 * s2
+    C[2, 0] = a * s1 + b * s0 * s2
+    C[1, 2] = a * s0 + b * s1 * s2
+    C[2, 1] = -a * s0 + b * s1 * s2
+
+
+@njit(cache=True)
+def _specific_force(x, p, s, t, scratch, C):
+    """True specific force (m/s^2, body) of the plant state ``x`` at ``t``; ``C`` gets ``C(sigma)``."""
+    _dcm_into(x, C)
     m = p[P_MASS]
     if s[S_ON_GROUND] != 0.0:  # resting: the ground pushes back the weight
         g = p[P_G]
-        return -C[0, 2] * g, -C[1, 2] * g, -C[2, 2] * g, C
+        return -C[0, 2] * g, -C[1, 2] * g, -C[2, 2] * g
     evaluate_into(int(p[P_DKIND]), p[P_DIST:], t, x[0:12], scratch, 0)
     d0, d1, d2 = scratch[0], scratch[1], scratch[2]
     T = x[12]
     return ((C[0, 0] * d0 + C[0, 1] * d1 + C[0, 2] * d2) / m,
             (C[1, 0] * d0 + C[1, 1] * d1 + C[1, 2] * d2) / m,
-            (C[2, 0] * d0 + C[2, 1] * d1 + C[2, 2] * d2 - T) / m, C)
+            (C[2, 0] * d0 + C[2, 1] * d1 + C[2, 2] * d2 - T) / m)
 
 
 @njit(cache=True)
@@ -85,6 +104,7 @@ def _period(x, p, s, dt, thrust, tx, ty, tz, n, sp, ss, meas, noise, cur, limit)
     flags = int(sp[_F])
     dpar = p[P_DIST:]
     scratch = np.zeros(6)
+    C = np.empty((3, 3))
     meas[M.M_N_IMU] = 0.0
     mflags = int(meas[M.M_FLAGS]) & (M.PRESENT_IMU | M.PRESENT_GPS | M.PRESENT_BARO | M.PRESENT_MAG)
     nimu = 0
@@ -96,7 +116,7 @@ def _period(x, p, s, dt, thrust, tx, ty, tz, n, sp, ss, meas, noise, cur, limit)
             cur[N_WIND] = wind_step(sp[_O_WIND:], ss[_OS_WIND:], noise[N_WIND], cur[N_WIND], t, dt, x, dpar,
                                     sp[_HOME_DOWN])
         if flags & (_HAS_IMU | _HAS_MAG):
-            fx, fy, fz, C = _specific_force(x, p, s, t, scratch)
+            fx, fy, fz = _specific_force(x, p, s, t, scratch, C)
             if flags & _HAS_IMU and nimu < M.MAX_IMU:
                 cur[N_IMU] = imu_sample(sp[_O_IMU:], ss[_OS_IMU:], noise[N_IMU], cur[N_IMU], t, x[9], x[10], x[11],
                                         fx, fy, fz, meas, M.M_IMU + nimu * M.IMU_STRIDE)
@@ -131,7 +151,8 @@ def _first_samples(x, p, s, t, sp, ss, meas, noise, cur):
     flags = int(sp[_F])
     mflags = int(meas[M.M_FLAGS])
     if flags & _HAS_MAG:
-        _, _, _, C = _specific_force(x, p, s, t, np.zeros(6))
+        C = np.empty((3, 3))
+        _specific_force(x, p, s, t, np.zeros(6), C)
         cur[N_MAG] = mag_sample(sp[_O_MAG:], noise[N_MAG], cur[N_MAG], t, C, meas, M.M_MAG)
         ss[_S_MAG_DUE] = t + sp[_O_MAG]
         mflags |= M.NEW_MAG
