@@ -128,3 +128,20 @@ def test_a_controller_on_the_ekf_says_why_it_cannot_fly_without_sensors(tmp_path
             if p is not None and p.poll() is None:
                 p.kill()
                 p.wait(timeout=10)
+
+
+def test_up_and_fly_default_to_the_ekf_on_sensors():
+    from sitl.runtime.launcher import LaunchError, build_parser, flight_environment_args
+
+    args = build_parser().parse_args([])
+    assert (args.estimator, args.no_sensors, args.wind, args.seed) == ("ekf", False, "none", 0)
+    assert flight_environment_args() == (["--sensors", "--seed", "0"], ["--estimator", "ekf"])
+    assert flight_environment_args("truth", False) == ([], ["--estimator", "truth"])
+    assert flight_environment_args("ekf", True, "moderate", 4) == (["--sensors", "--wind", "moderate", "--seed", "4"],
+                                                                  ["--estimator", "ekf"])
+    with pytest.raises(LaunchError, match="--no-sensors"):
+        flight_environment_args("ekf", False)
+    from sitl.fly import build_parser as fly_parser
+
+    f = fly_parser().parse_args(["m.plan", "--wind", "severe", "--estimator", "truth", "--no-sensors"])
+    assert (f.estimator, f.no_sensors, f.wind) == ("truth", True, "severe")
