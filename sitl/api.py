@@ -74,7 +74,7 @@ from link.gcs import GroundStation, GroundStationError
 from link.mission_files import DEFAULT_HOME, Home, Mission, MissionFileError, check_flyable, read_mission
 from link.spiral_mission import SpiralMissionSpec, spiral_mission
 from sitl import report
-from sitl.runtime.launcher import LaunchError, Stack, StackOptions
+from sitl.runtime.launcher import LaunchError, Stack, StackOptions, flight_environment_args
 
 __all__ = [
     "Vehicle", "Fleet", "VehicleError", "ConditionTimeout", "TrueState", "landed", "airborne", "mission_done",
@@ -257,6 +257,13 @@ class Vehicle:
         s, simulated: how often :meth:`run_until` looks at its predicate (default 0.5).
     ready_timeout : float
         s, wall: for the stack to start and the vehicle to be ready.
+    estimator : {"ekf", "truth"}
+        What the controller flies on: the EKF on the simulated sensors (the
+        default, as ``vtol-sitl up`` and ``fly``) or the simulator's state.
+    sensors : bool
+        Simulate the sensors (PX4 SITL's noise; seeded by ``seed``).
+    wind : {"none", "light", "moderate", "severe"}
+        Dryden turbulence (seeded by ``seed``).
     """
 
     def __init__(self, mission: str | os.PathLike | Mission | None = None, *, controller: str | None = None,
@@ -264,7 +271,8 @@ class Vehicle:
                  speed: float | None = None, pace: float = 0.0, seed: int = 0,
                  artifacts: str | os.PathLike | None = None, keep: bool = False, record_format: str = "parquet",
                  gcs_port: int | None = None, mavlink_port: int | None = None, mavsdk_port: int | None = None,
-                 mavsdk: bool = True, check_every: float = 0.5, ready_timeout: float = READY_TIMEOUT_S) -> None:
+                 mavsdk: bool = True, check_every: float = 0.5, ready_timeout: float = READY_TIMEOUT_S,
+                 estimator: str = "ekf", sensors: bool = True, wind: str = "none") -> None:
         self._stack: Stack | None = None
         self.gcs: GroundStation | None = None
         self._dir: Path | None = None
@@ -293,6 +301,13 @@ class Vehicle:
                 raise VehicleError(f"{what} {port!r}: not a UDP port")
             if port is not None and _udp_in_use(port):
                 raise VehicleError(f"{what} {port}: UDP port 127.0.0.1:{port} is in use")
+        if estimator not in ("ekf", "truth") or wind not in ("none", "light", "moderate", "severe"):
+            raise VehicleError(f"estimator {estimator!r} (ekf, truth), wind {wind!r} (none, light, moderate, severe)")
+        if estimator == "ekf" and not sensors:
+            raise VehicleError("estimator 'ekf' flies on the sensors: sensors=True, or estimator='truth'")
+        if not isinstance(seed, int) or seed < 0:
+            raise VehicleError(f"seed {seed!r}: an integer >= 0")
+        self.estimator, self.sensors, self.wind = estimator, bool(sensors), wind
         self.speed = speed
         self.pace = float(pace)
         self.stepped = speed is None
@@ -360,6 +375,7 @@ class Vehicle:
         # lease their links drop and come back, which the adapter reads as a restarted controller. A
         # killed process is still seen at once (its sockets close).
         lease = ["--zenoh-lease-ms", str(LEASE_MS)]
+        sim_env, ctl_env = flight_environment_args(self.estimator, self.sensors, self.wind, self.seed)
         self._sim_record = d / "logs" / f"sim-record{ext}"
         self._control_record = d / "logs" / f"controller-record{ext}"
         opts = StackOptions(
@@ -369,8 +385,8 @@ class Vehicle:
             controller_record=self._control_record, tlog=d / "vehicle.tlog", paused=self.stepped,
             seed=self.seed, key_prefix=f"t{os.getpid()}x{next(_counter)}v", mavlink_port=mavlink_port,
             mavsdk_port=mavsdk_port, ready_timeout=ready_timeout, lease_ms=LEASE_MS,
-            sim_args=lease + (["--disturbance", self.disturbance] if self.disturbance else []),
-            controller_args=lease + ["--controller", self.controller],
+            sim_args=lease + (["--disturbance", self.disturbance] if self.disturbance else []) + sim_env,
+            controller_args=lease + ["--controller", self.controller] + ctl_env,
             link_args=lease + ["--mission-store", str(d / "logs" / "mission.json"),
                                "--request-timeout", f"{REQUEST_TIMEOUT_S:g}"],
         )

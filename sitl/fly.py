@@ -44,7 +44,7 @@ import math
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 __all__ = ["FlightError", "FlightResult", "Progress", "estimate_duration", "fly", "flight_over", "main",
@@ -175,13 +175,14 @@ class FlightResult:
     seed: int = 0
     digest: str = ""
     record: str = ""
+    environment: dict = field(default_factory=dict)  # estimator, sensors, wind, seed
 
     def summary(self) -> dict:
         return {
             "mission": self.mission, "items": self.items, "items_reached": self.items_reached,
             "landed": self.landed, "rms_m": self.rms_m, "max_error_m": self.max_error_m,
             "sim_s": self.sim_s, "samples": self.samples, "steps": self.steps, "seed": self.seed,
-            "digest": self.digest, "record": self.record, "output": self.output,
+            "digest": self.digest, "record": self.record, "output": self.output, **self.environment,
             "wall_s": self.wall_s, "realtime_factor": self.realtime_factor, "startup_wall_s": self.startup_wall_s,
         }
 
@@ -199,8 +200,13 @@ def flight_over(v) -> bool:
 
 def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
         disturbance: str | None = None, controller: str | None = None, seed: int = 0,
-        record_format: str = "parquet", progress: bool = True, plots: bool = True, log=print) -> FlightResult:
+        record_format: str = "parquet", progress: bool = True, plots: bool = True, log=print,
+        estimator: str = "ekf", sensors: bool = True, wind: str = "none") -> FlightResult:
     """Fly ``mission_path`` headless; write the outputs into ``output``; return the summary.
+
+    The controller flies on ``estimator`` ("ekf": the EKF on the simulated
+    sensors; "truth": the simulator's state), in ``wind`` turbulence, with
+    the sensor noise and turbulence of ``seed``.
 
     ``speed``: pacing while the clock runs (0: as fast as lockstep allows,
     1: real time); ``timeout``: wall seconds the flight may take.
@@ -222,7 +228,8 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     log(f"starting simulator, controller and MAVLink adapter (logs in {out / 'logs'})")
     try:
         v = Vehicle(mission_path, controller=controller, disturbance=disturbance, seed=seed, artifacts=out,
-                    record_format=record_format, pace=speed, mavsdk=False, check_every=CHECK_EVERY_S,
+                    record_format=record_format, pace=speed, mavsdk=False, estimator=estimator, sensors=sensors,
+                    wind=wind, check_every=CHECK_EVERY_S,
                     ready_timeout=READY_TIMEOUT_S)
     except VehicleError as exc:
         raise FlightError(str(exc)) from None
@@ -273,6 +280,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
         realtime_factor=float(fig.sim_s / wall) if wall > 0 else 0.0, output=str(out),
         startup_wall_s=float(startup), samples=fig.samples, steps=fig.steps, seed=int(seed), digest=fig.digest,
         record=path.name,
+        environment={"estimator": estimator, "sensors": bool(sensors), "wind": wind},
     )
     (out / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
     if plots:
@@ -303,12 +311,13 @@ def build_parser(prog: str = "vtol-sitl fly") -> argparse.ArgumentParser:
                         "wang_su_repaired)")
     p.add_argument("--timeout", type=float, default=900.0, metavar="S",
                    help="wall seconds the flight may take (default 900)")
-    p.add_argument("--seed", type=int, default=0, metavar="N",
-                   help="seed of everything random in the simulator (default 0): same seed, same flight")
     p.add_argument("--record-format", choices=("parquet", "csv"), default="parquet",
                    help="the full-rate record: record.parquet (default) or record.csv")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from sitl.runtime.launcher import add_flight_environment_arguments
+
+    add_flight_environment_arguments(p)
     return p
 
 
@@ -337,7 +346,8 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl fly") -> int:
         _make_parent(Path(args.json_path))  # before the flight, so a bad path costs no flight
     res = fly(path, out, timeout=args.timeout, speed=args.speed, disturbance=args.disturbance,
               controller=args.controller, seed=args.seed, record_format=args.record_format,
-              progress=not args.no_progress, plots=not args.no_plots)
+              progress=not args.no_progress, plots=not args.no_plots,
+              estimator=args.estimator, sensors=not args.no_sensors, wind=args.wind)
     rms = ", ".join(f"{v:.4f}" for v in res.rms_m)
     print(f"{'landed' if res.landed else 'NOT landed'}: {res.items_reached}/{res.items} items reached; "
           f"RMS tracking error [north, east, down] = [{rms}] m, max {res.max_error_m:.4f} m; "

@@ -25,6 +25,7 @@ PUBLISHERS: dict[str, tuple[str, ...]] = {
     "event": ("sim", "controller", "link"),
     "setpoint": ("link",),
     "battery": ("sim",),
+    "estimate": ("controller",),
 }
 #: queryable key leaf -> the role that answers (declares the queryable, replies).
 ANSWERERS: dict[str, tuple[str, ...]] = {"request": ("controller",), "sim_params": ("sim",), "clock": ("sim",)}
@@ -92,6 +93,10 @@ class Keys:
     @property
     def clock(self) -> str:  # harness -> sim queryable: ClockRequest -> ClockReply, FlushRequest -> Reply
         return f"{self.prefix}/clock"
+
+    @property
+    def estimate(self) -> str:  # controller -> link: EstimatorStatusMsg (decimated), when it flies on an estimator
+        return f"{self.prefix}/estimate"
 
     def alive(self, role: str) -> str:  # liveliness tokens: sim, controller, link
         return f"{self.prefix}/alive/{role}"

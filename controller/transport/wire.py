@@ -58,6 +58,10 @@ __all__ = [
     "MAX_MISSION_ITEMS",
     "STATE_BODY",
     "COMMAND_BODY",
+    "SensedStateMsg",
+    "encode_sensed_state",
+    "decode_sensed_into",
+    "EstimatorStatusMsg",
 ]
 
 VERSION = 4  # 2: StateMsg.t_next; 3: seven command parameters, MissionItem.param2, manual control, rally points;
@@ -106,6 +110,8 @@ _REGISTRY: dict[int, type] = {}
 
 def _message(type_id: int):
     def register(cls):
+        if type_id in _REGISTRY:  # two messages with one number: a merge that went wrong
+            raise ValueError(f"message type {type_id} is both {_REGISTRY[type_id].__name__} and {cls.__name__}")
         cls.TYPE = type_id
         cls._HEAD = _HEADER.pack(MAGIC, VERSION, type_id)
         _REGISTRY[type_id] = cls
@@ -905,3 +911,172 @@ class StatusRequest(_EmptyBody):
 class FlushRequest(_EmptyBody):
     """Write the full-rate record so far to disk (controller on ``Keys.request``, simulator on ``Keys.clock``);
     answered with a :class:`Reply` whose text is the number of rows written."""
+
+
+# --------------------------------------------------------------------------
+# Sensors on the lockstep (issue 14): the state and the period's sensor samples in one message
+# --------------------------------------------------------------------------
+from controller.model import measurements as _m  # noqa: E402  (kept with the messages that use it)
+
+_SENSOR_HEAD = struct.Struct("<4B3x")  # IMU samples, flags, GPS fix type, GPS satellites; the doubles 8-aligned
+_SENSED_BASE = _HEADER.size + _STATE.size + _SENSOR_HEAD.size
+_FLAG_BITS = 127
+_MAX_FIX = 8  # MAVLink GPS_FIX_TYPE: 0 .. 8
+
+
+@_message(30)  # 30 and up: sensors and estimation (issue 14)
+@dataclass(frozen=True)
+class SensedStateMsg:
+    """:class:`StateMsg` plus the sensor samples of the control period that ended at ``t``.
+
+    What the simulator sends on ``Keys.state`` (and ``Keys.telemetry``)
+    instead of a ``StateMsg`` when it simulates sensors: one message per
+    control period, so sensors cost no extra round trip. ``meas`` is the
+    block of :mod:`controller.model.measurements` (IMU samples taken during
+    the period, the latest GPS, barometer and magnetometer samples with their
+    own times and *new* flags). ``x`` is the true state, for logging and
+    the truth estimator; an estimator flying on the sensors does not read it.
+
+    Body after the header: the ``StateMsg`` body, 4 bytes (IMU sample count,
+    flags, GPS fix type, satellites) and 3 of padding, then float64: ``7 n`` IMU values, GPS
+    (t, pos 3, vel 3, eph, epv, hdop, vdop), baro (t, Pa, deg C), mag (t,
+    3 gauss). Decoding checks the length against the count, that every float
+    is finite, the counts and enums in range, every sample no later than
+    ``t`` and IMU times in order, accuracies not negative and, with a
+    barometer, a positive pressure.
+    """
+
+    seq: int
+    t: float  # s, simulated
+    x: np.ndarray  # (16,), as StateMsg
+    on_ground: bool
+    t_next: float
+    meas: np.ndarray  # (MEAS_SIZE,), controller.model.measurements
+
+    def encode(self) -> bytes:
+        return encode_sensed_state(self.seq, self.t, self.x, self.on_ground, self.t_next, self.meas)
+
+    @classmethod
+    def decode(cls, buf) -> "SensedStateMsg":
+        _body(buf, cls)
+        meas = _m.empty_measurements()
+        v = decode_sensed_into(buf, meas)
+        return cls(v[0], v[1], np.array(v[2:18]), bool(v[18]), v[19], meas)
+
+
+def encode_sensed_state(seq: int, t: float, x: np.ndarray, on_ground: bool, t_next: float,
+                        meas: np.ndarray) -> bytes:
+    """The payload of a :class:`SensedStateMsg` (hot path: one pack per part)."""
+    n = int(meas[_m.M_N_IMU])
+    g = _m.M_GPS
+    return b"".join((
+        SensedStateMsg._HEAD,
+        _STATE.pack(seq, t, *x.tolist(), on_ground, t_next),
+        _SENSOR_HEAD.pack(n, int(meas[_m.M_FLAGS]), int(meas[g + _m.G_FIX]), int(meas[g + _m.G_SATS])),
+        meas[_m.M_IMU:_m.M_IMU + _m.IMU_STRIDE * n].tobytes(),
+        meas[g:g + 11].tobytes(),
+        meas[_m.M_BARO:_m.M_MAG + _m.MAG_SIZE].tobytes(),
+    ))
+
+
+def decode_sensed_into(buf, meas: np.ndarray) -> tuple:
+    """Check a :class:`SensedStateMsg` payload and fill ``meas`` (float64, MEAS_SIZE) from it.
+
+    Returns the ``StateMsg`` body's values ``(seq, t, x0 .. x15, on_ground, t_next)``;
+    raises :class:`WireError`. ``meas`` is left untouched by a payload that
+    fails. The samples are checked and copied by one numba kernel
+    (:func:`controller.model.measurements.fill_checked`) reading the
+    payload's float64s in place.
+    """
+    if len(buf) < _SENSED_BASE or bytes(buf[:4]) != SensedStateMsg._HEAD:
+        raise WireError("SensedStateMsg: wrong header or truncated")
+    n, flags, fix, sats = _SENSOR_HEAD.unpack_from(buf, _SENSED_BASE - _SENSOR_HEAD.size)
+    if n > _m.MAX_IMU:
+        raise WireError(f"SensedStateMsg: {n} IMU samples, at most {_m.MAX_IMU}")
+    count = _m.IMU_STRIDE * n + _m.WIRE_DOUBLES_FIXED
+    if len(buf) != _SENSED_BASE + 8 * count:
+        raise WireError(f"SensedStateMsg: {len(buf)} bytes for {n} IMU samples, expected {_SENSED_BASE + 8 * count}")
+    if flags > _FLAG_BITS or fix > _MAX_FIX:
+        raise WireError(f"SensedStateMsg: flags {flags} or GPS fix type {fix} out of range")
+    vals = _STATE.unpack_from(buf, _HEADER.size)
+    try:
+        ok = math.isfinite(math.fsum(vals[1:18]))
+    except (OverflowError, ValueError):
+        ok = False
+    if not ok:
+        raise WireError("SensedStateMsg: non-finite or out-of-range value in the state")
+    if math.isinf(vals[19]):
+        raise WireError("SensedStateMsg: t_next is infinite")
+    err = _m.fill_checked(np.frombuffer(buf, "<f8", count, _SENSED_BASE), n, flags, fix, sats, vals[1], meas)
+    if err:
+        raise WireError(f"SensedStateMsg: {_m.FILL_ERRORS[err]}")
+    return vals
+
+
+_ESTIMATOR = struct.Struct("<d12d3d3d3d3d3dd5d3d3d2dB4I")
+
+
+def _unpack_fixed(buf, cls, st: struct.Struct) -> tuple:
+    """The values of a fixed-size record of type ``cls`` laid out as ``st`` (header and length checked)."""
+    body = _body(buf, cls)
+    if len(body) != st.size:
+        raise WireError(f"{cls.__name__}: body is {len(body)} bytes, expected {st.size}")
+    return st.unpack(body)
+
+
+@_message(31)
+@dataclass(frozen=True)
+class EstimatorStatusMsg:
+    """What the controller's estimator believes, for the ground (decimated like ``StatusMsg``, on ``Keys.estimate``).
+
+    Published only when the controller flies on an estimator
+    (:class:`controller.estimation.ekf.Ekf`); the MAVLink adapter turns it
+    into GLOBAL_POSITION_INT, ATTITUDE (the estimate, not the truth),
+    ESTIMATOR_STATUS and WIND_COV. ``since_*`` are the simulated seconds since
+    each sensor was last fused (1e9: never); ratios are innovation test ratios
+    (``innovation^2 / (gate^2 S)``, > 1: rejected).
+    """
+
+    t: float  # s, simulated
+    x: np.ndarray  # (12,) estimated pos (m, NED), vel (m/s), MRP, omega (rad/s, body)
+    pos_sd: np.ndarray  # (3,) m, 1-sigma
+    vel_sd: np.ndarray  # (3,) m/s
+    att_sd: np.ndarray  # (3,) rad, body axes
+    gyro_bias: np.ndarray  # (3,) rad/s
+    accel_bias: np.ndarray  # (3,) m/s^2
+    baro_offset: float  # m, pressure altitude minus height above home
+    vel_ratio: float
+    pos_horiz_ratio: float
+    pos_vert_ratio: float
+    hgt_ratio: float
+    mag_ratio: float
+    since_gps: float  # s
+    since_baro: float  # s
+    since_mag: float  # s
+    wind_ned: np.ndarray  # (3,) m/s, the wind read back from the ESO (vertical 0: not estimated)
+    wind_var_horiz: float  # m^2/s^2, variability of the horizontal wind estimate
+    wind_horiz_accuracy: float  # m/s, 1-sigma
+    gps_glitch: bool = False  # the last GPS sample failed the innovation gate
+    dropped: int = 0  # non-finite or out-of-order samples dropped
+    gps_rejected: int = 0  # GPS samples rejected by the gate
+    baro_rejected: int = 0
+    mag_rejected: int = 0
+
+    def encode(self) -> bytes:
+        f = lambda a: np.asarray(a, dtype=float).tolist()  # noqa: E731
+        return self._HEAD + _ESTIMATOR.pack(
+            self.t, *f(self.x), *f(self.pos_sd), *f(self.vel_sd), *f(self.att_sd), *f(self.gyro_bias),
+            *f(self.accel_bias), self.baro_offset, self.vel_ratio, self.pos_horiz_ratio, self.pos_vert_ratio,
+            self.hgt_ratio, self.mag_ratio, self.since_gps, self.since_baro, self.since_mag, *f(self.wind_ned),
+            self.wind_var_horiz, self.wind_horiz_accuracy, bool(self.gps_glitch), self.dropped & 0xFFFFFFFF,
+            self.gps_rejected & 0xFFFFFFFF, self.baro_rejected & 0xFFFFFFFF, self.mag_rejected & 0xFFFFFFFF)
+
+    @classmethod
+    def decode(cls, buf) -> "EstimatorStatusMsg":
+        v = _unpack_fixed(buf, cls, _ESTIMATOR)
+        _check_finite(v[:42], "EstimatorStatusMsg")
+        if min(v[13:22]) < 0 or min(v[29:37]) < 0 or min(v[40:42]) < 0:
+            raise WireError("EstimatorStatusMsg: a negative deviation, test ratio, age or variance")
+        a = np.array
+        return cls(v[0], a(v[1:13]), a(v[13:16]), a(v[16:19]), a(v[19:22]), a(v[22:25]), a(v[25:28]), v[28],
+                   *v[29:37], a(v[37:40]), v[40], v[41], bool(v[42]), *v[43:47])

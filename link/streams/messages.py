@@ -26,6 +26,7 @@ from controller.model.enums import Mode, StatusFlag
 from controller.model.state import REF_ACC, REF_POS, REF_VEL, REF_YAW, REF_YAW_RATE
 from link import attitude, modes
 from link.context import LinkContext
+from link.streams.sensors import SENSOR_STREAMS, SensorMessages
 
 __all__ = ["StreamSpec", "STREAMS", "BY_ID", "StreamMessages"]
 
@@ -77,6 +78,7 @@ STREAMS: dict[str, StreamSpec] = {
     "HOME_POSITION": StreamSpec(M.MAVLINK_MSG_ID_HOME_POSITION, 0.5, None),
     "GPS_GLOBAL_ORIGIN": StreamSpec(M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0.2, None),
 }
+STREAMS.update({name: StreamSpec(*spec) for name, spec in SENSOR_STREAMS.items()})  # link.streams.sensors
 #: Message id -> stream name.
 BY_ID = {spec.msg_id: name for name, spec in STREAMS.items()}
 
@@ -126,6 +128,8 @@ class StreamMessages:
             "HOME_POSITION": self.home_position,
             "GPS_GLOBAL_ORIGIN": self.gps_global_origin,
         }
+        self.sensors = SensorMessages(ctx)
+        self._builders.update(self.sensors.builders)
 
     def builder(self, name: str) -> Callable[[], list]:
         """The builder of stream ``name`` (one of :data:`STREAMS`)."""
@@ -155,10 +159,14 @@ class StreamMessages:
         st = v.status
         flags = st.flags if st is not None else StatusFlag(0)
         present = _SENSORS | _CONTROL | _FENCE | _PREARM | _BATTERY
-        enabled = present & ~_FENCE | (_FENCE if flags & StatusFlag.FENCE_ENABLED else 0)
         health = 0 if flags & StatusFlag.FENCE_BREACHED else _FENCE
-        if v.sim_alive and v.state_fresh():
+        simulated = self.sensors.sensor_bits()  # the simulated sensors, when the simulator has them
+        if simulated is not None:
+            present = simulated[0] | _CONTROL | _FENCE | _PREARM | _BATTERY
+            health |= simulated[1]
+        elif v.sim_alive and v.state_fresh():
             health |= _SENSORS
+        enabled = present & ~_FENCE | (_FENCE if flags & StatusFlag.FENCE_ENABLED else 0)
         if v.controller_alive:
             health |= _CONTROL
         if v.sim_alive and v.controller_alive:
@@ -195,6 +203,9 @@ class StreamMessages:
 
     def gps_raw_int(self) -> list:
         v = self.view
+        receiver = self.sensors.gps_raw_int()  # the simulated receiver, when there is one
+        if receiver is not None:
+            return receiver
         if v.state is None:
             return [self.mav.gps_raw_int_encode(v.time_usec(), M.GPS_FIX_TYPE_NO_FIX, 0, 0, 0,
                                                 0xFFFF, 0xFFFF, 0xFFFF, 0xFFFF, 0)]

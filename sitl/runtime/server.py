@@ -55,6 +55,7 @@ from controller.model.enums import Result, Severity, SimState
 from controller.model.state import THRUST
 from controller.params import param_table, with_param
 from sitl.physics.battery import UPDATE_S, Battery, BatterySettings
+from sitl.runtime.environment import add_environment_arguments, environment_from_args
 from sitl.runtime.lockstep import Lockstep, LockstepConfig
 
 __all__ = ["ZenohPeer", "Recorder", "RECORD_HEADER", "RECORD_COLUMNS", "write_flightlog_csv", "SimServer",
@@ -235,27 +236,37 @@ def write_flightlog_csv(flight_log, path: str | Path) -> None:
 # The simulator
 # ----------------------------------------------------------------------
 def build_plant(scenario=None, *, disturbance: str = "none", ground: bool = True,
-                plant_dt: float = 0.001, seed: int = 0):
+                plant_dt: float = 0.001, wind=None, drag=None, home_alt: float = 488.0, seed: int = 0):
     """The plant of ``scenario`` (a :class:`controller.scenario.Scenario`), or a default one.
 
     Without a scenario: the default :class:`VehicleModel`, at rest on the
-    ground at the origin, ``disturbance`` "none" or "paper". ``seed``: the
-    seed of every random draw of the plant, kept as ``plant.rng`` (a
-    :class:`numpy.random.Generator`; nothing draws from it yet: the shipped
-    disturbances are deterministic functions of time and state).
+    ground at the origin, ``disturbance`` "none" or "paper". With an active
+    ``wind`` (:class:`sitl.physics.wind.WindParams`) the disturbance also
+    carries the drag of the wind (:class:`sitl.physics.disturbances.WindDisturbance`,
+    ``drag`` its coefficients, ``home_alt`` m AMSL for the air density).
+    ``seed``: the seed of the plant's own random draws, kept as ``plant.rng``
+    (a :class:`numpy.random.Generator`; the shipped disturbances draw none:
+    sensors and turbulence draw from :class:`sitl.sensors.noise.NoiseBank`).
     """
     import numpy as np
 
     from controller.model.vehicle import VehicleModel
-    from sitl.physics.disturbances import NoDisturbance, PaperDisturbance
+    from sitl.physics.disturbances import NoDisturbance, PaperDisturbance, WindDisturbance, from_spec
     from sitl.physics.ground import Ground
     from sitl.physics.plant import Plant
+    from sitl.physics.wind import DragParams
 
     if scenario is not None:
-        plant = Plant.from_scenario(scenario)
+        model, dist = scenario.vehicle, from_spec(scenario.disturbance)
+        kw = dict(ground=Ground(scenario.ground_height_ned) if scenario.ground else None, dt=scenario.plant_dt,
+                  x0=scenario.initial_state, t0=scenario.t0, thrust_gain=scenario.thrust_gain,
+                  torque_gain=scenario.torque_gain)
     else:
-        dist = {"none": NoDisturbance, "paper": PaperDisturbance}[disturbance]()
-        plant = Plant(VehicleModel(), disturbance=dist, ground=Ground() if ground else None, dt=plant_dt)
+        model, dist = VehicleModel(), {"none": NoDisturbance, "paper": PaperDisturbance}[disturbance]()
+        kw = dict(ground=Ground() if ground else None, dt=plant_dt)
+    if wind is not None and wind.active:
+        dist = WindDisturbance(dist, drag if drag is not None else DragParams(), model.mass, home_alt)
+    plant = Plant(model, disturbance=dist, **kw)
     plant.seed = int(seed)
     plant.rng = np.random.default_rng(int(seed))
     return plant
@@ -524,8 +535,6 @@ def build_parser(prog: str = "python -m sitl") -> argparse.ArgumentParser:
     p.add_argument("--paused", action="store_true",
                    help="start with the clock standing at the first state; it runs on clock requests "
                         "(vtol/ID/clock) only")
-    p.add_argument("--seed", type=int, default=0, metavar="N",
-                   help="seed of every random draw in the simulator (default 0)")
     p.add_argument("--reply-timeout", type=float, default=0.25, metavar="S",
                    help="wall seconds without a reply before the vehicle is held (default 0.25)")
     p.add_argument("--receive", choices=("recv", "queue"), default="recv", help=argparse.SUPPRESS)
@@ -539,6 +548,7 @@ def build_parser(prog: str = "python -m sitl") -> argparse.ArgumentParser:
     g.add_argument("--plant-dt", type=float, default=0.001, metavar="S", help="RK4 step (default 0.001)")
     g.add_argument("--control-dt", type=float, default=0.002, metavar="S", help="control period (default 0.002)")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings on stderr")
+    add_environment_arguments(p)
     add_bus_arguments(p)
     return p
 
@@ -548,18 +558,20 @@ def main(argv: list[str] | None = None, prog: str = "python -m sitl") -> int:
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(levelname)s: %(message)s")
     try:
         keys = Keys(args.vehicle)
+        env = environment_from_args(args)
         if args.scenario:
             from controller.scenario import load_scenario
 
             scenario = load_scenario(args.scenario)
-            plant = build_plant(scenario, seed=args.seed)
+            plant = build_plant(scenario, seed=args.seed, **env.plant_options)
             control_dt = scenario.control_dt
             duration = scenario.duration if args.duration is None else args.duration
         else:
             plant = build_plant(disturbance=args.disturbance, ground=not args.no_ground, plant_dt=args.plant_dt,
-                                seed=args.seed)
+                                seed=args.seed, **env.plant_options)
             control_dt = args.control_dt
             duration = args.duration
+        plant = env.world(plant)
         config = LockstepConfig(control_dt=control_dt, speed=args.speed, reply_timeout=args.reply_timeout)
         bus = bus_config_from_args(args, role="sim")
         pin(args.cpu)
