@@ -257,11 +257,13 @@ class Vehicle:
         s, simulated: how often :meth:`run_until` looks at its predicate (default 0.5).
     ready_timeout : float
         s, wall: for the stack to start and the vehicle to be ready.
-    estimator : {"ekf", "truth"}
-        What the controller flies on: the EKF on the simulated sensors (the
-        default, as ``vtol-sitl up`` and ``fly``) or the simulator's state.
+    estimator : {"truth", "ekf"}
+        What the controller flies on: the simulator's state (the default, so
+        a test's figures are the controller's alone) or the EKF on the
+        simulated sensors (``vtol-sitl up``'s and ``fly``'s default; needs
+        ``sensors``).
     sensors : bool
-        Simulate the sensors (PX4 SITL's noise; seeded by ``seed``).
+        Simulate the sensors (PX4 SITL's noise, seeded by ``seed``; default False).
     wind : {"none", "light", "moderate", "severe"}
         Dryden turbulence (seeded by ``seed``).
     """
@@ -272,7 +274,7 @@ class Vehicle:
                  artifacts: str | os.PathLike | None = None, keep: bool = False, record_format: str = "parquet",
                  gcs_port: int | None = None, mavlink_port: int | None = None, mavsdk_port: int | None = None,
                  mavsdk: bool = True, check_every: float = 0.5, ready_timeout: float = READY_TIMEOUT_S,
-                 estimator: str = "ekf", sensors: bool = True, wind: str = "none") -> None:
+                 estimator: str = "truth", sensors: bool = False, wind: str = "none") -> None:
         self._stack: Stack | None = None
         self.gcs: GroundStation | None = None
         self._dir: Path | None = None
@@ -401,7 +403,21 @@ class Vehicle:
         self._events_sub = self._stack.session.declare_subscriber(
             self.keys.event, lambda s: self._on_event(events, s))
         self.gcs.wait_ready(ready_timeout, check=self._check_alive)
+        self._wait_first_state(ready_timeout)
         self._refresh_state()
+
+    def _wait_first_state(self, timeout: float) -> None:
+        """Until the controller has flown the first state (the adapter may say STANDBY a moment before it)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            r = self._query(self.keys.request, wire.StatusRequest())
+            if isinstance(r, wire.StatusMsg):
+                return
+            self._check_alive()
+            if time.monotonic() > deadline:
+                raise VehicleError(f"the controller has no state {timeout:g} s after the start: "
+                                   f"{getattr(r, 'text', r)}")
+            time.sleep(0.05)
 
     @staticmethod
     def _on_event(events: list, sample) -> None:

@@ -191,7 +191,8 @@ def test_run_until_that_never_holds_names_it_and_close_leaves_nothing(private_tm
 
 @pytest.mark.slow
 def test_mavsdk_connects_at_its_address_and_arms(private_tmp):
-    mavsdk = pytest.importorskip("mavsdk")
+    import mavsdk
+
     with Vehicle(speed=1.0) as v:  # MAVSDK keeps wall-clock timers: run free
 
         async def script() -> bool:

@@ -485,7 +485,7 @@ class AnsweringRemote:
         self.rng = rng
         self.accepted: dict[type, object] = {}
 
-    def request(self, payload: bytes, on_done) -> None:
+    def request(self, payload: bytes, on_done, *, sim: bool = False) -> None:
         from controller.model.enums import Result
 
         req = wire.decode(payload)  # every request the adapter builds is a valid record

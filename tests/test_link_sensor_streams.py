@@ -49,7 +49,7 @@ def _feed(rig, payload, until, timeout=4.0, estimate=None):
     deadline = time.monotonic() + timeout
     rig.gcs.drain()
     while time.monotonic() < deadline:
-        rig.stub.session.put(rig.stub.keys.telemetry, payload)
+        rig.stub.sim_session.put(rig.stub.keys.telemetry, payload)  # the simulator's key: its role
         if estimate is not None:
             rig.stub.session.put(rig.stub.keys.estimate, estimate.encode())
         rig.stub.status(500, 1.0, Mode.MISSION, True)

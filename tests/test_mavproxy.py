@@ -10,6 +10,8 @@ MAVProxy user does with a PX4 vehicle.
 
 from __future__ import annotations
 
+import time
+
 import pytest
 from link_harness import REPO, MAVProxy, stack
 
@@ -121,5 +123,70 @@ def test_mavproxy_rally_and_fence_modules_upload_and_list_through_the_mission_pr
             out = "\n".join(mp.lines)
             assert "fence breach" not in out.lower() and "Traceback" not in s.log("link")
             assert "2 rally points" in s.log("link") and "geofence: 2 zones" in s.log("link")
+        finally:
+            mp.close()
+
+
+def _position(mp) -> tuple[float, float, float]:
+    """(lat, lon, m above home) from MAVProxy's ``status GLOBAL_POSITION_INT``."""
+    mp.send("status GLOBAL_POSITION_INT")
+    m = mp.expect(r"GLOBAL_POSITION_INT \{.*lat : (-?\d+), lon : (-?\d+), .*relative_alt : (-?\d+)", 30)
+    lat, lon, rel = (int(v) for v in m.groups())
+    return lat / 1e7, lon / 1e7, rel / 1000.0
+
+
+def _wait_position(mp, pred, timeout: float):
+    deadline = time.monotonic() + timeout
+    while True:
+        p = _position(mp)
+        if pred(p):
+            return p
+        assert time.monotonic() < deadline, f"MAVProxy's position never met the condition: {p}"
+        time.sleep(1.0)
+
+
+def test_mavproxy_takeoff_mode_guided_to_a_point_and_rtl_to_home(tmp_path):
+    """A takeoff, ``guided LAT LON ALT`` (ALT AMSL, as PX4 reads it) and a return, as MAVProxy flies PX4.
+
+    MAVProxy 1.8's mode names (``rtl``, ``mode RTL``, ``mode TAKEOFF``) fail
+    in MAVProxy itself for any PX4 vehicle (pymavlink's PX4 mode table holds
+    tuples, packed where a float goes: "required argument is not a float"),
+    so a MAVProxy user of PX4 returns with ``long NAV_RETURN_TO_LAUNCH`` or
+    ``long DO_SET_MODE 29 4 5``; both are flown here.
+    """
+    from link.geodesy import Home
+
+    home = Home(47.397742, 8.545594, 488.0)  # the stack's default home
+    lat, lon, _ = home.to_geodetic(25.0, -10.0, 0.0)
+    home_dir = tmp_path / "home"
+    home_dir.mkdir()
+    with stack(tmp_path, speed=1.0) as s:
+        mp = MAVProxy(s.gcs_port, tmp_path, home_dir)
+        try:
+            mp.expect(r"Detected vehicle 1:1", 60)
+            mp.expect(r"Received (\d+) parameters", 60)
+            mp.send("param set RTL_RETURN_ALT 8")  # PX4's 60 m would make the return a long one
+            time.sleep(1.0)
+            mp.send("param show RTL_RETURN_ALT")
+            mp.expect(r"RTL_RETURN_ALT\s+8", 30)
+            mp.send("arm throttle")
+            mp.expect(r"^ARMED", 30)
+            mp.send("rtl")
+            mp.expect(r"ERROR in command: required argument is not a float", 10)  # in MAVProxy: nothing is sent
+            mp.send("long DO_SET_MODE 29 4 2")  # AUTO.TAKEOFF: up to MIS_TAKEOFF_ALT
+            mp.expect(r"Mode TAKEOFF", 30)
+            _wait_position(mp, lambda p: p[2] > 2.0, 60)
+            mp.send(f"guided {lat:.7f} {lon:.7f} 5")  # a relative altitude: PX4 would fly to 5 m AMSL
+            mp.expect(r"z is AMSL", 30)  # refused, saying why
+            mp.send(f"guided {lat:.7f} {lon:.7f} {home.alt + 6.0:.1f}")  # DO_REPOSITION, COMMAND_INT
+            p = _wait_position(mp, lambda p: abs(home.to_ned(p[0], p[1], home.alt)[0] - 25.0) < 1.0
+                               and abs(home.to_ned(p[0], p[1], home.alt)[1] + 10.0) < 1.0, 60)
+            assert abs(p[2] - 6.0) < 1.0
+            mp.send("long DO_SET_MODE 29 4 5")  # AUTO.RTL
+            mp.expect(r"Mode RTL", 30)
+            mp.expect(r"^DISARMED", 150)  # landed at home, disarmed after COM_DISARM_LAND
+            n, e, _ = home.to_ned(*_position(mp)[:2], home.alt)
+            assert abs(n) < 1.0 and abs(e) < 1.0
+            assert "Traceback" not in s.log("link")
         finally:
             mp.close()

@@ -231,4 +231,4 @@ def test_qgroundcontrol_session_from_connect_to_landing(vehicle):
     q.wait("disarmed after landing", 240.0, lambda m: m.get_type() == "HEARTBEAT" and not q.g.seen.armed)
     p = ned(q.position())
     assert np.linalg.norm(p[:2]) < 1.0  # home: closer than the rally point from the orbit
-    assert q.mode() in (PX4["READY"], PX4["LAND"])
+    assert q.mode() in (PX4["LOITER"], PX4["LAND"])  # PX4 v1.14+: Hold once disarmed on the ground

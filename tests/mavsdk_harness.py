@@ -1,0 +1,104 @@
+"""MAVSDK-Python (the gRPC API, ``mavsdk<4``) against a real-time :class:`sitl.api.Vehicle`.
+
+MAVSDK keeps wall-clock timers (heartbeats, offboard resends, timeouts), so
+these vehicles run free at real time (``speed=1``). What a script is told
+comes from MAVSDK; what the vehicle really did is read from the simulator's
+true state (:attr:`sitl.api.Vehicle.state`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import warnings
+
+import numpy as np
+
+from controller.transport.ports import free_tcp_port
+from link.attitude import euler
+from link.geodesy import Home
+from sitl.api import Vehicle
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")  # the package's notice that its name moves to mavsdk-grpc
+    import mavsdk  # noqa: F401
+    from mavsdk import System
+
+__all__ = ["fly", "connect", "first", "truth_until", "truth_samples", "yaw_deg", "geodetic", "horizontal"]
+
+
+def fly(script, *, timeout: float = 240.0, **vehicle_options) -> None:
+    """Run ``await script(v, drone)`` against a fresh real-time vehicle and a connected MAVSDK ``System``.
+
+    The vehicle flies on the EKF and the simulated sensors, as ``vtol-sitl up`` does.
+    """
+    options = {"estimator": "ekf", "sensors": True, **vehicle_options}
+    with Vehicle(speed=1.0, **options) as v:
+
+        async def main() -> None:
+            drone = await connect(v)
+            try:
+                await script(v, drone)
+            finally:
+                drone._stop_mavsdk_server()
+
+        asyncio.run(asyncio.wait_for(main(), timeout))
+
+
+async def connect(v: Vehicle) -> System:
+    """A ``System`` with its own mavsdk_server, connected, with a global position and home (PX4's health)."""
+    drone = System(port=free_tcp_port())
+    await drone.connect(system_address=v.mavsdk_address)
+    await first(drone.core.connection_state(), lambda s: s.is_connected, 60)
+    await first(drone.telemetry.health(), lambda h: h.is_global_position_ok and h.is_home_position_ok, 60)
+    return drone
+
+
+async def first(stream, pred, timeout: float = 30.0):
+    """The first item of a MAVSDK telemetry stream for which ``pred`` holds."""
+
+    async def look():
+        async for item in stream:
+            if pred(item):
+                return item
+
+    return await asyncio.wait_for(look(), timeout)
+
+
+async def truth_until(v: Vehicle, pred, timeout: float, period: float = 0.1):
+    """Poll the true state until ``pred(state)``; the state. Raises AssertionError on timeout."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout
+    while True:
+        s = await loop.run_in_executor(None, lambda: v.state)
+        if pred(s):
+            return s
+        if loop.time() > deadline:
+            raise AssertionError(f"true state never met the condition in {timeout:g} s (last: pos_ned "
+                                 f"{np.round(s.pos_ned, 2).tolist()}, t {s.t:.1f} s)")
+        await asyncio.sleep(period)
+
+
+async def truth_samples(v: Vehicle, duration: float, period: float = 0.1) -> list:
+    """The true state every ``period`` s of wall time for ``duration`` s."""
+    loop = asyncio.get_running_loop()
+    out = []
+    end = loop.time() + duration
+    while loop.time() < end:
+        out.append(await loop.run_in_executor(None, lambda: v.state))
+        await asyncio.sleep(period)
+    return out
+
+
+def yaw_deg(s) -> float:
+    return math.degrees(euler(s.sigma)[2])
+
+
+def geodetic(v: Vehicle, north: float, east: float, up: float) -> tuple[float, float, float]:
+    """(lat, lon, m AMSL) of a point ``up`` m above home, in the vehicle's home frame."""
+    return Home(v.home.lat, v.home.lon, v.home.alt).to_geodetic(north, east, -up)
+
+
+def horizontal(s, north: float, east: float) -> float:
+    """m between the vehicle and a point, horizontally."""
+    return float(math.hypot(s.pos_ned[0] - north, s.pos_ned[1] - east))
