@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -240,3 +241,42 @@ def test_two_flights_are_the_same_bit_for_bit_whatever_the_format(tmp_path):
     same = [{k: v for k, v in s.items() if k not in WALL_KEYS + ("record",)} for s in runs]
     assert same[0] == same[1]
     assert runs[0]["digest"].startswith("sha256:") and runs[0]["landed"] and runs[0]["items_reached"] == 19
+
+
+@contextlib.contextmanager
+def _busy_cores(n: int = 2):
+    """A busy loop on each of ``n`` cores for the duration (the CPU load the determinism must survive)."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+
+
+SHIPPED = sorted(p.name for p in MISSIONS.iterdir() if p.suffix in (".plan", ".waypoints"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stem", sorted({Path(n).stem for n in SHIPPED}))
+def test_each_shipped_mission_flies_the_same_to_the_bit_with_both_cores_busy(tmp_path, stem):
+    """fly's default (the EKF on the sensors): quiet, then under a busy loop on both cores; the same --json.
+
+    A mission shipped as both ``.waypoints`` and ``.plan`` is flown once from each (the two files hold
+    the same items), so every shipped file is flown and compared.
+    """
+    files = [n for n in SHIPPED if Path(n).stem == stem]
+    files = files if len(files) == 2 else files * 2
+    runs = []
+    for k, name in enumerate(files):
+        js = tmp_path / f"s{k}.json"
+        with _busy_cores() if k == 1 else contextlib.nullcontext():
+            r = run_cli("fly", f"missions/{name}", "--output", str(tmp_path / f"out{k}"), "--json", str(js),
+                        "--no-progress", "--no-plots")
+        assert r.returncode == 0, r.stdout + r.stderr
+        runs.append(json.loads(js.read_text()))
+    same = [{k: v for k, v in s.items() if k not in WALL_KEYS + ("mission", "output")} for s in runs]
+    assert same[0] == same[1], (files, same)
+    assert runs[0]["landed"] and runs[0]["estimator"] == "ekf" and runs[0]["digest"].startswith("sha256:")
+    print(stem, files, runs[0]["digest"], "wall", [round(s["wall_s"], 1) for s in runs])
