@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_pytest_plugin import FAILING_TEST
+from user_tests import FAILING_TEST
 
 ROOT = Path(__file__).resolve().parents[1]
 
