@@ -10,6 +10,7 @@ MAVProxy user does with a PX4 vehicle.
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import pytest
@@ -21,44 +22,51 @@ MISSION = REPO / "missions" / "spiral-short.waypoints"
 
 
 def test_mavproxy_loads_lists_arms_starts_and_reads_telemetry(tmp_path):
-    home = tmp_path / "home"
-    home.mkdir()
-    with stack(tmp_path, speed=2.0) as s:
-        mp = MAVProxy(s.gcs_port, tmp_path, home)
+    with mavproxy_on_a_stack(tmp_path, 2.0) as (s, mp):  # (FTP refused at once: the parameter protocol)
+        mp.send(f"wp load {MISSION}")
+        mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 30)
+        mp.send("wp list")
+        n = int(mp.expect(r"Saved (\d+) waypoints to way.txt", 30).group(1))
+        assert n == 20
+        listed = (tmp_path / "way.txt").read_text().splitlines()
+        assert listed[0].startswith("QGC WPL 110") and len(listed) == 21
+        assert _same_items(listed, MISSION)
+        mp.send("arm throttle")
+        mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", 30)
+        mp.expect(r"^ARMED", 30)
+        mp.send("long MISSION_START 0 0")
+        mp.expect(r"MISSION_START: ACCEPTED", 30)
+        mp.expect(r"Mode MISSION", 30)
+        mp.expect(r"reached item 3", 120)
+        mp.send("status GLOBAL_POSITION_INT")
+        m = mp.expect(r"GLOBAL_POSITION_INT \{.*lat : (\d+), lon : (\d+), .*relative_alt : (-?\d+)", 30)
+        lat, lon, rel = (int(v) for v in m.groups())
+        assert abs(lat - 473977420) < 2000 and abs(lon - 85455940) < 2000  # within ~20 m of home
+        assert rel > 2000  # flying, above 2 m
+        mp.send("param show MIS_TAKEOFF_ALT")
+        mp.expect(r"MIS_TAKEOFF_ALT\s+[0-9.]+", 30)
+        mp.send("long DO_SET_MODE 1 4 3")  # PX4 AUTO.LOITER by hand: hold where it is
+        mp.expect(r"DO_SET_MODE: ACCEPTED", 30)
+        mp.expect(r"Mode LOITER", 30)
+        mp.send("long DO_SET_MODE 1 4 4")  # AUTO.MISSION again, the README's stand-in for `mode MISSION`
+        mp.expect(r"DO_SET_MODE: ACCEPTED", 30)
+        mp.expect(r"Mode MISSION", 30)
+        out = "\n".join(mp.lines)
+        assert "fence breach" not in out.lower()
+        assert "Traceback" not in s.log("link")
+
+
+@contextlib.contextmanager
+def mavproxy_on_a_stack(tmp_path, speed: float):
+    """A stack and a headless MAVProxy on it that has found the vehicle and read its parameters."""
+    home_dir = tmp_path / "home"
+    home_dir.mkdir()
+    with stack(tmp_path, speed=speed) as s:
+        mp = MAVProxy(s.gcs_port, tmp_path, home_dir)
         try:
             mp.expect(r"Detected vehicle 1:1", 60)
-            mp.expect(r"Received (\d+) parameters", 60)  # FTP refused at once, parameter protocol used
-            mp.send(f"wp load {MISSION}")
-            mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 30)
-            mp.send("wp list")
-            n = int(mp.expect(r"Saved (\d+) waypoints to way.txt", 30).group(1))
-            assert n == 20
-            listed = (tmp_path / "way.txt").read_text().splitlines()
-            assert listed[0].startswith("QGC WPL 110") and len(listed) == 21
-            assert _same_items(listed, MISSION)
-            mp.send("arm throttle")
-            mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", 30)
-            mp.expect(r"^ARMED", 30)
-            mp.send("long MISSION_START 0 0")
-            mp.expect(r"MISSION_START: ACCEPTED", 30)
-            mp.expect(r"Mode MISSION", 30)
-            mp.expect(r"reached item 3", 120)
-            mp.send("status GLOBAL_POSITION_INT")
-            m = mp.expect(r"GLOBAL_POSITION_INT \{.*lat : (\d+), lon : (\d+), .*relative_alt : (-?\d+)", 30)
-            lat, lon, rel = (int(v) for v in m.groups())
-            assert abs(lat - 473977420) < 2000 and abs(lon - 85455940) < 2000  # within ~20 m of home
-            assert rel > 2000  # flying, above 2 m
-            mp.send("param show MIS_TAKEOFF_ALT")
-            mp.expect(r"MIS_TAKEOFF_ALT\s+[0-9.]+", 30)
-            mp.send("long DO_SET_MODE 1 4 3")  # PX4 AUTO.LOITER by hand: hold where it is
-            mp.expect(r"DO_SET_MODE: ACCEPTED", 30)
-            mp.expect(r"Mode LOITER", 30)
-            mp.send("long DO_SET_MODE 1 4 4")  # AUTO.MISSION again, the README's stand-in for `mode MISSION`
-            mp.expect(r"DO_SET_MODE: ACCEPTED", 30)
-            mp.expect(r"Mode MISSION", 30)
-            out = "\n".join(mp.lines)
-            assert "fence breach" not in out.lower()
-            assert "Traceback" not in s.log("link")
+            mp.expect(r"Received (\d+) parameters", 60)
+            yield s, mp
         finally:
             mp.close()
 
@@ -99,32 +107,24 @@ def test_mavproxy_rally_and_fence_modules_upload_and_list_through_the_mission_pr
     fence += [(M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 10, *at(40, 40), 0)]
     (tmp_path / "rally.wpl").write_text(_wpl(rally))
     (tmp_path / "fence.wpl").write_text(_wpl(fence))
-    home_dir = tmp_path / "home"
-    home_dir.mkdir()
-    with stack(tmp_path, speed=1.0) as s:
-        mp = MAVProxy(s.gcs_port, tmp_path, home_dir)
-        try:
-            mp.expect(r"Detected vehicle 1:1", 60)
-            mp.expect(r"Received (\d+) parameters", 60)
-            mp.send(f"rally load {tmp_path / 'rally.wpl'}")
-            mp.expect(r"Got MISSION_ACK: TYPE_RALLY: ACCEPTED", 30)
-            mp.send("rally list")
-            assert int(mp.expect(r"Saved (\d+) rally items to (\S+)", 30).group(1)) == 2
-            mp.send(f"fence load {tmp_path / 'fence.wpl'}")
-            mp.expect(r"Got MISSION_ACK: TYPE_FENCE: ACCEPTED", 30)
-            mp.send("fence list")
-            saved = mp.expect(r"Saved (\d+) fence items to (\S+)", 30)
-            assert int(saved.group(1)) == 5
-            listed = [ln.split("\t") for ln in (tmp_path / saved.group(2)).read_text().splitlines()[1:]]  # its cwd
-            assert [(int(r[2]), int(r[3]), float(r[4])) for r in listed] == [(f[0], f[1], f[2]) for f in fence]
-            assert all(abs(float(r[8]) - f[3]) < 1e-6 and abs(float(r[9]) - f[4]) < 1e-6 for r, f in zip(listed, fence))
-            mp.send("rally clear")
-            mp.expect(r"Got MISSION_ACK: TYPE_RALLY: ACCEPTED", 30)
-            out = "\n".join(mp.lines)
-            assert "fence breach" not in out.lower() and "Traceback" not in s.log("link")
-            assert "2 rally points" in s.log("link") and "geofence: 2 zones" in s.log("link")
-        finally:
-            mp.close()
+    with mavproxy_on_a_stack(tmp_path, 1.0) as (s, mp):
+        mp.send(f"rally load {tmp_path / 'rally.wpl'}")
+        mp.expect(r"Got MISSION_ACK: TYPE_RALLY: ACCEPTED", 30)
+        mp.send("rally list")
+        assert int(mp.expect(r"Saved (\d+) rally items to (\S+)", 30).group(1)) == 2
+        mp.send(f"fence load {tmp_path / 'fence.wpl'}")
+        mp.expect(r"Got MISSION_ACK: TYPE_FENCE: ACCEPTED", 30)
+        mp.send("fence list")
+        saved = mp.expect(r"Saved (\d+) fence items to (\S+)", 30)
+        assert int(saved.group(1)) == 5
+        listed = [ln.split("\t") for ln in (tmp_path / saved.group(2)).read_text().splitlines()[1:]]  # its cwd
+        assert [(int(r[2]), int(r[3]), float(r[4])) for r in listed] == [(f[0], f[1], f[2]) for f in fence]
+        assert all(abs(float(r[8]) - f[3]) < 1e-6 and abs(float(r[9]) - f[4]) < 1e-6 for r, f in zip(listed, fence))
+        mp.send("rally clear")
+        mp.expect(r"Got MISSION_ACK: TYPE_RALLY: ACCEPTED", 30)
+        out = "\n".join(mp.lines)
+        assert "fence breach" not in out.lower() and "Traceback" not in s.log("link")
+        assert "2 rally points" in s.log("link") and "geofence: 2 zones" in s.log("link")
 
 
 def _position(mp) -> tuple[float, float, float]:
@@ -158,35 +158,27 @@ def test_mavproxy_takeoff_mode_guided_to_a_point_and_rtl_to_home(tmp_path):
 
     home = Home(47.397742, 8.545594, 488.0)  # the stack's default home
     lat, lon, _ = home.to_geodetic(25.0, -10.0, 0.0)
-    home_dir = tmp_path / "home"
-    home_dir.mkdir()
-    with stack(tmp_path, speed=1.0) as s:
-        mp = MAVProxy(s.gcs_port, tmp_path, home_dir)
-        try:
-            mp.expect(r"Detected vehicle 1:1", 60)
-            mp.expect(r"Received (\d+) parameters", 60)
-            mp.send("param set RTL_RETURN_ALT 8")  # PX4's 60 m would make the return a long one
-            time.sleep(1.0)
-            mp.send("param show RTL_RETURN_ALT")
-            mp.expect(r"RTL_RETURN_ALT\s+8", 30)
-            mp.send("arm throttle")
-            mp.expect(r"^ARMED", 30)
-            mp.send("rtl")
-            mp.expect(r"ERROR in command: required argument is not a float", 10)  # in MAVProxy: nothing is sent
-            mp.send("long DO_SET_MODE 29 4 2")  # AUTO.TAKEOFF: up to MIS_TAKEOFF_ALT
-            mp.expect(r"Mode TAKEOFF", 30)
-            _wait_position(mp, lambda p: p[2] > 2.0, 60)
-            mp.send(f"guided {lat:.7f} {lon:.7f} 5")  # a relative altitude: PX4 would fly to 5 m AMSL
-            mp.expect(r"z is AMSL", 30)  # refused, saying why
-            mp.send(f"guided {lat:.7f} {lon:.7f} {home.alt + 6.0:.1f}")  # DO_REPOSITION, COMMAND_INT
-            p = _wait_position(mp, lambda p: abs(home.to_ned(p[0], p[1], home.alt)[0] - 25.0) < 1.0
-                               and abs(home.to_ned(p[0], p[1], home.alt)[1] + 10.0) < 1.0, 60)
-            assert abs(p[2] - 6.0) < 1.0
-            mp.send("long DO_SET_MODE 29 4 5")  # AUTO.RTL
-            mp.expect(r"Mode RTL", 30)
-            mp.expect(r"^DISARMED", 150)  # landed at home, disarmed after COM_DISARM_LAND
-            n, e, _ = home.to_ned(*_position(mp)[:2], home.alt)
-            assert abs(n) < 1.0 and abs(e) < 1.0
-            assert "Traceback" not in s.log("link")
-        finally:
-            mp.close()
+    with mavproxy_on_a_stack(tmp_path, 1.0) as (s, mp):
+        mp.send("param set RTL_RETURN_ALT 8")  # PX4's 60 m would make the return a long one
+        time.sleep(1.0)
+        mp.send("param show RTL_RETURN_ALT")
+        mp.expect(r"RTL_RETURN_ALT\s+8", 30)
+        mp.send("arm throttle")
+        mp.expect(r"^ARMED", 30)
+        mp.send("rtl")
+        mp.expect(r"ERROR in command: required argument is not a float", 10)  # in MAVProxy: nothing is sent
+        mp.send("long DO_SET_MODE 29 4 2")  # AUTO.TAKEOFF: up to MIS_TAKEOFF_ALT
+        mp.expect(r"Mode TAKEOFF", 30)
+        _wait_position(mp, lambda p: p[2] > 2.0, 60)
+        mp.send(f"guided {lat:.7f} {lon:.7f} 5")  # a relative altitude: PX4 would fly to 5 m AMSL
+        mp.expect(r"z is AMSL", 30)  # refused, saying why
+        mp.send(f"guided {lat:.7f} {lon:.7f} {home.alt + 6.0:.1f}")  # DO_REPOSITION, COMMAND_INT
+        p = _wait_position(mp, lambda p: abs(home.to_ned(p[0], p[1], home.alt)[0] - 25.0) < 1.0
+                           and abs(home.to_ned(p[0], p[1], home.alt)[1] + 10.0) < 1.0, 60)
+        assert abs(p[2] - 6.0) < 1.0
+        mp.send("long DO_SET_MODE 29 4 5")  # AUTO.RTL
+        mp.expect(r"Mode RTL", 30)
+        mp.expect(r"^DISARMED", 150)  # landed at home, disarmed after COM_DISARM_LAND
+        n, e, _ = home.to_ned(*_position(mp)[:2], home.alt)
+        assert abs(n) < 1.0 and abs(e) < 1.0
+        assert "Traceback" not in s.log("link")
