@@ -142,6 +142,12 @@ def test_bad_use_is_one_line_naming_the_thing_and_leaves_nothing(private_tmp, tm
         Vehicle(tmp_path / "no-such.plan")
     with pytest.raises(VehicleError, match=r"controller 'wang_su_typo': no such controller \(one of .*se3"):
         Vehicle(controller="wang_su_typo")
+    with pytest.raises(VehicleError, match=r"estimator 'ekf' flies on the sensors"):
+        Vehicle(estimator="ekf", sensors=False)
+    with pytest.raises(VehicleError, match=r"wind 'gale'"):
+        Vehicle(wind="gale")
+    with pytest.raises(VehicleError, match=r"seed -1"):
+        Vehicle(seed=-1)
     with pytest.raises(VehicleError, match=r"disturbance 'gale'"):
         Vehicle(disturbance="gale")
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as held:
