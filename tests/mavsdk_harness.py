@@ -16,7 +16,6 @@ import numpy as np
 
 from controller.transport.ports import free_tcp_port
 from link.attitude import euler
-from link.geodesy import Home
 from sitl.api import Vehicle
 
 with warnings.catch_warnings():
@@ -96,7 +95,7 @@ def yaw_deg(s) -> float:
 
 def geodetic(v: Vehicle, north: float, east: float, up: float) -> tuple[float, float, float]:
     """(lat, lon, m AMSL) of a point ``up`` m above home, in the vehicle's home frame."""
-    return Home(v.home.lat, v.home.lon, v.home.alt).to_geodetic(north, east, -up)
+    return v.home.to_geodetic(north, east, -up)
 
 
 def horizontal(s, north: float, east: float) -> float:

@@ -13,7 +13,6 @@ import pytest
 from pymavlink.dialects.v20 import common as M
 
 from controller.model.enums import Mode
-from link.geodesy import Home
 from link.mission.item import Item
 from sitl.api import Vehicle, landed
 from sitl.physics.battery import BatterySettings
@@ -25,10 +24,9 @@ VELOCITY_ONLY = 0b0000_1101_1100_0111  # PX4's velocity setpoint: position, acce
 
 
 def _box(v: Vehicle, half: float) -> list[Item]:
-    home = Home(v.home.lat, v.home.lon, v.home.alt)
     corners = ((-half, -half), (-half, half), (half, half), (half, -half))
     return [Item(M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, M.MAV_FRAME_GLOBAL, (4, 0, 0, 0),
-                 *home.to_geodetic(n, e, 0.0)[:2], 0.0, 0) for n, e in corners]
+                 *v.home.to_geodetic(n, e, 0.0)[:2], 0.0, 0) for n, e in corners]
 
 
 def _set(v: Vehicle, name: str, value: float) -> None:
@@ -69,8 +67,7 @@ def test_a_goto_out_of_the_fence_is_refused_and_the_vehicle_holds():
         g = v.gcs
         assert g.upload(_box(v, 30.0), mission_type=FENCE).type == ACCEPTED
         _hovering(v, 5.0)
-        home = Home(v.home.lat, v.home.lon, v.home.alt)
-        lat, lon, alt = home.to_geodetic(60.0, 0.0, -5.0)
+        lat, lon, alt = v.home.to_geodetic(60.0, 0.0, -5.0)
         mark = g.seen.texts_heard
         ack = g.command_int(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, math.nan, frame=M.MAV_FRAME_GLOBAL,
                             x=round(lat * 1e7), y=round(lon * 1e7), z=alt)

@@ -197,13 +197,18 @@ class Plant:
         self.reset(x0, t0)
 
     @classmethod
-    def from_scenario(cls, scenario) -> "Plant":
-        """The true plant of a :class:`controller.scenario.Scenario`, at its initial state and time."""
+    def from_scenario(cls, scenario, disturbance=None) -> "Plant":
+        """The true plant of a :class:`controller.scenario.Scenario`, at its initial state and time.
+
+        ``disturbance`` replaces the scenario's own (e.g. the scenario's wrapped with the wind's drag).
+        """
         from sitl.physics.disturbances import from_spec
 
         ground = Ground(scenario.ground_height_ned) if scenario.ground else None
+        if disturbance is None:
+            disturbance = from_spec(scenario.disturbance)
         return cls(
-            scenario.vehicle, disturbance=from_spec(scenario.disturbance), ground=ground,
+            scenario.vehicle, disturbance=disturbance, ground=ground,
             dt=scenario.plant_dt, x0=scenario.initial_state, t0=scenario.t0,
             thrust_gain=scenario.thrust_gain, torque_gain=scenario.torque_gain,
         )

@@ -258,15 +258,14 @@ def build_plant(scenario=None, *, disturbance: str = "none", ground: bool = True
 
     if scenario is not None:
         model, dist = scenario.vehicle, from_spec(scenario.disturbance)
-        kw = dict(ground=Ground(scenario.ground_height_ned) if scenario.ground else None, dt=scenario.plant_dt,
-                  x0=scenario.initial_state, t0=scenario.t0, thrust_gain=scenario.thrust_gain,
-                  torque_gain=scenario.torque_gain)
     else:
         model, dist = VehicleModel(), {"none": NoDisturbance, "paper": PaperDisturbance}[disturbance]()
-        kw = dict(ground=Ground() if ground else None, dt=plant_dt)
     if wind is not None and wind.active:
         dist = WindDisturbance(dist, drag if drag is not None else DragParams(), model.mass, home_alt)
-    plant = Plant(model, disturbance=dist, **kw)
+    if scenario is not None:
+        plant = Plant.from_scenario(scenario, disturbance=dist)
+    else:
+        plant = Plant(model, disturbance=dist, ground=Ground() if ground else None, dt=plant_dt)
     plant.seed = int(seed)
     plant.rng = np.random.default_rng(int(seed))
     return plant
