@@ -145,6 +145,10 @@ def test_manual_control_in_position_mode_moves_and_then_holds():
             await asyncio.sleep(0.05)
 
     async def script(v, drone):
+        # The sticks come from this test's event loop through gRPC at 20 Hz of wall time: on a starved
+        # CI machine a gap can pass PX4's 0.5 s COM_RC_LOSS_T (that failsafe is checked in lockstep in
+        # test_modes_manual.py), so this flight allows 3 s.
+        await drone.param.set_param_float("COM_RC_LOSS_T", 3.0)
         await _take_off(v, drone, 5.0)
         start = v.state.pos_ned
         await sticks(drone, 0.0, 0.0, 0.5, 0.0, 0.5)  # centred (MAVSDK's throttle 0.5 is centre)
@@ -152,7 +156,8 @@ def test_manual_control_in_position_mode_moves_and_then_holds():
         await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.POSCTL, 10)
         await sticks(drone, 0.6, 0.0, 0.5, 0.0, 3.0)  # pitch forward: north at yaw 0
         moved = v.state
-        assert moved.pos_ned[0] - start[0] > 2.0 and abs(moved.altitude_m - 5.0) < 0.5
+        assert moved.pos_ned[0] - start[0] > 2.0 and abs(moved.altitude_m - 5.0) < 0.5, \
+            (moved.pos_ned - start, moved.altitude_m, v.status.mode, [e.text for e in v.events][-5:])
         await sticks(drone, 0.0, 0.0, 0.5, 0.0, 3.0)  # released: brakes and holds
         task = asyncio.ensure_future(sticks(drone, 0.0, 0.0, 0.5, 0.0, 3.0))
         held = await truth_samples(v, 2.5)
