@@ -83,6 +83,14 @@ def test_report_files_fresh_and_report_only(tmp_path, capsys):
     assert rows(out / "results.parquet") == before[:8]
 
 
+def test_a_second_campaign_on_a_folder_in_use_is_refused(tmp_path, capsys):
+    out = tmp_path / "out"
+    with ResultStore(out).lock():  # as a running campaign holds it
+        assert top.main(["campaign", str(QUICK), "--out", str(out), "--cases", "1", "--serial", "--fresh"]) == 2
+        assert f"being written by another campaign (pid {os.getpid()})" in capsys.readouterr().err
+    assert not (out / "rows").exists()  # nothing flown, nothing deleted
+
+
 def test_stack_campaign_through_the_three_processes(tmp_path):
     out = tmp_path / "out"
     spec = tmp_path / "tiny.toml"

@@ -30,6 +30,13 @@ def test_tasks_are_paired_and_keyed_by_their_inputs():
     assert not {t["key"] for t in stack} & {t["key"] for t in tasks}
 
 
+def test_every_case_of_the_paper_envelope_has_its_own_key():
+    spec = load_spec(QUICK.parent / "paper-envelope.toml")
+    tasks = make_tasks(spec)
+    assert len({t["case_key"] for t in tasks}) == spec.cases == 1000
+    assert len({t["key"] for t in tasks}) == len(tasks) == 4000
+
+
 def test_diverged_flight_is_a_failed_row():
     spec = spec_from_dict({"cases": 1, "duration": 2.0, "rms_window_start": 1.0, "controllers": ["wang_su_repaired"],
                            "inputs": {"dist_scale": 1e200}})

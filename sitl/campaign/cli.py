@@ -9,12 +9,14 @@ Rows go to ``OUT/rows/*.parquet`` as flights finish; rerunning the same
 command resumes (rows present are skipped), ``--fresh`` starts over. At the
 end: ``OUT/results.parquet`` (the table, plan order), ``OUT/summary.md`` and
 the plots, and the summary printed. Ctrl-C or SIGTERM: the finished rows are
-written, exit status 130.
+written, exit status 130. One campaign writes a folder at a time: a second
+one on the same ``OUT`` is refused (exit 2) with the first one's pid.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -125,19 +127,29 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl campaign") -> int
         return _fail(plan)
     spec, ctrls = plan
 
-    from sitl.campaign.results import ResultStore
-    from sitl.campaign.runner import SchedulerUnreachable, local_client, remote_client, run_campaign
+    from sitl.campaign.results import ResultStore, StoreBusy
     from sitl.campaign.task import make_tasks
 
     out = Path(args.out) if args.out else Path("out") / "campaign" / spec.name
     tasks = make_tasks(spec, args.cases, ctrls, "stack" if args.stack else "inprocess")
     store = ResultStore(out)
-    if args.fresh and store.rows_dir.exists():
-        shutil.rmtree(store.rows_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         return _fail(f"--out {out}: {e.strerror or e}")
+    try:
+        with contextlib.nullcontext() if args.report_only else store.lock():
+            return _run(args, spec, ctrls, tasks, store, out)
+    except StoreBusy as e:
+        return _fail(str(e))
+
+
+def _run(args, spec, ctrls, tasks, store, out) -> int:
+    """Fly what is missing (this process the folder's only writer), then report."""
+    from sitl.campaign.runner import SchedulerUnreachable, local_client, remote_client, run_campaign
+
+    if args.fresh and store.rows_dir.exists():
+        shutil.rmtree(store.rows_dir)
     n_cases = len({t["case"] for t in tasks})
     (out / "campaign.json").write_text(json.dumps({
         "spec": spec.source, "name": spec.name, "scenario": spec.scenario_source, "cases": n_cases,

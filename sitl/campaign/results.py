@@ -1,23 +1,29 @@
 """The campaign's rows on disk: Parquet parts written as flights finish, one table at the end.
 
-``OUT/rows/part-NNNNNN.parquet`` are batches of rows, each written to a
-temporary name and renamed, so a part is whole or absent: a campaign killed
-at any moment loses only the rows it had not yet written. Reading takes every
-part and keeps the first row of each ``key`` (a row is never written twice by
-one campaign; two campaigns on one folder could). :meth:`ResultStore.compact`
-replaces the parts by one. ``OUT/results.parquet`` is the campaign's table:
-its planned rows, in plan order (case, then controller).
+``OUT/rows/part-NNNNNN-TOKEN.parquet`` are batches of rows, each written to
+a temporary name and renamed, so a part is whole or absent: a campaign killed
+at any moment loses only the rows it had not yet written. ``TOKEN`` is the
+writer's own (pid and random), so no part ever replaces another, whoever
+writes. Reading takes every part and keeps the first row of each ``key``.
+:meth:`ResultStore.compact` replaces the parts by one. ``OUT/results.parquet``
+is the campaign's table: its planned rows, in plan order (case, then
+controller). :meth:`ResultStore.lock` makes one campaign the folder's only
+writer: a second one is refused with the first one's pid (:class:`StoreBusy`)
+instead of interleaving its parts, its ``--fresh`` or its compaction.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
+import secrets
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-__all__ = ["ResultStore", "rows_to_table", "table_columns", "VOLATILE"]
+__all__ = ["ResultStore", "StoreBusy", "rows_to_table", "table_columns", "VOLATILE"]
 
 VOLATILE = ("wall_s", "worker")  # differ from run to run; every other column is a function of the key
 
@@ -45,30 +51,61 @@ def table_columns(table: pa.Table) -> dict:
     return {c: table.column(c).to_numpy(zero_copy_only=False) for c in table.column_names}
 
 
+class StoreBusy(RuntimeError):
+    """Another process holds the campaign folder's lock."""
+
+
 class ResultStore:
     """Rows of one campaign folder ``out``."""
 
     def __init__(self, out: str | Path) -> None:
         self.out = Path(out)
         self.rows_dir = self.out / "rows"
+        self._token = f"{os.getpid()}{secrets.token_hex(3)}"
+
+    @contextlib.contextmanager
+    def lock(self):
+        """Hold ``OUT/.lock`` (``flock``, released even by a SIGKILL); :class:`StoreBusy` if another process has it."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        f = open(self.out / ".lock", "a+")
+        try:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                f.seek(0)
+                holder = f.read().strip() or "?"
+                raise StoreBusy(f"{self.out} is being written by another campaign (pid {holder}); "
+                                "wait for it, or give this one another --out") from None
+            f.seek(0)
+            f.truncate()
+            f.write(f"{os.getpid()}\n")
+            f.flush()
+            yield self
+        finally:
+            f.close()  # closing releases the lock
 
     def parts(self) -> list[Path]:
         return sorted(self.rows_dir.glob("part-*.parquet")) if self.rows_dir.is_dir() else []
 
-    def _next_index(self) -> int:
+    def _new_part(self) -> Path:
+        """A part name after every present one, this writer's own (never an existing file's)."""
         parts = self.parts()
-        return int(parts[-1].stem.split("-")[1]) + 1 if parts else 0
+        index = int(parts[-1].stem.split("-")[1]) + 1 if parts else 0
+        return self.rows_dir / f"part-{index:06d}-{self._token}.parquet"
+
+    def _write(self, table: pa.Table) -> Path:
+        self.rows_dir.mkdir(parents=True, exist_ok=True)
+        path = self._new_part()
+        tmp = path.with_name(f".{path.name}.tmp")
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+        return path
 
     def append(self, rows: list[dict]) -> Path | None:
         """Write ``rows`` as one new part (atomically); returns its path."""
         if not rows:
             return None
-        self.rows_dir.mkdir(parents=True, exist_ok=True)
-        path = self.rows_dir / f"part-{self._next_index():06d}.parquet"
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        pq.write_table(rows_to_table(rows), tmp)
-        os.replace(tmp, path)
-        return path
+        return self._write(rows_to_table(rows))
 
     def read(self) -> pa.Table:
         """Every row written so far, one per key (the first)."""
@@ -93,11 +130,7 @@ class ResultStore:
         parts = self.parts()
         if len(parts) <= 1:
             return
-        t = self.read()
-        path = self.rows_dir / f"part-{self._next_index():06d}.parquet"
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        pq.write_table(t, tmp)
-        os.replace(tmp, path)
+        self._write(self.read())
         for p in parts:
             p.unlink()
 
