@@ -313,7 +313,7 @@ class TwoProcess:
     def __init__(self, pilot: str = "autopilot", receive: str = "recv", controller_receive: str = "recv",
                  listener: bool = False, lowlatency: bool = True, spin_us: float = 1000.0,
                  local_socket: bool = True, controller_args: tuple[str, ...] = (), auth: str = "usrpwd",
-                 sensors: bool = False) -> None:
+                 sensors: bool = False, controller_cmd: tuple[str, ...] = (sys.executable, "-m", "controller")) -> None:
         from sitl.runtime.lockstep import LockstepConfig
         from sitl.runtime.server import SimServer, build_plant
 
@@ -325,7 +325,7 @@ class TwoProcess:
             sim_cfg = BusConfig(listen=(sim_ep,))
             ctl_cfg = BusConfig(listen=(f"tls/127.0.0.1:{topo.controller_port}",), connect=(sim_ep,))
         ctl = bus(auth, "controller", ctl_cfg.listen, ctl_cfg.connect)
-        args = [sys.executable, "-m", "controller", "--scenario", "paper", "--pilot", pilot, "-q",
+        args = [*controller_cmd, "--scenario", "paper", "--pilot", pilot, "-q",
                 "--vehicle", KEYS.vehicle, "--receive", controller_receive, *bus_args(ctl)]
         if not lowlatency:
             args.append("--zenoh-no-lowlatency")
@@ -411,7 +411,8 @@ def main() -> None:
                          "none, usrpwd-noacl, tls (default all three)")
     ap.add_argument("--two-only", action="store_true",
                     help="only the two-process lockstep (us per step), for timing whole runs against one another")
-    ap.add_argument("--auth", default="usrpwd", choices=AUTHS, help=argparse.SUPPRESS)
+    ap.add_argument("--auth", default="usrpwd", choices=AUTHS,
+                    help="with --two-only: the zenoh authentication (default usrpwd: user/password + access control)")
     ap.add_argument("--sensors", action="store_true",
                     help="also the lockstep with simulated sensors and the EKF, against the default (issue 14)")
     ap.add_argument("--no-pin", action="store_true",
@@ -436,12 +437,13 @@ def main() -> None:
         auth_variants(a)
         return
     if a.two_only:
-        two = TwoProcess()
+        two = TwoProcess(auth=a.auth)
         try:
             t = statistics.median(two.steps(a.steps) for _ in range(a.chunks))
         finally:
             two.close()
-        print(f"two-process lockstep over zenoh: {t * 1e6:.1f} us/step (median of {a.chunks} x {a.steps} steps)")
+        print(f"two-process lockstep over zenoh ({a.auth}): {t * 1e6:.1f} us/step "
+              f"(median of {a.chunks} x {a.steps} steps)")
         return
 
     print(f"vtol-sitl lockstep benchmark: paper scenario, 1 kHz RK4 plant, 500 Hz control, Wang-Su (repaired) "
