@@ -151,14 +151,19 @@ def _stop(*children) -> None:
 # ----------------------------------------------------------------------
 # children
 # ----------------------------------------------------------------------
-def echo_main(endpoint: str, lowlatency: bool, busy_us: float = 0.0, auth: str = "usrpwd") -> None:
+def echo_main(endpoint: str, lowlatency: bool, busy_us: float = 0.0, auth: str = "usrpwd",
+              cpu: int | None = None) -> None:
     """Child of the raw round trip: answer every state-sized sample with a command-sized one.
 
-    ``busy_us``: spin that long before answering (stands for the controller's compute).
+    ``busy_us``: spin that long before answering (stands for the controller's compute); ``cpu``: pinned
+    there after the session is open, as the controller is.
     """
     import zenoh
 
+    from controller.transport.affinity import pin
+
     s = open_session(bus(auth, "controller", connect=(endpoint,), lowlatency=lowlatency))
+    pin(cpu)
     pub = s.declare_publisher("bench/command", express=True)
     sub = s.declare_subscriber("bench/state", zenoh.handlers.FifoChannel(256))
     reply = bytes(COMMAND_BYTES)
@@ -182,6 +187,23 @@ def state_listener_main(endpoint: str) -> None:
         time.sleep(1.0)
 
 
+def pin_here(core: int) -> None:
+    """This (the simulator side's) thread on ``core``, zenoh's runtime threads started first and left free,
+    as ``python -m sitl --cpu`` does (:mod:`controller.transport.affinity`)."""
+    open_session(BusConfig()).close()  # zenoh's runtime threads exist from the first session on, per process
+    os.sched_setaffinity(0, {core})
+
+
+def free_zenoh_threads(pid: int) -> int:
+    """Let process ``pid``'s zenoh runtime threads (every thread not named ``python``) run on any core."""
+    n = 0
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        if Path(f"/proc/{pid}/task/{tid}/comm").read_text().strip() != "python":
+            os.sched_setaffinity(int(tid), set(range(os.cpu_count() or 1)))
+            n += 1
+    return n
+
+
 # ----------------------------------------------------------------------
 # the measurements
 # ----------------------------------------------------------------------
@@ -200,10 +222,9 @@ class RawPinger:
             self.ep = f"unixsock-stream//tmp/vtol-bench-{os.getpid()}-{free_tcp_port()}.sock"
         self.s = open_session(bus(auth, "sim", listen=(self.ep,), lowlatency=lowlatency))
         args = [sys.executable, __file__, "--echo", self.ep, "--busy-us", str(busy_us), "--auth", auth]
+        args += ["--echo-cpu", "1"] if PIN else []  # same placement as the lockstep pair
         args += [] if lowlatency else ["--no-lowlatency"]
         self.child = subprocess.Popen(args, env=_env())
-        if PIN:
-            os.sched_setaffinity(self.child.pid, {1})  # same placement as the lockstep pair
         self.pub = self.s.declare_publisher("bench/state", express=True)
         self.sub = self.s.declare_subscriber("bench/command", zenoh.handlers.FifoChannel(256))
         self.payload = bytes(STATE_BYTES)
@@ -417,13 +438,16 @@ def main() -> None:
                     help="also the lockstep with simulated sensors and the EKF, against the default (issue 14)")
     ap.add_argument("--no-pin", action="store_true",
                     help="do not pin the simulator side to core 0 and the controller to core 1")
+    ap.add_argument("--free-zenoh-threads", action="store_true",
+                    help="with --two-only: every zenoh thread of both processes set free to run on every core")
     ap.add_argument("--echo", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--listen-state", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--no-lowlatency", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--busy-us", type=float, default=0.0, help=argparse.SUPPRESS)
+    ap.add_argument("--echo-cpu", type=int, default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.echo:
-        echo_main(a.echo, not a.no_lowlatency, a.busy_us, a.auth)
+        echo_main(a.echo, not a.no_lowlatency, a.busy_us, a.auth, a.echo_cpu)
         return
     if a.listen_state:
         state_listener_main(a.listen_state)
@@ -431,13 +455,16 @@ def main() -> None:
     global PIN
     PIN = not a.no_pin and len(os.sched_getaffinity(0)) >= 2
     if PIN:
-        os.sched_setaffinity(0, {0})
+        pin_here(0)
 
     if a.auth_variants:
         auth_variants(a)
         return
     if a.two_only:
         two = TwoProcess(auth=a.auth)
+        if a.free_zenoh_threads:
+            for pid in (os.getpid(), two.children[0].pid):
+                free_zenoh_threads(pid)
         try:
             t = statistics.median(two.steps(a.steps) for _ in range(a.chunks))
         finally:

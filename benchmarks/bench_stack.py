@@ -77,7 +77,7 @@ def main() -> None:
     a = ap.parse_args()
     bl.PIN = len(os.sched_getaffinity(0)) >= 2
     if bl.PIN:
-        os.sched_setaffinity(0, {0})
+        bl.pin_here(0)
     figures: dict[str, list[float]] = {k: [] for k in ("two", "ratio", "fly_truth", "fly_ekf", "startup")}
     with tempfile.TemporaryDirectory(prefix="vtol-bench-") as d:
         for k in range(a.runs):

@@ -16,7 +16,7 @@ work (plant integration, record, encode: ``s_pub[k+1] - s_in``). The raw zenoh
 round trip (``bench_lockstep.RawPinger``, the same payload sizes) is measured
 interleaved with the traced chunks for comparison.
 
-    python benchmarks/trace_lockstep.py [--steps 5000] [--chunks 5] [--env ZENOH_RUNTIME=...]
+    python benchmarks/trace_lockstep.py [--steps 5000] [--chunks 5] [--spin-us 1000] [--no-pin]
 """
 
 from __future__ import annotations
@@ -41,17 +41,18 @@ def child_main(out: str, argv: list[str]) -> int:
     from controller import __main__ as ctl
     from controller.transport import node
 
-    rows: list[tuple[int, int, int]] = []
+    rows: list[tuple[int, int, int, int]] = []
     clock = time.perf_counter_ns
     handle, init = node.ControllerNode._handle, node.ControllerNode.__init__
 
     class _TimedPut:
         def __init__(self, pub) -> None:
-            self._pub, self.t = pub, 0
+            self._pub, self.t, self.t_end = pub, 0, 0
 
         def put(self, payload) -> None:
             self.t = clock()
             self._pub.put(payload)
+            self.t_end = clock()
 
         def __getattr__(self, name):
             return getattr(self._pub, name)
@@ -63,7 +64,8 @@ def child_main(out: str, argv: list[str]) -> int:
     def traced_handle(self, payload: bytes) -> None:
         t_in = clock()
         handle(self, payload)
-        rows.append((self.loop.last_seq if self.loop.last_seq is not None else -1, t_in, self._cmd_pub.t))
+        pub = self._cmd_pub
+        rows.append((self.loop.last_seq if self.loop.last_seq is not None else -1, t_in, pub.t, pub.t_end))
 
     def dump(signum, frame) -> None:
         np.save(out + ".tmp.npy", np.array(rows, dtype=np.int64))
@@ -82,6 +84,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=5000, help="traced steps per chunk")
     ap.add_argument("--chunks", type=int, default=5, help="traced chunks, each after a raw round-trip chunk")
+    ap.add_argument("--spin-us", type=float, default=1000.0, help="both sides' try_recv polling before blocking")
+    ap.add_argument("--no-pin", action="store_true", help="leave both processes to the scheduler")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     a, rest = ap.parse_known_args()
     if a.child:
@@ -89,25 +93,26 @@ def main() -> None:
 
     import bench_lockstep as bl
 
-    bl.PIN = len(os.sched_getaffinity(0)) >= 2
+    bl.PIN = not a.no_pin and len(os.sched_getaffinity(0)) >= 2
     if bl.PIN:
-        os.sched_setaffinity(0, {0})
+        bl.pin_here(0)
     out = str(bl._WORK / "controller-trace.npy")
     raw = bl.RawPinger()
-    two = bl.TwoProcess(controller_cmd=(sys.executable, __file__, "--child", out))
+    two = bl.TwoProcess(controller_cmd=(sys.executable, __file__, "--child", out), spin_us=a.spin_us)
     clock = time.perf_counter_ns
-    sim: list[tuple[int, int, int]] = []  # (seq, s_pub, s_in)
+    sim: list[tuple[int, int, int, int]] = []  # (seq, s_pub, s_pub_end, s_in)
     peer, ls = two.srv.peer, two.srv.lockstep
     publish, receive = peer.publish_state, peer.receive
-    edge = {"pub": 0}
+    edge = {"pub": 0, "pub_end": 0}
 
     def traced_publish(payload: bytes) -> None:
         edge["pub"] = clock()
         publish(payload)
+        edge["pub_end"] = clock()
 
     def traced_receive(timeout: float):
         r = receive(timeout)
-        sim.append((ls.seq, edge["pub"], clock()))
+        sim.append((ls.seq, edge["pub"], edge["pub_end"], clock()))
         return r
 
     raw_means, step_means = [], []
@@ -127,9 +132,9 @@ def main() -> None:
         two.close()
     s = np.array(sim, dtype=np.int64)
     by_seq = {int(r[0]): r for r in ctl}
-    rows = [(p, i, by_seq[q][1], by_seq[q][2]) for q, p, i in s if int(q) in by_seq]
-    m = np.array(rows, dtype=np.int64)  # s_pub, s_in, c_in, c_put
-    s_pub, s_in, c_in, c_put = m.T
+    rows = [(p, pe, i, *by_seq[q][1:]) for q, p, pe, i in s if int(q) in by_seq]
+    m = np.array(rows, dtype=np.int64)
+    s_pub, s_pub_end, s_in, c_in, c_put, c_put_end = m.T
     keep = np.diff(s_pub) < 50_000_000  # drop the gaps between chunks
     out_ = (c_in - s_pub)[:-1][keep]
     work_c = (c_put - c_in)[:-1][keep]
@@ -140,13 +145,14 @@ def main() -> None:
     print(f"two-process lockstep traced on one clock: {len(step)} steps in {a.chunks} chunks; "
           f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; "
           f"{'pinned: simulator core 0, controller core 1' if bl.PIN else 'not pinned'}; "
-          f"ZENOH_RUNTIME={os.environ.get('ZENOH_RUNTIME', '(default)')}")
+          f"spin {a.spin_us:g} us")
     print(f"  step (s_pub to s_pub)              : {_pct(step)}; chunk means {statistics.median(step_means) * 1e6:.1f} us")
     print(f"  state out (s_pub -> c_in)          : {_pct(out_)}")
     print(f"  controller work (c_in -> c_put)    : {_pct(work_c)}")
     print(f"  command back (c_put -> s_in)       : {_pct(back)}")
     print(f"  simulator work (s_in -> next s_pub): {_pct(work_s)}")
     print(f"  out + back                         : {_pct(out_ + back)}")
+    print(f"    of which the two put() calls     : {_pct(((s_pub_end - s_pub) + (c_put_end - c_put))[:-1][keep])}")
     print(f"  raw zenoh round trip (interleaved) : {_pct(raw_all)}")
     print(f"  ratio (out + back) / raw, medians  : {np.median(out_ + back) / np.median(raw_all):.2f}; "
           f"work (both sides) / step: {np.median(work_c + work_s) / np.median(step):.2f}")

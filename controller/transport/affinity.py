@@ -1,8 +1,13 @@
-"""Pin a lockstep process to one CPU core.
+"""Pin a lockstep process's loop to one CPU core, zenoh's own threads left free.
 
 In lockstep the simulator and the controller take turns and both poll while
-they wait; on separate cores neither evicts the other's caches, which is
-worth about 5% of a step here (``benchmarks/bench_lockstep.py --pin``).
+they wait; on separate cores neither evicts the other's caches. zenoh's
+runtime threads (``rx-*``, ``acc-*``, ``net-*``) do about as much work per step
+as the loop and must not share its core: :func:`pin` pins the calling thread
+(and the threads it starts afterwards), so call it after the zenoh session is
+open and zenoh's threads keep every core. Pinning the whole process cost
+~18 % of a step (``benchmarks/bench_lockstep.py --two-only --free-zenoh-threads``
+against the whole process pinned, paired runs with ``farm-bench``).
 """
 
 from __future__ import annotations
@@ -14,11 +19,16 @@ __all__ = ["add_cpu_argument", "pin"]
 
 def add_cpu_argument(parser) -> None:
     parser.add_argument("--cpu", type=int, default=None, metavar="N",
-                        help="pin this process to CPU core N (lockstep: put simulator and controller on different cores)")
+                        help="pin this process's loop to CPU core N (lockstep: put simulator and controller on "
+                             "different cores; zenoh's threads stay free)")
 
 
 def pin(cpu: int | None) -> None:
-    """Restrict this process to core ``cpu`` (no-op for None, or where unsupported)."""
+    """Restrict the calling thread, and the threads it starts from now on, to core ``cpu``.
+
+    No-op for None, or where unsupported. Threads started before (zenoh's,
+    when the session is already open) keep their cores.
+    """
     if cpu is None or not hasattr(os, "sched_setaffinity"):
         return
     n = os.cpu_count() or 1
