@@ -194,14 +194,11 @@ def pin_here(core: int) -> None:
     os.sched_setaffinity(0, {core})
 
 
-def free_zenoh_threads(pid: int) -> int:
+def free_zenoh_threads(pid: int) -> None:
     """Let process ``pid``'s zenoh runtime threads (every thread not named ``python``) run on any core."""
-    n = 0
     for tid in os.listdir(f"/proc/{pid}/task"):
         if Path(f"/proc/{pid}/task/{tid}/comm").read_text().strip() != "python":
             os.sched_setaffinity(int(tid), set(range(os.cpu_count() or 1)))
-            n += 1
-    return n
 
 
 # ----------------------------------------------------------------------

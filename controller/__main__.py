@@ -184,11 +184,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m controller") -> i
         estimator = make_estimator(args)
         bus = bus_config_from_args(args, role="controller")
         session = open_session(bus)
-        try:
-            pin(args.cpu)  # after the session: zenoh's threads keep every core (controller.transport.affinity)
-        except ValueError:
-            session.close()
-            raise
+        pin(args.cpu)  # after the session: zenoh's threads keep every core (controller.transport.affinity)
     except (ValueError, KeyError, FileNotFoundError, OSError, ImportError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import threading
 
 import pyarrow.parquet as pq
@@ -59,7 +60,7 @@ def test_two_writers_on_one_folder_lose_no_row(tmp_path):
 def test_the_lock_refuses_a_second_writer_until_the_first_is_done(tmp_path):
     first, second = ResultStore(tmp_path), ResultStore(tmp_path)
     with first.lock():
-        with pytest.raises(StoreBusy, match=rf"another campaign \(pid {__import__('os').getpid()}\)"):
+        with pytest.raises(StoreBusy, match=rf"another campaign \(pid {os.getpid()}\)"):
             with second.lock():
                 pass
     with second.lock():  # released

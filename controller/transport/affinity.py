@@ -17,8 +17,22 @@ import os
 __all__ = ["add_cpu_argument", "pin"]
 
 
+def _core(text: str) -> int:
+    """``--cpu``'s value: a core of this machine, checked when the arguments are parsed (before any session)."""
+    import argparse
+
+    try:
+        cpu = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--cpu {text!r}: not a core number") from None
+    n = os.cpu_count() or 1
+    if not 0 <= cpu < n:
+        raise argparse.ArgumentTypeError(f"--cpu {cpu}: this machine has cores 0..{n - 1}")
+    return cpu
+
+
 def add_cpu_argument(parser) -> None:
-    parser.add_argument("--cpu", type=int, default=None, metavar="N",
+    parser.add_argument("--cpu", type=_core, default=None, metavar="N",
                         help="pin this process's loop to CPU core N (lockstep: put simulator and controller on "
                              "different cores; zenoh's threads stay free)")
 

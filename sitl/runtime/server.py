@@ -574,11 +574,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m sitl") -> int:
         config = LockstepConfig(control_dt=control_dt, speed=args.speed, reply_timeout=args.reply_timeout)
         bus = bus_config_from_args(args, role="sim")
         session = open_session(bus)
-        try:
-            pin(args.cpu)  # after the session: zenoh's threads keep every core (controller.transport.affinity)
-        except ValueError:
-            session.close()
-            raise
+        pin(args.cpu)  # after the session: zenoh's threads keep every core (controller.transport.affinity)
     except (ValueError, FileNotFoundError, OSError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
