@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from controller.trajectory.min_snap import (
+    LINE_SNAP_MAX,
+    line,
     MinSnap,
     PiecewisePolynomial,
     brake,
@@ -213,3 +215,44 @@ def test_bad_input_is_refused():
         MinSnap(POINTS, 0.0)
     with pytest.raises(ValueError):
         PiecewisePolynomial([0.0, 0.0], np.zeros((2, 1, 4)))
+
+
+@pytest.mark.parametrize("p1, yaw1", [((0.0, -190.0, -20.0), None), ((3.0, 0.0, 0.0), 2.0), ((0.0, 0.0, -10.0), 0.0),
+                                      ((0.0, 0.0, 20.0), -3.0), ((0.2, 0.0, 0.0), None), ((0.0, 0.0, 0.0), 1.5),
+                                      ((0.0, 0.0, 1e-3), None)])
+def test_line_speeds_up_cruises_and_stops_within_every_limit(p1, yaw1):
+    v, acc, jerk, up, down, yr = 5.0, 3.0, 4.0, 3.0, 1.0, 0.8
+    L = line(1.0, (0.0, 0.0, 0.0), p1, v, acc, 0.5, yaw1, yr, speed_up=up, speed_down=down, jerk_max=jerk)
+    assert_joins_c4(L)
+    r = L.sample_many(np.linspace(1.0, L.duration + 1.0, 20001))
+    np.testing.assert_allclose(r[0, 3:15], 0.0, atol=1e-12)
+    np.testing.assert_allclose(r[-1, 3:15], 0.0, atol=1e-12)
+    np.testing.assert_allclose(r[-1, 0:3], p1, atol=1e-9)
+    assert r[-1, 15] == pytest.approx(0.5 if yaw1 is None else 0.5 + math.remainder(yaw1 - 0.5, 2 * math.pi))
+    assert np.linalg.norm(r[:, 3:6], axis=1).max() <= v * 1.001
+    assert np.linalg.norm(r[:, 6:9], axis=1).max() <= acc * 1.001
+    assert np.linalg.norm(r[:, 9:12], axis=1).max() <= jerk * 1.001
+    assert np.linalg.norm(r[:, 12:15], axis=1).max() <= LINE_SNAP_MAX * 1.001
+    assert -r[:, 5].min() <= up * 1.001 and r[:, 5].max() <= down * 1.001
+    assert np.abs(r[:, 16]).max() <= yr * 1.001
+    u = np.asarray(p1, dtype=float)
+    if np.linalg.norm(u) > 0:  # on the segment, never back
+        along = r[:, 0:3] @ u / np.linalg.norm(u)
+        assert np.all(np.diff(along) >= -1e-12) and np.allclose(np.cross(r[:, 0:3], u), 0.0, atol=1e-9)
+
+
+def test_a_long_line_cruises_at_its_speed_for_most_of_the_way():
+    L = line(0.0, (0.0, 0.0, -5.0), (0.0, -190.0, -5.0), 5.0, 3.0)
+    assert L.duration < 190.0 / 5.0 + 5.0  # a single min-snap segment at the same peak speed takes 90 s
+    assert L.sample(L.duration / 2)[4] == pytest.approx(-5.0)
+
+
+def test_brake_never_turns_back_or_swings_out_whatever_the_jerk_and_snap():
+    """A hold a moment into a short climb: large jerk and snap carried in (once a 30 s, 490 m dive)."""
+    ref = np.zeros(18)
+    ref[0:15] = [0, 0, -2.16579913, 0, 0, -0.85413273, 0, 0, -2.82601189, 0, 0, -2.6091607, 0, 0, 18.58174721]
+    b = brake(0.74, ref, 3.0, 0.8)
+    r = b.sample_many(np.linspace(0.74, b.duration, 2001))
+    assert np.all(np.diff(r[:, 2]) <= 1e-12)  # climbing, it only climbs until it stops
+    assert r[:, 2].max() <= ref[2] + 1e-9 and r[:, 2].min() > ref[2] - 2.0
+    assert b.duration - 0.74 < 5.0

@@ -21,11 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.autopilot.settings import FlightSettings, YawMode
-from controller.model.state import REF_DERIVATIVES, REF_POS, REF_YAW, REF_YAW_DERIVATIVES
-from controller.trajectory.min_snap import MinSnap, PiecewisePolynomial, brake, climb, descent
+from controller.model.state import REF_DERIVATIVES, REF_POS, REF_VEL, REF_YAW, REF_YAW_DERIVATIVES
+from controller.trajectory.min_snap import MinSnap, PiecewisePolynomial, brake, climb, descent, line
 
 __all__ = ["ItemTiming", "FlightPlan", "is_moving", "peaks", "start_from", "finish", "plan_hold", "plan_takeoff",
-           "plan_land", "SAME_POINT_M"]
+           "plan_land", "plan_goto", "plan_return", "within_envelope", "ENVELOPE_MARGIN_M", "SAME_POINT_M"]
 
 SAME_POINT_M = 1e-3  # m: closer than this, two targets are one point
 
@@ -153,6 +153,19 @@ def _derivatives(ref: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------
 # Go-to (DO_REPOSITION), return (RTL), orbit
 # --------------------------------------------------------------------------
+def _goal_yaw(yaw: float, y0: float, frm, to, settings: FlightSettings) -> float:
+    """The heading at the end of a leg from heading ``y0``: ``yaw`` the short way, or ``MPC_YAW_MODE``'s when NaN."""
+    if math.isfinite(yaw):
+        return y0 + math.remainder(yaw - y0, 2.0 * math.pi)
+    return heading_for(settings.yaw_mode, frm, to, y0)
+
+
+def _line(t0: float, p0, p1, speed: float, y0: float, y1: float, settings: FlightSettings) -> PiecewisePolynomial:
+    """A rest-to-rest straight leg at ``speed`` within PX4's acceleration, jerk and vertical speed limits."""
+    return line(t0, p0, p1, speed, settings.acc_max, y0, y1, settings.yaw_rate_max, speed_up=settings.auto_up,
+                speed_down=settings.auto_down, jerk_max=settings.jerk_max)
+
+
 def plan_goto(t0: float, ref: np.ndarray, target_ned, yaw: float, speed: float,
               settings: FlightSettings = FlightSettings()) -> FlightPlan:
     """From the reference in force ``ref`` (moving or not) to ``target_ned`` and hold there, C^4 throughout.
@@ -167,15 +180,45 @@ def plan_goto(t0: float, ref: np.ndarray, target_ned, yaw: float, speed: float,
     v = speed if (math.isfinite(speed) and speed > 0) else settings.cruise_speed
     v = min(v, settings.max_speed)
     y0 = float(ref[REF_YAW])
-    y1 = y0 + math.remainder(yaw - y0, 2.0 * math.pi) if math.isfinite(yaw) else heading_for(
-        settings.yaw_mode, p0, target, y0)
+    y1 = _goal_yaw(yaw, y0, p0, target, settings)
     if np.linalg.norm(target - p0) < SAME_POINT_M and abs(y1 - y0) < 1e-9:
         return plan_hold(t0, ref, settings)
-    leg = MinSnap([p0, target], v, acc_max=settings.acc_max, yaw=[y0, y1], t0=t0,
-                  start=_derivatives(ref) if is_moving(ref) else None, yaw_rate_max=settings.yaw_rate_max)
+    if is_moving(ref):
+        direct = MinSnap([p0, target], v, acc_max=settings.acc_max, yaw=[y0, y1], t0=t0, start=_derivatives(ref),
+                         yaw_rate_max=settings.yaw_rate_max)
+        if within_envelope(direct, t0, direct.duration, ref, target, settings.acc_max):
+            legs = [direct]
+        else:  # carried by the moving start outside the box of start, stop and target: brake, then go
+            legs, t, p0, y0 = start_from(t0, ref, settings)
+            y1 = _goal_yaw(yaw, y0, p0, target, settings)
+            if np.linalg.norm(target - p0) >= SAME_POINT_M or abs(y1 - y0) >= 1e-9:
+                legs.append(_line(t, p0, target, v, y0, y1, settings))
+    else:
+        legs = [_line(t0, p0, target, v, y0, y1, settings)]
+    leg = legs[-1]
     end = leg.end_value()
-    legs = [leg, PiecewisePolynomial.constant(leg.duration, end[REF_POS], float(end[REF_YAW]))]
+    legs.append(PiecewisePolynomial.constant(leg.duration, end[REF_POS], float(end[REF_YAW])))
     return finish(legs, (), t0, leg.duration, False)
+
+
+ENVELOPE_MARGIN_M = 0.05  # m: what a leg may stray beyond the box of its start, its stop and its target
+
+
+def within_envelope(traj, t0: float, t1: float, ref: np.ndarray, target, acc_max: float, n: int = 400) -> bool:
+    """True when ``traj`` over ``[t0, t1]`` stays inside the box spanned by the start, the target and the point
+    the start's velocity would stop at under ``acc_max`` (plus :data:`ENVELOPE_MARGIN_M`), on every axis.
+
+    A leg re-planned from a moving reference (its velocity .. snap carried in)
+    can otherwise swing far outside: a long leg that begins with a large snap
+    dives tens of metres before it turns (a go-to taken a second into a takeoff).
+    """
+    ref = np.asarray(ref, dtype=float)
+    p0, v0 = ref[REF_POS], ref[REF_VEL]
+    stop = p0 + v0 * np.abs(v0) / (2.0 * acc_max)
+    pts = np.stack([p0, stop, np.asarray(target, dtype=float)])
+    lo, hi = pts.min(axis=0) - ENVELOPE_MARGIN_M, pts.max(axis=0) + ENVELOPE_MARGIN_M
+    r = traj.sample_many(np.linspace(t0, t1, n))[:, 0:3]
+    return bool(np.all(r >= lo) and np.all(r <= hi))
 
 
 def plan_return(t0: float, ref: np.ndarray, target_ned, settings: FlightSettings = FlightSettings()) -> FlightPlan:
@@ -204,8 +247,7 @@ def plan_return(t0: float, ref: np.ndarray, target_ned, settings: FlightSettings
         vertical(min(pos[2], target[2] - settings.rtl_return_alt), up)
         over = np.array([target[0], target[1], pos[2]])
         y1 = heading_for(settings.yaw_mode, pos, over, yaw)
-        leg = MinSnap([pos, over], min(settings.cruise_speed, settings.max_speed), acc_max=settings.acc_max,
-                      yaw=[yaw, y1], t0=t, yaw_rate_max=settings.yaw_rate_max)
+        leg = _line(t, pos, over, min(settings.cruise_speed, settings.max_speed), yaw, y1, settings)
         legs.append(leg)
         t = leg.duration
         end = leg.end_value()

@@ -52,6 +52,7 @@ class FlightSettings:
     max_speed: float = gain(12.0, "MPC_XY_VEL_MAX", 0.5, 15.0, "m/s", "no planned horizontal speed exceeds this")
     # departure: one bound for the whole planned acceleration (PX4 also has MPC_ACC_UP_MAX / _DOWN_MAX)
     acc_max: float = gain(3.0, "MPC_ACC_HOR", 0.5, 6.0, "m/s^2", "peak planned acceleration")
+    jerk_max: float = gain(4.0, "MPC_JERK_AUTO", 1.0, 80.0, "m/s^3", "peak planned jerk of go-to and return legs")
     auto_up: float = gain(3.0, "MPC_Z_V_AUTO_UP", 0.5, 8.0, "m/s", "climb speed of autonomous vertical legs (return)")
     auto_down: float = gain(1.5, "MPC_Z_V_AUTO_DN", 0.5, 4.0, "m/s", "descent speed of autonomous vertical legs")
     yaw_rate_max_deg: float = gain(45.0, "MPC_YAWRAUTO_MAX", 5.0, 180.0, "deg/s", "peak planned yaw rate")

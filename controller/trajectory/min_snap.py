@@ -44,7 +44,7 @@ from controller.model.state import (
     REFERENCE_SIZE,
 )
 
-__all__ = ["PiecewisePolynomial", "MinSnap", "allocate_times", "unwrap_yaw", "climb", "descent", "brake"]
+__all__ = ["PiecewisePolynomial", "MinSnap", "allocate_times", "unwrap_yaw", "climb", "descent", "brake", "line"]
 
 NCOL = 4  # north, east, down, yaw
 MAX_DERIV = 4  # snap
@@ -482,13 +482,149 @@ def descent(t0: float, pos_ned, speed: float, acc_max: float, yaw: float = 0.0) 
     return PiecewisePolynomial([t0, t0 + T], c)
 
 
-def brake(t0: float, ref: np.ndarray, acc_max: float, yaw_rate_max: float = 0.8) -> PiecewisePolynomial:
-    """From the reference state ``ref`` (18,) at ``t0`` to rest, smoothly (C^4), in a straight line.
+# Degree-9 smoothstep P(tau): P' to P'''' zero at 0 and 1, a rest-to-rest move C^4 at both ends.
+_P9 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 126.0, -420.0, 540.0, -315.0, 70.0])
+_P9_PEAK_SLOPE = 315.0 / 128.0  # max P'(tau), at tau = 1/2
 
-    The stop point lies ``k v^2 / acc_max`` ahead along the velocity; ``k`` (1 to 3)
-    and the duration are the pair with the shortest duration on a small grid
-    whose acceleration stays within ``max(acc_max, |a0|)``, whose yaw rate stays
-    within ``yaw_rate_max`` and whose velocity never turns back.
+
+def _scaled(c: np.ndarray, T: float) -> np.ndarray:
+    """Coefficients of ``p(u / T)`` from those of ``p(tau)``."""
+    return c / T ** np.arange(len(c))
+
+
+def _shift(c: np.ndarray, s: float) -> np.ndarray:
+    """Taylor coefficients of ``p(u + s)`` from those of ``p(u)``."""
+    K = len(c)
+    out = np.zeros(K)
+    for j in range(K):
+        for k in range(j, K):
+            out[j] += c[k] * math.comb(k, j) * s ** (k - j)
+    return out
+
+
+def _profile(segments, t: float, K: int) -> np.ndarray:
+    """The coefficients (K,) about ``t`` of a piecewise profile ``[(start, coefficients about start), ...]``."""
+    start, c = segments[0]
+    for a, cc in segments:
+        if a <= t + 1e-12:
+            start, c = a, cc
+    out = np.zeros(K)
+    out[: len(c)] = c
+    return _shift(out, t - start)
+
+
+_S_PEAK_CURVE = 7.5131884  # max |S''(tau)| of the degree-7 smoothstep
+_S_PEAK_BEND = 52.5  # max |S'''(tau)|
+LINE_SNAP_MAX = 20.0  # m/s^4: a line's peak snap (the laws use the reference's snap; PX4 bounds none)
+
+
+def line(t0: float, p0, p1, speed: float, acc_max: float, yaw0: float = 0.0, yaw1: float | None = None,
+         yaw_rate_max: float = 0.8, speed_up: float = math.inf, speed_down: float = math.inf,
+         jerk_max: float = 4.0) -> PiecewisePolynomial:
+    """Rest to rest along the straight line ``p0 -> p1``: speed up, cruise at ``speed``, slow down; C^4.
+
+    The speed ramps follow the degree-7 smoothstep (acceleration, jerk and snap
+    zero where they meet the cruise and the rest), each ``35/16 v / acc_max`` s
+    long so the peak acceleration is ``acc_max`` (longer when the peak jerk
+    would exceed ``jerk_max``, PX4's ``MPC_JERK_AUTO``); a line too short for
+    a cruise is two ramps at the peak speed that fits. The speed along the line
+    is lowered so its vertical part stays within ``speed_up`` / ``speed_down``
+    (PX4's ``MPC_Z_V_AUTO_UP`` / ``_DN``). The heading turns ``yaw0 -> yaw1``
+    (the short way) on a degree-9 smoothstep whose peak rate is
+    ``yaw_rate_max``, from the start; the line lasts as long as the longer of
+    the two. This is the profile of PX4's auto modes (accelerate, cruise at
+    ``MPC_XY_CRUISE``, brake), where one min-snap segment would take twice as
+    long at the same peak speed.
+    """
+    a = np.asarray(p0, dtype=float)
+    b = np.asarray(p1, dtype=float)
+    if not (speed > 0 and acc_max > 0 and yaw_rate_max > 0 and jerk_max > 0):
+        raise ValueError("speed, acc_max, yaw_rate_max and jerk_max must be positive")
+    y1 = yaw0 if yaw1 is None else yaw0 + math.remainder(float(yaw1) - yaw0, 2.0 * math.pi)
+    dist = float(np.linalg.norm(b - a))
+    u = (b - a) / dist if dist > 0 else np.zeros(3)
+    v = speed
+    if u[2] < 0:
+        v = min(v, speed_up / -u[2])
+    elif u[2] > 0:
+        v = min(v, speed_down / u[2])
+    def ramp_time(v: float) -> float:
+        return max(_S_PEAK_SLOPE * v / acc_max, math.sqrt(_S_PEAK_CURVE * v / jerk_max),
+                   (_S_PEAK_BEND * v / LINE_SNAP_MAX) ** (1.0 / 3.0))
+
+    T_ramp = ramp_time(v)
+    if v * T_ramp > dist:  # no room to cruise: two ramps at the peak speed that fits (acceleration, jerk, snap)
+        v = min(math.sqrt(dist * acc_max / _S_PEAK_SLOPE), (dist * dist * jerk_max / _S_PEAK_CURVE) ** (1.0 / 3.0),
+                (dist ** 3 * LINE_SNAP_MAX / _S_PEAK_BEND) ** 0.25)
+        T_ramp = ramp_time(v)
+    T_cruise = max((dist - v * T_ramp) / v, 0.0) if v > 0 else 0.0
+    T_move = 2.0 * T_ramp + T_cruise if dist > 0 else 0.0
+    T_yaw = _P9_PEAK_SLOPE * abs(y1 - yaw0) / yaw_rate_max
+    T = max(T_move, T_yaw, MIN_SEGMENT_S)
+    K = len(_P9)
+    travel = [(0.0, np.zeros(1))]  # distance along the line, piecewise
+    if dist > 0:
+        up = v * T_ramp * _scaled(_S_INT, T_ramp)  # speeding up
+        s_up = v * T_ramp / 2.0
+        down = -up.copy()  # slowing down: the cruise less a mirrored ramp
+        down[0] += s_up + v * T_cruise
+        down[1] += v
+        travel = [(0.0, up)]
+        if T_cruise > 1e-9:
+            travel.append((T_ramp, np.array([s_up, v])))
+        travel += [(T_ramp + T_cruise, down), (T_move, np.array([dist]))]
+    turn = []
+    if T_yaw > 0:
+        c = (y1 - yaw0) * _scaled(_P9, T_yaw)
+        c[0] += yaw0
+        turn.append((0.0, c))
+    turn.append((T_yaw, np.array([y1])))
+    knots = []
+    for k in sorted({x for x, _ in travel} | {x for x, _ in turn} | {T}):
+        if k <= T + 1e-12 and (not knots or k - knots[-1] > 1e-9):
+            knots.append(k)
+    coef = np.zeros((len(knots), K, NCOL))
+    for i, k in enumerate(knots):
+        coef[i, :, :3] = _profile(travel, k, K)[:, None] * u[None, :]
+        coef[i, 0, :3] += a
+        coef[i, :, 3] = _profile(turn, k, K)
+    return PiecewisePolynomial(t0 + np.array(knots), coef)
+
+
+_BRAKE_T = np.geomspace(0.2, 30.0, 60)  # s, the brake durations tried, shortest first
+_BRAKE_FRAC = np.linspace(0.0, 1.0, 257)[1:-1]  # where a candidate is checked (interior: the ends are exact)
+_STEP = None  # the rest-to-rest unit step on [0, 1], every column (built on first use)
+
+
+def _unit_step():
+    global _STEP
+    if _STEP is None:
+        _STEP = _spline(np.array([0.0, 1.0]), np.array([np.zeros(NCOL), np.ones(NCOL)]), np.zeros((4, NCOL)), True)
+    return _STEP
+
+
+def _direction(start_col: np.ndarray) -> float:
+    """The way a column is heading: the sign of its first nonzero derivative (vel, acc, jerk, snap), 0 at rest."""
+    for v in start_col:
+        if abs(v) > 1e-9:
+            return math.copysign(1.0, v)
+    return 0.0
+
+
+def brake(t0: float, ref: np.ndarray, acc_max: float, yaw_rate_max: float = 0.8) -> PiecewisePolynomial:
+    """From the reference state ``ref`` (18,) at ``t0`` to rest, smoothly (C^4), never turning back on any axis.
+
+    The piece is the snap-clamped spline from the state in force (position ..
+    snap, yaw .. yaw acceleration) to rest at ``p + d``. Being linear in
+    ``d``, it is ``x0(t) + d phi(t/T)`` with ``x0`` the piece that returns to
+    the start and ``phi`` the rest-to-rest unit step; for each duration ``T``
+    (shortest first) each column's ``d`` is the least that keeps that column
+    monotone the way it is heading (plus 5 %, and at least the natural stop
+    ``v |v| / 2 a``), so the piece stays in the box of where it starts and
+    stops, however large the jerk and snap carried in (a hold a moment into a
+    short climb). The first ``T`` whose acceleration stays within
+    ``max(acc_max, |a0|)`` and yaw rate within ``max(yaw_rate_max, |r0|)`` is
+    taken; when none does, the one that exceeds them least.
     """
     ref = np.asarray(ref, dtype=float)
     p, v = ref[REF_POS], ref[REF_VEL]
@@ -499,34 +635,34 @@ def brake(t0: float, ref: np.ndarray, acc_max: float, yaw_rate_max: float = 0.8)
     start[1, 3] = ref[REF_YAW_ACC]
     if not np.any(start):
         return PiecewisePolynomial.constant(t0, p, yaw)
-    speed = float(np.linalg.norm(v))
-    vhat = v / speed if speed > 1e-6 else np.zeros(3)
+    here = np.array([*p, yaw])
+    sigma = np.array([_direction(start[:, c]) for c in range(NCOL)])
+    natural = np.concatenate([v * np.abs(v), [start[0, 3] * abs(start[0, 3])]]) / (
+        2.0 * np.array([acc_max, acc_max, acc_max, yaw_rate_max]))
     acc_lim = max(acc_max, float(np.linalg.norm(start[1, :3])))
-    yaw_rate = float(ref[REF_YAW_RATE])
-    yr_lim = max(yaw_rate_max, abs(yaw_rate))
-    stop_yaw = yaw + yaw_rate * abs(yaw_rate) / yaw_rate_max
-    frac = np.linspace(0.0, 1.0, 201)
-    best = None  # (T, stop)
-    for k in (1.0, 1.5, 2.0, 3.0):
-        stop = p + vhat * max(k * speed * speed / acc_max, 1e-3)
-        values = np.array([[*p, yaw], [*stop, stop_yaw]])
-        for T in np.geomspace(0.3, 30.0, 50):
-            if best is not None and T >= best[0]:
-                break
-            spl = _spline(np.array([0.0, T]), values, start, True)
-            d1, d2 = spl(frac * T, nu=1), spl(frac * T, nu=2)
-            if (
-                np.linalg.norm(d2[:, :3], axis=1).max() <= acc_lim * 1.001
-                and np.abs(d1[:, 3]).max() <= yr_lim * 1.001
-                and np.min(d1[:, :3] @ vhat) >= -1e-3 * max(speed, 1.0)
-            ):
-                best = (T, stop)
-                break
-    if best is None:  # no candidate met every bound: the gentlest long one
-        best = (30.0, p + vhat * max(3.0 * speed * speed / acc_max, 1e-3))
+    yr_lim = max(yaw_rate_max, abs(float(start[0, 3])))
+    step = _unit_step()
+    dphi1, ddphi1 = step(_BRAKE_FRAC, nu=1), step(_BRAKE_FRAC, nu=2)
+    best, least = None, None
+    for T in _BRAKE_T:
+        x0 = _spline(np.array([0.0, T]), np.array([here, here]), start, True)
+        ts = _BRAKE_FRAC * T
+        v0, a0 = x0(ts, nu=1), x0(ts, nu=2)
+        dphi, ddphi = dphi1 / T, ddphi1 / T**2
+        need = np.max(-sigma * v0 / dphi, axis=0)  # least sigma * d keeping sigma * velocity >= 0
+        d = sigma * np.maximum(np.maximum(need, 0.0) * 1.05, np.abs(natural))
+        acc = float(np.linalg.norm(a0[:, :3] + ddphi[:, :3] * d[:3], axis=1).max())
+        yr = float(np.abs(v0[:, 3] + dphi[:, 3] * d[3]).max())
+        excess = max(acc / acc_lim, yr / yr_lim)
+        if excess <= 1.001:
+            best = (T, d)
+            break
+        if least is None or excess < least[0]:
+            least = (excess, T, d)
+    T, d = best if best is not None else least[1:]
     return MinSnap(
-        [p, best[1]], max(speed, 0.5), acc_max=acc_max, yaw=[yaw, stop_yaw], t0=t0, start=start,
-        yaw_rate_max=yaw_rate_max, times=[0.0, best[0]],
+        [p, p + d[:3]], max(float(np.linalg.norm(v)), 0.5), acc_max=acc_max, yaw=[yaw, yaw + d[3]], t0=t0,
+        start=start, yaw_rate_max=yaw_rate_max, times=[0.0, T],
     )
 
 
