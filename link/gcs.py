@@ -68,7 +68,19 @@ STATUSTEXTS_KEPT = 1000
 
 
 class GroundStationError(RuntimeError):
-    """The vehicle did not answer, or refused (one line for the user)."""
+    """The vehicle did not answer, or refused: ``str()`` is one line for the user.
+
+    Raised by the methods given ``check=True``; it names the request and the
+    vehicle's answer (its MAV_RESULT or MAV_MISSION_RESULT and its last STATUSTEXT).
+
+    Examples
+    --------
+    >>> try:
+    ...     gcs.takeoff(5.0, check=True)
+    ... except GroundStationError as exc:
+    ...     print(exc)
+    takeoff: MAV_RESULT_TEMPORARILY_REJECTED (...)
+    """
 
 
 def _mavutil():
@@ -82,7 +94,36 @@ def _mavutil():
 
 @dataclass
 class Observed:
-    """What the ground station has heard from the vehicle."""
+    """What the ground station has heard from the vehicle, kept as messages come (``GroundStation.seen``).
+
+    Attributes
+    ----------
+    heartbeat : MAVLink message or None
+        The vehicle's last HEARTBEAT (its component's).
+    armed, ever_armed : bool
+        Armed now (from the HEARTBEAT), and at any time so far.
+    landed_state : int or None
+        EXTENDED_SYS_STATE's MAV_LANDED_STATE.
+    ever_in_air : bool
+        The landed state has said in air, taking off or landing.
+    reached : set of int
+        The MISSION_ITEM_REACHED sequence numbers heard.
+    current : int or None
+        MISSION_CURRENT's sequence number.
+    statustext : collections.deque of str
+        The last 1,000 STATUSTEXTs, whole (MAVLink 2 chunks joined).
+    texts_heard : int
+        STATUSTEXTs heard so far: a mark for ``GroundStation.wait_text``.
+    time_boot_ms : int
+        The vehicle's largest ``time_boot_ms`` heard.
+    home_amsl : float or None
+        HOME_POSITION's altitude, m AMSL.
+
+    Examples
+    --------
+    >>> gcs.collect(5.0)
+    >>> gcs.seen.armed, sorted(gcs.seen.reached), list(gcs.seen.statustext)[-1]
+    """
 
     heartbeat: object | None = None
     armed: bool = False
@@ -98,18 +139,43 @@ class Observed:
 
 
 class GroundStation:
-    """A pymavlink ground station for system ``target_system``.
+    """A pymavlink ground station for system ``target_system``: the protocols done as a ground station does them.
+
+    Mission, fence and rally-point upload and download with the protocol's
+    timeouts and retries, every command until its COMMAND_ACK, the parameter
+    protocol, STATUSTEXT chunks joined, and what was heard kept in ``seen``.
+    A request that gets no answer returns None and a refusal returns the
+    vehicle's answer; with ``check=True`` both raise ``GroundStationError``.
 
     Parameters
     ----------
     url : str
-        ``udpin:HOST:PORT`` (listen there) or ``udpout:HOST:PORT`` (send there).
+        ``udpin:HOST:PORT`` (listen there, where the vehicle sends) or
+        ``udpout:HOST:PORT`` (send there, where the vehicle listens; it learns
+        of us from our first datagram).
     source_system, source_component : int
         Who we are (default 255/190, as Mission Planner and QGroundControl).
     target_system, target_component : int
         The vehicle (default 1/1, the adapter's).
     tlog : path, optional
-        Record every message sent and received, as a ``.tlog``.
+        Record every message sent and received, as a ``.tlog`` (what ``mavlogdump.py`` reads).
+
+    Raises
+    ------
+    ValueError
+        A ``url`` that is neither ``udpin:`` nor ``udpout:``.
+
+    Examples
+    --------
+    Against ``vtol-sitl up``:
+
+    >>> from link.gcs import GroundStation
+    >>> with GroundStation("udpout:127.0.0.1:14580", tlog="gcs.tlog") as gcs:
+    ...     gcs.wait_ready()
+    ...     gcs.upload_plan(read_mission("missions/paper-spiral.plan"))
+    ...     gcs.arm(check=True)
+    ...     gcs.start_mission(check=True)
+    ...     gcs.wait("MISSION_ITEM_REACHED", timeout=60)
     """
 
     def __init__(self, url: str, *, source_system: int = GCS_SYSID, source_component: int = GCS_COMPID,
@@ -136,7 +202,12 @@ class GroundStation:
 
     @property
     def mav(self):
-        """The encoder and sender (``gcs.mav.<message>_send(...)`` for a message as it is)."""
+        """pymavlink's encoder and sender, for any message as it is.
+
+        Examples
+        --------
+        >>> gcs.mav.ping_send(0, 0, 0, 0)
+        """
         return self.conn.mav
 
     def _log(self, msg) -> None:
@@ -144,6 +215,7 @@ class GroundStation:
             self._tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + msg.get_msgbuf())
 
     def close(self) -> None:
+        """Close the tlog and the connection (the ``with`` block does it)."""
         try:
             if self._tlog is not None:
                 self._tlog.close()
@@ -159,7 +231,14 @@ class GroundStation:
 
     # ------------------------------------------------------------ receiving
     def recv(self, timeout: float):
-        """The next message from the vehicle (bookkeeping done) within ``timeout`` s (0: no wait), or None."""
+        """The next message from the vehicle within ``timeout`` s (0: no wait), or None; ``seen`` updated.
+
+        Examples
+        --------
+        >>> msg = gcs.recv(1.0)
+        >>> msg.get_type() if msg else None
+        'HEARTBEAT'
+        """
         msg = self.conn.recv_match(blocking=timeout > 0, timeout=max(timeout, 0.0))
         return self._note(msg)
 
@@ -210,7 +289,12 @@ class GroundStation:
         self.seen.texts_heard += 1
 
     def wait(self, types: str | Iterable[str], timeout: float = 3.0, accept: Callable | None = None):
-        """The first message of ``types`` (a name or names) for which ``accept(msg)`` holds, within ``timeout`` s."""
+        """The first message of ``types`` (a name or names) for which ``accept(msg)`` holds, within ``timeout`` s; or None.
+
+        Examples
+        --------
+        >>> gcs.wait("GLOBAL_POSITION_INT", 3.0, lambda m: m.relative_alt > 4500)  # above 4.5 m
+        """
         types = {types} if isinstance(types, str) else set(types)
         deadline = time.monotonic() + timeout
         while True:
@@ -224,7 +308,14 @@ class GroundStation:
     def wait_text(self, contains: str, timeout: float = 3.0, *, since: int | None = None) -> str | None:
         """The first whole STATUSTEXT (chunks joined) holding ``contains`` heard after mark ``since``, within ``timeout`` s.
 
-        ``since`` is a ``seen.texts_heard`` taken before (default: now).
+        ``since`` is a ``seen.texts_heard`` taken before (default: now); None
+        when no such text came in time.
+
+        Examples
+        --------
+        >>> mark = gcs.seen.texts_heard
+        >>> gcs.upload(items)
+        >>> why = gcs.wait_text("mission", timeout=3, since=mark)  # the vehicle's reason when it refused
         """
         mark = self.seen.texts_heard if since is None else since
         deadline = time.monotonic() + timeout
@@ -241,7 +332,12 @@ class GroundStation:
             self.recv(min(left, 0.1))
 
     def collect(self, seconds: float, types: str | Iterable[str] | None = None) -> list:
-        """Every message (of ``types``, if given) heard in the next ``seconds`` s."""
+        """Every message (of ``types``, if given) heard in the next ``seconds`` s.
+
+        Examples
+        --------
+        >>> rate = len(gcs.collect(5.0, "ATTITUDE")) / 5.0  # per second
+        """
         types = {types} if isinstance(types, str) else None if types is None else set(types)
         out = []
         deadline = time.monotonic() + seconds
@@ -252,7 +348,12 @@ class GroundStation:
         return out
 
     def drain(self) -> list:
-        """Read (and note) everything already received, without waiting; the vehicle's messages among it."""
+        """Read (and note in ``seen``) everything already received, without waiting; the vehicle's messages among it.
+
+        Examples
+        --------
+        >>> gcs.drain()
+        """
         out = []
         while (msg := self.conn.recv_match(blocking=False)) is not None:
             if self._note(msg) is not None:
@@ -260,11 +361,24 @@ class GroundStation:
         return out
 
     def setup_signing(self, key: bytes, sign_outgoing: bool = True) -> None:
-        """MAVLink 2 signing with the 32-byte ``key`` (:mod:`link.signing`): check what comes, sign what goes."""
+        """MAVLink 2 signing with the 32-byte ``key``: check what comes, sign what goes.
+
+        Examples
+        --------
+        >>> import hashlib
+        >>> gcs.setup_signing(hashlib.sha256(b"passphrase").digest())  # MAVProxy's passphrase rule
+        """
         self.conn.setup_signing(key, sign_outgoing=sign_outgoing)
 
     def heartbeat(self) -> None:
-        """Send our HEARTBEAT (a GCS): how an adapter that listens (udpout here) learns of us."""
+        """Send our HEARTBEAT as a GCS: how a vehicle that listens (``udpout:`` here) learns of us.
+
+        Its data-link failsafe counts these too (``COM_DL_LOSS_T``).
+
+        Examples
+        --------
+        >>> gcs.heartbeat()
+        """
         m = self.mavlink
         self.mav.heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE)
 
@@ -272,8 +386,14 @@ class GroundStation:
         """The vehicle's HEARTBEAT; with ``ready``, one saying STANDBY or ACTIVE (it hears simulator and controller).
 
         ``check()`` is called every half second while waiting (it may raise,
-        e.g. when the vehicle's process died). Raises :class:`GroundStationError`
+        e.g. when the vehicle's process died). Raises ``GroundStationError``
         after ``timeout`` s.
+
+        Examples
+        --------
+        >>> hb = gcs.wait_heartbeat(30, ready=True)
+        >>> hb.autopilot == gcs.mavlink.MAV_AUTOPILOT_PX4
+        True
         """
         m = self.mavlink
         states = (m.MAV_STATE_STANDBY, m.MAV_STATE_ACTIVE) if ready else None
@@ -291,7 +411,14 @@ class GroundStation:
                                  f"within {timeout:g} s")
 
     def wait_ready(self, timeout: float = 60.0, *, check: Callable[[], None] | None = None) -> None:
-        """Wait until the vehicle is ready to fly: a STANDBY (or ACTIVE) HEARTBEAT, then a position."""
+        """Wait until the vehicle is ready to fly: a STANDBY (or ACTIVE) HEARTBEAT, then a position.
+
+        Raises ``GroundStationError`` after ``timeout`` s.
+
+        Examples
+        --------
+        >>> gcs.wait_ready(60)
+        """
         deadline = time.monotonic() + timeout
         while (left := deadline - time.monotonic()) > 0:
             self.wait_heartbeat(left, ready=True, check=check)
@@ -330,7 +457,7 @@ class GroundStation:
                retries: int = MISSION_RETRIES, check: bool = False):
         """Upload ``items`` as sequence 0..N-1; the final MISSION_ACK, or None when the vehicle stopped answering.
 
-        Each entry is an :class:`~link.mission.item.Item` (sent as
+        Each entry is a ``link.mission.item.Item`` (sent as
         MISSION_ITEM_INT, or MISSION_ITEM when the vehicle asks with
         MISSION_REQUEST) or a message, sent as it is. ``on_request(request,
         times_asked)`` returns the messages to answer a request (the
@@ -338,6 +465,14 @@ class GroundStation:
         Unanswered for ``timeout`` s, the last thing sent is sent again (the
         count, or the last items: the vehicle may be waiting for its
         controller after the last one), at most ``retries`` times in a row.
+        ``mission_type`` is MISSION (0), ``FENCE`` or ``RALLY``.
+
+        Examples
+        --------
+        >>> mission = read_mission("missions/spiral-short.waypoints")
+        >>> ack = gcs.upload(mission.items, check=True)
+        >>> ack.type == gcs.mavlink.MAV_MISSION_ACCEPTED
+        True
         """
         m = self.mavlink
         items = list(items)
@@ -382,10 +517,15 @@ class GroundStation:
         return f" ({txt})" if txt is not None else ""
 
     def upload_plan(self, mission, *, check: bool = True) -> list:
-        """Upload a :class:`link.mission_files.Mission`'s fence and rally points (when it has them), then its items.
+        """Upload a ``link.mission_files.Mission``'s fence and rally points (when it has them), then its items.
 
-        Returns the MISSION_ACKs in that order; with ``check`` the first
-        refusal raises :class:`GroundStationError` naming the type.
+        In that order, so the vehicle judges the mission against the fence it
+        will fly in. Returns the MISSION_ACKs in that order; with ``check`` the
+        first refusal raises ``GroundStationError`` naming the type.
+
+        Examples
+        --------
+        >>> acks = gcs.upload_plan(read_mission("missions/qgc-survey.plan"))
         """
         acks = []
         for mission_type, items in ((FENCE, mission.fence), (RALLY, mission.rally), (MISSION, mission.items)):
@@ -397,7 +537,13 @@ class GroundStation:
                  retries: int = MISSION_RETRIES) -> list:
         """The vehicle's items, in order, as MISSION_ITEM_INT (or legacy MISSION_ITEM) messages.
 
-        Raises :class:`GroundStationError` when the vehicle does not answer or refuses.
+        Raises ``GroundStationError`` when the vehicle does not answer or refuses.
+
+        Examples
+        --------
+        >>> items = gcs.download()
+        >>> [it.command for it in items][:2]
+        [22, 178]
         """
         m, ts, tc = self.mavlink, self.target_system, self.target_component
         ours = lambda x: getattr(x, "mission_type", MISSION) == mission_type and self._for_us(x)  # noqa: E731
@@ -427,7 +573,12 @@ class GroundStation:
 
     def clear(self, *, mission_type: int = MISSION, timeout: float = MISSION_TIMEOUT_S,
               retries: int = MISSION_RETRIES, check: bool = False):
-        """MISSION_CLEAR_ALL; the MISSION_ACK, or None."""
+        """MISSION_CLEAR_ALL of ``mission_type``; the MISSION_ACK, or None.
+
+        Examples
+        --------
+        >>> gcs.clear(mission_type=FENCE, check=True)
+        """
         m = self.mavlink
         self.drain()
         ask = m.MAVLink_mission_clear_all_message(self.target_system, self.target_component, mission_type)
@@ -439,7 +590,12 @@ class GroundStation:
         return ack
 
     def set_current(self, seq: int, *, timeout: float = MISSION_TIMEOUT_S, retries: int = MISSION_RETRIES):
-        """MISSION_SET_CURRENT; the vehicle's MISSION_CURRENT at ``seq``, or None (refused or no answer)."""
+        """MISSION_SET_CURRENT; the vehicle's MISSION_CURRENT at ``seq``, or None (refused or no answer).
+
+        Examples
+        --------
+        >>> gcs.set_current(5)
+        """
         m = self.mavlink
         self.drain()
         ask = m.MAVLink_mission_set_current_message(self.target_system, self.target_component, seq)
@@ -451,7 +607,15 @@ class GroundStation:
                      what: str = ""):
         """COMMAND_LONG (params 1-7, missing ones 0) until its COMMAND_ACK; the ack, or None.
 
-        Sent at most ``tries`` times, ``timeout`` s apart, with ``confirmation`` 0, 1, ...
+        Sent at most ``tries`` times, ``timeout`` s apart, with ``confirmation``
+        0, 1, ...; MAV_RESULT_IN_PROGRESS waits for the final ack. With
+        ``check`` a refusal or no answer raises ``GroundStationError`` named
+        ``what`` (default: the command's name).
+
+        Examples
+        --------
+        >>> m = gcs.mavlink
+        >>> gcs.command_long(m.MAV_CMD_DO_SET_MODE, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3, check=True)  # Hold
         """
         m = self.mavlink
         if len(params) > 7:
@@ -466,8 +630,15 @@ class GroundStation:
                     tries: int = COMMAND_TRIES, check: bool = False, what: str = ""):
         """COMMAND_INT (params 1-4; x, y degE7 in global frames; z) until its COMMAND_ACK; the ack, or None.
 
-        ``frame`` defaults to MAV_FRAME_GLOBAL_RELATIVE_ALT_INT. COMMAND_INT
-        has no ``confirmation``: a retry is the same message again.
+        ``frame`` defaults to MAV_FRAME_GLOBAL_RELATIVE_ALT_INT; the vehicle
+        reads z as AMSL in every global frame, as PX4 does. COMMAND_INT has no
+        ``confirmation``: a retry is the same message again.
+
+        Examples
+        --------
+        >>> m = gcs.mavlink
+        >>> gcs.command_int(m.MAV_CMD_DO_REPOSITION, -1, 1, 0, float("nan"), x=473977420, y=85455940,
+        ...                 z=gcs.home_amsl() + 10.0, frame=m.MAV_FRAME_GLOBAL_INT, check=True)  # go 10 m above home
         """
         m = self.mavlink
         if len(params) > 4:
@@ -497,17 +668,33 @@ class GroundStation:
         return ack
 
     def arm(self, force: bool = False, **kw):
-        """COMPONENT_ARM_DISARM 1 (``force``: param2 21196)."""
+        """COMPONENT_ARM_DISARM 1 (``force``: param2 21196); the ack, as ``command_long``.
+
+        Examples
+        --------
+        >>> gcs.arm(check=True)
+        """
         kw.setdefault("what", "arm")
         return self.command_long(self.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, FORCE_MAGIC if force else 0.0, **kw)
 
     def disarm(self, force: bool = False, **kw):
-        """COMPONENT_ARM_DISARM 0 (``force``: param2 21196)."""
+        """COMPONENT_ARM_DISARM 0 (``force``: param2 21196, in the air too); the ack, as ``command_long``.
+
+        Examples
+        --------
+        >>> gcs.disarm(check=True)
+        """
         kw.setdefault("what", "disarm")
         return self.command_long(self.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, FORCE_MAGIC if force else 0.0, **kw)
 
     def home_amsl(self, timeout: float = 3.0) -> float:
-        """Home's altitude AMSL (m), from HOME_POSITION (asked for when not heard yet)."""
+        """Home's altitude AMSL (m), from HOME_POSITION (asked for when not heard yet).
+
+        Examples
+        --------
+        >>> gcs.home_amsl()
+        488.0
+        """
         if self.seen.home_amsl is None:
             self.command_long(self.mavlink.MAV_CMD_GET_HOME_POSITION, timeout=timeout / 3)
             self.wait("HOME_POSITION", timeout)
@@ -519,6 +706,11 @@ class GroundStation:
         """NAV_TAKEOFF to ``altitude`` m above home (NaN: the vehicle's ``MIS_TAKEOFF_ALT``).
 
         Sent as PX4 reads it: param7 AMSL, home's altitude (HOME_POSITION) added.
+
+        Examples
+        --------
+        >>> gcs.arm(check=True)
+        >>> gcs.takeoff(5.0, check=True)
         """
         kw.setdefault("what", "takeoff")
         nan = math.nan
@@ -526,7 +718,13 @@ class GroundStation:
         return self.command_long(self.mavlink.MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, nan, nan, nan, z, **kw)
 
     def protocol_version(self, timeout: float = 2.0):
-        """REQUEST_MESSAGE PROTOCOL_VERSION (QGroundControl's first question); the message, or None."""
+        """REQUEST_MESSAGE PROTOCOL_VERSION (QGroundControl's first question); the message, or None.
+
+        Examples
+        --------
+        >>> gcs.protocol_version().version
+        200
+        """
         from link.dialect import MAVLINK_MSG_ID_PROTOCOL_VERSION, decode_protocol_version
 
         ack = self.command_long(self.mavlink.MAV_CMD_REQUEST_MESSAGE, float(MAVLINK_MSG_ID_PROTOCOL_VERSION),
@@ -537,35 +735,67 @@ class GroundStation:
         return None if frame is None else decode_protocol_version(frame.data)
 
     def return_to_launch(self, **kw):
-        """NAV_RETURN_TO_LAUNCH (AUTO.RTL)."""
+        """NAV_RETURN_TO_LAUNCH (AUTO.RTL); the ack, as ``command_long``.
+
+        Examples
+        --------
+        >>> gcs.return_to_launch(check=True)
+        """
         kw.setdefault("what", "return to launch")
         return self.command_long(self.mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, **kw)
 
     def set_mode_message(self, main: int, sub: int = 0) -> None:
-        """The SET_MODE message (QGroundControl's way for PX4): no answer but the HEARTBEAT's mode."""
+        """The SET_MODE message to PX4's custom mode (``main``, ``sub``), QGroundControl's way: no answer but the HEARTBEAT's mode.
+
+        Examples
+        --------
+        >>> gcs.set_mode_message(4, 5)  # AUTO.RTL
+        >>> gcs.wait("HEARTBEAT", 3.0, lambda h: h.custom_mode == (4 << 16 | 5 << 24))
+        """
         m = self.mavlink
         custom = (main & 0xFF) << 16 | (sub & 0xFF) << 24
         self.mav.send(m.MAVLink_set_mode_message(self.target_system, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom))
 
     def land(self, **kw):
-        """NAV_LAND where the vehicle is."""
+        """NAV_LAND where the vehicle is; the ack, as ``command_long``.
+
+        Examples
+        --------
+        >>> gcs.land(check=True)
+        """
         kw.setdefault("what", "land")
         return self.command_long(self.mavlink.MAV_CMD_NAV_LAND, **kw)
 
     def start_mission(self, first: int = 0, last: int = 0, **kw):
-        """MISSION_START from item ``first`` (0: the first)."""
+        """MISSION_START from item ``first`` (0: the first); arms as PX4 does; the ack, as ``command_long``.
+
+        Examples
+        --------
+        >>> gcs.start_mission(check=True)
+        """
         kw.setdefault("what", "mission start")
         return self.command_long(self.mavlink.MAV_CMD_MISSION_START, float(first), float(last), **kw)
 
     def set_mode(self, main: int, sub: int = 0, **kw):
-        """DO_SET_MODE to the PX4 custom mode (``main``, ``sub``), e.g. (4, 4) AUTO.MISSION (:mod:`link.modes`)."""
+        """DO_SET_MODE to the PX4 custom mode (``main``, ``sub``), e.g. (4, 4) AUTO.MISSION (the table is ``link.modes``).
+
+        Examples
+        --------
+        >>> gcs.set_mode(4, 3, check=True)  # AUTO.LOITER: hold
+        """
         kw.setdefault("what", "set mode")
         base = self.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         return self.command_long(self.mavlink.MAV_CMD_DO_SET_MODE, float(base), float(main), float(sub), **kw)
 
     # ------------------------------------------------------------ parameters
     def param_get(self, name: str | int, *, timeout: float = PARAM_TIMEOUT_S, retries: int = PARAM_RETRIES):
-        """PARAM_REQUEST_READ by name (or by index); the PARAM_VALUE, or None (an unknown name gets no answer)."""
+        """PARAM_REQUEST_READ by name (or by index); the PARAM_VALUE, or None (an unknown name gets no answer).
+
+        Examples
+        --------
+        >>> gcs.param_get("MIS_TAKEOFF_ALT").param_value
+        2.5
+        """
         m = self.mavlink
         if isinstance(name, int):
             ask = m.MAVLink_param_request_read_message(self.target_system, self.target_component, b"", name)
@@ -577,7 +807,15 @@ class GroundStation:
         return self._request(lambda _: ask, "PARAM_VALUE", accept, timeout, retries + 1)
 
     def param_set(self, name: str, value: float, *, timeout: float = PARAM_TIMEOUT_S, retries: int = PARAM_RETRIES):
-        """PARAM_SET (REAL32); the PARAM_VALUE the vehicle answers (the old value when it refused), or None."""
+        """PARAM_SET (REAL32); the PARAM_VALUE the vehicle answers (the old value when it refused), or None.
+
+        Examples
+        --------
+        >>> gcs.param_set("MPC_XY_CRUISE", 3.0).param_value
+        3.0
+        >>> gcs.param_set("MPC_XY_CRUISE", 99.0).param_value   # out of range: refused, the old value back
+        3.0
+        """
         m = self.mavlink
         ask = m.MAVLink_param_set_message(self.target_system, self.target_component, name.encode(), value,
                                           m.MAV_PARAM_TYPE_REAL32)
@@ -585,7 +823,13 @@ class GroundStation:
         return self._request(lambda _: ask, "PARAM_VALUE", lambda v: v.param_id == name, timeout, retries + 1)
 
     def param_list(self, *, timeout: float = PARAM_TIMEOUT_S, retries: int = PARAM_RETRIES) -> list:
-        """Every parameter (PARAM_REQUEST_LIST), as PARAM_VALUE messages by index; missing ones asked again by index."""
+        """Every parameter (PARAM_REQUEST_LIST), as PARAM_VALUE messages by index; missing ones asked again by index.
+
+        Examples
+        --------
+        >>> {p.param_id: p.param_value for p in gcs.param_list()}["NAV_ACC_RAD"]
+        2.0
+        """
         m, ts, tc = self.mavlink, self.target_system, self.target_component
         self.drain()
         got: dict[int, object] = {}

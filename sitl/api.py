@@ -93,16 +93,71 @@ _counter = itertools.count(1)
 
 
 class VehicleError(RuntimeError):
-    """Bad use of the API, or a vehicle that failed (one line for the user)."""
+    """Bad use of the API, or a vehicle that failed: ``str()`` is one line for the user.
+
+    Raised after everything the vehicle had started is stopped and its
+    temporary folder removed. It names the thing: a mission file that does not
+    parse, a controller that does not exist, a port in use, a process that
+    died (with its log's path).
+
+    Examples
+    --------
+    >>> try:
+    ...     Vehicle(controller="pid")
+    ... except VehicleError as exc:
+    ...     print(exc)
+    controller 'pid': no such controller (one of wang_su_paper, wang_su_repaired, se3, backstepping)
+    """
 
 
 class ConditionTimeout(VehicleError, AssertionError):
-    """:meth:`Vehicle.run_until`: the predicate did not hold within its simulated time."""
+    """``Vehicle.run_until``: the predicate did not hold within its simulated time.
+
+    An ``AssertionError`` too, so pytest reports it as a failed test, not an
+    error; the message names the predicate (a function's name, a lambda's
+    source) and the simulated times it was looked at.
+
+    Examples
+    --------
+    >>> v.run_until(lambda v: v.state.altitude_m > 50, sim_timeout=10)
+    Traceback (most recent call last):
+    ConditionTimeout: run_until(lambda v: v.state.altitude_m > 50): still false after 10 s of simulated time ...
+    """
 
 
 @dataclass(frozen=True)
 class TrueState:
-    """The simulator's true state at step ``seq`` (frames and units as :mod:`controller.model.state`)."""
+    """The simulator's true state at step ``seq``, exact where a stepped clock stands.
+
+    Frames and units as ``controller.model.state``: NED about home, body FRD.
+
+    Attributes
+    ----------
+    seq : int
+        The control step (one per 2 ms).
+    t : float
+        Simulated time, s.
+    pos_ned, vel_ned : numpy.ndarray
+        Position (m) and velocity (m/s), north, east, down about home.
+    sigma : numpy.ndarray
+        Attitude: the MRP of body FRD -> NED.
+    omega_body : numpy.ndarray
+        Body rates, rad/s.
+    thrust_n : float
+        The actuators' actual thrust, N.
+    torque_body : numpy.ndarray
+        The actuators' actual torque, N m, body axes.
+    on_ground : bool
+        Resting on the ground plane.
+    paused : bool
+        The clock stands at this step.
+
+    Examples
+    --------
+    >>> v.run_for(15.0)  # returns the state there, as v.state does
+    >>> s = v.state
+    >>> assert abs(s.altitude_m - 5.0) < 0.05 and not s.on_ground
+    """
 
     seq: int
     t: float  # s, simulated
@@ -123,24 +178,72 @@ class TrueState:
 
     @property
     def altitude_m(self) -> float:
-        """m above home."""
+        """Height above home, m (``-pos_ned[2]``)."""
         return float(-self.pos_ned[2])
 
 
 # ---------------------------------------------------------------------------- predicates
 def landed(v: "Vehicle") -> bool:
-    """The vehicle flew (was seen airborne), is back on the ground and disarmed."""
+    """The vehicle flew (was seen airborne), is back on the ground and disarmed.
+
+    Parameters
+    ----------
+    v : Vehicle
+        The vehicle ``run_until`` looks at.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> v.upload_mission()
+    >>> v.start_mission()
+    >>> t_landed = v.run_until(landed, sim_timeout=300)  # the simulated time it held at
+    """
     st = v.state
     return v.was_airborne and st.altitude_m < AIRBORNE_M and not v.status.armed
 
 
 def airborne(v: "Vehicle") -> bool:
-    """More than :data:`AIRBORNE_M` above home."""
+    """More than ``AIRBORNE_M`` (0.01 m) above home.
+
+    Parameters
+    ----------
+    v : Vehicle
+        The vehicle ``run_until`` looks at.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> v.gcs.arm(check=True)
+    >>> v.gcs.takeoff(5.0, check=True)
+    >>> t_off = v.run_until(airborne, sim_timeout=10)
+    """
     return v.state.altitude_m > AIRBORNE_M
 
 
 def mission_done(v: "Vehicle") -> bool:
-    """The controller reached the last item of the mission it holds."""
+    """The controller reached the last item of the vehicle's mission.
+
+    Parameters
+    ----------
+    v : Vehicle
+        The vehicle ``run_until`` looks at (``v.mission`` gives the count).
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> v.upload_mission()
+    >>> v.start_mission()
+    >>> t_done = v.run_until(mission_done, sim_timeout=300)
+    """
     st = v.status
     n = v.mission_items
     return n > 0 and st.mission_reached >= n - 1
@@ -182,7 +285,18 @@ def _call(pred: Callable, v: "Vehicle") -> bool:
 
 
 def controller_names() -> list[str]:
-    """The controllers a vehicle can fly (the ``[[controllers]]`` of ``controller/scenarios/paper.toml``)."""
+    """The controllers a vehicle can fly: the ``[[controllers]]`` of ``controller/scenarios/paper.toml``.
+
+    Returns
+    -------
+    list of str
+        The names ``Vehicle(controller=...)`` takes.
+
+    Examples
+    --------
+    >>> controller_names()
+    ['wang_su_paper', 'wang_su_repaired', 'se3', 'backstepping']
+    """
     from controller.scenario import load_scenario
 
     return [c.name for c in load_scenario("paper").controllers]
@@ -221,40 +335,50 @@ class _Reply:
 class Vehicle:
     """One simulated vehicle: the stack in lockstep, a ground station, the clock under the test's control.
 
+    Starts the simulator, the controller and the MAVLink adapter with ports, a
+    zenoh key prefix and a folder of its own, waits until the vehicle is ready
+    (a STANDBY HEARTBEAT, a position, the controller's first state) and hands
+    the test the simulator's clock. With the stepped clock (the default) it
+    stands still except inside ``run_for`` and ``run_until``, so whatever the
+    test sends over MAVLink in between reaches the vehicle at the same
+    simulated time on every machine and the flight is the same bit for bit.
+    ``close()`` (or leaving the ``with``) stops the three processes.
+
     Parameters
     ----------
     mission : path or Mission, optional
-        A ``.waypoints`` or ``.plan`` file (or a :class:`~link.mission_files.Mission`):
+        A ``.waypoints`` or ``.plan`` file (or a ``link.mission_files.Mission``):
         read and checked at once; its home is the vehicle's unless ``home``
-        is given; :meth:`upload_mission` uploads it.
+        is given; ``upload_mission()`` uploads it.
     controller : str, optional
-        A controller of :func:`controller_names` (default ``wang_su_repaired``).
+        One of ``controller_names()`` (default ``wang_su_repaired``).
     disturbance : {"none", "paper"}, optional
-        The simulator's external disturbance (default none).
+        The simulator's external disturbance (default none; ``paper``: eqs. (59)-(60)).
     home : str or (lat, lon, alt), optional
         deg, deg, m AMSL (default: the mission's, else 47.397742, 8.545594, 488).
     speed : float, optional
-        None (default): stepped clock; N >= 0: free-running at N x the wall
-        clock (0: as fast as lockstep allows).
+        None (default): the stepped clock; N >= 0: free-running at N times the
+        wall clock (0: as fast as lockstep allows), for scripts that sleep on
+        the wall clock; ``run_for`` and ``run_until`` then only wait.
     pace : float
-        Stepped clock: the pacing inside :meth:`run_for` (0, the default: as
-        fast as lockstep allows; 1: real time).
+        Stepped clock: the pacing inside ``run_for`` (0, the default: as fast
+        as lockstep allows; 1: real time).
     seed : int
-        Seed of everything random in the simulator.
+        Seed of everything random in the simulator (sensor noise, turbulence), >= 0.
     artifacts : path, optional
-        Folder for the logs, tlogs and records, kept after :meth:`close`
+        Folder for the logs, tlogs and records, kept after ``close()``
         (default: a temporary folder, removed unless ``keep``).
     keep : bool
         Keep the temporary folder.
     record_format : {"parquet", "csv"}
-        Format of the full-rate record written at :meth:`close`.
+        Format of the full-rate record written at ``close()``.
     gcs_port, mavlink_port, mavsdk_port : int, optional
-        UDP ports (127.0.0.1): where :attr:`gcs` listens, where the adapter
+        UDP ports on 127.0.0.1: where ``gcs`` listens, where the adapter
         listens, where it also sends for MAVSDK (default: free ones).
     mavsdk : bool
-        The adapter also sends to :attr:`mavsdk_address` (default True).
+        The adapter also sends to ``mavsdk_address`` (default True).
     check_every : float
-        s, simulated: how often :meth:`run_until` looks at its predicate (default 0.5).
+        s, simulated: how often ``run_until`` looks at its predicate (default 0.5).
     ready_timeout : float
         s, wall: for the stack to start and the vehicle to be ready.
     estimator : {"truth", "ekf"}
@@ -266,6 +390,40 @@ class Vehicle:
         Simulate the sensors (PX4 SITL's noise, seeded by ``seed``; default False).
     wind : {"none", "light", "moderate", "severe"}
         Dryden turbulence (seeded by ``seed``).
+
+    Attributes
+    ----------
+    gcs : link.gcs.GroundStation
+        A pymavlink ground station connected to the vehicle (its tlog is ``gcs_tlog``).
+    events : list of controller.transport.wire.EventMsg
+        Every event line of the simulator and the controller, as they come
+        (what a ground station gets as STATUSTEXT).
+    mission : Mission or None
+        The vehicle's mission (the last one uploaded with ``upload_mission``).
+    home : link.mission_files.Home
+        Where the vehicle starts (deg, deg, m AMSL).
+    controller, disturbance, seed, estimator, sensors, wind
+        The options it was started with.
+    stepped : bool
+        The clock stands still between ``run_for`` calls.
+    was_airborne : bool
+        The vehicle has been seen more than ``AIRBORNE_M`` above home.
+
+    Raises
+    ------
+    VehicleError
+        A bad option, a mission that does not parse or cannot be flown, a port
+        in use, a process that would not start; everything started is
+        stopped first.
+
+    Examples
+    --------
+    >>> from sitl.api import Vehicle, landed, spiral_mission
+    >>> with Vehicle(spiral_mission()) as v:   # simulator, controller, MAVLink adapter, in lockstep
+    ...     v.upload_mission()                 # over MAVLink, while the clock stands still
+    ...     v.start_mission()                  # arm, MISSION_START
+    ...     v.run_until(landed, sim_timeout=300)
+    ...     assert max(v.figures().rms_m) < 0.05
     """
 
     def __init__(self, mission: str | os.PathLike | Mission | None = None, *, controller: str | None = None,
@@ -429,34 +587,54 @@ class Vehicle:
     # ------------------------------------------------------------ addresses and files
     @property
     def folder(self) -> Path:
-        """The vehicle's folder: ``logs/`` (process logs, the processes' records), the tlogs, the record."""
+        """The vehicle's folder: ``logs/`` (the processes' logs and records), the tlogs, the full-rate record.
+
+        Examples
+        --------
+        >>> sorted(p.name for p in v.folder.iterdir())
+        ['gcs.tlog', 'logs', 'vehicle.tlog']
+        """
         return self._dir
 
     @property
     def mavsdk_address(self) -> str:
-        """What to give MAVSDK's ``System.connect`` (the adapter sends there too)."""
+        """What to give MAVSDK's ``System.connect``: the adapter sends there too.
+
+        Raises ``VehicleError`` for a vehicle started with ``mavsdk=False``.
+
+        Examples
+        --------
+        >>> drone = mavsdk.System()
+        >>> await drone.connect(system_address=v.mavsdk_address)  # "udpin://127.0.0.1:<port>"
+        """
         if self.ports.mavsdk_port is None:
             raise VehicleError("this vehicle was started with mavsdk=False")
         return f"udpin://127.0.0.1:{self.ports.mavsdk_port}"
 
     @property
     def mavlink_address(self) -> str:
-        """A pymavlink connection string for another ground station (the adapter listens there)."""
+        """A pymavlink connection string for another ground station: the adapter listens there.
+
+        Examples
+        --------
+        >>> from pymavlink import mavutil
+        >>> m = mavutil.mavlink_connection(v.mavlink_address, source_system=254)  # "udpout:127.0.0.1:<port>"
+        """
         return f"udpout:127.0.0.1:{self.ports.mavlink_port}"
 
     @property
     def tlog(self) -> Path:
-        """The adapter's tlog (every MAVLink message it sent and received)."""
+        """The adapter's tlog: every MAVLink message it sent and received (``mavlogdump.py`` reads it)."""
         return self._dir / "vehicle.tlog"
 
     @property
     def gcs_tlog(self) -> Path:
-        """The tlog of :attr:`gcs`."""
+        """The tlog of ``gcs``, the test's ground station."""
         return self._dir / "gcs.tlog"
 
     @property
     def record_path(self) -> Path:
-        """Where :meth:`close` (and :meth:`write_record`) write the full-rate record."""
+        """Where ``close()`` and ``write_record()`` write the full-rate record (``record.parquet`` or ``.csv``)."""
         return self._dir / ("record.csv" if self.record_format == "csv" else "record.parquet")
 
     @property
@@ -465,7 +643,18 @@ class Vehicle:
         return sorted((self._dir / "logs").glob("*.log"))
 
     def artifact_paths(self) -> dict[str, list[Path]]:
-        """Every artifact there is now, by kind: tlog, record, plots, logs."""
+        """Every artifact there is now, by kind: ``tlog``, ``record``, ``plots``, ``logs``.
+
+        Returns
+        -------
+        dict of str to list of pathlib.Path
+            What the pytest plugin lists in a failing test's report.
+
+        Examples
+        --------
+        >>> v.artifact_paths()["tlog"]
+        [PosixPath('/tmp/vtol-sitl-.../vehicle.tlog'), PosixPath('/tmp/vtol-sitl-.../gcs.tlog')]
+        """
         d = self._dir
         return {
             "tlog": [p for p in (self.tlog, self.gcs_tlog) if p.exists()],
@@ -557,19 +746,37 @@ class Vehicle:
     # ------------------------------------------------------------ what a test reads
     @property
     def state(self) -> TrueState:
-        """The simulator's true state: where the clock stands (stepped), or a snapshot now (free-running)."""
+        """The simulator's true state (``TrueState``): where the clock stands, or a snapshot now when free-running.
+
+        Examples
+        --------
+        >>> v.run_for(15.0)
+        >>> abs(v.state.altitude_m - 5.0) < 0.05
+        True
+        """
         if not self.stepped or self._state is None:
             return self._refresh_state()
         return self._state
 
     @property
     def t(self) -> float:
-        """s, simulated: where the clock stands (or stood at the last look, free-running)."""
+        """Simulated time, s: where the clock stands (free-running: where it was at the last look)."""
         return self.state.t
 
     @property
     def status(self) -> wire.StatusMsg:
-        """The controller's status of the last step, asked for now (so it shows what a ground station just did)."""
+        """The controller's status of the last step, asked for at each read (so it shows what a ground station just did).
+
+        A ``controller.transport.wire.StatusMsg``: ``mode``, ``armed``,
+        ``mission_current``, ``mission_reached``, the reference, the ESO's
+        estimates, the commanded thrust and torque.
+
+        Examples
+        --------
+        >>> v.gcs.arm(check=True)
+        >>> v.status.armed
+        True
+        """
         r = self._query(self.keys.request, wire.StatusRequest())
         if not isinstance(r, wire.StatusMsg):
             raise VehicleError(f"controller status: {getattr(r, 'text', type(r).__name__)}")
@@ -577,15 +784,40 @@ class Vehicle:
 
     @property
     def mission_items(self) -> int:
-        """Items of the vehicle's mission (0 without one)."""
+        """The number of items of the vehicle's mission (0 without one)."""
         return len(self.mission.items) if self.mission is not None else 0
 
     # ------------------------------------------------------------ the clock
     def run_for(self, sim_s: float, *, wall_timeout: float | None = None) -> TrueState:
-        """Run ``sim_s`` seconds of simulated time (stepped: then the clock stands still again); the state there.
+        """Run ``sim_s`` seconds of simulated time, then stand the clock still again.
 
-        Free-running: waits until the clock has advanced that much.
-        ``wall_timeout`` (s, default 60 + 20 x ``sim_s``) bounds the wait.
+        Parameters
+        ----------
+        sim_s : float
+            Simulated seconds, >= 0 (a whole number of 2 ms control periods is run).
+        wall_timeout : float, optional
+            Wall seconds the wait may take (default 60 + 20 x ``sim_s``).
+
+        Returns
+        -------
+        TrueState
+            The state where the clock stands.
+
+        Raises
+        ------
+        VehicleError
+            A bad ``sim_s``, a process that died, no answer within ``wall_timeout``.
+
+        Notes
+        -----
+        Free-running (``speed`` given), it only waits until the clock has advanced that much.
+
+        Examples
+        --------
+        >>> v.gcs.takeoff(5.0, check=True)
+        >>> s = v.run_for(15.0)
+        >>> s.t
+        15.0
         """
         if not (isinstance(sim_s, (int, float)) and math.isfinite(sim_s) and sim_s >= 0):
             raise VehicleError(f"run_for({sim_s!r}): simulated seconds >= 0")
@@ -606,9 +838,34 @@ class Vehicle:
                   check_every: float | None = None, on_check: Callable[["Vehicle"], None] | None = None) -> float:
         """Run until ``pred(vehicle)`` holds, looked at every ``check_every`` s of simulated time.
 
-        Returns the simulated time it held at. Raises :class:`ConditionTimeout`
-        naming the predicate when it does not hold within ``sim_timeout``
-        simulated seconds. ``on_check(vehicle)`` is called at every look.
+        Parameters
+        ----------
+        pred : callable
+            A function of the vehicle (``landed``, ``airborne``, ``mission_done``,
+            a lambda) or of nothing. Judge ``state`` and ``status``: a predicate
+            that reads MAVLink messages is judged when they happen to come.
+        sim_timeout : float
+            Simulated seconds to give it, >= 0.
+        check_every : float, optional
+            Simulated seconds between looks (default: the vehicle's, 0.5).
+        on_check : callable, optional
+            Called with the vehicle at every look (to log, or to act on time).
+
+        Returns
+        -------
+        float
+            The simulated time it held at.
+
+        Raises
+        ------
+        ConditionTimeout
+            It did not hold within ``sim_timeout``; the message names it.
+
+        Examples
+        --------
+        >>> v.start_mission()
+        >>> t = v.run_until(landed, sim_timeout=300)
+        >>> v.run_until(lambda v: v.state.altitude_m > 2.0, sim_timeout=20, check_every=0.1)
         """
         every = self.check_every if check_every is None else float(check_every)
         if not (math.isfinite(sim_timeout) and sim_timeout >= 0):
@@ -628,20 +885,53 @@ class Vehicle:
             self.run_for(min(every, left))
 
     def pause(self) -> TrueState:
-        """Stand the clock still (a free-running vehicle becomes stepped)."""
+        """Stand the clock still: a free-running vehicle becomes stepped; the state there.
+
+        Examples
+        --------
+        >>> v = Vehicle(speed=1)     # a MAVSDK script flies it in real time ...
+        >>> s = v.pause()            # ... then the test looks at a standing clock
+        """
         self._clock(wire.ClockOp.PAUSE)
         self.stepped = True
         return self._state
 
     def resume(self) -> None:
-        """Let the clock run free (at the speed the vehicle was started with)."""
+        """Let the clock run free, at the speed the vehicle was started with (``pace`` for a stepped one).
+
+        Examples
+        --------
+        >>> v.resume()
+        >>> v.pause()
+        """
         self._clock(wire.ClockOp.FREE)
         self.stepped = False
 
     # ------------------------------------------------------------ missions over MAVLink
     def upload_mission(self, mission: str | os.PathLike | Mission | None = None):
-        """Upload ``mission`` (default: the vehicle's) over MAVLink, a ``.plan``'s fence and rally points first;
-        the mission's MISSION_ACK. Raises when refused."""
+        """Upload a mission over MAVLink, as a ground station does, a ``.plan``'s fence and rally points first.
+
+        Parameters
+        ----------
+        mission : path or Mission, optional
+            Default: the vehicle's. Given, it becomes the vehicle's.
+
+        Returns
+        -------
+        MAVLink message
+            The mission's MISSION_ACK (accepted).
+
+        Raises
+        ------
+        VehicleError
+            No mission, a file that does not parse, or the vehicle refused it
+            (the message has the MAV_MISSION_RESULT and the vehicle's STATUSTEXT).
+
+        Examples
+        --------
+        >>> v.upload_mission()                              # the vehicle's own
+        >>> v.upload_mission("missions/qgc-survey.plan")    # another one, fence and rally points first
+        """
         m = self.mission if mission is None else self._read_mission(mission)
         if m is None:
             raise VehicleError("upload_mission: the vehicle has no mission; give one")
@@ -654,7 +944,20 @@ class Vehicle:
             raise VehicleError(str(exc)) from None
 
     def start_mission(self) -> None:
-        """Arm and MISSION_START over MAVLink. Raises when refused."""
+        """Arm and send MISSION_START over MAVLink, each until its COMMAND_ACK.
+
+        Raises
+        ------
+        VehicleError
+            Either was refused (the MAV_RESULT and the vehicle's STATUSTEXT), or not answered.
+
+        Examples
+        --------
+        >>> v.upload_mission()
+        >>> v.start_mission()
+        >>> v.status.armed
+        True
+        """
         try:
             self.gcs.arm(check=True)
             self.gcs.start_mission(check=True)
@@ -670,7 +973,19 @@ class Vehicle:
                 raise VehicleError(f"record flush at {key}: {getattr(r, 'text', r)}")
 
     def record(self) -> dict[str, np.ndarray]:
-        """The full-rate record so far (:data:`sitl.report.RECORD_COLUMNS`: one row per control period)."""
+        """The full-rate record so far: one row per 2 ms control period.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            The columns of ``sitl.report.RECORD_COLUMNS``: the true state, the
+            command applied, the controller's reference, mode and estimates.
+
+        Examples
+        --------
+        >>> rec = v.record()
+        >>> highest_m = -rec["pos_d"].min()
+        """
         if not self._closed:
             self._flush()
         try:
@@ -679,11 +994,40 @@ class Vehicle:
             raise VehicleError(f"record: {exc}") from None
 
     def figures(self, record: dict[str, np.ndarray] | None = None) -> report.Figures:
-        """:func:`sitl.report.flight_figures` of the record (RMS, largest error, items, landed, digest)."""
+        """The figures of the flight so far: ``sitl.report.flight_figures`` of the record.
+
+        Parameters
+        ----------
+        record : dict, optional
+            A record from ``record()`` (default: read it now).
+
+        Returns
+        -------
+        sitl.report.Figures
+            ``rms_m`` (north, east, down, m), the largest error, ``items_reached``,
+            ``landed``, and ``digest``, the sha256 of the record: two flights are
+            the same bit for bit exactly when their digests are equal.
+
+        Examples
+        --------
+        >>> fig = v.figures()
+        >>> assert fig.landed and fig.items_reached == 35 and max(fig.rms_m) < 0.05
+        """
         return report.flight_figures(self.record() if record is None else record, self.mission_items)
 
     def write_record(self, plots: bool = True) -> Path:
-        """Write the record so far to :attr:`record_path` (and, with ``plots``, path/errors/eso.png)."""
+        """Write the record so far to ``record_path``, and with ``plots`` ``path.png``, ``errors.png``, ``eso.png``.
+
+        Returns
+        -------
+        pathlib.Path
+            ``record_path``.
+
+        Examples
+        --------
+        >>> v.write_record(plots=True)
+        PosixPath('.../record.parquet')
+        """
         rec = self.record()
         report.write_record(rec, self.record_path)
         if plots and len(rec["t"]):
@@ -718,9 +1062,21 @@ class Vehicle:
     def close(self, *, write_record: bool | None = None, plots: bool = False) -> None:
         """Stop the processes; write the full-rate record when the folder is kept; remove a temporary folder.
 
-        ``write_record`` (default: when the folder is kept) writes
-        :attr:`record_path` from the processes' records, with ``plots`` the
-        PNGs too.
+        The adapter, the controller and the simulator are each sent SIGTERM,
+        then SIGKILL. Closing twice does nothing.
+
+        Parameters
+        ----------
+        write_record : bool, optional
+            Write ``record_path`` from the processes' records (default: when
+            the folder is kept: ``artifacts`` given, or ``keep``).
+        plots : bool
+            With the record, the PNGs too.
+
+        Examples
+        --------
+        >>> v = Vehicle(artifacts="out/my-flight")
+        >>> v.close(plots=True)   # out/my-flight/record.parquet, path.png, ...
         """
         if self._closed:
             return
@@ -753,11 +1109,30 @@ class Vehicle:
 
 # ---------------------------------------------------------------------------- several
 class Fleet:
-    """Several :class:`Vehicle` s with one clock (each with its own processes, ports and folder).
+    """Several vehicles with one clock, each with its own processes, ports and folder.
 
-    ``Fleet(3, mission=...)`` starts three alike; ``Fleet([dict(...), dict(...)])``
-    one per set of keyword arguments. Index it (``fleet[0]``) or iterate;
-    :meth:`run_for` runs every vehicle's clock by the same simulated time.
+    Parameters
+    ----------
+    vehicles : int or sequence of dict
+        A number of vehicles alike, or one dict of ``Vehicle`` keyword
+        arguments per vehicle.
+    **common
+        Keyword arguments of ``Vehicle`` for every vehicle (a dict's own win).
+
+    Notes
+    -----
+    Index it (``fleet[0]``) or iterate; ``run_for`` runs every vehicle's clock
+    by the same simulated time. A vehicle that fails to start closes the ones
+    already started.
+
+    Examples
+    --------
+    >>> from sitl.api import Fleet, landed, spiral_mission
+    >>> with Fleet([{"controller": "se3"}, {"controller": "wang_su_repaired"}], mission=spiral_mission()) as fleet:
+    ...     for v in fleet:
+    ...         v.upload_mission()
+    ...         v.start_mission()
+    ...     fleet.run_until(lambda f: all(landed(v) for v in f), sim_timeout=300)
     """
 
     def __init__(self, vehicles: int | Sequence[dict], **common) -> None:
@@ -783,7 +1158,17 @@ class Fleet:
         return len(self.vehicles)
 
     def run_for(self, sim_s: float) -> list[TrueState]:
-        """Run every vehicle ``sim_s`` s of simulated time (all at once); their states there."""
+        """Run every vehicle's clock ``sim_s`` simulated seconds, all at once.
+
+        Returns
+        -------
+        list of TrueState
+            Each vehicle's state there, in order.
+
+        Examples
+        --------
+        >>> states = fleet.run_for(10.0)
+        """
         steps = int(round(sim_s / CONTROL_DT_S))
         limit = 60.0 + 20.0 * sim_s
         asked = [(v, v._state.seq + steps, v._ask(v.keys.clock, wire.ClockRequest(wire.ClockOp.RUN_TO,
@@ -800,7 +1185,22 @@ class Fleet:
         return [v.state for v in self.vehicles]
 
     def run_until(self, pred: Callable[["Fleet"], bool], sim_timeout: float, check_every: float = 0.5) -> float:
-        """Run all until ``pred(fleet)`` holds; raises :class:`ConditionTimeout` naming it."""
+        """Run every vehicle until ``pred(fleet)`` holds, looked at every ``check_every`` simulated seconds.
+
+        Returns
+        -------
+        float
+            The simulated time it held at (the first vehicle's clock).
+
+        Raises
+        ------
+        ConditionTimeout
+            It did not hold within ``sim_timeout`` simulated seconds.
+
+        Examples
+        --------
+        >>> fleet.run_until(lambda f: all(v.state.altitude_m > 2 for v in f), sim_timeout=20)
+        """
         t0 = self.vehicles[0].t
         while True:
             if _call(pred, self):

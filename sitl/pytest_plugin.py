@@ -1,6 +1,35 @@
-"""The pytest plugin (entry point ``pytest11: vtol_sitl``): a fresh simulated vehicle per test.
+"""The pytest plugin: a fresh simulated vehicle per test (entry point ``pytest11``: ``sitl.pytest_plugin``).
 
-::
+Installed with the package; pytest loads it by itself. It gives:
+
+- the fixture ``vtol_vehicle``: a ``sitl.api.Vehicle`` (stepped clock unless
+  told otherwise) started for the test and closed after it;
+- the marker ``@pytest.mark.vtol(mission=None, controller=None, ...)``: the
+  fixture's options, the keyword arguments of ``sitl.api.Vehicle``
+  (``mission``, ``controller``, ``disturbance``, ``home``, ``speed``,
+  ``seed``, ``estimator``, ``sensors``, ``wind``, ...); a first positional
+  argument is the mission. On the test, its class or its module (the
+  nearest wins);
+- indirect parametrisation, ``@pytest.mark.parametrize("vtol_vehicle",
+  [{"controller": "se3"}, ...], indirect=True)``: a dict of options, or a
+  mission; it wins over the marker;
+- the options ``--vtol-speed S`` (every vehicle that does not set ``speed``
+  runs free at S times the wall clock; ``step``, the default: stepped) and
+  ``--vtol-keep`` (keep every test's artifacts; by default only a failing
+  test's are kept).
+
+A relative mission path is looked up next to the test file first, then in
+the working folder. Each test's artifacts (``gcs.tlog``, ``vehicle.tlog``,
+the full-rate record, the plots, the processes' logs) are in a folder of its
+own under pytest's temporary folder; when a test fails its report gets a
+section "vtol-sitl artifacts" with their paths (the record and plots are
+written then), and ``record_property("vtol_artifacts", folder)`` puts the
+folder in JUnit XML. Every vehicle has its own ports, zenoh key prefix and
+folder, so ``pytest -n N`` (pytest-xdist) runs them side by side.
+
+Examples
+--------
+A test file::
 
     import pytest
     from sitl.api import landed, spiral_mission
@@ -12,30 +41,11 @@
         vtol_vehicle.run_until(landed, sim_timeout=300)
         assert max(vtol_vehicle.figures().rms_m) < 0.05
 
-The fixture ``vtol_vehicle`` is a :class:`sitl.api.Vehicle` (stepped clock
-unless told otherwise), started for the test and closed after it. Its
-options (the keyword arguments of :class:`~sitl.api.Vehicle`: ``mission``,
-``controller``, ``disturbance``, ``home``, ``speed``, ``seed``, ...) come from
+    @pytest.mark.parametrize("vtol_vehicle", [{"controller": "se3"}, "flights/survey.plan"], indirect=True)
+    def test_each(vtol_vehicle):
+        ...
 
-- the marker ``@pytest.mark.vtol(mission=..., controller=...)`` (a first
-  positional argument is the mission), on the test, its class or module;
-- indirect parametrisation, ``@pytest.mark.parametrize("vtol_vehicle",
-  [{"controller": "se3"}, ...], indirect=True)`` (a dict of options, or a
-  mission), which wins over the marker.
-
-A relative mission path is looked up next to the test file first, then in
-the working folder.
-
-Command-line options: ``--vtol-speed S`` runs every vehicle that does not
-set ``speed`` free at S x the wall clock (``step``, the default: stepped);
-``--vtol-keep`` keeps every test's artifacts (by default only a failing
-test's are kept). Each test's artifacts (``gcs.tlog``, ``vehicle.tlog``,
-the full-rate record, the plots, the processes' logs) are in a folder of
-its own under pytest's temporary folder; when a test fails its report gets
-a section "vtol-sitl artifacts" with their paths (and the record and plots
-are written then), and ``record_property("vtol_artifacts", folder)`` for
-JUnit XML. Every vehicle has its own ports, zenoh key prefix and folder,
-so ``pytest -n N`` (pytest-xdist) runs them side by side.
+run with ``pytest -n 2 --vtol-keep``.
 """
 
 from __future__ import annotations
@@ -85,7 +95,29 @@ def _speed_option(config):
 
 
 def vehicle_options(request) -> dict:
-    """The :class:`~sitl.api.Vehicle` keyword arguments for this test (marker, then parametrisation)."""
+    """The ``sitl.api.Vehicle`` keyword arguments for this test: the markers, then the parametrisation.
+
+    The ``vtol`` markers of the module, the class and the test, in that order
+    (a later one wins); then the indirect parameter (a dict of options, or a
+    mission); ``speed`` from ``--vtol-speed`` when none is given; a relative
+    mission path found beside the test file.
+
+    Parameters
+    ----------
+    request : pytest.FixtureRequest
+        The requesting test's.
+
+    Returns
+    -------
+    dict
+        Keyword arguments for ``sitl.api.Vehicle``.
+
+    Examples
+    --------
+    >>> @pytest.mark.vtol("flights/survey.plan", controller="se3")
+    ... def test_survey(request):
+    ...     assert vehicle_options(request)["controller"] == "se3"
+    """
     opts: dict = {}
     for mark in reversed(list(request.node.iter_markers("vtol"))):  # module, class, then the test's own
         if mark.args:
@@ -138,7 +170,28 @@ def pytest_runtest_makereport(item, call):
 
 @pytest.fixture
 def vtol_vehicle(request, tmp_path_factory):
-    """A fresh :class:`sitl.api.Vehicle` for this test (module docstring), closed after it."""
+    """A fresh ``sitl.api.Vehicle`` for this test, closed after it.
+
+    Its options come from ``@pytest.mark.vtol(...)`` and an indirect
+    parametrisation (``vehicle_options``). Its artifacts folder is under
+    pytest's temporary folder, removed after a passing test unless
+    ``--vtol-keep``; a failing test's report lists the artifacts.
+
+    Yields
+    ------
+    sitl.api.Vehicle
+        Started and ready: a STANDBY HEARTBEAT, a position, the controller's
+        first state; with the stepped clock standing at t = 0.
+
+    Examples
+    --------
+    >>> @pytest.mark.vtol(controller="se3")
+    ... def test_takeoff(vtol_vehicle):
+    ...     vtol_vehicle.gcs.arm(check=True)
+    ...     vtol_vehicle.gcs.takeoff(5.0, check=True)
+    ...     vtol_vehicle.run_for(15.0)
+    ...     assert abs(vtol_vehicle.state.altitude_m - 5.0) < 0.05
+    """
     from sitl.api import Vehicle
 
     opts = vehicle_options(request)

@@ -31,7 +31,25 @@ _TOP = {"name", "description", "scenario", "override", "controllers", "cases", "
 
 
 class SpecError(ValueError):
-    """A bad spec: ``str()`` is ``"FILE: FIELD: what is wrong"``."""
+    """A bad spec: ``str()`` is ``"FILE: FIELD: what is wrong"``, one line.
+
+    Attributes
+    ----------
+    source : str
+        The spec file, as given.
+    field : str
+        The field, dotted (``inputs.m0_ratio``); empty for the file as a whole.
+    message : str
+        What is wrong.
+
+    Examples
+    --------
+    >>> try:
+    ...     load_spec("bad.toml")
+    ... except SpecError as exc:
+    ...     print(exc)
+    bad.toml: inputs.m0_ratio: unknown distribution 'gauss' (fixed, uniform, normal, loguniform, choice)
+    """
 
     def __init__(self, source: str, field_name: str, message: str) -> None:
         self.source, self.field, self.message = source, field_name, message
@@ -40,7 +58,26 @@ class SpecError(ValueError):
 
 @dataclass(frozen=True)
 class Criteria:
-    """Pass/fail of one flight (every bound optional; ``None``: not checked)."""
+    """Pass/fail bounds of one flight (``[criteria]``): every bound optional, ``None`` is not checked.
+
+    Attributes
+    ----------
+    rms_max : float or None
+        m: fail when the RMS of the position error's norm over the window is above it.
+    max_error_max : float or None
+        m: fail when the largest position error over the window is above it.
+    tilt_max_deg : float or None
+        deg: fail when the body z axis leaves the vertical by more, at any time.
+    ground_ned : float or None
+        m, NED down: a ground strike when the down position reaches it.
+    settle_tol : float
+        m: the band of the settled time (default 0.1).
+
+    Examples
+    --------
+    >>> load_spec("campaigns/quick.toml").criteria.rms_max
+    0.2
+    """
 
     rms_max: float | None = None  # m, RMS of |position error| over t >= rms_window_start
     max_error_max: float | None = None  # m, max |position error| over t >= rms_window_start
@@ -51,6 +88,39 @@ class Criteria:
 
 @dataclass(frozen=True)
 class CampaignSpec:
+    """A checked campaign spec (``load_spec``): what to fly, over which cases, judged how.
+
+    Attributes
+    ----------
+    name, description : str
+        The spec's name (the results folder ``out/campaign/NAME``) and one line for the report.
+    source, scenario_source : str
+        The spec file, and the scenario (a shipped name or a resolved path).
+    scenario_doc : Mapping
+        The scenario TOML, parsed, with the spec's ``[override]`` merged.
+    controllers : tuple of str
+        What flies every case.
+    cases, seed : int
+        The number of cases; the seed of the design.
+    design : str
+        ``random``, ``lhs`` or ``sobol``.
+    duration, rms_window_start : float
+        s: each flight's length; where the window after the transient starts.
+    inputs : Mapping of str to Distribution
+        What varies, in the spec's order.
+    criteria : Criteria
+        Pass/fail of a flight.
+    batch, flush_seconds
+        Rows per Parquet part at most; a part at least this often (s).
+    values : Mapping of str to numpy.ndarray
+        The sampled values, ``(cases,)`` per input.
+
+    Examples
+    --------
+    >>> spec = load_spec("campaigns/paper-envelope.toml")
+    >>> names = spec.sampled_inputs  # the inputs drawn case by case, in the spec's order
+    """
+
     name: str
     description: str
     source: str  # the spec file, as given
@@ -209,7 +279,32 @@ def _check_controllers(doc: dict, ctrls: list[str], inputs: Mapping, src: str) -
 
 
 def load_spec(path: str | Path) -> CampaignSpec:
-    """Read and check a campaign spec; raises :class:`SpecError` (one line naming the field)."""
+    """Read and check a campaign spec: every field, the scenario, the inputs and their sampled values.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The spec's TOML file; a relative scenario path in it starts at its folder.
+
+    Returns
+    -------
+    CampaignSpec
+        The spec, with the design drawn (``values``: one array of ``cases``
+        values per input).
+
+    Raises
+    ------
+    SpecError
+        The file cannot be read, is not TOML, or has a bad field; the message
+        is one line naming the file and the field.
+
+    Examples
+    --------
+    >>> from sitl.campaign.spec import load_spec
+    >>> spec = load_spec("campaigns/quick.toml")
+    >>> spec.cases, spec.controllers
+    (40, ('wang_su_paper', 'wang_su_repaired', 'se3', 'backstepping'))
+    """
     src = str(path)
     p = Path(path)
     try:
