@@ -1,4 +1,4 @@
-"""Monte-Carlo campaigns (issue 13): every controller over sampled cases of a scenario, on Dask.
+"""Monte-Carlo campaigns: every controller over sampled cases of a scenario, on Dask.
 
 One concept per module:
 

@@ -267,10 +267,10 @@ def history_words(root: Path) -> list[Finding]:
     found = []
     for page in doc_pages(root):
         text = page.read_text()
-        for pattern, why in FORBIDDEN:
-            for m in re.finditer(pattern, text, re.I):
-                found.append(Finding(str(page.relative_to(root)), _line(text, m.start()), f"{m.group(0)!r}: {why}"))
-    return sorted(found, key=lambda f: (f.page, f.line))
+        hits = [(m.start(), m.group(0), why) for pattern, why in FORBIDDEN for m in re.finditer(pattern, text, re.I)]
+        found += [Finding(str(page.relative_to(root)), _line(text, pos), f"{word!r}: {why}")
+                  for pos, word, why in sorted(hits)]
+    return found
 
 
 def check(root: Path) -> list[Finding]:

@@ -29,7 +29,7 @@ __all__ = ["add_environment_arguments", "environment_from_args", "Environment"]
 
 
 def add_environment_arguments(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("sensors and wind (issue 14)")
+    g = p.add_argument_group("sensors and wind")
     g.add_argument("--sensors", action="store_true",
                    help="simulate IMU (1 kHz), magnetometer, barometer and GPS with PX4's SITL noise and send "
                         "their samples with the state (for a controller with --estimator ekf)")

@@ -524,7 +524,7 @@ def add_flight_environment_arguments(p: argparse.ArgumentParser) -> None:
                    help="what the controller flies on: the EKF on the simulated sensors (default) or the "
                         "simulator's true state")
     p.add_argument("--no-sensors", action="store_true",
-                   help="simulate no sensors (with --estimator truth: the state alone, as before issue 14)")
+                   help="simulate no sensors (with --estimator truth: the controller flies on the state alone)")
     p.add_argument("--wind", choices=("none", "light", "moderate", "severe"), default="none",
                    help="Dryden turbulence in the simulator (default none)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the turbulence (default 0)")
