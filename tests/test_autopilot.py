@@ -106,9 +106,8 @@ def test_arming_and_disarming_in_the_air_are_refused_unless_forced():
     z_catch = sim.plant.x[2]
     sim.run(6.0)
     assert abs(sim.plant.x[2] - z_catch) < 0.5 and np.linalg.norm(sim.plant.x[3:6]) < 0.05
-    assert sim.cmd(Command.DISARM).result == Result.DENIED
+    assert sim.cmd(Command.DISARM).result == Result.TEMPORARILY_REJECTED  # PX4: "Disarming denied: not landed"
     assert sim.ap.mode == Mode.HOLD
-    assert sim.cmd(Command.TAKEOFF, p1=10.0).result == Result.DENIED  # already flying
     assert sim.cmd(Command.DISARM, force=True).result == Result.ACCEPTED
     assert sim.ap.mode == Mode.DISARMED
     sim.run(0.1)
@@ -201,9 +200,9 @@ def test_land_and_hold_commands():
     assert sim.cmd(Command.LAND).result == Result.ACCEPTED and sim.ap.mode == Mode.LAND
     assert sim.run(30.0, until=lambda s: s.ap.mode == Mode.ARMED)
     assert sim.plant.on_ground and "touchdown" in sim.texts
-    assert sim.cmd(Command.LAND).result == Result.DENIED
-    assert sim.cmd(Command.HOLD).result == Result.DENIED
+    assert sim.cmd(Command.HOLD).result == Result.ACCEPTED and sim.ap.mode == Mode.ARMED  # stays down, in Hold
     assert sim.cmd(Command.MISSION_START).result == Result.DENIED  # no mission
+    assert sim.cmd(Command.LAND).result == Result.ACCEPTED and sim.ap.mode == Mode.ARMED  # already down (PX4)
 
 
 def test_unknown_command_is_unsupported():

@@ -70,7 +70,7 @@ def test_an_automatic_switch_that_cannot_start_falls_back_to_hold():
     assert ap.handle_command(CommandRequest(Command.MISSION_START, p1=0.0)).result == Result.ACCEPTED
     assert ap.mode == Mode.MISSION
     ap.drain_events()
-    ap._follow(Transition(Mode.MISSION, MissionStart(5)))  # no item 5: MISSION cannot start
+    ap.follow(Transition(Mode.MISSION, MissionStart(5)))  # no item 5: MISSION cannot start
     assert ap.mode == Mode.HOLD
     texts = [e.text for e in ap.drain_events()]
     assert texts[0].startswith("MISSION cannot start (no item 5") and texts[1] == "mode HOLD: fallback"
@@ -81,15 +81,19 @@ def test_a_refused_activation_leaves_the_mode_in_force():
     hovering(ap)
     assert ap.mode == Mode.HOLD
     with pytest.raises(ModeError) as exc:
-        ap._switch(Mode.MISSION, MissionStart(0))  # there is no mission
+        ap.switch(Mode.MISSION, MissionStart(0))  # there is no mission
     assert ap.mode == Mode.HOLD and exc.value.result != Result.ACCEPTED
     assert ap.handle_command(CommandRequest(Command.MISSION_START, p1=0.0)).result == Result.DENIED
 
 
 def test_the_manager_answers_commands_from_one_table():
+    from controller.autopilot.commander import ask_of
+    from controller.autopilot.transitions import TABLE, Ask, State
+
+    assert all(ask_of(CommandRequest(c, p1=float(Mode.HOLD), p6=1.0)) is not None for c in Command)
+    assert set(TABLE) == {(s, a) for s in State for a in Ask}
     ap = autopilot()
-    unsupported = [c for c in Command if c not in ap._commands]
-    assert unsupported == []
-    assert ap.handle_command(CommandRequest(Command.LAND)).text == "not flying"
+    reply = ap.handle_command(CommandRequest(Command.DISARM))
+    assert reply.result == Result.ACCEPTED and reply.text == "already disarmed"
     events = ap.drain_events()
     assert all(e.severity != Severity.ERROR for e in events)

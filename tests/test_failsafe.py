@@ -15,7 +15,7 @@ BOX = FenceRequest(((True, ((-30.0, -30.0), (30.0, -30.0), (30.0, 30.0), (-30.0,
 
 
 def setting(sim, name, value):
-    sim.ap._ctx.settings = with_param(sim.ap.settings, name, value)
+    sim.ap.ctx.settings = with_param(sim.ap.settings, name, value)
 
 
 def test_an_offboard_flight_out_of_the_fence_returns_with_gf_action_return():
@@ -57,7 +57,7 @@ def test_a_bad_fence_is_refused_and_the_old_one_stays():
     for bad in (FenceRequest(((True, ((0.0, 0.0), (1.0, 1.0)), 0.0),)),
                 FenceRequest(((True, ((0.0, 0.0), (math.nan, 1.0), (1.0, 0.0)), 0.0),))):
         assert sim.ap.handle_fence(bad).result == Result.INVALID
-    assert len(sim.ap._failsafes.fence.zones) == 1 and sim.ap._failsafes.fence.zones[0].vertices[1] == (30.0, -30.0)
+    assert len(sim.ap.store.fence.zones) == 1 and sim.ap.store.fence.zones[0].vertices[1] == (30.0, -30.0)
 
 
 def test_battery_low_warns_critical_returns_emergency_lands():

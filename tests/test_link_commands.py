@@ -89,9 +89,8 @@ def test_do_set_mode_table(rig, px4, mode):
     ack = rig.gcs.command_long(M.MAV_CMD_DO_SET_MODE, 129, *px4)
     assert ack.result == M.MAV_RESULT_ACCEPTED
     got = rig.stub.commands[n:]
-    # Disarmed on the ground the vehicle is in Hold already (PX4 v1.14+): accepted, nothing to ask for.
-    want = [] if px4 == modes.PX4_MODE[Mode.DISARMED] else [(Command.SET_MODE, float(mode))]
-    assert [(c.command, c.p1) for c in got] == want
+    # every mode change goes to the controller's commander, Hold while in Hold included (one place decides)
+    assert [(c.command, c.p1) for c in got] == [(Command.SET_MODE, float(mode))]
 
 
 def test_set_mode_message_has_the_same_table_and_one_ack_for_qgcs_three(rig):
@@ -104,10 +103,7 @@ def test_set_mode_message_has_the_same_table_and_one_ack_for_qgcs_three(rig):
         assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED  # acked as PX4 acks it: DO_SET_MODE
         rig.gcs.collect(0.3)
         got = [(c.command, c.p1) for c in rig.stub.commands[n:]]
-        if (main, sub) == modes.PX4_MODE[Mode.DISARMED]:
-            assert got == []  # Hold: where a landed vehicle is already
-        else:
-            assert 1 <= len(got) <= 3 and set(got) == {(Command.SET_MODE, float(mode))}
+        assert 1 <= len(got) <= 3 and set(got) == {(Command.SET_MODE, float(mode))}
 
 
 def test_set_mode_refusals(rig):
@@ -118,7 +114,6 @@ def test_set_mode_refusals(rig):
     assert rig.gcs.command_long(M.MAV_CMD_DO_SET_MODE, NAN, 4, 4).result == M.MAV_RESULT_DENIED
     # Disarmed on the ground the vehicle is in Hold, as PX4: Hold is where it is; READY is no PX4 state.
     assert rig.gcs.wait("HEARTBEAT", 3.0, lambda h: h.custom_mode == 3 << 24 | 4 << 16) is not None
-    assert rig.gcs.command_long(M.MAV_CMD_DO_SET_MODE, 1, 4, 3).result == M.MAV_RESULT_ACCEPTED
     assert rig.gcs.command_long(M.MAV_CMD_DO_SET_MODE, 1, 4, 1).result == M.MAV_RESULT_TEMPORARILY_REJECTED
     assert "READY" in last_text(rig)
     rig.stub.status(1, 1.0, Mode.HOLD, True)
@@ -237,7 +232,7 @@ def test_orbit_as_qgc_and_mavsdk_send_it(rig):
 def test_mission_start_land_and_hold(rig):
     for cmd, want in [(M.MAV_CMD_MISSION_START, Command.MISSION_START),
                       (M.MAV_CMD_NAV_LAND, Command.LAND),
-                      (M.MAV_CMD_DO_PAUSE_CONTINUE, Command.HOLD)]:
+                      (M.MAV_CMD_DO_PAUSE_CONTINUE, Command.REPOSITION)]:  # a pause: a reposition with no point
         assert rig.gcs.command_long(cmd).result == M.MAV_RESULT_ACCEPTED
         assert rig.stub.commands[-1].command == want
 

@@ -29,7 +29,7 @@ def test_a_new_goto_under_way_replans_with_no_step():
     sim = airborne(5.0)
     sim.cmd(Command.REPOSITION, p1=4.0, p2=math.nan, p3=40.0, p4=0.0, p5=-5.0, p6=1.0)
     sim.run(7.0)
-    t = sim.ap._ctx.t
+    t = sim.ap.ctx.t
     before = sim.ap.plan.trajectory.sample(t)
     assert np.linalg.norm(before[3:6]) > 1.0  # moving
     sim.cmd(Command.REPOSITION, p1=4.0, p2=math.nan, p3=0.0, p4=30.0, p5=-8.0, p6=1.0)
@@ -44,7 +44,7 @@ def test_pause_and_change_altitude_forms():
     sim.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p3=20.0, p4=0.0, p5=-5.0, p6=1.0)
     sim.run(3.0)
     assert sim.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p3=math.nan, p4=math.nan, p5=math.nan,
-                   p6=1.0).text == "holding here"  # QGroundControl's pause
+                   p6=1.0).result == Result.ACCEPTED  # QGroundControl's pause
     sim.run(8.0)
     stop = sim.plant.x[0:3].copy()
     assert 2.0 < stop[0] < 20.0
@@ -63,4 +63,4 @@ def test_bad_goto_is_refused_and_the_flight_goes_on():
     sim2 = airborne(5.0)
     sim2.cmd(Command.RETURN)
     r = sim2.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p3=5.0, p4=0.0, p5=-5.0, p6=0.0)
-    assert r.result == Result.DENIED and sim2.ap.mode == Mode.RTL  # no change-mode flag outside hold
+    assert r.result == Result.UNSUPPORTED and sim2.ap.mode == Mode.RTL  # no change-mode flag outside hold (PX4)

@@ -21,7 +21,7 @@ def stick(sim, msg, seconds, every=0.05):
 
 def test_position_mode_needs_sticks_moves_with_them_and_holds_when_centred():
     sim = airborne(5.0)
-    assert sim.cmd(Command.SET_MODE, p1=float(Mode.POSITION)).result == Result.DENIED  # no MANUAL_CONTROL yet
+    assert sim.cmd(Command.SET_MODE, p1=float(Mode.POSITION)).result == Result.TEMPORARILY_REJECTED  # no sticks yet
     sim.ap.handle_setpoint(CENTRE)
     assert sim.cmd(Command.SET_MODE, p1=float(Mode.POSITION)).result == Result.ACCEPTED
     start = sim.plant.x[0:3].copy()

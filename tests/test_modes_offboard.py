@@ -17,7 +17,7 @@ def stream(sim, make, seconds, every=0.05):
     """Send ``make(t)`` every ``every`` s of simulated time for ``seconds``; returns (t, position) samples."""
     out = []
     for _ in range(int(round(seconds / every))):
-        t = sim.ap._ctx.t
+        t = sim.ap.ctx.t
         sim.ap.handle_setpoint(make(t))
         sim.run(every)
         out.append((t, sim.plant.x[0:3].copy()))
@@ -32,7 +32,7 @@ def offboard(sim, first):
 
 def test_switch_needs_a_stream_and_a_5m_step_has_no_overshoot():
     sim = airborne(5.0)
-    assert sim.cmd(Command.SET_MODE, p1=float(Mode.OFFBOARD)).result == Result.DENIED
+    assert sim.cmd(Command.SET_MODE, p1=float(Mode.OFFBOARD)).result == Result.TEMPORARILY_REJECTED
     here = tuple(sim.plant.x[0:3])
     offboard(sim, OffboardSetpointMsg(here))
     target = (here[0] + 5.0, here[1], here[2])
@@ -65,7 +65,7 @@ def test_a_streamed_circle_of_5m_at_20hz_is_tracked_within_0_2m():
         return (c[0] + r * math.cos(w * t) - r, c[1] + r * math.sin(w * t), c[2])
 
     offboard(sim, OffboardSetpointMsg(at(0.0)))
-    t0 = sim.ap._ctx.t
+    t0 = sim.ap.ctx.t
     samples = stream(sim, lambda t: OffboardSetpointMsg(at(t - t0)), 40.0)
     err = [np.linalg.norm(p - at(t - t0 + 0.05)) for t, p in samples[200:]]  # the last 30 s, against the setpoint
     assert np.sqrt(np.mean(np.square(err))) < 0.2

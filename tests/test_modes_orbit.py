@@ -30,7 +30,7 @@ def test_orbit_at_the_radius_and_speed_facing_the_centre(radius):
     r = sim.cmd(Command.ORBIT, p1=radius, p2=3.0, p3=0.0, p4=center[0], p5=center[1], p6=-8.0)
     assert r.result == Result.ACCEPTED, r
     assert sim.ap.mode == Mode.ORBIT and sim.ap.active_mode.orbit_radius == radius
-    sim.run(sim.ap.active_mode.t_circle - sim.ap._ctx.t + 3.0)  # the join, and a moment to settle
+    sim.run(sim.ap.active_mode.t_circle - sim.ap.ctx.t + 3.0)  # the join, and a moment to settle
     c = circling(sim, 60.0, center)  # about 3 turns of 10 m at 3 m/s
     assert np.abs(c[:, 0] - abs(radius)).max() < 1.0
     assert np.abs(c[:, 1] / 3.0 - 1.0).max() < 0.10
@@ -43,7 +43,7 @@ def test_direction_follows_the_sign_of_the_radius():
     for radius, sign in ((10.0, 1.0), (-10.0, -1.0)):
         sim = airborne(5.0)
         sim.cmd(Command.ORBIT, p1=radius, p2=3.0, p3=0.0, p4=20.0, p5=0.0, p6=math.nan)
-        sim.run(sim.ap.active_mode.t_circle - sim.ap._ctx.t + 1.0)
+        sim.run(sim.ap.active_mode.t_circle - sim.ap.ctx.t + 1.0)
         a = []
         for _ in range(40):
             sim.run(0.1)

@@ -32,7 +32,7 @@ def test_return_climbs_flies_home_descends_lands_and_disarms():
 
 def test_return_goes_to_the_closest_rally_point_and_stays_higher_if_already_higher():
     sim = airborne(5.0)
-    sim.ap._ctx.settings = with_param(sim.ap.settings, "RTL_RETURN_ALT", 20.0)
+    sim.ap.ctx.settings = with_param(sim.ap.settings, "RTL_RETURN_ALT", 20.0)
     assert sim.ap.handle_rally(RallyRequest(((60.0, 0.0, 0.0), (-200.0, 0.0, 0.0)))).result == Result.ACCEPTED
     fly_out(sim, 45.0, 10.0, 25.0)  # 25 m up: above RTL_RETURN_ALT
     sim.cmd(Command.RETURN)
@@ -47,7 +47,7 @@ def test_return_goes_to_the_closest_rally_point_and_stays_higher_if_already_high
 def test_land_delay_minus_one_hovers_at_the_descent_altitude():
     sim = airborne(5.0)
     s = with_param(with_param(sim.ap.settings, "RTL_LAND_DELAY", -1.0), "RTL_RETURN_ALT", 15.0)
-    sim.ap._ctx.settings = with_param(s, "RTL_DESCEND_ALT", 8.0)
+    sim.ap.ctx.settings = with_param(s, "RTL_DESCEND_ALT", 8.0)
     fly_out(sim, 20.0, 0.0, 5.0)
     sim.cmd(Command.RETURN)
     sim.run(120.0)
@@ -62,7 +62,8 @@ def test_return_on_the_ground_and_bad_rally_points_are_refused():
         assert r.result == Result.INVALID, r
     assert sim.ap.handle_rally(RallyRequest(((10.0, 0.0, 0.0),))).result == Result.ACCEPTED
     assert sim.ap.handle_rally(RallyRequest(((math.nan, 0.0, 0.0),))).result == Result.INVALID
-    assert sim.ap._ctx.rally == ((10.0, 0.0, 0.0),)  # the refused set left the old one
+    assert sim.ap.ctx.rally == ((10.0, 0.0, 0.0),)  # the refused set left the old one
     sim.cmd(Command.LAND)
     sim.run(60.0, until=lambda s: s.ap.mode == Mode.ARMED)
-    assert sim.cmd(Command.RETURN).result == Result.DENIED
+    assert sim.cmd(Command.RETURN).result == Result.ACCEPTED and sim.ap.mode == Mode.ARMED  # landed: stays (PX4)
+    assert sim.ap.shown_mode == Mode.RTL

@@ -52,14 +52,18 @@ class _Battery:
 class Failsafes:
     """The checks (module docstring); :meth:`check` returns the transition to make, or None."""
 
-    def __init__(self) -> None:
-        self.fence = Fence()
+    def __init__(self, store) -> None:
+        self._store = store  # controller.autopilot.store.Store: the fence in force
         self.battery = _Battery()
         self.gcs_t = -math.inf  # s, simulated: the last ground-station heartbeat
         self.gcs_lost = False
         self.breached: str | None = None
         self._next = -math.inf
         self.events: list[tuple[Severity, str]] = []
+
+    @property
+    def fence(self) -> Fence:
+        return self._store.fence
 
     def battery_update(self, remaining: float) -> None:
         self.battery.remaining = float(remaining)

@@ -58,6 +58,7 @@ class FlightPlan:
     peak_speed: float = 0.0  # m/s, sampled
     peak_acc: float = 0.0  # m/s^2, sampled
     then: object = None  # a controller.model.enums.Mode, or None
+    phases: tuple[tuple[str, float], ...] = ()  # (name, start s): the parts of the plan, in time order
 
 
 def is_moving(ref: np.ndarray, tol: float = 1e-9) -> bool:
@@ -82,11 +83,11 @@ def start_from(t0: float, ref: np.ndarray, s: FlightSettings) -> tuple[list, flo
     return [], t0, ref[REF_POS].copy(), float(ref[REF_YAW])
 
 
-def finish(legs, timeline, t0, t_end, lands, then=None) -> FlightPlan:
+def finish(legs, timeline, t0, t_end, lands, then=None, phases=()) -> FlightPlan:
     traj = PiecewisePolynomial.concat(legs)
     t_peak = t_end if math.isfinite(t_end) else traj.duration
     vmax, amax = peaks(traj, t0, t_peak + (5.0 if lands else 0.0))
-    return FlightPlan(traj, tuple(timeline), t0, t_end, lands, vmax, amax, then)
+    return FlightPlan(traj, tuple(timeline), t0, t_end, lands, vmax, amax, then, tuple(phases))
 
 
 def plan_hold(t0: float, ref: np.ndarray, settings: FlightSettings = FlightSettings()) -> FlightPlan:
@@ -167,14 +168,24 @@ def _line(t0: float, p0, p1, speed: float, y0: float, y1: float, settings: Fligh
 
 
 def plan_goto(t0: float, ref: np.ndarray, target_ned, yaw: float, speed: float,
-              settings: FlightSettings = FlightSettings()) -> FlightPlan:
+              settings: FlightSettings = FlightSettings(), from_ground: bool = False) -> FlightPlan:
     """From the reference in force ``ref`` (moving or not) to ``target_ned`` and hold there, C^4 throughout.
 
     ``target_ned`` components that are NaN keep the reference's; ``yaw`` NaN
     takes ``MPC_YAW_MODE``'s heading for the leg; ``speed`` (m/s, horizontal)
     <= 0 or NaN is ``MPC_XY_CRUISE``, never above ``MPC_XY_VEL_MAX``.
+    ``from_ground``: the vehicle rests on the ground; it climbs vertically to
+    the target's altitude first (at ``MPC_TKO_SPEED``, as PX4 takes off on a
+    reposition above it), then flies the leg.
     """
     ref = np.asarray(ref, dtype=float)
+    if from_ground:
+        p_ground = ref[REF_POS].copy()
+        d_target = float(target_ned[2]) if math.isfinite(target_ned[2]) else p_ground[2]
+        if d_target < p_ground[2] - SAME_POINT_M:
+            c = climb(t0, p_ground, d_target, settings.climb_speed, settings.acc_max, float(ref[REF_YAW]))
+            rest = plan_goto(c.duration, c.end_value(), target_ned, yaw, speed, settings)
+            return finish([c, rest.trajectory], (), t0, rest.t_end, False)
     p0 = ref[REF_POS].copy()
     target = np.array([p0[i] if not math.isfinite(v) else float(v) for i, v in enumerate(target_ned)])
     v = speed if (math.isfinite(speed) and speed > 0) else settings.cruise_speed
@@ -234,6 +245,7 @@ def plan_return(t0: float, ref: np.ndarray, target_ned, settings: FlightSettings
     target = np.asarray(target_ned, dtype=float)
     far = math.hypot(target[0] - pos[0], target[1] - pos[1]) >= 1.0
     up, down = settings.auto_up, settings.auto_down
+    phases = [("climb", t0)]
 
     def vertical(d_target: float, speed: float) -> None:
         nonlocal t, pos
@@ -248,16 +260,19 @@ def plan_return(t0: float, ref: np.ndarray, target_ned, settings: FlightSettings
         over = np.array([target[0], target[1], pos[2]])
         y1 = heading_for(settings.yaw_mode, pos, over, yaw)
         leg = _line(t, pos, over, min(settings.cruise_speed, settings.max_speed), yaw, y1, settings)
+        phases.append(("return", t))
         legs.append(leg)
         t = leg.duration
         end = leg.end_value()
         pos, yaw = end[REF_POS].copy(), float(end[REF_YAW])
+    phases.append(("descend", t))
     vertical(max(pos[2], target[2] - settings.rtl_descend_alt), down)
     if settings.rtl_land_delay < 0:
         legs.append(PiecewisePolynomial.constant(t, pos, yaw))
-        return finish(legs, (), t0, math.inf, False)
+        return finish(legs, (), t0, math.inf, False, phases=phases)
     if settings.rtl_land_delay > 0:
         legs.append(PiecewisePolynomial.constant(t, pos, yaw))
         t += settings.rtl_land_delay
+    phases.append(("land", t))
     legs.append(descent(t, pos, settings.land_speed, settings.acc_max, yaw))
-    return finish(legs, (), t0, t, True)
+    return finish(legs, (), t0, t, True, phases=phases)

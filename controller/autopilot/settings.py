@@ -47,6 +47,8 @@ class FlightSettings:
     # PX4's land detector trigger time: on the ground this long is a touchdown
     touchdown_s: float = gain(1.0, "LNDMC_TRIG_TIME", 0.1, 5.0, "s", "on the ground this long: touchdown")
     disarm_delay: float = gain(2.0, "COM_DISARM_LAND", -1.0, 600.0, "s", "disarm after a landing; <= 0 never")
+    disarm_preflight: float = gain(10.0, "COM_DISARM_PRFLT", -1.0, 600.0, "s",
+                                   "disarm when armed this long without taking off; <= 0 never")
     # ---- autonomous flight -----------------------------------------------------------------
     cruise_speed: float = gain(5.0, "MPC_XY_CRUISE", 0.5, 15.0, "m/s", "horizontal speed of missions, go-to, return")
     max_speed: float = gain(12.0, "MPC_XY_VEL_MAX", 0.5, 15.0, "m/s", "no planned horizontal speed exceeds this")
@@ -94,6 +96,10 @@ class FlightSettings:
     manual_down: float = gain(1.5, "MPC_Z_VEL_MAX_DN", 0.5, 4.0, "m/s", "descent speed at full stick")
     manual_yaw_deg: float = gain(150.0, "MPC_MAN_Y_MAX", 5.0, 400.0, "deg/s", "yaw rate at full stick")
     stick_deadzone: float = gain(0.1, "MPC_HOLD_DZ", 0.0, 1.0, "", "centred sticks within this: hold")
+    rc_override: float = gain(1.0, "COM_RC_OVERRIDE", 0.0, 3.0, "",
+                              "bit 0: sticks moved in an autonomous mode take over in position mode; bit 1: in "
+                              "offboard too", integer=True)
+    stick_override: float = gain(30.0, "COM_RC_STICK_OV", 5.0, 80.0, "%", "stick deflection that takes over")
     manual_loss_s: float = gain(0.5, "COM_RC_LOSS_T", 0.1, 35.0, "s", "no MANUAL_CONTROL this long: manual loss")
     # departure: PX4's default is 2 (Return); here 1 (Hold), what the ground-station users asked for
     manual_loss_action: float = gain(1.0, "NAV_RCL_ACT", 1.0, 3.0, "", "on manual loss: 1 hold, 2 return, 3 land",

@@ -60,6 +60,7 @@ class Result(enum.IntEnum):
     INVALID = 4  # a bad value
     UNKNOWN = 5  # no such parameter / item
     NO_SPACE = 6  # too many items
+    TEMPORARILY_REJECTED = 7  # a mode that cannot start now (PX4's commander answers so)
 
 
 class ItemKind(enum.IntEnum):

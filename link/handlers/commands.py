@@ -110,6 +110,7 @@ _RESULT = {
     Result.INVALID: M.MAV_RESULT_DENIED,
     Result.UNKNOWN: M.MAV_RESULT_DENIED,
     Result.NO_SPACE: M.MAV_RESULT_DENIED,
+    Result.TEMPORARILY_REJECTED: M.MAV_RESULT_TEMPORARILY_REJECTED,
 }
 #: Commands that switch modes: a switch refused for now is TEMPORARILY_REJECTED (PX4's commander).
 _MODE_SWITCHES = frozenset({
@@ -394,10 +395,6 @@ class Commands:
                                               float(self.seq_to_index(int(first)))))
         return None
 
-    @staticmethod
-    def _resume_index() -> float:
-        return -1.0  # the controller's convention: MISSION_START p1 < 0 resumes at the current item
-
     def cmd_set_mode(self, cmd: Origin, p):
         base, main, sub = p[0], p[1], p[2]
         if not (math.isfinite(base) and math.isfinite(main)) or not 0 <= base < 256 or not 0 <= main < 256:
@@ -410,8 +407,6 @@ class Commands:
             sub_i = modes.SUB_MISSION  # PX4: AUTO without a sub mode is the mission
         if main_i == modes.MAIN_POSCTL:
             sub_i = 0  # PX4's DO_SET_MODE ignores POSCTL's sub mode: orbit is entered with DO_ORBIT
-        if modes.PX4_MODE[self.ctx.view.mode] == (main_i, sub_i):
-            return M.MAV_RESULT_ACCEPTED
         req, why = modes.request_for(main_i, sub_i)
         if req is None:
             if why:
@@ -428,10 +423,12 @@ class Commands:
         return None
 
     def cmd_pause_continue(self, cmd: Origin, p):
+        """0: pause where the vehicle is (as DO_REPOSITION with no position); 1: resume the mission."""
+        nan = math.nan
         if p[0] == 0.0:
-            self.forward(cmd, wire.CommandRequest(Command.HOLD))
+            self.forward(cmd, wire.CommandRequest(Command.REPOSITION, False, nan, nan, nan, nan, nan, 1.0))
         elif p[0] == 1.0:
-            self.forward(cmd, wire.CommandRequest(Command.MISSION_START, False, self._resume_index()))
+            self.forward(cmd, wire.CommandRequest(Command.SET_MODE, False, float(Mode.MISSION)))
         else:
             return M.MAV_RESULT_DENIED
         return None

@@ -66,16 +66,15 @@ class MissionProgress:
 
 @dataclass
 class ModeContext:
-    """What a flight mode may read and do: settings, capability, mission, the latest state, events."""
+    """What a flight mode may read and do: settings, capability, the vehicle's store, the latest state, events."""
 
     settings: FlightSettings
     capability: Capability
-    progress: MissionProgress
+    store: Any  # controller.autopilot.store.Store: the mission progress, rally points, fence
     event: Callable[[Severity, str], None]
     t: float = 0.0  # s, simulated time of the latest state
     x: np.ndarray | None = None  # latest state (16,)
     on_ground: bool = True
-    rally: tuple[tuple[float, float, float], ...] = ()  # rally points, NED about home, m
     manual: Any = None  # the latest ManualControlMsg
     manual_t: float = -math.inf  # s, simulated time it arrived
     offboard: Any = None  # the latest OffboardSetpointMsg or AttitudeSetpointMsg
@@ -85,10 +84,19 @@ class ModeContext:
     home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the NED origin is home
     battery: Any = None  # the latest BatteryMsg
     hover_thrust_n: float = 0.0  # N, the nominal model's weight (attitude setpoints' thrust scale)
+    position_valid: bool = True  # the estimator's position is valid (PX4's local/global position valid)
 
     @property
     def in_air(self) -> bool:
         return self.x is not None and not self.on_ground
+
+    @property
+    def progress(self) -> MissionProgress:
+        return self.store.progress
+
+    @property
+    def rally(self) -> tuple[tuple[float, float, float], ...]:
+        return self.store.rally
 
 
 def state_reference(x: np.ndarray, moving: bool = False) -> np.ndarray:
@@ -113,12 +121,10 @@ class FlightMode:
 
     mode: ClassVar[Mode]
     flying: ClassVar[bool] = True  # the control law runs (False: an idle mode, output 0 N, 0 N m)
-    needs_armed: ClassVar[bool] = True  # refused while disarmed ("not armed")
-    needs_flying: ClassVar[bool] = False  # refused on the ground, idle ("not flying")
-    from_ground: ClassVar[bool] = False  # only from ARMED on the ground ("already flying")
 
     def __init__(self, ctx: ModeContext) -> None:
         self.ctx = ctx
+        self.failsafe = ""  # why a failsafe switched to this mode ("" when the pilot or a mode did)
 
     @property
     def name(self) -> str:
@@ -148,50 +154,56 @@ class FlightMode:
         """After the control step at ``t``: progress on simulated time; the next mode when done."""
         return None
 
+    def phase(self, t: float) -> str:
+        """Which part of the mode is flown at ``t`` (a return's "climb", "return", "descend", "land")."""
+        return ""
+
+    def touched_down(self, t: float) -> Transition:
+        """The land detector confirmed a touchdown at ``t`` while flying this mode: idle on the ground
+        (``COM_DISARM_LAND`` counts from ``t``), as PX4 ends any flight that touches down."""
+        self.ctx.event(Severity.INFO, "touchdown")
+        return Transition(Mode.ARMED, t)
+
     def deactivate(self) -> None:
         """The mode is left (another was switched to)."""
 
 
 class PlannedMode(FlightMode):
-    """A mode that flies a :class:`~controller.autopilot.mission.plan.FlightPlan` and ends with it.
+    """A mode that flies a :class:`~controller.autopilot.flightplan.FlightPlan` and ends with it.
 
-    A plan that does not land ends at ``t_end`` (:meth:`plan_ended`); a plan
-    that lands ends at touchdown, confirmed after ``LNDMC_TRIG_TIME`` s on the
-    ground (:meth:`touched_down`), and the vehicle is then ARMED on the ground.
+    A plan that does not land ends at ``t_end`` (:meth:`plan_ended`); one that
+    lands ends at the touchdown the land detector confirms
+    (:meth:`FlightMode.touched_down`), the vehicle then ARMED on the ground.
     """
 
     def __init__(self, ctx: ModeContext) -> None:
         super().__init__(ctx)
         self.plan: FlightPlan | None = None
         self._ended = False
-        self._ground_since: float | None = None
 
     def fly(self, plan: FlightPlan) -> None:
         self.plan = plan
         self._ended = False
-        self._ground_since = None
 
     @property
     def trajectory(self) -> Trajectory | None:
         return self.plan.trajectory if self.plan is not None else None
+
+    def phase(self, t: float) -> str:
+        name = ""
+        for label, start in self.plan.phases if self.plan is not None else ():
+            if start <= t:
+                name = label
+        return name
 
     def update(self, t: float, on_ground: bool) -> Transition | None:
         plan = self.plan
         step = self.progress(t)
         if step is not None:
             return step
-        if not plan.lands:
-            if not self._ended and t >= plan.t_end:
-                self._ended = True
-                return self.plan_ended(t)
-            return None
-        if t < plan.t_end or not on_ground:
-            self._ground_since = None
-            return None
-        if self._ground_since is None:
-            self._ground_since = t
-        if t - self._ground_since >= self.ctx.settings.touchdown_s - 1e-9:
-            return self.touched_down(t)
+        if not plan.lands and not self._ended and t >= plan.t_end:
+            self._ended = True
+            return self.plan_ended(t)
         return None
 
     def progress(self, t: float) -> Transition | None:
@@ -201,11 +213,6 @@ class PlannedMode(FlightMode):
     def plan_ended(self, t: float) -> Transition | None:
         """The motion of a plan that does not land has ended; by default the mode goes on holding there."""
         return None
-
-    def touched_down(self, t: float) -> Transition | None:
-        """Touchdown confirmed: ARMED on the ground (auto-disarm counts from ``t``)."""
-        self.ctx.event(Severity.INFO, "touchdown")
-        return Transition(Mode.ARMED, t)
 
 
 def finite_or(value: float, default: float) -> float:

@@ -25,6 +25,7 @@ class Reposition:
     target_ned: tuple[float, float, float]
     speed: float = math.nan
     yaw: float = math.nan
+    from_ground: bool = False  # resting on the ground: climb vertically to the target's altitude first
 
 
 class Hold(PlannedMode):
@@ -32,7 +33,6 @@ class Hold(PlannedMode):
     with a :class:`Reposition`, the go-to leg from the reference in force and then at rest there."""
 
     mode = Mode.HOLD
-    needs_flying = True
 
     def activate(self, t, ref, params=None) -> None:
         if params is None:
@@ -47,5 +47,5 @@ class Hold(PlannedMode):
             raise ModeError(Result.INVALID, f"go-to: {math.hypot(n, e):.0f} m from home, at most {lim.max_range_m:.0f} m")
         if not (-lim.max_altitude_m <= d < 0.0):
             raise ModeError(Result.INVALID, f"go-to: altitude {-d:.1f} m outside (0, {lim.max_altitude_m:g}] above home")
-        self.fly(plan_goto(t, ref, (n, e, d), params.yaw, params.speed, self.ctx.settings))
+        self.fly(plan_goto(t, ref, (n, e, d), params.yaw, params.speed, self.ctx.settings, params.from_ground))
         self.target_ned = (float(n), float(e), float(d))

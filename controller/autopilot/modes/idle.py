@@ -13,7 +13,6 @@ class Disarmed(FlightMode):
 
     mode = Mode.DISARMED
     flying = False
-    needs_armed = False
 
 
 class Armed(FlightMode):

@@ -13,7 +13,6 @@ class Land(PlannedMode):
     """Brake from the reference in force, then descend at ``MPC_LAND_SPEED`` until the touchdown is confirmed."""
 
     mode = Mode.LAND
-    needs_flying = True
 
     def activate(self, t, ref, params=None) -> None:
         self.fly(plan_land(t, ref, self.ctx.settings))

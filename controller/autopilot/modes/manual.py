@@ -48,7 +48,6 @@ class Position(FlightMode):
     """Velocity sticks, position held when centred (module docstring)."""
 
     mode = Mode.POSITION
-    needs_flying = True
 
     def activate(self, t, ref, params=None) -> None:
         ctx = self.ctx

@@ -64,7 +64,6 @@ class Orbit(FlightMode):
     """Circle a point (module docstring). Attributes once active: ``center_ne``, ``down``, ``radius`` (signed), ``speed``."""
 
     mode = Mode.ORBIT
-    needs_flying = True
 
     def activate(self, t, ref, params: OrbitRequest | None = None) -> None:
         p = params if params is not None else OrbitRequest()

@@ -31,7 +31,6 @@ class Return(PlannedMode):
     """
 
     mode = Mode.RTL
-    needs_flying = True
 
     def activate(self, t, ref, params=None) -> None:
         ctx = self.ctx

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 
-from controller.autopilot.flightplan import plan_takeoff
+from controller.autopilot.flightplan import SAME_POINT_M, finish, is_moving, plan_takeoff, start_from
 from controller.autopilot.modes.base import ModeError, PlannedMode, Transition
 from controller.model.enums import Mode, Result, Severity
 from controller.model.state import REF_POS, REF_YAW
+from controller.trajectory.min_snap import PiecewisePolynomial, climb
 
 __all__ = ["Takeoff"]
 
@@ -19,7 +20,6 @@ class Takeoff(PlannedMode):
     """
 
     mode = Mode.TAKEOFF
-    from_ground = True
 
     def altitude(self, params) -> float:
         alt = params if isinstance(params, (int, float)) else math.nan
@@ -33,9 +33,26 @@ class Takeoff(PlannedMode):
         return alt
 
     def activate(self, t, ref, params=None) -> None:
+        """From rest on the ground: the climb. In the air (PX4's takeoff taken in flight): brake, then climb to
+        the altitude from where the vehicle stopped, or, already higher, hold there."""
         alt = self.altitude(params)
-        self.fly(plan_takeoff(t, ref[REF_POS], float(ref[REF_YAW]), alt, self.ctx.settings))
+        s = self.ctx.settings
         self.target_alt = alt
+        if not is_moving(ref) and self.ctx.on_ground:
+            self.fly(plan_takeoff(t, ref[REF_POS], float(ref[REF_YAW]), alt, s))
+            return
+        legs, t1, pos, yaw = start_from(t, ref, s)
+        if -pos[2] >= alt - SAME_POINT_M:
+            self.ctx.event(Severity.INFO, "already higher than takeoff altitude")
+            legs.append(PiecewisePolynomial.constant(t1, pos, yaw))
+            self.fly(finish(legs, (), t, t1, False))
+            return
+        c = climb(t1, pos, -alt, s.climb_speed, s.acc_max, yaw)
+        self.fly(finish([*legs, c], (), t, c.duration, False))
+
+    def apply(self, t, ref, params) -> None:
+        """A new takeoff altitude while climbing: from the reference in force."""
+        self.activate(t, ref, params)
 
     def plan_ended(self, t: float) -> Transition:
         self.ctx.event(Severity.INFO, "takeoff complete")

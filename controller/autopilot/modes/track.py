@@ -12,7 +12,6 @@ class Track(FlightMode):
     """``activate``'s parameter is the :class:`~controller.trajectory.base.Trajectory`, sampled at the simulated time."""
 
     mode = Mode.TRACK
-    needs_armed = False  # the scenario's reference is flown from the first state on
 
     def activate(self, t, ref, params=None) -> None:
         self._trajectory = params
