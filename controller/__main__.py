@@ -164,7 +164,7 @@ def _warm_up_planning(p, t0: float, x0: np.ndarray) -> None:
                  wire.MissionItem(ItemKind.SPLINE_WAYPOINT, 2, (2.0, 1.0, -2.5)),
                  wire.MissionItem(ItemKind.WAYPOINT, 3, (2.0, 2.0, -2.0)),
                  wire.MissionItem(ItemKind.LAND, 4, (2.0, 2.0, 0.0)))
-        p.handle_mission(wire.MissionRequest(1, items, 1.0))
+        p.handle_mission(wire.MissionRequest(1, items, cruise_speed=1.0))
         p.handle_command(wire.CommandRequest(Command.MISSION_START, p1=0.0))
         fly(3)
     except Exception:  # a warm-up only: whatever it did not reach compiles on first use

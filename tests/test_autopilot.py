@@ -44,7 +44,7 @@ def test_arm_takeoff_fly_a_mission_land_touchdown_disarm():
     sim.run(2.0)
     np.testing.assert_allclose(sim.plant.x[0:3], [0, 0, -5], atol=0.05)
 
-    reply = ap.handle_mission(MissionRequest(42, MISSION, 2.0))
+    reply = ap.handle_mission(MissionRequest(42, MISSION, cruise_speed=2.0))
     assert reply.result == Result.ACCEPTED, reply.text
     assert sim.cmd(Command.MISSION_START, p1=0).result == Result.ACCEPTED
     assert ap.mode == Mode.MISSION

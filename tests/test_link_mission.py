@@ -179,7 +179,7 @@ def test_the_store_gives_back_every_plan_exactly(tmp_path):
     items = (Item(M.MAV_CMD_NAV_TAKEOFF, REL, (0.0, 0.0, 0.0, NAN), NAN, NAN, 5.0, 1, 1),
              Item(M.MAV_CMD_NAV_WAYPOINT, REL, (1.5, 0.0, 0.0, 0.0), 47.3978421, 8.5455941, 7.25, 0, 0))
     mission = StoredPlan(items, wire.MissionRequest(12345, (wire.MissionItem(ItemKind.TAKEOFF, 0, (0.0, 0.0, -5.0)),),
-                                                    1.5), 12345)
+                                                    cruise_speed=1.5), 12345)
     fence = StoredPlan((Item(M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_FRAME_GLOBAL, (50.0, 0, 0, 0), 47.39, 8.54),),
                        wire.FenceRequest(((True, ((1.0, 2.0),), 50.0),)), 7)
     plans = {M.MAV_MISSION_TYPE_MISSION: mission, M.MAV_MISSION_TYPE_FENCE: fence,

@@ -794,7 +794,7 @@ class Autopilot:
             return StatusMsg(
                 seq, t, self.shown_mode, self.armed, p.mission_id, p.current, p.reached,
                 np.array(ref, dtype=float), da, dr, float(self._thrust), np.array(self._torque, dtype=float),
-                target, float(a.orbit_radius), sigma_d, omega_d, self._status_flags(), self._thrust_norm(),
+                target, float(a.orbit_radius), sigma_d, omega_d, flags=self._status_flags(), thrust_norm=self._thrust_norm(),
             )
 
     def _thrust_norm(self) -> float:

@@ -496,7 +496,7 @@ class MissionProtocol:
             kind, plan = PLAN_TYPES[todo[k]], self.plans[todo[k]]
             if kind.mission_type == MISSION:  # the mission's own cruise speed is the adapter's --cruise-speed
                 req = plan.request
-                plan = StoredPlan(plan.items, wire.MissionRequest(req.mission_id, req.items, self.ctx.cfg.cruise_speed),
+                plan = StoredPlan(plan.items, wire.MissionRequest(req.mission_id, req.items, cruise_speed=self.ctx.cfg.cruise_speed),
                                   plan.plan_id)
 
             def done(result: int, text: str) -> None:

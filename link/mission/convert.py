@@ -170,8 +170,8 @@ def to_wire(items: list[Item], home: Home, cruise: float, start_ne: tuple[float,
         out[k] = wire.MissionItem(ItemKind.JUMP, jump.seq, jump.pos_ned, jump.param, param2=float(target))
     if len(out) > limits.max_items:
         return Conversion(M.MAV_MISSION_NO_SPACE, text=f"{len(out)} items, at most {limits.max_items}")
-    mission_id = plan_id(wire.MissionRequest(0, tuple(out), cruise).encode()) if out else 0
-    return Conversion(M.MAV_MISSION_ACCEPTED, out, cruise, request=wire.MissionRequest(mission_id, tuple(out), cruise),
+    mission_id = plan_id(wire.MissionRequest(0, tuple(out), cruise_speed=cruise).encode()) if out else 0
+    return Conversion(M.MAV_MISSION_ACCEPTED, out, cruise, request=wire.MissionRequest(mission_id, tuple(out), cruise_speed=cruise),
                       plan_id=mission_id)
 
 

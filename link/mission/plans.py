@@ -74,7 +74,7 @@ PLAN_TYPES = MappingProxyType({
     MISSION: PlanType(MISSION, "mission", CAPABILITY.limits.max_items,
                       lambda item, before: check_item(item),
                       lambda items, home, cruise, start: to_wire(items, home, cruise, start),
-                      lambda: wire.MissionRequest(0, (), 0.0), ignored_summary),
+                      lambda: wire.MissionRequest(0, (), cruise_speed=0.0), ignored_summary),
     FENCE: PlanType(FENCE, "fence", wire.MAX_FENCE_VERTICES, check_fence_item,
                     lambda items, home, cruise, start: fence_to_wire(items, home),
                     wire.FenceRequest),

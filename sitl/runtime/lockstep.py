@@ -58,8 +58,8 @@ __all__ = ["LockstepConfig", "Lockstep", "Peer", "InMemoryPeer", "parse_command"
 
 log = logging.getLogger("sitl.runtime.lockstep")
 
-# The command message, decoded without building a dataclass (hot path).
-_CMD = struct.Struct("<Qd4d")
+# The command message, decoded without building a dataclass (hot path): the record's own head struct.
+_CMD = wire.COMMAND_BODY
 _CMD_HEAD = wire.CommandMsg._HEAD
 _CMD_LEN = len(_CMD_HEAD) + _CMD.size
 assert len(wire.CommandMsg(0, 0.0, 0.0, (0.0, 0.0, 0.0)).encode()) == _CMD_LEN
