@@ -9,9 +9,9 @@ ground station is the one client, :class:`link.gcs.GroundStation`.
 
 from __future__ import annotations
 
-import functools
-
 import contextlib
+import dataclasses
+import functools
 import math
 import os
 import queue
@@ -33,6 +33,7 @@ from pymavlink.dialects.v20 import common as M  # noqa: E402
 
 from controller.transport.access import (  # noqa: E402
     CREDENTIAL_FILE, Credential, ZenohAuth, default_credential_path, ensure_credential, make_credential)
+from controller.params import DataclassParams, ParamServer, param, param_table  # noqa: E402
 from controller.transport.bus import BusConfig, Topology, open_session  # noqa: E402
 from controller.transport.ports import free_tcp_port, free_udp_port  # noqa: E402
 from link.gcs import GroundStation  # noqa: E402
@@ -258,6 +259,13 @@ class MAVProxy:
 
 
 # ------------------------------------------------------------------ the stub vehicle and the rigs
+def stub_params(name: str, rows: dict):
+    """A frozen parameters dataclass ``name`` with one :func:`controller.params.param` field per row
+    ``{param_name: (default, lo, hi, unit)}``, in that order; its default instance."""
+    fields = [(n.lower(), float, param(v, n, lo, hi, unit, "a stub parameter")) for n, (v, lo, hi, unit) in rows.items()]
+    return dataclasses.make_dataclass(name, fields, frozen=True)()
+
+
 class StubVehicle:
     """The controller and simulator, as the adapter sees them over zenoh, scripted by a test.
 
@@ -281,7 +289,12 @@ class StubVehicle:
         # two sessions, one per role it plays (the adapter's access control checks who puts what)
         self.session = session(cred, "controller", endpoint)
         self.sim_session = session(cred, "sim", endpoint)
-        self.params = {"WS_K1": [2.0, 0.1, 10.0], "WS_K2": [3.0, 0.1, 10.0], "ESO_W0": [20.0, 1.0, 200.0]}
+        # its parameters: declared and served as the controller's and the simulator's are (controller.params)
+        self.gains = stub_params("StubGains", {"WS_K1": (2.0, 0.1, 10.0, "1/s"), "WS_K2": (3.0, 0.1, 10.0, "1/s"),
+                                               "ESO_W0": (20.0, 1.0, 200.0, "rad/s")})
+        self.sim_settings = stub_params("StubSimSettings", {"SIM_BAT_DRAIN": (0.0, 0.0, 86400.0, "s")})
+        self.param_server = ParamServer(DataclassParams(self, "gains"))
+        self.sim_param_server = ParamServer(DataclassParams(self, "sim_settings"))
         self.missions: list = []
         self.commands: list = []
         self.fences: list = []
@@ -292,7 +305,6 @@ class StubVehicle:
         self.rally_result = Result.ACCEPTED
         self.queryable = self.session.declare_queryable(self.keys.request, self._on_query)
         self.setpoints: list = []  # what the adapter published on Keys.setpoint, decoded
-        self.sim_params = {"SIM_BAT_DRAIN": [0.0, 0.0, 86400.0]}
         self._sim_q = self.sim_session.declare_queryable(self.keys.sim_params, self._on_sim_params)
         self._sp_sub = self.session.declare_subscriber(
             self.keys.setpoint, lambda s: self.setpoints.append(self.wire.decode(s.payload.to_bytes())))
@@ -326,33 +338,23 @@ class StubVehicle:
             result = self.fence_result if fence else self.rally_result
             rep = wire.Reply(result, "" if result == 0 else "stub says no")
         elif isinstance(req, wire.ParamRequest):
-            rep = self._param(req)
+            rep = self.param_server.handle(req)
         else:
             query.reply_err(b"unexpected")
             return
         query.reply(query.key_expr, rep.encode())
 
     def _on_sim_params(self, query) -> None:
-        req = self.wire.ParamRequest.decode(query.payload.to_bytes())
-        query.reply(query.key_expr, self._param(req, self.sim_params).encode())
+        query.reply(query.key_expr, self.sim_param_server.answer(query.payload.to_bytes()))
 
-    def _param(self, req, params=None):
-        wire = self.wire
-        from controller.model.enums import Result
+    def param(self, name: str) -> float:
+        """The value in force of a controller or simulator parameter of the stub."""
+        return dict(self.param_server.params() + self.sim_param_server.params())[name]
 
-        params = self.params if params is None else params
-        table = tuple((n, v[0]) for n, v in params.items())
-        if req.op == wire.ParamOp.LIST:
-            return wire.ParamReply(Result.ACCEPTED, table)
-        if req.name not in params:
-            return wire.ParamReply(Result.UNKNOWN, (), f"no parameter {req.name}")
-        p = params[req.name]
-        if req.op == wire.ParamOp.GET:
-            return wire.ParamReply(Result.ACCEPTED, ((req.name, p[0]),))
-        if not p[1] <= req.value <= p[2]:
-            return wire.ParamReply(Result.INVALID, (), f"outside [{p[1]}, {p[2]}]")
-        p[0] = req.value
-        return wire.ParamReply(Result.ACCEPTED, ((req.name, p[0]),))
+    def add_params(self, rows: dict) -> None:
+        """More controller parameters, ``{name: (value, lo, hi, unit)}``, after the ones it has."""
+        now = {s.name: (getattr(self.gains, s.field), s.lo, s.hi, s.unit) for s in param_table(type(self.gains))}
+        self.gains = stub_params("StubGains", {**now, **rows})
 
     def state(self, seq: int, t: float, pos_ned=(0.0, 0.0, 0.0), vel_ned=(0.0, 0.0, 0.0), sigma=(0.0, 0.0, 0.0),
               on_ground=True) -> None:

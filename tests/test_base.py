@@ -5,13 +5,13 @@ from dataclasses import dataclass
 
 import pytest
 
-from controller.params import gain, param_table, with_param
+from controller.params import param, param_table, with_param
 
 
 @dataclass(frozen=True)
 class _Gains:
-    k: float = gain(1.0, "T_K", 0.0, 10.0, "1/s", "a gain")
-    w: float = gain(20.0, "T_W", 1.0, 100.0, "rad/s")
+    k: float = param(1.0, "T_K", 0.0, 10.0, "1/s", "a gain")
+    w: float = param(20.0, "T_W", 1.0, 100.0, "rad/s")
     note: str = "not a parameter"
 
 
@@ -38,4 +38,4 @@ def test_unknown_name_refused():
 
 def test_long_names_refused_at_definition():
     with pytest.raises(ValueError):
-        gain(1.0, "A_VERY_LONG_PARAMETER", 0, 1)
+        param(1.0, "A_VERY_LONG_PARAMETER", 0, 1)

@@ -61,7 +61,7 @@ def test_one_wire_schema():
 CONTROLLER_LAYERS = {
     "math": set(),
     "model": set(),
-    "params": set(),
+    "params": {"model", "transport"},  # the server answers wire.ParamRequest
     "laws": {"math", "model", "params"},
     "trajectory": {"model"},
     "estimation": {"model", "math", "params"},

@@ -33,18 +33,18 @@ def test_read_by_name_and_by_index(rig):
 def test_set_takes_effect_in_the_controller_and_keeps_decimals(rig):
     v = rig.gcs.param_set("WS_K1", 0.1)
     assert v.param_id == "WS_K1" and v.param_value == pytest.approx(0.1) and v.param_index == 0
-    assert rig.stub.params["WS_K1"][0] == 0.1  # exactly 0.1, not float32's 0.10000000149
+    assert rig.stub.param("WS_K1") == 0.1  # exactly 0.1, not float32's 0.10000000149
 
 
 @pytest.mark.parametrize("value", [50.0, -1.0, math.nan, math.inf])
 def test_bad_value_is_refused_with_the_unchanged_value_and_a_statustext(rig, value):
-    before = rig.stub.params["WS_K2"][0]
+    before = rig.stub.param("WS_K2")
     n = len(rig.gcs.seen.statustext)
     v = rig.gcs.param_set("WS_K2", value, retries=0)
     assert v is not None and v.param_value == before
     assert not rig.gcs.collect(1.0, "PARAM_VALUE")  # one answer, the unchanged value
     assert any("WS_K2" in t and "refused" in t for t in list(rig.gcs.seen.statustext)[n:])
-    assert rig.stub.params["WS_K2"][0] == before
+    assert rig.stub.param("WS_K2") == before
 
 
 def test_unknown_name_set_is_refused_with_a_statustext(rig):
@@ -57,7 +57,7 @@ def test_a_simulator_parameter_is_set_where_it_lives_even_before_any_list(tmp_pa
     r = LinkRig(tmp_path, stub=True)
     try:
         v = r.gcs.param_set("SIM_BAT_DRAIN", 60.0)  # MAVSDK sets without listing first
-        assert v is not None and v.param_value == 60.0 and r.stub.sim_params["SIM_BAT_DRAIN"][0] == 60.0
+        assert v is not None and v.param_value == 60.0 and r.stub.param("SIM_BAT_DRAIN") == 60.0
         assert r.gcs.param_get("SIM_BAT_DRAIN").param_value == 60.0
         v = r.gcs.param_set("SIM_BAT_DRAIN", -5.0, retries=0)  # out of bounds: refused by the simulator
         assert v is not None and v.param_value == 60.0

@@ -361,7 +361,7 @@ def test_param_list_from_an_unknown_address_reaches_no_other_socket_and_is_bound
     r = LinkRig(tmp_path, stub=True)
     socks = []
     try:
-        r.stub.params.update({f"BIG_{i:04d}": [float(i), -1e9, 1e9] for i in range(1000)})  # ~37 kB of answer
+        r.stub.add_params({f"BIG_{i:04d}": (float(i), -1e9, 1e9, "") for i in range(1000)})  # ~37 kB of answer
         addr = r.link_address()
         peers = [udp_socket() for _ in range(3)]
         bystanders = [udp_socket() for _ in range(2)]

@@ -78,7 +78,7 @@ from controller.math.vec3 import all_finite as _all_finite
 from controller.model.enums import Command, Mode, Result, Severity, StatusFlag
 from controller.model.state import POS, REFERENCE_SIZE
 from controller.model.vehicle import VehicleModel
-from controller.params import param_table, with_param
+from controller.params import DataclassParams, ParamServer
 from controller.trajectory.base import Trajectory
 from controller.transport.wire import (
     CommandRequest,
@@ -709,39 +709,17 @@ class Autopilot:
     # ------------------------------------------------------------------
     # Parameters
     # ------------------------------------------------------------------
-    def _settings_params(self) -> list[tuple[str, float]]:
-        s = self._ctx.settings
-        return [(p.name, float(getattr(s, p.field))) for p in param_table(FlightSettings)]
+    def _param_server(self) -> ParamServer:
+        """The control law's gains, then the vehicle settings (``FlightSettings``), as one table."""
+        return ParamServer(self.controller, DataclassParams(self._ctx, "settings"))
 
     def params(self) -> list[tuple[str, float]]:
         """The controller's parameters, then the vehicle settings, in table order."""
-        return list(self.controller.params()) + self._settings_params()
+        return self._param_server().params()
 
     def handle_param(self, req: ParamRequest) -> ParamReply:
         with self._lock:
-            try:
-                op = ParamOp(req.op)
-            except ValueError:
-                return ParamReply(Result.UNSUPPORTED, (), f"unknown op {req.op!r}")
-            if op == ParamOp.LIST:
-                return ParamReply(Result.ACCEPTED, tuple(self.params()))
-            table = dict(self.params())
-            if req.name not in table:
-                return ParamReply(Result.UNKNOWN, (), f"no parameter {req.name!r}")
-            if op == ParamOp.GET:
-                return ParamReply(Result.ACCEPTED, ((req.name, table[req.name]),))
-            value = float(req.value)
-            try:
-                if req.name in dict(self._settings_params()):
-                    self._ctx.settings = with_param(self._ctx.settings, req.name, value)
-                    now = float(dict(self._settings_params())[req.name])
-                else:
-                    now = float(self.controller.set_param(req.name, value))
-            except KeyError:
-                return ParamReply(Result.UNKNOWN, (), f"no parameter {req.name!r}")
-            except (ValueError, TypeError) as exc:
-                return ParamReply(Result.INVALID, ((req.name, table[req.name]),), str(exc))
-            return ParamReply(Result.ACCEPTED, ((req.name, now),))
+            return self._param_server().handle(req)
 
     # ------------------------------------------------------------------
     # Telemetry

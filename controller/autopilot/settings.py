@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controller.params import gain
+from controller.params import param as gain  # the fields are parameters: the lead renames gain( to param(
 
 __all__ = ["FlightSettings", "YawMode", "LossAction"]
 

@@ -6,7 +6,7 @@ returns the desired thrust ``T_d`` (N) and torque ``tau_d`` (N m, body). It
 holds its own observers; ``reset`` re-initialises them from a state, which is
 what a restarted controller process does on its first message.
 
-Gains are a frozen dataclass of :func:`controller.params.gain` fields: each
+Gains are a frozen dataclass of :func:`controller.params.param` fields: each
 carries the parameter name the ground station sees, its bounds and unit.
 """
 

@@ -75,7 +75,7 @@ from numba import njit
 
 from controller.math import mrp
 from controller.laws.base import Controller, Diagnostics
-from controller.params import gain
+from controller.params import param
 from controller.math.vec3 import cross, dot, mtm, mv
 from controller.model.vehicle import VehicleModel
 
@@ -90,18 +90,18 @@ _J_SCALE = _OUR_INERTIA_TRACE / _LEE_INERTIA_TRACE
 class SE3Gains:
     """Gains of the geometric SE(3) tracking law (Lee 2010's thrust and moment laws)."""
 
-    kx: float = gain(16.0, "SE3_KX", 0.0, 200.0, "1/s^2", "position gain per unit mass (k_x / m)")  # 1/s^2
-    kv: float = gain(5.6, "SE3_KV", 0.0, 100.0, "1/s", "velocity gain per unit mass (k_v / m)")  # 1/s
-    kR: float = gain(
+    kx: float = param(16.0, "SE3_KX", 0.0, 200.0, "1/s^2", "position gain per unit mass (k_x / m)")  # 1/s^2
+    kv: float = param(5.6, "SE3_KV", 0.0, 100.0, "1/s", "velocity gain per unit mass (k_v / m)")  # 1/s
+    kR: float = param(
         round(8.81 * _J_SCALE, 2), "SE3_KR", 0.0, 100.0, "N m", "attitude gain k_R"
     )  # N m (per unit of e_R)
-    kW: float = gain(
+    kW: float = param(
         round(2.54 * _J_SCALE, 2), "SE3_KW", 0.0, 50.0, "N m s/rad", "angular-rate gain k_W"
     )  # N m s/rad
-    vmax: float = gain(
+    vmax: float = param(
         3.0, "SE3_VMAX", 0.1, 30.0, "m/s", "bound on the velocity command (k_x / k_v) |e_x|"
     )  # m/s
-    amax: float = gain(
+    amax: float = param(
         6.0, "SE3_AMAX", 0.1, 50.0, "m/s^2", "bound on the feedback acceleration |k_x e_x + k_v e_v| / m"
     )  # m/s^2
 

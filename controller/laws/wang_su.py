@@ -57,7 +57,7 @@ from numba import njit
 
 from controller.math import mrp
 from controller.laws.base import Controller, Diagnostics
-from controller.params import gain
+from controller.params import param
 from controller.laws.desired_attitude import dcm_mul, desired_attitude_heading, g_inv_mul, g_mul
 from controller.laws.eso import equivalent_gains, eso_discretize, eso_step
 from controller.model.vehicle import VehicleModel
@@ -69,20 +69,20 @@ __all__ = ["WangSuGains", "WangSu"]
 class WangSuGains:
     """Gains of Section VI; the values the paper leaves open are NOTES.md's."""
 
-    k1: float = gain(1.0, "WS_K1", 0.01, 20.0, "1/s", "backstepping gain k1 (29), not given in the paper")
-    k2: float = gain(3.5, "WS_K2", 0.01, 50.0, "1/s", "backstepping gain k2 (31)")
-    k3: float = gain(2.0, "WS_K3", 0.01, 50.0, "", "attitude gain k3 (42)")
-    k4: float = gain(0.2, "WS_K4", 0.01, 50.0, "", "attitude gain k4 (44)")
-    k_a1: float = gain(1.5, "WS_KA1", 0.01, 20.0, "m/s^2", "bound k_a1 on tanh(alpha) (30)")
-    k_a2: float = gain(1.5, "WS_KA2", 0.01, 20.0, "m/s^2", "bound k_a2 on tanh(alpha_dot) (30)")
-    k_b1: float = gain(2.5, "WS_KB1", 0.01, 50.0, "", "bound k_b1 on tanh(beta) (43)")
-    k_b2: float = gain(2.5, "WS_KB2", 0.01, 50.0, "", "bound k_b2 on tanh(beta_dot) (43)")
-    eps1: float = gain(0.1, "WS_EPS1", 0.01, 1.0, "", "time-scale factor eps1 (15)")
-    w0_xy: float = gain(10.0, "WS_W0_XY", 0.5, 200.0, "rad/s", "translational ESO bandwidth, x and y")
-    w0_z: float = gain(10.0, "WS_W0_Z", 0.5, 200.0, "rad/s", "translational ESO bandwidth, z")
-    w1: float = gain(40.0, "WS_W1", 0.5, 400.0, "rad/s", "rotational ESO bandwidth")
-    thrust_lag: float = gain(0.0, "WS_T_LAG", 0.0, 1.0, "s", "nominal thrust lag; 0: the nominal model's")
-    torque_lag: float = gain(0.0, "WS_TAU_LAG", 0.0, 1.0, "s", "nominal torque lag; 0: the nominal model's")
+    k1: float = param(1.0, "WS_K1", 0.01, 20.0, "1/s", "backstepping gain k1 (29), not given in the paper")
+    k2: float = param(3.5, "WS_K2", 0.01, 50.0, "1/s", "backstepping gain k2 (31)")
+    k3: float = param(2.0, "WS_K3", 0.01, 50.0, "", "attitude gain k3 (42)")
+    k4: float = param(0.2, "WS_K4", 0.01, 50.0, "", "attitude gain k4 (44)")
+    k_a1: float = param(1.5, "WS_KA1", 0.01, 20.0, "m/s^2", "bound k_a1 on tanh(alpha) (30)")
+    k_a2: float = param(1.5, "WS_KA2", 0.01, 20.0, "m/s^2", "bound k_a2 on tanh(alpha_dot) (30)")
+    k_b1: float = param(2.5, "WS_KB1", 0.01, 50.0, "", "bound k_b1 on tanh(beta) (43)")
+    k_b2: float = param(2.5, "WS_KB2", 0.01, 50.0, "", "bound k_b2 on tanh(beta_dot) (43)")
+    eps1: float = param(0.1, "WS_EPS1", 0.01, 1.0, "", "time-scale factor eps1 (15)")
+    w0_xy: float = param(10.0, "WS_W0_XY", 0.5, 200.0, "rad/s", "translational ESO bandwidth, x and y")
+    w0_z: float = param(10.0, "WS_W0_Z", 0.5, 200.0, "rad/s", "translational ESO bandwidth, z")
+    w1: float = param(40.0, "WS_W1", 0.5, 400.0, "rad/s", "rotational ESO bandwidth")
+    thrust_lag: float = param(0.0, "WS_T_LAG", 0.0, 1.0, "s", "nominal thrust lag; 0: the nominal model's")
+    torque_lag: float = param(0.0, "WS_TAU_LAG", 0.0, 1.0, "s", "nominal torque lag; 0: the nominal model's")
 
 
 # ---- layout of the parameter vector P -------------------------------------

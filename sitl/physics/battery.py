@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from controller.params import gain
+from controller.params import param
 
 __all__ = ["BatterySettings", "Battery", "UPDATE_S"]
 
@@ -44,18 +44,18 @@ UPDATE_S = 0.1  # s, simulated: how often the pack is integrated (and reported)
 class BatterySettings:
     """The pack and the rotors that drain it (PX4 v1.15's names, BAT1_* for the first battery, where PX4 has the setting)."""
 
-    n_cells: float = gain(6.0, "BAT1_N_CELLS", 1.0, 14.0, "", "cells in series", integer=True)
-    capacity_mah: float = gain(5000.0, "BAT1_CAPACITY", 100.0, 100000.0, "mAh", "pack capacity")
-    v_charged: float = gain(4.05, "BAT1_V_CHARGED", 3.5, 4.4, "V", "cell voltage when full (open circuit)")
-    v_empty: float = gain(3.5, "BAT1_V_EMPTY", 2.8, 4.0, "V", "cell voltage when empty (open circuit)")
-    r_internal: float = gain(0.005, "BAT1_R_INTERNAL", 0.0, 0.2, "Ohm", "internal resistance per cell")
-    drain_s: float = gain(0.0, "SIM_BAT_DRAIN", 0.0, 86400.0, "s", "drain linearly in this time; 0 the pack model")
-    min_pct: float = gain(50.0, "SIM_BAT_MIN_PCT", 0.0, 100.0, "%", "the charge never goes below this")
-    rotors: float = gain(4.0, "SIM_ROTORS", 1.0, 12.0, "", "rotors sharing the thrust", integer=True)
-    rotor_diameter: float = gain(0.33, "SIM_ROTOR_DIAM", 0.05, 2.0, "m", "rotor diameter")
-    figure_of_merit: float = gain(0.65, "SIM_ROTOR_FM", 0.3, 0.85, "", "rotor figure of merit")
-    efficiency: float = gain(0.8, "SIM_PWR_EFF", 0.3, 1.0, "", "motor and ESC efficiency")
-    avionics_a: float = gain(0.5, "SIM_AVIONICS_A", 0.0, 20.0, "A", "constant draw of the avionics")
+    n_cells: float = param(6.0, "BAT1_N_CELLS", 1.0, 14.0, "", "cells in series", integer=True)
+    capacity_mah: float = param(5000.0, "BAT1_CAPACITY", 100.0, 100000.0, "mAh", "pack capacity")
+    v_charged: float = param(4.05, "BAT1_V_CHARGED", 3.5, 4.4, "V", "cell voltage when full (open circuit)")
+    v_empty: float = param(3.5, "BAT1_V_EMPTY", 2.8, 4.0, "V", "cell voltage when empty (open circuit)")
+    r_internal: float = param(0.005, "BAT1_R_INTERNAL", 0.0, 0.2, "Ohm", "internal resistance per cell")
+    drain_s: float = param(0.0, "SIM_BAT_DRAIN", 0.0, 86400.0, "s", "drain linearly in this time; 0 the pack model")
+    min_pct: float = param(50.0, "SIM_BAT_MIN_PCT", 0.0, 100.0, "%", "the charge never goes below this")
+    rotors: float = param(4.0, "SIM_ROTORS", 1.0, 12.0, "", "rotors sharing the thrust", integer=True)
+    rotor_diameter: float = param(0.33, "SIM_ROTOR_DIAM", 0.05, 2.0, "m", "rotor diameter")
+    figure_of_merit: float = param(0.65, "SIM_ROTOR_FM", 0.3, 0.85, "", "rotor figure of merit")
+    efficiency: float = param(0.8, "SIM_PWR_EFF", 0.3, 1.0, "", "motor and ESC efficiency")
+    avionics_a: float = param(0.5, "SIM_AVIONICS_A", 0.0, 20.0, "A", "constant draw of the avionics")
     air_density: float = 1.225  # kg/m^3, sea-level standard atmosphere
 
     def __post_init__(self) -> None:

@@ -53,7 +53,7 @@ from controller.transport.bus import LivelinessWatch, add_bus_arguments, bus_con
 from controller.transport.keys import Keys
 from controller.model.enums import Result, Severity, SimState
 from controller.model.state import THRUST
-from controller.params import param_table, with_param
+from controller.params import DataclassParams, ParamServer
 from sitl.physics.battery import UPDATE_S, Battery, BatterySettings
 from sitl.runtime.environment import add_environment_arguments, environment_from_args
 from sitl.runtime.lockstep import Lockstep, LockstepConfig
@@ -331,30 +331,18 @@ class SimServer:
                 log.exception("battery not published")
 
     def _on_params(self, query) -> None:
-        """``Keys.sim_params``: the simulator's own parameters (the battery's), as the controller serves its own."""
-        try:
-            req = wire.ParamRequest.decode(query.payload.to_bytes() if query.payload is not None else b"")
-        except wire.WireError as exc:
-            query.reply(self.keys.sim_params, wire.ParamReply(Result.INVALID, (), str(exc)).encode())
-            return
-        b = self.battery
-        if b is None:
-            query.reply(self.keys.sim_params, wire.ParamReply(Result.ACCEPTED, ()).encode())
-            return
-        table = [(spec.name, float(getattr(b.settings, spec.field))) for spec in param_table(BatterySettings)]
-        if req.op == wire.ParamOp.LIST:
-            reply = wire.ParamReply(Result.ACCEPTED, tuple(table))
-        elif req.name not in dict(table):
-            reply = wire.ParamReply(Result.UNKNOWN, (), f"no parameter {req.name!r}")
-        elif req.op == wire.ParamOp.GET:
-            reply = wire.ParamReply(Result.ACCEPTED, ((req.name, dict(table)[req.name]),))
-        else:
+        """``Keys.sim_params``: the simulator's own parameters (the battery's and the ``SIM_*`` settings),
+        served by the same :class:`~controller.params.ParamServer` as the controller's."""
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        if self.battery is None:  # nothing to serve: every request is answered with no parameters
             try:
-                b.settings = with_param(b.settings, req.name, req.value)
-                reply = wire.ParamReply(Result.ACCEPTED, ((req.name, float(req.value)),))
-            except (ValueError, TypeError) as exc:
-                reply = wire.ParamReply(Result.INVALID, ((req.name, dict(table)[req.name]),), str(exc))
-        query.reply(self.keys.sim_params, reply.encode())
+                wire.ParamRequest.decode(payload)
+                reply = wire.ParamReply(Result.ACCEPTED, ()).encode()
+            except wire.WireError as exc:
+                reply = wire.ParamReply(Result.INVALID, (), str(exc)).encode()
+        else:
+            reply = ParamServer(DataclassParams(self.battery, "settings")).answer(payload)
+        query.reply(self.keys.sim_params, reply)
 
     # ------------------------------------------------------------ clock control
     def _snapshot(self) -> tuple[int, float, object, bool]:

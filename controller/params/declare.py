@@ -1,10 +1,13 @@
 """Parameters as dataclass fields: a default, the name a ground station sees, bounds and a unit.
 
-A settings or gains dataclass declares each tunable field with :func:`gain`;
-:func:`param_table` turns the class into the parameter table the MAVLink
-adapter serves (names of at most 16 characters, MAVLink's ``param_id``), and
-:func:`with_param` sets one by name with its bounds checked, returning a new
-frozen instance.
+A settings or gains dataclass declares each tunable field with :func:`param`
+(a control law's gains, the flight and failsafe settings such as
+``GF_ACTION`` and ``BAT_LOW_THR``, the simulator's battery and ``SIM_*``
+settings alike); :func:`param_table` turns the class into the parameter table
+the MAVLink adapter serves (names of at most 16 characters, MAVLink's
+``param_id``), and :func:`with_param` sets one by name with its bounds
+checked, returning a new frozen instance. :func:`check_fields` refuses a
+parameters dataclass whose numbers are not finite or have the wrong sign.
 """
 
 from __future__ import annotations
@@ -14,11 +17,11 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["gain", "ParamSpec", "param_table", "with_param", "check_fields"]
+__all__ = ["param", "ParamSpec", "param_table", "with_param", "check_fields"]
 
 
-def gain(default: float, name: str, lo: float, hi: float, unit: str = "", doc: str = "",
-         integer: bool = False) -> Any:
+def param(default: float, name: str, lo: float, hi: float, unit: str = "", doc: str = "",
+          integer: bool = False) -> Any:
     """A parameter field: default value, ground-station name, bounds (inclusive), unit; ``integer`` for a choice."""
     if len(name) > 16:
         raise ValueError(f"parameter name {name!r} is longer than 16 characters")
@@ -29,6 +32,8 @@ def gain(default: float, name: str, lo: float, hi: float, unit: str = "", doc: s
 
 @dataclass(frozen=True)
 class ParamSpec:
+    """One row of a parameter table: what :func:`param` declared for a field."""
+
     name: str  # ground-station name, <= 16 chars
     field: str  # dataclass field
     lo: float
@@ -38,10 +43,10 @@ class ParamSpec:
     integer: bool = False  # a whole number (an option), still sent as REAL32
 
 
-def param_table(gains_type) -> tuple[ParamSpec, ...]:
-    """The parameters of a gains dataclass, in field order."""
+def param_table(params_type) -> tuple[ParamSpec, ...]:
+    """The parameters of a parameters dataclass, in field order."""
     out = []
-    for f in dataclasses.fields(gains_type):
+    for f in dataclasses.fields(params_type):
         md = f.metadata
         if "param" in md:
             out.append(ParamSpec(md["param"], f.name, md["lo"], md["hi"], md["unit"], md["doc"],
@@ -49,13 +54,13 @@ def param_table(gains_type) -> tuple[ParamSpec, ...]:
     return tuple(out)
 
 
-def with_param(gains, name: str, value: float):
-    """Return ``gains`` with parameter ``name`` set to ``value``.
+def with_param(params, name: str, value: float):
+    """Return the parameters dataclass ``params`` with parameter ``name`` set to ``value``.
 
     Raises ``KeyError`` for an unknown name and ``ValueError`` for a value
-    that is not finite or out of bounds; ``gains`` is never modified.
+    that is not finite or out of bounds; ``params`` is never modified.
     """
-    for spec in param_table(type(gains)):
+    for spec in param_table(type(params)):
         if spec.name == name:
             if not math.isfinite(value):
                 raise ValueError(f"{name}: {value} is not finite")
@@ -63,7 +68,7 @@ def with_param(gains, name: str, value: float):
                 raise ValueError(f"{name}: {value} outside [{spec.lo}, {spec.hi}] {spec.unit}".rstrip())
             if spec.integer and value != int(value):
                 raise ValueError(f"{name}: {value} is not a whole number")
-            return dataclasses.replace(gains, **{spec.field: float(value)})
+            return dataclasses.replace(params, **{spec.field: float(value)})
     raise KeyError(name)
 
 
