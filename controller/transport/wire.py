@@ -37,7 +37,7 @@ from controller.model import measurements as _m
 from controller.model.enums import Command, ItemKind, Mode, Result, Severity, SimState, StatusFlag
 from controller.transport.schema import (
     U8, U16, U32, U64, I32, Annotated, Bool, Enum, Flags, Float, Group, Many, OptionalFloat, Spec, Text, Vector, Via,
-    WireError, all_finite, codec_of, layout,
+    WireError, codec_of, layout,
 )
 
 __all__ = [
@@ -661,7 +661,11 @@ def decode_sensed_into(buf, meas: np.ndarray) -> tuple:
     if len(buf) < _SENSED_BASE + _SENSOR_HEAD.size or bytes(buf[:4]) != _SENSED_HEAD:
         raise WireError("SensedStateMsg: wrong header or truncated")
     vals = STATE_BODY.unpack_from(buf, _HEADER.size)
-    if not all_finite(vals[1:18]):
+    try:  # all_finite inline (hot path)
+        ok = math.isfinite(math.fsum(vals[1:18]))
+    except (OverflowError, ValueError):
+        ok = False
+    if not ok:
         raise WireError("SensedStateMsg: non-finite or out-of-range value in the state")
     if math.isinf(vals[19]):
         raise WireError("SensedStateMsg: t_next is infinite")
