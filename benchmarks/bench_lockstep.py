@@ -14,7 +14,7 @@ Prints:
    settings (peer, the unix socket of the default topology, lowlatency,
    express, FIFO ``recv()`` at both ends, an echo that does nothing else);
 4. two-process lockstep real-time factor: this process runs
-   ``sitl.runtime.server.SimServer``, a child runs ``python -m controller``;
+   ``sitl.runtime.node.SimServer``, a child runs ``python -m controller``;
 5. the ratios: per-step transport overhead (two-process step minus
    in-memory step) over the raw round trip.
 
@@ -292,7 +292,7 @@ class InProcess:
     def steps(self, n: int) -> float:
         from controller.scenario import make_controller, make_trajectory
         from sitl.runtime.inprocess import fly
-        from sitl.runtime.server import build_plant
+        from sitl.physics.factory import build_plant
 
         sc = self.sc
         log = fly(build_plant(sc), make_controller(sc, "wang_su_repaired", 1), make_trajectory(sc), n * CONTROL_DT,
@@ -306,7 +306,7 @@ class InMemory:
     def __init__(self, pilot: str = "autopilot") -> None:
         from controller.transport.node import ControlLoop
         from sitl.runtime.lockstep import InMemoryPeer, Lockstep, LockstepConfig
-        from sitl.runtime.server import build_plant
+        from sitl.physics.factory import build_plant
 
         sc = _scenario()
         loop = ControlLoop(_pilot(pilot, sc))
@@ -333,7 +333,8 @@ class TwoProcess:
                  local_socket: bool = True, controller_args: tuple[str, ...] = (), auth: str = "usrpwd",
                  sensors: bool = False, controller_cmd: tuple[str, ...] = (sys.executable, "-m", "controller")) -> None:
         from sitl.runtime.lockstep import LockstepConfig
-        from sitl.runtime.server import SimServer, build_plant
+        from sitl.physics.factory import build_plant
+        from sitl.runtime.node import SimServer
 
         sc = _scenario()
         topo = Topology.free(local_socket=local_socket)

@@ -36,7 +36,7 @@ from controller.transport import wire  # noqa: E402
 from controller.transport.node import ControlLoop  # noqa: E402
 from sitl.physics.wind import WindParams  # noqa: E402
 from sitl.physics.world import World  # noqa: E402
-from sitl.runtime.server import build_plant  # noqa: E402
+from sitl.physics.factory import build_plant  # noqa: E402
 from sitl.sensors.suite import SensorConfig  # noqa: E402
 
 SC = load_scenario("paper")

@@ -53,7 +53,7 @@ def run_noise_one(source: str, name: str, index: int, gains: dict, noise: bool, 
     from sitl.physics.wind import WindParams
     from sitl.physics.world import World
     from sitl.runtime.inprocess import fly
-    from sitl.runtime.server import build_plant
+    from sitl.physics.factory import build_plant
     from sitl.sensors.suite import SensorConfig
 
     sc = load_scenario(source)
@@ -128,7 +128,7 @@ def run_ekf_one(source: str, index: int, seed: int, duration: float | None, outa
     from controller.scenario import load_scenario, make_controller, make_trajectory
     from sitl.physics.world import World
     from sitl.runtime.inprocess import fly
-    from sitl.runtime.server import build_plant
+    from sitl.physics.factory import build_plant
     from sitl.sensors.gps import GpsParams
     from sitl.sensors.suite import SensorConfig
 

@@ -18,7 +18,8 @@ from sitl.physics.wind import WindParams
 from sitl.physics.world import World
 from sitl.runtime.environment import add_environment_arguments, environment_from_args
 from sitl.runtime.inprocess import fly
-from sitl.runtime.server import build_plant, write_flightlog_csv
+from sitl.physics.factory import build_plant
+from sitl.runtime.recorder import write_flightlog_csv
 from sitl.sensors.suite import SensorConfig
 
 ROOT = Path(__file__).resolve().parents[1]

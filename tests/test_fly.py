@@ -21,7 +21,7 @@ from link.mission_files import DEFAULT_HOME, Mission, read_mission, write_missio
 from sitl.fly import WALL_KEYS, Progress, estimate_duration
 from sitl.report import (FLIGHT_COLUMNS, RECORD_COLUMNS, error_summary, flight_figures, flight_table, join_records,
                          record_digest, tracking_error)
-from sitl.runtime.server import RECORD_COLUMNS as SIM_COLUMNS
+from sitl.runtime.recorder import RECORD_COLUMNS as SIM_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"

@@ -18,7 +18,7 @@ from controller.scenario import load_scenario, make_controller, make_trajectory
 from controller.model.enums import Severity, SimState
 from sitl.runtime.inprocess import fly
 from sitl.runtime.lockstep import InMemoryPeer, Lockstep, LockstepConfig, Verdict, parse_command
-from sitl.runtime.server import build_plant
+from sitl.physics.factory import build_plant
 
 SC = load_scenario("paper")
 DT = SC.control_dt

@@ -12,7 +12,7 @@ from controller.transport import wire
 from controller.autopilot.pilot import TrackPilot
 from controller.transport.node import ControlLoop
 from controller.scenario import load_scenario, make_controller, make_trajectory
-from sitl.runtime.server import build_plant
+from sitl.physics.factory import build_plant
 
 SC = load_scenario("paper")
 

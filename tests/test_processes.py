@@ -1,4 +1,4 @@
-"""Simulator and controller as real processes in lockstep over real zenoh (sitl.runtime.server, controller.transport.node).
+"""Simulator and controller as real processes in lockstep over real zenoh (sitl.runtime.node, controller.transport.node).
 
 Every test picks free ports, binds 127.0.0.1 only and kills its children in ``finally``.
 """
@@ -23,7 +23,8 @@ from controller.transport.access import ZenohAuth, default_credential_path, ensu
 from controller.transport.bus import BusConfig, Topology, open_session, wait_matching
 from controller.scenario import load_scenario, make_controller, make_trajectory
 from sitl.runtime.inprocess import fly
-from sitl.runtime.server import RECORD_HEADER, build_plant, write_flightlog_csv
+from sitl.physics.factory import build_plant
+from sitl.runtime.recorder import RECORD_HEADER, write_flightlog_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 SC = load_scenario("paper")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from controller.transport.record import PART, RecordError, RecordWriter, read_record
-from sitl.runtime.server import RECORD_HEADER, Recorder, _row
+from sitl.runtime.recorder import RECORD_HEADER, Recorder, csv_row
 
 COLUMNS = ["seq", "t", "a", "b"]
 
@@ -44,7 +44,7 @@ def test_csv_is_the_simulators_old_format_byte_for_byte(tmp_path):
     for seq, t, x, thrust, torque in items:
         rec(seq, t, x, False, thrust, torque)
     rec.close()
-    expected = RECORD_HEADER + "".join(_row(s, t, x.tolist(), T, tq) for s, t, x, T, tq in items)
+    expected = RECORD_HEADER + "".join(csv_row(s, t, x.tolist(), T, tq) for s, t, x, T, tq in items)
     assert (tmp_path / "sim.csv").read_text() == expected
     back = read_record(tmp_path / "sim.csv")
     assert np.array_equal(back["x3"], np.array([it[2][3] for it in items]))

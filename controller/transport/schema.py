@@ -33,7 +33,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-import operator
 import re
 import struct
 import typing

@@ -197,7 +197,7 @@ class World:
         self.sensors = sensors
         self.wind = wind if wind is not None and wind.active else None
         if self.wind is not None and plant.disturbance.kind != KIND_WIND:
-            raise ValueError("wind needs a plant built with a WindDisturbance (sitl.runtime.server.build_plant)")
+            raise ValueError("wind needs a plant built with a WindDisturbance (sitl.physics.factory.build_plant)")
         self.bank = NoiseBank(seed)
         self._x, self._p, self._s = plant.arrays()
         t0 = plant.t

@@ -68,7 +68,7 @@ class Environment:
 
     @property
     def plant_options(self) -> dict:
-        """Keyword arguments of :func:`sitl.runtime.server.build_plant` for this wind."""
+        """Keyword arguments of :func:`sitl.physics.factory.build_plant` for this wind."""
         return {"wind": self.wind, "home_alt": self.home[2]}
 
     def world(self, plant):

@@ -10,7 +10,7 @@ The scheduler knows nothing of zenoh: it talks to a :class:`Peer` (publish a
 state payload, receive a command payload with a wall-clock timeout, tell
 whether the controller is present). :class:`InMemoryPeer` runs a peer
 function in the same thread (tests, and the in-process equivalence check);
-``sitl.runtime.server.ZenohPeer`` is the zenoh one.
+``sitl.runtime.node.ZenohPeer`` is the zenoh one.
 
 Faults never reach the plant and never hang the loop silently:
 

@@ -1,0 +1,400 @@
+"""The simulator's zenoh node: the lockstep's transport, clock control, status, events, battery, parameters.
+
+The scheduler is :class:`sitl.runtime.lockstep.Lockstep`; this module gives it
+a zenoh transport (:class:`ZenohPeer`), announces the simulator (liveliness
+token ``Keys.alive("sim")``), publishes ``SimStatusMsg`` about twice a second
+of wall time and every hold/resume notice as an ``EventMsg`` (and on stderr),
+the battery (``BatteryMsg``) every 0.1 s of simulated time, serves the
+battery's parameters (``Keys.sim_params``) and records every control period
+when asked (:class:`sitl.runtime.recorder.Recorder`).
+
+Clock control (``Keys.clock``, a queryable): a
+:class:`~controller.transport.wire.ClockRequest` runs the lockstep gate
+(:mod:`sitl.runtime.lockstep`): RUN ``n`` steps (or RUN_TO step ``n``) and
+stand still (answered when the clock stands, with the true state there),
+PAUSE, FREE, STATUS; a
+:class:`~controller.transport.wire.FlushRequest` writes the record so far.
+Started paused, the clock stands at the first state (answered by the
+controller, so it has the vehicle's state), which is how a run that uploads
+and arms over MAVLink first starts at a fixed simulated time. While the clock
+stands the decimated telemetry carries the state it stands at and
+``SimStatusMsg`` says PAUSED.
+
+Receive path (measured, ``benchmarks/README.md``): the command subscriber's
+FIFO channel, polled with ``try_recv()`` + ``sched_yield()`` for up to
+``spin`` (1 ms: the reply normally comes within 0.2 ms, and not sleeping
+keeps the core and its caches, ~20% faster), then read with a blocking
+``recv()`` in the scheduler's thread; a watchdog thread wakes that with a
+session-local empty sample when the scheduler's wall-clock deadline passes,
+and the liveliness callback does the same when the controller's token comes
+or goes. The alternative, a callback feeding a ``queue.SimpleQueue``
+(``receive="queue"``), costs one more thread hand-off per step.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import queue
+import sys
+import threading
+import time
+from pathlib import Path
+
+from controller.model.enums import Result, Severity, SimState
+from controller.model.state import THRUST
+from controller.params import DataclassParams, ParamServer
+from controller.transport import wire
+from controller.transport.bus import LivelinessWatch
+from controller.transport.keys import Keys
+from sitl.physics.battery import UPDATE_S, Battery, BatterySettings
+from sitl.runtime.lockstep import Lockstep, LockstepConfig
+from sitl.runtime.recorder import Recorder
+
+__all__ = ["ZenohPeer", "SimServer"]
+
+log = logging.getLogger("sitl.runtime.node")
+
+
+class ZenohPeer:
+    """The :class:`sitl.runtime.lockstep.Peer` over zenoh for vehicle ``keys``."""
+
+    def __init__(self, session, keys: Keys, receive: str = "recv", watchdog_period: float = 0.02,
+                 spin: float = 0.001) -> None:
+        import zenoh
+
+        if receive not in ("recv", "queue"):
+            raise ValueError("receive must be 'recv' or 'queue'")
+        self._zenoh = zenoh
+        self.session = session
+        self.keys = keys
+        self.mode = receive
+        self._pub = session.declare_publisher(keys.state, express=True)
+        # The ground link reads a decimated copy, so a third process costs the lockstep nothing.
+        self._telemetry = session.declare_publisher(keys.telemetry)
+        self._telemetry_period = 0.01  # s of wall time (100 Hz at most)
+        self._telemetry_next = 0.0
+        self._closed = False
+        self._deadline = 0.0
+        self._local = zenoh.Locality.SESSION_LOCAL
+        # s: poll for the reply (yielding the CPU) this long before blocking: the reply comes within
+        # ~0.2 ms, and not sleeping keeps the core and its caches (measured ~20% faster)
+        self.spin = float(spin)
+        if receive == "recv":
+            self._sub = session.declare_subscriber(keys.command, zenoh.handlers.FifoChannel(256))
+            self._recv = self._sub.recv
+            self._try_recv = self._sub.try_recv
+            self._watchdog = threading.Thread(target=self._watch, args=(watchdog_period,),
+                                              name="lockstep-watchdog", daemon=True)
+            self._watchdog.start()
+        else:
+            self._q: queue.SimpleQueue = queue.SimpleQueue()
+            put = self._q.put
+            self._sub = session.declare_subscriber(keys.command, lambda s: put(s.payload.to_bytes()))
+        self.controller = LivelinessWatch(session, keys.alive("controller"), lambda present: self.wake())
+
+    # -- Peer protocol ---------------------------------------------------
+    @property
+    def peer_present(self) -> bool:
+        return self.controller.present
+
+    def publish_telemetry(self, payload: bytes) -> None:
+        """Give the ground link this state now (the clock stands at it), whatever the decimation."""
+        self._telemetry_next = time.perf_counter() + self._telemetry_period
+        try:
+            self._telemetry.put(payload)
+        except Exception:
+            pass
+
+    def publish_state(self, payload: bytes) -> None:
+        self._pub.put(payload)
+        now = time.perf_counter()
+        if now >= self._telemetry_next:
+            self._telemetry_next = now + self._telemetry_period
+            self._telemetry.put(payload)
+
+    def receive(self, timeout: float) -> bytes | None:
+        if self.mode == "queue":
+            try:
+                return self._q.get(timeout=max(timeout, 0.0)) or None
+            except queue.Empty:
+                return None
+        if self.spin > 0:
+            clock = time.perf_counter
+            end = clock() + min(self.spin, timeout)
+            try_recv = self._try_recv
+            yield_ = os.sched_yield
+            while True:
+                sample = try_recv()
+                if sample is not None:
+                    return sample.payload.to_bytes() or None
+                if clock() > end:
+                    break
+                yield_()
+        self._deadline = time.perf_counter() + timeout
+        try:
+            sample = self._recv()
+        except Exception:  # subscriber closed
+            self._deadline = 0.0
+            return None
+        self._deadline = 0.0
+        return sample.payload.to_bytes() or None  # an empty payload is a wake-up
+
+    def wake(self) -> None:
+        if self._closed:
+            return
+        if self.mode == "queue":
+            self._q.put(b"")
+            return
+        try:
+            self.session.put(self.keys.command, b"", allowed_destination=self._local)
+        except Exception:
+            pass
+
+    # --------------------------------------------------------------------
+    def _watch(self, period: float) -> None:
+        while not self._closed:
+            time.sleep(period)
+            d = self._deadline
+            if d and time.perf_counter() > d:
+                self._deadline = 0.0
+                self.wake()
+
+    def close(self) -> None:
+        self.wake()
+        self._closed = True
+        self.controller.close()
+        for obj in (self._sub, self._pub):
+            try:
+                obj.undeclare()
+            except Exception:
+                pass
+
+
+class SimServer:
+    """One simulated vehicle on a zenoh session (module docstring)."""
+
+    def __init__(self, session, keys: Keys, plant, config: LockstepConfig, *,
+                 record: str | Path | None = None, receive: str = "recv", quiet: bool = False,
+                 spin: float = 0.001, battery: BatterySettings | None = BatterySettings(),
+                 paused: bool = False, seed: int = 0) -> None:
+        self.session = session
+        self.seed = int(seed)
+        self.keys = keys
+        self.quiet = quiet
+        self._event_pub = session.declare_publisher(keys.event)
+        self._sim_pub = session.declare_publisher(keys.sim)
+        self.peer = ZenohPeer(session, keys, receive=receive, spin=spin)
+        self.recorder = Recorder(record) if record else None
+        self.battery = Battery(battery, plant.t) if battery is not None else None
+        self._battery_next = plant.t
+        self._battery_pub = session.declare_publisher(keys.battery)
+        self._params = session.declare_queryable(keys.sim_params, self._on_params)
+        observe = self._observe if (self.battery is not None) else self.recorder
+        self.lockstep = Lockstep(plant, self.peer, config, on_event=self.event, recorder=observe)
+        self._clock_lock = threading.Lock()
+        self._pending: list[tuple[int, object]] = []  # (the step a RUN or PAUSE stands at, its query)
+        self._paused_at: int | None = None  # the step the clock stands at, while it does
+        self._stand_state: tuple | None = None  # (seq, t, x, on_ground) there
+        self._stand_payload: bytes | None = None  # and its StateMsg
+        self.lockstep.on_pause = self._on_pause
+        if paused:
+            self.lockstep.pause()
+        self._clock = session.declare_queryable(keys.clock, self._on_clock)
+        self._token = session.liveliness().declare_token(keys.alive("sim"))
+        self._done = threading.Event()
+        self._status = threading.Thread(target=self._status_loop, name="sim-status", daemon=True)
+        self._wall0 = time.perf_counter()
+        self.finished = False
+        self._status.start()
+
+    def event(self, severity: Severity, text: str) -> None:
+        if not self.quiet or severity <= Severity.WARNING:
+            print(f"sim[{self.keys.vehicle}]: {text}", file=sys.stderr, flush=True)
+        try:
+            self._event_pub.put(wire.EventMsg(severity, "sim", text).encode())
+        except Exception:
+            log.exception("event not published")
+
+    def _observe(self, seq, t, x, on_ground, thrust, torque) -> None:
+        """Once per control period: the recording, and the battery every UPDATE_S of simulated time."""
+        if self.recorder is not None:
+            self.recorder(seq, t, x, on_ground, thrust, torque)
+        if t >= self._battery_next:
+            self._battery_next = t + UPDATE_S - 1e-9
+            b = self.battery
+            b.step(t, float(x[THRUST]))
+            try:
+                self._battery_pub.put(wire.BatteryMsg(t, b.voltage_v, b.current_a, b.remaining, b.used_mah,
+                                                      b.settings.n_cells).encode())
+            except Exception:
+                log.exception("battery not published")
+
+    def _on_params(self, query) -> None:
+        """``Keys.sim_params``: the simulator's own parameters (the battery's and the ``SIM_*`` settings),
+        served by the same :class:`~controller.params.ParamServer` as the controller's."""
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        if self.battery is None:  # nothing to serve: every request is answered with no parameters
+            try:
+                wire.ParamRequest.decode(payload)
+                reply = wire.ParamReply(Result.ACCEPTED, ()).encode()
+            except wire.WireError as exc:
+                reply = wire.ParamReply(Result.INVALID, (), str(exc)).encode()
+        else:
+            reply = ParamServer(DataclassParams(self.battery, "settings")).answer(payload)
+        query.reply(self.keys.sim_params, reply)
+
+    # ------------------------------------------------------------ clock control
+    def _snapshot(self) -> tuple[int, float, object, bool]:
+        p = self.lockstep.plant
+        return self.lockstep.seq, float(p.t), p.x, bool(p.on_ground)
+
+    def _clock_reply(self, query, paused: bool, result: Result = Result.ACCEPTED, text: str = "",
+                     where: tuple | None = None) -> None:
+        seq, t, x, on_ground = where if where is not None else self._snapshot()
+        try:
+            query.reply(self.keys.clock, wire.ClockReply(result, seq, t, paused, x, on_ground, text).encode())
+        except Exception:
+            log.exception("clock reply not sent")
+        finally:
+            try:
+                query.drop()  # the final reply: the asker stops waiting
+            except Exception:
+                pass
+
+    def _on_pause(self, seq: int, t: float, payload: bytes) -> None:
+        """The lockstep stands at step ``seq``: tell the ground, answer the requests waiting for it."""
+        self.peer.publish_telemetry(payload)
+        self._stand_payload = payload
+        p = self.lockstep.plant
+        with self._clock_lock:
+            self._paused_at = seq
+            self._stand_state = (seq, t, p.x, bool(p.on_ground))
+            done = [q for target, q in self._pending if target <= seq]
+            self._pending = [(target, q) for target, q in self._pending if target > seq]
+        for q in done:
+            self._clock_reply(q, True, where=self._stand_state)
+        self._publish_status(self.lockstep.t, time.perf_counter(), SimState.PAUSED)
+
+    def _release_pending(self, why: str) -> None:
+        with self._clock_lock:
+            pending, self._pending = self._pending, []
+        for _, q in pending:
+            self._clock_reply(q, False, Result.FAILED, why)
+
+    def _on_clock(self, query) -> None:
+        """``Keys.clock``: ClockRequest (the gate) and FlushRequest (the record)."""
+        try:
+            buf = query.payload.to_bytes() if query.payload is not None else b""
+            try:
+                req = wire.decode(buf)
+                if not isinstance(req, (wire.ClockRequest, wire.FlushRequest)):
+                    raise wire.WireError(f"{type(req).__name__} is not a clock request")
+            except wire.WireError as exc:
+                self._clock_reply(query, self.lockstep.paused, Result.INVALID, str(exc))
+                return
+            if isinstance(req, wire.FlushRequest):
+                rows = self.recorder.flush() if self.recorder is not None else 0
+                query.reply(self.keys.clock, wire.Reply(Result.ACCEPTED, str(rows)).encode())
+                query.drop()
+                return
+            self._clock_request(query, req)
+        except Exception:
+            log.exception("clock request failed")
+
+    def _clock_request(self, query, req) -> None:
+        ls = self.lockstep
+        if not math.isnan(req.speed):
+            ls.set_speed(req.speed)
+        if req.op == wire.ClockOp.STATUS:
+            with self._clock_lock:
+                at = self._stand_state if ls.paused and self._paused_at is not None else None
+            self._clock_reply(query, at is not None, where=at)
+            return
+        if self._done.is_set() or self.finished:
+            self._clock_reply(query, False, Result.FAILED, f"the simulation finished at t={ls.t:.3f} s")
+            return
+        superseded = []
+        with self._clock_lock:
+            superseded, self._pending = self._pending, []
+            if req.op == wire.ClockOp.FREE:
+                ls.free()
+                self._paused_at = None
+                now = None
+            else:
+                if req.op == wire.ClockOp.RUN:
+                    target = ls.allow(req.steps)
+                elif req.op == wire.ClockOp.RUN_TO:
+                    target = ls.allow_to(req.steps)
+                else:
+                    target = ls.pause()
+                if self._paused_at is not None and ls.paused and target == self._paused_at:
+                    now = self._stand_state  # standing there already
+                else:
+                    if self._paused_at is not None and target != self._paused_at:
+                        self._paused_at = None  # it moves on
+                    self._pending.append((target, query))
+                    now = False
+        for _, q in superseded:
+            self._clock_reply(q, False, Result.FAILED, "superseded by a later clock request")
+        if now is None:
+            self._clock_reply(query, False)
+        elif now is not False:
+            self._clock_reply(query, True, where=now)
+
+    def _status_loop(self) -> None:
+        last_t, last_w = self.lockstep.t, time.perf_counter()
+        while not self._done.wait(0.5):
+            if self.lockstep.paused and self._stand_payload is not None:
+                self.peer.publish_telemetry(self._stand_payload)  # a ground link that came late hears it too
+            self._publish_status(last_t, last_w)
+            last_t, last_w = self.lockstep.t, time.perf_counter()
+
+    def _publish_status(self, last_t: float, last_w: float, state: SimState | None = None) -> None:
+        ls = self.lockstep
+        t = ls.t
+        w = time.perf_counter()
+        rtf = (t - last_t) / (w - last_w) if w > last_w else 0.0
+        if state is None:
+            state = SimState.PAUSED if ls.paused else ls.state
+        msg = wire.SimStatusMsg(ls.seq, t, state, ls.config.speed,
+                                rtf if math.isfinite(rtf) else 0.0)
+        try:
+            self._sim_pub.put(msg.encode())
+        except Exception:
+            pass
+
+    def run(self, duration: float | None = None) -> int:
+        """Run for ``duration`` s of simulated time (None: until :meth:`stop`); returns steps done."""
+        ls = self.lockstep
+        w0 = time.perf_counter()
+        t0 = ls.t
+        try:
+            done = ls.run(duration=duration)
+        finally:
+            self.finished = True
+            self._release_pending(f"the simulation stopped at t={ls.t:.3f} s")
+            if self.recorder is not None:
+                self.recorder.close()
+        if ls.first_run_wall is not None:  # from the first command on, not the wait for a controller
+            w0, t0 = ls.first_run_wall, ls.first_run_t
+        wall = time.perf_counter() - w0
+        if duration is not None and done == int(round(duration / ls.config.control_dt)):
+            self._publish_status(t0, w0, SimState.FINISHED)
+            self.event(Severity.INFO, f"finished at t={ls.t:.3f} s: {done} steps, {wall:.2f} s wall since the "
+                                      f"controller came ({(ls.t - t0) / wall if wall > 0 else 0:.1f}x real time)")
+        return done
+
+    def stop(self) -> None:
+        self.lockstep.stop()
+
+    def close(self) -> None:
+        self._done.set()
+        self._release_pending("the simulator is closing")
+        self.peer.close()
+        for obj in (self._token, self._event_pub, self._sim_pub, self._battery_pub, self._params, self._clock):
+            try:
+                obj.undeclare()
+            except Exception:
+                pass
