@@ -22,8 +22,13 @@ anything to another.
 Signing (``--signing-key``; :mod:`link.signing_state`): one stream table and
 one clock for the whole adapter, kept in the state folder; everything sent is
 signed, and an unsigned, badly signed, replayed or too old frame is refused
-before anything looks at it (counted, logged rate-limited): its sender is
-neither answered nor made a peer.
+before anything looks at it (:mod:`link.signing_check`: counted, logged
+rate-limited): its sender is neither answered nor made a peer.
+
+The adapter's own services, each in its module: STATUSTEXT chunking and its
+rate limit (:mod:`link.streams.text`), who is uploading a mission
+(:mod:`link.uploads`), what the other processes' comings and goings tell the
+ground (:mod:`link.liveliness`).
 
 Nothing a client sends can crash the loop or make it grow: garbage, bad CRCs,
 unknown ids and bad signatures are counted and dropped; an exception in a
@@ -42,7 +47,6 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as M
 
-from controller.model.enums import SimState
 from controller.transport.keys import Keys
 from link import modes
 from link.config import ConfigError, LinkConfig
@@ -54,19 +58,22 @@ from link.handlers.missions import MissionProtocol
 from link.handlers.params import Params
 from link.handlers.setpoints import Setpoints
 from link.handlers.system import System
+from link.liveliness import PeerNotices
+from link.signing_check import RefusalLog, SigningParser
+from link.signing_state import SigningState, SigningStateError
 from link.streams.messages import StreamMessages
-from link.signing_state import Refusal, SigningState, SigningStateError, Verdict
 from link.streams.scheduler import Streams
+from link.streams.text import StatusText
 from link.tlog import TlogWriter
+from link.uploads import UploadTracker
 from link.vehicle import VehicleView
 
-__all__ = ["Adapter", "Stats", "MAX_PEERS", "PEER_TIMEOUT_S"]
+__all__ = ["Adapter", "Stats", "BoundRemote", "MAX_PEERS", "PEER_TIMEOUT_S"]
 
 log = logging.getLogger("link")
 
 MAX_DATAGRAMS_PER_WAKE = 256  # then service timers, so a flood cannot starve telemetry
 LOOP_MAX_SLEEP_S = 0.02  # zenoh input is polled at least this often
-UPLOAD_MESSAGES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM")
 
 
 @dataclass
@@ -135,16 +142,15 @@ class Adapter:
             raise ConfigError(str(exc)) from exc
         self.endpoints = Endpoints(self.targets, cfg.sysid, cfg.compid, self.signing)
         self.mav = M.MAVLink(None, srcSystem=cfg.sysid, srcComponent=cfg.compid)
-        self._parser = _SigningParser(self.signing, cfg.sysid, cfg.compid)
+        self._parser = SigningParser(self.signing, cfg.sysid, cfg.compid)
+        self.refusals = RefusalLog(self.stats, self.rlog, self.signing)
         self._scope: Scope | None = None  # the datagram being answered, while a handler runs
-        self._upload: tuple[object, Address] | None = None  # the mission upload in progress and who sends it
-        self._statustext_id = 0
-        self._statustext_budget = 20.0  # token bucket: STATUSTEXT per second, burst 20
-        self._statustext_t = time.monotonic()
+        self.uploads = UploadTracker()  # the mission upload in progress and who sends it
+        self.statustext = StatusText(self.mav, self.send, self.rlog)  # chunked, rate-limited
 
         # The protocol parts, and the services they give one another.
         ctx = LinkContext(cfg=cfg, mav=self.mav, send=self.send, statustext=self.statustext, view=self.view,
-                          remote=_BoundRemote(remote, self.bind) if remote is not None else None, rlog=self.rlog,
+                          remote=BoundRemote(remote, self.bind) if remote is not None else None, rlog=self.rlog,
                           send_stream=self._send_stream, bind=self.bind)
         self.setpoints = Setpoints(ctx)
         self.system = System(ctx, on_heartbeat=self.setpoints.heartbeat)
@@ -157,6 +163,8 @@ class Adapter:
                                  get_interval_us=lambda mid: self.streams.get_interval_us(mid, self._asker()))
         self.params = Params(ctx)
         self.ftp = Ftp(ctx)
+        self.notices = PeerNotices(self.view, self.statustext, on_controller=self._controller_came,
+                                   on_sim_lost=self._sim_lost)
         self.handlers = self.dispatch_table()
 
     def dispatch_table(self) -> dict[str, Handler]:
@@ -267,27 +275,6 @@ class Adapter:
     def _send_stream(self, name: str) -> bool:
         return self.streams.send_now(name)
 
-    def statustext(self, severity: int, text: str) -> None:
-        """STATUSTEXT (chunked with an id when longer than 50 bytes), rate-limited against floods."""
-        now = time.monotonic()
-        self._statustext_budget = min(20.0, self._statustext_budget + (now - self._statustext_t) * 20.0)
-        self._statustext_t = now
-        if self._statustext_budget < 1.0:
-            self.rlog("statustext", logging.WARNING, "STATUSTEXT suppressed: %s", text)
-            return
-        self._statustext_budget -= 1.0
-        log.info("STATUSTEXT %d: %s", severity, text)
-        data = text.encode("utf-8", "replace")[: 50 * 20]
-        chunks = [data[i : i + 50] for i in range(0, max(len(data), 1), 50)]
-        if len(chunks) > 1 and len(chunks[-1]) == 50:
-            chunks.append(b"")  # MAVLink: a chunk with a NUL ends the text; a full last one would leave it open
-        if len(chunks) == 1:
-            self.send(self.mav.statustext_encode(severity, chunks[0], 0, 0))
-            return
-        self._statustext_id = self._statustext_id % 65535 + 1
-        for i, c in enumerate(chunks):
-            self.send(self.mav.statustext_encode(severity, c, self._statustext_id, i))
-
     # ------------------------------------------------------------------ input
     def handle_datagram(self, data: bytes, addr: Address) -> None:
         """Parse one datagram from ``addr`` and dispatch its messages (answers go back to ``addr`` only)."""
@@ -318,53 +305,12 @@ class Adapter:
                 continue
             self.handle_message(m, addr, scope)
         for r in refusals:
-            self._refused(r, addr)
-
-    def _refused(self, r: Refusal, addr: Address) -> None:
-        """Count and log (rate-limited, per reason) a frame the signing check refused."""
-        self.stats.rejected_signature += 1
-        v = r.verdict
-        if v in (Verdict.UNSIGNED, Verdict.BAD_SIGNATURE):
-            if v == Verdict.UNSIGNED:
-                self.stats.unsigned += 1
-            else:
-                self.stats.badly_signed += 1
-            self.rlog("signature", logging.WARNING, "refused unsigned or badly signed frame from %s:%d (%s)",
-                      *addr, v.value)
-            return
-        link, sysid, compid = r.stream if r.stream is not None else (-1, -1, -1)
-        if v == Verdict.REPLAY:
-            self.stats.replayed += 1
-            self.rlog("signing-replay", logging.WARNING, "refused replayed signed frame from %s:%d: stream (link %d, "
-                      "system %d, component %d) timestamp %d is not after its last, %d (%d replays refused)",
-                      *addr, link, sysid, compid, r.timestamp, r.last, self.stats.replayed)
-        elif v == Verdict.TOO_OLD:
-            self.stats.too_old += 1
-            behind = (self.signing.local_timestamp() - r.timestamp) / 1e5 if self.signing is not None else 0.0
-            self.rlog("signing-old", logging.WARNING, "refused signed frame from %s:%d: new stream (link %d, system "
-                      "%d, component %d) %.1f s behind the vehicle's clock (at most 60 s; %d refused)",
-                      *addr, link, sysid, compid, behind, self.stats.too_old)
-        else:
-            self.rlog("signing-full", logging.WARNING, "refused signed frame from %s:%d: new stream (link %d, system "
-                      "%d, component %d) and the stream table is full", *addr, link, sysid, compid)
-
-    def _signed_unknown(self, m, addr: Address) -> bool:
-        """A frame of an unknown id while signing is on: pymavlink does not check those, so check it here."""
-        buf = bytes(m.get_msgbuf())
-        assert self.signing is not None
-        if len(buf) < 10 or buf[0] != M.PROTOCOL_MARKER_V2 or not buf[2] & M.MAVLINK_IFLAG_SIGNED:
-            self._refused(self.signing.refusal(self.signing.note_unsigned(), None, 0, 0), addr)
-            return False
-        v = self.signing.check(buf, buf[5], buf[6])
-        if v != Verdict.OK:
-            self._refused(self.signing.refusal(v, buf, buf[5], buf[6]), addr)
-            return False
-        return True
+            self.refusals.refused(r, addr)
 
     def handle_message(self, m, addr: Address, scope: Scope | None = None) -> None:
         """Record and dispatch one decoded (and, with signing, verified) message from ``addr``."""
         if isinstance(m, M.MAVLink_unknown):
-            if self.signing is not None and not self._signed_unknown(m, addr):
+            if self.signing is not None and not self.refusals.signed_unknown(m, addr):
                 return
             self.stats.messages += 1
             self.stats.unknown_ids += 1
@@ -396,10 +342,7 @@ class Adapter:
             self.rlog("handler-" + name, logging.ERROR, "handler for %s failed:\n%s", name, traceback.format_exc())
         finally:
             self._scope = prev
-        if name in UPLOAD_MESSAGES:
-            up = self.missions.upload
-            if up is not None and (self._upload is None or self._upload[0] is not up):
-                self._upload = (up, addr)  # its retries answer this address
+        self.uploads.heard(name, addr, self.missions.upload)
 
     def _record(self, m) -> None:
         if self.tlog is not None:
@@ -409,33 +352,24 @@ class Adapter:
                 pass
 
     # ------------------------------------------------------------ zenoh side
+    def _controller_came(self, back: bool) -> None:
+        self.params.invalidate()  # its table may differ: fetched again when asked
+        if back:
+            self.missions.controller_restarted()
+
+    def _sim_lost(self) -> None:
+        if self.cfg.on_sim_loss == "exit":
+            log.warning("simulator lost: exiting (--on-sim-loss exit)")
+            self.exit_code = 3
+            self._stop = True
+
     def _poll_remote(self) -> None:
         r = self.remote
         if r is None:
             return
         r.poll()
         changes = r.poll_liveliness()
-        for role, up in changes:
-            if role == "controller":
-                back = up and self.view.controller_seen
-                self.view.controller_alive = up
-                self.view.controller_seen |= up
-                if up:
-                    self.statustext(M.MAV_SEVERITY_NOTICE, "controller connected")
-                    self.params.invalidate()
-                    if back:
-                        self.missions.controller_restarted()
-                else:
-                    self.statustext(M.MAV_SEVERITY_CRITICAL, "controller lost")
-            elif role == "sim":
-                self.view.sim_alive = up
-                self.view.sim_seen |= up
-                self.statustext(M.MAV_SEVERITY_NOTICE if up else M.MAV_SEVERITY_CRITICAL,
-                                "simulator connected" if up else "simulator lost")
-                if not up and self.cfg.on_sim_loss == "exit":
-                    log.warning("simulator lost: exiting (--on-sim-loss exit)")
-                    self.exit_code = 3
-                    self._stop = True
+        self.notices.liveliness(changes)
         if changes:  # health changed: say so now, not at the next 1 Hz tick
             self.streams.send_now("HEARTBEAT")
             self.streams.send_now("SYS_STATUS")
@@ -456,17 +390,7 @@ class Adapter:
                                 f"mode {modes.name(s.mode)}{' armed' if s.armed else ' disarmed'}")
             self.missions.on_status(old, s)
         for s in r.sim_statuses():
-            old = self.view.sim
-            self.view.sim = s
-            if SimState.PAUSED in (s.state, getattr(old, "state", None)):
-                pass  # a test's clock standing between its steps: nothing for a ground station to hear
-            elif old is None or old.state != s.state:
-                if s.state == SimState.WAITING_CONTROLLER:
-                    self.statustext(M.MAV_SEVERITY_WARNING, "simulator waiting for the controller")
-                elif s.state == SimState.FINISHED:
-                    self.statustext(M.MAV_SEVERITY_NOTICE, "simulation finished")
-                elif old is not None:
-                    self.statustext(M.MAV_SEVERITY_INFO, "simulator running")
+            self.notices.sim_status(s)
         for ev in r.events():
             text = ev.text if ev.source in ("controller", "link") else f"{ev.source}: {ev.text}"
             self.statustext(int(ev.severity), text)
@@ -497,11 +421,7 @@ class Adapter:
 
     def _mission_tick(self, now: float) -> None:
         """The mission protocol's timers; a retry answers the address the upload comes from."""
-        up = self.missions.upload
-        scope = Scope(self._upload[1]) if up is not None and self._upload and self._upload[0] is up else None
-        if up is None:
-            self._upload = None
-        prev, self._scope = self._scope, scope
+        prev, self._scope = self._scope, self.uploads.scope(self.missions.upload)
         try:
             self.missions.tick(now)
         finally:
@@ -549,51 +469,17 @@ class Adapter:
             self.remote.close()
 
 
-class _BoundRemote:
-    """The zenoh side as the protocol parts see it: each request's callback answers its asker."""
+class BoundRemote:
+    """The zenoh side as the protocol parts see it (:class:`link.context.RemoteRequests`): each request's
+    callback answers its asker (:meth:`Adapter.bind`)."""
 
     def __init__(self, remote, bind) -> None:
         self._remote, self._bind = remote, bind
 
     def request(self, payload: bytes, on_done, *, sim: bool = False) -> None:
+        """Ask the controller (``sim``: the simulator); ``on_done(reply | None, error)`` answers the asker."""
         self._remote.request(payload, self._bind(on_done), sim=sim)
 
-    def __getattr__(self, name: str):
-        return getattr(self._remote, name)
-
-
-class _SigningParser(M.MAVLink):
-    """The adapter's one parser: signatures checked against the adapter's one :class:`SigningState`.
-
-    Refused frames are noted in :attr:`refusals` (pymavlink turns them into
-    bad data). Every unsigned frame is refused: PX4 also lets RADIO_STATUS,
-    ADSB_VEHICLE and COLLISION in unsigned, and this vehicle handles none of
-    them.
-    """
-
-    def __init__(self, state: SigningState | None, sysid: int, compid: int) -> None:
-        super().__init__(None, srcSystem=sysid, srcComponent=compid)
-        self.robust_parsing = True
-        self.state = state
-        self.refusals: list[Refusal] = []
-        self._signed_refused = False
-        if state is not None:
-            self.signing.secret_key = state.key  # makes pymavlink ask check_signature / the callback
-            self.signing.allow_unsigned_callback = self._unsigned
-
-    def check_signature(self, msgbuf, srcSystem: int, srcComponent: int) -> bool:
-        assert self.state is not None
-        v = self.state.check(msgbuf, srcSystem, srcComponent)
-        if v == Verdict.OK:
-            return True
-        self.refusals.append(self.state.refusal(v, msgbuf, srcSystem, srcComponent))
-        self._signed_refused = True  # pymavlink asks the unsigned callback next: not a second refusal
-        return False
-
-    def _unsigned(self, mav, msg_id: int) -> bool:
-        if self._signed_refused:
-            self._signed_refused = False
-            return False
-        assert self.state is not None
-        self.refusals.append(self.state.refusal(self.state.note_unsigned(), None, 0, 0))
-        return False
+    def publish_setpoint(self, payload: bytes) -> None:
+        """A stream sample for the controller (offboard setpoints, sticks, ground-station heartbeats)."""
+        self._remote.publish_setpoint(payload)

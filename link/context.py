@@ -16,17 +16,14 @@ import collections
 import logging
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable
+from typing import Any, Callable, Protocol
 
 from pymavlink.dialects.v20 import common as M
 
 from link.config import LinkConfig
 from link.vehicle import VehicleView
 
-if TYPE_CHECKING:
-    from link.remote import Remote
-
-__all__ = ["Address", "Handler", "LinkContext", "RateLimitedLog"]
+__all__ = ["Address", "Handler", "LinkContext", "RateLimitedLog", "RemoteRequests"]
 
 log = logging.getLogger("link")
 
@@ -34,6 +31,17 @@ log = logging.getLogger("link")
 Address = tuple[str, int]
 #: A message handler: ``handle_<message>(msg, addr)``.
 Handler = Callable[[Any, Address], None]
+
+
+class RemoteRequests(Protocol):
+    """The zenoh side as the protocol parts use it: requests to the other processes, streams to the controller."""
+
+    def request(self, payload: bytes, on_done: Callable[[bytes | None, str], None], *, sim: bool = False) -> None:
+        """Query the controller (``sim``: the simulator's parameters) with a wire request payload;
+        ``on_done(reply_payload | None, error_text)`` runs later on the adapter's thread, answering the asker."""
+
+    def publish_setpoint(self, payload: bytes) -> None:
+        """Publish a stream sample for the controller (a wire ``*SetpointMsg``, ``ManualControlMsg``...)."""
 
 
 class RateLimitedLog:
@@ -72,8 +80,9 @@ class LinkContext:
         ``statustext(severity, text)``: a STATUSTEXT (chunked, rate-limited).
     view : VehicleView
         The vehicle as last heard over zenoh.
-    remote : link.remote.Remote or None
-        Requests to the controller; None when there is no zenoh side.
+    remote : RemoteRequests or None
+        Requests to the controller and the simulator, streams to the controller; None when there is no
+        zenoh side.
     rlog : RateLimitedLog
         The adapter's log, rate-limited per key.
     send_stream : callable
@@ -92,7 +101,7 @@ class LinkContext:
     send: Callable[[Any], None]
     statustext: Callable[[int, str], None]
     view: VehicleView
-    remote: "Remote | None"
+    remote: RemoteRequests | None
     rlog: RateLimitedLog
     send_stream: Callable[[str], bool]
     bind: Callable[[Callable], Callable] = field(default=lambda fn: fn)
