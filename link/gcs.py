@@ -382,7 +382,7 @@ class GroundStation:
         return f" ({txt})" if txt is not None else ""
 
     def upload_plan(self, mission, *, check: bool = True) -> list:
-        """Upload a :class:`link.mission_files.Mission`'s fence and rally points (when it has them), then its items.
+        """Upload a :class:`link.mission.files.Mission`'s fence and rally points (when it has them), then its items.
 
         Returns the MISSION_ACKs in that order; with ``check`` the first
         refusal raises :class:`GroundStationError` naming the type.

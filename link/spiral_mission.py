@@ -38,7 +38,7 @@ from pymavlink.dialects.v20 import all as mavlink
 
 from controller.trajectory.spiral import Spiral, SpiralShape
 from link.mission.item import Item
-from link.mission_files import DEFAULT_HOME, Home, Mission, MissionFileError, write_mission
+from link.mission.files import DEFAULT_HOME, Home, Mission, MissionFileError, write_mission
 
 __all__ = ["SpiralMissionSpec", "spiral_mission", "spiral_points_ned", "sample_times", "ned_to_geodetic",
            "geodetic_to_ned", "build_parser", "output_paths", "main", "MIN_ALTITUDE", "MAX_ITEMS"]

@@ -71,7 +71,7 @@ from controller.model.state import OMEGA, POS, SIGMA, THRUST, TORQUE, VEL
 from controller.transport.record import RecordError
 from controller.transport import wire
 from link.gcs import GroundStation, GroundStationError
-from link.mission_files import DEFAULT_HOME, Home, Mission, MissionFileError, check_flyable, read_mission
+from link.mission.files import DEFAULT_HOME, Home, Mission, MissionFileError, check_flyable, read_mission
 from link.spiral_mission import SpiralMissionSpec, spiral_mission
 from sitl import report
 from sitl.runtime.launcher import LaunchError, Stack, StackOptions, flight_environment_args
@@ -224,7 +224,7 @@ class Vehicle:
     Parameters
     ----------
     mission : path or Mission, optional
-        A ``.waypoints`` or ``.plan`` file (or a :class:`~link.mission_files.Mission`):
+        A ``.waypoints`` or ``.plan`` file (or a :class:`~link.mission.files.Mission`):
         read and checked at once; its home is the vehicle's unless ``home``
         is given; :meth:`upload_mission` uploads it.
     controller : str, optional

@@ -2,7 +2,7 @@
 
 What it does, in order:
 
-1. reads the mission (``.waypoints`` or ``.plan``, :mod:`link.mission_files`) and
+1. reads the mission (``.waypoints`` or ``.plan``, :mod:`link.mission.files`) and
    checks that the vehicle flies every item;
 2. starts simulator, controller and MAVLink adapter as a stepped
    :class:`sitl.api.Vehicle`: the simulator's clock stands still at the first
@@ -211,7 +211,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     ``speed``: pacing while the clock runs (0: as fast as lockstep allows,
     1: real time); ``timeout``: wall seconds the flight may take.
     """
-    from link.mission_files import check_flyable, read_mission
+    from link.mission.files import check_flyable, read_mission
     from sitl.api import Vehicle, VehicleError
 
     mission_path = Path(mission_path)

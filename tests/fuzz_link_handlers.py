@@ -35,7 +35,8 @@ from pymavlink.dialects.v20 import common as _common  # noqa: E402,F401
 
 with atheris.instrument_imports():
     from link import adapter as _adapter  # noqa: F401
-    from link import context, mission, mission_files  # noqa: F401
+    from link import context, mission  # noqa: F401
+    from link.mission import files  # noqa: F401
     from link import attitude, dialect  # noqa: F401
     from link.handlers import commands, ftp, missions, params, setpoints, system  # noqa: F401
     from link.mission import checks, convert, item, mapping, plans, store  # noqa: F401

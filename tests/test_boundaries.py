@@ -128,11 +128,15 @@ def _link_imports(path: Path) -> set[str]:
             assert node.level == 0, f"{path}: relative import"
             names.add(node.module)
             names.update(f"{node.module}.{a.name}" for a in node.names)  # `from link import x`: x may be a module
+    me = _module_name(path)
+    # a module's own packages are being imported already when it runs: they are not what it depends on
+    # (a package's __init__ that re-exports its modules is no cycle)
+    mine = {".".join(me.split(".")[:i]) for i in range(1, me.count(".") + 1)}
     out = set()
     for name in names:
         parts = name.split(".")
         out.update(".".join(parts[:i]) for i in range(1, len(parts) + 1) if ".".join(parts[:i]) in LINK_MODULES)
-    return out - {_module_name(path)}
+    return out - {me} - mine
 
 
 def test_no_import_cycle_inside_link():

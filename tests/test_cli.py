@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from link.mission_files import MissionFileError, read_mission
+from link.mission.files import MissionFileError, read_mission
 from sitl import cli
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import all as M
 from controller.model.enums import Mode
 from controller.transport.record import CONTROL_COLUMNS, read_record
 from link.mission.item import Item
-from link.mission_files import DEFAULT_HOME, Mission, read_mission, write_mission
+from link.mission.files import DEFAULT_HOME, Mission, read_mission, write_mission
 from sitl.fly import WALL_KEYS, Progress, estimate_duration
 from sitl.report import (FLIGHT_COLUMNS, RECORD_COLUMNS, error_summary, flight_figures, flight_table, join_records,
                          record_digest, tracking_error)

@@ -1,4 +1,4 @@
-"""link.mission_files: QGC WPL 110 and .plan (with fence, rally points, complex items), written and read back; errors;
+"""link.mission.files: QGC WPL 110 and .plan (with fence, rally points, complex items), written and read back; errors;
 what the vehicle flies; MAVLink items."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import pytest
 from pymavlink import mavutil, mavwp
 
 from link.mission.item import Item
-from link.mission_files import (
+from link.mission.files import (
     DEFAULT_HOME,
     Home,
     Mission,

@@ -13,7 +13,7 @@ import pytest
 from pymavlink import mavutil, mavwp
 
 from link.mission.item import GLOBAL_FRAMES
-from link.mission_files import check_flyable, read_mission
+from link.mission.files import check_flyable, read_mission
 from link.spiral_mission import geodetic_to_ned
 from sitl import cli
 

@@ -10,7 +10,7 @@ import pytest
 from pymavlink import mavutil
 
 from controller.trajectory.spiral import Spiral, SpiralShape
-from link.mission_files import DEFAULT_HOME, Home, MissionFileError, check_flyable, read_mission
+from link.mission.files import DEFAULT_HOME, Home, MissionFileError, check_flyable, read_mission
 from link.spiral_mission import (
     SpiralMissionSpec,
     geodetic_to_ned,

@@ -7,5 +7,5 @@
 - :mod:`link.mission.store`: the accepted mission and its file.
 
 The protocol that moves missions is :mod:`link.handlers.missions`; files
-are :mod:`link.mission_files`.
+are :mod:`link.mission.files`.
 """

@@ -1,6 +1,6 @@
 """One mission item as MAVLink carries it: the link's only mission item type.
 
-The mission-file loader (:mod:`link.mission_files`), the mission protocol
+The mission-file loader (:mod:`link.mission.files`), the mission protocol
 (:mod:`link.handlers.missions`: upload, download, the store) and the ground
 station (:mod:`link.gcs`) all hold missions as :class:`Item` tuples, in the
 float form of MISSION_ITEM: latitude and longitude in degrees. Float64

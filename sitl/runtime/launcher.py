@@ -545,7 +545,7 @@ def flight_environment_args(estimator: str = "ekf", sensors: bool = True, wind: 
 def main(argv: list[str] | None = None, prog: str = "vtol-sitl up") -> int:
     args = build_parser(prog).parse_args(argv)
     if args.home is not None:
-        from link.mission_files import Home
+        from link.mission.files import Home
 
         Home.parse(args.home)  # one clear line if malformed
     if not 1 <= args.gcs_port <= 65535:
