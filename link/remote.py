@@ -3,7 +3,8 @@
 Everything arriving over zenoh lands in bounded zenoh ring channels (the
 500 Hz state keeps only the latest sample), which the adapter's single
 thread polls; nothing here grows without a limit. Requests to the
-controller (``Keys.request`` queries) are asynchronous: :meth:`Remote.request`
+controller (``Keys.request`` queries, made by the one request client,
+:func:`controller.transport.query.ask`) are asynchronous: :meth:`Remote.request`
 returns at once and the answer is delivered to a callback on the adapter's
 thread by :meth:`Remote.poll`, so a slow or dead controller never stalls
 telemetry. A socket pair wakes the adapter's ``select`` when an answer lands.
@@ -21,8 +22,9 @@ from typing import Callable
 import zenoh
 
 from controller.transport import wire
-from controller.transport.keys import Keys
 from controller.transport.bus import BusConfig, open_session
+from controller.transport.keys import Keys
+from controller.transport.query import Query, ask
 
 __all__ = ["Remote", "Liveliness", "MAX_INFLIGHT"]
 
@@ -169,36 +171,15 @@ class Remote:
                 self._wake()
                 return
             self._inflight += 1
-        box: list = [None, f"{who} not reachable"]
 
-        def on_reply(reply) -> None:
-            try:
-                if reply.ok is not None:
-                    if box[0] is None:
-                        box[0] = reply.ok.payload.to_bytes()
-                else:
-                    box[1] = f"{who}: " + reply.err.payload.to_bytes().decode("utf-8", "replace")
-            except Exception as exc:  # never raise into zenoh
-                box[1] = f"bad reply: {exc}"
-
-        def on_drop() -> None:
+        def over(q: Query) -> None:
             with self._lock:
                 self._inflight -= 1
-            self._done.append((on_done, box[0], "" if box[0] is not None else box[1]))
+            self._done.append((on_done, q.payload, "" if q.payload is not None else q.error))
             self._wake()
 
-        try:
-            self.session.get(
-                self.keys.sim_params if sim else self.keys.request,
-                zenoh.handlers.Callback(on_reply, on_drop),
-                payload=payload,
-                timeout=self.request_timeout,
-            )
-        except Exception as exc:
-            with self._lock:
-                self._inflight -= 1
-            self._done.append((on_done, None, f"request failed: {exc}"))
-            self._wake()
+        ask(self.session, self.keys.sim_params if sim else self.keys.request, payload, self.request_timeout,
+            who=who, on_done=over)
 
     def _wake(self) -> None:
         try:

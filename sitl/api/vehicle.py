@@ -1,223 +1,61 @@
-"""The public Python API: a simulated vehicle (or several) under a test's control.
+"""One simulated vehicle under a test's control: the stack in lockstep, a ground station, the clock.
 
-::
-
-    from sitl.api import Vehicle, landed, spiral_mission
-
-    with Vehicle(spiral_mission()) as v:        # simulator, controller, MAVLink adapter, in lockstep
-        v.upload_mission()                      # over MAVLink, while the clock stands still
-        v.start_mission()                       # arm, MISSION_START
-        v.run_until(landed, sim_timeout=300)    # the simulator runs only inside run_for / run_until
-        assert max(v.figures().rms_m) < 0.05
-
-A :class:`Vehicle` starts the three processes (:class:`sitl.runtime.launcher.Stack`)
-with ports, a zenoh key prefix and a folder of its own, so many run side by
-side (pytest-xdist, several vehicles in one test) with no crosstalk. Two clocks:
-
-- **stepped** (``speed=None``, the default): the simulator's clock stands still
-  (the lockstep gate, :mod:`sitl.runtime.lockstep`) except inside
-  :meth:`Vehicle.run_for` and :meth:`Vehicle.run_until`. Whatever the test does
-  between them over MAVLink (``v.gcs``, a pymavlink
-  :class:`~link.gcs.GroundStation`, or MAVSDK at :attr:`Vehicle.mavsdk_address`)
-  reaches the vehicle at the same simulated time whatever the wall clock or
-  the machine's load, so the flight is the same bit for bit. Acknowledged
-  exchanges (uploads, commands, parameters) are complete when their answer
-  comes; a stream sent without an answer (MANUAL_CONTROL, offboard setpoints)
-  is applied at the step it reaches the controller, which a stepped test
-  should not count on;
-- **free-running** (``speed=N``: N times the wall clock, 0 as fast as lockstep
-  allows): for scripts that sleep on the wall clock (MAVSDK's own timers);
-  ``run_for`` and ``run_until`` then only wait.
-
-What a test reads: :attr:`Vehicle.state` (the simulator's true state, exact at
-a standing clock), :attr:`Vehicle.status` (the controller's
-:class:`~controller.transport.wire.StatusMsg` of that step, asked for at each read),
-:attr:`Vehicle.events` (every event line of simulator and controller),
-:attr:`Vehicle.tlog` and :attr:`Vehicle.gcs_tlog`, and :meth:`Vehicle.record`
-(the full-rate record so far, :mod:`sitl.report`) with :meth:`Vehicle.figures`.
-Predicates for :meth:`Vehicle.run_until` take the vehicle: :func:`landed`,
-:func:`airborne`, :func:`mission_done`, or any function or lambda (a
-predicate that reads MAVLink messages is judged when they happen to come, so
-it is not deterministic: use ``state`` and ``status``).
-
-Bad use is one :class:`VehicleError` naming the thing (a mission file that
-does not parse, a controller that does not exist, a port in use, a predicate
-that never held), raised after everything started is stopped and the
-temporary folder removed. :meth:`Vehicle.close` (or leaving the ``with``)
-stops the processes (the adapter, the controller, the simulator, each
-SIGTERM then SIGKILL), writes the full-rate record into the artifacts
-folder when it is kept, and removes a temporary folder.
-
-:class:`Fleet` is several vehicles with one clock: ``run_for`` runs them all.
+See :mod:`sitl.api` for the two clocks (stepped, free-running) and what a
+test reads. Its options are :class:`~sitl.api.options.VehicleOptions`; its
+queries to the simulator and the controller go through the one zenoh request
+client (:func:`controller.transport.query.ask`).
 """
 
 from __future__ import annotations
 
-import inspect
+import dataclasses
 import itertools
 import math
 import os
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 
-from controller.model.enums import Mode, Result
-from controller.model.state import OMEGA, POS, SIGMA, THRUST, TORQUE, VEL
-from controller.transport.record import RecordError
+from controller.model.enums import Result
 from controller.transport import wire
+from controller.transport.query import Query, ask
+from controller.transport.record import RecordError
 from link.gcs import GroundStation, GroundStationError
 from link.mission.files import DEFAULT_HOME, Home, Mission, MissionFileError, check_flyable, read_mission
-from link.spiral_mission import SpiralMissionSpec, spiral_mission
 from sitl import report
+from sitl.api.errors import ConditionTimeout, VehicleError
+from sitl.api.options import VehicleOptions
+from sitl.api.predicates import describe, holds
+from sitl.api.state import AIRBORNE_M, CONTROL_DT_S, TrueState
 from sitl.runtime.launcher import LaunchError, Stack, StackOptions, flight_environment_args
 
-__all__ = [
-    "Vehicle", "Fleet", "VehicleError", "ConditionTimeout", "TrueState", "landed", "airborne", "mission_done",
-    "controller_names", "CONTROL_DT_S", "AIRBORNE_M", "Mission", "read_mission", "spiral_mission",
-    "SpiralMissionSpec",
-]
+__all__ = ["Vehicle", "PendingRun", "LEASE_MS", "REQUEST_TIMEOUT_S", "QUERY_TIMEOUT_S"]
 
-CONTROL_DT_S = 0.002  # s, the simulator's control period (python -m sitl --control-dt default)
-AIRBORNE_M = report.AIRBORNE_M  # m above home: counted as flying
-READY_TIMEOUT_S = 180.0  # s for the stack and a ready vehicle (numba compiles every kernel on a fresh install)
 LEASE_MS = 10000  # ms, zenoh link lease of a test's stack: a starved process is not taken for a hung one
 REQUEST_TIMEOUT_S = 5.0  # s the adapter waits for the controller's answer (under the ground station's 3 x 2 s)
 QUERY_TIMEOUT_S = 10.0  # s for the controller or the simulator to answer a query
-DISTURBANCES = ("none", "paper")
 _counter = itertools.count(1)
-
-
-class VehicleError(RuntimeError):
-    """Bad use of the API, or a vehicle that failed (one line for the user)."""
-
-
-class ConditionTimeout(VehicleError, AssertionError):
-    """:meth:`Vehicle.run_until`: the predicate did not hold within its simulated time."""
-
-
-@dataclass(frozen=True)
-class TrueState:
-    """The simulator's true state at step ``seq`` (frames and units as :mod:`controller.model.state`)."""
-
-    seq: int
-    t: float  # s, simulated
-    pos_ned: np.ndarray  # m
-    vel_ned: np.ndarray  # m/s
-    sigma: np.ndarray  # MRP of body FRD -> NED
-    omega_body: np.ndarray  # rad/s
-    thrust_n: float  # actual thrust of the actuators, N
-    torque_body: np.ndarray  # actual torque, N m
-    on_ground: bool
-    paused: bool  # the clock stands at this step
-
-    @classmethod
-    def from_reply(cls, r: wire.ClockReply) -> "TrueState":
-        x = np.asarray(r.x, dtype=float)
-        return cls(int(r.seq), float(r.t), x[POS].copy(), x[VEL].copy(), x[SIGMA].copy(), x[OMEGA].copy(),
-                   float(x[THRUST]), x[TORQUE].copy(), bool(r.on_ground), bool(r.paused))
-
-    @property
-    def altitude_m(self) -> float:
-        """m above home."""
-        return float(-self.pos_ned[2])
-
-
-# ---------------------------------------------------------------------------- predicates
-def landed(v: "Vehicle") -> bool:
-    """The vehicle flew (was seen airborne), is back on the ground and disarmed."""
-    st = v.state
-    return v.was_airborne and st.altitude_m < AIRBORNE_M and not v.status.armed
-
-
-def airborne(v: "Vehicle") -> bool:
-    """More than :data:`AIRBORNE_M` above home."""
-    return v.state.altitude_m > AIRBORNE_M
-
-
-def mission_done(v: "Vehicle") -> bool:
-    """The controller reached the last item of the mission it holds."""
-    st = v.status
-    n = v.mission_items
-    return n > 0 and st.mission_reached >= n - 1
-
-
-def _describe(pred: Callable) -> str:
-    """A predicate's name for an error message: a function's name, a lambda's source text."""
-    name = getattr(pred, "__name__", None) or repr(pred)
-    if name == "<lambda>":
-        try:
-            src = inspect.getsource(pred).strip()
-            i = src.find("lambda")
-            src = src[i:] if i >= 0 else src
-            depth = 0
-            for k, c in enumerate(src):  # cut at the end of the lambda (a closing bracket or comma outside it)
-                if c in "([{":
-                    depth += 1
-                elif c in ")]}":
-                    if depth == 0:
-                        src = src[:k]
-                        break
-                    depth -= 1
-                elif c == "," and depth == 0:
-                    src = src[:k]
-                    break
-            return src.strip()
-        except (OSError, TypeError):
-            return "<lambda>"
-    return name
-
-
-def _call(pred: Callable, v: "Vehicle") -> bool:
-    try:
-        return bool(pred(v))
-    except TypeError as exc:
-        if "positional argument" in str(exc):
-            return bool(pred())  # a predicate of no arguments
-        raise
-
-
-def controller_names() -> list[str]:
-    """The controllers a vehicle can fly (the ``[[controllers]]`` of ``controller/scenarios/paper.toml``)."""
-    from controller.scenario import load_scenario
-
-    return [c.name for c in load_scenario("paper").controllers]
-
-
-def _udp_in_use(port: int) -> bool:
-    from controller.transport.ports import udp_port_free
-
-    return not udp_port_free(port)
 
 
 class _Unanswered(VehicleError):
     """A query that ended without an answer (no queryable reached, or the link dropped meanwhile)."""
 
 
-class _Reply:
-    """A zenoh query's reply handler: the first good payload, and an event set when the query is over."""
+class PendingRun:
+    """A :meth:`Vehicle.run_for` asked for and not waited for yet (:meth:`Vehicle.begin_run`)."""
 
-    def __init__(self, key: str, what: str, deadline: float) -> None:
-        import threading
+    def __init__(self, vehicle: "Vehicle", sim_s: float, limit: float, target: int | None, query: Query | None):
+        self.vehicle, self.sim_s, self.limit, self.target, self.query = vehicle, sim_s, limit, target, query
 
-        self.key, self.what, self.deadline = key, what, deadline  # deadline: time.monotonic()
-        self.payload: bytes | None = None
-        self.done = threading.Event()
-
-    def __call__(self, reply) -> None:
-        if self.payload is None and reply.ok is not None:
-            self.payload = reply.ok.payload.to_bytes()
-            self.done.set()
-
-    def drop(self) -> None:  # zenoh: no more replies
-        self.done.set()
+    def finish(self) -> TrueState:
+        """Wait until the run is done; the vehicle's state there."""
+        return self.vehicle._finish_run(self)
 
 
-# ---------------------------------------------------------------------------- the vehicle
 class Vehicle:
     """One simulated vehicle: the stack in lockstep, a ground station, the clock under the test's control.
 
@@ -227,54 +65,14 @@ class Vehicle:
         A ``.waypoints`` or ``.plan`` file (or a :class:`~link.mission.files.Mission`):
         read and checked at once; its home is the vehicle's unless ``home``
         is given; :meth:`upload_mission` uploads it.
-    controller : str, optional
-        A controller of :func:`controller_names` (default ``wang_su_repaired``).
-    disturbance : {"none", "paper"}, optional
-        The simulator's external disturbance (default none).
-    home : str or (lat, lon, alt), optional
-        deg, deg, m AMSL (default: the mission's, else 47.397742, 8.545594, 488).
-    speed : float, optional
-        None (default): stepped clock; N >= 0: free-running at N x the wall
-        clock (0: as fast as lockstep allows).
-    pace : float
-        Stepped clock: the pacing inside :meth:`run_for` (0, the default: as
-        fast as lockstep allows; 1: real time).
-    seed : int
-        Seed of everything random in the simulator.
-    artifacts : path, optional
-        Folder for the logs, tlogs and records, kept after :meth:`close`
-        (default: a temporary folder, removed unless ``keep``).
-    keep : bool
-        Keep the temporary folder.
-    record_format : {"parquet", "csv"}
-        Format of the full-rate record written at :meth:`close`.
-    gcs_port, mavlink_port, mavsdk_port : int, optional
-        UDP ports (127.0.0.1): where :attr:`gcs` listens, where the adapter
-        listens, where it also sends for MAVSDK (default: free ones).
-    mavsdk : bool
-        The adapter also sends to :attr:`mavsdk_address` (default True).
-    check_every : float
-        s, simulated: how often :meth:`run_until` looks at its predicate (default 0.5).
-    ready_timeout : float
-        s, wall: for the stack to start and the vehicle to be ready.
-    estimator : {"truth", "ekf"}
-        What the controller flies on: the simulator's state (the default, so
-        a test's figures are the controller's alone) or the EKF on the
-        simulated sensors (``vtol-sitl up``'s and ``fly``'s default; needs
-        ``sensors``).
-    sensors : bool
-        Simulate the sensors (PX4 SITL's noise, seeded by ``seed``; default False).
-    wind : {"none", "light", "moderate", "severe"}
-        Dryden turbulence (seeded by ``seed``).
+    options : VehicleOptions, optional
+        How it is started; keyword arguments (the fields of
+        :class:`~sitl.api.options.VehicleOptions`: ``controller``, ``estimator``,
+        ``speed``, ``seed``, ...) make one, or replace fields of the one given.
     """
 
-    def __init__(self, mission: str | os.PathLike | Mission | None = None, *, controller: str | None = None,
-                 disturbance: str | None = None, home: str | Sequence[float] | None = None,
-                 speed: float | None = None, pace: float = 0.0, seed: int = 0,
-                 artifacts: str | os.PathLike | None = None, keep: bool = False, record_format: str = "parquet",
-                 gcs_port: int | None = None, mavlink_port: int | None = None, mavsdk_port: int | None = None,
-                 mavsdk: bool = True, check_every: float = 0.5, ready_timeout: float = READY_TIMEOUT_S,
-                 estimator: str = "truth", sensors: bool = False, wind: str = "none") -> None:
+    def __init__(self, mission: str | os.PathLike | Mission | None = None, options: VehicleOptions | None = None,
+                 **kw) -> None:
         self._stack: Stack | None = None
         self.gcs: GroundStation | None = None
         self._dir: Path | None = None
@@ -284,45 +82,25 @@ class Vehicle:
         self.events: list[wire.EventMsg] = []
         self.mission_path: Path | None = None
         self.mission: Mission | None = self._read_mission(mission)
-        self.home = self._home(home)
-        self.controller = controller or "wang_su_repaired"
-        if self.controller not in (names := controller_names()):
-            raise VehicleError(f"controller {self.controller!r}: no such controller (one of {', '.join(names)})")
-        if disturbance is not None and disturbance not in DISTURBANCES:
-            raise VehicleError(f"disturbance {disturbance!r}: one of {', '.join(DISTURBANCES)}")
-        if speed is not None and not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed >= 0):
-            raise VehicleError(f"speed {speed!r}: None (stepped) or a number >= 0")
-        if not (isinstance(pace, (int, float)) and math.isfinite(pace) and pace >= 0):
-            raise VehicleError(f"pace {pace!r}: a number >= 0 (0: as fast as lockstep allows)")
-        if record_format not in ("parquet", "csv"):
-            raise VehicleError(f"record_format {record_format!r}: 'parquet' or 'csv'")
-        if not (math.isfinite(check_every) and check_every > 0):
-            raise VehicleError(f"check_every {check_every!r}: a positive number of simulated seconds")
-        for what, port in (("gcs_port", gcs_port), ("mavlink_port", mavlink_port), ("mavsdk_port", mavsdk_port)):
-            if port is not None and (not isinstance(port, int) or not 1 <= port <= 65535):
-                raise VehicleError(f"{what} {port!r}: not a UDP port")
-            if port is not None and _udp_in_use(port):
-                raise VehicleError(f"{what} {port}: UDP port 127.0.0.1:{port} is in use")
-        if estimator not in ("ekf", "truth") or wind not in ("none", "light", "moderate", "severe"):
-            raise VehicleError(f"estimator {estimator!r} (ekf, truth), wind {wind!r} (none, light, moderate, severe)")
-        if estimator == "ekf" and not sensors:
-            raise VehicleError("estimator 'ekf' flies on the sensors: sensors=True, or estimator='truth'")
-        if not isinstance(seed, int) or seed < 0:
-            raise VehicleError(f"seed {seed!r}: an integer >= 0")
-        self.estimator, self.sensors, self.wind = estimator, bool(sensors), wind
-        self.speed = speed
-        self.pace = float(pace)
-        self.stepped = speed is None
-        self.seed = int(seed)
-        self.disturbance = disturbance
-        self.record_format = record_format
-        self.check_every = float(check_every)
-        self.keep = bool(keep)
-        self._mavsdk = bool(mavsdk)
+        o = VehicleOptions(**kw) if options is None else dataclasses.replace(options, **kw) if kw else options
+        self.options = o
+        self.home: Home = o.home if o.home is not None else \
+            self.mission.home if self.mission is not None else DEFAULT_HOME
+        self.controller = o.controller
+        self.estimator, self.sensors, self.wind = o.estimator, o.sensors, o.wind
+        self.speed = o.speed
+        self.pace = o.pace
+        self.stepped = o.stepped
+        self.seed = o.seed
+        self.disturbance = o.disturbance
+        self.record_format = o.record_format
+        self.check_every = o.check_every
+        self.keep = o.keep
+        self._mavsdk = o.mavsdk
         self._state: TrueState | None = None
         self.was_airborne = False
         try:
-            self._start(artifacts, gcs_port, mavlink_port, mavsdk_port, ready_timeout)
+            self._start(o.artifacts, o.gcs_port, o.mavlink_port, o.mavsdk_port, o.ready_timeout)
         except BaseException as exc:
             self._teardown(keep_dir=self.keep or not self._own_dir)
             if isinstance(exc, (LaunchError, GroundStationError)):
@@ -346,16 +124,6 @@ class Vehicle:
                 where = self.mission_path or "the mission"
                 raise VehicleError(f"{where}: {exc}") from None
         return m
-
-    def _home(self, home) -> Home:
-        try:
-            if home is None:
-                return self.mission.home if self.mission is not None else DEFAULT_HOME
-            if isinstance(home, str):
-                return Home.parse(home)
-            return Home(*(float(v) for v in home))
-        except (MissionFileError, TypeError, ValueError) as exc:
-            raise VehicleError(f"home {home!r}: {exc}") from None
 
     def _start(self, artifacts, gcs_port, mavlink_port, mavsdk_port, ready_timeout) -> None:
         from controller.transport.ports import free_udp_port
@@ -481,32 +249,28 @@ class Vehicle:
             raise VehicleError(f"{dead.why()} (log: {dead.log_path})")
 
     # ------------------------------------------------------------ queries
-    def _ask(self, key: str, msg, wall_timeout: float) -> "_Reply":
-        """Send ``msg`` to the queryable at ``key``; the handler its reply will come to."""
-        import zenoh
-
+    def _ask(self, key: str, msg, wall_timeout: float) -> Query:
+        """Send ``msg`` to the queryable at ``key`` (:func:`controller.transport.query.ask`); its query."""
         if self._closed:
             raise VehicleError("the vehicle is closed")
-        waiter = _Reply(key, type(msg).__name__, time.monotonic() + wall_timeout)
-        self._stack.session.get(key, zenoh.handlers.Callback(waiter, waiter.drop), payload=msg.encode(),
-                                timeout=wall_timeout + 5.0)
-        return waiter
+        return ask(self._stack.session, key, msg.encode(), wall_timeout + 5.0, wait=wall_timeout,
+                   what=type(msg).__name__)
 
-    def _answer(self, waiter: "_Reply"):
+    def _answer(self, q: Query):
         """The decoded reply of :meth:`_ask` (reading the ground station while it comes)."""
-        while not waiter.done.wait(0.02):  # woken at once by the reply
+        while not q.ready.wait(0.02):  # woken at once by the reply
             self._check_alive()
-            if time.monotonic() > waiter.deadline:
-                raise VehicleError(f"{waiter.what}: no answer from {waiter.key} within the time given "
+            if time.monotonic() > q.deadline:
+                raise VehicleError(f"{q.what}: no answer from {q.key} within the time given "
                                    f"(logs in {self._dir / 'logs'})")
             self.gcs.drain()  # keep the ground station's view (and its tlog) current meanwhile
-        if waiter.payload is None:
+        if q.payload is None:
             self._check_alive()
-            raise _Unanswered(f"{waiter.what}: no answer from {waiter.key}")
+            raise _Unanswered(f"{q.what}: no answer from {q.key}")
         try:
-            return wire.decode(waiter.payload)
+            return wire.decode(q.payload)
         except wire.WireError as exc:
-            raise VehicleError(f"{waiter.what}: bad answer from {waiter.key}: {exc}") from None
+            raise VehicleError(f"{q.what}: bad answer from {q.key}: {exc}") from None
 
     def _query(self, key: str, msg, wall_timeout: float = QUERY_TIMEOUT_S):
         """Send ``msg`` (a request that does the same when asked twice) to ``key``; its decoded reply.
@@ -587,18 +351,34 @@ class Vehicle:
         Free-running: waits until the clock has advanced that much.
         ``wall_timeout`` (s, default 60 + 20 x ``sim_s``) bounds the wait.
         """
+        return self.begin_run(sim_s, wall_timeout=wall_timeout).finish()
+
+    def begin_run(self, sim_s: float, *, wall_timeout: float | None = None) -> "PendingRun":
+        """Ask for :meth:`run_for` without waiting: the clock request is sent now, :meth:`PendingRun.finish`
+        waits for it (so several vehicles run at once: :class:`~sitl.api.fleet.Fleet`)."""
         if not (isinstance(sim_s, (int, float)) and math.isfinite(sim_s) and sim_s >= 0):
             raise VehicleError(f"run_for({sim_s!r}): simulated seconds >= 0")
         limit = 60.0 + 20.0 * sim_s if wall_timeout is None else float(wall_timeout)
         if self.stepped:
             target = self._state.seq + int(round(sim_s / CONTROL_DT_S))
-            self._clock(wire.ClockOp.RUN_TO, target, wall_timeout=limit)
+            return PendingRun(self, sim_s, limit, target, self._ask(self.keys.clock,
+                                                                    wire.ClockRequest(wire.ClockOp.RUN_TO, target),
+                                                                    limit))
+        return PendingRun(self, sim_s, limit, None, None)
+
+    def _finish_run(self, run: "PendingRun") -> TrueState:
+        if run.query is not None:  # stepped
+            try:
+                self._clock_done(self._answer(run.query))
+            except _Unanswered:  # asked again: RUN_TO the same step does it once
+                self._clock(wire.ClockOp.RUN_TO, run.target, wall_timeout=run.limit)
             return self._state
-        t_end = self.t + sim_s
-        deadline = time.monotonic() + limit
+        t_end = self.t + run.sim_s
+        deadline = time.monotonic() + run.limit
         while self._refresh_state().t < t_end - 1e-9:
             if time.monotonic() > deadline:
-                raise VehicleError(f"run_for({sim_s:g}): the clock did not advance that far within {limit:g} s")
+                raise VehicleError(f"run_for({run.sim_s:g}): the clock did not advance that far within "
+                                   f"{run.limit:g} s")
             self.gcs.recv(0.01)
         return self._state
 
@@ -618,12 +398,12 @@ class Vehicle:
         while True:
             if on_check is not None:
                 on_check(self)
-            if _call(pred, self):
+            if holds(pred, self):
                 return self.t
             left = t_end - self.t
             if left <= 1e-9:
                 raise ConditionTimeout(
-                    f"run_until({_describe(pred)}): still false after {sim_timeout:g} s of simulated time "
+                    f"run_until({describe(pred)}): still false after {sim_timeout:g} s of simulated time "
                     f"(t = {t0:.3f} .. {self.t:.3f} s; logs in {self._dir / 'logs'})")
             self.run_for(min(every, left))
 
@@ -749,81 +529,3 @@ class Vehicle:
     def __repr__(self) -> str:
         where = "closed" if self._closed else f"t={self._state.t:.3f} s" if self._state else "starting"
         return f"<Vehicle {self.keys.vehicle if hasattr(self, 'keys') else '?'} {where} in {self._dir}>"
-
-
-# ---------------------------------------------------------------------------- several
-class Fleet:
-    """Several :class:`Vehicle` s with one clock (each with its own processes, ports and folder).
-
-    ``Fleet(3, mission=...)`` starts three alike; ``Fleet([dict(...), dict(...)])``
-    one per set of keyword arguments. Index it (``fleet[0]``) or iterate;
-    :meth:`run_for` runs every vehicle's clock by the same simulated time.
-    """
-
-    def __init__(self, vehicles: int | Sequence[dict], **common) -> None:
-        specs = [dict(common) for _ in range(vehicles)] if isinstance(vehicles, int) else \
-            [{**common, **v} for v in vehicles]
-        if not specs:
-            raise VehicleError("Fleet: no vehicles")
-        self.vehicles: list[Vehicle] = []
-        try:
-            for spec in specs:
-                self.vehicles.append(Vehicle(**spec))
-        except BaseException:
-            self.close()
-            raise
-
-    def __getitem__(self, i: int) -> Vehicle:
-        return self.vehicles[i]
-
-    def __iter__(self):
-        return iter(self.vehicles)
-
-    def __len__(self) -> int:
-        return len(self.vehicles)
-
-    def run_for(self, sim_s: float) -> list[TrueState]:
-        """Run every vehicle ``sim_s`` s of simulated time (all at once); their states there."""
-        steps = int(round(sim_s / CONTROL_DT_S))
-        limit = 60.0 + 20.0 * sim_s
-        asked = [(v, v._state.seq + steps, v._ask(v.keys.clock, wire.ClockRequest(wire.ClockOp.RUN_TO,
-                                                                                    v._state.seq + steps), limit))
-                 for v in self.vehicles if v.stepped]
-        for v, target, waiter in asked:
-            try:
-                v._clock_done(v._answer(waiter))
-            except _Unanswered:
-                v._clock(wire.ClockOp.RUN_TO, target, wall_timeout=limit)  # asked again: it does it once
-        for v in self.vehicles:
-            if not v.stepped:
-                v.run_for(sim_s)
-        return [v.state for v in self.vehicles]
-
-    def run_until(self, pred: Callable[["Fleet"], bool], sim_timeout: float, check_every: float = 0.5) -> float:
-        """Run all until ``pred(fleet)`` holds; raises :class:`ConditionTimeout` naming it."""
-        t0 = self.vehicles[0].t
-        while True:
-            if _call(pred, self):
-                return self.vehicles[0].t
-            left = t0 + sim_timeout - self.vehicles[0].t
-            if left <= 1e-9:
-                raise ConditionTimeout(f"run_until({_describe(pred)}): still false after {sim_timeout:g} s "
-                                       "of simulated time")
-            self.run_for(min(check_every, left))
-
-    def close(self) -> None:
-        """Close every vehicle (all of them, even when one fails)."""
-        errors = []
-        for v in self.vehicles:
-            try:
-                v.close()
-            except Exception as exc:  # pragma: no cover - close is best effort
-                errors.append(exc)
-        if errors:
-            raise errors[0]
-
-    def __enter__(self) -> "Fleet":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
