@@ -61,7 +61,7 @@ def status_message(ap, seq: int, t: float) -> StatusMsg:
     return StatusMsg(
         seq, t, ap.shown_mode, ap.armed, p.mission_id, p.current, p.reached,
         np.array(ref, dtype=float), da, dr, float(ap.thrust), np.array(ap.torque, dtype=float),
-        target, float(a.orbit_radius), sigma_d, omega_d, status_flags(ap), ap.thrust_norm(),
+        target, float(a.orbit_radius), sigma_d, omega_d, flags=status_flags(ap), thrust_norm=ap.thrust_norm(),
     )
 
 
