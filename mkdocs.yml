@@ -19,6 +19,7 @@ nav:
       - Getting started: getting-started.md
       - Ground stations: ground-stations.md
       - PX4 compatibility: px4-compatibility.md
+      - The transition table: transitions.md
       - Logs: logs.md
       - Running across hosts: across-hosts.md
   - Testing:

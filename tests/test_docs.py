@@ -165,8 +165,12 @@ def test_issue_numbers_and_such_words_are_found(scratch):
     assert found == [(line, "'issue 13'"), (line, "'#14'"), (line, "'helper'"), (line, "'session'")]
 
 
-def test_the_transition_table_has_its_place_in_the_px4_page():
-    """The PX4 page keeps the spot where the generated transition table goes (sitl/docs/tables.py says how)."""
+def test_the_transition_table_is_generated_on_its_page_and_the_px4_page_points_to_it():
+    """docs/transitions.md holds the table generated from controller/autopilot/transitions.py; the PX4 page links it."""
     text = PX4_PAGE.read_text()
-    assert re.search(r"<!-- TRANSITIONS: .*?BEGIN GENERATED transitions.*?-->", text, re.S) or \
-        "<!-- BEGIN GENERATED transitions" in text
+    assert "(transitions.md)" in text
+    page = (ROOT / "docs" / "transitions.md").read_text()
+    assert "<!-- BEGIN GENERATED transitions" in page
+    from controller.autopilot.transitions import markdown
+
+    assert markdown() in page

@@ -127,8 +127,16 @@ def zenoh_keys() -> str:
     return "\n".join(rows) + "\n"
 
 
+def transitions() -> str:
+    """PX4's answer to every command in every flight state (:mod:`controller.autopilot.transitions`)."""
+    from controller.autopilot.transitions import markdown
+
+    return markdown()
+
+
 #: Generated tables by the name their markers carry.
 TABLES: dict[str, Callable[[], str]] = {
+    "transitions": transitions,
     "parameters-flight": _flight,
     "parameters-simulator": _simulator,
     "parameters-wang-su": _gains("controller.laws.wang_su", "WangSuGains"),
