@@ -56,7 +56,9 @@ def test_fly_a_spiral_mission_end_to_end(flight):
     assert v is not None and v.param_value == pytest.approx(4.5)
     assert gcs.param_get("MIS_TAKEOFF_ALT").param_value == pytest.approx(4.5)
 
-    # Arm (broadcast component, as MAVProxy sends it), take off with no altitude given.
+    # Arm (broadcast component, as MAVProxy sends it), take off with no altitude given. The flight runs free, as
+    # fast as it can: PX4's preflight auto-disarm (10 s of simulated time armed on the ground) is put off.
+    assert gcs.param_set("COM_DISARM_PRFLT", 120.0).param_value == pytest.approx(120.0)
     assert gcs.arm(target_component=0).result == M.MAV_RESULT_ACCEPTED
     assert gcs.wait("HEARTBEAT", 3.0, lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
     assert gcs.takeoff().result == M.MAV_RESULT_ACCEPTED
@@ -127,11 +129,10 @@ def test_controller_refusals_reach_the_ground(flight):
     assert ack is not None and ack.type == M.MAV_MISSION_INVALID  # the controller's answer (the adapter's are PARAMn)
     assert gcs.wait("STATUSTEXT", 3.0, lambda m: "refused by the controller" in m.text) is not None
     assert [fields(m) for m in gcs.download()] == before
-    # On the ground: position mode needs a flight (PX4's commander: temporarily rejected), and says why.
-    n = len(gcs.seen.statustext)
-    assert gcs.set_mode(3, 0).result == M.MAV_RESULT_TEMPORARILY_REJECTED
-    gcs.collect(0.5)
-    assert any("not flying" in t for t in list(gcs.seen.statustext)[n:])
+    # On the ground, disarmed: position mode is chosen (PX4's commander takes any mode while disarmed) and shown.
+    assert gcs.set_mode(3, 0).result == M.MAV_RESULT_ACCEPTED
+    assert gcs.wait("HEARTBEAT", 3.0, lambda h: h.custom_mode == 3 << 16) is not None
+    assert gcs.set_mode(4, 3).result == M.MAV_RESULT_ACCEPTED
     # A takeoff below the vehicle (param7 is AMSL) is refused by the adapter, with the reason.
     ack = gcs.command_long(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 10.0)
     assert ack.result == M.MAV_RESULT_DENIED

@@ -281,8 +281,10 @@ SQUARE = [_vertex(-50, -50), _vertex(-50, 50), _vertex(50, 50), _vertex(50, -50)
     (SQUARE[:2], _vertex(0, 0, cmd=M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION), M.MAV_MISSION_ERROR, "inside a"),
     (SQUARE[:3], Item(M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, M.MAV_FRAME_GLOBAL, (5, 0, 0, 0), 47.39, 8.54),
      M.MAV_MISSION_ERROR, "after 3 of the 4 vertices"),
-    ([], Item(M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_FRAME_GLOBAL, (0, 0, 0, 0), 47.39, 8.54),
+    ([], Item(M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_FRAME_GLOBAL, (math.inf, 0, 0, 0), 47.39, 8.54),
      M.MAV_MISSION_INVALID_PARAM1, "not a radius"),
+    ([], Item(M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_FRAME_GLOBAL, (0, 0, 0, 0), 47.39, 8.54),
+     M.MAV_MISSION_ACCEPTED, ""),  # PX4 stores a zero radius as sent (MAVSDK's geofence.py sends one)
     ([], Item(M.MAV_CMD_NAV_FENCE_RETURN_POINT, REL, lat=47.39, lon=8.54, alt=NAN), M.MAV_MISSION_INVALID_PARAM7,
      "altitude"),
     ([Item(M.MAV_CMD_NAV_FENCE_RETURN_POINT, REL, lat=47.39, lon=8.54, alt=10)],

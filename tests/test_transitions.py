@@ -36,3 +36,16 @@ WALKED = [s for s in State if s in RECIPES]
 def test_every_cell_in_process(state):
     problems = report(walk_state(InProcess, state))
     assert problems == []
+
+
+def _mavlink():
+    from transition_walk import OverMavlink
+
+    return OverMavlink(estimator="truth")
+
+
+@pytest.mark.soak
+@pytest.mark.parametrize("state", WALKED, ids=lambda s: s.name)
+def test_every_cell_over_mavlink(state):
+    problems = report(walk_state(_mavlink, state))
+    assert problems == []

@@ -347,3 +347,182 @@ def report(outcomes: list[Outcome]) -> list[str]:
 
 def near(a, b, tol: float) -> bool:
     return float(np.linalg.norm(np.asarray(a, float) - np.asarray(b, float))) <= tol
+
+
+# ---------------------------------------------------------------------------------- over MAVLink, stepped
+_MAV_RESULT = {0: Result.ACCEPTED, 1: Result.TEMPORARILY_REJECTED, 2: Result.DENIED, 3: Result.UNSUPPORTED,
+               4: Result.FAILED}
+_SHOWN = {Mode.TAKEOFF: State.TAKEOFF, Mode.HOLD: State.HOLD, Mode.MISSION: State.MISSION, Mode.LAND: State.LAND,
+          Mode.ORBIT: State.ORBIT, Mode.POSITION: State.POSCTL, Mode.ALTITUDE: State.ALTCTL,
+          Mode.OFFBOARD: State.OFFBOARD, Mode.RTL: State.RTL_CLIMB}
+_FAILSAFE_OF = {Mode.HOLD: State.FAILSAFE_HOLD, Mode.RTL: State.FAILSAFE_RTL, Mode.LAND: State.FAILSAFE_LAND}
+
+
+class OverMavlink(Driver):
+    """A stepped ``sitl.api.Vehicle`` (true state), every ask as the MAVLink a ground tool sends, its COMMAND_ACK read.
+
+    The state is read as a ground station reads it (HEARTBEAT mode, armed and
+    system status, EXTENDED_SYS_STATE) with the return's phase from the true
+    state; the mode flown is the controller's full-rate record's.
+    """
+
+    def __init__(self, **vehicle) -> None:
+        from link.geodesy import DEFAULT_HOME, Home
+        from sitl.api import Vehicle
+
+        self.v = Vehicle(**vehicle)
+        self.g = self.v.gcs
+        self.m = self.g.mavlink
+        self.home = Home(*DEFAULT_HOME)
+        self._sticks = self._stream = False
+        self.v.run_for(0.1)
+
+    def _geo(self, n: float, e: float, up: float):
+        return self.home.to_geodetic(n, e, -up)
+
+    def ask_raw(self, command: Command, force: bool, params) -> Result:
+        m, g = self.m, self.g
+        if command == Command.TAKEOFF:
+            ack = g.takeoff(params[0])
+        elif command == Command.REPOSITION:
+            lat, lon, alt = self._geo(params[2], params[3], -params[4])
+            ack = g.command_int(m.MAV_CMD_DO_REPOSITION, -1.0, params[5], 0.0, NAN, frame=m.MAV_FRAME_GLOBAL_INT,
+                                x=round(lat * 1e7), y=round(lon * 1e7), z=alt)
+        else:
+            raise ValueError(command)
+        return _MAV_RESULT[ack.result]
+
+    def ask(self, ask: Ask) -> Result:
+        m, g = self.m, self.g
+        st = self.v.state
+        n, e, _ = st.pos_ned
+        home_amsl = self.home.alt
+        if ask in (Ask.ARM, Ask.FORCE_ARM):
+            ack = g.arm(force=ask == Ask.FORCE_ARM)
+        elif ask in (Ask.DISARM, Ask.FORCE_DISARM):
+            ack = g.disarm(force=ask == Ask.FORCE_DISARM)
+        elif ask == Ask.TAKEOFF:
+            ack = g.takeoff(9.0)
+        elif ask == Ask.LAND:
+            ack = g.land()
+        elif ask == Ask.HOLD:
+            ack = g.set_mode(4, 3)
+        elif ask == Ask.PAUSE:
+            ack = g.command_long(m.MAV_CMD_DO_REPOSITION, -1.0, 1.0, 0.0, NAN, NAN, NAN, NAN)
+        elif ask in (Ask.GOTO, Ask.GOTO_NO_FLAG):
+            lat, lon, alt = self._geo(n + 8.0, e + 6.0, 6.0)
+            ack = g.command_int(m.MAV_CMD_DO_REPOSITION, -1.0, 1.0 if ask == Ask.GOTO else 0.0, 0.0, NAN,
+                                frame=m.MAV_FRAME_GLOBAL_INT, x=round(lat * 1e7), y=round(lon * 1e7), z=alt)
+        elif ask == Ask.CHANGE_ALTITUDE:
+            ack = g.command_long(m.MAV_CMD_DO_REPOSITION, -1.0, 1.0, 0.0, NAN, NAN, NAN, home_amsl + 7.0)
+        elif ask == Ask.ORBIT:
+            ack = g.command_long(m.MAV_CMD_DO_ORBIT, 6.0, 1.5, 0.0, NAN, NAN, NAN, NAN)
+        elif ask == Ask.RTL:
+            ack = g.return_to_launch()
+        elif ask == Ask.MISSION_START:
+            ack = g.start_mission(0, 0)
+        elif ask == Ask.MISSION:
+            ack = g.set_mode(4, 4)
+        elif ask == Ask.SET_CURRENT:
+            ack = g.command_long(m.MAV_CMD_DO_SET_MISSION_CURRENT, 2.0)
+        elif ask == Ask.POSCTL:
+            ack = g.set_mode(3, 0)
+        elif ask == Ask.ALTCTL:
+            ack = g.set_mode(2, 0)
+        elif ask == Ask.OFFBOARD:
+            ack = g.set_mode(6, 0)
+        else:
+            raise ValueError(ask)
+        assert ack is not None, f"{ask.name}: no COMMAND_ACK"
+        return _MAV_RESULT[ack.result]
+
+    def stick_push(self) -> Result:
+        self.g.mav.manual_control_send(self.g.target_system, 600, 0, 500, 0, 0)
+        self.v.run_for(0.1)
+        return Result.ACCEPTED
+
+    def _feed(self) -> None:
+        if self._sticks:
+            self.g.mav.manual_control_send(self.g.target_system, 0, 0, 500, 0, 0)
+        if self._stream:
+            n, e, d = (float(v) for v in self.v.state.pos_ned)
+            self.g.mav.set_position_target_local_ned_send(0, self.g.target_system, 1, self.m.MAV_FRAME_LOCAL_NED,
+                                                          0b110111111000, n, e, d, 0, 0, 0, 0, 0, 0, 0, 0)
+
+    def run(self, seconds: float) -> None:
+        if not (self._sticks or self._stream):
+            self.v.run_for(seconds)
+            return
+        for _ in range(max(1, int(round(seconds / 0.1)))):
+            self._feed()
+            self.v.run_for(0.1)
+
+    def run_until(self, pred, seconds: float) -> None:
+        for _ in range(int(round(seconds / 0.25))):
+            if pred():
+                return
+            self.run(0.25)
+        assert pred(), "did not happen in time"
+
+    def active(self) -> Mode:
+        rec = self.v.record()
+        return Mode(int(rec["mode"][-1]))
+
+    def shown(self) -> Mode:
+        return Mode(self.v.status.mode)
+
+    def state_of(self) -> State:
+        from controller.model.enums import StatusFlag
+
+        s = self.v.status
+        if not s.armed:
+            return State.DISARMED
+        t = self.v.state
+        if t.on_ground or s.mode not in _SHOWN:
+            return State.LANDED
+        mode = Mode(s.mode)
+        if StatusFlag(s.flags) & StatusFlag.FAILSAFE and mode in _FAILSAFE_OF:
+            return _FAILSAFE_OF[mode]
+        if mode == Mode.RTL:
+            alt, vz = t.altitude_m, float(t.vel_ned[2])
+            far = math.hypot(t.pos_ned[0], t.pos_ned[1]) > 1.0
+            if far and vz < -0.05:
+                return State.RTL_CLIMB
+            if far:
+                return State.RTL_RETURN
+            return State.RTL_DESCEND if alt > RTL_SETTINGS["RTL_DESCEND_ALT"] + 0.3 else State.RTL_LAND
+        return _SHOWN[mode]
+
+    def param(self, name: str, value: float) -> None:
+        v = self.g.param_set(name, value)
+        assert v is not None and abs(v.param_value - value) < 1e-6, (name, v)
+
+    def upload_mission(self) -> None:
+        self.v.upload_mission(_mission_file(self.home))
+
+    def sticks_alive(self, on: bool) -> None:
+        self._sticks = on
+        if on:
+            self.run(0.2)
+
+    def stream_alive(self, on: bool) -> None:
+        self._stream = on
+        if on:
+            self.run(0.2)
+
+    def close(self) -> None:
+        self.v.close()
+
+
+def _mission_file(home):
+    """:data:`MISSION` as a ``link.mission.files.Mission`` about ``home``."""
+    from pymavlink.dialects.v20 import common as M
+
+    from link.mission.files import parse_waypoints
+
+    cmd = {ItemKind.TAKEOFF: M.MAV_CMD_NAV_TAKEOFF, ItemKind.WAYPOINT: M.MAV_CMD_NAV_WAYPOINT}
+    lines = ["QGC WPL 110", f"0\t1\t0\t16\t0\t0\t0\t0\t{home.lat:.8f}\t{home.lon:.8f}\t{home.alt:.3f}\t1"]
+    for i, (kind, (n, e, d)) in enumerate(MISSION, start=1):
+        lat, lon, _ = home.to_geodetic(n, e, 0.0)
+        lines.append(f"{i}\t0\t3\t{cmd[kind]}\t0\t0\t0\tnan\t{lat:.8f}\t{lon:.8f}\t{-d:.3f}\t1")
+    return parse_waypoints("\n".join(lines) + "\n")

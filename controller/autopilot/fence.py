@@ -28,16 +28,23 @@ class FenceError(ValueError):
 
 @dataclass(frozen=True)
 class Zone:
-    """A polygon (three or more vertices, ``radius`` 0) or a circle (the centre, ``radius`` > 0 m)."""
+    """A polygon (three or more vertices, ``radius`` 0) or a circle (one centre and its ``radius``, m)."""
 
     inclusion: bool
     vertices: tuple[tuple[float, float], ...]
     radius: float = 0.0
 
+    @property
+    def circle(self) -> bool:
+        """A circle is one centre; a polygon three or more vertices."""
+        return len(self.vertices) == 1
+
     def contains(self, n: float, e: float) -> bool:
-        if self.radius > 0.0:
+        """As PX4's geofence reads a zone: inside a circle strictly within its radius (a radius of 0 or less holds
+        no point), inside a polygon by ray casting (a polygon without area holds no point)."""
+        if self.circle:
             cn, ce = self.vertices[0]
-            return math.hypot(n - cn, e - ce) <= self.radius
+            return (n - cn) ** 2 + (e - ce) ** 2 < self.radius * abs(self.radius)
         inside = False
         v = self.vertices
         j = len(v) - 1
@@ -66,17 +73,14 @@ class Fence:
                 raise FenceError(f"zone {i + 1}: a vertex or the radius is not finite", i)
             if any(math.hypot(*vtx) > max_range_m for vtx in vertices):
                 raise FenceError(f"zone {i + 1}: a vertex is more than {max_range_m:.0f} m from home", i)
-            if radius > 0.0:
-                if len(vertices) != 1:
-                    raise FenceError(f"zone {i + 1}: a circle has one centre, not {len(vertices)}", i)
-            else:
-                if len(vertices) < 3:
-                    raise FenceError(f"zone {i + 1}: a polygon needs 3 or more vertices, not {len(vertices)}", i)
-                area = 0.5 * abs(sum(vertices[k][0] * vertices[k - 1][1] - vertices[k - 1][0] * vertices[k][1]
-                                     for k in range(len(vertices))))
-                if area < 1e-6:
-                    raise FenceError(f"zone {i + 1}: the polygon has no area", i)
-            out.append(Zone(bool(inclusion), vertices, float(max(radius, 0.0))))
+            if len(vertices) == 2 or not vertices:
+                raise FenceError(f"zone {i + 1}: a circle has one centre and a polygon 3 or more vertices, "
+                                 f"not {len(vertices)}", i)
+            if len(vertices) > 1 and radius != 0.0:
+                raise FenceError(f"zone {i + 1}: a polygon has no radius", i)
+            # stored as sent, as PX4's mission manager stores fence items: a circle of radius 0 or less and a
+            # polygon without area are kept, and hold no point (Zone.contains)
+            out.append(Zone(bool(inclusion), vertices, float(radius)))
         ret = None
         if return_ned is not None and all(math.isfinite(c) for c in return_ned):
             ret = tuple(float(c) for c in return_ned)

@@ -78,4 +78,6 @@ def status_flags(ap) -> StatusFlag:
         flags |= StatusFlag.BATTERY_LOW
     if fs.battery.level >= 2:
         flags |= StatusFlag.BATTERY_CRITICAL
+    if ap.active_mode.failsafe:
+        flags |= StatusFlag.FAILSAFE
     return flags

@@ -108,3 +108,4 @@ class StatusFlag(enum.IntFlag):
     DATA_LINK_LOST = 4  # no ground-station heartbeat for COM_DL_LOSS_T
     BATTERY_LOW = 8  # at or below BAT_LOW_THR
     BATTERY_CRITICAL = 16  # at or below BAT_CRIT_THR
+    FAILSAFE = 32  # a failsafe action is being flown (PX4's vehicle_status.failsafe)

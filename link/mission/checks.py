@@ -23,7 +23,8 @@ global UNSUPPORTED_FRAME (PX4 reads fence points and rally points in global
 frames only); a latitude or longitude that is NaN or out of range is
 INVALID_PARAM5_X / INVALID_PARAM6_Y, a return point's or rally point's
 altitude that is not finite INVALID_PARAM7, a circle's radius (param1) that is
-not a positive number INVALID_PARAM1. A polygon's vertex count (param1,
+infinite INVALID_PARAM1 (any other radius is stored as sent, as PX4 takes it
+from param1 with no check: 0, negative or NaN, it holds no point). A polygon's vertex count (param1,
 rounded as PX4 rounds it) below 3 is MAV_MISSION_ERROR, PX4's answer (its
 "Fence: too few vertices" check); so is a count that does not match: a vertex
 whose polygon type or count differs from the polygon still open, another item
@@ -160,7 +161,7 @@ def check_fence_item(item: Item, before=()) -> Verdict:
     where = _where(item, altitude=item.command == M.MAV_CMD_NAV_FENCE_RETURN_POINT)
     if not where.accepted:
         return where
-    if item.command in FENCE_CIRCLE_COMMANDS and not (math.isfinite(item.params[0]) and item.params[0] > 0.0):
+    if item.command in FENCE_CIRCLE_COMMANDS and math.isinf(item.params[0]):
         return Verdict(M.MAV_MISSION_INVALID_PARAM1, f"{name}: radius {item.params[0]:g} m is not a radius")
     opened = open_polygon(before)
     if item.command in FENCE_POLYGON_COMMANDS:

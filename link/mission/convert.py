@@ -196,8 +196,9 @@ def fence_to_wire(items: list[Item], home: Home, capability: Capability = CAPABI
             if len(vertices) == vertex_count(it):
                 zones.append((inclusion, tuple(vertices), 0.0))
                 vertices = []
-        elif it.command in FENCE_CIRCLE_COMMANDS:
-            zones.append((inclusion, ((n, e),), float(it.params[0])))
+        elif it.command in FENCE_CIRCLE_COMMANDS:  # a NaN radius holds no point, as 0 does (PX4 compares with it)
+            r = float(it.params[0])
+            zones.append((inclusion, ((n, e),), r if math.isfinite(r) else 0.0))
         else:  # the return point
             ret = (n, e, d)
     request = wire.FenceRequest(tuple(zones), ret)

@@ -141,6 +141,8 @@ class StreamMessages:
             return M.MAV_STATE_CRITICAL
         if not (v.controller_alive and v.sim_alive):
             return M.MAV_STATE_BOOT if not (v.controller_seen or v.sim_seen) else M.MAV_STATE_CRITICAL
+        if v.armed and v.status is not None and v.status.flags & StatusFlag.FAILSAFE:
+            return M.MAV_STATE_CRITICAL  # PX4's HEARTBEAT while a failsafe action is flown
         return M.MAV_STATE_ACTIVE if v.armed else M.MAV_STATE_STANDBY
 
     def heartbeat(self) -> list:
