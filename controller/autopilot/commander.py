@@ -20,10 +20,10 @@ an autonomous mode, the pilot takes over in position mode
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from controller.autopilot.modes import REGISTRY
-from controller.autopilot.modes.base import ModeError, state_reference
+from controller.autopilot.modes.base import ModeError, Touchdown, state_reference
 from controller.autopilot.modes.hold import Reposition
 from controller.autopilot.modes.mission import MissionStart
 from controller.autopilot.modes.offboard import STREAM_PERIOD_S
@@ -35,6 +35,7 @@ from controller.transport.wire import CommandRequest, ManualControlMsg, Reply
 
 if TYPE_CHECKING:
     from controller.autopilot.manager import Autopilot
+    from controller.autopilot.modes.base import ModeParams
 
 __all__ = ["Commander", "ask_of", "REFUSAL"]
 
@@ -89,7 +90,7 @@ class Commander:
 
     def __init__(self, ap: "Autopilot") -> None:
         self.ap = ap
-        self.intent: tuple[Mode, Any] | None = None  # the mode chosen on the ground, and its parameters
+        self.intent: "tuple[Mode, ModeParams] | None" = None  # the mode chosen on the ground, and its parameters
 
     # ------------------------------------------------------------------ the row
     def state(self) -> State:
@@ -162,7 +163,7 @@ class Commander:
             return self._intend(mode, params)
         # SWITCH
         if mode == Mode.ARMED:  # already down: as after a touchdown
-            ap.switch(Mode.ARMED, ctx.t, why="landed")
+            ap.switch(Mode.ARMED, Touchdown(ctx.t), why="landed")
             return Reply(Result.ACCEPTED, cell.why)
         missing = self.missing(mode)
         if missing is not None:
@@ -177,7 +178,7 @@ class Commander:
     def _params(self, ask: Ask, req: CommandRequest):
         ctx = self.ap.ctx
         if ask == Ask.TAKEOFF:
-            return REGISTRY[Mode.TAKEOFF](ctx).check_altitude(req.p1)
+            return REGISTRY[Mode.TAKEOFF](ctx).check(req.p1)
         if ask in (Ask.GOTO, Ask.GOTO_NO_FLAG, Ask.CHANGE_ALTITUDE):
             return Reposition((req.p3, req.p4, req.p5), req.p1 if req.p1 > 0 else math.nan, req.p2,
                               from_ground=self.ap.land.landed)
@@ -194,10 +195,10 @@ class Commander:
                 return need
             if need == Need.MISSION and (ctx.progress.mission is None or not ctx.progress.mission.items):
                 return need
-            if need == Need.OFFBOARD_SIGNAL and (ctx.offboard is None or ctx.t - ctx.offboard_t > STREAM_PERIOD_S):
+            if need == Need.OFFBOARD_SIGNAL and not (ctx.offboard is not None
+                                                     and ctx.offboard.fresh(ctx.t, STREAM_PERIOD_S)):
                 return need
-            if need == Need.MANUAL_CONTROL and (ctx.manual is None
-                                                or ctx.t - ctx.manual_t > ctx.settings.manual_loss_s):
+            if need == Need.MANUAL_CONTROL and not ctx.sticks_fresh():
                 return need
         return None
 
@@ -230,7 +231,7 @@ class Commander:
             return Reply(Result.ACCEPTED)
         return self._fly_intent(*intent)
 
-    def _fly_intent(self, mode: Mode, params: Any) -> Reply:
+    def _fly_intent(self, mode: Mode, params: "ModeParams") -> Reply:
         """Armed on the ground in a mode chosen before: TAKEOFF and MISSION start, OFFBOARD takes the stream;
         HOLD waits on the ground, the stick modes wait for the throttle stick (PX4 does the same)."""
         try:
@@ -252,7 +253,7 @@ class Commander:
             return Reply(Result.ACCEPTED, f"armed; {mode.name} cannot start ({exc.text})")
         return Reply(Result.ACCEPTED, f"armed: {mode.name}")
 
-    def _intend(self, mode: Mode, params: Any = None) -> Reply:
+    def _intend(self, mode: Mode, params: "ModeParams" = None) -> Reply:
         """Choose ``mode`` on the ground: shown at once, flown once armed (module docstring)."""
         ap = self.ap
         if ap.active_mode.flying:  # still on the ground in a flying mode (lift-off not yet): idle again

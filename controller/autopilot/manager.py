@@ -53,12 +53,13 @@ from __future__ import annotations
 
 import math
 import threading
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from controller.autopilot.commander import Commander
 from controller.autopilot.failsafe import Failsafes
+from controller.autopilot.inputs import Snapshot, Stamped
 from controller.autopilot.flightplan import FlightPlan
 from controller.autopilot.land_detector import LandDetector, LandEvent
 from controller.autopilot.mission.capability import CAPABILITY, Capability
@@ -91,6 +92,9 @@ from controller.transport.wire import (
     Reply,
     StatusMsg,
 )
+
+if TYPE_CHECKING:
+    from controller.autopilot.modes.base import ModeParams
 
 __all__ = ["Autopilot"]
 
@@ -250,9 +254,8 @@ class Autopilot:
                 self.event(Severity.NOTICE, "state finite again")
             ctx = self.ctx
             first = ctx.x is None
-            ctx.x = x
-            ctx.t = t = float(t)
-            ctx.on_ground = on_ground = bool(on_ground)
+            t, on_ground = float(t), bool(on_ground)
+            ctx.now = Snapshot(t, x, on_ground)
             if first:
                 self._first_state(t, x, on_ground)
             active = self._active
@@ -355,7 +358,7 @@ class Autopilot:
             return state_reference(self.ctx.x, moving=True)
         return state_reference(self.ctx.x)
 
-    def switch(self, mode: Mode, params: Any = None, *, why: str = "", reset: bool | None = None,
+    def switch(self, mode: Mode, params: "ModeParams" = None, *, why: str = "", reset: bool | None = None,
                ref: np.ndarray | None = None, then: tuple[Severity, str] | None = None,
                check_fence: bool = False) -> None:
         """Activate ``mode`` from the reference in force (``ref`` to override); raises :class:`ModeError`.
@@ -459,19 +462,17 @@ class Autopilot:
         """The simulated pack's state (its charge feeds the battery failsafe)."""
         with self._lock:
             self.failsafes.battery_update(msg.remaining)
-            self.ctx.battery = msg
+            self.ctx.battery = Stamped(msg, self.ctx.t)
 
     def handle_setpoint(self, msg) -> None:
         """A stream sample from the ground (sticks, offboard setpoints), kept with the simulated time it came."""
         with self._lock:
             ctx = self.ctx
             if isinstance(msg, ManualControlMsg):
-                ctx.manual = msg
-                ctx.manual_t = ctx.t
+                ctx.sticks = Stamped(msg, ctx.t)
                 self.commander.sticks(msg)
             elif isinstance(msg, (OffboardSetpointMsg, AttitudeSetpointMsg)):
-                ctx.offboard_prev, ctx.offboard_prev_t = ctx.offboard, ctx.offboard_t
-                ctx.offboard, ctx.offboard_t = msg, ctx.t
+                ctx.offboard_prev, ctx.offboard = ctx.offboard, Stamped(msg, ctx.t)
             elif isinstance(msg, GroundLinkMsg):
                 self.failsafes.heartbeat(ctx.t)
                 self._failsafe_events()

@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, ClassVar
+from typing import TYPE_CHECKING, Callable, ClassVar
 
 import numpy as np
 
+from controller.autopilot.inputs import Battery, Setpoint, Snapshot, Sticks
 from controller.autopilot.mission.capability import Capability
 from controller.autopilot.flightplan import FlightPlan
 from controller.autopilot.mission.validate import Mission
@@ -32,7 +33,18 @@ from controller.model.enums import Mode, Result, Severity
 from controller.model.state import POS, REF_POS, REF_VEL, REF_YAW, REFERENCE_SIZE, SIGMA, VEL
 from controller.trajectory.base import Trajectory
 
-__all__ = ["FlightMode", "PlannedMode", "ModeContext", "ModeError", "Transition", "MissionProgress", "state_reference"]
+if TYPE_CHECKING:
+    from controller.autopilot.modes.hold import Reposition
+    from controller.autopilot.modes.mission import MissionStart
+    from controller.autopilot.modes.orbit import OrbitRequest
+    from controller.autopilot.modes.takeoff import TakeoffRequest
+    from controller.autopilot.store import Store
+
+    #: A mode's parameters: each mode has its own dataclass (TRACK: the trajectory; most modes: none).
+    ModeParams = Reposition | OrbitRequest | MissionStart | TakeoffRequest | "Touchdown" | Trajectory | None
+
+__all__ = ["FlightMode", "PlannedMode", "ModeContext", "ModeError", "Transition", "Touchdown", "MissionProgress",
+           "state_reference"]
 
 
 class ModeError(Exception):
@@ -45,11 +57,18 @@ class ModeError(Exception):
 
 
 @dataclass(frozen=True)
+class Touchdown:
+    """ARMED's parameters after a touchdown: when it was (s, simulated); ``COM_DISARM_LAND`` counts from then."""
+
+    t: float
+
+
+@dataclass(frozen=True)
 class Transition:
     """What a finished mode asks for: the next mode, its parameters, why, and an event said after the switch."""
 
     mode: Mode
-    params: Any = None
+    params: ModeParams = None
     why: str = ""
     then: tuple[Severity, str] | None = None
 
@@ -66,29 +85,40 @@ class MissionProgress:
 
 @dataclass
 class ModeContext:
-    """What a flight mode may read and do: settings, capability, the vehicle's store, the latest state, events."""
+    """What a flight mode may read and do: settings, capability, the vehicle's store, the step, the streams, events.
+
+    ``now`` is the frozen :class:`~controller.autopilot.inputs.Snapshot` of the step (``t``, ``x``, ``on_ground``
+    read through it); the streams from the ground are :class:`~controller.autopilot.inputs.Stamped` samples.
+    """
 
     settings: FlightSettings
     capability: Capability
-    store: Any  # controller.autopilot.store.Store: the mission progress, rally points, fence
+    store: Store
     event: Callable[[Severity, str], None]
-    t: float = 0.0  # s, simulated time of the latest state
-    x: np.ndarray | None = None  # latest state (16,)
-    on_ground: bool = True
-    manual: Any = None  # the latest ManualControlMsg
-    manual_t: float = -math.inf  # s, simulated time it arrived
-    offboard: Any = None  # the latest OffboardSetpointMsg or AttitudeSetpointMsg
-    offboard_t: float = -math.inf  # s, simulated time it arrived
-    offboard_prev: Any = None  # the one before, and its time (to estimate a streamed path's rates)
-    offboard_prev_t: float = -math.inf
+    now: Snapshot = Snapshot()
+    sticks: Sticks | None = None  # the latest MANUAL_CONTROL
+    offboard: Setpoint | None = None  # the latest offboard setpoint (position .. acceleration, or attitude)
+    offboard_prev: Setpoint | None = None  # the one before (to estimate a streamed path's rates)
+    battery: Battery | None = None  # the latest BatteryMsg
     home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the NED origin is home
-    battery: Any = None  # the latest BatteryMsg
     hover_thrust_n: float = 0.0  # N, the nominal model's weight (attitude setpoints' thrust scale)
     position_valid: bool = True  # the estimator's position is valid (PX4's local/global position valid)
 
     @property
+    def t(self) -> float:
+        return self.now.t
+
+    @property
+    def x(self) -> np.ndarray | None:
+        return self.now.x
+
+    @property
+    def on_ground(self) -> bool:
+        return self.now.on_ground
+
+    @property
     def in_air(self) -> bool:
-        return self.x is not None and not self.on_ground
+        return self.now.x is not None and not self.now.on_ground
 
     @property
     def progress(self) -> MissionProgress:
@@ -97,6 +127,10 @@ class ModeContext:
     @property
     def rally(self) -> tuple[tuple[float, float, float], ...]:
         return self.store.rally
+
+    def sticks_fresh(self) -> bool:
+        """Sticks received within ``COM_RC_LOSS_T``."""
+        return self.sticks is not None and self.sticks.fresh(self.t, self.settings.manual_loss_s)
 
 
 def state_reference(x: np.ndarray, moving: bool = False) -> np.ndarray:
@@ -130,10 +164,10 @@ class FlightMode:
     def name(self) -> str:
         return self.mode.name
 
-    def activate(self, t: float, ref: np.ndarray | None, params: Any = None) -> None:
+    def activate(self, t: float, ref: np.ndarray | None, params: ModeParams = None) -> None:
         """Start at ``t`` from the reference in force ``ref`` (18,; None on the ground or before a state)."""
 
-    def apply(self, t: float, ref: np.ndarray | None, params: Any) -> None:
+    def apply(self, t: float, ref: np.ndarray | None, params: ModeParams) -> None:
         """New command parameters while active; by default the mode starts again from ``ref``."""
         self.activate(t, ref, params)
 
@@ -162,7 +196,7 @@ class FlightMode:
         """The land detector confirmed a touchdown at ``t`` while flying this mode: idle on the ground
         (``COM_DISARM_LAND`` counts from ``t``), as PX4 ends any flight that touches down."""
         self.ctx.event(Severity.INFO, "touchdown")
-        return Transition(Mode.ARMED, t)
+        return Transition(Mode.ARMED, Touchdown(t))
 
     def deactivate(self) -> None:
         """The mode is left (another was switched to)."""

@@ -34,7 +34,7 @@ class Hold(PlannedMode):
 
     mode = Mode.HOLD
 
-    def activate(self, t, ref, params=None) -> None:
+    def activate(self, t, ref, params: Reposition | None = None) -> None:
         if params is None:
             self.fly(plan_hold(t, ref, self.ctx.settings))
             return

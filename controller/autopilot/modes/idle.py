@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from controller.autopilot.modes.base import FlightMode, Transition
+from controller.autopilot.modes.base import FlightMode, Touchdown, Transition
 from controller.model.enums import Mode, Severity
 
 __all__ = ["Disarmed", "Armed"]
@@ -16,17 +16,15 @@ class Disarmed(FlightMode):
 
 
 class Armed(FlightMode):
-    """Armed, idle on the ground (0 N). After a touchdown it disarms ``COM_DISARM_LAND`` s later (<= 0: never).
-
-    As PX4 (2 s by default).
-    ``activate``'s parameter is the simulated time of the touchdown, or None when armed by command.
+    """Armed, idle on the ground (0 N). After a :class:`Touchdown` it disarms ``COM_DISARM_LAND`` s later (<= 0:
+    never), as PX4 (2 s by default); armed by command (no parameters) it waits (``COM_DISARM_PRFLT``, the manager's).
     """
 
     mode = Mode.ARMED
     flying = False
 
-    def activate(self, t, ref, params=None) -> None:
-        self.touchdown_t = params
+    def activate(self, t, ref, params: Touchdown | None = None) -> None:
+        self.touchdown_t = params.t if params is not None else None
 
     def update(self, t: float, on_ground: bool) -> Transition | None:
         delay = self.ctx.settings.disarm_delay

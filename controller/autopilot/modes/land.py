@@ -14,5 +14,5 @@ class Land(PlannedMode):
 
     mode = Mode.LAND
 
-    def activate(self, t, ref, params=None) -> None:
+    def activate(self, t, ref, params: None = None) -> None:
         self.fly(plan_land(t, ref, self.ctx.settings))

@@ -49,9 +49,9 @@ class Position(FlightMode):
 
     mode = Mode.POSITION
 
-    def activate(self, t, ref, params=None) -> None:
+    def activate(self, t, ref, params: None = None) -> None:
         ctx = self.ctx
-        if ctx.manual is None or t - ctx.manual_t > ctx.settings.manual_loss_s:
+        if not ctx.sticks_fresh():
             raise ModeError(Result.DENIED, "no manual control input (send MANUAL_CONTROL first)")
         s = ctx.settings
         self.shaper = Shaper(t, ref, speed_max=max(s.manual_speed, s.manual_up), acc_max=s.acc_max,
@@ -66,8 +66,8 @@ class Position(FlightMode):
     def _apply(self, t: float) -> None:
         """Turn the latest sticks into the shaper's targets (once per new MANUAL_CONTROL)."""
         ctx, s = self.ctx, self.ctx.settings
-        m = ctx.manual
-        self._applied_t = ctx.manual_t
+        m = ctx.sticks.value
+        self._applied_t = ctx.sticks.t
         fwd, right = _dead(m.x, s.stick_deadzone), _dead(m.y, s.stick_deadzone)
         up, turn = _dead(m.z, s.stick_deadzone), _dead(m.r, s.stick_deadzone)
         yaw = float(self.shaper.yz[0])
@@ -83,9 +83,9 @@ class Position(FlightMode):
 
     def update(self, t: float, on_ground: bool) -> Transition | None:
         ctx = self.ctx
-        if ctx.manual_t > self._applied_t:
+        if ctx.sticks.t > self._applied_t:
             self._apply(t)
-        if t - ctx.manual_t > ctx.settings.manual_loss_s:
+        if not ctx.sticks_fresh():
             action = int(ctx.settings.manual_loss_action)
             ctx.event(Severity.WARNING, f"manual control lost for {ctx.settings.manual_loss_s:g} s: "
                       f"{_LOSS_MODE.get(action, Mode.HOLD).name.lower()}")

@@ -9,7 +9,7 @@ import numpy as np
 
 from controller.autopilot.mission.plan import plan_mission
 from controller.autopilot.mission.validate import MissionError
-from controller.autopilot.modes.base import ModeError, PlannedMode, Transition
+from controller.autopilot.modes.base import ModeError, PlannedMode, Touchdown, Transition
 from controller.model.enums import Mode, Result, Severity
 
 __all__ = ["MissionMode", "MissionStart"]
@@ -120,4 +120,4 @@ class MissionMode(PlannedMode):
         self.ctx.event(Severity.INFO, "touchdown")
         self._reach_the_rest()
         self.ctx.event(Severity.INFO, "mission finished")
-        return Transition(Mode.ARMED, t)
+        return Transition(Mode.ARMED, Touchdown(t))

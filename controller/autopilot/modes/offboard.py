@@ -36,6 +36,7 @@ from controller.laws.desired_attitude import g_mul
 from controller.math.mrp import shadow
 from controller.model.enums import Mode, Result, Severity
 from controller.model.state import SIGMA
+from controller.transport.wire import AttitudeSetpointMsg, OffboardSetpointMsg
 from controller.trajectory.shaper import ACCELERATION, POSITION, VELOCITY, Shaper
 
 __all__ = ["Offboard", "STREAM_PERIOD_S"]
@@ -53,14 +54,17 @@ class Offboard(FlightMode):
 
     mode = Mode.OFFBOARD  # from the ground too, armed (MAVSDK's offboard examples start there)
 
-    def activate(self, t, ref, params=None) -> None:
+    def activate(self, t, ref, params: None = None) -> None:
         ctx = self.ctx
-        if ctx.offboard is None or t - ctx.offboard_t > STREAM_PERIOD_S:
+        if ctx.offboard is None or not ctx.offboard.fresh(t, STREAM_PERIOD_S):
             raise ModeError(Result.DENIED, "offboard: no setpoint stream (send setpoints at 2 Hz or more first)")
         s = ctx.settings
         self.shaper = Shaper(t, ref, speed_max=s.max_speed, acc_max=s.acc_max, yaw_rate_max=s.yaw_rate_max)
-        self.setpoint = None
+        self.setpoint: OffboardSetpointMsg | None = None
         self._applied_t = -math.inf
+        self._stream: tuple[np.ndarray, float] | None = None  # (velocity, time) of a stream of positions
+        self._integrate = False  # body rates alone: the attitude integrated from the one in force
+        self._att_t = t  # s, when the attitude setpoint was last integrated
         self._apply()
 
     @property
@@ -70,27 +74,28 @@ class Offboard(FlightMode):
     def _rates(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Velocity and acceleration of a stream of positions, from the last setpoints (zeros for a step)."""
         ctx, vmax = self.ctx, self.ctx.settings.max_speed
-        prev, dt = ctx.offboard_prev, ctx.offboard_t - ctx.offboard_prev_t
+        prev, now = ctx.offboard_prev, ctx.offboard
         zero = np.zeros(3)
-        if (prev is None or not hasattr(prev, "pos_ned") or not 0.0 < dt <= STREAM_PERIOD_S
-                or not np.all(np.isfinite(prev.pos_ned))):
+        dt = now.t - prev.t if prev is not None else 0.0
+        if (prev is None or not isinstance(prev.value, OffboardSetpointMsg) or not 0.0 < dt <= STREAM_PERIOD_S
+                or not np.all(np.isfinite(prev.value.pos_ned))):
             self._stream = None
             return zero, zero
-        v = (pos - _nan3(prev.pos_ned)) / dt
+        v = (pos - _nan3(prev.value.pos_ned)) / dt
         if np.linalg.norm(v) > vmax:  # not a path: a jump to somewhere else
             self._stream = None
             return zero, zero
-        last = getattr(self, "_stream", None)
-        a = (v - last[0]) / dt if last is not None and last[1] < ctx.offboard_t else zero
+        last = self._stream
+        a = (v - last[0]) / dt if last is not None and last[1] < now.t else zero
         a = a if np.linalg.norm(a) <= ctx.settings.acc_max else zero
-        self._stream = (v, ctx.offboard_t)
+        self._stream = (v, now.t)
         return v, a
 
     def _apply(self) -> None:
         ctx = self.ctx
-        sp = ctx.offboard
-        self._applied_t = ctx.offboard_t
-        if not hasattr(sp, "pos_ned"):
+        sp = ctx.offboard.value
+        self._applied_t = ctx.offboard.t
+        if isinstance(sp, AttitudeSetpointMsg):
             self._attitude(sp)
             return
         if self.attitude_setpoint is not None:  # back from attitude control: start from where the vehicle is
@@ -116,7 +121,7 @@ class Offboard(FlightMode):
                                np.where(kind == ACCELERATION, 0.0, a_ff), **yaw)
         self.setpoint = sp
 
-    def _attitude(self, sp) -> None:
+    def _attitude(self, sp: AttitudeSetpointMsg) -> None:
         """An attitude setpoint: the MRP given (rates fed forward), or rates integrated from the one in force."""
         ctx = self.ctx
         thrust = sp.thrust / ctx.settings.hover_thrust * ctx.hover_thrust_n
@@ -134,17 +139,17 @@ class Offboard(FlightMode):
         ctx = self.ctx
         att = self.attitude_setpoint
         if att is not None and self._integrate:  # rates only: sigma_d_dot = G(sigma_d) omega_d over the step
-            h = t - getattr(self, "_att_t", t)
+            h = t - self._att_t
             sigma = shadow(att[0] + h * g_mul(att[0], att[1])) if h > 0 else att[0]
             self.attitude_setpoint = (sigma, att[1], att[2])
         self._att_t = t
-        if ctx.offboard_t > self._applied_t:
+        if ctx.offboard.t > self._applied_t:
             self._apply()
-        if t - ctx.offboard_t > ctx.settings.offboard_loss_s:
+        if not ctx.offboard.fresh(t, ctx.settings.offboard_loss_s):
             action = _LOSS.get(int(ctx.settings.offboard_loss_action), Mode.HOLD)
             ctx.event(Severity.WARNING, f"offboard setpoints lost for {ctx.settings.offboard_loss_s:g} s: "
                       f"{action.name.lower()}")
-            if action == Mode.POSITION and (ctx.manual is None or t - ctx.manual_t > ctx.settings.manual_loss_s):
+            if action == Mode.POSITION and not ctx.sticks_fresh():
                 action = Mode.HOLD  # position mode without sticks holds, as PX4 falls back
             return Transition(action, why="offboard lost")
         return None

@@ -26,6 +26,7 @@ import numpy as np
 from controller.autopilot.flightplan import FlightPlan, bearing
 from controller.autopilot.modes.base import FlightMode, ModeError
 from controller.model.enums import Mode, Result, Severity
+from controller.model.state import REF_YAW
 from controller.trajectory.hermite import DERIVS, circle_states, hermite_pieces, join
 from controller.trajectory.min_snap import NCOL, PiecewisePolynomial
 
@@ -66,8 +67,14 @@ class Orbit(FlightMode):
     mode = Mode.ORBIT
 
     def activate(self, t, ref, params: OrbitRequest | None = None) -> None:
+        self._join(t, ref, params, prev=None)
+
+    def apply(self, t, ref, params: OrbitRequest | None) -> None:
+        """A new DO_ORBIT while orbiting: NaN keeps this orbit's own value."""
+        self._join(t, ref, params, prev=self)
+
+    def _join(self, t, ref, params: OrbitRequest | None, prev: "Orbit | None") -> None:
         p = params if params is not None else OrbitRequest()
-        prev = self if hasattr(self, "center_ne") else None  # apply(): a new DO_ORBIT while orbiting
         values = (p.radius, p.speed, p.yaw_behaviour, *p.center_ne, p.down)
         if any(math.isinf(v) for v in values):
             raise ModeError(Result.INVALID, "orbit: infinite parameter")
@@ -106,15 +113,15 @@ class Orbit(FlightMode):
         self.rate = math.copysign(speed / abs(radius), radius)  # rad/s, d(theta)/dt
         theta0 = bearing((cn, ce), ref[0:3])
         if theta0 is None:
-            theta0 = float(ref[15])
-        self._yaw_const = float(ref[15])
+            theta0 = float(ref[REF_YAW])
+        self._yaw_const = float(ref[REF_YAW])
         self._theta0 = theta0
-        self.__dict__.pop("_yaw0", None)
+        self._yaw0: float | None = None  # the (unwrapped) yaw at the entry, once known
         entry = self._states([theta0])[0]
         start = np.zeros((DERIVS, NCOL))
         start[:, :3] = np.asarray(ref[0:15]).reshape(5, 3)
         start[0:3, 3] = ref[15:18]
-        entry[0, 3] = float(ref[15]) + math.remainder(entry[0, 3] - float(ref[15]), 2.0 * math.pi)
+        entry[0, 3] = float(ref[REF_YAW]) + math.remainder(entry[0, 3] - float(ref[REF_YAW]), 2.0 * math.pi)
         self._yaw0 = entry[0, 3]  # the (unwrapped) yaw at the entry
         piece, T = join(t, start, entry, max(speed, s.cruise_speed), s.acc_max, s.yaw_rate_max)
         self.t_circle = t + T
@@ -125,7 +132,7 @@ class Orbit(FlightMode):
         yb = self.yaw_behaviour
         if yb in (YawBehaviour.FRONT_TO_CENTER, YawBehaviour.FRONT_TANGENT):
             off = math.pi if yb == YawBehaviour.FRONT_TO_CENTER else math.copysign(math.pi / 2.0, self.rate)
-            yaw0 = getattr(self, "_yaw0", theta[0] + off)
+            yaw0 = self._yaw0 if self._yaw0 is not None else theta[0] + off
             yaw = yaw0 + (theta - self._theta0)
             yaw_rate = self.rate
         else:

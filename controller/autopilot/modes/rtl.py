@@ -32,7 +32,7 @@ class Return(PlannedMode):
 
     mode = Mode.RTL
 
-    def activate(self, t, ref, params=None) -> None:
+    def activate(self, t, ref, params: None = None) -> None:
         ctx = self.ctx
         target, what = return_target(ref[0:3], ctx.home_ned, ctx.rally)
         ground = (target[0], target[1], ctx.home_ned[2])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from controller.autopilot.flightplan import SAME_POINT_M, finish, is_moving, plan_takeoff, start_from
 from controller.autopilot.modes.base import ModeError, PlannedMode, Transition
@@ -10,29 +11,35 @@ from controller.model.enums import Mode, Result, Severity
 from controller.model.state import REF_POS, REF_YAW
 from controller.trajectory.min_snap import PiecewisePolynomial, climb
 
-__all__ = ["Takeoff"]
+__all__ = ["Takeoff", "TakeoffRequest"]
+
+
+@dataclass(frozen=True)
+class TakeoffRequest:
+    """How high to take off: m above home; NaN or <= 0 means ``MIS_TAKEOFF_ALT``."""
+
+    altitude_m: float = math.nan
 
 
 class Takeoff(PlannedMode):
-    """Climb vertically (peak ``MPC_TKO_SPEED``, ``MPC_ACC_HOR``) to ``params`` m above home, then hold there.
-
-    ``params``: the altitude above home, m; NaN or <= 0 means ``MIS_TAKEOFF_ALT``.
-    """
+    """Climb vertically (peak ``MPC_TKO_SPEED``, ``MPC_ACC_HOR``) to the :class:`TakeoffRequest`'s altitude, then hold."""
 
     mode = Mode.TAKEOFF
 
-    def altitude(self, params) -> float:
-        alt = params if isinstance(params, (int, float)) else math.nan
+    def altitude(self, params: TakeoffRequest | None) -> float:
+        alt = params.altitude_m if params is not None else math.nan
         return alt if (math.isfinite(alt) and alt > 0) else self.ctx.settings.takeoff_alt
 
-    def check_altitude(self, params) -> float:
-        alt = self.altitude(params)
+    def check(self, altitude_m: float) -> TakeoffRequest:
+        """The request for ``altitude_m`` (NaN: the default), refused (INVALID) above the vehicle's ceiling."""
+        req = TakeoffRequest(altitude_m)
+        alt = self.altitude(req)
         ceiling = self.ctx.capability.limits.max_altitude_m
         if alt > ceiling:
             raise ModeError(Result.INVALID, f"takeoff altitude {alt:g} m above {ceiling:g} m")
-        return alt
+        return req
 
-    def activate(self, t, ref, params=None) -> None:
+    def activate(self, t, ref, params: TakeoffRequest | None = None) -> None:
         """From rest on the ground: the climb. In the air (PX4's takeoff taken in flight): brake, then climb to
         the altitude from where the vehicle stopped, or, already higher, hold there."""
         alt = self.altitude(params)
@@ -50,7 +57,7 @@ class Takeoff(PlannedMode):
         c = climb(t1, pos, -alt, s.climb_speed, s.acc_max, yaw)
         self.fly(finish([*legs, c], (), t, c.duration, False))
 
-    def apply(self, t, ref, params) -> None:
+    def apply(self, t, ref, params: TakeoffRequest | None) -> None:
         """A new takeoff altitude while climbing: from the reference in force."""
         self.activate(t, ref, params)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from controller.autopilot.modes.base import FlightMode
 from controller.model.enums import Mode
+from controller.trajectory.base import Trajectory
 
 __all__ = ["Track"]
 
@@ -13,7 +14,7 @@ class Track(FlightMode):
 
     mode = Mode.TRACK
 
-    def activate(self, t, ref, params=None) -> None:
+    def activate(self, t, ref, params: Trajectory | None = None) -> None:
         self._trajectory = params
 
     @property
