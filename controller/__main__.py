@@ -31,6 +31,8 @@ def build_parser(prog: str = "python -m controller") -> argparse.ArgumentParser:
     p.add_argument("--controller", default="wang_su_repaired", metavar="NAME",
                    help="a controller of the scenario file (default wang_su_repaired; see the "
                         "[[controllers]] of controller/scenarios/paper.toml)")
+    p.add_argument("--gains", default=None, metavar="FILE",
+                   help="a gains file (controller.gains_file; vtol-sitl tune writes one) over the scenario's gains")
     p.add_argument("--nominal-index", type=int, default=None, metavar="I",
                    help="which of the scenario's mass_ratios the nominal model uses (default: the ratio 1.0)")
     p.add_argument("--pilot", choices=("autopilot", "track"), default="autopilot",
@@ -69,6 +71,10 @@ def make_pilot_factory(args):
     from controller.scenario import load_scenario, make_controller, make_trajectory
 
     scenario = load_scenario(args.scenario or "paper")
+    if args.gains:
+        from controller.gains_file import apply_gains, read_gains_file
+
+        scenario = apply_gains(scenario, read_gains_file(args.gains), args.gains)
     index = args.nominal_index
     if index is None:
         ratios = list(scenario.mass_ratios)

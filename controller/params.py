@@ -1,6 +1,7 @@
 """Parameters as dataclass fields: a default, the name a ground station sees, bounds and a unit.
 
-A settings or gains dataclass declares each tunable field with :func:`gain`;
+A settings or gains dataclass declares each tunable field with :func:`gain` (its
+bounds are also a tuner's search range, ``log`` its scale);
 :func:`param_table` turns the class into the parameter table the MAVLink
 adapter serves (names of at most 16 characters, MAVLink's ``param_id``), and
 :func:`with_param` sets one by name with its bounds checked, returning a new
@@ -18,12 +19,16 @@ __all__ = ["gain", "ParamSpec", "param_table", "with_param", "check_fields"]
 
 
 def gain(default: float, name: str, lo: float, hi: float, unit: str = "", doc: str = "",
-         integer: bool = False) -> Any:
-    """A parameter field: default value, ground-station name, bounds (inclusive), unit; ``integer`` for a choice."""
+         integer: bool = False, log: bool = False) -> Any:
+    """A parameter field: default value, ground-station name, bounds (inclusive), unit; ``integer`` for a choice;
+    ``log``: searched on a log scale by a tuner (``vtol-sitl tune``; needs ``lo > 0``)."""
     if len(name) > 16:
         raise ValueError(f"parameter name {name!r} is longer than 16 characters")
+    if log and not lo > 0:
+        raise ValueError(f"parameter {name}: a log scale needs a positive lower bound, got {lo}")
     return dataclasses.field(
-        default=default, metadata={"param": name, "lo": lo, "hi": hi, "unit": unit, "doc": doc, "integer": integer}
+        default=default,
+        metadata={"param": name, "lo": lo, "hi": hi, "unit": unit, "doc": doc, "integer": integer, "log": log},
     )
 
 
@@ -36,6 +41,7 @@ class ParamSpec:
     unit: str
     doc: str
     integer: bool = False  # a whole number (an option), still sent as REAL32
+    log: bool = False  # a tuner searches it on a log scale (its magnitude matters, not its difference)
 
 
 def param_table(gains_type) -> tuple[ParamSpec, ...]:
@@ -45,7 +51,7 @@ def param_table(gains_type) -> tuple[ParamSpec, ...]:
         md = f.metadata
         if "param" in md:
             out.append(ParamSpec(md["param"], f.name, md["lo"], md["hi"], md["unit"], md["doc"],
-                                 md.get("integer", False)))
+                                 md.get("integer", False), md.get("log", False)))
     return tuple(out)
 
 

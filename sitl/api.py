@@ -266,6 +266,9 @@ class Vehicle:
         Simulate the sensors (PX4 SITL's noise, seeded by ``seed``; default False).
     wind : {"none", "light", "moderate", "severe"}
         Dryden turbulence (seeded by ``seed``).
+    gains : path, optional
+        A gains file (:mod:`controller.gains_file`, what ``vtol-sitl tune``
+        writes) over the controller's gains; checked before anything starts.
     """
 
     def __init__(self, mission: str | os.PathLike | Mission | None = None, *, controller: str | None = None,
@@ -274,7 +277,8 @@ class Vehicle:
                  artifacts: str | os.PathLike | None = None, keep: bool = False, record_format: str = "parquet",
                  gcs_port: int | None = None, mavlink_port: int | None = None, mavsdk_port: int | None = None,
                  mavsdk: bool = True, check_every: float = 0.5, ready_timeout: float = READY_TIMEOUT_S,
-                 estimator: str = "truth", sensors: bool = False, wind: str = "none") -> None:
+                 estimator: str = "truth", sensors: bool = False, wind: str = "none",
+                 gains: str | os.PathLike | None = None) -> None:
         self._stack: Stack | None = None
         self.gcs: GroundStation | None = None
         self._dir: Path | None = None
@@ -310,6 +314,10 @@ class Vehicle:
         if not isinstance(seed, int) or seed < 0:
             raise VehicleError(f"seed {seed!r}: an integer >= 0")
         self.estimator, self.sensors, self.wind = estimator, bool(sensors), wind
+        try:
+            self._env_args = flight_environment_args(estimator, self.sensors, wind, seed, gains)
+        except LaunchError as exc:
+            raise VehicleError(str(exc)) from None
         self.speed = speed
         self.pace = float(pace)
         self.stepped = speed is None
@@ -377,7 +385,7 @@ class Vehicle:
         # lease their links drop and come back, which the adapter reads as a restarted controller. A
         # killed process is still seen at once (its sockets close).
         lease = ["--zenoh-lease-ms", str(LEASE_MS)]
-        sim_env, ctl_env = flight_environment_args(self.estimator, self.sensors, self.wind, self.seed)
+        sim_env, ctl_env = self._env_args
         self._sim_record = d / "logs" / f"sim-record{ext}"
         self._control_record = d / "logs" / f"controller-record{ext}"
         opts = StackOptions(

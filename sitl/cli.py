@@ -5,6 +5,7 @@ Subcommands (each imports what it needs only when it runs, so ``--help`` is quic
 - ``vtol-sitl mission spiral ...``  write the paper's spiral as a mission (:mod:`link.spiral_mission`)
 - ``vtol-sitl paper ...``           the paper's Section VI scenario (:mod:`sitl.paper`)
 - ``vtol-sitl campaign SPEC ...``   a Monte-Carlo campaign over sampled cases, on Dask (:mod:`sitl.campaign`)
+- ``vtol-sitl tune SPEC ...``       tune controller parameters over a campaign's envelope, Optuna on Dask (:mod:`sitl.tune`)
 - ``vtol-sitl up ...``              simulator + controller + MAVLink adapter in real time (:mod:`sitl.runtime.launcher`)
 - ``vtol-sitl fly MISSION ...``     upload and fly a mission headless, in lockstep (:mod:`sitl.fly`)
 
@@ -49,6 +50,8 @@ FORWARDED = {
                  "run the paper's Section VI scenario (spiral under disturbance)"),
     ("campaign",): (_forward("sitl.campaign.cli", f"{PROG} campaign"),
                     "fly every controller over the sampled cases of a campaign spec, on Dask"),
+    ("tune",): (_forward("sitl.tune.cli", f"{PROG} tune"),
+                "tune controller parameters over a campaign spec's envelope (Optuna), on Dask"),
     ("up",): (_forward("sitl.runtime.launcher", f"{PROG} up"),
               "start simulator, controller and MAVLink adapter in real time for ground stations"),
     ("fly",): (_forward("sitl.fly", f"{PROG} fly"),

@@ -201,12 +201,13 @@ def flight_over(v) -> bool:
 def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
         disturbance: str | None = None, controller: str | None = None, seed: int = 0,
         record_format: str = "parquet", progress: bool = True, plots: bool = True, log=print,
-        estimator: str = "ekf", sensors: bool = True, wind: str = "none") -> FlightResult:
+        estimator: str = "ekf", sensors: bool = True, wind: str = "none", gains=None) -> FlightResult:
     """Fly ``mission_path`` headless; write the outputs into ``output``; return the summary.
 
     The controller flies on ``estimator`` ("ekf": the EKF on the simulated
     sensors; "truth": the simulator's state), in ``wind`` turbulence, with
-    the sensor noise and turbulence of ``seed``.
+    the sensor noise and turbulence of ``seed``; ``gains``: a gains file
+    (:mod:`controller.gains_file`) over the controller's gains.
 
     ``speed``: pacing while the clock runs (0: as fast as lockstep allows,
     1: real time); ``timeout``: wall seconds the flight may take.
@@ -229,7 +230,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     try:
         v = Vehicle(mission_path, controller=controller, disturbance=disturbance, seed=seed, artifacts=out,
                     record_format=record_format, pace=speed, mavsdk=False, estimator=estimator, sensors=sensors,
-                    wind=wind, check_every=CHECK_EVERY_S,
+                    wind=wind, gains=gains, check_every=CHECK_EVERY_S,
                     ready_timeout=READY_TIMEOUT_S)
     except VehicleError as exc:
         raise FlightError(str(exc)) from None
@@ -347,7 +348,7 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl fly") -> int:
     res = fly(path, out, timeout=args.timeout, speed=args.speed, disturbance=args.disturbance,
               controller=args.controller, seed=args.seed, record_format=args.record_format,
               progress=not args.no_progress, plots=not args.no_plots,
-              estimator=args.estimator, sensors=not args.no_sensors, wind=args.wind)
+              estimator=args.estimator, sensors=not args.no_sensors, wind=args.wind, gains=args.gains)
     rms = ", ".join(f"{v:.4f}" for v in res.rms_m)
     print(f"{'landed' if res.landed else 'NOT landed'}: {res.items_reached}/{res.items} items reached; "
           f"RMS tracking error [north, east, down] = [{rms}] m, max {res.max_error_m:.4f} m; "

@@ -119,8 +119,16 @@ def _write_csv(path: Path, log, der: dict, every: int) -> None:
     np.savetxt(path, cols, delimiter=",", header=",".join(_CSV_COLUMNS), comments="", fmt="%.9g")
 
 
+def _with_gains(scenario: Scenario, gains: str | None) -> Scenario:
+    if gains is None:
+        return scenario
+    from controller.gains_file import apply_gains, read_gains_file
+
+    return apply_gains(scenario, read_gains_file(gains), gains)
+
+
 def run_one(source: str, name: str, index: int, duration: float | None = None,
-            out_dir: str | None = None, csv_every: int = 10, keep_log: bool = False) -> dict:
+            out_dir: str | None = None, csv_every: int = 10, keep_log: bool = False, gains: str | None = None) -> dict:
     """Fly controller ``name`` with nominal ratio ``index`` of scenario ``source``; returns the results.
 
     The result holds ``whole`` and ``window`` RMS (m, per axis), ``wall`` (s),
@@ -320,6 +328,8 @@ def build_parser(prog: str = "vtol-sitl paper") -> argparse.ArgumentParser:
                         "on the EKF with PX4's sensor noise, beside SE(3) and backstepping, and the ESO estimate "
                         "under Dryden turbulence (sitl.paper_noise; the first of --ratios)")
     p.add_argument("--seed", type=int, default=0, help="with --noise: seed of the sensor noise and turbulence")
+    p.add_argument("--gains", default=None, metavar="FILE",
+                   help="a gains file over the scenario's gains (vtol-sitl tune writes one); not with --noise")
     return p
 
 
@@ -327,6 +337,9 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl paper") -> int:
     args = build_parser(prog).parse_args(argv)
     try:
         scenario = load_scenario(args.scenario)
+        if args.gains and args.noise:
+            raise ValueError("--gains does not apply to --noise (it sweeps the bandwidths itself)")
+        scenario = _with_gains(scenario, args.gains)
     except ValueError as e:
         print(f"{prog}: error: {e}", file=sys.stderr)
         return 2
@@ -402,7 +415,8 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl paper") -> int:
         futs = {}
         for n, i in jobs:
             keep = n == fig_name and abs(scenario.mass_ratios[i] - fig_ratio) < 1e-9 and out is not None
-            f = pool.submit(run_one, source, n, i, args.duration, str(out) if out else None, args.csv_every, keep)
+            f = pool.submit(run_one, source, n, i, args.duration, str(out) if out else None, args.csv_every, keep,
+                            args.gains)
             futs[f] = (n, i)
         for k, f in enumerate(as_completed(futs), 1):
             n, i = futs[f]

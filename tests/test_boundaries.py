@@ -68,6 +68,7 @@ CONTROLLER_LAYERS = {
     "transport": {"model", "estimation"},
     "autopilot": {"math", "model", "params", "laws", "trajectory", "transport"},
     "scenario": {"model", "trajectory", "laws"},
+    "gains_file": {"params"},
 }
 
 

@@ -86,13 +86,13 @@ class BacksteppingGains:
     """Gains of the adaptive backstepping baseline (reconstruction of [19])."""
 
     kp: float = gain(4.0, "AB_KP", 0.0, 100.0, "1/s^2", "saturated position gain")  # 1/s^2
-    lsat: float = gain(1.0, "AB_LSAT", 0.01, 100.0, "m", "position-error saturation level")  # m
+    lsat: float = gain(1.0, "AB_LSAT", 0.01, 100.0, "m", "position-error saturation level", log=True)  # m
     kv: float = gain(3.0, "AB_KV", 0.0, 100.0, "1/s", "velocity gain")  # 1/s
     c: float = gain(0.5, "AB_C", 0.0, 10.0, "1/s", "weight of s(e_p) in y = e_v + c s(e_p)")  # 1/s
     gamma: float = gain(2.0, "AB_GAMMA", 0.0, 100.0, "1/s", "adaptation gain")  # 1/s
     bmax: float = gain(20.0, "AB_BMAX", 0.0, 1000.0, "N", "bound of the force estimate")  # N
     kr: float = gain(5.0, "AB_KR", 0.0, 100.0, "1/s", "thrust-axis gain")  # 1/s
-    kc: float = gain(20.0, "AB_KC", 0.1, 1000.0, "m^2/s^2", "Lyapunov weight of the thrust axis")  # m^2/s^2
+    kc: float = gain(20.0, "AB_KC", 0.1, 1000.0, "m^2/s^2", "Lyapunov weight of the thrust axis", log=True)  # m^2/s^2
     kpsi: float = gain(2.0, "AB_KPSI", 0.0, 100.0, "1/s", "heading gain")  # 1/s
     kw: float = gain(20.0, "AB_KW", 0.0, 500.0, "1/s", "rate-loop gain")  # 1/s
 

@@ -99,10 +99,10 @@ class SE3Gains:
         round(2.54 * _J_SCALE, 2), "SE3_KW", 0.0, 50.0, "N m s/rad", "angular-rate gain k_W"
     )  # N m s/rad
     vmax: float = gain(
-        3.0, "SE3_VMAX", 0.1, 30.0, "m/s", "bound on the velocity command (k_x / k_v) |e_x|"
+        3.0, "SE3_VMAX", 0.1, 30.0, "m/s", "bound on the velocity command (k_x / k_v) |e_x|", log=True
     )  # m/s
     amax: float = gain(
-        6.0, "SE3_AMAX", 0.1, 50.0, "m/s^2", "bound on the feedback acceleration |k_x e_x + k_v e_v| / m"
+        6.0, "SE3_AMAX", 0.1, 50.0, "m/s^2", "bound on the feedback acceleration |k_x e_x + k_v e_v| / m", log=True
     )  # m/s^2
 
 

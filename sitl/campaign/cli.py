@@ -49,6 +49,8 @@ def build_parser(prog: str = "vtol-sitl campaign") -> argparse.ArgumentParser:
     p.add_argument("--controllers", default=None, metavar="A,B", help="only these controllers of the spec")
     p.add_argument("--stack", action="store_true",
                    help="fly each task through the three processes (sim, controller, link) instead of in process")
+    p.add_argument("--gains", default=None, metavar="FILE",
+                   help="a gains file (vtol-sitl tune writes one) over the gains of the controllers it names")
     p.add_argument("--fresh", action="store_true", help="delete the rows already in OUT first (default: resume)")
     p.add_argument("--report-only", action="store_true", help="fly nothing: report the rows already in OUT")
     p.add_argument("--no-plots", action="store_true", help="write no figures")
@@ -100,7 +102,7 @@ def _plan(args):
     from sitl.campaign.spec import SpecError, load_spec
 
     try:
-        spec = load_spec(args.spec)
+        spec = load_spec(args.spec, gains=args.gains)
     except SpecError as e:
         return str(e)
     if args.cases is not None and not 1 <= args.cases <= spec.cases:
@@ -155,6 +157,8 @@ def _run(args, spec, ctrls, tasks, store, out) -> int:
         "spec": spec.source, "name": spec.name, "scenario": spec.scenario_source, "cases": n_cases,
         "controllers": ctrls, "design": spec.design, "seed": spec.seed, "duration_s": spec.duration,
         "rms_window_start_s": spec.rms_window_start, "mode": tasks[0]["mode"], "rows": len(tasks),
+        **({"environment": dict(spec.environment)} if spec.environment else {}),
+        **({"gains": str(args.gains)} if args.gains else {}),
     }, indent=2) + "\n")
     stats = {"cases": n_cases, "flown": 0, "skipped": 0, "elapsed": 0.0}
     done = {t["key"] for t in tasks} <= store.keys()

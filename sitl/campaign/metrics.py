@@ -11,7 +11,12 @@ Definitions (``e = xi - xi_d``, the position error, m; ``t`` the control times):
   for every later sample of the flight; NaN when ``|e|`` is above it at the end;
 - ``max_tilt_deg``: max angle between the body z axis and the vertical;
 - ``ground_strike_t``: first time the down position reaches ``criteria.ground_ned``
-  (NaN: never, or no ground).
+  (NaN: never, or no ground);
+- ``thrust_rate_rms_w`` (N/s), ``torque_rate_rms_w`` (N m/s, of ``|tau|``'s
+  vector rate): RMS over the window of the rate of the thrust and torque the
+  actuators deliver (the plant state's actuator outputs, first differences
+  over the control period): the actuator noise the gains pass (sensor noise
+  through the estimator and the law). NaN without the actuator series.
 
 A flight passes when its state and error stayed finite, no bound of the criteria is
 exceeded and it did not strike the ground; ``reason`` lists every failure
@@ -27,7 +32,7 @@ import numpy as np
 __all__ = ["METRICS", "flight_metrics", "failed_metrics"]
 
 METRICS = ("rms_x", "rms_y", "rms_z", "rms_w_x", "rms_w_y", "rms_w_z", "rms_w", "max_err", "max_err_w",
-           "settle_time", "max_tilt_deg", "ground_strike_t", "t_end")
+           "settle_time", "max_tilt_deg", "ground_strike_t", "t_end", "thrust_rate_rms_w", "torque_rate_rms_w")
 
 
 def _tilt_deg(sigma: np.ndarray) -> np.ndarray:
@@ -44,9 +49,18 @@ def failed_metrics(reason: str, t_end: float = math.nan) -> dict:
     return row
 
 
+def _rate_rms(t: np.ndarray, y: np.ndarray) -> float:
+    """RMS of the first-difference rate of ``y`` (N, k) over ``t`` (N,): of its norm for k > 1."""
+    if t.size < 2:
+        return math.nan
+    r = np.diff(y, axis=0) / np.diff(t)[:, None]
+    return float(np.sqrt(np.mean(np.sum(r * r, axis=1))))
+
+
 def flight_metrics(t: np.ndarray, pos: np.ndarray, ref_pos: np.ndarray, sigma: np.ndarray, t0: float,
-                   window_start: float, criteria) -> dict:
-    """Metrics and pass/fail of a flight: ``t`` (N,), ``pos``, ``ref_pos``, ``sigma`` (N, 3)."""
+                   window_start: float, criteria, actuators: np.ndarray | None = None) -> dict:
+    """Metrics and pass/fail of a flight: ``t`` (N,), ``pos``, ``ref_pos``, ``sigma`` (N, 3); ``actuators``
+    (N, 4): thrust (N) and torque (N m, body) delivered, the plant state's last four columns."""
     finite = bool(np.all(np.isfinite(pos)) and np.all(np.isfinite(sigma)))
     if not finite:
         bad = int(np.argmin(np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(sigma), axis=1)))
@@ -77,7 +91,11 @@ def flight_metrics(t: np.ndarray, pos: np.ndarray, ref_pos: np.ndarray, sigma: n
         "rms_w": float(np.sqrt(np.sum(rms_w * rms_w))) if np.all(np.isfinite(rms_w)) else math.inf,
         "max_err": float(np.max(en)), "max_err_w": float(np.max(en[win])) if np.any(win) else math.nan,
         "settle_time": settle, "max_tilt_deg": tilt, "ground_strike_t": strike, "t_end": float(t[-1] - t0),
+        "thrust_rate_rms_w": math.nan, "torque_rate_rms_w": math.nan,
     }
+    if actuators is not None and np.all(np.isfinite(actuators)):
+        row["thrust_rate_rms_w"] = _rate_rms(t[win], actuators[win, 0:1])
+        row["torque_rate_rms_w"] = _rate_rms(t[win], actuators[win, 1:4])
     why = []
     if not (math.isfinite(row["rms_w"]) and math.isfinite(row["max_err"])):
         why.append("diverged: error not finite")

@@ -81,24 +81,39 @@ def remote_client(address: str, timeout: float = 5.0):
         raise SchedulerUnreachable(f"scheduler address {address!r}: {e}") from None
 
 
-def iter_results(tasks: list[dict], client=None) -> Iterable[dict]:
-    """Rows of ``tasks`` as they finish: on ``client`` (Dask) or in a plain loop when ``None``."""
+def iter_results(tasks: list[dict], client=None, dropped: set | None = None) -> Iterable[dict]:
+    """Rows of ``tasks`` as they finish: on ``client`` (Dask) or in a plain loop when ``None``.
+
+    ``dropped``: keys a caller adds to while iterating (e.g. a tuner's pruned trial); their tasks not
+    yet finished are cancelled (not flown, or their row not yielded).
+    """
+    dropped = set() if dropped is None else dropped
     if client is None:
         for t in tasks:
-            yield run_task(t)
+            if t["key"] not in dropped:
+                yield run_task(t)
         return
     from distributed import as_completed
 
     futures = [client.submit(run_task, t, key=f"flight-{t['key']}", pure=False) for t in tasks]
     task_of = {f.key: t for f, t in zip(futures, tasks)}
+    live = {t["key"]: f for f, t in zip(futures, tasks)}
     try:
         for fut in as_completed(futures):
+            key = task_of[fut.key]["key"]
+            live.pop(key, None)
+            if key in dropped:
+                fut.release()
+                continue
             try:
                 row = fut.result()
             except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the task took down every worker it met
                 row = failed_row(task_of[fut.key], f"error: {type(e).__name__}: {e}")
             yield row
             fut.release()
+            gone = [live.pop(k) for k in list(live) if k in dropped]
+            if gone:
+                client.cancel(gone)
     finally:
         client.cancel([f for f in futures if not f.done()])
 
@@ -127,9 +142,12 @@ class RunStats:
 
 
 def run_campaign(tasks: list[dict], store: ResultStore, client=None, *, batch: int = 16, flush_seconds: float = 2.0,
-                 progress: Callable[[str], None] | None = None) -> RunStats:
+                 progress: Callable[[str], None] | None = None,
+                 on_row: Callable[[dict], Iterable[str]] | None = None) -> RunStats:
     """Fly the tasks whose key is not yet in ``store``; returns the counts.
 
+    ``on_row(row)``, called on every row as it comes, returns the keys of
+    tasks no longer wanted (they are cancelled; a tuner prunes a trial so).
     ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM turned into it by the caller) is
     re-raised after the rows already finished are written.
     """
@@ -140,11 +158,14 @@ def run_campaign(tasks: list[dict], store: ResultStore, client=None, *, batch: i
     buf: list[dict] = []
     last = time.monotonic()
     said = 0
+    dropped: set = set()
     try:
-        for row in iter_results(todo, client):
+        for row in iter_results(todo, client, dropped):
             buf.append(row)
             stats.done += 1
             stats.failed += not row["passed"]
+            if on_row is not None:
+                dropped.update(on_row(row) or ())
             if len(buf) >= batch or time.monotonic() - last >= flush_seconds:
                 store.append(buf)
                 buf = []

@@ -27,7 +27,9 @@ from sitl.campaign.sampling import DESIGNS, Distribution, parse_distribution, sa
 __all__ = ["SpecError", "Criteria", "CampaignSpec", "load_spec", "canonical_hash"]
 
 _TOP = {"name", "description", "scenario", "override", "controllers", "cases", "seed", "design", "duration",
-        "rms_window_start", "inputs", "criteria", "run"}
+        "rms_window_start", "inputs", "criteria", "run", "environment"}
+ESTIMATORS = ("truth", "ekf")
+WINDS = ("none", "light", "moderate", "severe")  # Dryden intensities (sitl.physics.wind.TURBULENCE_W20)
 
 
 class SpecError(ValueError):
@@ -67,6 +69,7 @@ class CampaignSpec:
     batch: int  # rows per Parquet part (at most)
     flush_seconds: float  # a part at least this often while rows come in
     values: Mapping[str, np.ndarray] = field(repr=False, default_factory=dict)  # sampled, (cases,) each
+    environment: Mapping[str, Any] = field(default_factory=dict)  # {estimator, sensors, wind, wind_mean_ned}; {}: none
 
     @property
     def sampled_inputs(self) -> list[str]:
@@ -139,9 +142,25 @@ def _override(doc: dict, over: Mapping, src: str, where: str) -> None:
             doc[k] = v
 
 
-def _controllers(d: Mapping, src: str, sc_doc: dict, scenario) -> tuple[dict, list[str]]:
+def _file_gains(path: str, spec_dir: Path, name: str, base: str, src: str, where: str) -> dict:
+    """A preset's ``gains = "FILE"``: the file's table for ``name``, else for ``base``."""
+    from controller.gains_file import GainsFileError, read_gains_file
+
+    p = Path(path) if Path(path).is_absolute() else spec_dir / path
+    try:
+        tables = read_gains_file(p)
+    except GainsFileError as e:
+        raise SpecError(src, where, str(e)) from None
+    for c in (name, base):
+        if c in tables:
+            return tables[c]
+    raise SpecError(src, where, f"{p} has no table [{name}] or [{base}] (it has: {', '.join(tables)})")
+
+
+def _controllers(d: Mapping, src: str, sc_doc: dict, scenario, spec_dir: Path = Path(".")) -> tuple[dict, list[str]]:
     """The campaign's controllers: names of the scenario's, or ``{name, from, label, gains}`` presets
-    (added to a copy of the scenario document, which is returned)."""
+    (added to a copy of the scenario document, which is returned); a preset's ``gains`` is a table of
+    fields or a gains file (:mod:`controller.gains_file`, relative to the spec's folder)."""
     names = [c.name for c in scenario.controllers]
     raw = _get(d, "controllers", list, src, default=names)
     if not raw:
@@ -155,7 +174,9 @@ def _controllers(d: Mapping, src: str, sc_doc: dict, scenario) -> tuple[dict, li
             name = _get(c, "name", str, src, where + ".", required=True)
             base = _get(c, "from", str, src, where + ".", default=name)
             label = _get(c, "label", str, src, where + ".")
-            gains = _get(c, "gains", dict, src, where + ".", default={})
+            gains = _get(c, "gains", (dict, str), src, where + ".", default={})
+            if isinstance(gains, str):
+                gains = _file_gains(gains, spec_dir, name, base, src, where + ".gains")
             for k in gains:
                 _get(gains, k, (int, float), src, f"{where}.gains.")
             if base not in names:
@@ -208,8 +229,11 @@ def _check_controllers(doc: dict, ctrls: list[str], inputs: Mapping, src: str) -
             raise SpecError(src, f"inputs.gains.{c}" if sampled else f"controllers[{i}]", str(e)) from None
 
 
-def load_spec(path: str | Path) -> CampaignSpec:
-    """Read and check a campaign spec; raises :class:`SpecError` (one line naming the field)."""
+def load_spec(path: str | Path, gains: str | Path | None = None) -> CampaignSpec:
+    """Read and check a campaign spec; raises :class:`SpecError` (one line naming the field).
+
+    ``gains``: a gains file (:mod:`controller.gains_file`) over the gains of the controllers it names
+    (``vtol-sitl campaign --gains``)."""
     src = str(path)
     p = Path(path)
     try:
@@ -220,11 +244,46 @@ def load_spec(path: str | Path) -> CampaignSpec:
         d = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise SpecError(src, "", f"not TOML: {e}") from None
-    return spec_from_dict(d, src, p.resolve().parent)
+    return spec_from_dict(d, src, p.resolve().parent, gains=gains)
 
 
-def spec_from_dict(d: Mapping, src: str = "<spec>", spec_dir: Path = Path(".")) -> CampaignSpec:
-    """:func:`load_spec` on a parsed document (``spec_dir``: where relative scenario paths start)."""
+def _apply_gains_file(doc: dict, ctrls: list[str], path, src: str) -> None:
+    from controller.gains_file import GainsFileError, check_gains, read_gains_file
+    from controller.scenario import scenario_from_dict
+
+    try:
+        tables = read_gains_file(path)
+        check_gains(scenario_from_dict(doc, src), tables, str(path), controllers=ctrls)
+    except GainsFileError as e:
+        raise SpecError(src, "--gains", str(e)) from None
+    for c, table in tables.items():
+        with_controller_gains(doc, c, table)
+
+
+def _environment(d: Mapping, src: str) -> dict:
+    """``[environment]``: what the controller flies on and the wind ({} when the table is absent)."""
+    env = _get(d, "environment", dict, src, default=None)
+    if env is None:
+        return {}
+    _unknown(env, {"estimator", "sensors", "wind", "wind_mean_ned"}, src, "environment.")
+    est = _get(env, "estimator", str, src, "environment.", default="truth")
+    if est not in ESTIMATORS:
+        raise SpecError(src, "environment.estimator", f"unknown estimator {est!r} ({', '.join(ESTIMATORS)})")
+    sensors = _get(env, "sensors", bool, src, "environment.", default=est == "ekf")
+    if est == "ekf" and not sensors:
+        raise SpecError(src, "environment.sensors", "the estimator 'ekf' flies on the sensors: sensors = true")
+    wind = _get(env, "wind", str, src, "environment.", default="none")
+    if wind not in WINDS:
+        raise SpecError(src, "environment.wind", f"unknown turbulence {wind!r} ({', '.join(WINDS)})")
+    mean = _get(env, "wind_mean_ned", list, src, "environment.", default=[0.0, 0.0, 0.0])
+    if len(mean) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                                 for v in mean):
+        raise SpecError(src, "environment.wind_mean_ned", f"three finite numbers (m/s, NED), got {mean!r}")
+    return {"estimator": est, "sensors": bool(sensors), "wind": wind, "wind_mean_ned": [float(v) for v in mean]}
+
+
+def spec_from_dict(d: Mapping, src: str = "<spec>", spec_dir: Path = Path("."), gains=None) -> CampaignSpec:
+    """:func:`load_spec` on a parsed document (``spec_dir``: where relative scenario and gains paths start)."""
     from controller.scenario import scenario_from_dict
 
     _unknown(d, _TOP, src)
@@ -240,7 +299,10 @@ def spec_from_dict(d: Mapping, src: str = "<spec>", spec_dir: Path = Path(".")) 
             scenario = scenario_from_dict(sc_doc, sc_source)
         except ValueError as e:
             raise SpecError(src, "override", str(e)) from None
-    sc_doc, ctrls = _controllers(d, src, sc_doc, scenario)
+    sc_doc, ctrls = _controllers(d, src, sc_doc, scenario, spec_dir)
+    if gains is not None:
+        _apply_gains_file(sc_doc, ctrls, gains, src)
+    environment = _environment(d, src)
     cases = _get(d, "cases", int, src, required=True)
     if cases < 1:
         raise SpecError(src, "cases", f"must be at least 1, got {cases}")
@@ -316,5 +378,5 @@ def spec_from_dict(d: Mapping, src: str = "<spec>", spec_dir: Path = Path(".")) 
         name=name, description=_get(d, "description", str, src, default=""), source=src,
         scenario_source=sc_source, scenario_doc=sc_doc, controllers=tuple(ctrls), cases=cases, seed=seed,
         design=design, duration=duration, rms_window_start=window, inputs=inputs, criteria=criteria,
-        batch=batch, flush_seconds=flush, values=values,
+        batch=batch, flush_seconds=flush, values=values, environment=environment,
     )

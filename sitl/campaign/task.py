@@ -9,6 +9,13 @@ already written is never flown again and the same inputs give the same key on
 any machine. ``case_key`` hashes the case alone: the controllers of a case
 share it (paired design).
 
+With an ``[environment]`` (the spec's sensors, estimator and wind), the case
+also carries a noise seed of its own (from the spec's seed and the case's
+index), so the controllers of a case meet the same sensor noise and the same
+turbulence; the environment and that seed are part of the case's hash.
+``gains`` (``{controller: {field: value}}``, e.g. a tuner's trial) go over
+the controllers' gains in every case's document.
+
 Two paths fly a task:
 
 - ``inprocess`` (default): :func:`sitl.runtime.inprocess.fly` in the worker;
@@ -37,27 +44,42 @@ from sitl.campaign.case import case_document
 from sitl.campaign.metrics import failed_metrics, flight_metrics
 from sitl.campaign.spec import CampaignSpec, canonical_hash
 
-__all__ = ["MODES", "make_tasks", "run_task", "failed_row", "fly_stack"]
+__all__ = ["MODES", "make_tasks", "run_task", "failed_row", "fly_stack", "noise_seed"]
 
 MODES = ("inprocess", "stack")
 
 
-def make_tasks(spec: CampaignSpec, cases: int | None = None, controllers=None, mode: str = "inprocess") -> list[dict]:
-    """The tasks of the first ``cases`` cases (default all) for ``controllers`` (default the spec's)."""
+def noise_seed(seed: int, case: int) -> int:
+    """The seed of case ``case``'s sensor noise and turbulence in a campaign of seed ``seed``."""
+    return int(np.random.SeedSequence([seed, case]).generate_state(1)[0])
+
+
+def make_tasks(spec: CampaignSpec, cases: int | None = None, controllers=None, mode: str = "inprocess",
+               gains=None) -> list[dict]:
+    """The tasks of the first ``cases`` cases (default all) for ``controllers`` (default the spec's), with
+    ``gains`` (``{controller: {field: value}}``) over the controllers' own."""
+    from sitl.campaign.case import with_controller_gains
+
     n = spec.cases if cases is None else cases
     ctrls = list(spec.controllers if controllers is None else controllers)
     crit = {k: getattr(spec.criteria, k) for k in spec.criteria.__dataclass_fields__}
+    env = dict(spec.environment)
     tasks = []
     for i in range(n):
         inputs = {k: float(v[i]) for k, v in spec.values.items()}
         doc = case_document(spec.scenario_doc, inputs, duration=spec.duration, rms_window_start=spec.rms_window_start)
-        case_key = canonical_hash({"scenario": doc, "duration": spec.duration, "window": spec.rms_window_start,
-                                   "seed": spec.seed})[:16]
+        for c, g in (gains or {}).items():
+            with_controller_gains(doc, c, g)
+        what = {"scenario": doc, "duration": spec.duration, "window": spec.rms_window_start, "seed": spec.seed}
+        if env:
+            env["noise_seed"] = noise_seed(spec.seed, i)
+            what["environment"] = env
+        case_key = canonical_hash(what)[:16]
         for c in ctrls:
             key = canonical_hash({"case": case_key, "controller": c, "criteria": crit, "mode": mode})[:16]
             tasks.append({
                 "key": key, "case_key": case_key, "case": i, "seed": spec.seed, "controller": c, "inputs": inputs,
-                "doc": doc,
+                "doc": doc, "environment": dict(env),
                 "duration": spec.duration, "window": spec.rms_window_start, "criteria": crit, "mode": mode,
             })
     return tasks
@@ -69,18 +91,52 @@ def _criteria(d: dict):
     return Criteria(**d)
 
 
-def _fly_inprocess(scenario, controller: str, duration: float):
+def _wind(env: dict):
+    from sitl.physics.wind import WindParams
+
+    wp = WindParams(mean_ned=tuple(env.get("wind_mean_ned", (0.0, 0.0, 0.0))), turbulence=env.get("wind", "none"))
+    return wp if wp.active else None
+
+
+def _fly_inprocess(scenario, controller: str, duration: float, env: dict | None = None):
     from controller.scenario import make_controller, make_trajectory
     from sitl.physics.plant import Plant
     from sitl.runtime.inprocess import fly
 
-    log = fly(Plant.from_scenario(scenario), make_controller(scenario, controller, 0), make_trajectory(scenario),
-              duration, scenario.control_dt)
+    if not env:
+        plant, estimator = Plant.from_scenario(scenario), None
+    else:
+        from controller.estimation.ekf import Ekf
+        from sitl.physics.world import World
+        from sitl.runtime.server import build_plant
+        from sitl.sensors.suite import SensorConfig
+
+        wp, seed = _wind(env), int(env["noise_seed"])
+        plant = build_plant(scenario, wind=wp, seed=seed)
+        if env["sensors"] or wp is not None:
+            plant = World(plant, sensors=SensorConfig() if env["sensors"] else None, wind=wp, seed=seed)
+        estimator = Ekf() if env["estimator"] == "ekf" else None
+    log = fly(plant, make_controller(scenario, controller, 0), make_trajectory(scenario), duration,
+              scenario.control_dt, estimator=estimator)
     return log.t, log.x, log.ref[:, 0:3]
 
 
+def _stack_environment(env: dict | None) -> tuple[list[str], list[str]]:
+    """Simulator and controller arguments of an environment (:func:`sitl.runtime.launcher.flight_environment_args`)."""
+    if not env:
+        return [], []
+    from sitl.runtime.launcher import flight_environment_args
+
+    sim, ctl = flight_environment_args(env["estimator"], env["sensors"], env["wind"], int(env["noise_seed"]))
+    if any(env.get("wind_mean_ned", ())):
+        sim += ["--wind-mean", ",".join(repr(float(v)) for v in env["wind_mean_ned"])]
+        if "--seed" not in sim:
+            sim += ["--seed", str(int(env["noise_seed"]))]
+    return sim, ctl
+
+
 def fly_stack(doc: dict, controller: str, duration: float, work_dir: str | Path | None = None,
-              ready_timeout: float = 90.0):
+              ready_timeout: float = 90.0, env: dict | None = None):
     """Fly scenario document ``doc`` through the three processes; returns ``(t, x, ref_pos)``.
 
     Raises ``RuntimeError`` when a process dies or the simulator fails.
@@ -95,11 +151,12 @@ def fly_stack(doc: dict, controller: str, duration: float, work_dir: str | Path 
         path = tmp / "case.toml"
         path.write_text(tomli_w.dumps(doc))
         record = tmp / "record.csv"
+        sim_env, ctl_env = _stack_environment(env)
         opts = StackOptions(
             speed=0.0, record=record, mavsdk=False, fixed_vehicle_ports=False, gcs_port=free_udp_port(),
             log_dir=tmp / "logs", ready_timeout=ready_timeout,
-            sim_args=["--scenario", str(path), "--duration", repr(float(duration))],
-            controller_args=["--scenario", str(path), "--controller", controller, "--nominal-index", "0"],
+            sim_args=["--scenario", str(path), "--duration", repr(float(duration))] + sim_env,
+            controller_args=["--scenario", str(path), "--controller", controller, "--nominal-index", "0"] + ctl_env,
         )
         stack = Stack(opts)
         try:
@@ -131,10 +188,11 @@ def run_task(task: dict) -> dict:
     try:
         scenario = scenario_from_dict(task["doc"], "case")
         if task["mode"] == "stack":
-            t, x, ref = fly_stack(task["doc"], task["controller"], task["duration"])
+            t, x, ref = fly_stack(task["doc"], task["controller"], task["duration"], env=task.get("environment"))
         else:
-            t, x, ref = _fly_inprocess(scenario, task["controller"], task["duration"])
-        m = flight_metrics(t, x[:, 0:3], ref, x[:, 6:9], scenario.t0, task["window"], _criteria(task["criteria"]))
+            t, x, ref = _fly_inprocess(scenario, task["controller"], task["duration"], task.get("environment"))
+        m = flight_metrics(t, x[:, 0:3], ref, x[:, 6:9], scenario.t0, task["window"], _criteria(task["criteria"]),
+                           actuators=x[:, 12:16])
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as e:  # a non-finite command, an overflow
         m = failed_metrics(f"diverged: {type(e).__name__}: {e}", math.nan)
     except Exception as e:  # noqa: BLE001 - any other failure is this flight's row, not the campaign's end

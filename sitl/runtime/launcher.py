@@ -528,18 +528,31 @@ def add_flight_environment_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wind", choices=("none", "light", "moderate", "severe"), default="none",
                    help="Dryden turbulence in the simulator (default none)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the turbulence (default 0)")
+    p.add_argument("--gains", default=None, metavar="FILE",
+                   help="a gains file over the controllers' gains (vtol-sitl tune writes one; docs/tuning.md)")
 
 
 def flight_environment_args(estimator: str = "ekf", sensors: bool = True, wind: str = "none",
-                            seed: int = 0) -> tuple[list[str], list[str]]:
-    """``(simulator arguments, controller arguments)`` for an estimator, sensors, wind and seed."""
+                            seed: int = 0, gains=None) -> tuple[list[str], list[str]]:
+    """``(simulator arguments, controller arguments)`` for an estimator, sensors, wind, seed and gains file
+    (checked here against the shipped scenario's controllers: a bad one is a :class:`LaunchError`)."""
     if estimator == "ekf" and not sensors:
         raise LaunchError("--estimator ekf flies on the sensors: drop --no-sensors or use --estimator truth")
     if seed < 0:
         raise LaunchError(f"--seed {seed}: must not be negative")
     sim = (["--sensors"] if sensors else []) + (["--wind", wind] if wind != "none" else [])
     sim += ["--seed", str(seed)] if sensors or wind != "none" else []
-    return sim, ["--estimator", estimator]
+    ctl = ["--estimator", estimator]
+    if gains is not None:
+        from controller.gains_file import GainsFileError, check_gains, read_gains_file
+        from controller.scenario import load_scenario
+
+        try:
+            check_gains(load_scenario("paper"), read_gains_file(gains), str(gains))
+        except GainsFileError as e:
+            raise LaunchError(f"--gains {e}") from None
+        ctl += ["--gains", str(Path(gains).resolve())]
+    return sim, ctl
 
 
 def main(argv: list[str] | None = None, prog: str = "vtol-sitl up") -> int:
@@ -554,7 +567,7 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl up") -> int:
         from link.signing import load_signing_key
 
         load_signing_key(args.signing_key)  # one clear line if missing or empty
-    sim_env, ctl_env = flight_environment_args(args.estimator, not args.no_sensors, args.wind, args.seed)
+    sim_env, ctl_env = flight_environment_args(args.estimator, not args.no_sensors, args.wind, args.seed, args.gains)
     opts = StackOptions(
         vehicles=args.vehicles, speed=args.speed, home=args.home, gcs_port=args.gcs_port,
         mavsdk=not args.no_mavsdk, log_dir=Path(args.logs) if args.logs else None,
