@@ -338,6 +338,11 @@ def spec_from_dict(d: Mapping, src: str = "<spec>", spec_dir: Path = Path("."), 
                 unit = f" {inp.unit}" if inp.unit else ""
                 raise SpecError(src, f"inputs.{k}", f"can give {end:g}{unit}, outside {inp.domain} ({inp.help})")
 
+    wind_on = environment and (environment["wind"] != "none" or any(environment["wind_mean_ned"]))
+    for k in ("dist_phase_sin", "dist_phase_cos"):
+        if wind_on and k in inputs:  # sitl.physics.disturbances.WindDisturbance takes the phase-free model
+            raise SpecError(src, f"inputs.{k}", "a phased disturbance cannot be flown in wind ([environment] wind)")
+
     crit = _get(d, "criteria", dict, src, default={})
     known_c = {"rms_max", "max_error_max", "tilt_max_deg", "ground_ned", "settle_tol"}
     _unknown(crit, known_c, src, "criteria.")

@@ -56,6 +56,13 @@ def _line(tspec, n: int, values, cons, state: str, pruned_at, cases: int) -> str
     return f"trial {n:3d}: " + "; ".join(x for x in (what, obj, con) if x)
 
 
+def _defaults_constraints(study, tspec) -> list[float]:
+    """Trial 0's constraint values (NaN when it has none: ``max_vs_defaults`` then fails the bound)."""
+    t0 = study.get_trials(deepcopy=False)[0]
+    got = t0.user_attrs.get("constraint_values", {})
+    return [float(got.get(k.name, math.nan)) for k in tspec.constraints]
+
+
 def _batch_trials(study, tspec, n_total: int):
     """``(start, [(number, Trial or None)])`` of the next batch; ``None`` when the study has them all."""
     from optuna.trial import TrialState
@@ -152,7 +159,9 @@ def run_study(tspec, study, store, client=None, *, trials: int | None = None, sa
             rows = tr.prefix_rows() if tr.pruned_at is not None else tr.all_rows()
             values = [o.value(rows) for o in tspec.objectives]
             cons = [k.value(rows) for k in tspec.constraints]
-            violations = {name: v for k, c in zip(tspec.constraints, cons) for name, v in k.violations(c).items()}
+            ref = cons if n == 0 else _defaults_constraints(study, tspec)
+            violations = {name: v for k, c, r in zip(tspec.constraints, cons, ref)
+                          for name, v in k.violations(c, r).items()}
             trial = optuna.trial.Trial(study, study.get_trials(deepcopy=False)[n]._trial_id)
             trial.set_user_attr("partial", {str(k): v for k, v in tr.partial.items()})
             trial.set_user_attr("keys", tr.keys)

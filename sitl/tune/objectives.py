@@ -5,7 +5,9 @@ An objective is ``STAT`` of the column ``METRIC`` over the trial's flights
 maximise; its name is ``STAT_METRIC`` (``p95_rms_w``). A constraint bounds one
 (``[[tune.constraints]] metric = "torque_rate_rms_w", stat = "p50", max = 2.0``):
 feasible when ``STAT <= max`` (and ``>= min``), given to the sampler as
-``STAT - max`` (Optuna's convention: ``<= 0`` is feasible).
+``STAT - max`` (Optuna's convention: ``<= 0`` is feasible). ``max_vs_defaults = R``
+bounds it by ``R`` times trial 0's value (the gains in force, when the study
+starts from them): "no more actuator noise than the paper's gains pass".
 
 Statistics: ``pNN`` (the NN-th percentile, linear; ``median`` is ``p50``),
 ``mean``, ``max``, ``min``, and ``count``, the number of flights where the
@@ -83,19 +85,24 @@ class Constraint:
     stat: str
     max: float | None  # feasible when the statistic is <= max
     min: float | None  # and >= min
+    max_vs_defaults: float | None = None  # and <= this times trial 0's value
 
     @property
     def name(self) -> str:
         return f"{self.stat}_{self.metric}"
 
     def value(self, rows: list[dict]) -> float:
-        return statistic([r[self.metric] for r in rows], self.stat, math.inf if self.max is not None else -math.inf)
+        up = self.max is not None or self.max_vs_defaults is not None
+        return statistic([r[self.metric] for r in rows], self.stat, math.inf if up else -math.inf)
 
-    def violations(self, value: float) -> dict[str, float]:
-        """Optuna's constraint values of ``value`` (``<= 0``: met), one per bound, by name (``NAME.max``)."""
+    def violations(self, value: float, defaults: float = math.nan) -> dict[str, float]:
+        """Optuna's constraint values of ``value`` (``<= 0``: met), one per bound, by name (``NAME.max``);
+        ``defaults``: trial 0's value, for ``max_vs_defaults``."""
         out = {}
         if self.max is not None:
             out[f"{self.name}.max"] = value - self.max
         if self.min is not None:
             out[f"{self.name}.min"] = self.min - value
+        if self.max_vs_defaults is not None:
+            out[f"{self.name}.max_vs_defaults"] = value - self.max_vs_defaults * defaults
         return {k: min(max(c, -1e12), 1e12) if math.isfinite(c) else 1e12 for k, c in out.items()}

@@ -171,9 +171,9 @@ def _constraints(t: Mapping, src: str) -> list[Constraint]:
     out = []
     for i, c in enumerate(_table_list(t, "constraints", src)):
         where = f"tune.constraints[{i}]"
-        extra = sorted(set(c) - {"metric", "stat", "max", "min"})
+        extra = sorted(set(c) - {"metric", "stat", "max", "min", "max_vs_defaults"})
         if extra:
-            raise SpecError(src, f"{where}.{extra[0]}", "unknown field (metric, stat, max, min)")
+            raise SpecError(src, f"{where}.{extra[0]}", "unknown field (metric, stat, max, min, max_vs_defaults)")
         metric = c.get("metric")
         if metric not in COLUMNS:
             raise SpecError(src, f"{where}.metric", f"{metric!r} is not a column of the campaign's rows "
@@ -183,14 +183,16 @@ def _constraints(t: Mapping, src: str) -> list[Constraint]:
         except ValueError as e:
             raise SpecError(src, f"{where}.stat", str(e)) from None
         bounds = {}
-        for k in ("max", "min"):
+        for k in ("max", "min", "max_vs_defaults"):
             v = c.get(k)
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
                 raise SpecError(src, f"{where}.{k}", f"a finite number, got {v!r}")
             bounds[k] = None if v is None else float(v)
-        if bounds["max"] is None and bounds["min"] is None:
-            raise SpecError(src, where, "needs max or min")
-        out.append(Constraint(metric, stat, bounds["max"], bounds["min"]))
+        if all(v is None for v in bounds.values()):
+            raise SpecError(src, where, "needs max, min or max_vs_defaults")
+        if bounds["max_vs_defaults"] is not None and not bounds["max_vs_defaults"] > 0:
+            raise SpecError(src, f"{where}.max_vs_defaults", f"a positive ratio, got {bounds['max_vs_defaults']:g}")
+        out.append(Constraint(metric, stat, bounds["max"], bounds["min"], bounds["max_vs_defaults"]))
     return out
 
 
@@ -271,6 +273,9 @@ def tune_spec_from_dict(d: Mapping, src: str = "<spec>", spec_dir: Path = Path("
     defaults = t.get("start_from_defaults", True)
     if not isinstance(defaults, bool):
         raise SpecError(src, "tune.start_from_defaults", f"true or false, got {defaults!r}")
+    for i, k in enumerate(constraints):
+        if k.max_vs_defaults is not None and not defaults:
+            raise SpecError(src, f"tune.constraints[{i}].max_vs_defaults", "needs start_from_defaults = true")
     return TuneSpec(
         campaign=campaign, params=tuple(params), objectives=tuple(objectives), constraints=tuple(constraints),
         trials=_int(t, "trials", src, 20, 1), parallel=_int(t, "parallel", src, 2, 1), sampler=sampler,
