@@ -18,12 +18,17 @@ For each batch (trial numbers ``[b P, (b + 1) P)``, :mod:`sitl.tune.study`):
 
 A ``KeyboardInterrupt`` (Ctrl-C, SIGTERM) leaves the batch's trials running
 in the study and the finished rows in the store: the next run
-(``--resume``) flies only what is missing and tells them.
+(``--resume``) flies only what is missing and tells them. SIGINT and SIGTERM
+are held while a trial is told (its attributes and its state), so a stop
+lands between two trials, never inside one.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -38,6 +43,20 @@ class StudyRun:
     flown: int = 0  # flights flown in this run
     reused: int = 0  # flights found in the store
     elapsed: float = 0.0  # s
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM wait (pending) until the block ends (in the main thread; elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def trial_gains(params: dict) -> dict[str, dict[str, float]]:
@@ -159,30 +178,40 @@ def run_study(tspec, study, store, client=None, *, trials: int | None = None, sa
             rows = tr.prefix_rows() if tr.pruned_at is not None else tr.all_rows()
             values = [o.value(rows) for o in tspec.objectives]
             cons = [k.value(rows) for k in tspec.constraints]
-            ref = cons if n == 0 else _defaults_constraints(study, tspec)
-            violations = {name: v for k, c, r in zip(tspec.constraints, cons, ref)
-                          for name, v in k.violations(c, r).items()}
-            trial = optuna.trial.Trial(study, study.get_trials(deepcopy=False)[n]._trial_id)
-            trial.set_user_attr("partial", {str(k): v for k, v in tr.partial.items()})
-            trial.set_user_attr("keys", tr.keys)
-            trial.set_user_attr("objective_values", {o.name: v for o, v in zip(tspec.objectives, values)})
-            trial.set_user_attr("constraint_values", {k.name: v for k, v in zip(tspec.constraints, cons)})
-            trial.set_user_attr("constraints", list(violations.values()))
-            for name, v in violations.items():
-                trial.set_constraint(name, v)
-            trial.set_user_attr("cases_flown", tr.prefix)
-            errors = [r["reason"] for r in rows if str(r.get("reason", "")).startswith("error:")]
-            if tr.pruned_at is not None:
-                state = TrialState.PRUNED
-                study.tell(n, state=state)
-            elif errors or any(math.isnan(v) for v in values):
-                state = TrialState.FAIL
-                trial.set_user_attr("error", errors[0] if errors else "an objective is NaN")
-                study.tell(n, state=state)
-            else:
-                state = TrialState.COMPLETE
-                study.tell(n, values)
+            with _signals_held():
+                state = _tell(study, tspec, tr, n, rows, values, cons)
             run.told.append(n)
             say(_line(tspec, n, values, cons, state.name, tr.pruned_at, tr.cases))
     run.elapsed = time.perf_counter() - t0
     return run
+
+
+def _tell(study, tspec, tr, n: int, rows: list[dict], values: list[float], cons: list[float]):
+    """Record trial ``n``'s attributes and tell its state; returns the state."""
+    import optuna
+    from optuna.trial import TrialState
+
+    ref = cons if n == 0 else _defaults_constraints(study, tspec)
+    violations = {name: v for k, c, r in zip(tspec.constraints, cons, ref)
+                  for name, v in k.violations(c, r).items()}
+    trial = optuna.trial.Trial(study, study.get_trials(deepcopy=False)[n]._trial_id)
+    trial.set_user_attr("partial", {str(k): v for k, v in tr.partial.items()})
+    trial.set_user_attr("keys", [r["key"] for r in rows])  # the rows its values come from
+    trial.set_user_attr("objective_values", {o.name: v for o, v in zip(tspec.objectives, values)})
+    trial.set_user_attr("constraint_values", {k.name: v for k, v in zip(tspec.constraints, cons)})
+    trial.set_user_attr("constraints", list(violations.values()))
+    for name, v in violations.items():
+        trial.set_constraint(name, v)
+    trial.set_user_attr("cases_flown", tr.prefix)
+    errors = [r["reason"] for r in rows if str(r.get("reason", "")).startswith("error:")]
+    if tr.pruned_at is not None:
+        state = TrialState.PRUNED
+        study.tell(n, state=state)
+    elif errors or any(math.isnan(v) for v in values):
+        state = TrialState.FAIL
+        trial.set_user_attr("error", errors[0] if errors else "an objective is NaN")
+        study.tell(n, state=state)
+    else:
+        state = TrialState.COMPLETE
+        study.tell(n, values)
+    return state
