@@ -133,11 +133,12 @@ def run_one(source: str, name: str, index: int, duration: float | None = None,
 
     The result holds ``whole`` and ``window`` RMS (m, per axis), ``wall`` (s),
     ``rtf`` (real-time factor); with ``keep_log`` the flight log and derived
-    series, else the position-error norm decimated for the comparison figure.
+    series, else the position-error norm decimated for the comparison figure. ``gains``: a gains file
+    (:mod:`controller.gains_file`) over the scenario's gains.
     """
     from sitl.runtime.inprocess import fly
 
-    scenario = load_scenario(source)
+    scenario = _with_gains(load_scenario(source), gains)
     dur = scenario.duration if duration is None else duration
     plant = make_plant(scenario)
     ctrl = make_controller(scenario, name, index)
