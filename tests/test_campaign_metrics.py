@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from sitl.campaign.metrics import METRICS, failed_metrics, flight_metrics
 from sitl.campaign.spec import Criteria
@@ -57,3 +58,17 @@ def test_non_finite_state_or_error_fails_without_raising():
     assert m["finite"] and not m["passed"] and m["reason"] == "diverged: error not finite"
     f = failed_metrics("diverged: ValueError: x")
     assert set(METRICS) <= set(f) and f["passed"] is False and f["finite"] is False
+
+
+def test_actuator_rates_over_the_window():
+    from sitl.campaign.spec import Criteria
+
+    t = np.arange(0.0, 20.0, 0.002)
+    z = np.zeros((t.size, 3))
+    act = np.zeros((t.size, 4))
+    act[:, 0] = 40.0 + np.sin(2 * np.pi * t) / (2 * np.pi)  # N: rate cos(2 pi t), RMS 1/sqrt(2) over 10 periods
+    act[:, 1] = 0.1 * t  # N m: a ramp, rate 0.1
+    m = flight_metrics(t, z, z, z, 0.0, 10.0, Criteria(), actuators=act)
+    assert m["thrust_rate_rms_w"] == pytest.approx(1 / np.sqrt(2), rel=2e-3)
+    assert m["torque_rate_rms_w"] == pytest.approx(0.1, rel=1e-9)
+    assert math.isnan(flight_metrics(t, z, z, z, 0.0, 10.0, Criteria())["torque_rate_rms_w"])  # no series

@@ -160,3 +160,26 @@ def test_presets_and_gain_inputs():
     assert prt.k2 == 3.5 and prt.k_a1 == 1.5  # the printed law kept the table the two shared
     assert make_controller(sc, "se3_soft", 0).gains.kx == 8.0 and sc.controller("se3_soft").label == "SE(3), soft"
     assert make_controller(sc, "se3", 0).gains.kx == 16.0  # the original is still there (the stack finds both)
+
+
+@pytest.mark.parametrize("env,field,text", [
+    ({"estimator": "kalman"}, "environment.estimator", "unknown estimator 'kalman'"),
+    ({"estimator": "ekf", "sensors": False}, "environment.sensors", "flies on the sensors"),
+    ({"wind": "gale"}, "environment.wind", "unknown turbulence 'gale'"),
+    ({"wind_mean_ned": [1.0, 2.0]}, "environment.wind_mean_ned", "three finite numbers"),
+    ({"gusts": 1}, "environment.gusts", "unknown field"),
+])
+def test_bad_environment_is_one_line(env, field, text):
+    from sitl.campaign.spec import SpecError, spec_from_dict
+
+    with pytest.raises(SpecError) as e:
+        spec_from_dict({"cases": 1, "environment": env}, "s.toml")
+    assert str(e.value).startswith(f"s.toml: {field}: ") and text in str(e.value)
+
+
+def test_a_phased_disturbance_in_wind_is_refused():
+    from sitl.campaign.spec import SpecError, spec_from_dict
+
+    with pytest.raises(SpecError, match="inputs.dist_phase_sin: a phased disturbance cannot be flown in wind"):
+        spec_from_dict({"cases": 1, "environment": {"wind": "light"},
+                        "inputs": {"dist_phase_sin": {"dist": "uniform", "low": 0.0, "high": 1.0}}}, "s.toml")

@@ -68,3 +68,23 @@ def test_any_other_failure_is_an_error_row():
     lost = failed_row(task, "error: KilledWorker: x")
     assert lost["reason"] == "error: KilledWorker: x" and lost["worker"] == "" and math.isnan(lost["wall_s"])
     assert set(lost) == set(row)
+
+
+ENV_SPEC = {"cases": 2, "seed": 4, "duration": 2.0, "rms_window_start": 1.0, "controllers": ["wang_su_repaired"],
+            "environment": {"estimator": "ekf", "sensors": True, "wind": "moderate", "wind_mean_ned": [-5.0, 0.0, 0.0]}}
+
+
+def test_environment_flies_on_the_ekf_in_wind_the_same_for_the_same_seed():
+    spec = spec_from_dict(ENV_SPEC)
+    tasks = make_tasks(spec)
+    assert [t["environment"]["noise_seed"] for t in tasks] == [t["environment"]["noise_seed"] for t in make_tasks(spec)]
+    assert tasks[0]["environment"]["noise_seed"] != tasks[1]["environment"]["noise_seed"]  # a seed per case
+    truth = make_tasks(spec_from_dict({k: v for k, v in ENV_SPEC.items() if k != "environment"}))
+    assert tasks[0]["key"] != truth[0]["key"] and "environment" not in truth[0] or not truth[0]["environment"]
+    a, b, c = run_task(tasks[0]), run_task(tasks[0]), run_task(truth[0])
+    vol = ("wall_s", "worker")
+    assert {k: v for k, v in a.items() if k not in vol} == {k: v for k, v in b.items() if k not in vol}
+    assert a["finite"] and a["rms_w"] != c["rms_w"]
+    assert a["torque_rate_rms_w"] > c["torque_rate_rms_w"]  # sensor noise through the EKF reaches the actuators
+    other = make_tasks(spec_from_dict(dict(ENV_SPEC, seed=5)))
+    assert other[0]["environment"]["noise_seed"] != tasks[0]["environment"]["noise_seed"]
