@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from sitl.campaign import report
 from sitl.campaign.spec import spec_from_dict
@@ -42,3 +43,24 @@ def test_markdown_has_the_table_ranking_and_plots():
                          ["x.png"])
     assert "| One | 30 | 100.0% |" in md and "rms_w <= 0.2 m" in md and "| `a` | " in md and "![x.png](x.png)" in md
     assert "diverged 1" in md
+
+
+def test_per_axis_percentiles_rates_and_paired_wins():
+    import numpy as np
+
+    n = 4
+    cols = {"controller": np.array(["a"] * n + ["b"] * n, dtype=object),
+            "case_key": np.array([f"k{i}" for i in range(n)] * 2, dtype=object)}
+    for j, ax in enumerate(("rms_w_x", "rms_w_y", "rms_w_z")):
+        a = np.array([0.1, 0.2, 0.3, 0.4]) * (j + 1)
+        b = a * np.array([0.5, 2.0, 0.5, 0.5])  # b better on 3 of the 4 cases
+        cols[ax] = np.concatenate([a, b])
+    cols["rms_w_z"][-1] = np.nan  # b diverged on the last case: a loss
+    cols["thrust_rate_rms_w"] = np.array([1.0] * n + [2.0] * n)
+    cols["torque_rate_rms_w"] = np.array([3.0] * n + [4.0] * n)
+    rows = report.per_axis(cols, ["a", "b"])
+    assert rows[0]["rms_w_x"] == (pytest.approx(0.25), pytest.approx(np.percentile([0.1, 0.2, 0.3, 0.4], 95)))
+    assert rows[1]["wins_rms_w_x"] == 0.75 and rows[1]["wins_rms_w_z"] == 0.5 and np.isnan(rows[0]["wins_rms_w_x"])
+    assert rows[1]["rms_w_z"][1] == np.inf and rows[1]["torque_rate_rms_w"] == 4.0
+    text = "\n".join(report.axis_table(rows, {"a": "A"}))
+    assert "better than A on x / y / z" in text and "| b |" in text and "75% / 75% / 50%" in text

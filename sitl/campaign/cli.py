@@ -88,7 +88,8 @@ def report(spec, store, tasks, out: Path, stats: dict, plots: bool = True) -> st
         from sitl.campaign.plots import write_plots
 
         names = write_plots(out, cols, ctrls, sens, labels)
-    (out / "summary.md").write_text(rp.markdown(spec, summary, sens, labels, stats, names))
+    axes = rp.per_axis(cols, ctrls)
+    (out / "summary.md").write_text(rp.markdown(spec, summary, sens, labels, stats, names, axes))
     text = rp.text_table(summary, labels)
     rank = rp.ranking(sens)
     if rank:

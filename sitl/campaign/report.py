@@ -10,7 +10,11 @@ infinite error (it is the worst, and it sorts last in the rankings).
 - :func:`sensitivity`: per controller and sampled input, Spearman's rank
   correlation of the input with the error (``scipy.stats.spearmanr``), and the
   inputs ranked by the mean ``|rho|`` over the controllers;
-- :func:`markdown`: both as ``summary.md``.
+- :func:`per_axis`: per controller, p50 and p95 over the flights of the error
+  per axis after the transient (``rms_w_x/y/z``) and the median actuator
+  rates (``thrust_rate_rms_w``, ``torque_rate_rms_w``), and, paired case by
+  case against the first controller, how often it does better on each axis;
+- :func:`markdown`: all of it as ``summary.md``.
 """
 
 from __future__ import annotations
@@ -20,7 +24,10 @@ from collections import Counter
 
 import numpy as np
 
-__all__ = ["errors", "summarize", "sensitivity", "ranking", "markdown", "text_table"]
+__all__ = ["errors", "summarize", "sensitivity", "ranking", "markdown", "text_table", "per_axis", "axis_table"]
+
+AXES = ("rms_w_x", "rms_w_y", "rms_w_z")
+RATES = ("thrust_rate_rms_w", "torque_rate_rms_w")
 
 
 def errors(cols: dict, controller: str) -> np.ndarray:
@@ -58,6 +65,62 @@ def summarize(cols: dict, controllers) -> list[dict]:
             "reasons": dict(reasons),
         })
     return out
+
+
+def _col(cols: dict, name: str, sel) -> np.ndarray:
+    e = np.asarray(cols[name][sel], dtype=float)
+    return np.where(np.isnan(e), np.inf, e)
+
+
+def _pct_inf(e: np.ndarray, q: float) -> float:
+    """:func:`_pct` where a diverged (infinite) flight weighs in as infinite, not as NaN."""
+    big = 1e300
+    v = _pct(np.where(np.isfinite(e), e, big), q)
+    return math.inf if v >= big * 1e-3 else v
+
+
+def per_axis(cols: dict, controllers) -> list[dict]:
+    """Per controller: ``{axis: (p50, p95)}`` for :data:`AXES`, the median of :data:`RATES`, and ``wins``
+    ``{axis: fraction of the cases where it beats the first controller}`` (same case key, paired)."""
+    if not all(k in cols for k in AXES + ("case_key",)):
+        return []
+    ref = controllers[0]
+    rsel = cols["controller"] == ref
+    ref_of = {k: i for i, k in zip(np.flatnonzero(rsel), cols["case_key"][rsel])}
+    out = []
+    for c in controllers:
+        sel = cols["controller"] == c
+        row = {"controller": c}
+        for a in AXES:
+            e = _col(cols, a, sel)
+            row[a] = (_pct_inf(e, 50), _pct_inf(e, 95))
+            idx = [(i, ref_of[k]) for i, k in zip(np.flatnonzero(sel), cols["case_key"][sel]) if k in ref_of]
+            mine = np.array([cols[a][i] for i, _ in idx], dtype=float)
+            theirs = np.array([cols[a][j] for _, j in idx], dtype=float)
+            row[f"wins_{a}"] = float(np.mean(np.nan_to_num(mine, nan=np.inf) < np.nan_to_num(theirs, nan=np.inf))) \
+                if idx and c != ref else math.nan
+        for r in RATES:
+            v = np.asarray(cols[r][sel], dtype=float) if r in cols else np.array([])
+            row[r] = float(np.nanmedian(v)) if np.any(np.isfinite(v)) else math.nan
+        out.append(row)
+    return out
+
+
+def axis_table(rows: list[dict], labels: dict | None = None) -> list[str]:
+    """:func:`per_axis` as Markdown table lines."""
+    labels = labels or {}
+    if not rows:
+        return []
+    ref = labels.get(rows[0]["controller"], rows[0]["controller"])
+    lines = ["| controller | x p50 | x p95 | y p50 | y p95 | z p50 | z p95 | thrust rate p50 (N/s) "
+             f"| torque rate p50 (N m/s) | better than {ref} on x / y / z (paired) |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for r in rows:
+        axes = " | ".join(f"{_f(r[a][0])} | {_f(r[a][1])}" for a in AXES)
+        wins = " / ".join("-" if math.isnan(r[f"wins_{a}"]) else f"{100 * r[f'wins_{a}']:.0f}%" for a in AXES)
+        lines.append(f"| {labels.get(r['controller'], r['controller'])} | {axes} | {_f(r[RATES[0]], 3)} | "
+                     f"{_f(r[RATES[1]], 3)} | {wins} |")
+    return lines
 
 
 def sensitivity(cols: dict, controllers, inputs) -> dict[str, dict[str, float]]:
@@ -108,7 +171,8 @@ def text_table(summary: list[dict], labels: dict | None = None) -> str:
     return "\n".join(lines)
 
 
-def markdown(spec, summary: list[dict], sens: dict, labels: dict, stats: dict, plots: list[str]) -> str:
+def markdown(spec, summary: list[dict], sens: dict, labels: dict, stats: dict, plots: list[str],
+             axes: list[dict] | None = None) -> str:
     """``summary.md``: what was run, the table per controller, the ranking, the plots."""
     w = spec.rms_window_start
     lines = [
@@ -139,6 +203,8 @@ def markdown(spec, summary: list[dict], sens: dict, labels: dict, stats: dict, p
             f"| {labels.get(s['controller'], s['controller'])} | {s['flights']} | {100 * s['pass_rate']:.1f}% | "
             f"{_f(s['median'])} | {_f(s['p95'])} | {_f(s['worst'])} | {_f(s['median_max_err_w'])} | "
             f"{_f(s['median_settle'], 2)} | {s['unsettled']} | {s['diverged']} | {why} |")
+    if axes:
+        lines += ["", f"## Per axis: RMS error over t >= {w:g} s (m), the actuators' rates", ""] + axis_table(axes, labels)
     rank = ranking(sens) if sens else []
     if rank:
         ctrls = list(sens)
