@@ -1,9 +1,12 @@
 """The study's figures (matplotlib, Agg): the Pareto front and the parameters' importance.
 
 - ``pareto.png``: every completed trial on the first two objectives (one
-  objective: against the trial number), the infeasible ones crossed, the
-  feasible Pareto front joined, the chosen trial starred and trial 0 (the
-  gains in force, when the spec starts from them) ringed;
+  objective: against the trial number; log axes), the infeasible ones
+  crossed, the pruned ones (their values over the cases they flew) as small
+  dots, the feasible Pareto front joined, the front of every completed trial
+  (constraints ignored) dashed, a bound on an objective (a constraint on the
+  same statistic) as a line, the chosen trial starred and trial 0 (the gains
+  in force, when the spec starts from them) ringed;
 - ``importance.png``: per objective, the importance of each parameter by
   Optuna's PED-ANOVA evaluator (``optuna.importance.PedAnovaImportanceEvaluator``:
   no extra dependency), over the completed trials.
@@ -68,6 +71,22 @@ def write_plots(study, tspec, out: Path, records: list[dict], chosen: dict | Non
     feas = [r for r in done if r["feasible"]]
     infeas = [r for r in done if not r["feasible"]]
     front = sorted([r for r in done if r["pareto"]], key=lambda r: xy([r])[0][0])
+    pruned = [r for r in records if r["state"] == "PRUNED"]
+    if pruned:
+        ax.plot(*xy(pruned), ".", color="0.6", label=f"pruned: over its first cases ({len(pruned)})")
+    if len(obj) >= 2 and done:
+        from sitl.tune.outputs import pareto_mask
+
+        every = [dict(r, feasible=True) for r in done]
+        loose = sorted([r for r, m in zip(every, pareto_mask(every, tspec)) if m], key=lambda r: xy([r])[0][0])
+        ax.plot(*xy(loose), "--", color="0.4", lw=1.0, label="front of every completed trial (constraints ignored)")
+        ref0 = next((r for r in records if r["number"] == 0), None)
+        for k in tspec.constraints:
+            if k.name == b:
+                bound = k.max if k.max is not None else (
+                    k.max_vs_defaults * ref0[f"constraint_{k.name}"] if ref0 is not None and k.max_vs_defaults else None)
+                if bound is not None and math.isfinite(bound):
+                    ax.axhline(bound, color="C2", lw=1.0, ls=":", label=f"bound: {b} <= {bound:.3g}")
     if feas:
         ax.plot(*xy(feas), "o", color="C0", alpha=0.6, label=f"feasible ({len(feas)})")
     if infeas:
@@ -81,8 +100,13 @@ def write_plots(study, tspec, out: Path, records: list[dict], chosen: dict | Non
     if chosen is not None:
         c = [r for r in records if r["number"] == chosen["number"]]
         ax.plot(*xy(c), "*", ms=16, color="gold", mec="k", label=f"chosen: trial {chosen['number']}")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    vals = np.concatenate([np.concatenate(xy(done)) if done else np.array([])])
+    if done and np.all(vals[np.isfinite(vals)] > 0):
+        ax.set_yscale("log")
+        if len(obj) >= 2:
+            ax.set_xscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
     ax.set_title(f"vtol-sitl tune {tspec.name}: {len(done)} completed of {len(records)} trials", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "pareto.png", dpi=110)
