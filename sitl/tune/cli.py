@@ -151,7 +151,8 @@ def _run(args, tspec, store, out: Path, argv: list[str]) -> int:
         signal.signal(signal.SIGINT, previous_int)
     store.compact()
     wall = time.perf_counter() - wall0
-    summary = write_outputs(study, tspec, out, wall_s=wall, command=shlex.join(["vtol-sitl", "tune"] + argv))
+    summary = write_outputs(study, tspec, out, wall_s=wall, command=shlex.join(["vtol-sitl", "tune"] + argv),
+                            told=len(run.told), flown=run.flown)
     names = []
     if not args.no_plots:
         from sitl.tune.plots import write_plots

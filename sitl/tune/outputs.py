@@ -8,7 +8,9 @@
 - ``OUT/gains.toml``: the chosen trial's parameters as a gains file
   (:mod:`controller.gains_file`): of the feasible Pareto front, the trial best
   on the spec's ``select`` objective;
-- ``OUT/tune.json``: the spec, the counts, the chosen trial and its values.
+- ``OUT/tune.json``: the spec, the counts, the chosen trial and its values, and
+  every run of the command on the folder (``runs``: command, wall time,
+  trials told, flights flown), the latest last.
 """
 
 from __future__ import annotations
@@ -71,7 +73,8 @@ def choose(records: list[dict], tspec) -> dict | None:
     return min(front, key=lambda r: (sign * r[o.name], r["number"]))
 
 
-def write_outputs(study, tspec, out: Path, *, wall_s: float | None = None, command: str = "") -> dict:
+def write_outputs(study, tspec, out: Path, *, wall_s: float | None = None, command: str = "",
+                  told: int = 0, flown: int = 0) -> dict:
     """Write ``trials.parquet``, ``gains.toml`` (when a trial is feasible) and ``tune.json``; returns the
     summary (also ``tune.json``'s content)."""
     from controller.gains_file import gains_class, write_gains_file
@@ -110,9 +113,12 @@ def write_outputs(study, tspec, out: Path, *, wall_s: float | None = None, comma
                              "gains_file": str(gains_path)}
     elif gains_path.exists():
         gains_path.unlink()  # a previous run's choice is not this study's
-    if wall_s is not None:
-        summary["wall_s"] = wall_s
-    if command:
-        summary["command"] = command
+    runs = []
+    try:
+        runs = json.loads((out / "tune.json").read_text()).get("runs", [])
+    except (OSError, ValueError):
+        pass
+    runs.append({"command": command, "wall_s": wall_s, "told": told, "flown": flown})
+    summary["runs"] = runs
     (out / "tune.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     return summary

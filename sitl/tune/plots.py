@@ -6,7 +6,9 @@
   dots, the feasible Pareto front joined, the front of every completed trial
   (constraints ignored) dashed, a bound on an objective (a constraint on the
   same statistic) as a line, the chosen trial starred and trial 0 (the gains
-  in force, when the spec starts from them) ringed;
+  in force, when the spec starts from them) ringed; beside it, one panel per
+  constraint on another statistic: the first objective against the
+  constraint's value and its bound (which trials a constraint rules out);
 - ``importance.png``: per objective, the importance of each parameter by
   Optuna's PED-ANOVA evaluator (``optuna.importance.PedAnovaImportanceEvaluator``:
   no extra dependency), over the completed trials.
@@ -57,7 +59,9 @@ def write_plots(study, tspec, out: Path, records: list[dict], chosen: dict | Non
     names = []
     obj = tspec.objectives
     done = [r for r in records if r["state"] == "COMPLETE"]
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    others = [k for k in tspec.constraints if k.name not in {o.name for o in obj[:2]}]
+    fig, axs = plt.subplots(1, 1 + len(others), figsize=(7.5 + 4.5 * len(others), 5.5), squeeze=False)
+    ax = axs[0][0]
     if len(obj) >= 2:
         a, b = obj[0].name, obj[1].name
         xy = lambda rs: (np.array([r[a] for r in rs], dtype=float), np.array([r[b] for r in rs], dtype=float))
@@ -81,7 +85,7 @@ def write_plots(study, tspec, out: Path, records: list[dict], chosen: dict | Non
         loose = sorted([r for r, m in zip(every, pareto_mask(every, tspec)) if m], key=lambda r: xy([r])[0][0])
         ax.plot(*xy(loose), "--", color="0.4", lw=1.0, label="front of every completed trial (constraints ignored)")
         ref0 = next((r for r in records if r["number"] == 0), None)
-        for k in tspec.constraints:
+        for k in tspec.constraints:  # a bound on the plotted objective
             if k.name == b:
                 bound = k.max if k.max is not None else (
                     k.max_vs_defaults * ref0[f"constraint_{k.name}"] if ref0 is not None and k.max_vs_defaults else None)
@@ -108,6 +112,25 @@ def write_plots(study, tspec, out: Path, records: list[dict], chosen: dict | Non
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
     ax.set_title(f"vtol-sitl tune {tspec.name}: {len(done)} completed of {len(records)} trials", fontsize=10)
+    ref0 = next((r for r in records if r["number"] == 0), None)
+    for axc, k in zip(axs[0][1:], others):
+        col = f"constraint_{k.name}"
+        for rs, style, what in ((feas, "o", "feasible"), (infeas, "x", "infeasible")):
+            if rs:
+                axc.plot([r[obj[0].name] for r in rs], [r[col] for r in rs], style,
+                         color="C0" if what == "feasible" else "C3", alpha=0.7, label=what)
+        if ref0 is not None and ref0["state"] == "COMPLETE":
+            axc.plot([ref0[obj[0].name]], [ref0[col]], "o", ms=14, mfc="none", mec="k", label="trial 0")
+        for bound, text in ((k.max, "max"), (k.min, "min"), (
+                k.max_vs_defaults * ref0[col] if k.max_vs_defaults and ref0 is not None else None, "bound")):
+            if bound is not None and math.isfinite(bound):
+                axc.axhline(bound, color="C2", ls=":", lw=1.0, label=f"{text} {bound:.3g}")
+        axc.set_xlabel(obj[0].name)
+        axc.set_ylabel(k.name)
+        axc.set_xscale("log")
+        axc.grid(alpha=0.3, which="both")
+        axc.legend(fontsize=7)
+        axc.set_title(f"constraint {k.name}", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "pareto.png", dpi=110)
     plt.close(fig)
