@@ -44,6 +44,8 @@ def _bad(tmp_path, capsys, old: str, new: str) -> str:
     ("max_vs_defaults = 1.5", "max_vs_defaults = 1.5\nbound = 2", "tune.constraints[0].bound", "unknown field"),
     ("trials = 8", "trials = 8\nworkers = 3", "tune.workers", "unknown field"),
     ("cases = 3", "cases = 0", "cases", "must be at least 1"),
+    ("trials = 8", "trials = 8\nstart_from_defaults = false", "tune.constraints[0].max_vs_defaults",
+     "needs start_from_defaults = true"),
 ])
 def test_bad_spec_is_one_line_naming_the_field(tmp_path, capsys, old, new, field, text):
     err = _bad(tmp_path, capsys, old, new)

@@ -74,3 +74,22 @@ def test_the_pruner_sees_earlier_batches_only():
     assert [t.number for t in view.get_trials()] == [0, 1]
     assert view.get_trials()[0].intermediate_values == {k: 0.10 for k in range(1, N_CASES + 1)}
     assert math.isclose(view.get_trials()[0].values[0], 0.10)
+
+
+def test_successive_halving_judges_through_the_view():
+    """Optuna's successive halving keeps its rungs on the trials (through the view's storage) and cuts a
+    trial worse than the earlier ones at its first rung."""
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    s = optuna.create_study(directions=["minimize"])
+    sha = optuna.pruners.SuccessiveHalvingPruner(min_resource=1, reduction_factor=2)
+    space = {"x": optuna.distributions.FloatDistribution(0, 1)}
+    for n, err in enumerate((0.10, 0.10, 0.10)):
+        s.ask(space)
+        tr = TrialFlights(n, {}, _tasks(), OBJ, sha, PriorTrials(s, n, 0))
+        assert not any(tr.add(r) for r in _rows([err] * N_CASES))
+        optuna.trial.Trial(s, s.trials[n]._trial_id).set_user_attr("partial", {str(k): v for k, v in tr.partial.items()})
+        s.tell(n, err)
+    assert any(k.startswith("completed_rung") for k in s.trials[0].system_attrs)
+    s.ask(space)
+    bad = TrialFlights(3, {}, _tasks(), OBJ, sha, PriorTrials(s, 3, 0))
+    assert any(bad.add(r) for r in _rows([0.5] * N_CASES)) and bad.pruned_at == 1
