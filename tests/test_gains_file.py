@@ -76,12 +76,17 @@ def test_controller_process_refuses_a_bad_gains_file(tmp_path):
                                "bounds [0.5, 200] rad/s"
 
 
-def test_vehicle_fly_and_up_refuse_a_bad_gains_file_before_starting(tmp_path):
+def test_vehicle_refuses_a_bad_gains_file_before_starting(tmp_path):
     from sitl.api import Vehicle, VehicleError
 
     p = _file(tmp_path, "[wang_su_repaired]\nk9 = 1.0\n")
     with pytest.raises(VehicleError, match=r"--gains .*wang_su_repaired.k9: not a field of WangSuGains"):
         Vehicle(gains=p)
+
+
+@pytest.mark.slow
+def test_fly_and_up_refuse_a_bad_gains_file_before_starting(tmp_path):
+    p = _file(tmp_path, "[wang_su_repaired]\nk9 = 1.0\n")
     for cmd in (["fly", str(ROOT / "missions" / "spiral-short.waypoints")], ["up"]):
         r = subprocess.run([sys.executable, "-m", "sitl.cli", *cmd, "--gains", str(p)], capture_output=True,
                            text=True, timeout=300, cwd=ROOT)
@@ -125,6 +130,7 @@ def test_campaign_takes_a_gains_file_and_a_preset_of_one(tmp_path):
         load_spec(spec, gains=bad)
 
 
+@pytest.mark.slow
 def test_paper_takes_a_gains_file(tmp_path):
     g = write_gains_file(tmp_path / "g.toml", TUNED)
     base = [sys.executable, "-m", "sitl.cli", "paper", "--duration", "1", "--ratios", "0.9", "--controllers",

@@ -18,6 +18,7 @@ from sitl.tune.cli import main
 from tests.tune_harness import TINY, tiny_spec
 
 ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow  # a whole (tiny) study: tens of seconds when the machine is loaded
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ import pytest
 from tests.campaign_harness import DaskCluster, stop_session
 from tests.tune_harness import run_tune, tiny_spec, trials, tune, wait_for_line
 
-pytestmark = pytest.mark.timeout(900)  # minutes on a loaded 2-core machine
+pytestmark = [pytest.mark.timeout(900), pytest.mark.slow]  # whole studies on real clusters: minutes when loaded
 
 _REF: dict = {}
 
