@@ -13,7 +13,7 @@ scenario (``[[controllers]]`` name), one key per field of its gains dataclass
 
 A field not listed keeps the scenario's value. :func:`read_gains_file` checks
 the layout and that every value is a finite number; :func:`check_gains`
-checks the names and the declared bounds (:func:`controller.params.gain`)
+checks the names and the declared bounds (:func:`controller.params.param`)
 against a scenario; both raise :class:`GainsFileError`, one line naming the
 file and the field. :func:`apply_gains` returns the scenario with the gains in
 force.

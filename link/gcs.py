@@ -517,7 +517,7 @@ class GroundStation:
         return f" ({txt})" if txt is not None else ""
 
     def upload_plan(self, mission, *, check: bool = True) -> list:
-        """Upload a ``link.mission_files.Mission``'s fence and rally points (when it has them), then its items.
+        """Upload a ``link.mission.files.Mission``'s fence and rally points (when it has them), then its items.
 
         In that order, so the vehicle judges the mission against the fence it
         will fly in. Returns the MISSION_ACKs in that order; with ``check`` the

@@ -8,7 +8,7 @@ import pytest
 from controller.laws.backstepping import BacksteppingGains
 from controller.laws.se3 import SE3Gains
 from controller.laws.wang_su import WangSuGains
-from controller.params import gain, param_table
+from controller.params import param, param_table
 from sitl.tune.space import declared, param_from_entry
 
 
@@ -51,4 +51,4 @@ def test_every_controller_parameter_declares_bounds_and_a_usable_scale():
 
 def test_a_log_scale_needs_a_positive_declared_bound():
     with pytest.raises(ValueError, match="log scale needs a positive lower bound"):
-        gain(1.0, "X_GAIN", 0.0, 10.0, log=True)
+        param(1.0, "X_GAIN", 0.0, 10.0, log=True)

@@ -1,7 +1,7 @@
 """The parameters a tune spec may search: any declared gain of a controller, bounds and scale from its declaration.
 
 A controller's gains are a frozen dataclass whose fields carry their bounds,
-unit and scale (:func:`controller.params.gain`); :func:`declared` reads them.
+unit and scale (:func:`controller.params.param`); :func:`declared` reads them.
 A spec names a field (``[tune.params.CONTROLLER] FIELD = {}``) and may narrow
 its bounds (``low``, ``high`` inside the declared ``[lo, hi]``, never outside)
 or choose its scale (``log``, which needs ``low > 0``). :meth:`Param.distribution`

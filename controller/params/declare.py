@@ -1,11 +1,14 @@
 """Parameters as dataclass fields: a default, the name a ground station sees, bounds and a unit.
 
-A settings or gains dataclass declares each tunable field with :func:`gain` (its
-bounds are also a tuner's search range, ``log`` its scale);
-:func:`param_table` turns the class into the parameter table the MAVLink
-adapter serves (names of at most 16 characters, MAVLink's ``param_id``), and
-:func:`with_param` sets one by name with its bounds checked, returning a new
-frozen instance.
+A settings or gains dataclass declares each tunable field with :func:`param`
+(a control law's gains, the flight and failsafe settings such as
+``GF_ACTION`` and ``BAT_LOW_THR``, the simulator's battery and ``SIM_*``
+settings alike); :func:`param_table` turns the class into the parameter table
+the MAVLink adapter serves (names of at most 16 characters, MAVLink's
+``param_id``), and :func:`with_param` sets one by name with its bounds
+checked, returning a new frozen instance. :func:`check_fields` refuses a
+parameters dataclass whose numbers are not finite or have the wrong sign. The
+bounds are also a tuner's search range (``vtol-sitl tune``), ``log`` its scale.
 """
 
 from __future__ import annotations
@@ -15,11 +18,11 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["gain", "ParamSpec", "param_table", "with_param", "check_fields"]
+__all__ = ["param", "ParamSpec", "param_table", "with_param", "check_fields"]
 
 
-def gain(default: float, name: str, lo: float, hi: float, unit: str = "", doc: str = "",
-         integer: bool = False, log: bool = False) -> Any:
+def param(default: float, name: str, lo: float, hi: float, unit: str = "", doc: str = "",
+          integer: bool = False, log: bool = False) -> Any:
     """A parameter field: default value, ground-station name, bounds (inclusive), unit; ``integer`` for a choice;
     ``log``: searched on a log scale by a tuner (``vtol-sitl tune``; needs ``lo > 0``)."""
     if len(name) > 16:
@@ -34,6 +37,8 @@ def gain(default: float, name: str, lo: float, hi: float, unit: str = "", doc: s
 
 @dataclass(frozen=True)
 class ParamSpec:
+    """One row of a parameter table: what :func:`param` declared for a field."""
+
     name: str  # ground-station name, <= 16 chars
     field: str  # dataclass field
     lo: float
@@ -44,10 +49,10 @@ class ParamSpec:
     log: bool = False  # a tuner searches it on a log scale (its magnitude matters, not its difference)
 
 
-def param_table(gains_type) -> tuple[ParamSpec, ...]:
-    """The parameters of a gains dataclass, in field order."""
+def param_table(params_type) -> tuple[ParamSpec, ...]:
+    """The parameters of a parameters dataclass, in field order."""
     out = []
-    for f in dataclasses.fields(gains_type):
+    for f in dataclasses.fields(params_type):
         md = f.metadata
         if "param" in md:
             out.append(ParamSpec(md["param"], f.name, md["lo"], md["hi"], md["unit"], md["doc"],
@@ -55,13 +60,13 @@ def param_table(gains_type) -> tuple[ParamSpec, ...]:
     return tuple(out)
 
 
-def with_param(gains, name: str, value: float):
-    """Return ``gains`` with parameter ``name`` set to ``value``.
+def with_param(params, name: str, value: float):
+    """Return the parameters dataclass ``params`` with parameter ``name`` set to ``value``.
 
     Raises ``KeyError`` for an unknown name and ``ValueError`` for a value
-    that is not finite or out of bounds; ``gains`` is never modified.
+    that is not finite or out of bounds; ``params`` is never modified.
     """
-    for spec in param_table(type(gains)):
+    for spec in param_table(type(params)):
         if spec.name == name:
             if not math.isfinite(value):
                 raise ValueError(f"{name}: {value} is not finite")
@@ -69,7 +74,7 @@ def with_param(gains, name: str, value: float):
                 raise ValueError(f"{name}: {value} outside [{spec.lo}, {spec.hi}] {spec.unit}".rstrip())
             if spec.integer and value != int(value):
                 raise ValueError(f"{name}: {value} is not a whole number")
-            return dataclasses.replace(gains, **{spec.field: float(value)})
+            return dataclasses.replace(params, **{spec.field: float(value)})
     raise KeyError(name)
 
 
