@@ -108,7 +108,7 @@ def _fly_inprocess(scenario, controller: str, duration: float, env: dict | None 
     else:
         from controller.estimation.ekf import Ekf
         from sitl.physics.world import World
-        from sitl.runtime.server import build_plant
+        from sitl.physics.factory import build_plant
         from sitl.sensors.suite import SensorConfig
 
         wp, seed = _wind(env), int(env["noise_seed"])
