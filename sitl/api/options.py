@@ -107,6 +107,9 @@ class VehicleOptions:
         Simulate the sensors (PX4 SITL's noise, seeded by ``seed``; default False).
     wind : {"none", "light", "moderate", "severe"}
         Dryden turbulence (seeded by ``seed``).
+    gains : path, optional
+        A gains file (:mod:`controller.gains_file`, what ``vtol-sitl tune``
+        writes) over the controller's gains; checked here.
     """
 
     controller: str = "wang_su_repaired"
@@ -127,6 +130,7 @@ class VehicleOptions:
     estimator: str = "truth"
     sensors: bool = False
     wind: str = "none"
+    gains: str | os.PathLike | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "controller", self.controller or "wang_su_repaired")
@@ -164,6 +168,14 @@ class VehicleOptions:
         object.__setattr__(self, "check_every", float(self.check_every))
         if self.artifacts is not None:
             object.__setattr__(self, "artifacts", Path(self.artifacts))
+        if self.gains is not None:
+            from sitl.runtime.launcher import LaunchError, flight_environment_args
+
+            try:
+                flight_environment_args(self.estimator, self.sensors, self.wind, self.seed, self.gains)
+            except LaunchError as exc:
+                raise VehicleError(str(exc)) from None
+            object.__setattr__(self, "gains", Path(self.gains))
 
     @property
     def stepped(self) -> bool:

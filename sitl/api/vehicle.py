@@ -114,6 +114,9 @@ class Vehicle:
         Simulate the sensors (PX4 SITL's noise, seeded by ``seed``; default False).
     wind : {"none", "light", "moderate", "severe"}
         Dryden turbulence (seeded by ``seed``).
+    gains : path, optional
+        A gains file (:mod:`controller.gains_file`, what ``vtol-sitl tune``
+        writes) over the controller's gains; checked before anything starts.
 
     Attributes
     ----------
@@ -224,7 +227,8 @@ class Vehicle:
         # lease their links drop and come back, which the adapter reads as a restarted controller. A
         # killed process is still seen at once (its sockets close).
         lease = ["--zenoh-lease-ms", str(LEASE_MS)]
-        sim_env, ctl_env = flight_environment_args(self.estimator, self.sensors, self.wind, self.seed)
+        sim_env, ctl_env = flight_environment_args(self.estimator, self.sensors, self.wind, self.seed,
+                                                   self.options.gains)
         self._sim_record = d / "logs" / f"sim-record{ext}"
         self._control_record = d / "logs" / f"controller-record{ext}"
         opts = StackOptions(
