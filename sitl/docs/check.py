@@ -158,6 +158,14 @@ def missing_paths(root: Path) -> list[Finding]:
     return found
 
 
+class _Reexport(ast.AST):
+    """A name a module imports from another (``from sitl.api.vehicle import Vehicle``): where to look."""
+
+    def __init__(self, dotted: str) -> None:
+        super().__init__()
+        self.dotted = dotted
+
+
 def _module_names(tree: ast.Module) -> dict[str, ast.AST | None]:
     """Names bound at a module's top level: their class node (to look inside), else None."""
     names: dict[str, ast.AST | None] = {}
@@ -171,6 +179,9 @@ def _module_names(tree: ast.Module) -> dict[str, ast.AST | None]:
                 for n in ast.walk(t):
                     if isinstance(n, ast.Name):
                         names[n.id] = None
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            for a in node.names:  # a re-export: looked up where it comes from
+                names[a.asname or a.name] = _Reexport(f"{node.module}.{a.name}")
         elif isinstance(node, (ast.Import, ast.ImportFrom)):
             for a in node.names:
                 names[(a.asname or a.name).split(".")[0]] = None
@@ -208,6 +219,9 @@ def _resolve(root: Path, dotted: str) -> str | None:
                         return None  # a submodule
                     return f"{'.'.join(parts[:i])} has no {rest[0]!r}"
                 node = names[rest[0]]
+                if isinstance(node, _Reexport) and len(rest) > 1 and node.dotted.split(".")[0] == parts[0]:
+                    why = _resolve(root, ".".join([node.dotted, *rest[1:]]))  # said as the page writes it
+                    return None if why is None else why.replace(node.dotted, ".".join(parts[:i + 1]), 1)
                 if len(rest) > 1 and isinstance(node, ast.ClassDef) and rest[1] not in _class_names(node):
                     return f"{'.'.join(parts[:i + 1])} has no {rest[1]!r}"
                 return None
