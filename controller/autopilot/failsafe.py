@@ -33,14 +33,13 @@ from dataclasses import dataclass
 
 from controller.autopilot.fence import Fence
 from controller.autopilot.modes.base import Transition
+from controller.autopilot.settings import failsafe_mode
 from controller.model.enums import Mode, Severity
 
 __all__ = ["Failsafes", "CHECK_S"]
 
 CHECK_S = 0.1  # s, simulated: how often the failsafes look
 _SERIOUS = {Mode.HOLD: 1, Mode.RTL: 2, Mode.LAND: 3, Mode.DISARMED: 4}
-_GF = {2: Mode.HOLD, 3: Mode.RTL, 4: Mode.LAND, 5: Mode.LAND}
-_DLL = {1: Mode.HOLD, 2: Mode.RTL, 3: Mode.LAND}
 
 
 @dataclass
@@ -85,7 +84,7 @@ class Failsafes:
             why = self.fence.breach(ctx.x[0:3], s.gf_max_hor, s.gf_max_ver) if flying else None
             if why is not None and self.breached is None:
                 action = int(s.gf_action)
-                target = _GF.get(action)
+                target = failsafe_mode("GF_ACTION", action)
                 if action == 4 and ctx.on_ground:
                     target = Mode.DISARMED
                 said = {0: "no action", 1: "warning"}.get(action, target.name.lower() if target else "")
@@ -114,7 +113,7 @@ class Failsafes:
         act = int(s.dl_loss_action)
         if act and math.isfinite(self.gcs_t) and not self.gcs_lost and t - self.gcs_t > s.dl_loss_s:
             self.gcs_lost = True
-            target = _DLL.get(act)
+            target = failsafe_mode("NAV_DLL_ACT", act)
             self.events.append((Severity.CRITICAL, f"data link lost for {s.dl_loss_s:g} s"
                                 + (f": {target.name.lower()}" if flying and target is not None else "")))
             if flying and target is not None:

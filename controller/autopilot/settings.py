@@ -13,9 +13,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controller.params import param as gain  # the fields are parameters: the lead renames gain( to param(
+from controller.model.enums import Mode
+from controller.params import param
 
-__all__ = ["FlightSettings", "YawMode", "LossAction"]
+__all__ = ["FlightSettings", "YawMode", "FAILSAFE_ACTIONS", "failsafe_mode"]
 
 
 class YawMode:
@@ -27,13 +28,20 @@ class YawMode:
     ALONG_TRAJECTORY = 3
 
 
-class LossAction:
-    """PX4's failsafe actions (``NAV_RCL_ACT`` and the other ``*_ACT`` parameters)."""
+#: What each of PX4's failsafe action parameters asks for, by its value (PX4 numbers each one its own way);
+#: a value not listed flies no mode (off, or a warning only). GF_ACTION 4 (terminate) lands in the air:
+#: departure, the fence should not cost the vehicle (controller.autopilot.failsafe says where it disarms).
+FAILSAFE_ACTIONS: dict[str, dict[int, Mode]] = {
+    "NAV_RCL_ACT": {1: Mode.HOLD, 2: Mode.RTL, 3: Mode.LAND},
+    "NAV_DLL_ACT": {1: Mode.HOLD, 2: Mode.RTL, 3: Mode.LAND},
+    "COM_OBL_RC_ACT": {0: Mode.POSITION, 3: Mode.RTL, 4: Mode.LAND, 5: Mode.HOLD},
+    "GF_ACTION": {2: Mode.HOLD, 3: Mode.RTL, 4: Mode.LAND, 5: Mode.LAND},
+}
 
-    NONE = 0
-    HOLD = 1
-    RETURN = 2
-    LAND = 3
+
+def failsafe_mode(parameter: str, value: float) -> Mode | None:
+    """The mode PX4's failsafe ``parameter`` (``NAV_RCL_ACT``, ...) set to ``value`` flies, None for none."""
+    return FAILSAFE_ACTIONS[parameter].get(int(value))
 
 
 @dataclass(frozen=True)
@@ -41,68 +49,68 @@ class FlightSettings:
     """Vehicle settings the ground station sees as parameters (module docstring)."""
 
     # ---- takeoff, landing ------------------------------------------------------------------
-    takeoff_alt: float = gain(2.5, "MIS_TAKEOFF_ALT", 0.5, 300.0, "m", "takeoff altitude above home when none is given")
-    climb_speed: float = gain(1.5, "MPC_TKO_SPEED", 0.5, 5.0, "m/s", "peak vertical speed of a takeoff")
-    land_speed: float = gain(0.7, "MPC_LAND_SPEED", 0.2, 2.0, "m/s", "descent speed when landing")
+    takeoff_alt: float = param(2.5, "MIS_TAKEOFF_ALT", 0.5, 300.0, "m", "takeoff altitude above home when none is given")
+    climb_speed: float = param(1.5, "MPC_TKO_SPEED", 0.5, 5.0, "m/s", "peak vertical speed of a takeoff")
+    land_speed: float = param(0.7, "MPC_LAND_SPEED", 0.2, 2.0, "m/s", "descent speed when landing")
     # PX4's land detector trigger time: on the ground this long is a touchdown
-    touchdown_s: float = gain(1.0, "LNDMC_TRIG_TIME", 0.1, 5.0, "s", "on the ground this long: touchdown")
-    disarm_delay: float = gain(2.0, "COM_DISARM_LAND", -1.0, 600.0, "s", "disarm after a landing; <= 0 never")
-    disarm_preflight: float = gain(10.0, "COM_DISARM_PRFLT", -1.0, 600.0, "s",
+    touchdown_s: float = param(1.0, "LNDMC_TRIG_TIME", 0.1, 5.0, "s", "on the ground this long: touchdown")
+    disarm_delay: float = param(2.0, "COM_DISARM_LAND", -1.0, 600.0, "s", "disarm after a landing; <= 0 never")
+    disarm_preflight: float = param(10.0, "COM_DISARM_PRFLT", -1.0, 600.0, "s",
                                    "disarm when armed this long without taking off; <= 0 never")
     # ---- autonomous flight -----------------------------------------------------------------
-    cruise_speed: float = gain(5.0, "MPC_XY_CRUISE", 0.5, 15.0, "m/s", "horizontal speed of missions, go-to, return")
-    max_speed: float = gain(12.0, "MPC_XY_VEL_MAX", 0.5, 15.0, "m/s", "no planned horizontal speed exceeds this")
+    cruise_speed: float = param(5.0, "MPC_XY_CRUISE", 0.5, 15.0, "m/s", "horizontal speed of missions, go-to, return")
+    max_speed: float = param(12.0, "MPC_XY_VEL_MAX", 0.5, 15.0, "m/s", "no planned horizontal speed exceeds this")
     # departure: one bound for the whole planned acceleration (PX4 also has MPC_ACC_UP_MAX / _DOWN_MAX)
-    acc_max: float = gain(3.0, "MPC_ACC_HOR", 0.5, 6.0, "m/s^2", "peak planned acceleration")
-    jerk_max: float = gain(4.0, "MPC_JERK_AUTO", 1.0, 80.0, "m/s^3", "peak planned jerk of go-to and return legs")
-    auto_up: float = gain(3.0, "MPC_Z_V_AUTO_UP", 0.5, 8.0, "m/s", "climb speed of autonomous vertical legs (return)")
-    auto_down: float = gain(1.5, "MPC_Z_V_AUTO_DN", 0.5, 4.0, "m/s", "descent speed of autonomous vertical legs")
-    yaw_rate_max_deg: float = gain(45.0, "MPC_YAWRAUTO_MAX", 5.0, 180.0, "deg/s", "peak planned yaw rate")
+    acc_max: float = param(3.0, "MPC_ACC_HOR", 0.5, 6.0, "m/s^2", "peak planned acceleration")
+    jerk_max: float = param(4.0, "MPC_JERK_AUTO", 1.0, 80.0, "m/s^3", "peak planned jerk of go-to and return legs")
+    auto_up: float = param(3.0, "MPC_Z_V_AUTO_UP", 0.5, 8.0, "m/s", "climb speed of autonomous vertical legs (return)")
+    auto_down: float = param(1.5, "MPC_Z_V_AUTO_DN", 0.5, 4.0, "m/s", "descent speed of autonomous vertical legs")
+    yaw_rate_max_deg: float = param(45.0, "MPC_YAWRAUTO_MAX", 5.0, 180.0, "deg/s", "peak planned yaw rate")
     # PX4 multicopter defaults (rc.mc_defaults): a mission item is reached within these of where the plan reaches it
-    accept_radius: float = gain(2.0, "NAV_ACC_RAD", 0.05, 200.0, "m",
+    accept_radius: float = param(2.0, "NAV_ACC_RAD", 0.05, 200.0, "m",
                                 "an item is reached within this horizontal distance")
-    accept_alt: float = gain(0.8, "NAV_MC_ALT_RAD", 0.05, 200.0, "m", "and within this height")
-    yaw_mode: float = gain(0.0, "MPC_YAW_MODE", 0.0, 3.0, "",
+    accept_alt: float = param(0.8, "NAV_MC_ALT_RAD", 0.05, 200.0, "m", "and within this height")
+    yaw_mode: float = param(0.0, "MPC_YAW_MODE", 0.0, 3.0, "",
                            "heading without an item yaw: 0 along the path, 1 towards home, 2 away from home, "
                            "3 along the trajectory", integer=True)
     # ---- return ---------------------------------------------------------------------------
-    rtl_return_alt: float = gain(60.0, "RTL_RETURN_ALT", 0.0, 300.0, "m", "return at least this high above home")
-    rtl_descend_alt: float = gain(30.0, "RTL_DESCEND_ALT", 2.0, 100.0, "m", "descend to this over home, then land")
-    rtl_land_delay: float = gain(0.0, "RTL_LAND_DELAY", -1.0, 300.0, "s",
+    rtl_return_alt: float = param(60.0, "RTL_RETURN_ALT", 0.0, 300.0, "m", "return at least this high above home")
+    rtl_descend_alt: float = param(30.0, "RTL_DESCEND_ALT", 2.0, 100.0, "m", "descend to this over home, then land")
+    rtl_land_delay: float = param(0.0, "RTL_LAND_DELAY", -1.0, 300.0, "s",
                                  "wait at RTL_DESCEND_ALT before landing; -1 wait there for ever")
     # ---- failsafes (controller.autopilot.failsafe) ----------------------------------------
-    gf_action: float = gain(2.0, "GF_ACTION", 0.0, 5.0, "",
+    gf_action: float = param(2.0, "GF_ACTION", 0.0, 5.0, "",
                             "on a geofence breach: 0 none, 1 warn, 2 hold, 3 return, 4 terminate (disarm on the ground "
                             "only), 5 land", integer=True)
-    gf_max_hor: float = gain(0.0, "GF_MAX_HOR_DIST", 0.0, 10000.0, "m", "farthest from home horizontally; 0 off")
-    gf_max_ver: float = gain(0.0, "GF_MAX_VER_DIST", 0.0, 10000.0, "m", "highest above home; 0 off")
-    bat_low: float = gain(0.15, "BAT_LOW_THR", 0.12, 0.5, "", "battery low: warn (fraction of the charge)")
-    bat_crit: float = gain(0.07, "BAT_CRIT_THR", 0.05, 0.5, "", "battery critical: COM_LOW_BAT_ACT")
-    bat_emergency: float = gain(0.05, "BAT_EMERGEN_THR", 0.03, 0.5, "", "battery emergency: COM_LOW_BAT_ACT")
-    low_bat_action: float = gain(0.0, "COM_LOW_BAT_ACT", 0.0, 3.0, "",
+    gf_max_hor: float = param(0.0, "GF_MAX_HOR_DIST", 0.0, 10000.0, "m", "farthest from home horizontally; 0 off")
+    gf_max_ver: float = param(0.0, "GF_MAX_VER_DIST", 0.0, 10000.0, "m", "highest above home; 0 off")
+    bat_low: float = param(0.15, "BAT_LOW_THR", 0.12, 0.5, "", "battery low: warn (fraction of the charge)")
+    bat_crit: float = param(0.07, "BAT_CRIT_THR", 0.05, 0.5, "", "battery critical: COM_LOW_BAT_ACT")
+    bat_emergency: float = param(0.05, "BAT_EMERGEN_THR", 0.03, 0.5, "", "battery emergency: COM_LOW_BAT_ACT")
+    low_bat_action: float = param(0.0, "COM_LOW_BAT_ACT", 0.0, 3.0, "",
                                  "0 warn, 2 land at critical, 3 return at critical and land at emergency", integer=True)
-    dl_loss_action: float = gain(0.0, "NAV_DLL_ACT", 0.0, 3.0, "", "on data link loss: 0 off, 1 hold, 2 return, 3 land",
+    dl_loss_action: float = param(0.0, "NAV_DLL_ACT", 0.0, 3.0, "", "on data link loss: 0 off, 1 hold, 2 return, 3 land",
                                  integer=True)
-    dl_loss_s: float = gain(10.0, "COM_DL_LOSS_T", 5.0, 300.0, "s", "no ground-station heartbeat this long: link lost")
+    dl_loss_s: float = param(10.0, "COM_DL_LOSS_T", 5.0, 300.0, "s", "no ground-station heartbeat this long: link lost")
     # ---- offboard -------------------------------------------------------------------------
-    offboard_loss_s: float = gain(1.0, "COM_OF_LOSS_T", 0.1, 60.0, "s", "no offboard setpoint this long: offboard loss")
-    offboard_loss_action: float = gain(0.0, "COM_OBL_RC_ACT", 0.0, 5.0, "",
+    offboard_loss_s: float = param(1.0, "COM_OF_LOSS_T", 0.1, 60.0, "s", "no offboard setpoint this long: offboard loss")
+    offboard_loss_action: float = param(0.0, "COM_OBL_RC_ACT", 0.0, 5.0, "",
                                        "on offboard loss: 0 position (hold without sticks), 3 return, 4 land, 5 hold",
                                        integer=True)
-    hover_thrust: float = gain(0.5, "MPC_THR_HOVER", 0.1, 0.8, "", "normalised thrust that hovers (attitude setpoints)")
+    hover_thrust: float = param(0.5, "MPC_THR_HOVER", 0.1, 0.8, "", "normalised thrust that hovers (attitude setpoints)")
     # ---- position and altitude modes (MANUAL_CONTROL) ---------------------------------------
-    manual_speed: float = gain(10.0, "MPC_VEL_MANUAL", 0.5, 15.0, "m/s", "horizontal speed at full stick")
-    manual_up: float = gain(3.0, "MPC_Z_VEL_MAX_UP", 0.5, 8.0, "m/s", "climb speed at full stick")
-    manual_down: float = gain(1.5, "MPC_Z_VEL_MAX_DN", 0.5, 4.0, "m/s", "descent speed at full stick")
-    manual_yaw_deg: float = gain(150.0, "MPC_MAN_Y_MAX", 5.0, 400.0, "deg/s", "yaw rate at full stick")
-    stick_deadzone: float = gain(0.1, "MPC_HOLD_DZ", 0.0, 1.0, "", "centred sticks within this: hold")
-    rc_override: float = gain(1.0, "COM_RC_OVERRIDE", 0.0, 3.0, "",
+    manual_speed: float = param(10.0, "MPC_VEL_MANUAL", 0.5, 15.0, "m/s", "horizontal speed at full stick")
+    manual_up: float = param(3.0, "MPC_Z_VEL_MAX_UP", 0.5, 8.0, "m/s", "climb speed at full stick")
+    manual_down: float = param(1.5, "MPC_Z_VEL_MAX_DN", 0.5, 4.0, "m/s", "descent speed at full stick")
+    manual_yaw_deg: float = param(150.0, "MPC_MAN_Y_MAX", 5.0, 400.0, "deg/s", "yaw rate at full stick")
+    stick_deadzone: float = param(0.1, "MPC_HOLD_DZ", 0.0, 1.0, "", "centred sticks within this: hold")
+    rc_override: float = param(1.0, "COM_RC_OVERRIDE", 0.0, 3.0, "",
                               "bit 0: sticks moved in an autonomous mode take over in position mode; bit 1: in "
                               "offboard too", integer=True)
-    stick_override: float = gain(30.0, "COM_RC_STICK_OV", 5.0, 80.0, "%", "stick deflection that takes over")
-    manual_loss_s: float = gain(0.5, "COM_RC_LOSS_T", 0.1, 35.0, "s", "no MANUAL_CONTROL this long: manual loss")
+    stick_override: float = param(30.0, "COM_RC_STICK_OV", 5.0, 80.0, "%", "stick deflection that takes over")
+    manual_loss_s: float = param(0.5, "COM_RC_LOSS_T", 0.1, 35.0, "s", "no MANUAL_CONTROL this long: manual loss")
     # departure: PX4's default is 2 (Return); here 1 (Hold), what the ground-station users asked for
-    manual_loss_action: float = gain(1.0, "NAV_RCL_ACT", 1.0, 3.0, "", "on manual loss: 1 hold, 2 return, 3 land",
+    manual_loss_action: float = param(1.0, "NAV_RCL_ACT", 1.0, 3.0, "", "on manual loss: 1 hold, 2 return, 3 land",
                                      integer=True)
 
     @property

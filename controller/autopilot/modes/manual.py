@@ -27,13 +27,12 @@ import math
 import numpy as np
 
 from controller.autopilot.modes.base import FlightMode, ModeError, Transition
-from controller.autopilot.settings import LossAction
+from controller.autopilot.settings import failsafe_mode
 from controller.model.enums import Mode, Result, Severity
 from controller.trajectory.shaper import ACCELERATION, VELOCITY, Shaper
 
 __all__ = ["Position", "Altitude"]
 
-_LOSS_MODE = {LossAction.HOLD: Mode.HOLD, LossAction.RETURN: Mode.RTL, LossAction.LAND: Mode.LAND}
 _COAST_S = 2.0  # s, ALTITUDE: the speed's decay time constant with centred sticks
 
 
@@ -86,10 +85,10 @@ class Position(FlightMode):
         if ctx.sticks.t > self._applied_t:
             self._apply(t)
         if not ctx.sticks_fresh():
-            action = int(ctx.settings.manual_loss_action)
+            action = failsafe_mode("NAV_RCL_ACT", ctx.settings.manual_loss_action) or Mode.HOLD
             ctx.event(Severity.WARNING, f"manual control lost for {ctx.settings.manual_loss_s:g} s: "
-                      f"{_LOSS_MODE.get(action, Mode.HOLD).name.lower()}")
-            return Transition(_LOSS_MODE.get(action, Mode.HOLD), why="manual control lost")
+                      f"{action.name.lower()}")
+            return Transition(action, why="manual control lost")
         return None
 
 

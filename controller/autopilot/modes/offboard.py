@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from controller.autopilot.settings import failsafe_mode
 from controller.autopilot.modes.base import FlightMode, ModeError, Transition, state_reference
 from controller.laws.desired_attitude import g_mul
 from controller.math.mrp import shadow
@@ -42,7 +43,6 @@ from controller.trajectory.shaper import ACCELERATION, POSITION, VELOCITY, Shape
 __all__ = ["Offboard", "STREAM_PERIOD_S"]
 
 STREAM_PERIOD_S = 0.5  # s: setpoints at least this often (2 Hz) count as a stream
-_LOSS = {0: Mode.POSITION, 3: Mode.RTL, 4: Mode.LAND, 5: Mode.HOLD}
 
 
 def _nan3(v) -> np.ndarray:
@@ -146,7 +146,7 @@ class Offboard(FlightMode):
         if ctx.offboard.t > self._applied_t:
             self._apply()
         if not ctx.offboard.fresh(t, ctx.settings.offboard_loss_s):
-            action = _LOSS.get(int(ctx.settings.offboard_loss_action), Mode.HOLD)
+            action = failsafe_mode("COM_OBL_RC_ACT", ctx.settings.offboard_loss_action) or Mode.HOLD
             ctx.event(Severity.WARNING, f"offboard setpoints lost for {ctx.settings.offboard_loss_s:g} s: "
                       f"{action.name.lower()}")
             if action == Mode.POSITION and not ctx.sticks_fresh():
