@@ -35,9 +35,8 @@ Choices:
 - A controller process that starts while the vehicle is in the air (a
   restart mid-flight) comes up in HOLD where the vehicle is, braking from the
   measured velocity, unless it was told to :meth:`track`.
-- Mission item numbers in commands and status are indices into
-  ``MissionRequest.items`` (the adapter maps them to MAVLink seqs); event
-  texts name MAVLink seqs.
+- Mission items in commands and status are indices into ``MissionRequest.items``
+  (the adapter maps them to MAVLink seqs); event texts name MAVLink seqs.
 - Non-finite state: nothing is computed, the last output is held and an ERROR
   event is emitted (once until the state is finite again).
 - Thread safety: one re-entrant lock held for each ``step`` and each
@@ -65,6 +64,7 @@ from controller.autopilot.land_detector import LandDetector, LandEvent
 from controller.autopilot.mission.capability import CAPABILITY, Capability
 from controller.autopilot.mission.validate import Mission, MissionError
 from controller.autopilot.modes import REGISTRY
+from controller.autopilot.modes.orbit import Orbit
 from controller.autopilot.modes.base import FlightMode, ModeContext, ModeError, PlannedMode, Transition, state_reference
 from controller.autopilot.settings import FlightSettings
 from controller.autopilot import telemetry
@@ -85,7 +85,6 @@ from controller.transport.wire import (
     ManualControlMsg,
     MissionRequest,
     OffboardSetpointMsg,
-    ParamOp,
     ParamReply,
     ParamRequest,
     RallyRequest,
@@ -371,8 +370,10 @@ class Autopilot:
         if ref is None and self.ctx.x is not None:
             ref = self.current_ref()
         new.activate(self.ctx.t, ref, params)
-        if check_fence:
-            self._inside_fence(new)
+        if check_fence and isinstance(new, PlannedMode | Orbit):
+            why = self.store.leaves_fence(new.plan, self.ctx.t, self.ctx.settings)
+            if why is not None:
+                raise ModeError(Result.DENIED, why)
         old = self._active
         if reset is None:
             reset = new.flying and not old.flying
@@ -388,20 +389,6 @@ class Autopilot:
             self.event(Severity.INFO, f"mode {new.mode.name}" + (f": {why}" if why else ""))
         if then is not None:
             self.event(*then)
-
-    def _inside_fence(self, mode: FlightMode) -> None:
-        """Refuse (DENIED) a mode whose planned reference leaves the geofence, before it is flown (PX4 does)."""
-        s = self.ctx.settings
-        plan = getattr(mode, "plan", None)
-        if plan is None or not self.store.fenced(s):
-            return
-        t0 = self.ctx.t
-        t1 = plan.t_end if math.isfinite(plan.t_end) else plan.trajectory.duration
-        ts = np.linspace(t0, max(t1, t0) + 1.0, int(min(5000, max(2, (t1 - t0) * 5 + 2))))
-        hit = self.store.fence.first_breach(plan.trajectory.sample_many(ts)[:, 0:3], s.gf_max_hor, s.gf_max_ver)
-        if hit is not None:
-            k, why = hit
-            raise ModeError(Result.DENIED, f"would leave the geofence ({why}) {ts[k] - t0:.0f} s on")
 
     def follow(self, done: Transition, failsafe: str = "") -> None:
         """A mode finished: switch to the one it asks for; HOLD, then LAND, when that cannot start."""

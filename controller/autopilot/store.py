@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 
 from controller.autopilot.fence import Fence, FenceError
+from controller.autopilot.flightplan import FlightPlan
 from controller.autopilot.mission.capability import Capability
 from controller.autopilot.mission.validate import MissionError, flown_targets, validate
 from controller.autopilot.modes.base import MissionProgress
@@ -49,6 +50,20 @@ class Store:
     def fenced(self, settings: FlightSettings) -> bool:
         """A fence zone or one of PX4's distance limits is in force."""
         return not self.fence.empty or settings.gf_max_hor > 0 or settings.gf_max_ver > 0
+
+    def leaves_fence(self, plan: FlightPlan, t0: float, settings: FlightSettings) -> str | None:
+        """Where a plan flown from ``t0`` would first leave the fence, said for a refusal; None when it stays in
+        (PX4 refuses a reposition outside the geofence before it is flown)."""
+        if not self.fenced(settings):
+            return None
+        t1 = plan.t_end if math.isfinite(plan.t_end) else plan.trajectory.duration
+        ts = np.linspace(t0, max(t1, t0) + 1.0, int(min(5000, max(2, (t1 - t0) * 5 + 2))))
+        hit = self.fence.first_breach(plan.trajectory.sample_many(ts)[:, 0:3], settings.gf_max_hor,
+                                      settings.gf_max_ver)
+        if hit is None:
+            return None
+        k, why = hit
+        return f"would leave the geofence ({why}) {ts[k] - t0:.0f} s on"
 
     def mission(self, req: MissionRequest, x: np.ndarray | None, settings: FlightSettings) -> tuple[Reply, bool]:
         """Take the mission, or say why not; and whether the held one was replaced (for the mode flying it)."""
