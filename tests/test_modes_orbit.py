@@ -67,3 +67,21 @@ def test_orbit_defaults_changes_and_bad_values():
     assert sim.ap.mode == Mode.ORBIT and o.radius == 12.0  # untouched by the refusals
     fast = sim.cmd(Command.ORBIT, p1=2.0, p2=10.0, p3=math.nan, p4=math.nan, p5=math.nan, p6=math.nan)
     assert fast.result == Result.ACCEPTED and o.speed <= math.sqrt(0.9 * sim.ap.settings.acc_max * 2.0) + 1e-9
+
+
+def test_an_orbit_a_moment_into_a_takeoff_climbs_to_the_circle_and_never_dives():
+    """Recorded by the generated sequences: an orbit 2 s into a takeoff once took the vehicle into the ground."""
+    from autopilot_sim import Sim
+
+    sim = Sim()
+    sim.run(0.1)
+    assert sim.cmd(Command.ARM).result == Result.ACCEPTED
+    assert sim.cmd(Command.TAKEOFF, p1=math.nan).result == Result.ACCEPTED
+    assert sim.run(10.0, until=lambda s: -s.plant.x[2] > 1.0)  # climbing
+    start_alt = -sim.plant.x[2]
+    assert sim.cmd(Command.ORBIT, p1=8.0, p2=3.0, p3=5.0, p4=134.5, p5=68.6, p6=-43.0).result == Result.ACCEPTED
+    alts, dist = [], []
+    sim.run(90.0, until=lambda s: (alts.append(-s.plant.x[2]),
+                                   dist.append(math.hypot(s.plant.x[0] - 134.5, s.plant.x[1] - 68.6)), False)[2])
+    assert min(alts) > start_alt - 0.1 and max(alts) < 43.5
+    assert abs(dist[-1] - 8.0) < 0.5 and sim.ap.mode == Mode.ORBIT  # on the circle, far away, after the approach

@@ -23,12 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.autopilot.flightplan import FlightPlan, bearing
+from controller.autopilot.flightplan import FlightPlan, bearing, start_from, within_envelope
 from controller.autopilot.modes.base import FlightMode, ModeError
 from controller.model.enums import Mode, Result, Severity
 from controller.model.state import REF_YAW
 from controller.trajectory.hermite import DERIVS, circle_states, hermite_pieces, join
-from controller.trajectory.min_snap import NCOL, PiecewisePolynomial
+from controller.trajectory.min_snap import NCOL, PiecewisePolynomial, line
 
 __all__ = ["Orbit", "OrbitRequest", "YawBehaviour", "MIN_RADIUS_M", "MAX_RADIUS_M", "DEFAULT_SPEED"]
 
@@ -124,6 +124,20 @@ class Orbit(FlightMode):
         entry[0, 3] = float(ref[REF_YAW]) + math.remainder(entry[0, 3] - float(ref[REF_YAW]), 2.0 * math.pi)
         self._yaw0 = entry[0, 3]  # the (unwrapped) yaw at the entry
         piece, T = join(t, start, entry, max(speed, s.cruise_speed), s.acc_max, s.yaw_rate_max)
+        if not within_envelope(piece, t, t + T, ref, entry[0, 0:3], s.acc_max):
+            # a far circle, or a start still climbing or landing, would carry the join out of the box of where it
+            # starts, stops and enters (once: an orbit 2 s into a takeoff dived into the ground): brake, fly the
+            # straight line to the circle's nearest point, and join from rest there (PX4 approaches the circle first)
+            legs, t1, pos, yaw = start_from(t, ref, s)
+            legs.append(line(t1, pos, entry[0, 0:3], s.cruise_speed, s.acc_max, yaw, float(entry[0, 3]),
+                             s.yaw_rate_max, speed_up=s.auto_up, speed_down=s.auto_down, jerk_max=s.jerk_max))
+            approach = PiecewisePolynomial.concat(legs)
+            t2 = approach.duration
+            rest = np.zeros((DERIVS, NCOL))
+            rest[0, 3] = float(entry[0, 3])
+            last, T2 = join(t2, rest + np.vstack([np.r_[entry[0, 0:3], 0.0], np.zeros((DERIVS - 1, NCOL))]), entry,
+                            max(speed, s.cruise_speed), s.acc_max, s.yaw_rate_max)
+            piece, T = PiecewisePolynomial.concat([approach, last]), t2 + T2 - t
         self.t_circle = t + T
         self._build(self.t_circle, theta0, piece)
 
