@@ -20,6 +20,7 @@ HOLD         AUTO.LOITER (4, 3)      hold where the reference is (on the ground:
 MISSION      AUTO.MISSION (4, 4)     the mission from its current item
 RTL          AUTO.RTL (4, 5)         return (home or the closest rally point)
 LAND         AUTO.LAND (4, 6)        land here
+DESCEND      AUTO.LAND (4, 6)        (a failsafe's; PX4 shows nav state DESCEND as AUTO.LAND)
 TRACK        AUTO.EXTERNAL1 (4, 11)  refused (started with the simulator's scenario)
 POSITION     POSCTL (3, 0)           sticks: velocities, position held
 ORBIT        POSCTL.ORBIT (3, 1)     POSCTL (PX4 ignores POSCTL's sub mode: DO_ORBIT)
@@ -85,6 +86,7 @@ PX4_MODE = {
     Mode.POSITION: (MAIN_POSCTL, 0),
     Mode.ALTITUDE: (MAIN_ALTCTL, 0),
     Mode.OFFBOARD: (MAIN_OFFBOARD, 0),
+    Mode.DESCEND: (MAIN_AUTO, SUB_LAND),
 }
 
 #: PX4's names (as QGroundControl and MAVProxy show them).

@@ -107,8 +107,11 @@ class EkfWatch:
     def reset(self, t, x):
         self.ekf.reset(t, x)
 
-    def update(self, t, x, meas):
-        out = self.ekf.update(t, x, meas)
+    def health(self):
+        return self.ekf.health()
+
+    def update(self, t, x, meas, landed=False):
+        out = self.ekf.update(t, x, meas, landed=landed)
         self.t.append(t)
         self.err.append(self.ekf.error_state(x))
         self.nees.append(self.ekf.nees(x))

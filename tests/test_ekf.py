@@ -64,18 +64,19 @@ def test_a_10_s_gps_outage_degrades_and_recovers():
     t = np.array(est.t)
     err = np.linalg.norm(np.array(est.err)[:, 0:2], axis=1)  # horizontal position error, m
     sd = np.array(est.sd)[:, 0]
+    # PX4 EKF2 starts GNSS fusion again after 5 s of good samples (gps_checks_passing): from t = 35 s
     before = err[(t > 15) & (t < 20)].max()
     during = err[(t > 20) & (t < 30)].max()
-    after = err[t > 35].max()
+    after = err[t > 36].max()
     print(f"\nhorizontal position error: before {before:.3f} m, worst in the outage {during:.3f} m, "
-          f"5 s after it {after:.3f} m; its 1-sigma {sd[t < 20].max():.3f} -> {sd[(t > 20) & (t < 30)].max():.3f} "
-          f"-> {sd[t > 35].max():.3f} m")
+          f"6 s after it {after:.3f} m; its 1-sigma {sd[t < 20].max():.3f} -> {sd[(t > 20) & (t < 30)].max():.3f} "
+          f"-> {sd[t > 36].max():.3f} m")
     assert during > before  # degrades...
     assert during < 3.0  # ...without a divergence...
     assert after < 0.3  # ...and recovers
-    assert sd[(t > 20) & (t < 30)].max() > 3 * sd[t < 20].max() and sd[t > 35].max() < 0.2
+    assert sd[(t > 20) & (t < 30)].max() > 3 * sd[t < 20].max() and sd[t > 36].max() < 0.2
     nees = np.array(est.nees)
-    assert np.mean((nees[t > 35] >= NEES_BOUNDS[0]) & (nees[t > 35] <= NEES_BOUNDS[1])) > 0.7
+    assert np.mean((nees[t > 36] >= NEES_BOUNDS[0]) & (nees[t > 36] <= NEES_BOUNDS[1])) > 0.7
     assert np.all(np.isfinite(log.x)) and est.ekf.stats["numeric_restores"] == 0
 
 

@@ -115,7 +115,7 @@ class OffsetEstimator:
     def reset(self, t, x):
         self.resets.append(t)
 
-    def update(self, t, x):
+    def update(self, t, x, meas=None, landed=False):
         est = np.array(x)
         est[0] += 1.0
         return est

@@ -146,7 +146,8 @@ class Autopilot:
         self.events: list[EventMsg] = []
         self._lock = threading.RLock()
         self._progress = MissionProgress()
-        self._ctx = ModeContext(settings, capability, self._progress, self._event, hover_thrust_n=nominal.hover_thrust)
+        self._ctx = ModeContext(settings, capability, self._progress, self._event, hover_thrust_n=nominal.hover_thrust,
+                                gravity=nominal.gravity)
         self._active: FlightMode = REGISTRY[Mode.DISARMED](self._ctx)
         self._ref: np.ndarray | None = None  # the reference of the last step flown
         self._thrust = 0.0
@@ -224,6 +225,12 @@ class Autopilot:
     @property
     def mission_reached(self) -> int:
         return self._progress.reached
+
+    def bind_estimator(self, health) -> None:
+        """The estimator's ``health()`` (:class:`~controller.estimation.health.EstimatorHealth`), which the
+        failsafe reads (:mod:`controller.autopilot.failsafe`): the controller process binds it."""
+        with self._lock:
+            self._failsafes.bind_estimator(health)
 
     def drain_events(self) -> list[EventMsg]:
         """The events since the last drain, oldest first."""
@@ -421,6 +428,9 @@ class Autopilot:
             return Reply(Result.DENIED, "not armed")
         if cls.from_ground and (mode != Mode.ARMED or self._ctx.x is None):
             return Reply(Result.DENIED, "already flying")
+        why = self._failsafes.refusal(cls.mode)  # the estimate cannot carry it (PX4: "currently not available")
+        if why is not None:
+            return Reply(Result.DENIED, why)
         return None
 
     # ------------------------------------------------------------------

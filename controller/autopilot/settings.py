@@ -81,6 +81,13 @@ class FlightSettings:
     dl_loss_action: float = gain(0.0, "NAV_DLL_ACT", 0.0, 3.0, "", "on data link loss: 0 off, 1 hold, 2 return, 3 land",
                                  integer=True)
     dl_loss_s: float = gain(10.0, "COM_DL_LOSS_T", 5.0, 300.0, "s", "no ground-station heartbeat this long: link lost")
+    # ---- the estimate (controller.autopilot.failsafe: PX4 commander's estimator checks) ------
+    pos_fs_eph: float = gain(5.0, "COM_POS_FS_EPH", -1.0, 400.0, "m",
+                             "horizontal position error that invalidates the position (x 2.5 while valid); -1 off")
+    vel_fs_evh: float = gain(1.0, "COM_VEL_FS_EVH", 0.0, 400.0, "m/s", "horizontal velocity error that invalidates it")
+    pos_fs_delay: float = gain(1.0, "COM_POS_FS_DELAY", 1.0, 100.0, "s", "an estimate this old is not valid")
+    posctl_navl: float = gain(0.0, "COM_POSCTL_NAVL", 0.0, 1.0, "",
+                              "position mode without a position: 0 altitude mode, 1 land (descend)", integer=True)
     # ---- offboard -------------------------------------------------------------------------
     offboard_loss_s: float = gain(1.0, "COM_OF_LOSS_T", 0.1, 60.0, "s", "no offboard setpoint this long: offboard loss")
     offboard_loss_action: float = gain(0.0, "COM_OBL_RC_ACT", 0.0, 5.0, "",

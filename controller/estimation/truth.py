@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from controller.estimation.health import TRUTH, EstimatorHealth
+
 __all__ = ["TruthEstimator"]
 
 
 class TruthEstimator:
-    """``update(t, x)`` returns ``x`` itself (no copy: the autopilot copies what it keeps)."""
+    """``update(t, x)`` returns ``x`` itself (no copy: the autopilot copies what it keeps); its health is always valid."""
 
     name = "truth"
     needs_measurements = False
@@ -16,5 +18,9 @@ class TruthEstimator:
     def reset(self, t: float, x: np.ndarray) -> None:
         pass
 
-    def update(self, t: float, x: np.ndarray, meas: np.ndarray | None = None) -> np.ndarray:
+    def update(self, t: float, x: np.ndarray, meas: np.ndarray | None = None, landed: bool = False) -> np.ndarray:
         return x
+
+    def health(self) -> EstimatorHealth:
+        """Always valid, exact (:data:`controller.estimation.health.TRUTH`)."""
+        return TRUTH

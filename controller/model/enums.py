@@ -28,6 +28,7 @@ class Mode(enum.IntEnum):
     POSITION = 9  # manual velocity sticks, position held when centred (PX4 POSCTL)
     ALTITUDE = 10  # manual sticks, altitude held when centred (PX4 ALTCTL)
     OFFBOARD = 11  # setpoints streamed from the ground (PX4 OFFBOARD)
+    DESCEND = 12  # straight down without a horizontal position (PX4 nav state DESCEND): a failsafe's
 
 
 class Command(enum.IntEnum):

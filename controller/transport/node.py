@@ -12,8 +12,11 @@ Two layers:
     simulator re-sends state ``k`` while it waits), re-initialises the pilot
     and the estimator from the state on the first message and whenever the
     sequence jumps (a restarted controller or simulator), hands the state to
-    the estimator (:mod:`controller.estimation`) and its estimate to
-    ``pilot.step(seq, t, x, on_ground)`` once per new step;
+    the estimator (:mod:`controller.estimation`, with ``landed``: the
+    pilot's ``landed`` when it has one, else the state's ``on_ground``) and
+    its estimate to ``pilot.step(seq, t, x, on_ground)`` once per new step;
+    a pilot with ``bind_estimator`` is given the estimator's ``health``
+    (:class:`~controller.estimation.health.EstimatorHealth`) to read;
     :meth:`ControlLoop.prepare`, called once the reply is out, hands the
     announced ``StateMsg.t_next`` to ``pilot.prepare`` to sample the next
     reference while the simulator integrates.
@@ -153,6 +156,9 @@ class ControlLoop:
         self.meas = empty_measurements()  # the sensor block of the last SensedStateMsg
         self._needs_meas = bool(getattr(self.estimator, "needs_measurements", False))
         self.on_ground = False  # the last state's
+        bind, health = getattr(pilot, "bind_estimator", None), getattr(self.estimator, "health", None)
+        if bind is not None and health is not None:  # the pilot reads the estimator's health when it needs it
+            bind(health)
 
     def on_state(self, payload) -> bytes | None:
         """The command payload answering state ``payload``, or None when rejected."""
@@ -201,8 +207,11 @@ class ControlLoop:
             self.resets += 1
             if self.last_seq is not None:
                 log.warning("state seq %d after %d: controller re-initialised from t=%.3f s", seq, self.last_seq, t)
-        x = self.estimator.update(t, x) if meas is None else self.estimator.update(t, x, meas)
         self.on_ground = vals[18] != 0
+        landed = getattr(pilot, "landed", None)  # the pilot's land detector, else the simulator's contact
+        landed = self.on_ground if landed is None else bool(landed)
+        x = self.estimator.update(t, x, landed=landed) if meas is None else \
+            self.estimator.update(t, x, meas, landed=landed)
         with self._step_lock:
             thrust, torque = pilot.step(seq, t, x, self.on_ground)
         self.next_t = vals[19]

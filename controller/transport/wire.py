@@ -62,6 +62,7 @@ __all__ = [
     "encode_sensed_state",
     "decode_sensed_into",
     "EstimatorStatusMsg",
+    "FailureRequest",
 ]
 
 VERSION = 4  # 2: StateMsg.t_next; 3: seven command parameters, MissionItem.param2, manual control, rally points;
@@ -1080,3 +1081,27 @@ class EstimatorStatusMsg:
         a = np.array
         return cls(v[0], a(v[1:13]), a(v[13:16]), a(v[16:19]), a(v[19:22]), a(v[22:25]), a(v[25:28]), v[28],
                    *v[29:37], a(v[37:40]), v[40], v[41], bool(v[42]), *v[43:47])
+
+
+_FAILURE = struct.Struct("<HBB")
+
+
+@_message(32)
+@dataclass(frozen=True)
+class FailureRequest:
+    """Inject a failure into the simulated vehicle (MAV_CMD_INJECT_FAILURE, :mod:`sitl.sensors.failures`):
+    a query on the simulator's ``Keys.sim_params``, answered with a :class:`Reply`."""
+
+    unit: int  # MAVLink FAILURE_UNIT
+    kind: int  # MAVLink FAILURE_TYPE
+    instance: int = 0  # 0: all, 1: the first
+
+    def encode(self) -> bytes:
+        if not (0 <= self.unit < 65536 and 0 <= self.kind < 256 and 0 <= self.instance < 256):
+            raise WireError(f"FailureRequest: unit {self.unit}, type {self.kind} or instance {self.instance} "
+                            "out of range")
+        return self._HEAD + _FAILURE.pack(self.unit, self.kind, self.instance)
+
+    @classmethod
+    def decode(cls, buf) -> "FailureRequest":
+        return cls(*_unpack_fixed(buf, cls, _FAILURE))

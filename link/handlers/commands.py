@@ -35,6 +35,11 @@ PX4's conventions (v1.15, ``Commander.cpp`` and ``navigator_main.cpp``):
 - NAV_GUIDED_ENABLE: param1 > 0.5 enters OFFBOARD, otherwise leaves it for
   AUTO.LOITER (PX4 v1.14 dropped this command; older PX4 and the issue's
   clients use it).
+- INJECT_FAILURE: param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3 the
+  instance (0 all), rounded as PX4 rounds them, to the simulator as a
+  :class:`controller.transport.wire.FailureRequest` (it owns the sensors and
+  motors and ``SYS_FAILURE_EN``: :mod:`sitl.sensors.failures` says what is
+  supported). Departure: a unit nothing simulates is UNSUPPORTED (PX4 sends no ack).
 - MISSION_START: param1 is the first MAVLink item sequence number (0: the
   first flyable item); mapped to the controller's item index by the mission
   protocol (the ``seq_to_index`` it hands over).
@@ -199,6 +204,7 @@ class Commands:
             M.MAV_CMD_REQUEST_PROTOCOL_VERSION: self.cmd_request_protocol_version,
             M.MAV_CMD_GET_HOME_POSITION: self.cmd_get_home_position,
             M.MAV_CMD_DO_SET_HOME: self.cmd_set_home,
+            M.MAV_CMD_INJECT_FAILURE: self.cmd_inject_failure,
         }
 
     # -------------------------------------------------------------- handlers
@@ -241,8 +247,8 @@ class Commands:
     def ack(self, cmd: Origin, result: int) -> None:
         self.ctx.send(self.ctx.mav.command_ack_encode(cmd.command, result, 0, 0, cmd.sysid, cmd.compid))
 
-    def forward(self, cmd: Origin, req: wire.CommandRequest) -> None:
-        """Send ``req`` to the controller; ack when it answers."""
+    def forward(self, cmd: Origin, req, *, sim: bool = False) -> None:
+        """Send ``req`` to the controller (``sim``: to the simulator); ack when it answers (a :class:`wire.Reply`)."""
         key = (cmd.sysid, cmd.compid, cmd.command)
         if self.ctx.remote is None:
             self.ctx.statustext(M.MAV_SEVERITY_ERROR, f"{_cmd_name(cmd.command)}: no controller link")
@@ -269,7 +275,7 @@ class Commands:
                 result = M.MAV_RESULT_TEMPORARILY_REJECTED
             self.ack(cmd, result)
 
-        self.ctx.remote.request(req.encode(), done)
+        self.ctx.remote.request(req.encode(), done, sim=sim)
 
     # ------------------------------------------------------------ positions
     @staticmethod
@@ -434,6 +440,17 @@ class Commands:
             self.forward(cmd, wire.CommandRequest(Command.MISSION_START, False, self._resume_index()))
         else:
             return M.MAV_RESULT_DENIED
+        return None
+
+    def cmd_inject_failure(self, cmd: Origin, p):
+        """MAV_CMD_INJECT_FAILURE: param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3 instance (0 all), to the
+        simulator, which applies it (``SYS_FAILURE_EN`` is its parameter: 0 refuses, DENIED, as PX4)."""
+        if not all(math.isfinite(v) and 0.0 <= v < 65536.0 for v in p[0:3]):
+            raise Refused(M.MAV_RESULT_DENIED, "unit, type and instance must be whole numbers")
+        unit, kind, instance = (int(v + 0.5) for v in p[0:3])  # PX4 rounds them so
+        if kind > 255 or instance > 255:
+            return M.MAV_RESULT_UNSUPPORTED
+        self.forward(cmd, wire.FailureRequest(unit, kind, instance), sim=True)
         return None
 
     def cmd_set_home(self, cmd: Origin, p):

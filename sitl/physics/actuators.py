@@ -16,6 +16,15 @@ the controller's nominal actuator model (exact ZOH) matches it sample for sample
 Saturation: the command is clipped to ``[0, thrust_max]`` N and to
 ``[-torque_max, torque_max]`` N m per body axis (``VehicleModel``) before it
 enters the lag, so the actuator output stays inside the same bounds.
+
+Motor failures (:func:`motors_failed`, PX4's ``MAV_CMD_INJECT_FAILURE``
+motor off): the wrench is spread over the four rotors of PX4's quadrotor X
+(``quad_x``: 1 front right and 2 rear left counter-clockwise, 3 front left
+and 4 rear right clockwise), each at most ``thrust_max / 4``, with the arm and
+the yaw moment coefficient that make two rotors at full thrust give
+``torque_max``; a stopped rotor gives nothing and the others are not told
+(no reallocation: the controller flies on, as PX4 without failure handling).
+Without a failure the wrench is the command, as above.
 """
 
 from __future__ import annotations
@@ -24,7 +33,10 @@ import math
 
 from numba import njit
 
-__all__ = ["saturate_thrust", "saturate_torque", "lag_decay", "lag_response", "FirstOrderLag"]
+__all__ = ["saturate_thrust", "saturate_torque", "lag_decay", "lag_response", "FirstOrderLag", "motors_failed",
+           "N_MOTORS"]
+
+N_MOTORS = 4  # PX4 quad_x
 
 
 @njit(cache=True)
@@ -57,6 +69,25 @@ def lag_decay(h, lag):
 def lag_response(value0, command, decay):
     """Exact first-order response: ``command + (value0 - command) * decay``, eq. (16)."""
     return command + (value0 - command) * decay
+
+
+@njit(cache=True)
+def motors_failed(thrust, tx, ty, tz, stopped, thrust_max, torque_max):
+    """The wrench ``(T, tau)`` four rotors deliver for the (saturated) command when the rotors in the bit mask
+    ``stopped`` (bit 0: motor 1) give no thrust (module docstring)."""
+    f_max = thrust_max / N_MOTORS
+    d = torque_max / (2.0 * f_max)  # m: arm (times sin 45 deg) and N m/N yaw moment coefficient alike
+    a = tx / d
+    b = ty / d
+    y = tz / d
+    f = (0.25 * (thrust - a + b + y), 0.25 * (thrust + a - b + y),
+         0.25 * (thrust + a + b - y), 0.25 * (thrust - a - b - y))
+    g = [0.0, 0.0, 0.0, 0.0]
+    for i in range(N_MOTORS):
+        if not (stopped >> i) & 1:
+            g[i] = min(max(f[i], 0.0), f_max)
+    return (g[0] + g[1] + g[2] + g[3], d * (-g[0] + g[1] + g[2] - g[3]), d * (g[0] - g[1] + g[2] - g[3]),
+            d * (g[0] + g[1] - g[2] - g[3]))
 
 
 class FirstOrderLag:

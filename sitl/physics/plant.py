@@ -28,7 +28,7 @@ from numba import njit
 
 from controller.model.vehicle import VehicleModel
 from controller.model.state import OMEGA, STATE_SIZE, THRUST, VEL
-from sitl.physics.actuators import lag_response, saturate_thrust, saturate_torque
+from sitl.physics.actuators import lag_response, motors_failed, saturate_thrust, saturate_torque
 from sitl.physics.disturbances import N_PARAMS_MAX, Disturbance, NoDisturbance, evaluate_into
 from sitl.physics.ground import Ground, lifts_off, touch_down
 from sitl.physics.rigid_body import rk4_step, shadow_inplace
@@ -41,6 +41,7 @@ _P_LAG_T, _P_LAG_TAU, _P_TMAX, _P_TAUMAX, _P_DT = 5, 6, 7, 8, 9
 _P_GROUND, _P_GROUND_Z, _P_DKIND = 10, 11, 12
 _P_DECAY_T_HALF, _P_DECAY_T, _P_DECAY_TAU_HALF, _P_DECAY_TAU = 13, 14, 15, 16
 _P_GAIN_T, _P_GAIN_TAU = 17, 18
+_P_MOTORS_OFF = 19  # bit mask of stopped rotors (a failure injected; 0: none)
 _P_DIST = 20
 _N_P = _P_DIST + N_PARAMS_MAX
 
@@ -75,6 +76,9 @@ def _advance(x, p, s, thrust_d, tx, ty, tz, n):
     c0 = saturate_torque(tx * gq, tmax)
     c1 = saturate_torque(ty * gq, tmax)
     c2 = saturate_torque(tz * gq, tmax)
+    stopped = int(p[_P_MOTORS_OFF])
+    if stopped:
+        cT, c0, c1, c2 = motors_failed(cT, c0, c1, c2, stopped, p[_P_TMAX], tmax)
     eTh = p[_P_DECAY_T_HALF]
     eT = p[_P_DECAY_T]
     eQh = p[_P_DECAY_TAU_HALF]
@@ -257,6 +261,15 @@ class Plant:
         """The simulated time :attr:`t` will read after ``n`` more RK4 steps (the same arithmetic), s."""
         s = self._s
         return s[_S_T0] + (s[_S_K] + n) * self.dt
+
+    @property
+    def motors_off(self) -> int:
+        """The bit mask of stopped rotors (bit 0: motor 1 of PX4's quad X; :func:`~sitl.physics.actuators.motors_failed`)."""
+        return int(self._p[_P_MOTORS_OFF])
+
+    @motors_off.setter
+    def motors_off(self, mask: int) -> None:
+        self._p[_P_MOTORS_OFF] = float(int(mask) & 0xFF)
 
     @property
     def disturbance_params(self) -> np.ndarray:

@@ -15,9 +15,29 @@ Per plant step of ``dt`` (1 ms), in one kernel call per control period:
 2. the wind at the new time (:func:`sitl.physics.wind.wind_step`);
 3. an IMU sample at the new time (:mod:`sitl.sensors.imu`): the true body
    rate and the true specific force ``(C d1 - T e3) / m`` (``d1`` the
-   disturbance force including drag; on the ground ``-C g e3``);
+   disturbance force including drag; on the ground ``-C g e3``), plus the
+   ground's stopping force after a touchdown (below);
 4. the magnetometer, barometer and GPS receiver when a sample is due
    (their rates and the GPS latency on simulated time).
+
+**Touchdown**: the ground (:mod:`sitl.physics.ground`) stops the vehicle
+within one plant step, the idealisation of a landing gear's stroke. The
+accelerometer feels that stop: the velocity change ``C (0 - v)`` (body axes)
+is delivered as extra specific force, at most :data:`IMPULSE_SHARE` of the
+accelerometer's full scale per axis, over as many samples as it needs (a
+3 m/s touchdown: 24 ms; a stroke, in time), so the velocity the samples
+integrate to is the plant's and no sample clips.
+
+**Failures** (:mod:`sitl.sensors.failures`, PX4's ``MAV_CMD_INJECT_FAILURE``
+as PX4 SITL applies it): a sensor *off* delivers no sample (the IMU none at
+all, accelerometer or gyroscope: PX4's ``vehicle_imu`` needs both); *stuck*
+delivers the values it had when the failure came, at its rate, with new
+times (the GPS receiver: its last sample again, its own time of validity
+kept, as PX4's injector republishes it); the GPS *wrong* is offset by
+:data:`sitl.sensors.failures.GPS_WRONG_DEG` in latitude and longitude; a
+motor *off* is :attr:`sitl.physics.plant.Plant.motors_off`. The noise draws
+are the same with or without a failure, so a failure injected at a given step
+gives the same flight every run.
 
 All noise comes from :class:`sitl.sensors.noise.NoiseBank` (one ``--seed``),
 so two worlds with the same seed give the same samples bit for bit.
@@ -36,12 +56,15 @@ from sitl.physics.plant import P_DIST, P_DKIND, P_G, P_MASS, S_K, S_ON_GROUND, S
 from sitl.physics.wind import WIND_NP, WIND_NS, W_VEL, WindParams, pack_wind, wind_step
 from sitl.sensors.barometer import BARO_NP, BARO_NS, baro_sample, pack_baro
 from sitl.sensors.gps import GPS_NP, GPS_NS, add_outage, gps_tick, pack_gps
-from sitl.sensors.imu import IMU_NP, IMU_NS, imu_sample, pack_imu
+from sitl.sensors import failures as F
+from sitl.sensors.imu import IMU_ACCEL_RANGE, IMU_NP, IMU_NS, imu_sample, pack_imu
 from sitl.sensors.magnetometer import MAG_NP, mag_sample, pack_mag
 from sitl.sensors.noise import N_BARO, N_GPS, N_IMU, N_MAG, N_WIND, NoiseBank
 from sitl.sensors.suite import SensorConfig
 
-__all__ = ["World"]
+__all__ = ["World", "IMPULSE_SHARE"]
+
+IMPULSE_SHARE = 0.8  # of the accelerometer's full scale: the most a touchdown's stop adds to one sample
 
 # packed parameters: flags, dt, home down, then each part's parameters
 _F, _DT, _HOME_DOWN = 0, 1, 2
@@ -59,7 +82,8 @@ _OS_BARO = _OS_IMU + IMU_NS
 _OS_GPS = _OS_BARO + BARO_NS
 _OS_WIND = _OS_GPS + GPS_NS
 _OS_AUX = _OS_WIND + WIND_NS  # the wind (3, NED m/s), d1 (3, NED N), d2 (3, body N m) at the period's end
-_NS = _OS_AUX + 9
+_OS_IMPULSE = _OS_AUX + 9  # (3) m/s, body: a touchdown's velocity change the accelerometer has still to feel
+_NS = _OS_IMPULSE + 3
 
 
 @njit(cache=True)
@@ -99,8 +123,10 @@ def _specific_force(x, p, s, t, scratch, C):
 
 
 @njit(cache=True)
-def _period(x, p, s, dt, thrust, tx, ty, tz, n, sp, ss, meas, noise, cur, limit):
-    """``n`` plant steps with wind and sensors; returns -1 (non-finite command), 1 (refill noise) or 0."""
+def _period(x, p, s, dt, thrust, tx, ty, tz, n, sp, ss, meas, noise, cur, limit, fl, spare):
+    """``n`` plant steps with wind and sensors, ``fl`` the failures (:mod:`sitl.sensors.failures`), ``spare``
+    a block a sensor that is off writes into (its state and noise go on); returns -1 (non-finite command),
+    1 (refill noise) or 0."""
     flags = int(sp[_F])
     dpar = p[P_DIST:]
     scratch = np.zeros(6)
@@ -108,7 +134,11 @@ def _period(x, p, s, dt, thrust, tx, ty, tz, n, sp, ss, meas, noise, cur, limit)
     meas[M.M_N_IMU] = 0.0
     mflags = int(meas[M.M_FLAGS]) & (M.PRESENT_IMU | M.PRESENT_GPS | M.PRESENT_BARO | M.PRESENT_MAG)
     nimu = 0
+    a_max = IMPULSE_SHARE * sp[_O_IMU + IMU_ACCEL_RANGE]
+    imu_mode = max(fl[F.FL_ACCEL], fl[F.FL_GYRO])
     for _ in range(n):
+        grounded = s[S_ON_GROUND]
+        v0, v1, v2 = x[3], x[4], x[5]
         if advance(x, p, s, thrust, tx, ty, tz, 1) != 0:
             return -1
         t = s[S_T0] + s[S_K] * dt
@@ -118,22 +148,57 @@ def _period(x, p, s, dt, thrust, tx, ty, tz, n, sp, ss, meas, noise, cur, limit)
         if flags & (_HAS_IMU | _HAS_MAG):
             fx, fy, fz = _specific_force(x, p, s, t, scratch, C)
             if flags & _HAS_IMU and nimu < M.MAX_IMU:
+                if grounded == 0.0 and s[S_ON_GROUND] != 0.0:  # a touchdown in this step: the stop, in body axes
+                    for i in range(3):
+                        ss[_OS_IMPULSE + i] -= C[i, 0] * v0 + C[i, 1] * v1 + C[i, 2] * v2
+                fx += _impulse(ss, 0, dt, a_max)
+                fy += _impulse(ss, 1, dt, a_max)
+                fz += _impulse(ss, 2, dt, a_max)
+                off = fl[F.FL_ACCEL] == F.OFF or fl[F.FL_GYRO] == F.OFF
+                out = spare if off else meas
+                o = M.M_IMU + nimu * M.IMU_STRIDE
                 cur[N_IMU] = imu_sample(sp[_O_IMU:], ss[_OS_IMU:], noise[N_IMU], cur[N_IMU], t, x[9], x[10], x[11],
-                                        fx, fy, fz, meas, M.M_IMU + nimu * M.IMU_STRIDE)
-                nimu += 1
+                                        fx, fy, fz, out, o)
+                if not off:
+                    if imu_mode == F.STUCK:
+                        for i in range(3):
+                            if fl[F.FL_GYRO] == F.STUCK:
+                                meas[o + 1 + i] = fl[F.FL_GYRO_HELD + i]
+                            if fl[F.FL_ACCEL] == F.STUCK:
+                                meas[o + 4 + i] = fl[F.FL_ACCEL_HELD + i]
+                    nimu += 1
             if flags & _HAS_MAG and t + 1e-9 >= ss[_S_MAG_DUE]:
-                cur[N_MAG] = mag_sample(sp[_O_MAG:], noise[N_MAG], cur[N_MAG], t, C, meas, M.M_MAG)
+                mode = fl[F.FL_MAG]
+                cur[N_MAG] = mag_sample(sp[_O_MAG:], noise[N_MAG], cur[N_MAG], t, C, spare if mode == F.OFF else meas,
+                                        M.M_MAG)
                 ss[_S_MAG_DUE] += sp[_O_MAG]
-                mflags |= M.NEW_MAG
+                if mode != F.OFF:
+                    if mode == F.STUCK:
+                        for i in range(3):
+                            meas[M.M_MAG + 1 + i] = fl[F.FL_MAG_HELD + i]
+                    mflags |= M.NEW_MAG
         if flags & _HAS_BARO and t + 1e-9 >= ss[_S_BARO_DUE]:
-            cur[N_BARO] = baro_sample(sp[_O_BARO:], ss[_OS_BARO:], noise[N_BARO], cur[N_BARO], t, x[2], meas,
-                                      M.M_BARO)
+            mode = fl[F.FL_BARO]
+            cur[N_BARO] = baro_sample(sp[_O_BARO:], ss[_OS_BARO:], noise[N_BARO], cur[N_BARO], t, x[2],
+                                      spare if mode == F.OFF else meas, M.M_BARO)
             ss[_S_BARO_DUE] += sp[_O_BARO]
-            mflags |= M.NEW_BARO
+            if mode != F.OFF:
+                if mode == F.STUCK:
+                    meas[M.M_BARO + 1] = fl[F.FL_BARO_HELD]
+                    meas[M.M_BARO + 2] = fl[F.FL_BARO_HELD + 1]
+                mflags |= M.NEW_BARO
         if flags & _HAS_GPS:
-            k, new = gps_tick(sp[_O_GPS:], ss[_OS_GPS:], noise[N_GPS], cur[N_GPS], t, x, meas, M.M_GPS)
+            mode = fl[F.FL_GPS]
+            k, new = gps_tick(sp[_O_GPS:], ss[_OS_GPS:], noise[N_GPS], cur[N_GPS], t, x,
+                              spare if mode == F.OFF or mode == F.STUCK else meas, M.M_GPS)
             cur[N_GPS] = k
-            if new:
+            if new and mode != F.OFF:
+                if mode == F.STUCK:
+                    for i in range(M.GPS_SIZE):
+                        meas[M.M_GPS + i] = fl[F.FL_GPS_HELD + i]
+                elif mode == F.WRONG and meas[M.M_GPS + M.G_FIX] >= M.GPS_FIX_3D:
+                    for i in range(3):
+                        meas[M.M_GPS + 1 + i] += fl[F.FL_GPS_OFFSET + i]
                 mflags |= M.NEW_GPS
     meas[M.M_N_IMU] = nimu
     meas[M.M_FLAGS] = mflags
@@ -142,6 +207,20 @@ def _period(x, p, s, dt, thrust, tx, ty, tz, n, sp, ss, meas, noise, cur, limit)
         if cur[i] > limit:
             return 1
     return 0
+
+
+@njit(cache=True)
+def _impulse(ss, i, dt, a_max):
+    """The share (m/s^2) of a touchdown's stop along body axis ``i`` one sample of ``dt`` s carries."""
+    left = ss[_OS_IMPULSE + i]
+    if left == 0.0:
+        return 0.0
+    a = min(abs(left) / dt, a_max)
+    if left < 0.0:
+        a = -a
+    rest = left - a * dt
+    ss[_OS_IMPULSE + i] = rest if abs(rest) > 1e-12 else 0.0
+    return a
 
 
 @njit(cache=True)
@@ -233,6 +312,8 @@ class World:
         self._sp, self._ss = sp, ss
         self.meas = M.empty_measurements()
         self.meas[M.M_FLAGS] = present
+        self.failures = F.Failures(plant, sensors, self.meas)
+        self._spare = M.empty_measurements()
         if self.wind is not None:  # the wind at the start (a step of no length)
             cur = self.bank.cursor
             cur[N_WIND] = wind_step(sp[_O_WIND:], ss[_OS_WIND:], self.bank.buf[N_WIND], cur[N_WIND], t0, 0.0,
@@ -262,7 +343,7 @@ class World:
         bank = self.bank
         rc = _period(self._x, self._p, self._s, self.dt, float(thrust_d), float(torque_d_body[0]),
                      float(torque_d_body[1]), float(torque_d_body[2]), int(n), self._sp, self._ss, self.meas,
-                     bank.buf, bank.cursor, bank.limit)
+                     bank.buf, bank.cursor, bank.limit, self.failures.array, self._spare)
         if rc:
             if rc < 0:
                 raise ValueError("non-finite actuator command")

@@ -13,7 +13,7 @@ diagnostics.
 
 With an ``estimator`` (and a :class:`sitl.physics.world.World` carrying
 sensors as the plant) the controller flies on
-``estimator.update(t_k, x_k, world.measurements)`` instead of the true
+``estimator.update(t_k, x_k, world.measurements, landed=on_ground)`` instead of the true
 state, as a controller process with ``--estimator ekf`` does; the log also
 holds the estimates and the true disturbance (with the wind's drag).
 """
@@ -115,7 +115,7 @@ def fly(plant, controller, trajectory, duration: float, control_dt: float = 0.00
         xk = plant.x
         rk = sample(tk)
         if xe is not None:
-            xe[k] = estimator.update(tk, xk, plant.measurements)
+            xe[k] = estimator.update(tk, xk, plant.measurements, landed=plant.on_ground)
             T, tq = update(tk, xe[k], rk)
         else:
             T, tq = update(tk, xk, rk)

@@ -21,6 +21,14 @@ the clock stands the decimated telemetry carries the state it stands at and
 ``SimStatusMsg`` says PAUSED. ``--seed`` is the seed every random draw of
 the simulator comes from.
 
+Parameters and failures (``Keys.sim_params``, a queryable): the simulator's
+own parameter tables (the battery's, ``SYS_FAILURE_EN``) answer
+``ParamRequest`` as the controller's answer theirs, and a
+:class:`~controller.transport.wire.FailureRequest` (MAV_CMD_INJECT_FAILURE) is
+checked and answered at once, then takes effect before the next control
+period is integrated (:mod:`sitl.sensors.failures`), said in an ``EventMsg``
+with the simulated time and step.
+
 Receive path (measured, ``benchmarks/README.md``): the command subscriber's
 FIFO channel, polled with ``try_recv()`` + ``sched_yield()`` for up to
 ``spin`` (1 ms: the reply normally comes within 0.2 ms, and not sleeping
@@ -43,6 +51,7 @@ import signal
 import sys
 import threading
 import time
+from typing import Callable
 from pathlib import Path
 
 
@@ -55,6 +64,7 @@ from controller.model.enums import Result, Severity, SimState
 from controller.model.state import THRUST
 from controller.params import param_table, with_param
 from sitl.physics.battery import UPDATE_S, Battery, BatterySettings
+from sitl.sensors.failures import Failures, FailureSettings
 from sitl.runtime.environment import add_environment_arguments, environment_from_args
 from sitl.runtime.lockstep import Lockstep, LockstepConfig
 
@@ -290,7 +300,10 @@ class SimServer:
         self._battery_next = plant.t
         self._battery_pub = session.declare_publisher(keys.battery)
         self._params = session.declare_queryable(keys.sim_params, self._on_params)
-        observe = self._observe if (self.battery is not None) else self.recorder
+        failures = getattr(plant, "failures", None)
+        self.failures = failures if failures is not None else Failures(plant)
+        self._ready_failures: list[str] = []  # words of failures that took effect, said by the lockstep thread
+        observe = self._observe
         self.lockstep = Lockstep(plant, self.peer, config, on_event=self.event, recorder=observe)
         self._clock_lock = threading.Lock()
         self._pending: list[tuple[int, object]] = []  # (the step a RUN or PAUSE stands at, its query)
@@ -317,9 +330,16 @@ class SimServer:
             log.exception("event not published")
 
     def _observe(self, seq, t, x, on_ground, thrust, torque) -> None:
-        """Once per control period: the recording, and the battery every UPDATE_S of simulated time."""
+        """Once per control period: the recording, the battery every UPDATE_S of simulated time, and the
+        failures requested since the last period, which take effect now (before this period is integrated)."""
         if self.recorder is not None:
             self.recorder(seq, t, x, on_ground, thrust, torque)
+        if self.failures.pending:
+            for unit, kind, instance in self.failures.take_effect():
+                _, text = self.failures.describe(unit, kind, instance)
+                self.event(Severity.WARNING, f"{text} (at t = {t:.3f} s, step {seq})")
+        if self.battery is None:
+            return
         if t >= self._battery_next:
             self._battery_next = t + UPDATE_S - 1e-9
             b = self.battery
@@ -330,30 +350,45 @@ class SimServer:
             except Exception:
                 log.exception("battery not published")
 
+    def _tables(self) -> list[tuple[type, object, Callable]]:
+        """The simulator's parameter tables: (settings class, settings now, how to replace them)."""
+        out = []
+        if self.battery is not None:
+            out.append((BatterySettings, self.battery.settings, lambda v: setattr(self.battery, "settings", v)))
+        out.append((FailureSettings, self.failures.settings, lambda v: setattr(self.failures, "settings", v)))
+        return out
+
     def _on_params(self, query) -> None:
-        """``Keys.sim_params``: the simulator's own parameters (the battery's), as the controller serves its own."""
+        """``Keys.sim_params``: the simulator's own parameters (the battery's, ``SYS_FAILURE_EN``), as the
+        controller serves its own, and failure injection (a ``FailureRequest``, answered with a ``Reply``)."""
         try:
-            req = wire.ParamRequest.decode(query.payload.to_bytes() if query.payload is not None else b"")
+            req = wire.decode(query.payload.to_bytes() if query.payload is not None else b"")
+            if not isinstance(req, (wire.ParamRequest, wire.FailureRequest)):
+                raise wire.WireError(f"{type(req).__name__} is not a simulator request")
         except wire.WireError as exc:
             query.reply(self.keys.sim_params, wire.ParamReply(Result.INVALID, (), str(exc)).encode())
             return
-        b = self.battery
-        if b is None:
-            query.reply(self.keys.sim_params, wire.ParamReply(Result.ACCEPTED, ()).encode())
+        if isinstance(req, wire.FailureRequest):
+            result, text = self.failures.apply(req.unit, req.kind, req.instance)
+            query.reply(self.keys.sim_params, wire.Reply(result, "" if result == Result.ACCEPTED else text).encode())
             return
-        table = [(spec.name, float(getattr(b.settings, spec.field))) for spec in param_table(BatterySettings)]
+        tables = self._tables()
+        table = [(spec.name, float(getattr(now, spec.field))) for cls, now, _ in tables for spec in param_table(cls)]
+        values = dict(table)
         if req.op == wire.ParamOp.LIST:
             reply = wire.ParamReply(Result.ACCEPTED, tuple(table))
-        elif req.name not in dict(table):
+        elif req.name not in values:
             reply = wire.ParamReply(Result.UNKNOWN, (), f"no parameter {req.name!r}")
         elif req.op == wire.ParamOp.GET:
-            reply = wire.ParamReply(Result.ACCEPTED, ((req.name, dict(table)[req.name]),))
+            reply = wire.ParamReply(Result.ACCEPTED, ((req.name, values[req.name]),))
         else:
+            cls, now, replace = next((c, n, r) for c, n, r in tables
+                                     if req.name in {spec.name for spec in param_table(c)})
             try:
-                b.settings = with_param(b.settings, req.name, req.value)
+                replace(with_param(now, req.name, req.value))
                 reply = wire.ParamReply(Result.ACCEPTED, ((req.name, float(req.value)),))
             except (ValueError, TypeError) as exc:
-                reply = wire.ParamReply(Result.INVALID, ((req.name, dict(table)[req.name]),), str(exc))
+                reply = wire.ParamReply(Result.INVALID, ((req.name, values[req.name]),), str(exc))
         query.reply(self.keys.sim_params, reply.encode())
 
     # ------------------------------------------------------------ clock control

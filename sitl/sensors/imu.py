@@ -31,7 +31,7 @@ from numba import njit
 from controller.params import check_fields
 
 __all__ = ["GyroParams", "AccelParams", "ImuParams", "pack_imu", "imu_sample", "imu_static_record",
-           "IMU_NP", "IMU_NS", "IMU_NOISE_PER_SAMPLE"]
+           "IMU_NP", "IMU_NS", "IMU_NOISE_PER_SAMPLE", "IMU_ACCEL_RANGE"]
 
 
 @dataclass(frozen=True)
@@ -74,6 +74,7 @@ class ImuParams:
 _SD, _PHI, _BSD, _RANGE, _IDEAL, _M = 0, 1, 2, 3, 4, 5  # _M: 9 entries, row-major
 _BLOCK = 14
 IMU_NP = 2 * _BLOCK
+IMU_ACCEL_RANGE = _BLOCK + _RANGE  # where the packed parameters hold the accelerometer's full scale (m/s^2)
 IMU_NS = 12  # state: GM bias gyro (3), accel (3), turn-on bias gyro (3), accel (3)
 IMU_NOISE_PER_SAMPLE = 12
 

@@ -85,6 +85,8 @@ class ModeContext:
     home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the NED origin is home
     battery: Any = None  # the latest BatteryMsg
     hover_thrust_n: float = 0.0  # N, the nominal model's weight (attitude setpoints' thrust scale)
+    gravity: float = 9.81  # m/s^2, the nominal model's
+    health: Any = None  # the estimator's latest EstimatorHealth (read by the failsafe), None before one
 
     @property
     def in_air(self) -> bool:

@@ -1,0 +1,78 @@
+"""DESCEND (PX4's nav state DESCEND, shown as AUTO.LAND): straight down, level, without a horizontal position.
+
+PX4 falls back to it when a failsafe needs a landing and the position
+estimate cannot carry a LAND (``failsafe/framework.cpp``: Land -> Descend);
+its flight task (``FlightTaskDescend``) holds the attitude level and the
+heading, and the vertical speed at ``MPC_LAND_SPEED`` while the vertical
+velocity estimate is valid, else a constant downward acceleration of
+0.15 m/s^2. So does this mode: an attitude setpoint into the control law's
+rotational loop (no position reference at all), the thrust from a vertical
+velocity loop of gain ``MPC_Z_VEL_P_ACC`` (PX4's 4 1/s) on the estimate, or
+the hover thrust less 0.15 m/s^2. Touchdown (on the ground for
+``LNDMC_TRIG_TIME``) ends it ARMED, and the vehicle disarms after
+``COM_DISARM_LAND`` as after any landing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.autopilot.modes.base import FlightMode, Transition
+from controller.math.mrp import to_euler
+from controller.model.enums import Mode, Severity
+from controller.model.state import REF_YAW, SIGMA, VEL
+
+__all__ = ["Descend", "Z_VEL_P_ACC", "BLIND_ACCEL"]
+
+Z_VEL_P_ACC = 4.0  # 1/s, PX4 MPC_Z_VEL_P_ACC: vertical velocity error to acceleration
+BLIND_ACCEL = 0.15  # m/s^2 downward without a vertical velocity estimate (FlightTaskDescend)
+_ACC_LIMIT = 3.0  # m/s^2, the most the loop asks up or down (PX4 MPC_ACC_UP_MAX / _DOWN_MAX's order)
+
+
+def _yaw_mrp(yaw: float) -> np.ndarray:
+    """The MRP of a level attitude heading ``yaw`` (rad): a rotation about down by ``yaw``."""
+    return np.array([0.0, 0.0, math.tan(0.25 * yaw)])
+
+
+class Descend(FlightMode):
+    """Level, heading held, down at ``MPC_LAND_SPEED`` on the vertical velocity estimate (module docstring)."""
+
+    mode = Mode.DESCEND
+    needs_flying = True
+
+    def activate(self, t, ref, params=None) -> None:
+        x = self.ctx.x
+        if ref is not None:
+            yaw = float(ref[REF_YAW])
+        elif x is not None:
+            yaw = float(to_euler(np.ascontiguousarray(x[SIGMA]))[2])
+        else:
+            yaw = 0.0
+        self._sigma = _yaw_mrp(yaw)
+        self._omega = np.zeros(3)
+        self._ground_since: float | None = None
+
+    @property
+    def attitude_setpoint(self) -> tuple:
+        ctx = self.ctx
+        health = ctx.health
+        if ctx.x is not None and (health is None or health.v_z_valid):
+            a_down = Z_VEL_P_ACC * (ctx.settings.land_speed - float(ctx.x[VEL][2]))
+            a_down = min(max(a_down, -_ACC_LIMIT), _ACC_LIMIT)
+        else:
+            a_down = BLIND_ACCEL
+        thrust = ctx.hover_thrust_n * (1.0 - a_down / ctx.gravity)
+        return self._sigma, self._omega, max(thrust, 0.0)
+
+    def update(self, t: float, on_ground: bool) -> Transition | None:
+        if not on_ground:
+            self._ground_since = None
+            return None
+        if self._ground_since is None:
+            self._ground_since = t
+        if t - self._ground_since >= self.ctx.settings.touchdown_s - 1e-9:
+            self.ctx.event(Severity.INFO, "touchdown")
+            return Transition(Mode.ARMED, t)
+        return None
