@@ -22,11 +22,12 @@ Per plant step of ``dt`` (1 ms), in one kernel call per control period:
 
 **Touchdown**: the ground (:mod:`sitl.physics.ground`) stops the vehicle
 within one plant step, the idealisation of a landing gear's stroke. The
-accelerometer feels that stop: the velocity change ``C (0 - v)`` (body axes)
-is delivered as extra specific force, at most :data:`IMPULSE_SHARE` of the
-accelerometer's full scale per axis, over as many samples as it needs (a
+accelerometer feels that stop: the velocity change ``0 - v`` (NED) is
+delivered as extra specific force, ``C`` times at most :data:`IMPULSE_SHARE`
+of the accelerometer's full scale, over as many samples as it needs (a
 3 m/s touchdown: 24 ms; a stroke, in time), so the velocity the samples
-integrate to is the plant's and no sample clips.
+integrate to is the plant's and no sample clips. (A crash far faster than a
+landing takes longer to be felt: 0.4 s at 50 m/s.)
 
 **Failures** (:mod:`sitl.sensors.failures`, PX4's ``MAV_CMD_INJECT_FAILURE``
 as PX4 SITL applies it): a sensor *off* delivers no sample (the IMU none at
@@ -44,6 +45,8 @@ so two worlds with the same seed give the same samples bit for bit.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -82,7 +85,7 @@ _OS_BARO = _OS_IMU + IMU_NS
 _OS_GPS = _OS_BARO + BARO_NS
 _OS_WIND = _OS_GPS + GPS_NS
 _OS_AUX = _OS_WIND + WIND_NS  # the wind (3, NED m/s), d1 (3, NED N), d2 (3, body N m) at the period's end
-_OS_IMPULSE = _OS_AUX + 9  # (3) m/s, body: a touchdown's velocity change the accelerometer has still to feel
+_OS_IMPULSE = _OS_AUX + 9  # (3) m/s, NED: a touchdown's velocity change the accelerometer has still to feel
 _NS = _OS_IMPULSE + 3
 
 
@@ -148,12 +151,15 @@ def _period(x, p, s, dt, thrust, tx, ty, tz, n, sp, ss, meas, noise, cur, limit,
         if flags & (_HAS_IMU | _HAS_MAG):
             fx, fy, fz = _specific_force(x, p, s, t, scratch, C)
             if flags & _HAS_IMU and nimu < M.MAX_IMU:
-                if grounded == 0.0 and s[S_ON_GROUND] != 0.0:  # a touchdown in this step: the stop, in body axes
-                    for i in range(3):
-                        ss[_OS_IMPULSE + i] -= C[i, 0] * v0 + C[i, 1] * v1 + C[i, 2] * v2
-                fx += _impulse(ss, 0, dt, a_max)
-                fy += _impulse(ss, 1, dt, a_max)
-                fz += _impulse(ss, 2, dt, a_max)
+                if grounded == 0.0 and s[S_ON_GROUND] != 0.0:  # a touchdown in this step: the stop
+                    ss[_OS_IMPULSE] -= v0
+                    ss[_OS_IMPULSE + 1] -= v1
+                    ss[_OS_IMPULSE + 2] -= v2
+                if ss[_OS_IMPULSE] != 0.0 or ss[_OS_IMPULSE + 1] != 0.0 or ss[_OS_IMPULSE + 2] != 0.0:
+                    a0, a1, a2 = _impulse(ss, dt, a_max)
+                    fx += C[0, 0] * a0 + C[0, 1] * a1 + C[0, 2] * a2
+                    fy += C[1, 0] * a0 + C[1, 1] * a1 + C[1, 2] * a2
+                    fz += C[2, 0] * a0 + C[2, 1] * a1 + C[2, 2] * a2
                 off = fl[F.FL_ACCEL] == F.OFF or fl[F.FL_GYRO] == F.OFF
                 out = spare if off else meas
                 o = M.M_IMU + nimu * M.IMU_STRIDE
@@ -210,17 +216,15 @@ def _period(x, p, s, dt, thrust, tx, ty, tz, n, sp, ss, meas, noise, cur, limit,
 
 
 @njit(cache=True)
-def _impulse(ss, i, dt, a_max):
-    """The share (m/s^2) of a touchdown's stop along body axis ``i`` one sample of ``dt`` s carries."""
-    left = ss[_OS_IMPULSE + i]
-    if left == 0.0:
-        return 0.0
-    a = min(abs(left) / dt, a_max)
-    if left < 0.0:
-        a = -a
-    rest = left - a * dt
-    ss[_OS_IMPULSE + i] = rest if abs(rest) > 1e-12 else 0.0
-    return a
+def _impulse(ss, dt, a_max):
+    """The acceleration (NED, m/s^2) one sample of ``dt`` s carries of a touchdown's stop still to be felt."""
+    l0, l1, l2 = ss[_OS_IMPULSE], ss[_OS_IMPULSE + 1], ss[_OS_IMPULSE + 2]
+    n = math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+    k = 1.0 / dt if n <= a_max * dt else a_max / n
+    ss[_OS_IMPULSE] = l0 - k * l0 * dt if n > a_max * dt else 0.0
+    ss[_OS_IMPULSE + 1] = l1 - k * l1 * dt if n > a_max * dt else 0.0
+    ss[_OS_IMPULSE + 2] = l2 - k * l2 * dt if n > a_max * dt else 0.0
+    return k * l0, k * l1, k * l2
 
 
 @njit(cache=True)
