@@ -6,7 +6,7 @@ import math
 
 
 from autopilot_sim import airborne
-from controller.model.enums import Command, ItemKind as K, Mode, Result
+from controller.model.enums import Command, ItemKind as K, Mode, Result, Severity
 from controller.params import with_param
 from controller.transport.wire import BatteryMsg, FenceRequest, GroundLinkMsg, MissionItem, MissionRequest, \
     OffboardSetpointMsg
@@ -85,3 +85,114 @@ def test_data_link_loss_acts_only_when_nav_dll_act_is_set_and_says_when_it_is_ba
     assert sim.ap.mode == Mode.LAND and "data link lost for 10 s: land" in sim.texts
     sim.ap.handle_setpoint(GroundLinkMsg())
     assert [e.text for e in sim.ap.drain_events()] == ["data link regained"]
+
+
+# ---- the estimate: PX4 commander's checks and mode fallback (the failsafe's MODE_NEEDS / FALLBACK_CHAIN) -------
+import dataclasses  # noqa: E402
+
+import pytest  # noqa: E402
+
+from controller.autopilot.failsafe import FALLBACK_CHAIN, MODE_NEEDS, TERMINATE, EstimateChecks, fallback  # noqa: E402
+from controller.autopilot.settings import FlightSettings  # noqa: E402
+from controller.estimation.health import TRUTH  # noqa: E402
+
+
+def health(**kw):
+    return dataclasses.replace(TRUTH, t=0.0, **kw)
+
+
+NO_XY = dict(xy_valid=False, global_valid=False, since_gnss_pos=5.1)
+
+
+class Source:
+    """A stand-in estimator health the test sets (the failsafe reads whatever ``health()`` returns)."""
+
+    def __init__(self):
+        self.h = health()
+
+    def __call__(self):
+        return self.h
+
+
+def test_each_mode_falls_back_as_px4_when_the_estimate_cannot_carry_it():
+    s = FlightSettings()
+    checks = EstimateChecks()
+    met = checks.update(1.0, health(**NO_XY), s, True, 0.0, 0.0, [])
+    assert met == {"attitude", "altitude"}
+    for mode in (Mode.HOLD, Mode.MISSION, Mode.RTL, Mode.TAKEOFF, Mode.ORBIT, Mode.LAND, Mode.OFFBOARD, Mode.TRACK):
+        assert fallback(mode, met, s) == Mode.DESCEND, mode  # return and land need a position too
+    assert fallback(Mode.POSITION, met, s) == Mode.ALTITUDE  # COM_POSCTL_NAVL 0
+    assert fallback(Mode.POSITION, met, with_param(s, "COM_POSCTL_NAVL", 1.0)) == Mode.DESCEND
+    assert fallback(Mode.ALTITUDE, met, s) == Mode.ALTITUDE
+    # global position lost, local kept (no accuracy): land, as PX4's Hold -> RTL -> Land
+    far = EstimateChecks().update(1.0, health(eph=20.0, global_valid=True), s, True, 0.0, 0.0, [])
+    assert "local position" not in far and "global position" not in far
+    assert fallback(Mode.HOLD, far, s) == Mode.LAND
+    no_att = EstimateChecks().update(1.0, health(attitude_valid=False), s, True, 0.0, 0.0, [])
+    assert fallback(Mode.DESCEND, no_att, s) == TERMINATE
+    assert FALLBACK_CHAIN == (Mode.RTL, Mode.LAND, Mode.DESCEND)
+    assert not any(m in MODE_NEEDS[Mode.DESCEND] for m in ("local position", "global position", "altitude"))
+
+
+def test_position_accuracy_checks_have_px4s_hysteresis():
+    """checkPosVelValidity: invalid beyond 2.5 x COM_POS_FS_EPH while valid; valid again below it after 1 s."""
+    s, checks = FlightSettings(), EstimateChecks()
+    assert "local position" in checks.update(0.0, health(eph=12.0), s, True, 0.0, 0.0, [])  # < 12.5 m
+    assert "local position" not in checks.update(0.1, health(eph=13.0), s, True, 0.0, 0.0, [])
+    assert "local position" not in checks.update(0.2, health(eph=6.0), s, True, 0.0, 0.0, [])  # not below 5 m
+    assert "local position" not in checks.update(0.3, health(eph=4.0), s, True, 0.0, 0.0, [])  # probation
+    assert "local position" in checks.update(1.3, health(eph=4.0), s, True, 0.0, 0.0, [])
+    assert "local position" not in EstimateChecks().update(0.0, health(since_imu=1.5), s, True, 0.0, 0.0, [])
+
+
+def test_the_navigation_test_fails_after_two_seconds_of_both_ratios_over_one():
+    s, checks, events = FlightSettings(), EstimateChecks(), []
+    bad = health(vel_test_ratio=3.0, pos_test_ratio=2.0)
+    checks.update(0.0, health(vel_test_ratio=0.3, pos_test_ratio=0.3), s, True, 0.0, 0.0, events)
+    for k in range(1, 21):
+        checks.update(0.1 * k, bad, s, True, 0.0, 0.0, events)
+    assert not checks.nav_failed
+    met = checks.update(2.2, bad, s, True, 0.0, 0.0, events)
+    assert checks.nav_failed and "local position" not in met and "global position" not in met
+    assert events == [(Severity.EMERGENCY, "Navigation failure! Land and recalibrate sensors")]
+    # after 30 s of flight (or 5 m/s) the test has passed and is no longer run (PX4)
+    later = EstimateChecks()
+    later.update(40.0, health(vel_test_ratio=0.3, pos_test_ratio=0.3), s, True, 0.0, 0.0, [])
+    for k in range(50):
+        later.update(40.1 + 0.1 * k, bad, s, True, 0.0, 0.0, [])
+    assert later.nav_passed and not later.nav_failed
+
+
+def test_a_hold_that_loses_its_position_descends_lands_and_never_climbs():
+    sim = airborne(10.0)
+    src = Source()
+    sim.ap.bind_estimator(src)
+    z_hold = sim.plant.x[2]
+    sim.run(1.0)
+    assert sim.ap.mode == Mode.HOLD
+    src.h = health(**NO_XY)
+    sim.run(0.3)
+    assert sim.ap.mode == Mode.DESCEND
+    assert any(t.startswith("failsafe: global position, local position lost (horizontal position not fused "
+                            "for 5.1 s): descend") for t in sim.texts)
+    r = sim.cmd(Command.HOLD)  # PX4: "Switching to Hold is currently not available"
+    assert r.result == Result.DENIED and "HOLD needs" in r.text and sim.ap.mode == Mode.DESCEND
+    zs = []
+    sim.run(5.0, until=lambda s: zs.append(s.plant.x[2]) and False)
+    rate = (zs[-1] - zs[-500]) / 1.0  # m/s down over the last second: MPC_LAND_SPEED on the vertical velocity
+    assert rate == pytest.approx(sim.ap.settings.land_speed, abs=0.1)
+    src.h = health(**NO_XY, z_valid=False, v_z_valid=False)  # blind: PX4's 0.15 m/s^2 downward
+    assert sim.run(60.0, until=lambda s: zs.append(s.plant.x[2]) or s.ap.mode == Mode.DISARMED)
+    assert min(zs) > z_hold - 0.3  # never above the hold altitude (+ 0.3 m)
+    assert "touchdown" in sim.texts and sim.plant.last_touchdown_speed < 2.5
+
+
+def test_battery_land_on_an_invalid_position_becomes_a_descend():
+    sim = airborne(5.0)
+    src = Source()
+    sim.ap.bind_estimator(src)
+    setting(sim, "COM_LOW_BAT_ACT", 2.0)
+    src.h = health(xy_valid=False, global_valid=False, since_gnss_pos=6.0)
+    sim.ap.handle_battery(BatteryMsg(sim.plant.t, 20.0, 10.0, 0.06, 4000.0, 6))
+    sim.run(0.3)
+    assert sim.ap.mode == Mode.DESCEND

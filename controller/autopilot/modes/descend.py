@@ -6,9 +6,10 @@ its flight task (``FlightTaskDescend``) holds the attitude level and the
 heading, and the vertical speed at ``MPC_LAND_SPEED`` while the vertical
 velocity estimate is valid, else a constant downward acceleration of
 0.15 m/s^2. So does this mode: an attitude setpoint into the control law's
-rotational loop (no position reference at all), the thrust from a vertical
-velocity loop of gain ``MPC_Z_VEL_P_ACC`` (PX4's 4 1/s) on the estimate, or
-the hover thrust less 0.15 m/s^2. Touchdown (on the ground for
+rotational loop (no position reference at all), the thrust from PX4's
+vertical velocity PI loop (``MPC_Z_VEL_P_ACC`` 4 1/s, ``MPC_Z_VEL_I_ACC``
+2 1/s^2) on the estimate, or, without a valid vertical velocity, the hover
+thrust less 0.15 m/s^2 (the integral, what the hover thrust was off by, kept). Touchdown (on the ground for
 ``LNDMC_TRIG_TIME``) ends it ARMED, and the vehicle disarms after
 ``COM_DISARM_LAND`` as after any landing.
 """
@@ -24,9 +25,10 @@ from controller.math.mrp import to_euler
 from controller.model.enums import Mode, Severity
 from controller.model.state import REF_YAW, SIGMA, VEL
 
-__all__ = ["Descend", "Z_VEL_P_ACC", "BLIND_ACCEL"]
+__all__ = ["Descend", "Z_VEL_P_ACC", "Z_VEL_I_ACC", "BLIND_ACCEL"]
 
 Z_VEL_P_ACC = 4.0  # 1/s, PX4 MPC_Z_VEL_P_ACC: vertical velocity error to acceleration
+Z_VEL_I_ACC = 2.0  # 1/s^2, PX4 MPC_Z_VEL_I_ACC
 BLIND_ACCEL = 0.15  # m/s^2 downward without a vertical velocity estimate (FlightTaskDescend)
 _ACC_LIMIT = 3.0  # m/s^2, the most the loop asks up or down (PX4 MPC_ACC_UP_MAX / _DOWN_MAX's order)
 
@@ -53,20 +55,33 @@ class Descend(FlightMode):
         self._sigma = _yaw_mrp(yaw)
         self._omega = np.zeros(3)
         self._ground_since: float | None = None
+        self._integral = 0.0  # m/s^2 (the integral term, PX4's velocity controller's)
+        self._t = t
+
+    def _error(self) -> float | None:
+        """m/s: MPC_LAND_SPEED less the vertical velocity estimate (None: no valid estimate)."""
+        ctx = self.ctx
+        health = ctx.health
+        if ctx.x is None or not (health is None or health.v_z_valid):
+            return None
+        return ctx.settings.land_speed - float(ctx.x[VEL][2])
 
     @property
     def attitude_setpoint(self) -> tuple:
         ctx = self.ctx
-        health = ctx.health
-        if ctx.x is not None and (health is None or health.v_z_valid):
-            a_down = Z_VEL_P_ACC * (ctx.settings.land_speed - float(ctx.x[VEL][2]))
-            a_down = min(max(a_down, -_ACC_LIMIT), _ACC_LIMIT)
+        e = self._error()
+        if e is not None:
+            a_down = min(max(Z_VEL_P_ACC * e + self._integral, -_ACC_LIMIT), _ACC_LIMIT)
         else:
-            a_down = BLIND_ACCEL
+            a_down = BLIND_ACCEL + self._integral  # the integral holds what the hover thrust was off by
         thrust = ctx.hover_thrust_n * (1.0 - a_down / ctx.gravity)
         return self._sigma, self._omega, max(thrust, 0.0)
 
     def update(self, t: float, on_ground: bool) -> Transition | None:
+        e = self._error()
+        if e is not None and not on_ground:
+            self._integral = min(max(self._integral + Z_VEL_I_ACC * e * (t - self._t), -_ACC_LIMIT), _ACC_LIMIT)
+        self._t = t
         if not on_ground:
             self._ground_since = None
             return None
