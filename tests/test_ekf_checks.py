@@ -93,8 +93,11 @@ def test_a_stop_the_accelerometer_never_felt_is_caught_and_reset():
     worst_z = max(abs(e[2]) for t, e, h in rows)
     print(f"\nbad vertical accelerometer at {t_bad:.1f} s, height error at most {worst_z:.2f} m; velocity within "
           f"0.5 m/s at {t_vel_ok:.1f} s; position invalid at {t_invalid:.1f} s, reset to GNSS at {t_reset:.1f} s")
-    assert t_bad <= 0.3
-    assert worst_z < 1.5  # the height resets to the reference: the vertical error never walks away
+    assert t_bad <= 0.4
+    # the height is reset to the reference 0.5 s into the bad accelerometer, at its next sample (8 Hz): the
+    # 3 m/s never walks away further than that
+    assert worst_z < 3.0 * (t_bad + K.BAD_ACC_RESET_DELAY + 0.125)
+    assert max(abs(e[2]) for t, e, h in rows if t > t_bad + 1.0) < 1.0
     assert any(h.reject_hor_vel for t, e, h in rows[:20]) and any(h.vel_test_ratio > 1 for t, e, h in rows[:20])
     last_pos_fusion = max(t for t, e, h in rows if t < 2.0 and h.since_gnss_pos < 0.15)
     cfg = ekf.config

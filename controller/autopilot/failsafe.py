@@ -160,16 +160,18 @@ class EstimateChecks:
         if not lvel:
             met.discard(_P)  # the position modes need the velocity too
         words = []
-        if self.nav_failed:
-            words.append("navigation failure")
-        if not xy:
-            words.append(f"horizontal position not fused for {h.since_gnss_pos:.1f} s")
-        elif _P not in met:
-            words.append(f"eph {h.eph:.1f} m" if h.eph >= eph_limit else f"evh {h.evh:.1f} m/s")
-        if _Z not in met:
-            words.append("no height")
         if _A not in met:
-            words.append("no attitude")
+            words.append(f"no IMU sample for {h.since_imu:.1f} s" if h.since_imu >= 1.0 else "no attitude")
+        else:
+            if self.nav_failed:
+                words.append("navigation failure")
+            if not h.xy_valid:
+                words.append(f"horizontal position not fused for {h.since_gnss_pos:.1f} s")
+            elif _P not in met and not self.nav_failed:
+                words.append(f"eph {h.eph:.1f} m" if h.eph >= eph_limit else f"evh {h.evh:.1f} m/s"
+                             if h.evh >= s.vel_fs_evh else "valid again for less than 1 s")
+            if _Z not in met:
+                words.append("no height")
         self.met = frozenset(met)
         self.why = ", ".join(words)
         return self.met

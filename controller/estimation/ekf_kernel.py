@@ -487,6 +487,16 @@ def update(w, c, meas, out):
         o = M.M_IMU + i * M.IMU_STRIDE
         ti = meas[o]
         dt = ti - w[W_T]
+        if math.isfinite(ti) and dt >= 1.0 and _finite(meas, o + 1, o + 7):
+            # IMU samples again after a gap (an IMU off): propagation restarts here, the gap's motion unknown
+            w[W_T] = ti
+            for j in range(6):
+                w[W_HELD + j] = meas[o + 1 + j]
+            for j in range(3):
+                P[3 + j, 3 + j] += BADACC_BIAS_PNOISE * BADACC_BIAS_PNOISE * FILTER_UPDATE_PERIOD * dt
+                P[6 + j, 6 + j] += c[C_G2] * dt
+            st[S_IMU_D] += 1.0
+            continue
         if not (math.isfinite(ti) and dt > 0.0 and dt < 1.0):
             st[S_IMU_D] += 1.0
             continue
@@ -542,9 +552,9 @@ def update(w, c, meas, out):
             w[o + 4 + j] = w[W_V + j] - w[W_CV + j]
         w[W_HEAD] = (head + 1) % HIST
         w[W_HN] = min(w[W_HN] + 1.0, float(HIST))
-        # EKF2 runs on IMU data: no sample this period, no fusion either (bad samples are still counted)
+    if now - w[K_T_IMU] <= 1.0:  # no IMU sample for a second: EKF2 has stopped, and so does the fusion
         _fuse_sensors(w, c, meas, st, P, R, flags, now)
-    else:
+    else:  # (bad samples are still counted)
         for new, present, o, size, i_dropped in ((M.NEW_BARO, M.PRESENT_BARO, M.M_BARO, 3, S_BARO_D),
                                                  (M.NEW_MAG, M.PRESENT_MAG, M.M_MAG, 4, S_MAG_D),
                                                  (M.NEW_GPS, M.PRESENT_GPS, M.M_GPS, M.GPS_SIZE, S_GPS_D)):

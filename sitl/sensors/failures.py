@@ -11,7 +11,8 @@ same way (``src/modules/simulation/simulator_mavlink/SimulatorMavlink.cpp``
 unit        types                        effect
 ==========  ===========================  ==========================================================
 GPS         ok, off, stuck, wrong        off: no sample; stuck: the last sample again (its time of
-                                         validity kept); wrong: +1 deg latitude and longitude
+                                         validity kept); wrong: +1 deg latitude and longitude (as
+                                         metres north and east of home, its height kept)
 barometer   ok, off, stuck               off: no sample; stuck: the pressure and temperature frozen
 mag         ok, off, stuck               off: no sample; stuck: the field frozen
 accel       ok, off, stuck               off: no IMU sample at all (PX4's vehicle_imu needs both);
@@ -85,7 +86,8 @@ class FailureSettings:
 
 
 def wrong_offset_ned(lat_deg: float) -> np.ndarray:
-    """The NED offset (m) of ``+GPS_WRONG_DEG`` in latitude and longitude at ``lat_deg`` (WGS-84 radii)."""
+    """The NED offset (m) of ``+GPS_WRONG_DEG`` in latitude and longitude at ``lat_deg`` (WGS-84 radii of
+    curvature there; no change in height, as PX4's injector keeps the altitude)."""
     lat = math.radians(lat_deg)
     s2 = math.sin(lat) ** 2
     r_n = _WGS84_A * (1.0 - _WGS84_E2) / (1.0 - _WGS84_E2 * s2) ** 1.5  # meridian

@@ -9,7 +9,11 @@ velocity estimate is valid, else a constant downward acceleration of
 rotational loop (no position reference at all), the thrust from PX4's
 vertical velocity PI loop (``MPC_Z_VEL_P_ACC`` 4 1/s, ``MPC_Z_VEL_I_ACC``
 2 1/s^2) on the estimate, or, without a valid vertical velocity, the hover
-thrust less 0.15 m/s^2 (the integral, what the hover thrust was off by, kept). Touchdown (on the ground for
+thrust less 0.15 m/s^2 (the integral, what the hover thrust was off by, kept),
+as also while the estimator declares the vertical accelerometer bad
+(departure: PX4 keeps flying the velocity estimate then). On ground contact
+the thrust is at most half the hover thrust, so a bad estimate cannot lift
+the vehicle again. Touchdown (on the ground for
 ``LNDMC_TRIG_TIME``) ends it ARMED, and the vehicle disarms after
 ``COM_DISARM_LAND`` as after any landing.
 """
@@ -30,6 +34,7 @@ __all__ = ["Descend", "Z_VEL_P_ACC", "Z_VEL_I_ACC", "BLIND_ACCEL"]
 Z_VEL_P_ACC = 4.0  # 1/s, PX4 MPC_Z_VEL_P_ACC: vertical velocity error to acceleration
 Z_VEL_I_ACC = 2.0  # 1/s^2, PX4 MPC_Z_VEL_I_ACC
 BLIND_ACCEL = 0.15  # m/s^2 downward without a vertical velocity estimate (FlightTaskDescend)
+GROUND_THRUST = 0.5  # of the hover thrust, at most, on the ground
 _ACC_LIMIT = 3.0  # m/s^2, the most the loop asks up or down (PX4 MPC_ACC_UP_MAX / _DOWN_MAX's order)
 
 
@@ -59,10 +64,11 @@ class Descend(FlightMode):
         self._t = t
 
     def _error(self) -> float | None:
-        """m/s: MPC_LAND_SPEED less the vertical velocity estimate (None: no valid estimate)."""
+        """m/s: MPC_LAND_SPEED less the vertical velocity estimate (None: no valid estimate, or one built on an
+        accelerometer the estimator has declared bad)."""
         ctx = self.ctx
         health = ctx.health
-        if ctx.x is None or not (health is None or health.v_z_valid):
+        if ctx.x is None or not (health is None or (health.v_z_valid and not health.fs_bad_acc_vertical)):
             return None
         return ctx.settings.land_speed - float(ctx.x[VEL][2])
 
@@ -75,6 +81,8 @@ class Descend(FlightMode):
         else:
             a_down = BLIND_ACCEL + self._integral  # the integral holds what the hover thrust was off by
         thrust = ctx.hover_thrust_n * (1.0 - a_down / ctx.gravity)
+        if ctx.on_ground:  # ground contact: half the hover thrust, the vehicle stays down (PX4's land detector)
+            thrust = min(thrust, GROUND_THRUST * ctx.hover_thrust_n)
         return self._sigma, self._omega, max(thrust, 0.0)
 
     def update(self, t: float, on_ground: bool) -> Transition | None:
