@@ -162,3 +162,57 @@ def test_defaults_are_the_simulated_sensors():
                                                                       a.turn_on_bias_sigma)
     assert (c.gps_pos_noise_h, c.gps_pos_noise_v, c.gps_vel_noise) == (gp.noise_h, gp.noise_v, gp.vel_noise)
     assert c.baro_noise == BaroParams().noise_sigma and c.mag_noise == MagParams().noise_sigma
+
+
+# ---- the bound the estimate keeps to the truth while the sensors are healthy ------------------------------
+# The position error e = p - p_hat against the filter's own covariance P_pos: e^T P_pos^-1 e is chi-square
+# with 3 degrees of freedom for a consistent filter. Bound: at every control period below its 1 - 1e-4 quantile
+# (21.1; the error is correlated over about a second, so a flight is some 50 independent looks: a consistent
+# filter crosses it in about 1 flight of 200), and a mean within [1.5, 4.5] around the 3 expected.
+POS_NEES_MAX = chi2.ppf(1.0 - 1e-4, 3)
+
+
+def _position_nees(sim) -> np.ndarray:
+    a = sim.arrays()
+    e = a["x"][:, 0:3] - a["xe"][:, 0:3]
+    return np.array([ei @ np.linalg.solve(Pi, ei) for ei, Pi in zip(e, a["P"])]), np.abs(e).max()
+
+
+def _check_bound(sim, what: str) -> None:
+    q, worst = _position_nees(sim)
+    print(f"\n{what}: position NEES mean {q.mean():.2f}, max {q.max():.2f} (bound {POS_NEES_MAX:.1f}), "
+          f"worst error {worst:.3f} m over {len(q)} periods, {sim.world.touchdowns} touchdowns")
+    assert q.max() < POS_NEES_MAX and 1.5 < q.mean() < 4.5
+
+
+def test_the_estimate_keeps_its_covariance_bound_over_a_takeoff_a_hold_and_a_landing():
+    from controller.model.enums import Command, Mode
+    from ekf_sim import EkfSim
+
+    sim = EkfSim(seed=1, every=1)
+    sim.run(0.1)
+    sim.cmd(Command.ARM)
+    sim.cmd(Command.TAKEOFF, p1=5.0)
+    assert sim.run(30.0, until=lambda s: s.ap.mode == Mode.HOLD)
+    sim.run(5.0)
+    sim.cmd(Command.LAND)
+    assert sim.run(30.0, until=lambda s: s.ap.mode == Mode.DISARMED)
+    _check_bound(sim, "takeoff, hold, landing")
+
+
+def test_the_estimate_keeps_its_covariance_bound_over_the_goto_sequence():
+    """MAVSDK's goto.py: takeoff, 1 s, Hold, DO_REPOSITION 190 m west and 20 m up (the touchdowns included)."""
+    from controller.model.enums import Command, Mode
+    from ekf_sim import EkfSim
+
+    sim = EkfSim(seed=2, every=1)
+    sim.run(0.1)
+    sim.cmd(Command.ARM)
+    sim.cmd(Command.TAKEOFF, p1=math.nan)
+    sim.run(1.0)
+    sim.cmd(Command.SET_MODE, p1=float(Mode.HOLD))
+    sim.run(0.002)
+    sim.cmd(Command.REPOSITION, p1=-1.0, p2=1.0, p3=0.0, p4=-190.0, p5=-20.0, p6=1.0)
+    sim.run(25.0)
+    assert sim.world.touchdowns >= 2
+    _check_bound(sim, "the goto sequence")

@@ -1035,7 +1035,8 @@ class EstimatorStatusMsg:
     into GLOBAL_POSITION_INT, ATTITUDE (the estimate, not the truth),
     ESTIMATOR_STATUS and WIND_COV. ``since_*`` are the simulated seconds since
     each sensor was last fused (1e9: never); ratios are innovation test ratios
-    (``innovation^2 / (gate^2 S)``, > 1: rejected).
+    as PX4's ``estimator_status`` reports them (``|innovation| / (gate sqrt(S))``,
+    > 1: rejected).
     """
 
     t: float  # s, simulated
