@@ -6,7 +6,7 @@ import math
 
 
 from autopilot_sim import airborne
-from controller.model.enums import Command, ItemKind as K, Mode, Result, Severity
+from controller.model.enums import Command, ItemKind as K, Mode, Result, Severity, StatusFlag
 from controller.params import with_param
 from controller.transport.wire import BatteryMsg, FenceRequest, GroundLinkMsg, MissionItem, MissionRequest, \
     OffboardSetpointMsg
@@ -170,9 +170,13 @@ def test_a_hold_that_loses_its_position_descends_lands_and_never_climbs():
     z_hold = sim.plant.x[2]
     sim.run(1.0)
     assert sim.ap.mode == Mode.HOLD
+    assert not sim.ap.status(0, sim.plant.t).flags & StatusFlag.POSITION_INVALID
     src.h = health(**NO_XY)
     sim.run(0.3)
     assert sim.ap.mode == Mode.DESCEND
+    flags = sim.ap.status(0, sim.plant.t).flags  # what the ground is told
+    assert flags & StatusFlag.POSITION_INVALID and flags & StatusFlag.GLOBAL_POSITION_INVALID
+    assert not flags & StatusFlag.ALTITUDE_INVALID
     assert any(t.startswith("failsafe: global position, local position lost (horizontal position not fused "
                             "for 5.1 s): descend") for t in sim.texts)
     r = sim.cmd(Command.HOLD)  # PX4: "Switching to Hold is currently not available"

@@ -59,7 +59,7 @@ from typing import Callable
 
 from controller.autopilot.fence import Fence
 from controller.autopilot.modes.base import Transition
-from controller.model.enums import Mode, Severity
+from controller.model.enums import Mode, Severity, StatusFlag
 
 __all__ = ["Failsafes", "CHECK_S", "MODE_NEEDS", "FALLBACK_CHAIN", "EstimateChecks"]
 
@@ -225,6 +225,17 @@ class Failsafes:
             return None
         missing = sorted(needs - self.estimate.met)
         return f"{mode.name} needs {', '.join(missing)}" + (f" ({self.estimate.why})" if self.estimate.why else "")
+
+    def estimate_flags(self) -> StatusFlag:
+        """The estimate's checks as the status flags the ground sees (none before an estimator is bound)."""
+        if self.health_source is None:
+            return StatusFlag(0)
+        met, flags = self.estimate.met, StatusFlag(0)
+        for need, flag in ((POSITION, StatusFlag.POSITION_INVALID), (GLOBAL, StatusFlag.GLOBAL_POSITION_INVALID),
+                           (ALTITUDE, StatusFlag.ALTITUDE_INVALID), (ATTITUDE, StatusFlag.ATTITUDE_INVALID)):
+            if need not in met:
+                flags |= flag
+        return flags
 
     def battery_update(self, remaining: float) -> None:
         self.battery.remaining = float(remaining)

@@ -827,4 +827,4 @@ class Autopilot:
             flags |= StatusFlag.BATTERY_LOW
         if fs.battery.level >= 2:
             flags |= StatusFlag.BATTERY_CRITICAL
-        return flags
+        return flags | fs.estimate_flags()

@@ -108,3 +108,7 @@ class StatusFlag(enum.IntFlag):
     DATA_LINK_LOST = 4  # no ground-station heartbeat for COM_DL_LOSS_T
     BATTERY_LOW = 8  # at or below BAT_LOW_THR
     BATTERY_CRITICAL = 16  # at or below BAT_CRIT_THR
+    POSITION_INVALID = 32  # the local position cannot carry the position modes (controller.autopilot.failsafe)
+    GLOBAL_POSITION_INVALID = 64
+    ALTITUDE_INVALID = 128
+    ATTITUDE_INVALID = 256
