@@ -15,7 +15,7 @@ BOX = FenceRequest(((True, ((-30.0, -30.0), (30.0, -30.0), (30.0, 30.0), (-30.0,
 
 
 def setting(sim, name, value):
-    sim.ap._ctx.settings = with_param(sim.ap.settings, name, value)
+    sim.ap.ctx.settings = with_param(sim.ap.settings, name, value)
 
 
 def test_an_offboard_flight_out_of_the_fence_returns_with_gf_action_return():
@@ -57,7 +57,7 @@ def test_a_bad_fence_is_refused_and_the_old_one_stays():
     for bad in (FenceRequest(((True, ((0.0, 0.0), (1.0, 1.0)), 0.0),)),
                 FenceRequest(((True, ((0.0, 0.0), (math.nan, 1.0), (1.0, 0.0)), 0.0),))):
         assert sim.ap.handle_fence(bad).result == Result.INVALID
-    assert len(sim.ap._failsafes.fence.zones) == 1 and sim.ap._failsafes.fence.zones[0].vertices[1] == (30.0, -30.0)
+    assert len(sim.ap.store.fence.zones) == 1 and sim.ap.store.fence.zones[0].vertices[1] == (30.0, -30.0)
 
 
 def test_battery_low_warns_critical_returns_emergency_lands():
@@ -180,7 +180,7 @@ def test_a_hold_that_loses_its_position_descends_lands_and_never_climbs():
     assert any(t.startswith("failsafe: global position, local position lost (horizontal position not fused "
                             "for 5.1 s): descend") for t in sim.texts)
     r = sim.cmd(Command.HOLD)  # PX4: "Switching to Hold is currently not available"
-    assert r.result == Result.DENIED and "HOLD needs" in r.text and sim.ap.mode == Mode.DESCEND
+    assert r.result == Result.TEMPORARILY_REJECTED and "no valid position" in r.text and sim.ap.mode == Mode.DESCEND
     zs = []
     sim.run(5.0, until=lambda s: zs.append(s.plant.x[2]) and False)
     rate = (zs[-1] - zs[-500]) / 1.0  # m/s down over the last second: MPC_LAND_SPEED on the vertical velocity

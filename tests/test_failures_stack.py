@@ -90,7 +90,12 @@ def test_a_gps_lost_or_wrong_while_holding_descends_and_lands_never_climbing(kin
         t_failsafe = v.t - t0
         assert t_failsafe <= NOAID_TOUT_S + 0.5, t_failsafe  # EKF2_NOAID_TOUT, checked every 0.1 s
         text = g.wait_text("failsafe: ", 3.0, since=mark)
-        assert text is not None and "position" in text and text.endswith("descend"), text
+        # off: nothing fused for EKF2_NOAID_TOUT, straight to DESCEND; wrong: its accuracy is lost first
+        # (COM_POS_FS_EPH), LAND on the relaxed position, DESCEND once that times out too
+        first = ": descend" if kind == M.FAILURE_TYPE_OFF else ": land"
+        assert text is not None and "position" in text and text.endswith(first), text
+        text = g.wait_text(": descend", 3.0, since=mark)
+        assert text is not None and text.startswith("failsafe: ") and "position" in text, text
         assert g.wait_text("sim: failure: GPS " + ("off" if kind == M.FAILURE_TYPE_OFF else "wrong"), 3.0,
                            since=mark) is not None
         assert g.wait("HEARTBEAT", 3.0).custom_mode >> 16 & 0xFF == 4  # AUTO (.LAND, PX4's DESCEND)

@@ -38,8 +38,9 @@ a navigation failure ("Navigation failure! Land and recalibrate sensors").
 A flying mode whose requirements (PX4's ``ModeUtil/mode_requirements.cpp``)
 are not met falls back as PX4's ``failsafe.cpp`` ``checkModeFallback`` and
 ``framework.cpp`` fall back (a climb is never among them), with a STATUSTEXT
-saying what was lost. A mode switch the estimate cannot carry is refused
-(PX4: "currently not available"). Departures: the fallback holds until the
+saying what was lost. The commander refuses a mode switch the estimate
+cannot carry (``ModeContext.position_valid``, set here, is its
+``Need.POSITION``; PX4: "currently not available"). Departures: the fallback holds until the
 user picks another mode (PX4 returns to the mode when the estimate comes
 back, which may be an estimate just reset onto the sensor that failed);
 OFFBOARD needs a local position (its setpoints go through the position
@@ -202,11 +203,11 @@ class _Battery:
 class Failsafes:
     """The checks (module docstring); :meth:`check` returns the transition to make, or None."""
 
-    def __init__(self) -> None:
+    def __init__(self, store) -> None:
+        self._store = store  # controller.autopilot.store.Store: the fence in force
         self.estimate = EstimateChecks()
         self.health_source: Callable | None = None
         self._takeoff_t: float | None = None
-        self.fence = Fence()
         self.battery = _Battery()
         self.gcs_t = -math.inf  # s, simulated: the last ground-station heartbeat
         self.gcs_lost = False
@@ -218,14 +219,6 @@ class Failsafes:
         """Read the estimate's health with ``health()`` (the estimator's) at each check."""
         self.health_source = health
 
-    def refusal(self, mode: Mode) -> str | None:
-        """Why ``mode`` cannot start on the estimate now (None: it can); PX4's "currently not available"."""
-        needs = MODE_NEEDS.get(mode)
-        if needs is None or self.health_source is None or needs <= self.estimate.met:
-            return None
-        missing = sorted(needs - self.estimate.met)
-        return f"{mode.name} needs {', '.join(missing)}" + (f" ({self.estimate.why})" if self.estimate.why else "")
-
     def estimate_flags(self) -> StatusFlag:
         """The estimate's checks as the status flags the ground sees (none before an estimator is bound)."""
         if self.health_source is None:
@@ -236,6 +229,10 @@ class Failsafes:
             if need not in met:
                 flags |= flag
         return flags
+
+    @property
+    def fence(self) -> Fence:
+        return self._store.fence
 
     def battery_update(self, remaining: float) -> None:
         self.battery.remaining = float(remaining)
@@ -312,6 +309,7 @@ class Failsafes:
         ctx.health = h
         speed = math.hypot(ctx.x[3], ctx.x[4]) if ctx.x is not None else 0.0
         met = self.estimate.update(t, h, ctx.settings, mode != Mode.DISARMED, self._takeoff_t, speed, self.events)
+        ctx.position_valid = POSITION in met and GLOBAL in met  # the commander's Need.POSITION (transitions.py)
         if not flying or mode not in MODE_NEEDS:
             return
         target = fallback(mode, met, ctx.settings)

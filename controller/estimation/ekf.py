@@ -74,7 +74,7 @@ import numpy as np
 from controller.estimation import ekf_kernel as K
 from controller.estimation.health import EstimatorHealth
 from controller.model.geomagnetic import dipole_field_ned
-from controller.params import check_fields, gain
+from controller.params import check_fields, param
 
 __all__ = ["EkfConfig", "Ekf", "N_ERR", "STAT_NAMES"]
 
@@ -105,21 +105,21 @@ class EkfConfig:
     init_att_sigma: float = 0.002  # rad
     init_baro_sigma: float = 0.1  # m, of the barometer offset set from its first sample
     # ---- PX4's parameters (EKF2_*: names, units, defaults, bounds of PX4 v1.15)
-    gps_p_gate: float = gain(5.0, "EKF2_GPS_P_GATE", 1.0, 10.0, "SD", "GNSS position innovation gate")
-    gps_v_gate: float = gain(5.0, "EKF2_GPS_V_GATE", 1.0, 10.0, "SD", "GNSS velocity innovation gate")
-    baro_gate: float = gain(5.0, "EKF2_BARO_GATE", 1.0, 10.0, "SD", "barometer height innovation gate")
-    mag_gate: float = gain(3.0, "EKF2_MAG_GATE", 1.0, 10.0, "SD", "magnetometer innovation gate")
-    noaid_tout: float = gain(5000000.0, "EKF2_NOAID_TOUT", 500000.0, 10000000.0, "us",
+    gps_p_gate: float = param(5.0, "EKF2_GPS_P_GATE", 1.0, 10.0, "SD", "GNSS position innovation gate")
+    gps_v_gate: float = param(5.0, "EKF2_GPS_V_GATE", 1.0, 10.0, "SD", "GNSS velocity innovation gate")
+    baro_gate: float = param(5.0, "EKF2_BARO_GATE", 1.0, 10.0, "SD", "barometer height innovation gate")
+    mag_gate: float = param(3.0, "EKF2_MAG_GATE", 1.0, 10.0, "SD", "magnetometer innovation gate")
+    noaid_tout: float = param(5000000.0, "EKF2_NOAID_TOUT", 500000.0, 10000000.0, "us",
                              "position not fused this long: no longer valid", integer=True)
-    req_eph: float = gain(3.0, "EKF2_REQ_EPH", 2.0, 100.0, "m", "GNSS used only with eph below this")
-    req_epv: float = gain(5.0, "EKF2_REQ_EPV", 2.0, 100.0, "m", "GNSS used only with epv below this")
-    req_nsats: float = gain(6.0, "EKF2_REQ_NSATS", 4.0, 12.0, "", "GNSS used only with this many satellites",
+    req_eph: float = param(3.0, "EKF2_REQ_EPH", 2.0, 100.0, "m", "GNSS used only with eph below this")
+    req_epv: float = param(5.0, "EKF2_REQ_EPV", 2.0, 100.0, "m", "GNSS used only with epv below this")
+    req_nsats: float = param(6.0, "EKF2_REQ_NSATS", 4.0, 12.0, "", "GNSS used only with this many satellites",
                             integer=True)
-    req_sacc: float = gain(0.5, "EKF2_REQ_SACC", 0.5, 5.0, "m/s",
+    req_sacc: float = param(0.5, "EKF2_REQ_SACC", 0.5, 5.0, "m/s",
                            "a bad-accelerometer vertical GNSS velocity is used below this accuracy")
-    gps_ctrl: float = gain(7.0, "EKF2_GPS_CTRL", 0.0, 15.0, "",
+    gps_ctrl: float = param(7.0, "EKF2_GPS_CTRL", 0.0, 15.0, "",
                            "GNSS aiding: 1 horizontal position, 2 height, 4 velocity (bit mask)", integer=True)
-    baro_ctrl: float = gain(1.0, "EKF2_BARO_CTRL", 0.0, 1.0, "", "barometer height fusion: 0 off, 1 on",
+    baro_ctrl: float = param(1.0, "EKF2_BARO_CTRL", 0.0, 1.0, "", "barometer height fusion: 0 off, 1 on",
                             integer=True)
 
     def __post_init__(self) -> None:

@@ -29,7 +29,7 @@ __all__ = ["add_environment_arguments", "environment_from_args", "Environment"]
 
 
 def add_environment_arguments(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("sensors and wind (issue 14)")
+    g = p.add_argument_group("sensors and wind")
     g.add_argument("--sensors", action="store_true",
                    help="simulate IMU (1 kHz), magnetometer, barometer and GPS with PX4's SITL noise and send "
                         "their samples with the state (for a controller with --estimator ekf)")
@@ -68,7 +68,7 @@ class Environment:
 
     @property
     def plant_options(self) -> dict:
-        """Keyword arguments of :func:`sitl.runtime.server.build_plant` for this wind."""
+        """Keyword arguments of :func:`sitl.physics.factory.build_plant` for this wind."""
         return {"wind": self.wind, "home_alt": self.home[2]}
 
     def world(self, plant):

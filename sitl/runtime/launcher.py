@@ -524,7 +524,7 @@ def add_flight_environment_arguments(p: argparse.ArgumentParser) -> None:
                    help="what the controller flies on: the EKF on the simulated sensors (default) or the "
                         "simulator's true state")
     p.add_argument("--no-sensors", action="store_true",
-                   help="simulate no sensors (with --estimator truth: the state alone, as before issue 14)")
+                   help="simulate no sensors (with --estimator truth: the controller flies on the state alone)")
     p.add_argument("--wind", choices=("none", "light", "moderate", "severe"), default="none",
                    help="Dryden turbulence in the simulator (default none)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the turbulence (default 0)")
@@ -545,7 +545,7 @@ def flight_environment_args(estimator: str = "ekf", sensors: bool = True, wind: 
 def main(argv: list[str] | None = None, prog: str = "vtol-sitl up") -> int:
     args = build_parser(prog).parse_args(argv)
     if args.home is not None:
-        from link.mission_files import Home
+        from link.mission.files import Home
 
         Home.parse(args.home)  # one clear line if malformed
     if not 1 <= args.gcs_port <= 65535:

@@ -44,7 +44,7 @@ import numpy as np
 
 from controller.model import measurements as M
 from controller.model.enums import Result
-from controller.params import gain
+from controller.params import param
 
 __all__ = ["FailureSettings", "Failures", "UNITS", "TYPES", "OK", "OFF", "STUCK", "WRONG", "GPS_WRONG_DEG",
            "FL_SIZE"]
@@ -81,7 +81,7 @@ _WGS84_A, _WGS84_E2 = 6378137.0, 6.69437999014e-3
 class FailureSettings:
     """The simulator's failure-injection switch (PX4's parameter)."""
 
-    enabled: float = gain(0.0, "SYS_FAILURE_EN", 0.0, 1.0, "", "failure injection: 0 refused, 1 allowed",
+    enabled: float = param(0.0, "SYS_FAILURE_EN", 0.0, 1.0, "", "failure injection: 0 refused, 1 allowed",
                           integer=True)
 
 
