@@ -201,7 +201,7 @@ def test_the_estimate_keeps_its_covariance_bound_over_a_takeoff_a_hold_and_a_lan
 
 
 def test_the_estimate_keeps_its_covariance_bound_over_the_goto_sequence():
-    """MAVSDK's goto.py: takeoff, 1 s, Hold, DO_REPOSITION 190 m west and 20 m up (the touchdowns included)."""
+    """MAVSDK's goto.py: takeoff, 1 s, Hold, DO_REPOSITION 190 m west and 20 m up, 25 s of it."""
     from controller.model.enums import Command, Mode
     from ekf_sim import EkfSim
 
@@ -214,5 +214,5 @@ def test_the_estimate_keeps_its_covariance_bound_over_the_goto_sequence():
     sim.run(0.002)
     sim.cmd(Command.REPOSITION, p1=-1.0, p2=1.0, p3=0.0, p4=-190.0, p5=-20.0, p6=1.0)
     sim.run(25.0)
-    assert sim.world.touchdowns >= 2
+    assert sim.world.x[1] < -100.0 and sim.world.touchdowns == 0  # on its way west, in the air throughout
     _check_bound(sim, "the goto sequence")

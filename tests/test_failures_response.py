@@ -111,12 +111,14 @@ def test_accel_off_in_flight_terminates_as_px4_and_the_gyro_off_refuses_a_takeof
     assert ground.cmd(Command.ARM).result == Result.ACCEPTED
     ground.inject(F.GYRO, F.OFF)
     ground.run(1.5)
-    r = ground.cmd(Command.TAKEOFF, p1=5.0)
-    assert r.result == Result.DENIED and "TAKEOFF needs" in r.text and "attitude" in r.text
+    r = ground.cmd(Command.TAKEOFF, p1=5.0)  # the commander's mode requirements (PX4: "not available")
+    assert r.result == Result.TEMPORARILY_REJECTED and "no valid position" in r.text
+    assert "no IMU sample" in ground.ap.failsafes.estimate.why
     ground.inject(F.GYRO, F.OK)
     ground.run(0.5)
     r = ground.cmd(Command.TAKEOFF, p1=5.0)  # PX4's probation: valid again after 1 s of good estimates
-    assert r.result == Result.DENIED and "valid again for less than 1 s" in r.text
+    assert r.result == Result.TEMPORARILY_REJECTED
+    assert "valid again for less than 1 s" in ground.ap.failsafes.estimate.why
     ground.run(1.0)
     assert ground.cmd(Command.TAKEOFF, p1=5.0).result == Result.ACCEPTED
 
@@ -155,8 +157,8 @@ def test_a_motor_off_brings_the_vehicle_down_and_ok_lets_it_fly_again(instance):
     assert sim.run(5.0, until=lambda s: s.world.on_ground)
     never_climbs(sim, k)
     assert np.linalg.norm(sim.world.x[0:3] - sim.xe[-1][0:3]) < 1.0  # the estimate followed the fall
-    if instance == 0:
-        sim.cmd(Command.DISARM, force=True)
+    if instance == 0:  # down: the land detector's touchdown, COM_DISARM_LAND's disarm
+        assert sim.run(5.0, until=lambda s: s.ap.mode == Mode.DISARMED) and "disarmed after landing" in sim.texts
         sim.inject(F.MOTOR, F.OK, 0)
         sim.run(0.1)
         assert sim.world.plant.motors_off == 0 and sim.cmd(Command.ARM).result == Result.ACCEPTED
