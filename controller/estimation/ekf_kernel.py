@@ -3,7 +3,10 @@
 Split from :mod:`controller.estimation.ekf` so that each module stays one
 concept: this one is the per-period arithmetic (propagation, the aid sources
 and PX4 EKF2's checks, resets and constraints), that one the configuration,
-the :class:`~controller.estimation.ekf.Ekf` class and what it reports.
+the :class:`~controller.estimation.ekf.Ekf` class and what it reports. It is
+longer than most modules for a reason: the kernels share one flat layout of
+the control block and call each other inside one compiled update, so a split
+would only spread one layout over several files.
 
 One call of :func:`update` per control period, on preallocated arrays. The
 PX4 EKF2 logic it follows (PX4 v1.15, ``src/modules/ekf2/EKF/``), each
