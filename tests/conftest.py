@@ -14,3 +14,17 @@ os.environ["MAVLINK20"] = "1"
 _STATE = tempfile.mkdtemp(prefix="vtol-sitl-state-")
 os.environ["XDG_STATE_HOME"] = _STATE
 atexit.register(shutil.rmtree, _STATE, True)
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "soak: long generated or exhaustive runs; only run when -m names soak")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Soak tests are deselected unless the ``-m`` expression names them (``-m soak``)."""
+    if "soak" in (config.option.markexpr or ""):
+        return
+    kept = [item for item in items if item.get_closest_marker("soak") is None]
+    if len(kept) != len(items):
+        config.hook.pytest_deselected(items=[item for item in items if item.get_closest_marker("soak")])
+        items[:] = kept

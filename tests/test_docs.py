@@ -125,8 +125,9 @@ def _declared():
     from controller.laws.wang_su import WangSuGains
     from controller.params import param_table
     from sitl.physics.battery import BatterySettings
+    from sitl.sensors.failures import FailureSettings
 
-    for cls in (FlightSettings, BatterySettings, WangSuGains, SE3Gains, BacksteppingGains):
+    for cls in (FlightSettings, BatterySettings, FailureSettings, WangSuGains, SE3Gains, BacksteppingGains):
         defaults = {f.name: f.default for f in fields(cls)}
         for spec in param_table(cls):
             yield spec, defaults[spec.field]

@@ -54,7 +54,7 @@ _MODE_ASK = {
 _STATE_OF_MODE = {
     Mode.TAKEOFF: State.TAKEOFF, Mode.HOLD: State.HOLD, Mode.MISSION: State.MISSION, Mode.LAND: State.LAND,
     Mode.ORBIT: State.ORBIT, Mode.POSITION: State.POSCTL, Mode.ALTITUDE: State.ALTCTL, Mode.OFFBOARD: State.OFFBOARD,
-    Mode.TRACK: State.TRACK,
+    Mode.TRACK: State.TRACK, Mode.DESCEND: State.DESCEND,
 }
 _RTL_PHASE = {"climb": State.RTL_CLIMB, "return": State.RTL_RETURN, "descend": State.RTL_DESCEND,
               "land": State.RTL_LAND}

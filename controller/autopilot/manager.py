@@ -143,7 +143,8 @@ class Autopilot:
         self.events: list[EventMsg] = []
         self._lock = threading.RLock()
         self.store = Store(capability, self.event)
-        self.ctx = ModeContext(settings, capability, self.store, self.event, hover_thrust_n=nominal.hover_thrust)
+        self.ctx = ModeContext(settings, capability, self.store, self.event, hover_thrust_n=nominal.hover_thrust,
+                               gravity=nominal.gravity)
         self.failsafes = Failsafes(self.store)
         self.land = LandDetector()
         self.commander = Commander(self)
@@ -218,6 +219,12 @@ class Autopilot:
     @property
     def mission_reached(self) -> int:
         return self.ctx.progress.reached
+
+    def bind_estimator(self, health) -> None:
+        """The estimator's ``health()`` (:class:`~controller.estimation.health.EstimatorHealth`), which the
+        failsafe reads (:mod:`controller.autopilot.failsafe`): the controller process binds it."""
+        with self._lock:
+            self.failsafes.bind_estimator(health)
 
     def drain_events(self) -> list[EventMsg]:
         """The events since the last drain, oldest first."""

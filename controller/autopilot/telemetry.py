@@ -80,4 +80,4 @@ def status_flags(ap) -> StatusFlag:
         flags |= StatusFlag.BATTERY_CRITICAL
     if ap.active_mode.failsafe:
         flags |= StatusFlag.FAILSAFE
-    return flags
+    return flags | fs.estimate_flags()

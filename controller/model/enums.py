@@ -28,6 +28,7 @@ class Mode(enum.IntEnum):
     POSITION = 9  # manual velocity sticks, position held when centred (PX4 POSCTL)
     ALTITUDE = 10  # manual sticks, altitude held when centred (PX4 ALTCTL)
     OFFBOARD = 11  # setpoints streamed from the ground (PX4 OFFBOARD)
+    DESCEND = 12  # straight down without a horizontal position (PX4 nav state DESCEND): a failsafe's
 
 
 class Command(enum.IntEnum):
@@ -109,3 +110,7 @@ class StatusFlag(enum.IntFlag):
     BATTERY_LOW = 8  # at or below BAT_LOW_THR
     BATTERY_CRITICAL = 16  # at or below BAT_CRIT_THR
     FAILSAFE = 32  # a failsafe action is being flown (PX4's vehicle_status.failsafe)
+    POSITION_INVALID = 64  # the local position cannot carry the position modes (controller.autopilot.failsafe)
+    GLOBAL_POSITION_INVALID = 128
+    ALTITUDE_INVALID = 256
+    ATTITUDE_INVALID = 512

@@ -79,6 +79,7 @@ __all__ = [
     "encode_sensed_state",
     "decode_sensed_into",
     "EstimatorStatusMsg",
+    "FailureRequest",
     "RECORDS",
 ]
 
@@ -683,8 +684,8 @@ class EstimatorStatusMsg:
     into GLOBAL_POSITION_INT, ATTITUDE (the estimate, not the truth),
     ESTIMATOR_STATUS and WIND_COV. ``since_*`` are the simulated seconds since
     each sensor was last fused (1e9: never); ratios are innovation test ratios
-    (``innovation^2 / (gate^2 S)``, > 1: rejected). Deviations, ratios, ages
-    and variances are never negative.
+    as PX4's ``estimator_status`` reports them (``|innovation| / (gate sqrt(S))``,
+    > 1: rejected). Deviations, ratios, ages and variances are never negative.
     """
 
     t: Annotated[float, Float("s")]  # simulated
@@ -711,6 +712,17 @@ class EstimatorStatusMsg:
     gps_rejected: Annotated[int, U32("samples", wrap=True)] = 0  # GPS samples rejected by the gate
     baro_rejected: Annotated[int, U32("samples", wrap=True)] = 0
     mag_rejected: Annotated[int, U32("samples", wrap=True)] = 0
+
+
+@_message(32)
+@dataclass(frozen=True)
+class FailureRequest:
+    """Inject a failure into the simulated vehicle (MAV_CMD_INJECT_FAILURE, :mod:`sitl.sensors.failures`):
+    a query on the simulator's ``Keys.sim_params``, answered with a :class:`Reply`."""
+
+    unit: Annotated[int, U16("MAVLink FAILURE_UNIT")]
+    kind: Annotated[int, U8("MAVLink FAILURE_TYPE")]
+    instance: Annotated[int, U8("index: 0 all, 1 the first")] = 0
 
 
 def _print_layouts() -> None:

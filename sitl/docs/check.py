@@ -252,9 +252,10 @@ def declared_defaults() -> dict[str, float]:
     from controller.laws.wang_su import WangSuGains
     from controller.params import param_table
     from sitl.physics.battery import BatterySettings
+    from sitl.sensors.failures import FailureSettings
 
     out = {}
-    for cls in (FlightSettings, BatterySettings, WangSuGains, SE3Gains, BacksteppingGains):
+    for cls in (FlightSettings, BatterySettings, FailureSettings, WangSuGains, SE3Gains, BacksteppingGains):
         defaults = {f.name: f.default for f in fields(cls)}
         out.update({s.name: float(defaults[s.field]) for s in param_table(cls)})
     return out

@@ -72,8 +72,9 @@ def _flight() -> str:
 
 def _simulator() -> str:
     from sitl.physics.battery import BatterySettings
+    from sitl.sensors.failures import FailureSettings
 
-    return parameter_table(BatterySettings)
+    return parameter_table(BatterySettings) + parameter_table(FailureSettings).split("\n", 2)[2]
 
 
 def _gains(module: str, cls: str) -> Callable[[], str]:

@@ -8,6 +8,14 @@ the battery (``BatteryMsg``) every 0.1 s of simulated time, serves the
 battery's parameters (``Keys.sim_params``) and records every control period
 when asked (:class:`sitl.runtime.recorder.Recorder`).
 
+Parameters and failures (``Keys.sim_params``, a queryable): the simulator's
+own parameter tables (the battery's, ``SYS_FAILURE_EN``) answer
+``ParamRequest`` as the controller's answer theirs, and a
+:class:`~controller.transport.wire.FailureRequest` (MAV_CMD_INJECT_FAILURE) is
+checked and answered at once, then takes effect before the next control
+period is integrated (:mod:`sitl.sensors.failures`), said in an ``EventMsg``
+with the simulated time and step.
+
 Clock control (``Keys.clock``, a queryable): a
 :class:`~controller.transport.wire.ClockRequest` runs the lockstep gate
 (:mod:`sitl.runtime.lockstep`): RUN ``n`` steps (or RUN_TO step ``n``) and
@@ -49,6 +57,7 @@ from controller.transport import wire
 from controller.transport.bus import LivelinessWatch
 from controller.transport.keys import Keys
 from sitl.physics.battery import UPDATE_S, Battery, BatterySettings
+from sitl.sensors.failures import Failures
 from sitl.runtime.lockstep import Lockstep, LockstepConfig
 from sitl.runtime.recorder import Recorder
 
@@ -191,7 +200,9 @@ class SimServer:
         self._battery_next = plant.t
         self._battery_pub = session.declare_publisher(keys.battery)
         self._params = session.declare_queryable(keys.sim_params, self._on_params)
-        observe = self._observe if (self.battery is not None) else self.recorder
+        failures = getattr(plant, "failures", None)
+        self.failures = failures if failures is not None else Failures(plant)
+        observe = self._observe
         self.lockstep = Lockstep(plant, self.peer, config, on_event=self.event, recorder=observe)
         self._clock_lock = threading.Lock()
         self._pending: list[tuple[int, object]] = []  # (the step a RUN or PAUSE stands at, its query)
@@ -218,9 +229,16 @@ class SimServer:
             log.exception("event not published")
 
     def _observe(self, seq, t, x, on_ground, thrust, torque) -> None:
-        """Once per control period: the recording, and the battery every UPDATE_S of simulated time."""
+        """Once per control period: the recording, the battery every UPDATE_S of simulated time, and the
+        failures requested since the last period, which take effect now (before this period is integrated)."""
         if self.recorder is not None:
             self.recorder(seq, t, x, on_ground, thrust, torque)
+        if self.failures.pending:
+            for unit, kind, instance in self.failures.take_effect():
+                _, text = self.failures.describe(unit, kind, instance)
+                self.event(Severity.WARNING, f"{text} (at t = {t:.3f} s, step {seq})")
+        if self.battery is None:
+            return
         if t >= self._battery_next:
             self._battery_next = t + UPDATE_S - 1e-9
             b = self.battery
@@ -232,17 +250,20 @@ class SimServer:
                 log.exception("battery not published")
 
     def _on_params(self, query) -> None:
-        """``Keys.sim_params``: the simulator's own parameters (the battery's and the ``SIM_*`` settings),
-        served by the same :class:`~controller.params.ParamServer` as the controller's."""
+        """``Keys.sim_params``: the simulator's own parameters (the battery's and ``SYS_FAILURE_EN``),
+        served by the same :class:`~controller.params.ParamServer` as the controller's, and failure
+        injection (a ``FailureRequest``, answered with a ``Reply``)."""
         payload = query.payload.to_bytes() if query.payload is not None else b""
-        if self.battery is None:  # nothing to serve: every request is answered with no parameters
-            try:
-                wire.ParamRequest.decode(payload)
-                reply = wire.ParamReply(Result.ACCEPTED, ()).encode()
-            except wire.WireError as exc:
-                reply = wire.ParamReply(Result.INVALID, (), str(exc)).encode()
+        try:
+            req = wire.decode(payload)
+        except wire.WireError:
+            req = None  # the parameter server says why
+        if isinstance(req, wire.FailureRequest):
+            result, text = self.failures.apply(req.unit, req.kind, req.instance)
+            reply = wire.Reply(result, "" if result == Result.ACCEPTED else text).encode()
         else:
-            reply = ParamServer(DataclassParams(self.battery, "settings")).answer(payload)
+            sources = [DataclassParams(self.battery, "settings")] if self.battery is not None else []
+            reply = ParamServer(*sources, DataclassParams(self.failures, "settings")).answer(payload)
         query.reply(self.keys.sim_params, reply)
 
     # ------------------------------------------------------------ clock control
