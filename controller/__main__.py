@@ -58,6 +58,16 @@ def build_parser(prog: str = "python -m controller") -> argparse.ArgumentParser:
     p.add_argument("--record", default=None, metavar="PATH",
                    help="keep the full-rate record (per step: mode, reference, ESO estimates) here: Parquet, or "
                         "CSV for a .csv path; written on exit")
+    p.add_argument("--ulog", default=None, metavar="PATH",
+                   help="write one PX4 ULog flight log of the whole run here (from the first state to the end)")
+    p.add_argument("--log-dir", default=None, metavar="DIR",
+                   help="write PX4's flight logs here as PX4's logger does: DIR/YYYY-MM-DD/HH_MM_SS.ulg, when "
+                        "SDLOG_MODE says (by default one per armed flight); listed and served over MAVLink")
+    p.add_argument("--ulog-full-rate", action="store_true",
+                   help="log every topic every control step (500 Hz) instead of at PX4's logging intervals")
+    p.add_argument("--utc-start", default="wall", metavar="ISO|wall",
+                   help="UTC time of simulated time 0 in the logs (their names, GPS time): an ISO 8601 time, or "
+                        "'wall' (default) for the wall clock when the controller starts")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings on stderr")
     add_cpu_argument(p)
     add_bus_arguments(p)
@@ -113,6 +123,34 @@ def make_estimator(args):
             raise ValueError(f"--home {args.home!r}: expected LAT,LON,ALT") from None
         config = {"home_lat": lat, "home_lon": lon}
     return make("ekf", **config)
+
+
+def flight_log_config(args):
+    """The :class:`~controller.flightlog.logger.LoggerConfig` of ``--ulog``, ``--log-dir`` ... (None: no logs)."""
+    from pathlib import Path
+
+    from controller.flightlog.logger import LoggerConfig, utc_from_text
+    from controller.math.geodesy import DEFAULT_HOME
+
+    if args.ulog is None and args.log_dir is None:
+        return None
+    if args.utc_start == "wall":
+        import time
+
+        utc = int(time.time() * 1e6)
+    else:
+        utc = utc_from_text(args.utc_start)
+    home = DEFAULT_HOME
+    if args.home:
+        try:
+            home = tuple(float(a) for a in args.home.split(","))
+        except ValueError:
+            raise ValueError(f"--home {args.home!r}: expected LAT,LON,ALT") from None
+        if len(home) != 3:
+            raise ValueError(f"--home {args.home!r}: expected LAT,LON,ALT")
+    return LoggerConfig(flight_path=Path(args.ulog) if args.ulog else None,
+                        log_dir=Path(args.log_dir) if args.log_dir else None, utc_start_us=utc,
+                        full_rate=args.ulog_full_rate, law=args.controller, estimator=args.estimator, home=home)
 
 
 def warm_up(factory, t0: float, x0: np.ndarray, estimator=None) -> None:
@@ -182,6 +220,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m controller") -> i
         warm_up(factory, t0, x0, make_estimator(args))
         pilot = factory()
         estimator = make_estimator(args)
+        logs = flight_log_config(args)
         bus = bus_config_from_args(args, role="controller")
         session = open_session(bus)
         pin(args.cpu)  # after the session: zenoh's threads keep every core (controller.transport.affinity)
@@ -204,7 +243,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m controller") -> i
     try:
         node = ControllerNode(session, keys, pilot, status_every=args.status_every,
                               status_max_hz=args.status_max_hz, on_sim_change=on_sim, receive=args.receive,
-                              spin=args.spin_us * 1e-6, record=args.record, estimator=estimator)
+                              spin=args.spin_us * 1e-6, record=args.record, estimator=estimator,
+                              flight_log=logs)
     except Exception as exc:  # the record cannot be written
         session.close()
         print(f"{prog}: error: {exc}", file=sys.stderr)

@@ -50,6 +50,7 @@ from link.context import Address, Handler, LinkContext, RateLimitedLog
 from link.endpoints import MAX_PEERS, PEER_TIMEOUT_S, Endpoints, Scope
 from link.handlers.commands import Commands
 from link.handlers.ftp import Ftp
+from link.handlers.logs import Logs
 from link.handlers.missions import MissionProtocol
 from link.handlers.params import Params
 from link.handlers.setpoints import Setpoints
@@ -157,6 +158,7 @@ class Adapter:
                                  get_interval_us=lambda mid: self.streams.get_interval_us(mid, self._asker()))
         self.params = Params(ctx)
         self.ftp = Ftp(ctx)
+        self.logs = Logs(ctx, send_to=self._send_to_addr, heard=self._heard)
         self.handlers = self.dispatch_table()
 
     def dispatch_table(self) -> dict[str, Handler]:
@@ -189,6 +191,10 @@ class Adapter:
             "MISSION_SET_CURRENT": missions.handle_mission_set_current,
             "REQUEST_DATA_STREAM": self.streams.handle_request_data_stream,
             "FILE_TRANSFER_PROTOCOL": self.ftp.handle_file_transfer_protocol,
+            "LOG_REQUEST_LIST": self.logs.handle_log_request_list,
+            "LOG_REQUEST_DATA": self.logs.handle_log_request_data,
+            "LOG_REQUEST_END": self.logs.handle_log_request_end,
+            "LOG_ERASE": self.logs.handle_log_erase,
         }
 
     # -------------------------------------------------------------- plumbing
@@ -263,6 +269,16 @@ class Adapter:
                 self.stats.send_errors += 1
                 self.rlog("send", logging.DEBUG, "sendto %s: %s", link.addr, exc)
             self.endpoints.sent(link)
+
+    def _send_to_addr(self, msg, addr: Address) -> None:
+        """``msg`` to the endpoint at ``addr`` alone, outside the answer budget (a log download's LOG_DATA)."""
+        link = self.endpoints.link_for(addr)
+        if link is not None:
+            self.send_to(msg, [link])
+
+    def _heard(self, addr: Address) -> float:
+        link = self.endpoints.link_for(addr)
+        return link.heard if link is not None else float("-inf")
 
     def _send_stream(self, name: str) -> bool:
         return self.streams.send_now(name)
@@ -478,7 +494,7 @@ class Adapter:
     def step(self, max_wait: float = LOOP_MAX_SLEEP_S) -> None:
         """One loop iteration: wait for input or the next deadline, read, service."""
         now = time.monotonic()
-        wait = min(max_wait, max(0.0, self.streams.next_deadline() - now))
+        wait = min(max_wait, max(0.0, min(self.streams.next_deadline(), self.logs.next_deadline()) - now))
         fds = [self.sock] + ([self.remote.wake_fd()] if self.remote is not None else [])
         try:
             ready, _, _ = select.select(fds, [], [], wait)
@@ -514,7 +530,7 @@ class Adapter:
     def service(self, now: float) -> None:
         """Zenoh input, mission timeouts, telemetry, tlog and signing state; a failure is logged, never fatal."""
         for name, fn in (("zenoh", self._poll_remote), ("missions", lambda: self._mission_tick(now)),
-                         ("telemetry", lambda: self.streams.tick(now)),
+                         ("telemetry", lambda: self.streams.tick(now)), ("logs", lambda: self.logs.tick(now)),
                          ("tlog", self.tlog.tick if self.tlog is not None else (lambda: None)),
                          ("signing state", lambda: self._flush_signing(now))):
             try:

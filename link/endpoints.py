@@ -25,7 +25,8 @@ for) goes to the endpoint that asked and to no other, within two limits:
 
 What does not fit is dropped and counted (``Stats.answers_dropped``); a
 client asks again for what it misses (parameters by index, mission items by
-sequence).
+sequence). A log download's LOG_DATA is paced by its own bucket instead
+(:mod:`link.handlers.logs`).
 """
 
 from __future__ import annotations

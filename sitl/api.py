@@ -33,8 +33,10 @@ What a test reads: :attr:`Vehicle.state` (the simulator's true state, exact at
 a standing clock), :attr:`Vehicle.status` (the controller's
 :class:`~controller.transport.wire.StatusMsg` of that step, asked for at each read),
 :attr:`Vehicle.events` (every event line of simulator and controller),
-:attr:`Vehicle.tlog` and :attr:`Vehicle.gcs_tlog`, and :meth:`Vehicle.record`
-(the full-rate record so far, :mod:`sitl.report`) with :meth:`Vehicle.figures`.
+:attr:`Vehicle.tlog` and :attr:`Vehicle.gcs_tlog`, :attr:`Vehicle.ulog` (the PX4
+ULog flight log of the whole run, ``flight.ulg``, written as it flies:
+:mod:`controller.flightlog`), and :meth:`Vehicle.record` (the full-rate
+record so far, :mod:`sitl.report`) with :meth:`Vehicle.figures`.
 Predicates for :meth:`Vehicle.run_until` take the vehicle: :func:`landed`,
 :func:`airborne`, :func:`mission_done`, or any function or lambda (a
 predicate that reads MAVLink messages is judged when they happen to come, so
@@ -88,6 +90,9 @@ READY_TIMEOUT_S = 180.0  # s for the stack and a ready vehicle (numba compiles e
 LEASE_MS = 10000  # ms, zenoh link lease of a test's stack: a starved process is not taken for a hung one
 REQUEST_TIMEOUT_S = 5.0  # s the adapter waits for the controller's answer (under the ground station's 3 x 2 s)
 QUERY_TIMEOUT_S = 10.0  # s for the controller or the simulator to answer a query
+#: UTC of simulated time 0 in a vehicle's flight logs unless told otherwise: fixed, so the same flight gives
+#: the same log bytes (``vtol-sitl up`` takes the wall clock instead)
+UTC_START = "2025-01-01T12:00:00Z"
 DISTURBANCES = ("none", "paper")
 _counter = itertools.count(1)
 
@@ -266,6 +271,14 @@ class Vehicle:
         Simulate the sensors (PX4 SITL's noise, seeded by ``seed``; default False).
     wind : {"none", "light", "moderate", "severe"}
         Dryden turbulence (seeded by ``seed``).
+    utc_start : str
+        UTC time (ISO 8601) of simulated time 0 in the flight logs (default
+        :data:`UTC_START`, fixed; ``"wall"``: the wall clock at start).
+    ulog_full_rate : bool
+        Log every topic every control step (500 Hz) instead of at PX4's intervals.
+    px4_logs : bool
+        Also write PX4's flight logs as ``vtol-sitl up`` does: ``log/YYYY-MM-DD/HH_MM_SS.ulg`` in the
+        folder, one per armed flight (``SDLOG_MODE``), listed over MAVLink beside ``flight.ulg``.
     """
 
     def __init__(self, mission: str | os.PathLike | Mission | None = None, *, controller: str | None = None,
@@ -274,7 +287,8 @@ class Vehicle:
                  artifacts: str | os.PathLike | None = None, keep: bool = False, record_format: str = "parquet",
                  gcs_port: int | None = None, mavlink_port: int | None = None, mavsdk_port: int | None = None,
                  mavsdk: bool = True, check_every: float = 0.5, ready_timeout: float = READY_TIMEOUT_S,
-                 estimator: str = "truth", sensors: bool = False, wind: str = "none") -> None:
+                 estimator: str = "truth", sensors: bool = False, wind: str = "none", utc_start: str = UTC_START,
+                 ulog_full_rate: bool = False, px4_logs: bool = False) -> None:
         self._stack: Stack | None = None
         self.gcs: GroundStation | None = None
         self._dir: Path | None = None
@@ -310,6 +324,14 @@ class Vehicle:
         if not isinstance(seed, int) or seed < 0:
             raise VehicleError(f"seed {seed!r}: an integer >= 0")
         self.estimator, self.sensors, self.wind = estimator, bool(sensors), wind
+        if utc_start != "wall":
+            from controller.flightlog.logger import utc_from_text
+
+            try:
+                utc_from_text(utc_start)
+            except (ValueError, TypeError, AttributeError) as exc:
+                raise VehicleError(f"utc_start: {exc}") from None
+        self.utc_start, self.ulog_full_rate, self.px4_logs = utc_start, bool(ulog_full_rate), bool(px4_logs)
         self.speed = speed
         self.pace = float(pace)
         self.stepped = speed is None
@@ -385,6 +407,8 @@ class Vehicle:
             home=f"{h.lat!r},{h.lon!r},{h.alt!r}", gcs_port=self.gcs_port, mavsdk=self._mavsdk,
             fixed_vehicle_ports=False, log_dir=d / "logs", record=self._sim_record,
             controller_record=self._control_record, tlog=d / "vehicle.tlog", paused=self.stepped,
+            flight_log=d / "flight.ulg", px4_logs=d / "log" if self.px4_logs else None, utc_start=self.utc_start,
+            ulog_full_rate=self.ulog_full_rate,
             seed=self.seed, key_prefix=f"t{os.getpid()}x{next(_counter)}v", mavlink_port=mavlink_port,
             mavsdk_port=mavsdk_port, ready_timeout=ready_timeout, lease_ms=LEASE_MS,
             sim_args=lease + (["--disturbance", self.disturbance] if self.disturbance else []) + sim_env,
@@ -455,6 +479,16 @@ class Vehicle:
         return self._dir / "gcs.tlog"
 
     @property
+    def ulog(self) -> Path:
+        """The flight log of the whole run (PX4 ULog, ``flight.ulg``; readable while the vehicle flies)."""
+        return self._dir / "flight.ulg"
+
+    @property
+    def px4_log_paths(self) -> list[Path]:
+        """With ``px4_logs``: PX4's flight logs so far (``log/YYYY-MM-DD/HH_MM_SS.ulg``), oldest first."""
+        return sorted((self._dir / "log").glob("*/*.ulg"))
+
+    @property
     def record_path(self) -> Path:
         """Where :meth:`close` (and :meth:`write_record`) write the full-rate record."""
         return self._dir / ("record.csv" if self.record_format == "csv" else "record.parquet")
@@ -465,11 +499,12 @@ class Vehicle:
         return sorted((self._dir / "logs").glob("*.log"))
 
     def artifact_paths(self) -> dict[str, list[Path]]:
-        """Every artifact there is now, by kind: tlog, record, plots, logs."""
+        """Every artifact there is now, by kind: tlog, record, ulog (the flight logs), plots, logs."""
         d = self._dir
         return {
             "tlog": [p for p in (self.tlog, self.gcs_tlog) if p.exists()],
             "record": [p for p in (self.record_path,) if p.exists()],
+            "ulog": [p for p in (self.ulog,) if p.exists()] + self.px4_log_paths,
             "plots": [p for p in (d / "path.png", d / "errors.png", d / "eso.png") if p.exists()],
             "logs": self.log_paths,
         }

@@ -22,7 +22,9 @@ What it does, in order:
    every control period (the true state, the command) with the controller's
    (mode, reference, ESO estimates): the full-rate record (:mod:`sitl.report`);
 6. writes into the output folder: ``record.parquet`` (or ``record.csv`` with
-   ``--record-format csv``), ``gcs.tlog`` (every MAVLink message this ground
+   ``--record-format csv``), ``flight.ulg`` (the PX4 ULog flight log of the
+   whole run, written by the controller as it flies: :mod:`controller.flightlog`;
+   ``vtol-sitl log`` summarises it), ``gcs.tlog`` (every MAVLink message this ground
    station sent and received), ``vehicle.tlog`` (the adapter's), ``path.png``,
    ``errors.png``, ``eso.png``, ``summary.json`` and the processes' logs in
    ``logs/``; prints the RMS tracking error per axis.
@@ -201,7 +203,7 @@ def flight_over(v) -> bool:
 def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
         disturbance: str | None = None, controller: str | None = None, seed: int = 0,
         record_format: str = "parquet", progress: bool = True, plots: bool = True, log=print,
-        estimator: str = "ekf", sensors: bool = True, wind: str = "none") -> FlightResult:
+        estimator: str = "ekf", sensors: bool = True, wind: str = "none", ulog_full_rate: bool = False) -> FlightResult:
     """Fly ``mission_path`` headless; write the outputs into ``output``; return the summary.
 
     The controller flies on ``estimator`` ("ekf": the EKF on the simulated
@@ -221,7 +223,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     sim_limit = 2.0 * estimate + 120.0  # s simulated: the flight is given up there
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
-    for old in ("flight.csv", "sim-record.csv", "record.csv", "record.parquet"):
+    for old in ("flight.csv", "sim-record.csv", "record.csv", "record.parquet", "flight.ulg"):
         (out / old).unlink(missing_ok=True)  # a previous flight's outputs are not this one's
     w_start = time.monotonic()
     n = len(mission.items)
@@ -229,7 +231,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     try:
         v = Vehicle(mission_path, controller=controller, disturbance=disturbance, seed=seed, artifacts=out,
                     record_format=record_format, pace=speed, mavsdk=False, estimator=estimator, sensors=sensors,
-                    wind=wind, check_every=CHECK_EVERY_S,
+                    wind=wind, check_every=CHECK_EVERY_S, ulog_full_rate=ulog_full_rate,
                     ready_timeout=READY_TIMEOUT_S)
     except VehicleError as exc:
         raise FlightError(str(exc)) from None
@@ -313,6 +315,8 @@ def build_parser(prog: str = "vtol-sitl fly") -> argparse.ArgumentParser:
                    help="wall seconds the flight may take (default 900)")
     p.add_argument("--record-format", choices=("parquet", "csv"), default="parquet",
                    help="the full-rate record: record.parquet (default) or record.csv")
+    p.add_argument("--ulog-full-rate", action="store_true",
+                   help="flight.ulg with every topic every control step (500 Hz), not at PX4's logging intervals")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     from sitl.runtime.launcher import add_flight_environment_arguments
@@ -347,12 +351,13 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl fly") -> int:
     res = fly(path, out, timeout=args.timeout, speed=args.speed, disturbance=args.disturbance,
               controller=args.controller, seed=args.seed, record_format=args.record_format,
               progress=not args.no_progress, plots=not args.no_plots,
-              estimator=args.estimator, sensors=not args.no_sensors, wind=args.wind)
+              estimator=args.estimator, sensors=not args.no_sensors, wind=args.wind,
+              ulog_full_rate=args.ulog_full_rate)
     rms = ", ".join(f"{v:.4f}" for v in res.rms_m)
     print(f"{'landed' if res.landed else 'NOT landed'}: {res.items_reached}/{res.items} items reached; "
           f"RMS tracking error [north, east, down] = [{rms}] m, max {res.max_error_m:.4f} m; "
           f"{res.sim_s:.1f} s simulated in {res.wall_s:.1f} s ({res.realtime_factor:.1f}x real time)")
-    print(f"wrote {out}/: {res.record}, gcs.tlog, vehicle.tlog, summary.json"
+    print(f"wrote {out}/: {res.record}, flight.ulg, gcs.tlog, vehicle.tlog, summary.json"
           + ("" if args.no_plots else ", path.png, errors.png, eso.png") + f", logs/; record {res.digest}")
     if args.json_path:
         Path(args.json_path).write_text(json.dumps(res.summary(), indent=2) + "\n")

@@ -30,7 +30,7 @@ Command-line options: ``--vtol-speed S`` runs every vehicle that does not
 set ``speed`` free at S x the wall clock (``step``, the default: stepped);
 ``--vtol-keep`` keeps every test's artifacts (by default only a failing
 test's are kept). Each test's artifacts (``gcs.tlog``, ``vehicle.tlog``,
-the full-rate record, the plots, the processes' logs) are in a folder of
+the full-rate record, the PX4 flight log ``flight.ulg``, the plots, the processes' logs) are in a folder of
 its own under pytest's temporary folder; when a test fails its report gets
 a section "vtol-sitl artifacts" with their paths (and the record and plots
 are written then), and ``record_property("vtol_artifacts", folder)`` for

@@ -65,7 +65,8 @@ CONTROLLER_LAYERS = {
     "laws": {"math", "model", "params"},
     "trajectory": {"model"},
     "estimation": {"model", "math", "params"},
-    "transport": {"model", "estimation"},
+    "transport": {"model", "estimation", "flightlog"},
+    "flightlog": {"math", "model"},
     "autopilot": {"math", "model", "params", "laws", "trajectory", "transport"},
     "scenario": {"model", "trajectory", "laws"},
 }

@@ -119,4 +119,4 @@ class Failsafes:
         if not wanted:
             return None
         target, why = max(wanted, key=lambda w: _SERIOUS[w[0]])
-        return Transition(target, why=why)
+        return Transition(target, why=why, failsafe=True)

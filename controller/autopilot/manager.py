@@ -158,6 +158,10 @@ class Autopilot:
         self._bad_output = False
         self._next: tuple = (None, math.nan, None)  # (trajectory, t, reference) sampled by prepare()
         self._intent: tuple[Mode, Any] | None = None  # a mode chosen on the ground, flown once armed (PX4)
+        self._failsafe = False  # the mode in force is a failsafe's action (PX4's vehicle_status.failsafe)
+        #: Changes whenever what :meth:`log_status` says may have (a mode switch, an event): the flight log
+        #: reads it every step and asks for the status only when it moved.
+        self.log_version = 0
         self._commands: dict[Command, Callable[[CommandRequest], Reply]] = {
             Command.ARM: self._arm,
             Command.DISARM: self._disarm,
@@ -334,6 +338,7 @@ class Autopilot:
     # ------------------------------------------------------------------
     def _event(self, severity: Severity, text: str) -> None:
         self.events.append(EventMsg(severity, self.source, text))
+        self.log_version += 1
         excess = len(self.events) - self.max_events
         if excess > 0:
             del self.events[:excess]
@@ -373,6 +378,8 @@ class Autopilot:
             reset = new.flying and not old.flying
         old.deactivate()
         self._active = new
+        self._failsafe = False  # a failsafe's own switch sets it again (_follow)
+        self.log_version += 1
         if new.flying or new.mode == Mode.DISARMED:
             self._intent = None
         if reset:
@@ -400,6 +407,7 @@ class Autopilot:
         """A mode finished: switch to the one it asks for; HOLD, then LAND, when that cannot start."""
         try:
             self._switch(done.mode, done.params, why=done.why, then=done.then)
+            self._failsafe = done.failsafe
             return
         except ModeError as exc:
             self._event(Severity.WARNING, f"{done.mode.name} cannot start ({exc.text})")
@@ -408,6 +416,7 @@ class Autopilot:
                 continue
             try:
                 self._switch(fallback, why="fallback")
+                self._failsafe = done.failsafe
                 return
             except ModeError as exc:
                 self._event(Severity.WARNING, f"{fallback.name} cannot start ({exc.text})")
@@ -796,6 +805,42 @@ class Autopilot:
                 np.array(ref, dtype=float), da, dr, float(self._thrust), np.array(self._torque, dtype=float),
                 target, float(a.orbit_radius), sigma_d, omega_d, self._status_flags(), self._thrust_norm(),
             )
+
+    # ------------------------------------------------------------------
+    # The flight log (controller.flightlog)
+    # ------------------------------------------------------------------
+    def log_status(self) -> tuple[Mode, bool, bool, int]:
+        """(mode in force, armed, flying a failsafe's action, :class:`StatusFlag` bits), for the log's
+        vehicle_status; :attr:`log_version` moves whenever it may have changed."""
+        with self._lock:
+            mode = self._active.mode
+            return mode, mode != Mode.DISARMED, self._failsafe, int(self._status_flags())
+
+    def log_setpoint(self) -> tuple:
+        """The setpoints of the last step, for the log's setpoint topics.
+
+        ``(reference, sigma_d, omega_d_body, dist_accel_ned, dist_rot, thrust_norm, torque_norm)``:
+        the reference flown (18 floats, :mod:`controller.model.state`; None when the law did not run:
+        idle on the ground), the law's desired attitude (MRP) and rate (rad/s), the ESO estimates
+        (m/s^2 NED, rad/s^2 body), the thrust command as PX4 normalises it (:meth:`_thrust_norm`) and
+        the torque command over the airframe's largest torque (``VehicleModel.torque_max``, per axis;
+        not clipped, so a saturating command shows above 1).
+        """
+        with self._lock:
+            ref = self._ref.tolist() if self._ref is not None and self._active.flying else None
+            try:
+                d = self.controller.diagnostics()
+                diag = (d.sigma_d.tolist(), d.omega_d_body.tolist(), d.dist_accel_ned.tolist(), d.dist_rot.tolist())
+            except Exception:  # a controller that has not run yet
+                diag = ([0.0] * 3,) * 4
+            tmax = self.nominal.torque_max
+            tau = [float(v) / tmax for v in np.asarray(self._torque, dtype=float).tolist()]
+            return (ref, *diag, self._thrust_norm(), tau)
+
+    def param_types(self) -> dict[str, bool]:
+        """Each parameter of :meth:`params` -> whether it is a whole number (an option: int32 in a log)."""
+        specs = list(param_table(type(self.controller.gains))) if hasattr(self.controller, "gains") else []
+        return {p.name: bool(p.integer) for p in specs + list(param_table(FlightSettings))}
 
     def _thrust_norm(self) -> float:
         """The thrust of the last step as PX4 normalises it (``MPC_THR_HOVER`` at the nominal hover), in [0, 1]."""

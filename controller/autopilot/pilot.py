@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from controller.autopilot.settings import FlightSettings
 from controller.model.enums import Mode, Result
 from controller.transport.wire import EventMsg, ParamReply, Reply, StatusMsg
 
@@ -29,6 +30,7 @@ class TrackPilot:
     """
 
     thread_safe = False
+    log_version = 0  # its status never changes (TRACK, armed)
 
     def __init__(self, controller, trajectory) -> None:
         self.events: list[EventMsg] = []  # never any
@@ -37,6 +39,7 @@ class TrackPilot:
         self._next = (math.nan, None)  # (t, reference) sampled ahead by prepare()
         self._T = 0.0
         self._tau = np.zeros(3)
+        self._ref = None  # the reference of the last step
 
     def reset(self, t: float, x: np.ndarray) -> None:
         self.controller.reset(t, x)
@@ -46,8 +49,9 @@ class TrackPilot:
 
     def step(self, seq: int, t: float, x: np.ndarray, on_ground: bool):
         nt, ref = self._next
-        T, tau = self.controller.update(t, np.array(x), ref if nt == t else self.trajectory.sample(t))
-        self._T, self._tau = T, tau
+        ref = ref if nt == t else self.trajectory.sample(t)
+        T, tau = self.controller.update(t, np.array(x), ref)
+        self._T, self._tau, self._ref = T, tau, ref
         return T, tau
 
     def handle_command(self, req) -> Reply:
@@ -79,6 +83,22 @@ class TrackPilot:
         from controller.transport.record import status_row
 
         return status_row(self.status(seq, t))
+
+    def log_status(self) -> tuple[Mode, bool, bool, int]:
+        """As :meth:`controller.autopilot.manager.Autopilot.log_status`: TRACK, armed, no failsafe, no flags."""
+        return Mode.TRACK, True, False, 0
+
+    def log_setpoint(self) -> tuple:
+        """As :meth:`controller.autopilot.manager.Autopilot.log_setpoint` (``MPC_THR_HOVER`` at its default)."""
+        d = self.controller.diagnostics()
+        m = self.controller.nominal
+        ref = None if self._ref is None else np.asarray(self._ref, dtype=float).tolist()
+        tau = [float(v) / m.torque_max for v in np.asarray(self._tau, dtype=float).tolist()]
+        return (ref, d.sigma_d.tolist(), d.omega_d_body.tolist(), d.dist_accel_ned.tolist(), d.dist_rot.tolist(),
+                min(max(float(self._T) / m.hover_thrust * FlightSettings.hover_thrust, 0.0), 1.0), tau)
+
+    def param_types(self) -> dict[str, bool]:
+        return {}
 
     def status(self, seq: int, t: float) -> StatusMsg:
         d = self.controller.diagnostics()

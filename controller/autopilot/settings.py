@@ -1,6 +1,6 @@
 """The vehicle's flight settings, with PX4's parameter names, units and defaults (all REAL32 over MAVLink).
 
-The vehicle follows PX4 v1.14 (the release it reports): where PX4 has the
+The vehicle follows the PX4 release it reports (:data:`controller.model.identity.PX4_VERSION`): where PX4 has the
 same setting, the parameter has PX4's name, unit, default and meaning, so a
 ground station or a MAVSDK script written for PX4 sets it the same way
 (``set_takeoff_altitude`` writes ``MIS_TAKEOFF_ALT``, ``set_maximum_speed``
@@ -97,6 +97,17 @@ class FlightSettings:
     # departure: PX4's default is 2 (Return); here 1 (Hold), what the ground-station users asked for
     manual_loss_action: float = gain(1.0, "NAV_RCL_ACT", 1.0, 3.0, "", "on manual loss: 1 hold, 2 return, 3 land",
                                      integer=True)
+    # ---- identity and logging ---------------------------------------------------------------
+    mav_type: float = gain(2.0, "MAV_TYPE", 2.0, 2.0, "", "MAVLink vehicle type: 2 quadrotor (the HEARTBEAT's type)",
+                           integer=True)
+    autostart: float = gain(4001.0, "SYS_AUTOSTART", 4001.0, 4001.0, "",
+                            "airframe: 4001, PX4's generic quadcopter (the x500 of its SITL)", integer=True)
+    # read once, when the controller starts (PX4's logger reads it at boot); departure: 3 (AUX1 switch) acts as 0,
+    # there is no RC switch here
+    sdlog_mode: float = gain(0.0, "SDLOG_MODE", -1.0, 4.0, "",
+                             "when logs are written: -1 never, 0 from arming to disarming, 1 from boot to the first "
+                             "disarm, 2 from boot to shutdown, 3 as 0, 4 from the first arming to shutdown",
+                             integer=True)
 
     @property
     def yaw_rate_max(self) -> float:

@@ -12,6 +12,8 @@ as well as from plain Python.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -31,6 +33,8 @@ __all__ = [
     "from_quaternion",
     "from_dcm",
     "to_euler",
+    "quaternion_of",
+    "euler_of",
 ]
 
 
@@ -225,3 +229,20 @@ def to_euler(sigma):
     out[1] = -np.arcsin(min(1.0, max(-1.0, R[2, 0])))
     out[2] = np.arctan2(R[1, 0], R[0, 0])
     return out
+
+
+# ---- plain-Python twins, for callers outside the kernels (a numba call from Python costs microseconds) ----
+def quaternion_of(s0: float, s1: float, s2: float) -> tuple[float, float, float, float]:
+    """:func:`to_quaternion` of the MRP ``(s0, s1, s2)``, on Python floats."""
+    n = s0 * s0 + s1 * s1 + s2 * s2
+    k = 1.0 / (1.0 + n)
+    return (1.0 - n) * k, 2.0 * s0 * k, 2.0 * s1 * k, 2.0 * s2 * k
+
+
+def euler_of(s0: float, s1: float, s2: float) -> tuple[float, float, float]:
+    """:func:`to_euler` (roll, pitch, yaw, ZYX) of the MRP ``(s0, s1, s2)``, on Python floats."""
+    w, x, y, z = quaternion_of(s0, s1, s2)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(min(1.0, max(-1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw

@@ -28,7 +28,10 @@ Two layers:
     ``StatusRequest`` with the pilot's ``StatusMsg`` of the last step (exact
     while the simulator's clock stands) and, with ``record``, keeps the
     full-rate record (:mod:`controller.transport.record`, one row per new step, written
-    on a ``FlushRequest`` and on close).
+    on a ``FlushRequest`` and on close); with ``flight_log``, the ULog flight logs
+    (:mod:`controller.flightlog`: each new step, after the reply and the
+    reference's sampling; the events, parameter changes and battery samples),
+    which it lists and serves on ``LogListRequest``/``LogDataRequest``/``LogEraseRequest``.
 
 The *pilot* is what :class:`Pilot` says: the
 :class:`~controller.autopilot.manager.Autopilot` (modes, missions,
@@ -117,6 +120,15 @@ class Pilot(Protocol):
     def drain_events(self) -> list[wire.EventMsg]:
         """The events since the last call, oldest first."""
 
+    #: Moves whenever :meth:`log_status` may have changed (read every step by the flight log).
+    log_version: int
+
+    def log_status(self) -> tuple:
+        """(mode, armed, in a failsafe, StatusFlag bits) for the flight log."""
+
+    def log_setpoint(self) -> tuple:
+        """The last step's setpoints for the flight log (:meth:`controller.autopilot.manager.Autopilot.log_setpoint`)."""
+
 
 class ControlLoop:
     """One state payload in, one command payload out (module docstring).
@@ -151,6 +163,9 @@ class ControlLoop:
         self.rejected = 0
         self.duplicates = 0
         self.meas = empty_measurements()  # the sensor block of the last SensedStateMsg
+        self.x = None  # the last new step's true state (a read-only view of its payload)
+        self.estimate = None  # what the estimator made of it
+        self.step_meas = None  # its sensor block (None: a StateMsg)
         self._needs_meas = bool(getattr(self.estimator, "needs_measurements", False))
         self.on_ground = False  # the last state's
 
@@ -201,7 +216,9 @@ class ControlLoop:
             self.resets += 1
             if self.last_seq is not None:
                 log.warning("state seq %d after %d: controller re-initialised from t=%.3f s", seq, self.last_seq, t)
+        self.x, self.step_meas = x, meas
         x = self.estimator.update(t, x) if meas is None else self.estimator.update(t, x, meas)
+        self.estimate = x
         self.on_ground = vals[18] != 0
         with self._step_lock:
             thrust, torque = pilot.step(seq, t, x, self.on_ground)
@@ -269,7 +286,8 @@ class ControllerNode:
 
     def __init__(self, session, keys: Keys, pilot, *, status_every: int = 10, status_max_hz: float = 50.0,
                  on_sim_change: Callable[[bool], None] | None = None, receive: str = "recv",
-                 spin: float = 0.001, record=None, estimator: Estimator | None = None) -> None:
+                 spin: float = 0.001, record=None, estimator: Estimator | None = None,
+                 flight_log=None) -> None:
         import zenoh
 
         self.recorder = None
@@ -291,6 +309,14 @@ class ControllerNode:
         self._estimate_pub = session.declare_publisher(keys.estimate) if hasattr(self.loop.estimator, "summary") \
             else None
         self._wind = WindEstimator()
+        self.flight_log = None
+        if flight_log is not None:
+            from controller.flightlog.logger import FlightLogger
+
+            law = getattr(pilot, "controller", None)
+            nominal = getattr(pilot, "nominal", None) or getattr(law, "nominal")
+            self.flight_log = FlightLogger(flight_log, pilot, self.loop.estimator, flight_log.home_position(), nominal,
+                                           getattr(law, "variant", ""))
         self._stop = False
         self._on_sim_change = on_sim_change
         self._cmd_pub = session.declare_publisher(keys.command, express=True)
@@ -313,6 +339,8 @@ class ControllerNode:
         self._queryable = session.declare_queryable(keys.request, self._on_query)
         self._setpoint_sub = session.declare_subscriber(keys.setpoint, self._on_setpoint)
         self._battery_sub = session.declare_subscriber(keys.battery, self._on_battery)
+        # the simulator's and the link's events, for the flight log (the controller's own are logged as said)
+        self._event_sub = session.declare_subscriber(keys.event, self._on_event) if self.flight_log else None
         self.bad_setpoints = 0
         self.sim = LivelinessWatch(session, keys.alive("sim"), self._sim_changed)
         self._token = None
@@ -341,7 +369,8 @@ class ControllerNode:
 
     def close(self) -> None:
         self.stop()
-        for obj in (self._token, self._queryable, self._state_sub, self._setpoint_sub, self._battery_sub):
+        for obj in (self._token, self._queryable, self._state_sub, self._setpoint_sub, self._battery_sub,
+                    self._event_sub):
             try:
                 if obj is not None:
                     obj.undeclare()
@@ -353,10 +382,17 @@ class ControllerNode:
                 self.recorder.close()
             except Exception:
                 log.exception("the record was not written")
+        if self.flight_log is not None:
+            try:
+                self.flight_log.close()
+            except Exception:
+                log.exception("the flight log was not closed")
 
     def event(self, severity: Severity, text: str) -> None:
         """Say ``text`` on stderr and as an ``EventMsg``."""
         print(f"controller[{self.keys.vehicle}]: {text}", file=sys.stderr, flush=True)
+        if self.flight_log is not None:
+            self.flight_log.event(int(severity), text)
         try:
             self._event_pub.put(wire.EventMsg(severity, "controller", text).encode())
         except Exception:
@@ -420,6 +456,9 @@ class ControllerNode:
                 seq, t = loop.last_seq, loop.last_t
                 rec.append((seq, t, *self.pilot.record_row(seq, t)))
             loop.prepare()
+            flog = self.flight_log
+            if flog is not None:
+                flog.step(loop.last_t, loop.x, loop.estimate, loop.step_meas, loop.on_ground)
             self._n += 1
             if self._n >= self.status_every:
                 now = time.perf_counter()
@@ -458,7 +497,10 @@ class ControllerNode:
     def _publish_events(self) -> None:
         with self.loop.lock:
             pending = self.pilot.drain_events()
+        flog = self.flight_log
         for ev in pending:
+            if flog is not None:
+                flog.event(int(ev.severity), ev.text)
             try:
                 self._event_pub.put(ev.encode())
             except Exception:
@@ -489,6 +531,37 @@ class ControllerNode:
             log.error("battery message rejected: %s", exc)
             return
         self.pilot.handle_battery(msg)
+        if self.flight_log is not None:
+            self.flight_log.battery(msg.t, msg.voltage_v, msg.current_a, msg.remaining, msg.used_mah, msg.cells)
+
+    def _on_event(self, sample) -> None:
+        """``Keys.event``: the simulator's and the link's lines go to the flight log (as the adapter says them)."""
+        try:
+            ev = wire.EventMsg.decode(sample.payload.to_bytes())
+        except wire.WireError:
+            return
+        if ev.source != "controller":
+            text = ev.text if ev.source == "link" else f"{ev.source}: {ev.text}"
+            self.flight_log.event(int(ev.severity), text)
+
+    def _log_request(self, msg):
+        """The flight logs' list, bytes or erasure (:mod:`controller.flightlog.logger`)."""
+        from controller.flightlog.logger import LogError
+
+        flog = self.flight_log
+        if isinstance(msg, wire.LogListRequest):
+            entries = flog.entries() if flog is not None else []
+            return wire.LogListReply(Result.ACCEPTED, tuple((e.name, e.utc_s, e.size) for e in entries))
+        if isinstance(msg, wire.LogEraseRequest):
+            return wire.Reply(Result.ACCEPTED, str(flog.erase() if flog is not None else 0))
+        if flog is None:
+            return wire.LogDataReply(Result.UNKNOWN, msg.offset, b"", "no flight logs")
+        try:
+            return wire.LogDataReply(Result.ACCEPTED, msg.offset, flog.read(msg.name, msg.offset, msg.count))
+        except LogError as exc:
+            return wire.LogDataReply(Result.UNKNOWN, msg.offset, b"", str(exc))
+        except OSError as exc:
+            return wire.LogDataReply(Result.FAILED, msg.offset, b"", f"log {msg.name}: {exc.strerror or exc}")
 
     def _on_query(self, query) -> None:
         """``Keys.request``: decode, hand to the pilot under the lock, reply."""
@@ -512,7 +585,12 @@ class ControllerNode:
                 return
             if isinstance(msg, wire.FlushRequest):
                 rows = self.recorder.flush() if self.recorder is not None else 0
+                if self.flight_log is not None:
+                    self.flight_log.flush()
                 query.reply(self.keys.request, wire.Reply(Result.ACCEPTED, str(rows)).encode())
+                return
+            if isinstance(msg, (wire.LogListRequest, wire.LogDataRequest, wire.LogEraseRequest)):
+                query.reply(self.keys.request, self._log_request(msg).encode())
                 return
             with self.loop.lock:
                 if isinstance(msg, wire.CommandRequest):
@@ -521,6 +599,10 @@ class ControllerNode:
                     reply = self.pilot.handle_mission(msg)
                 elif isinstance(msg, wire.ParamRequest):
                     reply = self.pilot.handle_param(msg)
+                    if (self.flight_log is not None and msg.op == wire.ParamOp.SET
+                            and reply.result == Result.ACCEPTED):
+                        for name, value in reply.params:
+                            self.flight_log.param_changed(name, value)
                 elif isinstance(msg, wire.RallyRequest):
                     reply = self.pilot.handle_rally(msg)
                 elif isinstance(msg, wire.FenceRequest):

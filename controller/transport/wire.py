@@ -62,6 +62,13 @@ __all__ = [
     "encode_sensed_state",
     "decode_sensed_into",
     "EstimatorStatusMsg",
+    "LogListRequest",
+    "LogListReply",
+    "LogDataRequest",
+    "LogDataReply",
+    "LogEraseRequest",
+    "MAX_LOG_ENTRIES",
+    "MAX_LOG_CHUNK",
 ]
 
 VERSION = 4  # 2: StateMsg.t_next; 3: seven command parameters, MissionItem.param2, manual control, rally points;
@@ -1080,3 +1087,125 @@ class EstimatorStatusMsg:
         a = np.array
         return cls(v[0], a(v[1:13]), a(v[13:16]), a(v[16:19]), a(v[19:22]), a(v[22:25]), a(v[25:28]), v[28],
                    *v[29:37], a(v[37:40]), v[40], v[41], bool(v[42]), *v[43:47])
+
+
+# --------------------------------------------------------------------------
+# Flight logs (link -> controller on Keys.request): the MAVLink log protocol's list, bytes and erase
+# --------------------------------------------------------------------------
+MAX_LOG_ENTRIES = 1000  # logs one listing names at most (the oldest beyond are left out)
+MAX_LOG_CHUNK = 1 << 16  # bytes one LogDataRequest may ask for
+_LOG_ENTRY = struct.Struct("<II")
+
+
+@_message(40)  # 40 and up: flight logs
+@dataclass(frozen=True)
+class LogListRequest(_EmptyBody):
+    """The controller's flight logs, oldest first; answered with a :class:`LogListReply`."""
+
+
+@_message(41)
+@dataclass(frozen=True)
+class LogListReply:
+    """``entries``: (name, UTC start in s, size in bytes) of each log, oldest first (a log's index is its id)."""
+
+    result: Result
+    entries: tuple[tuple[str, int, int], ...] = ()
+    text: str = ""
+
+    def encode(self) -> bytes:
+        entries = self.entries[-MAX_LOG_ENTRIES:]
+        parts = [self._HEAD, struct.pack("<BH", int(self.result), len(entries))]
+        for name, utc_s, size in entries:
+            parts.append(_text(name, 64) + _LOG_ENTRY.pack(int(utc_s) & 0xFFFFFFFF, min(int(size), 0xFFFFFFFF)))
+        parts.append(_text(self.text, 200))
+        return b"".join(parts)
+
+    @classmethod
+    def decode(cls, buf) -> "LogListReply":
+        body = bytes(_body(buf, cls))
+        if len(body) < 3:
+            raise WireError("LogListReply: truncated")
+        result, n = struct.unpack_from("<BH", body, 0)
+        if n > MAX_LOG_ENTRIES:
+            raise WireError(f"LogListReply: {n} entries, at most {MAX_LOG_ENTRIES}")
+        off, entries = 3, []
+        for _ in range(n):
+            name, off = _read_text(body, off, "LogListReply")
+            if off + _LOG_ENTRY.size > len(body):
+                raise WireError("LogListReply: truncated entry")
+            entries.append((name, *_LOG_ENTRY.unpack_from(body, off)))
+            off += _LOG_ENTRY.size
+        text, off = _read_text(body, off, "LogListReply")
+        if off != len(body):
+            raise WireError("LogListReply: trailing bytes")
+        try:
+            result = Result(result)
+        except ValueError as exc:
+            raise WireError(f"LogListReply: unknown result {result}") from exc
+        return cls(result, tuple(entries), text)
+
+
+@_message(42)
+@dataclass(frozen=True)
+class LogDataRequest:
+    """``count`` bytes (at most :data:`MAX_LOG_CHUNK`) of log ``name`` from ``offset``; a :class:`LogDataReply`."""
+
+    name: str
+    offset: int
+    count: int
+
+    def encode(self) -> bytes:
+        return self._HEAD + _LOG_ENTRY.pack(self.offset, self.count) + _text(self.name, 64)
+
+    @classmethod
+    def decode(cls, buf) -> "LogDataRequest":
+        body = bytes(_body(buf, cls))
+        if len(body) < _LOG_ENTRY.size:
+            raise WireError("LogDataRequest: truncated")
+        offset, count = _LOG_ENTRY.unpack_from(body, 0)
+        name, off = _read_text(body, _LOG_ENTRY.size, "LogDataRequest")
+        if off != len(body):
+            raise WireError("LogDataRequest: trailing bytes")
+        if count > MAX_LOG_CHUNK:
+            raise WireError(f"LogDataRequest: {count} bytes, at most {MAX_LOG_CHUNK}")
+        return cls(name, offset, count)
+
+
+@_message(43)
+@dataclass(frozen=True)
+class LogDataReply:
+    """The bytes of a :class:`LogDataRequest` from ``offset`` (fewer at the log's end, none past it)."""
+
+    result: Result
+    offset: int = 0
+    data: bytes = b""
+    text: str = ""
+
+    def encode(self) -> bytes:
+        if len(self.data) > MAX_LOG_CHUNK:
+            raise WireError(f"LogDataReply: {len(self.data)} bytes, at most {MAX_LOG_CHUNK}")
+        return (self._HEAD + struct.pack("<BII", int(self.result), self.offset, len(self.data)) + self.data
+                + _text(self.text, 200))
+
+    @classmethod
+    def decode(cls, buf) -> "LogDataReply":
+        body = bytes(_body(buf, cls))
+        if len(body) < 9:
+            raise WireError("LogDataReply: truncated")
+        result, offset, n = struct.unpack_from("<BII", body, 0)
+        if n > MAX_LOG_CHUNK or 9 + n > len(body):
+            raise WireError("LogDataReply: bad length")
+        text, off = _read_text(body, 9 + n, "LogDataReply")
+        if off != len(body):
+            raise WireError("LogDataReply: trailing bytes")
+        try:
+            result = Result(result)
+        except ValueError as exc:
+            raise WireError(f"LogDataReply: unknown result {result}") from exc
+        return cls(result, offset, body[9:9 + n], text)
+
+
+@_message(44)
+@dataclass(frozen=True)
+class LogEraseRequest(_EmptyBody):
+    """Remove the controller's closed flight logs; answered with a :class:`Reply` (text: how many)."""

@@ -55,7 +55,7 @@ unaffected. A mode switch the vehicle cannot make now is
 MAV_RESULT_TEMPORARILY_REJECTED, as PX4's commander answers it.
 
 AUTOPILOT_VERSION reports the PX4 release whose behaviour this vehicle follows
-(:data:`PX4_VERSION`) as the flight software version, and this project's version
+(:data:`~controller.model.identity.PX4_VERSION`) as the flight software version, and this project's version
 in the middleware and OS fields; its capability bits say exactly what is
 supported (:data:`CAPABILITIES`). PROTOCOL_VERSION (REQUEST_MESSAGE 300 or
 REQUEST_PROTOCOL_VERSION) is answered with MAVLink 2.
@@ -63,15 +63,14 @@ REQUEST_PROTOCOL_VERSION) is answered with MAVLink 2.
 
 from __future__ import annotations
 
-import hashlib
 import math
-from importlib import metadata
 from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from controller.autopilot.mission.capability import CAPABILITY
 from controller.model.enums import Command, Mode, Result
+from controller.model.identity import PX4_VERSION, project_version, software_hash, sw_version
 from controller.transport import wire
 from link import modes
 from link.context import Address, LinkContext
@@ -84,9 +83,6 @@ __all__ = ["Commands", "FORCE_MAGIC", "CAPABILITIES", "PX4_VERSION", "sw_version
 M = mavlink
 FORCE_MAGIC = 21196
 INT_UNSET = 2**31 - 1  # COMMAND_INT x / y: "not given"
-
-#: The PX4 release whose behaviour (modes, parameters, failsafes, messages) this vehicle follows.
-PX4_VERSION = (1, 15, 4)
 
 #: What AUTOPILOT_VERSION says is supported: nothing more (no FTP, terrain, actuator targets, flight termination).
 CAPABILITIES = (
@@ -120,20 +116,6 @@ _MODE_SWITCHES = frozenset({
 #: COMMAND_INT frames whose x, y are degE7 (z AMSL in all of them: PX4 ignores the frame).
 _GLOBAL = (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
            M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT)
-
-
-def sw_version(major: int, minor: int, patch: int, kind: int = 255) -> int:
-    """AUTOPILOT_VERSION's version word: ``major << 24 | minor << 16 | patch << 8 | type`` (255: official)."""
-    return (major & 0xFF) << 24 | (minor & 0xFF) << 16 | (patch & 0xFF) << 8 | (kind & 0xFF)
-
-
-def _project_version() -> tuple[int, int, int]:
-    try:
-        text = metadata.version("vtol-sitl")
-    except metadata.PackageNotFoundError:
-        return (0, 0, 0)
-    parts = [int("".join(c for c in p if c.isdigit()) or 0) for p in text.split(".")[:3]]
-    return tuple((parts + [0, 0, 0])[:3])
 
 
 def _cmd_name(cmd: int) -> str:
@@ -492,8 +474,8 @@ class Commands:
         """PX4's release as the flight software; this project's version as middleware and OS (git-less)."""
         cfg = self.ctx.cfg
         uid = (0x5654 << 48) | (cfg.sysid << 8) | cfg.compid  # "VT", system, component
-        ours = sw_version(*_project_version())
-        custom = list(hashlib.sha1(b"vtol-sitl %d.%d.%d" % _project_version()).digest()[:8])
+        ours = sw_version(*project_version())
+        custom = list(software_hash()[:8])
         self.ctx.send(self.ctx.mav.autopilot_version_encode(
             CAPABILITIES, sw_version(*PX4_VERSION), ours, ours, 0, [0] * 8, custom, [0] * 8, 0, 0, uid))
 

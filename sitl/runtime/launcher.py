@@ -21,7 +21,9 @@ the clock of a paused stack) joins as ``operator``, which may query the
 clock, the controller's status and the record flush and put nothing.
 
 ``vtol-sitl up`` (:func:`main`) runs the stack in real time and prints how to
-connect QGroundControl, MAVProxy and MAVSDK.
+connect QGroundControl, MAVProxy and MAVSDK; its controllers write PX4's flight
+logs (ULog, one per armed flight as ``SDLOG_MODE`` says, named by the wall
+clock's UTC time) under ``<logs>/log/`` (:mod:`controller.flightlog`).
 """
 
 from __future__ import annotations
@@ -201,6 +203,10 @@ class StackOptions:
     log_dir: Path | None = None  # default: a fresh temporary folder
     record: Path | None = None  # simulator record of every control period (vehicle 1 only; .csv: CSV, else Parquet)
     controller_record: Path | None = None  # the controller's record of every control period (vehicle 1 only)
+    flight_log: Path | None = None  # one ULog of vehicle 1's whole run (the controller's --ulog)
+    px4_logs: Path | None = None  # PX4's log folder of vehicle 1, logs per SDLOG_MODE (others get -<n>)
+    utc_start: str = "wall"  # UTC of simulated time 0 in the logs: ISO 8601, or "wall" (the wall clock at start)
+    ulog_full_rate: bool = False  # every topic every control step instead of PX4's intervals
     tlog: Path | None = None  # adapter tlog (vehicle 1; others get -<n> before the suffix)
     state_dir: Path | None = None  # kept across runs: zenoh credential, signing clocks (None: a credential per run)
     signing_key: Path | None = None  # MAVLink 2 signing key file for every adapter
@@ -299,8 +305,15 @@ class Stack:
             return args + self._cpu(0) + list(o.sim_args)
         if role == "controller":
             rec = ["--record", str(o.controller_record)] if o.controller_record is not None and p.index == 0 else []
+            logs = []
+            if o.flight_log is not None and p.index == 0:
+                logs += ["--ulog", str(o.flight_log)]
+            if o.px4_logs is not None:
+                logs += ["--log-dir", str(_suffixed(Path(o.px4_logs), p.index))]
+            if logs:
+                logs += ["--utc-start", o.utc_start] + (["--ulog-full-rate"] if o.ulog_full_rate else [])
             return py + ["controller", "--vehicle", p.vehicle, *topo.args("controller"), *auth, *self._cpu(1), *rec, *home,
-                         *o.controller_args]
+                         *logs, *o.controller_args]
         if role == "link":
             args = py + ["link", "--vehicle", p.vehicle, "--sysid", str(p.sysid), *topo.args("link"), *auth,
                          "--mavlink", f"udpout:{LOOPBACK}:{p.gcs_port}", "--bind-port", str(p.mavlink_port),
@@ -482,6 +495,10 @@ class Stack:
             lines.append(f"  vehicle i listens on udp {LOOPBACK}:{VEHICLE_PORT_BASE}+i-1"
                          + (f", MAVSDK port {MAVSDK_PORT}+i-1" if first.mavsdk_port else "")
                          + " (see the table above)")
+        if self.options.px4_logs is not None:
+            lines += ["", f"Flight logs (PX4 ULog, one per armed flight): {self.options.px4_logs}/"
+                      + (f" (vehicle n: {Path(self.options.px4_logs).name}-n/)" if n > 1 else "")
+                      + "; QGroundControl's Log Download and MAVSDK's log_files list them"]
         lines += ["", "Processes: " + ", ".join(f"{mp.name} (pid {mp.pid})" for mp in self.processes),
                   "Ctrl-C stops all processes."]
         return "\n".join(lines)
@@ -507,13 +524,17 @@ def build_parser(prog: str = "vtol-sitl up") -> argparse.ArgumentParser:
     p.add_argument("--no-mavsdk", action="store_true", help=f"do not also send to {MAVSDK_PORT}+i for MAVSDK")
     p.add_argument("--disturbance", choices=("none", "paper"), default=None,
                    help="external disturbance in the simulator (default: the simulator's, none)")
-    p.add_argument("--logs", default=None, metavar="DIR", help="folder for the processes' logs (default: temporary)")
+    p.add_argument("--logs", default=None, metavar="DIR",
+                   help="folder for the processes' logs and the flight logs, DIR/log/YYYY-MM-DD/HH_MM_SS.ulg, one per "
+                        "armed flight as PX4 writes them (default: temporary)")
     p.add_argument("--tlog", default=None, metavar="PATH", help="adapter tlog (vehicle n>1 gets -n before .tlog)")
     p.add_argument("--state-dir", default=None, metavar="DIR",
                    help="folder kept across runs (0700): the zenoh credential and the adapters' signing clocks "
                         "(default: a new credential in the run's folder every run)")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="MAVLink 2 signing for every adapter (see python -m link --help): unsigned input refused")
+    p.add_argument("--ulog-full-rate", action="store_true",
+                   help="flight logs with every topic every control step (500 Hz), not at PX4's logging intervals")
     add_flight_environment_arguments(p)
     return p
 
@@ -555,9 +576,11 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl up") -> int:
 
         load_signing_key(args.signing_key)  # one clear line if missing or empty
     sim_env, ctl_env = flight_environment_args(args.estimator, not args.no_sensors, args.wind, args.seed)
+    log_dir = Path(args.logs) if args.logs else Path(tempfile.mkdtemp(prefix="vtol-sitl-"))
     opts = StackOptions(
         vehicles=args.vehicles, speed=args.speed, home=args.home, gcs_port=args.gcs_port,
-        mavsdk=not args.no_mavsdk, log_dir=Path(args.logs) if args.logs else None,
+        mavsdk=not args.no_mavsdk, log_dir=log_dir, px4_logs=log_dir / "log", utc_start="wall",
+        ulog_full_rate=args.ulog_full_rate,
         tlog=Path(args.tlog) if args.tlog else None,
         sim_args=(["--disturbance", args.disturbance] if args.disturbance else []) + sim_env,
         controller_args=ctl_env,

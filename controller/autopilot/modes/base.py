@@ -52,6 +52,7 @@ class Transition:
     params: Any = None
     why: str = ""
     then: tuple[Severity, str] | None = None
+    failsafe: bool = False  # a failsafe's action: PX4's vehicle_status.failsafe holds until another mode is chosen
 
 
 @dataclass

@@ -90,7 +90,7 @@ class Position(FlightMode):
             action = int(ctx.settings.manual_loss_action)
             ctx.event(Severity.WARNING, f"manual control lost for {ctx.settings.manual_loss_s:g} s: "
                       f"{_LOSS_MODE.get(action, Mode.HOLD).name.lower()}")
-            return Transition(_LOSS_MODE.get(action, Mode.HOLD), why="manual control lost")
+            return Transition(_LOSS_MODE.get(action, Mode.HOLD), why="manual control lost", failsafe=True)
         return None
 
 

@@ -146,5 +146,5 @@ class Offboard(FlightMode):
                       f"{action.name.lower()}")
             if action == Mode.POSITION and (ctx.manual is None or t - ctx.manual_t > ctx.settings.manual_loss_s):
                 action = Mode.HOLD  # position mode without sticks holds, as PX4 falls back
-            return Transition(action, why="offboard lost")
+            return Transition(action, why="offboard lost", failsafe=True)
         return None
