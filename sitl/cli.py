@@ -7,6 +7,7 @@ Subcommands (each imports what it needs only when it runs, so ``--help`` is quic
 - ``vtol-sitl campaign SPEC ...``   a Monte-Carlo campaign over sampled cases, on Dask (:mod:`sitl.campaign`)
 - ``vtol-sitl up ...``              simulator + controller + MAVLink adapter in real time (:mod:`sitl.runtime.launcher`)
 - ``vtol-sitl fly MISSION ...``     upload and fly a mission headless, in lockstep (:mod:`sitl.fly`)
+- ``vtol-sitl log FILE.ulg``        summarise a PX4 ULog flight log (:mod:`sitl.logs`)
 
 Errors a user can cause (a missing or bad mission file, a port in use, an
 unreachable zenoh endpoint, a process that would not start) end with one line
@@ -53,6 +54,8 @@ FORWARDED = {
               "start simulator, controller and MAVLink adapter in real time for ground stations"),
     ("fly",): (_forward("sitl.fly", f"{PROG} fly"),
                "fly a mission headless in lockstep and report the tracking error"),
+    ("log",): (_forward("sitl.logs", f"{PROG} log"),
+               "summarise a PX4 ULog flight log: duration, modes, tracking error, failsafes"),
 }
 
 
@@ -78,7 +81,7 @@ def user_error_text(exc: BaseException) -> str | None:
     """The one line to show for an error a user can cause, or None for a bug (traceback)."""
     names = {cls.__name__ for cls in type(exc).__mro__}
     if names & {"MissionFileError", "LaunchError", "FlightError", "VehicleError", "WireError", "ZError", "StateDirError",
-                 "SigningKeyError"}:
+                 "SigningKeyError", "ULogReadError"}:
         return str(exc)
     if isinstance(exc, FileNotFoundError):
         return f"{exc.filename or exc}: no such file or directory"

@@ -14,7 +14,10 @@ and Euler angles (:data:`FLIGHT_COLUMNS`), :func:`tracking_error` is the
 position minus the reference while the mission is flown off the ground,
 :func:`error_summary` its RMS per axis and largest norm, :func:`flight_figures`
 everything ``vtol-sitl fly`` reports; :func:`write_plots` writes ``path.png``,
-``errors.png`` and ``eso.png``.
+``errors.png`` and ``eso.png``. :func:`log_figures` gives from the record what
+``vtol-sitl log`` gives from a flight log (:class:`LogFigures`: the duration,
+the modes flown as PX4's navigation states with their times, the tracking
+error), so the two can be compared.
 """
 
 from __future__ import annotations
@@ -30,7 +33,8 @@ from controller.transport.record import CONTROL_COLUMNS, CONTROL_INTS, RecordErr
 
 __all__ = ["ReportError", "RECORD_COLUMNS", "RECORD_INTS", "FLIGHT_COLUMNS", "AIRBORNE_M", "join_records",
            "read_flight_record", "write_record", "record_digest", "flight_table", "tracking_error",
-           "error_summary", "Figures", "flight_figures", "write_plots"]
+           "error_summary", "Figures", "flight_figures", "write_plots", "LogFigures", "log_figures",
+           "mode_segments", "rms_of"]
 
 AIRBORNE_M = 0.01  # m above the ground plane (at home, down = 0): counted as flying
 
@@ -192,6 +196,78 @@ def flight_figures(record: dict[str, np.ndarray], n_items: int) -> Figures:
     landed = bool(reached >= n_items and airborne.any() and not airborne[-1])
     return Figures(items_reached=min(reached, n_items), landed=landed, rms_m=rms, max_error_m=max_err,
                    samples=samples, sim_s=sim_s, steps=int(len(t)), digest=record_digest(record))
+
+
+@dataclass(frozen=True)
+class LogFigures:
+    """What ``vtol-sitl log`` reports of a flight log (and :func:`log_figures` of a record)."""
+
+    start_s: float  # simulated s of the first sample
+    duration_s: float  # from the first sample to the last
+    modes: list[tuple[str, float, float]]  # (PX4 navigation state, from, to), simulated s
+    rms_m: list[float]  # RMS of the true position minus the setpoint, north, east, down, m (in AUTO_MISSION, airborne)
+    max_error_m: float
+    samples: int
+    failsafes: list[tuple[float, str, str]] | None = None  # (s, the mode it switched to, what was said); None: unknown
+
+    def as_dict(self) -> dict:
+        return {"start_s": self.start_s, "duration_s": self.duration_s,
+                "modes": [list(m) for m in self.modes], "rms_m": self.rms_m, "max_error_m": self.max_error_m,
+                "samples": self.samples, "failsafes": None if self.failsafes is None else [list(f) for f in self.failsafes]}
+
+
+def mode_segments(t: np.ndarray, nav: np.ndarray, t_end: float) -> list[tuple[str, float, float]]:
+    """(navigation state name, from, to) of each run of equal ``nav`` (PX4's numbers) starting at ``t``."""
+    from controller.flightlog.px4 import NAV_STATE_NAMES
+
+    out = []
+    if len(t) == 0:
+        return out
+    change = np.flatnonzero(np.diff(nav) != 0) + 1
+    starts = np.r_[0, change]
+    for k, i in enumerate(starts):
+        end = float(t[starts[k + 1]]) if k + 1 < len(starts) else float(t_end)
+        out.append((NAV_STATE_NAMES.get(int(nav[i]), str(int(nav[i]))), float(t[i]), end))
+    return out
+
+
+def rms_of(err: np.ndarray) -> tuple[list[float], float, int]:
+    """(RMS per axis, largest norm, samples) of (N, 3) errors; NaN when there are none."""
+    if len(err) == 0:
+        return [math.nan] * 3, math.nan, 0
+    err = np.asarray(err, dtype=np.float64)
+    rms = np.sqrt(np.mean(err ** 2, axis=0))
+    return [float(v) for v in rms], float(np.max(np.linalg.norm(err, axis=1))), int(len(err))
+
+
+def log_figures(record: dict[str, np.ndarray], times_s: np.ndarray | None = None,
+                float32: bool = False) -> LogFigures:
+    """:class:`LogFigures` of the full-rate record: the modes as PX4's navigation states
+    (:data:`controller.flightlog.px4.NAV_STATE`), the tracking error as :func:`tracking_error` has it.
+
+    ``times_s``: only the rows at these simulated times count in the error (a log's samples);
+    ``float32``: positions and references rounded to float32 first (as a log stores them).
+    Failsafes are not in the record (None).
+    """
+    from controller.flightlog.px4 import NAV_STATE
+
+    t = np.asarray(record["t"], dtype=np.float64)
+    nav = np.array([NAV_STATE[int(m)] for m in record["mode"]], dtype=np.int64)
+    pos = np.column_stack([record[f"pos_{a}"] for a in "ned"])
+    ref = np.column_stack([record[f"ref_{a}"] for a in "ned"])
+    if float32:
+        pos, ref = pos.astype(np.float32).astype(np.float64), ref.astype(np.float32).astype(np.float64)
+    from controller.model.enums import Mode
+
+    mask = (np.asarray(record["mode"]) == int(Mode.MISSION)) & (np.asarray(record["armed"]) > 0) \
+        & (pos[:, 2] < -AIRBORNE_M)
+    if times_s is not None:
+        us = np.round(t * 1e6).astype(np.int64)
+        mask &= np.isin(us, np.round(np.asarray(times_s) * 1e6).astype(np.int64))
+    rms, mx, n = rms_of(pos[mask] - ref[mask])
+    t_end = float(t[-1]) if len(t) else 0.0
+    return LogFigures(start_s=float(t[0]) if len(t) else 0.0, duration_s=t_end - (float(t[0]) if len(t) else 0.0),
+                      modes=mode_segments(t, nav, t_end), rms_m=rms, max_error_m=mx, samples=n)
 
 
 def write_plots(table: dict[str, np.ndarray], mask: np.ndarray, mission, out: Path,

@@ -290,6 +290,9 @@ class StubVehicle:
         self.command_result = Result.ACCEPTED
         self.fence_result = Result.ACCEPTED
         self.rally_result = Result.ACCEPTED
+        self.logs: list[tuple[str, int, bytes]] = []  # the controller's flight logs: (name, UTC s, bytes)
+        self.log_requests: list = []  # every LogDataRequest, decoded
+        self.log_erases = 0
         self.queryable = self.session.declare_queryable(self.keys.request, self._on_query)
         self.setpoints: list = []  # what the adapter published on Keys.setpoint, decoded
         self.sim_params = {"SIM_BAT_DRAIN": [0.0, 0.0, 86400.0]}
@@ -327,10 +330,29 @@ class StubVehicle:
             rep = wire.Reply(result, "" if result == 0 else "stub says no")
         elif isinstance(req, wire.ParamRequest):
             rep = self._param(req)
+        elif isinstance(req, (wire.LogListRequest, wire.LogDataRequest, wire.LogEraseRequest)):
+            rep = self._log(req)
         else:
             query.reply_err(b"unexpected")
             return
         query.reply(query.key_expr, rep.encode())
+
+    def _log(self, req):
+        """The flight logs as the controller serves them (controller.flightlog.logger)."""
+        wire = self.wire
+        from controller.model.enums import Result
+
+        if isinstance(req, wire.LogListRequest):
+            return wire.LogListReply(Result.ACCEPTED, tuple((n, u, len(b)) for n, u, b in self.logs))
+        if isinstance(req, wire.LogEraseRequest):
+            self.log_erases += 1
+            n, self.logs = len(self.logs), []
+            return wire.Reply(Result.ACCEPTED, str(n))
+        self.log_requests.append(req)
+        for name, _, data in self.logs:
+            if name == req.name:
+                return wire.LogDataReply(Result.ACCEPTED, req.offset, data[req.offset:req.offset + req.count])
+        return wire.LogDataReply(Result.UNKNOWN, req.offset, b"", f"no log {req.name!r}")
 
     def _on_sim_params(self, query) -> None:
         req = self.wire.ParamRequest.decode(query.payload.to_bytes())

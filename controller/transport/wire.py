@@ -1093,7 +1093,7 @@ class EstimatorStatusMsg:
 # Flight logs (link -> controller on Keys.request): the MAVLink log protocol's list, bytes and erase
 # --------------------------------------------------------------------------
 MAX_LOG_ENTRIES = 1000  # logs one listing names at most (the oldest beyond are left out)
-MAX_LOG_CHUNK = 1 << 16  # bytes one LogDataRequest may ask for
+MAX_LOG_CHUNK = 1 << 15  # bytes one LogDataRequest may ask for (a reply must fit one zenoh batch, 64 KiB)
 _LOG_ENTRY = struct.Struct("<II")
 
 

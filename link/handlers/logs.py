@@ -47,7 +47,7 @@ __all__ = ["Logs", "RATE_BPS", "CHUNK", "ASKER_TIMEOUT_S"]
 CHUNK = 90  # bytes of log in one LOG_DATA
 RATE_BPS = 256 * 1024  # bytes of log per second to the asker
 BURST_BYTES = 16 * 1024  # ... and at once
-FETCH_BYTES = wire.MAX_LOG_CHUNK  # bytes asked of the controller at once
+FETCH_BYTES = wire.MAX_LOG_CHUNK // CHUNK * CHUNK  # bytes asked of the controller at once (whole LOG_DATA)
 ASKER_TIMEOUT_S = 5.0  # a transfer to a ground station silent this long stops
 TICK_S = 0.005  # s between two sends while a transfer runs
 
@@ -174,20 +174,21 @@ class Logs:
             return
         mav = self.ctx.mav
         while tr.ofs < tr.end and self._tokens >= CHUNK:
+            need = min(CHUNK, tr.end - tr.ofs)
             k = tr.ofs - tr.data_ofs
-            if not 0 <= k < len(tr.data):
+            if not (0 <= k and k + need <= len(tr.data)):
                 self._fetch(tr)
                 return
-            piece = tr.data[k:k + min(CHUNK, tr.end - tr.ofs)]
-            self._send_to(mav.log_data_encode(tr.log_id, tr.ofs, len(piece), piece.ljust(CHUNK, b"\0")), tr.addr)
-            tr.ofs += len(piece)
+            piece = tr.data[k:k + need]
+            self._send_to(mav.log_data_encode(tr.log_id, tr.ofs, need, piece.ljust(CHUNK, b"\0")), tr.addr)
+            tr.ofs += need
             self._tokens -= CHUNK
-            if len(piece) < CHUNK and tr.ofs < tr.end:  # the controller had less than listed: the log's end
-                tr.end = tr.ofs
         if tr.ofs >= tr.end and self.transfer is tr:
             self.transfer = None
 
     def _fetch(self, tr: _Transfer) -> None:
+        """The next block from the controller, from the next byte to send; a shorter one than asked is the
+        log's end (PX4 sends what it could read)."""
         if tr.fetching or self.ctx.remote is None:
             return
         tr.fetching = True
@@ -203,14 +204,15 @@ class Logs:
                     rep = wire.LogDataReply.decode(payload)
                 except wire.WireError as exc:
                     err = f"bad reply ({exc})"
-            if rep is None or rep.result != Result.ACCEPTED:
-                self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"log download: {err or rep.text}")
+            if rep is None or rep.result != Result.ACCEPTED or rep.offset != ofs:
+                self.ctx.statustext(M.MAV_SEVERITY_WARNING, f"log download: {err or (rep.text if rep else '')}")
                 self.transfer = None
                 return
             tr.data, tr.data_ofs = rep.data, rep.offset
-            if not rep.data:  # the log is shorter than listed
-                tr.end = tr.ofs
-                self._send_to(self.ctx.mav.log_data_encode(tr.log_id, tr.ofs, 0, bytes(CHUNK)), tr.addr)
-                self.transfer = None
+            if len(rep.data) < count:  # the log ends before its listed size
+                tr.end = ofs + len(rep.data)
+                if tr.end == tr.ofs:
+                    self._send_to(self.ctx.mav.log_data_encode(tr.log_id, tr.ofs, 0, bytes(CHUNK)), tr.addr)
+                    self.transfer = None
 
         self.ctx.remote.request(wire.LogDataRequest(tr.name, ofs, count).encode(), done)
