@@ -1,0 +1,276 @@
+"""controller.flightlog.logger: PX4's logger in one process, the autopilot flying the real plant.
+
+The logger is driven as the controller node drives it (a step after each
+control step, the autopilot's events and parameter changes, battery samples
+on their own); what it wrote is read back by pyulog, as PX4's tools read it.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import numpy as np
+import pytest
+from autopilot_sim import Sim
+
+import pyulog
+from pyulog.px4 import PX4ULog
+from controller.flightlog.logger import BATTERY_LAG_US, FlightLogger, LogError, LoggerConfig, log_name, utc_from_text
+from controller.flightlog.px4 import NAV_STATE, SdlogMode
+from controller.flightlog.topics import BY_NAME, PROJECT_TOPICS, TOPICS
+from controller.model.enums import Command, Mode, Severity
+from controller.transport import wire
+
+UTC0 = utc_from_text("2025-01-01T12:00:00Z")
+
+
+class Rig:
+    """The autopilot on the plant (tests/autopilot_sim.py) with a flight logger beside it, as the node runs it."""
+
+    def __init__(self, tmp_path, *, sdlog: float | None = None, flight: bool = True, log_dir: bool = True, **cfg):
+        self.sim = Sim()
+        self.ap = self.sim.ap
+        if sdlog is not None:
+            assert self.ap.handle_param(wire.ParamRequest(wire.ParamOp.SET, "SDLOG_MODE", sdlog)).result == 0
+        self.config = LoggerConfig(flight_path=tmp_path / "flight.ulg" if flight else None,
+                                   log_dir=tmp_path / "log" if log_dir else None, utc_start_us=UTC0, law="wang_su",
+                                   **cfg)
+        self.log = FlightLogger(self.config, self.ap, _Truth(), self.config.home_position(), self.ap.nominal,
+                                "repaired")
+        self.battery_at = 0.0
+
+    def run(self, seconds: float) -> None:
+        sim, ap, lg = self.sim, self.ap, self.log
+        for _ in range(int(round(seconds / 0.002))):
+            p = sim.plant
+            x = p.x.copy()
+            x.flags.writeable = False  # as the node's: a view of its payload
+            T, tq = ap.step(sim.seq, p.t, x, p.on_ground)
+            lg.step(p.t, x, x, None, p.on_ground)
+            for ev in ap.drain_events():
+                lg.event(int(ev.severity), ev.text)
+            if p.t >= self.battery_at:
+                lg.battery(p.t, 16.0 - p.t * 0.01, 12.0, 0.9, p.t * 3.0, 4.0)
+                self.battery_at = p.t + 0.1
+            sim.seq += 1
+            p.step(T, tq, 2)
+
+    def cmd(self, command, **kw):
+        return self.ap.handle_command(wire.CommandRequest(command, **kw))
+
+    def param(self, name: str, value: float) -> None:
+        rep = self.ap.handle_param(wire.ParamRequest(wire.ParamOp.SET, name, value))
+        assert rep.result == 0
+        for n, v in rep.params:
+            self.log.param_changed(n, v)
+
+    def flight(self, hold: float = 1.0) -> None:
+        """Arm, take off to 2 m, hold, land and disarm (COM_DISARM_LAND)."""
+        self.run(0.2)
+        assert self.cmd(Command.ARM).result == 0
+        self.run(0.2)
+        assert self.cmd(Command.TAKEOFF, p1=2.0).result == 0
+        self.run(3.0 + hold)
+        assert self.cmd(Command.LAND).result == 0
+        self.run(8.0)
+        assert self.ap.mode == Mode.DISARMED
+
+
+class _Truth:
+    """The truth estimator (what a node without --estimator ekf flies on)."""
+
+    def update(self, t, x, meas=None):
+        return x
+
+
+def _ulog(path):
+    u = pyulog.ULog(str(path))
+    assert not u.file_corruption
+    return u
+
+
+def _status(u):
+    d = u.get_dataset("vehicle_status").data
+    return d["timestamp"], d["arming_state"], d["nav_state"]
+
+
+def test_a_file_per_armed_flight_named_by_its_utc_start_closed_at_the_disarm(tmp_path):
+    r = Rig(tmp_path)
+    r.flight()
+    r.flight()
+    entries = r.log.entries()
+    assert [(e.name, e.utc_s) for e in entries] == [  # oldest first: the listing's ids
+        ("2025-01-01/12_00_00.ulg", UTC0 // 10**6), ("flight.ulg", UTC0 // 10**6),
+        ("2025-01-01/12_00_12.ulg", UTC0 // 10**6 + 12)]
+    assert log_name(UTC0 + 12_600_000) == "2025-01-01/12_00_12.ulg"
+    assert r.log.files == [tmp_path / "flight.ulg"]  # both flights' logs are closed, the whole run's goes on
+    for e, (armed_at, disarmed_at) in zip((entries[0], entries[2]), ((200_000, 11_500_000), (12_600_000, 23_900_000))):
+        u = _ulog(tmp_path / "log" / e.name)
+        t, arming, _ = _status(u)
+        assert (u.start_timestamp, t[0], arming[0]) == (armed_at, armed_at, 2)  # from the arming step
+        assert (t[-1], arming[-1], u.last_timestamp) == (disarmed_at, 1, disarmed_at)  # to the disarming step
+        assert e.size == (tmp_path / "log" / e.name).stat().st_size
+    r.log.close()
+    whole = _ulog(tmp_path / "flight.ulg")
+    t, arming, nav = _status(whole)
+    edges = np.flatnonzero(np.diff(arming) != 0) + 1
+    assert (whole.start_timestamp, t[0]) == (0, 0) and list(t[edges]) == [200_000, 11_500_000, 12_600_000, 23_900_000]
+
+
+def test_two_logs_starting_in_one_second_get_their_own_names(tmp_path):
+    r = Rig(tmp_path, flight=False)
+    r.run(0.1)
+    for _ in range(2):
+        assert r.cmd(Command.ARM).result == 0
+        r.run(0.1)
+        assert r.cmd(Command.DISARM).result == 0
+        r.run(0.1)
+    assert [e.name for e in r.log.entries()] == ["2025-01-01/12_00_00.ulg", "2025-01-01/12_00_00_1.ulg"]
+
+
+@pytest.mark.parametrize("mode, starts, ends", [
+    (SdlogMode.DISABLED, [], []),
+    (SdlogMode.BOOT_UNTIL_DISARM, [0, 12_600_000], [11_500_000, 23_900_000]),  # then a log per armed flight
+    (SdlogMode.BOOT_UNTIL_SHUTDOWN, [0], [24_798_000]),  # the last step
+    (SdlogMode.AUX1, [200_000, 12_600_000], [11_500_000, 23_900_000]),  # no RC switch here: as while armed
+    (SdlogMode.FIRST_ARM_UNTIL_SHUTDOWN, [200_000], [24_798_000])])
+def test_sdlog_mode_says_when_logs_start_and_stop(tmp_path, mode, starts, ends):
+    r = Rig(tmp_path, sdlog=mode, flight=False)
+    r.flight()
+    r.flight()
+    r.log.close()
+    logs = [_ulog(tmp_path / "log" / e.name) for e in r.log.entries()]
+    assert [u.start_timestamp for u in logs] == starts
+    assert [u.last_timestamp for u in logs] == ends
+
+
+def test_every_topic_and_field_is_logged_with_times_that_only_go_forward(tmp_path):
+    r = Rig(tmp_path, log_dir=False)
+    r.flight()
+    r.log.close()
+    u = _ulog(tmp_path / "flight.ulg")
+    PX4ULog(u).add_roll_pitch_yaw()  # what Flight Review does first
+    sensorless = {"vehicle_gps_position", "sensor_combined", "vehicle_air_data", "vehicle_magnetometer",
+                  "estimator_status", "estimator_innovation_test_ratios"}  # no sensors, no EKF here
+    for topic in TOPICS + PROJECT_TOPICS:
+        if topic.name in sensorless:
+            continue
+        d = u.get_dataset(topic.name).data
+        for f in topic.fields:
+            names = [f.name] if not f.count or f.type == "char" else [f"{f.name}[{i}]" for i in range(f.count)]
+            assert all(n in d for n in names), (topic.name, f.name)
+        assert np.all(np.diff(d["timestamp"].astype(np.int64)) > 0), topic.name
+    q = u.get_dataset("vehicle_attitude_groundtruth").data
+    assert np.allclose(q["q[0]"] ** 2 + q["q[1]"] ** 2 + q["q[2]"] ** 2 + q["q[3]"] ** 2, 1.0, atol=1e-6)
+
+
+def test_the_default_rates_are_pxs_intervals_and_full_rate_is_every_step(tmp_path):
+    r = Rig(tmp_path, log_dir=False)
+    r.run(2.0)
+    r.log.close()
+    u = _ulog(tmp_path / "flight.ulg")
+    for name in ("vehicle_local_position", "vehicle_attitude", "vehicle_angular_velocity_groundtruth",
+                 "vehicle_local_position_groundtruth"):
+        dt = np.diff(u.get_dataset(name).data["timestamp"].astype(np.int64))
+        assert set(dt.tolist()) == {BY_NAME[name].interval_ms * 1000}, name
+    (tmp_path / "full").mkdir()
+    r = Rig(tmp_path / "full", log_dir=False, full_rate=True)
+    r.run(2.0)
+    r.log.close()
+    u = _ulog(tmp_path / "full" / "flight.ulg")
+    for name in ("vehicle_local_position", "vehicle_attitude", "actuator_motors", "vehicle_global_position"):
+        assert set(np.diff(u.get_dataset(name).data["timestamp"].astype(np.int64)).tolist()) == {2000}, name
+
+
+def test_status_modes_are_pxs_navigation_states_and_the_strings_and_changes_are_at_their_step(tmp_path):
+    r = Rig(tmp_path, log_dir=False)
+    r.run(0.5)
+    r.param("MPC_THR_HOVER", 0.4)
+    r.flight(hold=0.5)
+    r.log.close()
+    u = _ulog(tmp_path / "flight.ulg")
+    t, arming, nav = _status(u)
+    changes = [int(nav[i]) for i in np.r_[0, np.flatnonzero(np.diff(nav) != 0) + 1]]
+    assert changes == [NAV_STATE[m] for m in (Mode.DISARMED, Mode.TAKEOFF, Mode.HOLD, Mode.LAND, Mode.ARMED)]
+    assert (NAV_STATE[Mode.TAKEOFF], NAV_STATE[Mode.LAND], NAV_STATE[Mode.HOLD]) == (17, 18, 4)  # PX4's numbers
+    texts = {m.message: m.timestamp for m in u.logged_messages}
+    assert "armed" in texts and "takeoff complete" in texts and "touchdown" in texts
+    i = np.flatnonzero(nav == NAV_STATE[Mode.TAKEOFF])[0]
+    assert texts["mode TAKEOFF"] <= t[i] <= texts["mode TAKEOFF"] + 2000  # said when asked, logged at the next step
+    assert [(n, round(v, 6)) for _, n, v in u.changed_parameters] == [("MPC_THR_HOVER", 0.4)]
+    law = u.get_dataset("vtol_control_law").data
+    assert law["variant"][0] == 1 and law["mpc_thr_hover"][-1] == pytest.approx(0.4)
+    assert u.initial_parameters["SYS_AUTOSTART"] == 4001 and u.initial_parameters["MAV_TYPE"] == 2
+    assert u.msg_info_dict["ver_sw_release"] == 0x010F04FF and u.msg_info_dict["sys_name"] == "PX4"
+
+
+def test_a_battery_sample_lands_at_its_own_time_whenever_it_arrives(tmp_path):
+    def run(folder, late: bool):
+        folder.mkdir()
+        r = Rig(folder, log_dir=False)
+        r.battery_at = math.inf  # fed here instead
+        for k in range(40):
+            t = k * 0.1
+            if late:  # on its own key it may come a few steps after its time, inside the lag
+                r.run(0.01)
+                r.log.battery(t, 16.0, 12.0, 0.9, t, 4.0)
+                r.run(0.09)
+            else:
+                r.log.battery(t, 16.0, 12.0, 0.9, t, 4.0)
+                r.run(0.1)
+        r.log.close()
+        return (folder / "flight.ulg").read_bytes()
+
+    assert BATTERY_LAG_US >= 2000  # more than one control period
+    assert run(tmp_path / "early", False) == run(tmp_path / "late", True)
+    u = _ulog(tmp_path / "early" / "flight.ulg")
+    bt = u.get_dataset("battery_status").data["timestamp"]
+    assert set(np.diff(bt.astype(np.int64)).tolist()) == {200_000}  # PX4's 5 Hz from 10 Hz samples
+
+
+def test_listing_reading_and_erasing_serve_only_the_logs_there_are(tmp_path):
+    r = Rig(tmp_path)
+    r.flight()
+    r.run(0.5)
+    assert r.cmd(Command.ARM).result == 0
+    r.run(0.5)  # a second flight's log is open
+    entries = r.log.entries()
+    names = [e.name for e in entries]
+    assert names == ["2025-01-01/12_00_00.ulg", "flight.ulg", "2025-01-01/12_00_12.ulg"]
+    whole = (tmp_path / "log" / names[0]).read_bytes()
+    assert entries[0].size == len(whole) and entries[0].utc_s == (UTC0 + 200_000) // 1_000_000
+    assert r.log.read(names[0], 0, 1000) == whole[:1000]
+    assert r.log.read(names[0], len(whole) - 10, 1000) == whole[-10:]
+    assert r.log.read(names[0], len(whole) + 5, 90) == b""
+    for bad in ("../flight.ulg", "/etc/passwd", "2025-01-01/nope.ulg", ""):
+        with pytest.raises(LogError):
+            r.log.read(bad, 0, 10)
+    with pytest.raises(LogError):
+        r.log.read(names[0], 0, 1 << 20)
+    assert r.log.erase() == 1  # the closed one; the open one and the whole run's stay
+    assert [e.name for e in r.log.entries()] == names[1:]
+
+
+def test_a_failing_pilot_stops_the_log_not_the_flight(tmp_path, caplog):
+    r = Rig(tmp_path, log_dir=False)
+    r.run(0.5)
+
+    def broken():
+        raise RuntimeError("no setpoint")
+
+    r.ap.log_setpoint = broken
+    assert r.cmd(Command.ARM).result == 0
+    assert r.cmd(Command.TAKEOFF, p1=2.0).result == 0
+    r.run(1.0)  # the steps go on
+    assert r.sim.plant.x[2] < -0.1 and "the flight log stopped" in caplog.text
+    assert r.log.files == []
+    u = _ulog(tmp_path / "flight.ulg")  # what was written is whole
+    assert u.last_timestamp >= 400_000
+
+
+def test_utc_start_reads_iso_times_and_refuses_the_rest():
+    assert utc_from_text("2025-01-01T12:00:00Z") == 1735732800 * 10**6
+    assert utc_from_text("2025-01-01T13:00:00+01:00") == 1735732800 * 10**6
+    with pytest.raises(ValueError, match="ISO 8601"):
+        utc_from_text("yesterday")
