@@ -391,7 +391,10 @@ class FlightLogger:
         info = [("sys_name", "PX4", "char"), ("ver_hw", "PX4_SITL", "char"),
                 ("ver_sw", software_hash().hex(), "char"), ("ver_sw_release", sw_version(*PX4_VERSION), "uint32_t"),
                 ("sys_os_name", platform.system() or "Linux", "char"), ("sys_toolchain", "CPython", "char"),
-                ("sys_toolchain_ver", platform.python_version(), "char"), ("ver_data_format", 1, "uint32_t"),
+                ("sys_toolchain_ver", platform.python_version(), "char"),
+                # 2: PX4's data format since the GNSS fields are in degrees (latitude_deg ...): what Flight Review
+                # reads to find vehicle_gps_position's position
+                ("ver_data_format", 2, "uint32_t"),
                 ("time_ref_utc", 0, "int32_t"), ("vtol_version", "%d.%d.%d" % project_version(), "char"),
                 ("vtol_law", c.law or type(getattr(self.pilot, "controller", self.pilot)).__name__, "char"),
                 ("vtol_estimator", c.estimator, "char")]
