@@ -150,7 +150,8 @@ def flight_log_config(args):
             raise ValueError(f"--home {args.home!r}: expected LAT,LON,ALT")
     return LoggerConfig(flight_path=Path(args.ulog) if args.ulog else None,
                         log_dir=Path(args.log_dir) if args.log_dir else None, utc_start_us=utc,
-                        full_rate=args.ulog_full_rate, law=args.controller, estimator=args.estimator, home=home)
+                        full_rate=args.ulog_full_rate, law=args.controller, estimator=args.estimator, home=home,
+                        profile=os.environ.get("VTOL_ULOG_PROFILE") == "1")  # benchmarks/bench_ulog.py
 
 
 def warm_up(factory, t0: float, x0: np.ndarray, estimator=None) -> None:

@@ -274,6 +274,8 @@ class Vehicle:
     utc_start : str
         UTC time (ISO 8601) of simulated time 0 in the flight logs (default
         :data:`UTC_START`, fixed; ``"wall"``: the wall clock at start).
+    ulog : bool
+        Write the flight log :attr:`ulog` (default True).
     ulog_full_rate : bool
         Log every topic every control step (500 Hz) instead of at PX4's intervals.
     px4_logs : bool
@@ -288,7 +290,7 @@ class Vehicle:
                  gcs_port: int | None = None, mavlink_port: int | None = None, mavsdk_port: int | None = None,
                  mavsdk: bool = True, check_every: float = 0.5, ready_timeout: float = READY_TIMEOUT_S,
                  estimator: str = "truth", sensors: bool = False, wind: str = "none", utc_start: str = UTC_START,
-                 ulog_full_rate: bool = False, px4_logs: bool = False) -> None:
+                 ulog: bool = True, ulog_full_rate: bool = False, px4_logs: bool = False) -> None:
         self._stack: Stack | None = None
         self.gcs: GroundStation | None = None
         self._dir: Path | None = None
@@ -332,6 +334,7 @@ class Vehicle:
             except (ValueError, TypeError, AttributeError) as exc:
                 raise VehicleError(f"utc_start: {exc}") from None
         self.utc_start, self.ulog_full_rate, self.px4_logs = utc_start, bool(ulog_full_rate), bool(px4_logs)
+        self._ulog = bool(ulog)
         self.speed = speed
         self.pace = float(pace)
         self.stepped = speed is None
@@ -407,7 +410,8 @@ class Vehicle:
             home=f"{h.lat!r},{h.lon!r},{h.alt!r}", gcs_port=self.gcs_port, mavsdk=self._mavsdk,
             fixed_vehicle_ports=False, log_dir=d / "logs", record=self._sim_record,
             controller_record=self._control_record, tlog=d / "vehicle.tlog", paused=self.stepped,
-            flight_log=d / "flight.ulg", px4_logs=d / "log" if self.px4_logs else None, utc_start=self.utc_start,
+            flight_log=d / "flight.ulg" if self._ulog else None, px4_logs=d / "log" if self.px4_logs else None,
+            utc_start=self.utc_start,
             ulog_full_rate=self.ulog_full_rate,
             seed=self.seed, key_prefix=f"t{os.getpid()}x{next(_counter)}v", mavlink_port=mavlink_port,
             mavsdk_port=mavsdk_port, ready_timeout=ready_timeout, lease_ms=LEASE_MS,

@@ -37,7 +37,7 @@ with atheris.instrument_imports():
     from link import adapter as _adapter  # noqa: F401
     from link import context, mission, mission_files  # noqa: F401
     from link import attitude, dialect  # noqa: F401
-    from link.handlers import commands, ftp, missions, params, setpoints, system  # noqa: F401
+    from link.handlers import commands, ftp, logs, missions, params, setpoints, system  # noqa: F401
     from link.mission import checks, convert, item, mapping, plans, store  # noqa: F401
     from link.streams import messages, scheduler  # noqa: F401
 from pymavlink.dialects.v20 import common as M  # noqa: E402

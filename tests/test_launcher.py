@@ -88,6 +88,23 @@ def test_stack_argv_gives_each_vehicle_its_own_ids_and_ports(tmp_path):
         Stack(StackOptions(vehicles=0, log_dir=tmp_path))
 
 
+def test_up_writes_pxs_flight_logs_in_its_log_folder_by_the_wall_clock(tmp_path):
+    from sitl.runtime.launcher import build_parser, up_options
+
+    opts = up_options(build_parser().parse_args(["--logs", str(tmp_path), "--vehicles", "2", "--gcs-port",
+                                                 str(free_udp_port())]))
+    assert (opts.log_dir, opts.px4_logs, opts.utc_start, opts.flight_log) == (tmp_path, tmp_path / "log", "wall", None)
+    stack = Stack(opts)
+    try:
+        one, two = (stack.argv("controller", p) for p in stack.ports)
+        assert one[one.index("--log-dir") + 1] == str(tmp_path / "log")
+        assert two[two.index("--log-dir") + 1] == str(tmp_path / "log-2")  # each vehicle its own
+        assert one[one.index("--utc-start") + 1] == "wall" and "--ulog" not in one
+        assert "log-n/" in stack.connection_text() and str(tmp_path / "log") in stack.connection_text()
+    finally:
+        stack.stop()
+
+
 def test_stack_starts_watches_and_stops_the_real_processes(tmp_path):
     stack = Stack(StackOptions(speed=1.0, log_dir=tmp_path, gcs_port=free_udp_port(), mavsdk=False,
                                fixed_vehicle_ports=False, **TRACK))

@@ -829,8 +829,8 @@ class Autopilot:
         with self._lock:
             ref = self._ref.tolist() if self._ref is not None and self._active.flying else None
             try:
-                d = self.controller.diagnostics()
-                diag = (d.sigma_d.tolist(), d.omega_d_body.tolist(), d.dist_accel_ned.tolist(), d.dist_rot.tolist())
+                da, dr, sd, wd = self.controller.log_diagnostics()
+                diag = (sd, wd, da, dr)
             except Exception:  # a controller that has not run yet
                 diag = ([0.0] * 3,) * 4
             tmax = self.nominal.torque_max

@@ -53,6 +53,7 @@ import math
 import os
 import platform
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -105,6 +106,7 @@ class LoggerConfig:
     law: str = ""  # the controller's name (the info key vtol_law)
     estimator: str = "truth"
     home: tuple[float, float, float] = DEFAULT_HOME  # deg, deg, m AMSL: the local frame's origin
+    profile: bool = False  # time each step's logging (benchmarks/bench_ulog.py): said at close
 
     def home_position(self) -> Home:
         return Home(*self.home)
@@ -225,12 +227,22 @@ class FlightLogger:
             by_interval.setdefault(self._intervals[name], []).append(fn)
         self._groups = [_Group(k, v) for k, v in sorted(by_interval.items())]
         self._next_due = 0
+        self.cost_ns = 0  # with config.profile: the time spent in step(), and how many steps
+        self.cost_steps = 0
+        if not config.profile:
+            self.step = self._step  # the step itself, untimed (one call less on the control thread)
 
     # ------------------------------------------------------------------ the step (control thread)
     def step(self, t: float, x, est, meas, on_ground: bool) -> None:
         """One new control step at ``t`` (s): ``x`` the true state, ``est`` the estimate (16 each), ``meas`` the
         period's sensor block or None. ``x`` must not change after the call (the node's is a view of its
         payload): it is the next step's previous state."""
+        t0 = time.perf_counter_ns()
+        self._step(t, x, est, meas, on_ground)
+        self.cost_ns += time.perf_counter_ns() - t0
+        self.cost_steps += 1
+
+    def _step(self, t: float, x, est, meas, on_ground: bool) -> None:
         t_us = int(t * 1e6 + 0.5)
         lock = self._lock
         lock.acquire()
@@ -595,6 +607,8 @@ class FlightLogger:
                     log.exception("last vehicle_status not logged")
             self._flush_locked()
             self._close_all()
+        if self.config.profile and self.cost_steps:
+            log.warning("flight log: %d steps, %.2f us per step", self.cost_steps, self.cost_ns / self.cost_steps / 1e3)
 
     @property
     def files(self) -> list[Path]:

@@ -57,6 +57,12 @@ class Controller(abc.ABC):
     def diagnostics(self) -> Diagnostics:
         """Observer estimates and the desired attitude from the last :meth:`update`."""
 
+    def log_diagnostics(self) -> tuple[list, list, list, list]:
+        """:meth:`diagnostics` as lists (``dist_accel_ned``, ``dist_rot``, ``sigma_d``, ``omega_d_body``), for the
+        flight log: a law may give them without building a :class:`Diagnostics` (it is read at 50 Hz)."""
+        d = self.diagnostics()
+        return d.dist_accel_ned.tolist(), d.dist_rot.tolist(), d.sigma_d.tolist(), d.omega_d_body.tolist()
+
     @property
     @abc.abstractmethod
     def gains(self):

@@ -432,6 +432,11 @@ class WangSu(Controller):
             omega_d_body=O[_O_WD:_O_WD + 3].copy(),
         )
 
+    def log_diagnostics(self) -> tuple[list, list, list, list]:
+        """:meth:`diagnostics` as lists, read straight from the output vector."""
+        o = self._O.tolist()
+        return o[_O_Z2:_O_Z2 + 3], o[_O_DROT:_O_DROT + 3], o[_O_SD:_O_SD + 3], o[_O_WD:_O_WD + 3]
+
     @property
     def gains(self) -> WangSuGains:
         return self._gains

@@ -50,6 +50,7 @@ __all__ = [
     "main",
     "add_flight_environment_arguments",
     "flight_environment_args",
+    "up_options",
 ]
 
 GCS_PORT = 14550  # QGroundControl's (and MAVProxy's usual) listening port
@@ -563,18 +564,9 @@ def flight_environment_args(estimator: str = "ekf", sensors: bool = True, wind: 
     return sim, ["--estimator", estimator]
 
 
-def main(argv: list[str] | None = None, prog: str = "vtol-sitl up") -> int:
-    args = build_parser(prog).parse_args(argv)
-    if args.home is not None:
-        from link.mission_files import Home
-
-        Home.parse(args.home)  # one clear line if malformed
-    if not 1 <= args.gcs_port <= 65535:
-        raise LaunchError(f"--gcs-port {args.gcs_port}: not a port")
-    if args.signing_key:
-        from link.signing import load_signing_key
-
-        load_signing_key(args.signing_key)  # one clear line if missing or empty
+def up_options(args) -> StackOptions:
+    """The :class:`StackOptions` of ``vtol-sitl up``'s arguments: real time, the logs folder (temporary
+    without ``--logs``) with PX4's flight logs in its ``log/``, named by the wall clock's UTC time."""
     sim_env, ctl_env = flight_environment_args(args.estimator, not args.no_sensors, args.wind, args.seed)
     log_dir = Path(args.logs) if args.logs else Path(tempfile.mkdtemp(prefix="vtol-sitl-"))
     opts = StackOptions(
@@ -587,6 +579,22 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl up") -> int:
         state_dir=Path(args.state_dir) if args.state_dir else None,
         signing_key=Path(args.signing_key) if args.signing_key else None,
     )
+    return opts
+
+
+def main(argv: list[str] | None = None, prog: str = "vtol-sitl up") -> int:
+    args = build_parser(prog).parse_args(argv)
+    if args.home is not None:
+        from link.mission_files import Home
+
+        Home.parse(args.home)  # one clear line if malformed
+    if not 1 <= args.gcs_port <= 65535:
+        raise LaunchError(f"--gcs-port {args.gcs_port}: not a port")
+    if args.signing_key:
+        from link.signing import load_signing_key
+
+        load_signing_key(args.signing_key)  # one clear line if missing or empty
+    opts = up_options(args)
     stack = Stack(opts)
 
     def terminate(signum, frame):  # SIGTERM: stop like Ctrl-C
