@@ -274,3 +274,29 @@ def test_utc_start_reads_iso_times_and_refuses_the_rest():
     assert utc_from_text("2025-01-01T13:00:00+01:00") == 1735732800 * 10**6
     with pytest.raises(ValueError, match="ISO 8601"):
         utc_from_text("yesterday")
+
+
+def test_the_bare_track_pilot_is_logged_as_pxs_first_external_mode(tmp_path):
+    from controller.autopilot.pilot import TrackPilot
+    from controller.scenario import load_scenario, make_controller, make_trajectory
+    from sitl.physics.plant import Plant
+
+    sc = load_scenario("paper")
+    pilot = TrackPilot(make_controller(sc, "wang_su_repaired", 0), make_trajectory(sc))
+    plant = Plant.from_scenario(sc)
+    cfg = LoggerConfig(flight_path=tmp_path / "flight.ulg", utc_start_us=UTC0)
+    lg = FlightLogger(cfg, pilot, _Truth(), cfg.home_position(), pilot.controller.nominal, "repaired")
+    pilot.reset(plant.t, plant.x)
+    for seq in range(500):
+        x = plant.x.copy()
+        x.flags.writeable = False
+        T, tq = pilot.step(seq, plant.t, x, plant.on_ground)
+        lg.step(plant.t, x, x, None, plant.on_ground)
+        plant.step(T, tq, 2)
+    lg.close()
+    u = _ulog(tmp_path / "flight.ulg")
+    t, arming, nav = _status(u)
+    assert set(nav.tolist()) == {NAV_STATE[Mode.TRACK]} == {23} and set(arming.tolist()) == {2}
+    sp = u.get_dataset("vehicle_local_position_setpoint").data
+    assert len(sp["timestamp"]) == 10 and np.all(np.isfinite(sp["x"]))
+    assert u.initial_parameters == {}  # the bare pilot has none
