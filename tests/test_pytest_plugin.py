@@ -65,11 +65,11 @@ def test_a_failing_test_reports_its_artifacts(tmp_path):
     r, _ = _pytest(tmp_path, tmp_path, "test_fails.py", f"--junitxml={tmp_path / 'junit.xml'}")
     assert r.returncode == 1, r.stdout[-3000:] + r.stderr[-3000:]
     assert "fails on purpose" in r.stdout and "vtol-sitl artifacts" in r.stdout
-    paths = dict.fromkeys(("tlog", "record", "plots", "logs"), 0)
-    for kind, path in re.findall(r"^(tlog|record|plots|logs): (\S+)$", r.stdout, re.M):
+    paths = dict.fromkeys(("tlog", "record", "ulog", "plots", "logs"), 0)
+    for kind, path in re.findall(r"^(tlog|record|ulog|plots|logs): (\S+)$", r.stdout, re.M):
         assert Path(path).is_file() and Path(path).stat().st_size > 0, path
         paths[kind] += 1
-    assert paths == {"tlog": 2, "record": 1, "plots": 3, "logs": 3}, r.stdout[-3000:]
+    assert paths == {"tlog": 2, "record": 1, "ulog": 1, "plots": 3, "logs": 3}, r.stdout[-3000:]
     assert "vtol_artifacts" in (tmp_path / "junit.xml").read_text()
 
 
