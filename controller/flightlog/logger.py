@@ -39,18 +39,14 @@ clock at start, a stepped run a fixed epoch (the same flight, the same bytes).
 
 :meth:`entries`, :meth:`read` and :meth:`erase` serve the MAVLink log protocol
 (LOG_REQUEST_LIST, LOG_REQUEST_DATA, LOG_ERASE, through the link's request to
-this process): every ``.ulg`` of ``log_dir`` and the flight log, oldest first;
-a name not listed is refused; erasing removes the closed logs of ``log_dir``
-(a file being written stays: PX4 would unlink it while its logger writes on).
+this process) from :class:`~controller.flightlog.store.LogStore`. What each
+topic is made of is :mod:`controller.flightlog.writers`.
 """
 
 from __future__ import annotations
 
 import collections
-import datetime as _dt
 import logging
-import math
-import os
 import platform
 import threading
 import time
@@ -61,38 +57,23 @@ from typing import Callable
 from controller.flightlog import ulog
 from controller.flightlog.px4 import NAV_STATE, SdlogMode
 from controller.flightlog.records import BUFFER_BYTES, ORDER, STEP_BYTES_MAX, Records
+from controller.flightlog.store import MAX_READ, LogEntry, LogError, LogStore, log_name, utc_from_text
+from controller.flightlog.writers import BATTERY_LAG_US, TopicWriters
 from controller.flightlog.topics import BY_NAME
 from controller.math.geodesy import DEFAULT_HOME, Home
-from controller.model import measurements as M
-from controller.model.enums import Mode, StatusFlag
+from controller.model.enums import StatusFlag
 from controller.model.identity import PX4_VERSION, project_version, software_hash, sw_version
 
 __all__ = ["FlightLogger", "LoggerConfig", "LogEntry", "LogError", "FLUSH_S", "BATTERY_LAG_US", "MAX_READ",
-           "utc_from_text", "log_name"]
+           "utc_from_text", "log_name"]  # (the log folder's names re-exported from controller.flightlog.store)
 
 log = logging.getLogger("controller.flightlog")
 
 FLUSH_S = 0.1  # s, simulated: the pending records go to the OS at least this often
-BATTERY_LAG_US = 20_000  # us: a battery sample is logged at the first step this long after its time
 STATUS_EVERY_US = 500_000  # us: vehicle_status at least this often (PX4's commander publishes it at 2 Hz)
-MAX_READ = 1 << 16  # bytes one read may ask for
 _FLUSH_US = int(FLUSH_S * 1e6)
 _VARIANTS = {"paper": 0, "repaired": 1}
 _ROOM = BUFFER_BYTES - STEP_BYTES_MAX  # pending bytes past which a step writes them out first
-_NEW_SAMPLE = M.NEW_GPS | M.NEW_BARO | M.NEW_MAG
-
-
-class LogError(ValueError):
-    """A log request that cannot be served (an unknown name, a bad range): one line."""
-
-
-@dataclass(frozen=True)
-class LogEntry:
-    """One log as the MAVLink listing gives it."""
-
-    name: str  # relative to the log folder ("2025-01-01/12_00_00.ulg"), or the flight log's file name
-    utc_s: int  # UTC (s) it starts at
-    size: int  # bytes written so far
 
 
 @dataclass(frozen=True)
@@ -112,31 +93,6 @@ class LoggerConfig:
         return Home(*self.home)
 
 
-def utc_from_text(text: str) -> int:
-    """UTC microseconds of an ISO 8601 time (``2025-01-01T00:00:00Z``; no zone: UTC)."""
-    try:
-        when = _dt.datetime.fromisoformat(text.strip().replace("Z", "+00:00"))
-    except ValueError:
-        raise ValueError(f"{text!r}: not an ISO 8601 time (e.g. 2025-01-01T12:00:00Z)") from None
-    if when.tzinfo is None:
-        when = when.replace(tzinfo=_dt.timezone.utc)
-    return int(round(when.timestamp() * 1e6))
-
-
-def log_name(utc_us: int) -> str:
-    """PX4's name of a log starting at ``utc_us``: ``YYYY-MM-DD/HH_MM_SS.ulg``."""
-    when = _dt.datetime.fromtimestamp(utc_us // 1_000_000, _dt.timezone.utc)
-    return when.strftime("%Y-%m-%d/%H_%M_%S.ulg")
-
-
-def _utc_of_name(name: str) -> int | None:
-    try:
-        stem = name.split("/")[-2] + "/" + name.split("/")[-1][:8]
-        return int(_dt.datetime.strptime(stem, "%Y-%m-%d/%H_%M_%S").replace(tzinfo=_dt.timezone.utc).timestamp())
-    except (ValueError, IndexError):
-        return None
-
-
 class _Group:
     """Topics logged at one interval: when next, and who writes them."""
 
@@ -148,7 +104,7 @@ class _Group:
         self.writers = writers
 
 
-class FlightLogger:
+class FlightLogger(TopicWriters):
     """The controller process's logger (module docstring).
 
     Parameters
@@ -180,6 +136,7 @@ class FlightLogger:
         self._closed_at_disarm: set[int] = set()  # id() of the open files a disarm closes
         self._known: dict[str, int] = {}  # name -> UTC start (s) of the logs written by this process
         self._flight_file: ulog.ULogFile | None = None
+        self.store = LogStore(config.log_dir, config.flight_path, config.utc_start_us // 1_000_000)
         self._dead = False
         self._t_us = 0  # the last step's
         self._t0_us: int | None = None
@@ -415,150 +372,6 @@ class FlightLogger:
         parts += [ulog.subscription_message(mid, 0, name) for mid, name in enumerate(ORDER)]
         return b"".join(parts)
 
-    # ------------------------------------------------------------------ the periodic topics
-    def _setpoint(self, t_us: int) -> tuple:
-        if self._sp_us != t_us:
-            self._sp, self._sp_us = self.pilot.log_setpoint(), t_us
-        return self._sp
-
-    def _estimate_summary(self, t_us: int) -> dict | None:
-        if self._summary is None:
-            return None
-        if self._summary_us != t_us:
-            self._sum, self._summary_us = self._summary(), t_us
-        return self._sum
-
-    def _validity(self, s: dict | None) -> tuple:
-        """xy, z, v_xy, v_z valid: the estimator's own flags when it gives them, else fused lately
-        (within PX4's ``EKF2_NOAID_TOUT``, 5 s) or flying on the truth."""
-        if s is None:
-            return (True, True, True, True)
-        if all(k in s for k in ("xy_valid", "z_valid", "v_xy_valid", "v_z_valid")):
-            return (bool(s["xy_valid"]), bool(s["z_valid"]), bool(s["v_xy_valid"]), bool(s["v_z_valid"]))
-        gps = s.get("since_gps", 1e9) < 5.0
-        hgt = gps or s.get("since_baro", 1e9) < 5.0
-        return (gps, hgt, gps, hgt)
-
-    def _sd(self, s: dict | None) -> tuple:
-        if s is None:
-            return (0.0, 0.0, 0.0, 0.0)
-        p, v = s["pos_sd"], s["vel_sd"]
-        return (float(math.hypot(p[0], p[1])), float(p[2]), float(math.hypot(v[0], v[1])), float(v[2]))
-
-    def _w_local_position(self, t_us, xs, est) -> None:
-        s = self._estimate_summary(t_us)
-        self.records.put_local_position("vehicle_local_position", t_us, est.tolist(), self._validity(s), self._sd(s))
-
-    def _w_global_position(self, t_us, xs, est) -> None:
-        self.records.put_global_position("vehicle_global_position", t_us, est.tolist(),
-                                         self._sd(self._estimate_summary(t_us)))
-
-    def _w_attitude(self, t_us, xs, est) -> None:
-        self.records.put_attitude("vehicle_attitude", t_us, est[6:9].tolist())
-
-    def _w_angular_velocity(self, t_us, xs, est) -> None:
-        self.records.put_angular_velocity("vehicle_angular_velocity", t_us, est[9:12].tolist())
-
-    def _w_local_position_truth(self, t_us, xs, est) -> None:
-        self.records.put_local_position("vehicle_local_position_groundtruth", t_us, xs, (True,) * 4, (0.0,) * 4)
-
-    def _w_global_position_truth(self, t_us, xs, est) -> None:
-        self.records.put_global_position("vehicle_global_position_groundtruth", t_us, xs, (0.0,) * 4)
-
-    def _w_attitude_truth(self, t_us, xs, est) -> None:
-        self.records.put_attitude("vehicle_attitude_groundtruth", t_us, xs[6:9])
-
-    def _w_angular_velocity_truth(self, t_us, xs, est) -> None:
-        self.records.put_angular_velocity("vehicle_angular_velocity_groundtruth", t_us, xs[9:12])
-
-    def _w_local_position_setpoint(self, t_us, xs, est) -> None:
-        ref, sigma_d, _, _, _, thrust, _ = self._setpoint(t_us)
-        if ref is not None:
-            self.records.put_local_position_setpoint(t_us, ref, sigma_d, thrust)
-
-    def _w_attitude_setpoint(self, t_us, xs, est) -> None:
-        ref, sigma_d, _, _, _, thrust, _ = self._setpoint(t_us)
-        if ref is not None:
-            self.records.put_attitude_setpoint(t_us, sigma_d, ref[16], thrust)
-
-    def _w_rates_setpoint(self, t_us, xs, est) -> None:
-        ref, _, omega_d, _, _, thrust, _ = self._setpoint(t_us)
-        if ref is not None:
-            self.records.put_rates_setpoint(t_us, omega_d, thrust)
-
-    def _w_thrust_torque(self, t_us, xs, est) -> None:
-        sp = self._setpoint(t_us)
-        if self._status is not None and self._status[1]:  # armed: the commands the actuators get
-            self.records.put_thrust_torque_setpoints(t_us, sp[5], sp[6])
-
-    def _w_motors(self, t_us, xs, est) -> None:
-        self.records.put_actuator_motors(t_us, xs)
-
-    def _w_estimator(self, t_us, xs, est) -> None:
-        s = self._estimate_summary(t_us)
-        if s is None:
-            return
-        valid = self._validity(s)
-        # PX4's control_mode_flags bits: tilt and yaw aligned, GNSS position, 3-axis mag, in air, baro height,
-        # GNSS velocity
-        fl = 1 | 2 | (4 if s["since_gps"] < 1.0 else 0) | (32 if s["since_mag"] < 1.0 else 0)
-        fl |= (128 if self._takeoff_us and self._status is not None and self._status[1] else 0)
-        fl |= (512 if s["since_baro"] < 1.0 else 0) | ((1 << 44) if s["since_gps"] < 1.0 else 0)
-        self.records.put_estimator(t_us, s, valid, fl)
-
-    def _w_disturbance(self, t_us, xs, est) -> None:
-        sp = self._setpoint(t_us)
-        if self._prev is None:
-            self.records.put_disturbance(t_us, sp[3], sp[4], xs, xs, 0.0)
-        else:
-            self.records.put_disturbance(t_us, sp[3], sp[4], xs, self._prev.tolist(), (t_us - self._prev_us) * 1e-6)
-
-    def _w_control_law(self, t_us, xs, est) -> None:
-        self.records.put_control_law(t_us, self._variant)
-
-    # ------------------------------------------------------------------ sensors and the battery
-    def _sensors(self, t_us: int, meas) -> None:
-        """sensor_combined every period with IMU samples; the GPS, barometer and magnetometer topics on a new
-        sample (at their intervals)."""
-        head = meas[:M.M_IMU + 2 * M.IMU_STRIDE].tolist()  # count, flags and (the default) two IMU rows
-        n = int(head[M.M_N_IMU])
-        if n:
-            rows = head[M.M_IMU:] if n == 2 else meas[M.M_IMU:M.M_IMU + M.IMU_STRIDE * n].tolist()
-            t_last = int(rows[-7] * 1e6 + 0.5)
-            if t_last > self._imu_us:
-                dt = t_last - self._imu_us if self._imu_us else int(n * 1e6 * (rows[-7] - rows[0]) / max(n - 1, 1))
-                self.records.put_sensor_combined(t_last, rows, n, dt)
-                self._imu_us = t_last
-        flags = int(head[M.M_FLAGS])
-        if flags & _NEW_SAMPLE:
-            self._slow_sensors(t_us, meas, flags)
-
-    def _slow_sensors(self, t_us: int, meas, flags: int) -> None:
-        rec = self.records
-        if flags & M.NEW_GPS and t_us >= self._gps_due:
-            g = meas[M.M_GPS:M.M_GPS + M.GPS_SIZE].tolist()
-            rec.put_gps(t_us, g, max(self.config.utc_start_us + int(g[M.G_T] * 1e6 + 0.5), 0))
-            self._gps_due = t_us + self._intervals["vehicle_gps_position"]
-        if flags & M.NEW_BARO and t_us >= self._baro_due:
-            rec.put_air_data(t_us, meas[M.M_BARO:M.M_BARO + M.BARO_SIZE].tolist())
-            self._baro_due = t_us + self._intervals["vehicle_air_data"]
-        if flags & M.NEW_MAG and t_us >= self._mag_due:
-            rec.put_magnetometer(t_us, meas[M.M_MAG:M.M_MAG + M.MAG_SIZE].tolist())
-            self._mag_due = t_us + self._intervals["vehicle_magnetometer"]
-
-    def battery(self, t: float, voltage_v: float, current_a: float, remaining: float, used_mah: float,
-                cells: float) -> None:
-        """A battery sample (any thread): logged at the first step :data:`BATTERY_LAG_US` after its time."""
-        self._battery.append((int(t * 1e6 + 0.5), voltage_v, current_a, remaining, used_mah, cells))
-
-    def _battery_step(self, t_us: int) -> None:
-        q = self._battery
-        while q and q[0][0] <= t_us - BATTERY_LAG_US:
-            b = q.popleft()
-            if b[0] >= self._battery_due and b[0] > self._t0_us - BATTERY_LAG_US:
-                self.records.put_battery(*b, getattr(self, "_battery_warning", 0))
-                self._battery_due = b[0] + self._intervals["battery_status"]
-
     # ------------------------------------------------------------------ strings and parameters (any thread)
     def event(self, severity: int, text: str) -> None:
         """A logged string (a STATUSTEXT) at the last step's time."""
@@ -618,57 +431,21 @@ class FlightLogger:
 
     # ------------------------------------------------------------------ serving (any thread)
     def entries(self) -> list[LogEntry]:
-        """Every log there is, oldest first (module docstring); what is pending is written first."""
+        """Every log there is, oldest first (:class:`~controller.flightlog.store.LogStore`); what is pending is
+        written first."""
         with self._lock:
             self._flush_locked()
-            found: list[tuple[int, str, int]] = []
-            root = Path(self.config.log_dir) if self.config.log_dir is not None else None
-            if root is not None and root.is_dir():
-                for p in sorted(root.glob("*/*.ulg")):
-                    name = f"{p.parent.name}/{p.name}"
-                    utc = self._known.get(name) or _utc_of_name(name) or int(p.stat().st_mtime)
-                    found.append((utc, name, p.stat().st_size))
-            ff = self.config.flight_path
-            if ff is not None and Path(ff).is_file():
-                name = Path(ff).name
-                found.append((self._known.get(name, self.config.utc_start_us // 1_000_000), name,
-                              Path(ff).stat().st_size))
-        return [LogEntry(name, utc, size) for utc, name, size in sorted(found)]
-
-    def _path(self, name: str) -> Path:
-        for e in self.entries():
-            if e.name == name:
-                ff = self.config.flight_path
-                if ff is not None and name == Path(ff).name:
-                    return Path(ff)
-                return Path(self.config.log_dir) / name
-        raise LogError(f"no log {name!r}")
+            return self.store.entries(self._known)
 
     def read(self, name: str, offset: int, count: int) -> bytes:
-        """Up to ``count`` (at most :data:`MAX_READ`) bytes of log ``name`` from ``offset``; b"" past its end."""
-        if offset < 0 or not 0 <= count <= MAX_READ:
-            raise LogError(f"bad range: offset {offset}, count {count} (at most {MAX_READ})")
-        path = self._path(name)
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            return os.pread(fd, count, offset)
-        finally:
-            os.close(fd)
+        """Up to ``count`` (at most :data:`~controller.flightlog.store.MAX_READ`) bytes of log ``name`` from
+        ``offset``; b"" past its end. Raises :class:`~controller.flightlog.store.LogError` for a name not listed."""
+        with self._lock:
+            self._flush_locked()
+            known = dict(self._known)
+        return self.store.read(name, offset, count, known)
 
     def erase(self) -> int:
-        """Remove every closed log of the log folder (and its emptied day folders); how many."""
-        root = Path(self.config.log_dir) if self.config.log_dir is not None else None
-        if root is None or not root.is_dir():
-            return 0
+        """Remove every closed log of the log folder; how many."""
         with self._lock:
-            open_now = {f.path.resolve() for f in self._files}
-            n = 0
-            for p in sorted(root.glob("*/*.ulg")):
-                if p.resolve() not in open_now:
-                    p.unlink()
-                    self._known.pop(f"{p.parent.name}/{p.name}", None)
-                    n += 1
-            for d in root.iterdir():
-                if d.is_dir() and not any(d.iterdir()):
-                    d.rmdir()
-        return n
+            return self.store.erase({f.path for f in self._files}, self._known)
