@@ -51,7 +51,7 @@ def test_dispatch_table_has_one_handler_per_message_named_after_it():
             "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL",
             "MISSION_WRITE_PARTIAL_LIST", "MISSION_SET_CURRENT", "REQUEST_DATA_STREAM", "FILE_TRANSFER_PROTOCOL",
             "SET_MODE", "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET",
-            "MANUAL_CONTROL"}
+            "MANUAL_CONTROL", "LOG_REQUEST_LIST", "LOG_REQUEST_DATA", "LOG_REQUEST_END", "LOG_ERASE"}
         for name, handler in table.items():
             assert name in {cls.msgname for cls in M.mavlink_map.values()}, name
             assert handler.__name__ == "handle_" + name.lower(), (name, handler)
