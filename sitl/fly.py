@@ -2,7 +2,7 @@
 
 What it does, in order:
 
-1. reads the mission (``.waypoints`` or ``.plan``, :mod:`link.mission_files`) and
+1. reads the mission (``.waypoints`` or ``.plan``, :mod:`link.mission.files`) and
    checks that the vehicle flies every item;
 2. starts simulator, controller and MAVLink adapter as a stepped
    :class:`sitl.api.Vehicle`: the simulator's clock stands still at the first
@@ -203,17 +203,20 @@ def flight_over(v) -> bool:
 def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
         disturbance: str | None = None, controller: str | None = None, seed: int = 0,
         record_format: str = "parquet", progress: bool = True, plots: bool = True, log=print,
-        estimator: str = "ekf", sensors: bool = True, wind: str = "none", ulog_full_rate: bool = False) -> FlightResult:
+        estimator: str = "ekf", sensors: bool = True, wind: str = "none", gains=None,
+        ulog_full_rate: bool = False) -> FlightResult:
     """Fly ``mission_path`` headless; write the outputs into ``output``; return the summary.
 
     The controller flies on ``estimator`` ("ekf": the EKF on the simulated
     sensors; "truth": the simulator's state), in ``wind`` turbulence, with
-    the sensor noise and turbulence of ``seed``.
+    the sensor noise and turbulence of ``seed``; ``gains``: a gains file
+    (:mod:`controller.gains_file`) over the controller's gains;
+    ``ulog_full_rate``: every topic of ``flight.ulg`` at every control step.
 
     ``speed``: pacing while the clock runs (0: as fast as lockstep allows,
     1: real time); ``timeout``: wall seconds the flight may take.
     """
-    from link.mission_files import check_flyable, read_mission
+    from link.mission.files import check_flyable, read_mission
     from sitl.api import Vehicle, VehicleError
 
     mission_path = Path(mission_path)
@@ -231,7 +234,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     try:
         v = Vehicle(mission_path, controller=controller, disturbance=disturbance, seed=seed, artifacts=out,
                     record_format=record_format, pace=speed, mavsdk=False, estimator=estimator, sensors=sensors,
-                    wind=wind, check_every=CHECK_EVERY_S, ulog_full_rate=ulog_full_rate,
+                    wind=wind, gains=gains, check_every=CHECK_EVERY_S, ulog_full_rate=ulog_full_rate,
                     ready_timeout=READY_TIMEOUT_S)
     except VehicleError as exc:
         raise FlightError(str(exc)) from None
@@ -351,7 +354,7 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl fly") -> int:
     res = fly(path, out, timeout=args.timeout, speed=args.speed, disturbance=args.disturbance,
               controller=args.controller, seed=args.seed, record_format=args.record_format,
               progress=not args.no_progress, plots=not args.no_plots,
-              estimator=args.estimator, sensors=not args.no_sensors, wind=args.wind,
+              estimator=args.estimator, sensors=not args.no_sensors, wind=args.wind, gains=args.gains,
               ulog_full_rate=args.ulog_full_rate)
     rms = ", ".join(f"{v:.4f}" for v in res.rms_m)
     print(f"{'landed' if res.landed else 'NOT landed'}: {res.items_reached}/{res.items} items reached; "

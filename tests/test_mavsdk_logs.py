@@ -65,7 +65,7 @@ def test_log_files_lists_and_downloads_every_log_of_a_stack_byte_for_byte(tmp_pa
         assert [e.id for e, _ in got] == [0, 1, 2]
         assert [e.size_bytes for e, _ in got] == [p.stat().st_size for p in on_disk]
         assert [data for _, data in got] == [p.read_bytes() for p in on_disk]
-        assert got[0][0].date == "2025-01-01T12:00:00Z"  # the log's UTC start (sitl.api.UTC_START + 0 s)
+        assert got[0][0].date == "2025-01-01T12:00:00Z"  # the log's UTC start (sitl.api.options.UTC_START + 0 s)
         second = dt.datetime.strptime(v.px4_log_paths[1].parent.name + v.px4_log_paths[1].stem,
                                       "%Y-%m-%d%H_%M_%S").strftime("%Y-%m-%dT%H:%M:%SZ")
         assert got[2][0].date == second

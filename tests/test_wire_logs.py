@@ -38,16 +38,17 @@ def test_truncated_or_padded_payload_refused(msg):
 
 def test_a_request_for_more_than_a_chunk_is_refused():
     buf = wire.LogDataRequest("x", 0, wire.MAX_LOG_CHUNK + 1).encode()
-    with pytest.raises(wire.WireError, match="at most"):
+    with pytest.raises(wire.WireError, match="more than"):
         wire.decode(buf)
     with pytest.raises(wire.WireError):
         wire.LogDataReply(Result.ACCEPTED, 0, bytes(wire.MAX_LOG_CHUNK + 1)).encode()
 
 
-def test_a_listing_keeps_the_newest_entries_and_an_unknown_result_is_refused():
-    many = wire.LogListReply(Result.ACCEPTED, tuple((f"{i}.ulg", i, i) for i in range(wire.MAX_LOG_ENTRIES + 5)))
-    back = wire.decode(many.encode())
-    assert len(back.entries) == wire.MAX_LOG_ENTRIES and back.entries[-1][0] == f"{wire.MAX_LOG_ENTRIES + 4}.ulg"
+def test_a_listing_over_its_limit_and_an_unknown_result_are_refused():
+    full = wire.LogListReply(Result.ACCEPTED, tuple((f"{i}.ulg", i, i) for i in range(wire.MAX_LOG_ENTRIES)))
+    assert len(wire.decode(full.encode()).entries) == wire.MAX_LOG_ENTRIES
+    with pytest.raises(wire.WireError):
+        wire.LogListReply(Result.ACCEPTED, full.entries + (("x.ulg", 0, 0),)).encode()
     buf = bytearray(wire.LogListReply(Result.ACCEPTED, ()).encode())
     buf[4] = 99
     with pytest.raises(wire.WireError, match="unknown result"):

@@ -21,11 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.autopilot.settings import FlightSettings, YawMode
-from controller.model.state import REF_DERIVATIVES, REF_POS, REF_YAW, REF_YAW_DERIVATIVES
-from controller.trajectory.min_snap import MinSnap, PiecewisePolynomial, brake, climb, descent
+from controller.model.state import REF_DERIVATIVES, REF_POS, REF_VEL, REF_YAW, REF_YAW_DERIVATIVES
+from controller.trajectory.min_snap import MinSnap, PiecewisePolynomial, brake, climb, descent, line
 
 __all__ = ["ItemTiming", "FlightPlan", "is_moving", "peaks", "start_from", "finish", "plan_hold", "plan_takeoff",
-           "plan_land", "SAME_POINT_M"]
+           "plan_land", "plan_goto", "plan_return", "within_envelope", "ENVELOPE_MARGIN_M", "SAME_POINT_M"]
 
 SAME_POINT_M = 1e-3  # m: closer than this, two targets are one point
 
@@ -58,6 +58,7 @@ class FlightPlan:
     peak_speed: float = 0.0  # m/s, sampled
     peak_acc: float = 0.0  # m/s^2, sampled
     then: object = None  # a controller.model.enums.Mode, or None
+    phases: tuple[tuple[str, float], ...] = ()  # (name, start s): the parts of the plan, in time order
 
 
 def is_moving(ref: np.ndarray, tol: float = 1e-9) -> bool:
@@ -82,11 +83,11 @@ def start_from(t0: float, ref: np.ndarray, s: FlightSettings) -> tuple[list, flo
     return [], t0, ref[REF_POS].copy(), float(ref[REF_YAW])
 
 
-def finish(legs, timeline, t0, t_end, lands, then=None) -> FlightPlan:
+def finish(legs, timeline, t0, t_end, lands, then=None, phases=()) -> FlightPlan:
     traj = PiecewisePolynomial.concat(legs)
     t_peak = t_end if math.isfinite(t_end) else traj.duration
     vmax, amax = peaks(traj, t0, t_peak + (5.0 if lands else 0.0))
-    return FlightPlan(traj, tuple(timeline), t0, t_end, lands, vmax, amax, then)
+    return FlightPlan(traj, tuple(timeline), t0, t_end, lands, vmax, amax, then, tuple(phases))
 
 
 def plan_hold(t0: float, ref: np.ndarray, settings: FlightSettings = FlightSettings()) -> FlightPlan:
@@ -153,29 +154,82 @@ def _derivatives(ref: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------
 # Go-to (DO_REPOSITION), return (RTL), orbit
 # --------------------------------------------------------------------------
+def _goal_yaw(yaw: float, y0: float, frm, to, settings: FlightSettings) -> float:
+    """The heading at the end of a leg from heading ``y0``: ``yaw`` the short way, or ``MPC_YAW_MODE``'s when NaN."""
+    if math.isfinite(yaw):
+        return y0 + math.remainder(yaw - y0, 2.0 * math.pi)
+    return heading_for(settings.yaw_mode, frm, to, y0)
+
+
+def _line(t0: float, p0, p1, speed: float, y0: float, y1: float, settings: FlightSettings) -> PiecewisePolynomial:
+    """A rest-to-rest straight leg at ``speed`` within PX4's acceleration, jerk and vertical speed limits."""
+    return line(t0, p0, p1, speed, settings.acc_max, y0, y1, settings.yaw_rate_max, speed_up=settings.auto_up,
+                speed_down=settings.auto_down, jerk_max=settings.jerk_max)
+
+
 def plan_goto(t0: float, ref: np.ndarray, target_ned, yaw: float, speed: float,
-              settings: FlightSettings = FlightSettings()) -> FlightPlan:
+              settings: FlightSettings = FlightSettings(), from_ground: bool = False) -> FlightPlan:
     """From the reference in force ``ref`` (moving or not) to ``target_ned`` and hold there, C^4 throughout.
 
     ``target_ned`` components that are NaN keep the reference's; ``yaw`` NaN
     takes ``MPC_YAW_MODE``'s heading for the leg; ``speed`` (m/s, horizontal)
     <= 0 or NaN is ``MPC_XY_CRUISE``, never above ``MPC_XY_VEL_MAX``.
+    ``from_ground``: the vehicle rests on the ground; it climbs vertically to
+    the target's altitude first (at ``MPC_TKO_SPEED``, as PX4 takes off on a
+    reposition above it), then flies the leg.
     """
     ref = np.asarray(ref, dtype=float)
+    if from_ground:
+        p_ground = ref[REF_POS].copy()
+        d_target = float(target_ned[2]) if math.isfinite(target_ned[2]) else p_ground[2]
+        if d_target < p_ground[2] - SAME_POINT_M:
+            c = climb(t0, p_ground, d_target, settings.climb_speed, settings.acc_max, float(ref[REF_YAW]))
+            rest = plan_goto(c.duration, c.end_value(), target_ned, yaw, speed, settings)
+            return finish([c, rest.trajectory], (), t0, rest.t_end, False)
     p0 = ref[REF_POS].copy()
     target = np.array([p0[i] if not math.isfinite(v) else float(v) for i, v in enumerate(target_ned)])
     v = speed if (math.isfinite(speed) and speed > 0) else settings.cruise_speed
     v = min(v, settings.max_speed)
     y0 = float(ref[REF_YAW])
-    y1 = y0 + math.remainder(yaw - y0, 2.0 * math.pi) if math.isfinite(yaw) else heading_for(
-        settings.yaw_mode, p0, target, y0)
+    y1 = _goal_yaw(yaw, y0, p0, target, settings)
     if np.linalg.norm(target - p0) < SAME_POINT_M and abs(y1 - y0) < 1e-9:
         return plan_hold(t0, ref, settings)
-    leg = MinSnap([p0, target], v, acc_max=settings.acc_max, yaw=[y0, y1], t0=t0,
-                  start=_derivatives(ref) if is_moving(ref) else None, yaw_rate_max=settings.yaw_rate_max)
+    if is_moving(ref):
+        direct = MinSnap([p0, target], v, acc_max=settings.acc_max, yaw=[y0, y1], t0=t0, start=_derivatives(ref),
+                         yaw_rate_max=settings.yaw_rate_max)
+        if within_envelope(direct, t0, direct.duration, ref, target, settings.acc_max):
+            legs = [direct]
+        else:  # carried by the moving start outside the box of start, stop and target: brake, then go
+            legs, t, p0, y0 = start_from(t0, ref, settings)
+            y1 = _goal_yaw(yaw, y0, p0, target, settings)
+            if np.linalg.norm(target - p0) >= SAME_POINT_M or abs(y1 - y0) >= 1e-9:
+                legs.append(_line(t, p0, target, v, y0, y1, settings))
+    else:
+        legs = [_line(t0, p0, target, v, y0, y1, settings)]
+    leg = legs[-1]
     end = leg.end_value()
-    legs = [leg, PiecewisePolynomial.constant(leg.duration, end[REF_POS], float(end[REF_YAW]))]
+    legs.append(PiecewisePolynomial.constant(leg.duration, end[REF_POS], float(end[REF_YAW])))
     return finish(legs, (), t0, leg.duration, False)
+
+
+ENVELOPE_MARGIN_M = 0.05  # m: what a leg may stray beyond the box of its start, its stop and its target
+
+
+def within_envelope(traj, t0: float, t1: float, ref: np.ndarray, target, acc_max: float, n: int = 400) -> bool:
+    """True when ``traj`` over ``[t0, t1]`` stays inside the box spanned by the start, the target and the point
+    the start's velocity would stop at under ``acc_max`` (plus :data:`ENVELOPE_MARGIN_M`), on every axis.
+
+    A leg re-planned from a moving reference (its velocity .. snap carried in)
+    can otherwise swing far outside: a long leg that begins with a large snap
+    dives tens of metres before it turns (a go-to taken a second into a takeoff).
+    """
+    ref = np.asarray(ref, dtype=float)
+    p0, v0 = ref[REF_POS], ref[REF_VEL]
+    stop = p0 + v0 * np.abs(v0) / (2.0 * acc_max)
+    pts = np.stack([p0, stop, np.asarray(target, dtype=float)])
+    lo, hi = pts.min(axis=0) - ENVELOPE_MARGIN_M, pts.max(axis=0) + ENVELOPE_MARGIN_M
+    r = traj.sample_many(np.linspace(t0, t1, n))[:, 0:3]
+    return bool(np.all(r >= lo) and np.all(r <= hi))
 
 
 def plan_return(t0: float, ref: np.ndarray, target_ned, settings: FlightSettings = FlightSettings()) -> FlightPlan:
@@ -191,6 +245,7 @@ def plan_return(t0: float, ref: np.ndarray, target_ned, settings: FlightSettings
     target = np.asarray(target_ned, dtype=float)
     far = math.hypot(target[0] - pos[0], target[1] - pos[1]) >= 1.0
     up, down = settings.auto_up, settings.auto_down
+    phases = [("climb", t0)]
 
     def vertical(d_target: float, speed: float) -> None:
         nonlocal t, pos
@@ -204,18 +259,20 @@ def plan_return(t0: float, ref: np.ndarray, target_ned, settings: FlightSettings
         vertical(min(pos[2], target[2] - settings.rtl_return_alt), up)
         over = np.array([target[0], target[1], pos[2]])
         y1 = heading_for(settings.yaw_mode, pos, over, yaw)
-        leg = MinSnap([pos, over], min(settings.cruise_speed, settings.max_speed), acc_max=settings.acc_max,
-                      yaw=[yaw, y1], t0=t, yaw_rate_max=settings.yaw_rate_max)
+        leg = _line(t, pos, over, min(settings.cruise_speed, settings.max_speed), yaw, y1, settings)
+        phases.append(("return", t))
         legs.append(leg)
         t = leg.duration
         end = leg.end_value()
         pos, yaw = end[REF_POS].copy(), float(end[REF_YAW])
+    phases.append(("descend", t))
     vertical(max(pos[2], target[2] - settings.rtl_descend_alt), down)
     if settings.rtl_land_delay < 0:
         legs.append(PiecewisePolynomial.constant(t, pos, yaw))
-        return finish(legs, (), t0, math.inf, False)
+        return finish(legs, (), t0, math.inf, False, phases=phases)
     if settings.rtl_land_delay > 0:
         legs.append(PiecewisePolynomial.constant(t, pos, yaw))
         t += settings.rtl_land_delay
+    phases.append(("land", t))
     legs.append(descent(t, pos, settings.land_speed, settings.acc_max, yaw))
-    return finish(legs, (), t0, t, True)
+    return finish(legs, (), t0, t, True, phases=phases)

@@ -60,6 +60,7 @@ class Result(enum.IntEnum):
     INVALID = 4  # a bad value
     UNKNOWN = 5  # no such parameter / item
     NO_SPACE = 6  # too many items
+    TEMPORARILY_REJECTED = 7  # a mode that cannot start now (PX4's commander answers so)
 
 
 class ItemKind(enum.IntEnum):
@@ -107,3 +108,4 @@ class StatusFlag(enum.IntFlag):
     DATA_LINK_LOST = 4  # no ground-station heartbeat for COM_DL_LOSS_T
     BATTERY_LOW = 8  # at or below BAT_LOW_THR
     BATTERY_CRITICAL = 16  # at or below BAT_CRIT_THR
+    FAILSAFE = 32  # a failsafe action is being flown (PX4's vehicle_status.failsafe)

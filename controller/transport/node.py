@@ -550,7 +550,7 @@ class ControllerNode:
 
         flog = self.flight_log
         if isinstance(msg, wire.LogListRequest):
-            entries = flog.entries() if flog is not None else []
+            entries = flog.entries()[-wire.MAX_LOG_ENTRIES:] if flog is not None else []  # the newest, as PX4 lists
             return wire.LogListReply(Result.ACCEPTED, tuple((e.name, e.utc_s, e.size) for e in entries))
         if isinstance(msg, wire.LogEraseRequest):
             return wire.Reply(Result.ACCEPTED, str(flog.erase() if flog is not None else 0))

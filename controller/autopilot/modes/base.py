@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, ClassVar
+from typing import TYPE_CHECKING, Callable, ClassVar
 
 import numpy as np
 
+from controller.autopilot.inputs import Battery, Setpoint, Snapshot, Sticks
 from controller.autopilot.mission.capability import Capability
 from controller.autopilot.flightplan import FlightPlan
 from controller.autopilot.mission.validate import Mission
@@ -32,7 +33,18 @@ from controller.model.enums import Mode, Result, Severity
 from controller.model.state import POS, REF_POS, REF_VEL, REF_YAW, REFERENCE_SIZE, SIGMA, VEL
 from controller.trajectory.base import Trajectory
 
-__all__ = ["FlightMode", "PlannedMode", "ModeContext", "ModeError", "Transition", "MissionProgress", "state_reference"]
+if TYPE_CHECKING:
+    from controller.autopilot.modes.hold import Reposition
+    from controller.autopilot.modes.mission import MissionStart
+    from controller.autopilot.modes.orbit import OrbitRequest
+    from controller.autopilot.modes.takeoff import TakeoffRequest
+    from controller.autopilot.store import Store
+
+    #: A mode's parameters: each mode has its own dataclass (TRACK: the trajectory; most modes: none).
+    ModeParams = Reposition | OrbitRequest | MissionStart | TakeoffRequest | "Touchdown" | Trajectory | None
+
+__all__ = ["FlightMode", "PlannedMode", "ModeContext", "ModeError", "Transition", "Touchdown", "MissionProgress",
+           "state_reference"]
 
 
 class ModeError(Exception):
@@ -45,14 +57,20 @@ class ModeError(Exception):
 
 
 @dataclass(frozen=True)
+class Touchdown:
+    """ARMED's parameters after a touchdown: when it was (s, simulated); ``COM_DISARM_LAND`` counts from then."""
+
+    t: float
+
+
+@dataclass(frozen=True)
 class Transition:
     """What a finished mode asks for: the next mode, its parameters, why, and an event said after the switch."""
 
     mode: Mode
-    params: Any = None
+    params: ModeParams = None
     why: str = ""
     then: tuple[Severity, str] | None = None
-    failsafe: bool = False  # a failsafe's action: PX4's vehicle_status.failsafe holds until another mode is chosen
 
 
 @dataclass
@@ -67,29 +85,52 @@ class MissionProgress:
 
 @dataclass
 class ModeContext:
-    """What a flight mode may read and do: settings, capability, mission, the latest state, events."""
+    """What a flight mode may read and do: settings, capability, the vehicle's store, the step, the streams, events.
+
+    ``now`` is the frozen :class:`~controller.autopilot.inputs.Snapshot` of the step (``t``, ``x``, ``on_ground``
+    read through it); the streams from the ground are :class:`~controller.autopilot.inputs.Stamped` samples.
+    """
 
     settings: FlightSettings
     capability: Capability
-    progress: MissionProgress
+    store: Store
     event: Callable[[Severity, str], None]
-    t: float = 0.0  # s, simulated time of the latest state
-    x: np.ndarray | None = None  # latest state (16,)
-    on_ground: bool = True
-    rally: tuple[tuple[float, float, float], ...] = ()  # rally points, NED about home, m
-    manual: Any = None  # the latest ManualControlMsg
-    manual_t: float = -math.inf  # s, simulated time it arrived
-    offboard: Any = None  # the latest OffboardSetpointMsg or AttitudeSetpointMsg
-    offboard_t: float = -math.inf  # s, simulated time it arrived
-    offboard_prev: Any = None  # the one before, and its time (to estimate a streamed path's rates)
-    offboard_prev_t: float = -math.inf
+    now: Snapshot = Snapshot()
+    sticks: Sticks | None = None  # the latest MANUAL_CONTROL
+    offboard: Setpoint | None = None  # the latest offboard setpoint (position .. acceleration, or attitude)
+    offboard_prev: Setpoint | None = None  # the one before (to estimate a streamed path's rates)
+    battery: Battery | None = None  # the latest BatteryMsg
     home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the NED origin is home
-    battery: Any = None  # the latest BatteryMsg
     hover_thrust_n: float = 0.0  # N, the nominal model's weight (attitude setpoints' thrust scale)
+    position_valid: bool = True  # the estimator's position is valid (PX4's local/global position valid)
+
+    @property
+    def t(self) -> float:
+        return self.now.t
+
+    @property
+    def x(self) -> np.ndarray | None:
+        return self.now.x
+
+    @property
+    def on_ground(self) -> bool:
+        return self.now.on_ground
 
     @property
     def in_air(self) -> bool:
-        return self.x is not None and not self.on_ground
+        return self.now.x is not None and not self.now.on_ground
+
+    @property
+    def progress(self) -> MissionProgress:
+        return self.store.progress
+
+    @property
+    def rally(self) -> tuple[tuple[float, float, float], ...]:
+        return self.store.rally
+
+    def sticks_fresh(self) -> bool:
+        """Sticks received within ``COM_RC_LOSS_T``."""
+        return self.sticks is not None and self.sticks.fresh(self.t, self.settings.manual_loss_s)
 
 
 def state_reference(x: np.ndarray, moving: bool = False) -> np.ndarray:
@@ -114,21 +155,19 @@ class FlightMode:
 
     mode: ClassVar[Mode]
     flying: ClassVar[bool] = True  # the control law runs (False: an idle mode, output 0 N, 0 N m)
-    needs_armed: ClassVar[bool] = True  # refused while disarmed ("not armed")
-    needs_flying: ClassVar[bool] = False  # refused on the ground, idle ("not flying")
-    from_ground: ClassVar[bool] = False  # only from ARMED on the ground ("already flying")
 
     def __init__(self, ctx: ModeContext) -> None:
         self.ctx = ctx
+        self.failsafe = ""  # why a failsafe switched to this mode ("" when the pilot or a mode did)
 
     @property
     def name(self) -> str:
         return self.mode.name
 
-    def activate(self, t: float, ref: np.ndarray | None, params: Any = None) -> None:
+    def activate(self, t: float, ref: np.ndarray | None, params: ModeParams = None) -> None:
         """Start at ``t`` from the reference in force ``ref`` (18,; None on the ground or before a state)."""
 
-    def apply(self, t: float, ref: np.ndarray | None, params: Any) -> None:
+    def apply(self, t: float, ref: np.ndarray | None, params: ModeParams) -> None:
         """New command parameters while active; by default the mode starts again from ``ref``."""
         self.activate(t, ref, params)
 
@@ -149,50 +188,56 @@ class FlightMode:
         """After the control step at ``t``: progress on simulated time; the next mode when done."""
         return None
 
+    def phase(self, t: float) -> str:
+        """Which part of the mode is flown at ``t`` (a return's "climb", "return", "descend", "land")."""
+        return ""
+
+    def touched_down(self, t: float) -> Transition:
+        """The land detector confirmed a touchdown at ``t`` while flying this mode: idle on the ground
+        (``COM_DISARM_LAND`` counts from ``t``), as PX4 ends any flight that touches down."""
+        self.ctx.event(Severity.INFO, "touchdown")
+        return Transition(Mode.ARMED, Touchdown(t))
+
     def deactivate(self) -> None:
         """The mode is left (another was switched to)."""
 
 
 class PlannedMode(FlightMode):
-    """A mode that flies a :class:`~controller.autopilot.mission.plan.FlightPlan` and ends with it.
+    """A mode that flies a :class:`~controller.autopilot.flightplan.FlightPlan` and ends with it.
 
-    A plan that does not land ends at ``t_end`` (:meth:`plan_ended`); a plan
-    that lands ends at touchdown, confirmed after ``LNDMC_TRIG_TIME`` s on the
-    ground (:meth:`touched_down`), and the vehicle is then ARMED on the ground.
+    A plan that does not land ends at ``t_end`` (:meth:`plan_ended`); one that
+    lands ends at the touchdown the land detector confirms
+    (:meth:`FlightMode.touched_down`), the vehicle then ARMED on the ground.
     """
 
     def __init__(self, ctx: ModeContext) -> None:
         super().__init__(ctx)
         self.plan: FlightPlan | None = None
         self._ended = False
-        self._ground_since: float | None = None
 
     def fly(self, plan: FlightPlan) -> None:
         self.plan = plan
         self._ended = False
-        self._ground_since = None
 
     @property
     def trajectory(self) -> Trajectory | None:
         return self.plan.trajectory if self.plan is not None else None
+
+    def phase(self, t: float) -> str:
+        name = ""
+        for label, start in self.plan.phases if self.plan is not None else ():
+            if start <= t:
+                name = label
+        return name
 
     def update(self, t: float, on_ground: bool) -> Transition | None:
         plan = self.plan
         step = self.progress(t)
         if step is not None:
             return step
-        if not plan.lands:
-            if not self._ended and t >= plan.t_end:
-                self._ended = True
-                return self.plan_ended(t)
-            return None
-        if t < plan.t_end or not on_ground:
-            self._ground_since = None
-            return None
-        if self._ground_since is None:
-            self._ground_since = t
-        if t - self._ground_since >= self.ctx.settings.touchdown_s - 1e-9:
-            return self.touched_down(t)
+        if not plan.lands and not self._ended and t >= plan.t_end:
+            self._ended = True
+            return self.plan_ended(t)
         return None
 
     def progress(self, t: float) -> Transition | None:
@@ -202,11 +247,6 @@ class PlannedMode(FlightMode):
     def plan_ended(self, t: float) -> Transition | None:
         """The motion of a plan that does not land has ended; by default the mode goes on holding there."""
         return None
-
-    def touched_down(self, t: float) -> Transition | None:
-        """Touchdown confirmed: ARMED on the ground (auto-disarm counts from ``t``)."""
-        self.ctx.event(Severity.INFO, "touchdown")
-        return Transition(Mode.ARMED, t)
 
 
 def finite_or(value: float, default: float) -> float:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from controller.autopilot.modes.base import FlightMode
 from controller.model.enums import Mode
+from controller.trajectory.base import Trajectory
 
 __all__ = ["Track"]
 
@@ -12,9 +13,8 @@ class Track(FlightMode):
     """``activate``'s parameter is the :class:`~controller.trajectory.base.Trajectory`, sampled at the simulated time."""
 
     mode = Mode.TRACK
-    needs_armed = False  # the scenario's reference is flown from the first state on
 
-    def activate(self, t, ref, params=None) -> None:
+    def activate(self, t, ref, params: Trajectory | None = None) -> None:
         self._trajectory = params
 
     @property
