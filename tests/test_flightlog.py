@@ -205,6 +205,26 @@ def test_status_modes_are_pxs_navigation_states_and_the_strings_and_changes_are_
     assert u.msg_info_dict["ver_sw_release"] == 0x010F04FF and u.msg_info_dict["sys_name"] == "PX4"
 
 
+def test_a_failsafe_is_logged_as_px4_logs_it_and_the_summary_tells_it(tmp_path):
+    from controller.flightlog.reader import read_ulog
+    from sitl.logs import log_figures
+
+    r = Rig(tmp_path, log_dir=False)
+    r.param("GF_MAX_VER_DIST", 1.0)  # below the takeoff's 2 m: the geofence's action (GF_ACTION 2, hold)
+    r.flight(hold=2.0)
+    r.log.close()
+    u = _ulog(tmp_path / "flight.ulg")
+    d = u.get_dataset("vehicle_status").data
+    fs = d["failsafe"].astype(bool)
+    assert fs.any() and not fs[0] and not fs[-1]  # set by the breach, cleared by the pilot's LAND
+    first = np.flatnonzero(fs)[0]
+    assert d["nav_state"][first] == NAV_STATE[Mode.HOLD]
+    fig = log_figures(read_ulog(tmp_path / "flight.ulg"))
+    assert len(fig.failsafes) == 1
+    t, mode, said = fig.failsafes[0]
+    assert t == pytest.approx(d["timestamp"][first] / 1e6) and mode == "AUTO_LOITER" and "geofence" in said
+
+
 def test_a_battery_sample_lands_at_its_own_time_whenever_it_arrives(tmp_path):
     def run(folder, late: bool):
         folder.mkdir()
