@@ -20,7 +20,8 @@ Installed with the package; pytest loads it by itself. It gives:
 
 A relative mission path is looked up next to the test file first, then in
 the working folder. Each test's artifacts (``gcs.tlog``, ``vehicle.tlog``,
-the full-rate record, the plots, the processes' logs) are in a folder of its
+the full-rate record, the PX4 flight log ``flight.ulg``, the plots, the
+processes' logs) are in a folder of its
 own under pytest's temporary folder; when a test fails its report gets a
 section "vtol-sitl artifacts" with their paths (the record and plots are
 written then), and ``record_property("vtol_artifacts", folder)`` puts the

@@ -233,6 +233,8 @@ def _strategy(spec):
             lambda fs: spec.cls(sum(int(f) for f in fs)))
     if isinstance(spec, schema.Text):
         return st.text(max_size=spec.limit // 4)  # fits: four bytes a character at most
+    if isinstance(spec, schema.Bytes):
+        return st.binary(max_size=min(spec.limit, 64))
     if isinstance(spec, schema.Group):
         return st.tuples(*[_strategy(s) for s in spec.specs])
     if isinstance(spec, schema.Many):
@@ -369,6 +371,8 @@ def _canonical(spec, i: int):
         return spec.cls(spec.known)
     if isinstance(spec, schema.Text):
         return f"text {i}: déjà vu"
+    if isinstance(spec, schema.Bytes):
+        return bytes(range(i, i + 40))
     if isinstance(spec, schema.Group):
         return tuple(_canonical(s, i + k) for k, s in enumerate(spec.specs))
     if isinstance(spec, schema.Many):
@@ -407,6 +411,9 @@ PINNED = {
     "ClockReply": "00045b8ca368dcb1", "StatusRequest": "dee8540f7a2a21fb", "FlushRequest": "903022c8a07bb31c",
     "SensedStateMsg": "f8983f5c7afec20d", "EstimatorStatusMsg": "beca54f0093fd378",
     "FailureRequest": "bdaa21d9ff6c716f",
+    # the flight logs' records, pinned when they were added
+    "LogListRequest": "238e185afb3403f5", "LogListReply": "db625c5b4190b6e3", "LogDataRequest": "7c4ee8b43ab53dec",
+    "LogDataReply": "71946c6cecaaa0f9", "LogEraseRequest": "ca67855bef427b47",
 }
 
 

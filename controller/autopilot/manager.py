@@ -73,7 +73,7 @@ from controller.laws.base import Controller
 from controller.math.vec3 import all_finite as _all_finite
 from controller.model.enums import Command, Mode, Result, Severity
 from controller.model.vehicle import VehicleModel
-from controller.params import DataclassParams, ParamServer
+from controller.params import DataclassParams, ParamServer, param_table
 from controller.trajectory.base import Trajectory
 from controller.transport.wire import (
     AttitudeSetpointMsg,
@@ -158,6 +158,9 @@ class Autopilot:
         self._bad_output = False
         self._armed_t = math.nan  # s, simulated: when the vehicle was last armed
         self._next: tuple = (None, math.nan, None)  # (trajectory, t, reference) sampled by prepare()
+        #: Changes whenever what :meth:`log_status` says may have (a mode switch, an event): the flight log
+        #: reads it every step and asks for the status only when it moved.
+        self.log_version = 0
 
     # ------------------------------------------------------------------
     # Read-only views
@@ -345,6 +348,7 @@ class Autopilot:
     # ------------------------------------------------------------------
     def event(self, severity: Severity, text: str) -> None:
         self.events.append(EventMsg(severity, self.source, text))
+        self.log_version += 1
         excess = len(self.events) - self.max_events
         if excess > 0:
             del self.events[:excess]
@@ -390,6 +394,7 @@ class Autopilot:
             self.commander.intent = None
         elif old.mode == Mode.DISARMED:
             self._armed_t = self.ctx.t
+        self.log_version += 1
         if reset:
             self._need_reset = True
         if new.mode != old.mode:
@@ -498,6 +503,25 @@ class Autopilot:
         """What the autopilot is doing, for the ground (:func:`controller.autopilot.telemetry.status_message`)."""
         with self._lock:
             return telemetry.status_message(self, seq, t)
+
+    # ------------------------------------------------------------------
+    # The flight log (controller.flightlog)
+    # ------------------------------------------------------------------
+    def log_status(self) -> tuple[Mode, bool, bool, int]:
+        """For the log's vehicle_status (:func:`controller.autopilot.telemetry.log_status`);
+        :attr:`log_version` moves whenever it may have changed."""
+        with self._lock:
+            return telemetry.log_status(self)
+
+    def log_setpoint(self) -> tuple:
+        """The setpoints of the last step, for the log (:func:`controller.autopilot.telemetry.log_setpoint`)."""
+        with self._lock:
+            return telemetry.log_setpoint(self)
+
+    def param_types(self) -> dict[str, bool]:
+        """Each parameter of :meth:`params` -> whether it is a whole number (an option: int32 in a log)."""
+        specs = list(param_table(type(self.controller.gains))) if hasattr(self.controller, "gains") else []
+        return {p.name: bool(p.integer) for p in specs + list(param_table(FlightSettings))}
 
     def thrust_norm(self) -> float:
         """The thrust of the last step as PX4 normalises it (``MPC_THR_HOVER`` at the nominal hover), in [0, 1]."""

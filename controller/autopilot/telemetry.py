@@ -1,4 +1,5 @@
-"""What the autopilot tells the ground and the record each step: the status message and the record's row.
+"""What the autopilot tells the ground, the record and the flight log each step: the status message, the
+record's row, the log's status and setpoints.
 
 Both show one reference, chosen here once (:func:`shown_reference`): the
 reference of the last step flown, or at rest (disarmed, idle on the ground,
@@ -14,7 +15,7 @@ from controller.model.enums import Mode, StatusFlag
 from controller.model.state import REF_POS, REF_YAW, REFERENCE_SIZE
 from controller.transport.wire import StatusMsg
 
-__all__ = ["shown_reference", "record_row", "status_message", "status_flags", "IDLE"]
+__all__ = ["shown_reference", "record_row", "status_message", "status_flags", "log_status", "log_setpoint", "IDLE"]
 
 IDLE = (Mode.DISARMED, Mode.ARMED)  # the modes that fly nothing: the reference shown is where the vehicle is
 _ZERO3 = (0.0, 0.0, 0.0)
@@ -81,3 +82,32 @@ def status_flags(ap) -> StatusFlag:
     if ap.active_mode.failsafe:
         flags |= StatusFlag.FAILSAFE
     return flags | fs.estimate_flags()
+
+
+def log_status(ap) -> tuple[Mode, bool, bool, int]:
+    """(mode in force, armed, flying a failsafe's action, :class:`StatusFlag` bits), for the flight log's
+    vehicle_status."""
+    a = ap.active_mode
+    return a.mode, a.mode != Mode.DISARMED, bool(a.failsafe), int(status_flags(ap))
+
+
+def log_setpoint(ap) -> tuple:
+    """The setpoints of the last step, for the flight log's setpoint topics.
+
+    ``(reference, sigma_d, omega_d_body, dist_accel_ned, dist_rot, thrust_norm, torque_norm)``:
+    the reference flown (18 floats, :mod:`controller.model.state`; None when the law did not run:
+    idle on the ground), the law's desired attitude (MRP) and rate (rad/s), the ESO estimates
+    (m/s^2 NED, rad/s^2 body), the thrust command as PX4 normalises it (``Autopilot.thrust_norm``) and
+    the torque command over the airframe's largest torque (``VehicleModel.torque_max``, per axis;
+    not clipped, so a saturating command shows above 1).
+    """
+    ref = ap.last_reference
+    ref = ref.tolist() if ref is not None and ap.active_mode.flying else None
+    try:
+        da, dr, sd, wd = ap.controller.log_diagnostics()
+        diag = (sd, wd, da, dr)
+    except Exception:  # a controller that has not run yet
+        diag = ([0.0] * 3,) * 4
+    tmax = ap.nominal.torque_max
+    tau = [float(v) / tmax for v in np.asarray(ap.torque, dtype=float).tolist()]
+    return (ref, *diag, ap.thrust_norm(), tau)

@@ -3,7 +3,7 @@
 A record is a frozen dataclass whose fields are annotated
 ``Annotated[python type, spec]``: the spec (:class:`Int`, :class:`Float`,
 :class:`Vector`, :class:`Bool`, :class:`Enum`, :class:`Flags`,
-:class:`Text`, :class:`Many`, :class:`OptionalFloat`, or one a record
+:class:`Text`, :class:`Bytes`, :class:`Many`, :class:`OptionalFloat`, or one a record
 module writes for a shape of its own) gives the field's wire type, shape and
 unit, and checks it on the way in. :class:`Codec` reads the declaration once
 and makes from it the struct format, the encoder and the decoder, so a
@@ -13,7 +13,8 @@ record's layout is stated nowhere else:
 - the head is one little-endian ``struct``: in declaration order, every
   fixed-size field and the element count of every :class:`Many`;
 - the tail holds, in declaration order, every :class:`Text` (a ``u16``
-  length and that many bytes of UTF-8) and every :class:`Many`'s elements.
+  length and that many bytes of UTF-8), every :class:`Bytes` (a ``u32``
+  length and the bytes) and every :class:`Many`'s elements.
   An element is a record (laid out by the same rule), a fixed-size spec, or a
   :class:`Group`: a plain tuple written element by element.
 
@@ -42,7 +43,7 @@ import numpy as np
 
 __all__ = [
     "WireError", "Spec", "Int", "U8", "U16", "U32", "I32", "U64", "Float", "Vector", "Bool", "Enum", "Flags",
-    "Text", "Many", "Group", "Via", "OptionalFloat", "Codec", "codec_of", "layout", "all_finite", "Annotated",
+    "Text", "Bytes", "Many", "Group", "Via", "OptionalFloat", "Codec", "codec_of", "layout", "all_finite", "Annotated",
 ]
 
 _U16 = struct.Struct("<H")
@@ -402,6 +403,40 @@ class Text(Spec):
 
     def describe(self) -> str:
         return f"text <= {self.limit} B"
+
+
+class Bytes(Spec):
+    """Raw bytes after a ``u32`` length, at most ``limit`` (a block of a file); more is refused both ways."""
+
+    tail = True
+    unit = "bytes"
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+
+    def encode_value(self, value, parts: list) -> None:
+        if len(value) > self.limit:
+            raise WireError(f"{self.name}: {len(value)} bytes, at most {self.limit}")
+        parts.append(struct.pack("<I", len(value)))
+        parts.append(bytes(value))
+
+    def decode_value(self, buf, off: int, what: str) -> tuple[bytes, int]:
+        if off + 4 > len(buf):
+            raise WireError(f"{what}: truncated bytes")
+        (n,) = struct.unpack_from("<I", buf, off)
+        off += 4
+        if n > self.limit or off + n > len(buf):
+            raise WireError(f"{what}: {n} bytes where at most {min(self.limit, len(buf) - off)} fit")
+        return bytes(buf[off:off + n]), off + n
+
+    def write_tail(self, value, parts: list) -> None:
+        self.encode_value(value, parts)
+
+    def read_tail(self, buf, off: int, kw: dict, what: str):
+        return self.decode_value(buf, off, what)
+
+    def describe(self) -> str:
+        return f"u32 length, bytes <= {self.limit}"
 
 
 class _RecordElement(Spec):

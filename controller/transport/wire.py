@@ -36,8 +36,8 @@ import numpy as np
 from controller.model import measurements as _m
 from controller.model.enums import Command, ItemKind, Mode, Result, Severity, SimState, StatusFlag
 from controller.transport.schema import (
-    U8, U16, U32, U64, I32, Annotated, Bool, Enum, Flags, Float, Group, Many, OptionalFloat, Spec, Text, Vector, Via,
-    WireError, codec_of, layout,
+    U8, U16, U32, U64, I32, Annotated, Bool, Bytes, Enum, Flags, Float, Group, Many, OptionalFloat, Spec, Text,
+    Vector, Via, WireError, codec_of, layout,
 )
 
 __all__ = [
@@ -81,6 +81,13 @@ __all__ = [
     "EstimatorStatusMsg",
     "FailureRequest",
     "RECORDS",
+    "LogListRequest",
+    "LogListReply",
+    "LogDataRequest",
+    "LogDataReply",
+    "LogEraseRequest",
+    "MAX_LOG_ENTRIES",
+    "MAX_LOG_CHUNK",
 ]
 
 VERSION = 4  # 2: StateMsg.t_next; 3: seven command parameters, MissionItem.param2, manual control, rally points;
@@ -723,6 +730,57 @@ class FailureRequest:
     unit: Annotated[int, U16("MAVLink FAILURE_UNIT")]
     kind: Annotated[int, U8("MAVLink FAILURE_TYPE")]
     instance: Annotated[int, U8("index: 0 all, 1 the first")] = 0
+
+
+# --------------------------------------------------------------------------
+# Flight logs (link -> controller on Keys.request): the MAVLink log protocol's list, bytes and erase
+# --------------------------------------------------------------------------
+MAX_LOG_ENTRIES = 1000  # logs one listing names at most
+MAX_LOG_CHUNK = 1 << 15  # bytes one LogDataRequest may ask for (a reply must fit one zenoh batch, 64 KiB)
+
+
+@_message(40)  # 40 and up: flight logs
+@dataclass(frozen=True)
+class LogListRequest:
+    """The controller's flight logs, oldest first; answered with a :class:`LogListReply`."""
+
+
+@_message(41)
+@dataclass(frozen=True)
+class LogListReply:
+    """``entries``: (name, UTC start, size) of each log, oldest first (a log's index is its MAVLink id)."""
+
+    result: Annotated[Result, Enum(Result)]
+    entries: Annotated[tuple[tuple[str, int, int], ...],
+                       Many(Group(Text(64), U32("s (UTC)"), U32("bytes")), max=MAX_LOG_ENTRIES)] = ()
+    text: Annotated[str, Text(200)] = ""
+
+
+@_message(42)
+@dataclass(frozen=True)
+class LogDataRequest:
+    """``count`` bytes (at most :data:`MAX_LOG_CHUNK`) of log ``name`` from ``offset``; a :class:`LogDataReply`."""
+
+    name: Annotated[str, Text(64)]
+    offset: Annotated[int, U32("bytes")]
+    count: Annotated[int, U32("bytes", hi=MAX_LOG_CHUNK)]
+
+
+@_message(43)
+@dataclass(frozen=True)
+class LogDataReply:
+    """The bytes of a :class:`LogDataRequest` from ``offset`` (fewer at the log's end, none past it)."""
+
+    result: Annotated[Result, Enum(Result)]
+    offset: Annotated[int, U32("bytes")] = 0
+    data: Annotated[bytes, Bytes(MAX_LOG_CHUNK)] = b""
+    text: Annotated[str, Text(200)] = ""
+
+
+@_message(44)
+@dataclass(frozen=True)
+class LogEraseRequest:
+    """Remove the controller's closed flight logs; answered with a :class:`Reply` (text: how many)."""
 
 
 def _print_layouts() -> None:

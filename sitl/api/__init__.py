@@ -33,8 +33,10 @@ What a test reads: :attr:`Vehicle.state` (the simulator's true state, exact at
 a standing clock), :attr:`Vehicle.status` (the controller's
 :class:`~controller.transport.wire.StatusMsg` of that step, asked for at each read),
 :attr:`Vehicle.events` (every event line of simulator and controller),
-:attr:`Vehicle.tlog` and :attr:`Vehicle.gcs_tlog`, and :meth:`Vehicle.record`
-(the full-rate record so far, :mod:`sitl.report`) with :meth:`Vehicle.figures`.
+:attr:`Vehicle.tlog` and :attr:`Vehicle.gcs_tlog`, :attr:`Vehicle.ulog` (the PX4
+ULog flight log of the whole run, ``flight.ulg``, written as it flies:
+:mod:`controller.flightlog`), and :meth:`Vehicle.record` (the full-rate
+record so far, :mod:`sitl.report`) with :meth:`Vehicle.figures`.
 Predicates for :meth:`Vehicle.run_until` take the vehicle: :func:`landed`,
 :func:`airborne`, :func:`mission_done`, or any function or lambda (a
 predicate that reads MAVLink messages is judged when they happen to come, so

@@ -20,11 +20,14 @@ from typing import Sequence
 from link.mission.files import Home, MissionFileError
 from sitl.api.errors import VehicleError
 
-__all__ = ["VehicleOptions", "controller_names", "READY_TIMEOUT_S", "DISTURBANCES", "RECORD_FORMATS"]
+__all__ = ["VehicleOptions", "controller_names", "READY_TIMEOUT_S", "DISTURBANCES", "RECORD_FORMATS", "UTC_START"]
 
 READY_TIMEOUT_S = 180.0  # s for the stack and a ready vehicle (numba compiles every kernel on a fresh install)
 DISTURBANCES = ("none", "paper")
 RECORD_FORMATS = ("parquet", "csv")
+#: UTC of simulated time 0 in a vehicle's flight logs unless told otherwise: fixed, so the same flight gives
+#: the same log bytes (``vtol-sitl up`` takes the wall clock instead)
+UTC_START = "2025-01-01T12:00:00Z"
 
 
 def controller_names() -> list[str]:
@@ -110,6 +113,16 @@ class VehicleOptions:
     gains : path, optional
         A gains file (:mod:`controller.gains_file`, what ``vtol-sitl tune``
         writes) over the controller's gains; checked here.
+    utc_start : str
+        UTC time (ISO 8601) of simulated time 0 in the flight logs (default
+        ``UTC_START``, fixed; ``"wall"``: the wall clock at start).
+    ulog : bool
+        Write the flight log :attr:`~sitl.api.vehicle.Vehicle.ulog` (default True).
+    ulog_full_rate : bool
+        Log every topic every control step (500 Hz) instead of at PX4's intervals.
+    px4_logs : bool
+        Also write PX4's flight logs as ``vtol-sitl up`` does: ``log/YYYY-MM-DD/HH_MM_SS.ulg`` in the
+        folder, one per armed flight (``SDLOG_MODE``), listed over MAVLink beside ``flight.ulg``.
     """
 
     controller: str = "wang_su_repaired"
@@ -131,6 +144,10 @@ class VehicleOptions:
     sensors: bool = False
     wind: str = "none"
     gains: str | os.PathLike | None = None
+    utc_start: str = UTC_START
+    ulog: bool = True
+    ulog_full_rate: bool = False
+    px4_logs: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "controller", self.controller or "wang_su_repaired")
@@ -160,6 +177,15 @@ class VehicleOptions:
             raise VehicleError("estimator 'ekf' flies on the sensors: sensors=True, or estimator='truth'")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise VehicleError(f"seed {self.seed!r}: an integer >= 0")
+        if self.utc_start != "wall":
+            from controller.flightlog.store import utc_from_text
+
+            try:
+                utc_from_text(self.utc_start)
+            except (ValueError, TypeError, AttributeError) as exc:
+                raise VehicleError(f"utc_start: {exc}") from None
+        for what in ("ulog", "ulog_full_rate", "px4_logs"):
+            object.__setattr__(self, what, bool(getattr(self, what)))
         object.__setattr__(self, "home", _home(self.home))
         object.__setattr__(self, "pace", float(pace))
         object.__setattr__(self, "sensors", bool(self.sensors))

@@ -227,6 +227,7 @@ class Vehicle:
         # lease their links drop and come back, which the adapter reads as a restarted controller. A
         # killed process is still seen at once (its sockets close).
         lease = ["--zenoh-lease-ms", str(LEASE_MS)]
+        o = self.options
         sim_env, ctl_env = flight_environment_args(self.estimator, self.sensors, self.wind, self.seed,
                                                    self.options.gains)
         self._sim_record = d / "logs" / f"sim-record{ext}"
@@ -236,6 +237,8 @@ class Vehicle:
             home=f"{h.lat!r},{h.lon!r},{h.alt!r}", gcs_port=self.gcs_port, mavsdk=self._mavsdk,
             fixed_vehicle_ports=False, log_dir=d / "logs", record=self._sim_record,
             controller_record=self._control_record, tlog=d / "vehicle.tlog", paused=self.stepped,
+            flight_log=d / "flight.ulg" if o.ulog else None, px4_logs=d / "log" if o.px4_logs else None,
+            utc_start=o.utc_start, ulog_full_rate=o.ulog_full_rate,
             seed=self.seed, key_prefix=f"t{os.getpid()}x{next(_counter)}v", mavlink_port=mavlink_port,
             mavsdk_port=mavsdk_port, ready_timeout=ready_timeout, lease_ms=LEASE_MS,
             sim_args=lease + (["--disturbance", self.disturbance] if self.disturbance else []) + sim_env,
@@ -326,6 +329,19 @@ class Vehicle:
         return self._dir / "gcs.tlog"
 
     @property
+    def ulog(self) -> Path:
+        """The flight log of the whole run: PX4 ULog, ``flight.ulg``, readable while the vehicle flies.
+
+        Flight Review, PlotJuggler and pyulog open it; ``vtol-sitl log`` summarises it (the Logs page).
+        """
+        return self._dir / "flight.ulg"
+
+    @property
+    def px4_log_paths(self) -> list[Path]:
+        """With ``px4_logs``: PX4's flight logs so far (``log/YYYY-MM-DD/HH_MM_SS.ulg``), oldest first."""
+        return sorted((self._dir / "log").glob("*/*.ulg"))
+
+    @property
     def record_path(self) -> Path:
         """Where ``close()`` and ``write_record()`` write the full-rate record (``record.parquet`` or ``.csv``)."""
         return self._dir / ("record.csv" if self.record_format == "csv" else "record.parquet")
@@ -336,7 +352,7 @@ class Vehicle:
         return sorted((self._dir / "logs").glob("*.log"))
 
     def artifact_paths(self) -> dict[str, list[Path]]:
-        """Every artifact there is now, by kind: ``tlog``, ``record``, ``plots``, ``logs``.
+        """Every artifact there is now, by kind: ``tlog``, ``record``, ``ulog`` (the flight logs), ``plots``, ``logs``.
 
         Returns
         -------
@@ -352,6 +368,7 @@ class Vehicle:
         return {
             "tlog": [p for p in (self.tlog, self.gcs_tlog) if p.exists()],
             "record": [p for p in (self.record_path,) if p.exists()],
+            "ulog": [p for p in (self.ulog,) if p.exists()] + self.px4_log_paths,
             "plots": [p for p in (d / "path.png", d / "errors.png", d / "eso.png") if p.exists()],
             "logs": self.log_paths,
         }
