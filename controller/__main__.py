@@ -11,6 +11,8 @@ import threading
 
 import numpy as np
 
+from controller.estimation.base import DEFAULT_ESTIMATOR, ESTIMATORS, needs_sensors
+from controller.model.home import DEFAULT_HOME_TEXT
 from controller.transport.affinity import add_cpu_argument, pin
 from controller.transport.bus import add_bus_arguments, bus_config_from_args, open_session
 from controller.transport.keys import Keys
@@ -36,12 +38,13 @@ def build_parser(prog: str = "python -m controller") -> argparse.ArgumentParser:
     p.add_argument("--pilot", choices=("autopilot", "track"), default="autopilot",
                    help="autopilot (modes, missions, parameters; default) or track (the bare controller "
                         "on the scenario's trajectory, needs --scenario)")
-    p.add_argument("--estimator", choices=("truth", "ekf"), default="truth",
-                   help="what the laws fly on: the simulator's true state (default, the paper's setting) or "
-                        "the error-state EKF on the simulated sensors (needs a simulator with --sensors)")
+    p.add_argument("--estimator", choices=ESTIMATORS, default=DEFAULT_ESTIMATOR,
+                   help=f"what the laws fly on (default {DEFAULT_ESTIMATOR}): truth, the simulator's true state "
+                        "(the paper's setting), or ekf, the error-state EKF on the simulated sensors (needs a "
+                        "simulator with --sensors)")
     p.add_argument("--home", default=None, metavar="LAT,LON,ALT",
                    help="home position (deg, deg, m AMSL) where the EKF predicts the magnetic field "
-                        "(default PX4's, 47.397742,8.545594,488; the simulator's --home)")
+                        f"(default PX4's, {DEFAULT_HOME_TEXT}; the simulator's --home)")
     p.add_argument("--status-every", type=int, default=10, metavar="N",
                    help="publish a StatusMsg every N control steps (default 10)")
     p.add_argument("--status-max-hz", type=float, default=50.0, metavar="HZ",
@@ -103,7 +106,7 @@ def make_estimator(args):
     """The estimator of ``--estimator`` (``--home`` sets where the EKF predicts the magnetic field)."""
     from controller.estimation.base import make_estimator as make
 
-    if args.estimator != "ekf":
+    if not needs_sensors(args.estimator):
         return make(args.estimator)
     config = {}
     if args.home:
@@ -112,7 +115,7 @@ def make_estimator(args):
         except ValueError:
             raise ValueError(f"--home {args.home!r}: expected LAT,LON,ALT") from None
         config = {"home_lat": lat, "home_lon": lon}
-    return make("ekf", **config)
+    return make(args.estimator, **config)
 
 
 def warm_up(factory, t0: float, x0: np.ndarray, estimator=None) -> None:

@@ -25,7 +25,8 @@ import sys
 from controller.transport.bus import add_bus_arguments, bus_config_from_args
 from link.adapter import Adapter
 from link.config import ConfigError, Endpoint, LinkConfig, parse_hostport
-from link.geodesy import DEFAULT_HOME, Home
+from controller.model.home import DEFAULT_HOME
+from link.geodesy import Home
 from link.signing import SigningKeyError, load_signing_key
 
 __all__ = ["main", "build_parser", "config_from_args"]

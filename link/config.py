@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as M
 
-from link.geodesy import DEFAULT_HOME, Home
+from controller.model.home import DEFAULT_HOME
+from link.geodesy import Home
 
 __all__ = ["ConfigError", "Endpoint", "LinkConfig", "parse_hostport"]
 

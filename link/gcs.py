@@ -42,9 +42,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from link.mission.item import MISSION, Item
+from link.mission.item import FENCE, MISSION, RALLY, Item
 
-FENCE, RALLY = 1, 2  # MAV_MISSION_TYPE_FENCE, MAV_MISSION_TYPE_RALLY
 #: What each mission type is called in errors.
 MISSION_TYPE_NAMES = {MISSION: "mission", FENCE: "fence", RALLY: "rally points"}
 

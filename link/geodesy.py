@@ -15,14 +15,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Home", "DEFAULT_HOME"]
+__all__ = ["Home"]
 
 WGS84_A = 6378137.0  # m, semi-major axis
 WGS84_F = 1.0 / 298.257223563  # flattening
 WGS84_E2 = WGS84_F * (2.0 - WGS84_F)  # first eccentricity squared
-
-#: Default home: PX4 SITL's usual origin (Zurich), so ground tools' default maps are near.
-DEFAULT_HOME = (47.397742, 8.545594, 488.0)
 
 
 def _ecef(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:

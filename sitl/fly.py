@@ -47,6 +47,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from controller.estimation.base import FLIGHT_ESTIMATOR
+
 __all__ = ["FlightError", "FlightResult", "Progress", "estimate_duration", "fly", "flight_over", "main",
            "WALL_KEYS"]
 
@@ -201,7 +203,7 @@ def flight_over(v) -> bool:
 def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
         disturbance: str | None = None, controller: str | None = None, seed: int = 0,
         record_format: str = "parquet", progress: bool = True, plots: bool = True, log=print,
-        estimator: str = "ekf", sensors: bool = True, wind: str = "none") -> FlightResult:
+        estimator: str = FLIGHT_ESTIMATOR, sensors: bool = True, wind: str = "none") -> FlightResult:
     """Fly ``mission_path`` headless; write the outputs into ``output``; return the summary.
 
     The controller flies on ``estimator`` ("ekf": the EKF on the simulated
@@ -298,13 +300,15 @@ def build_parser(prog: str = "vtol-sitl fly") -> argparse.ArgumentParser:
         description="Fly a mission headless in lockstep, as fast as it goes: start the stack, upload the "
                     "mission over MAVLink, arm, start, wait for the landing, report the tracking error.",
     )
+    from sitl.physics.disturbances import DISTURBANCE_NAMES  # here: the command line alone needs no numba
+
     p.add_argument("mission", metavar="MISSION", help="a .waypoints (QGC WPL 110) or .plan file")
     p.add_argument("--output", "-o", default=None, metavar="DIR",
                    help="output folder (default out/<mission name>)")
     p.add_argument("--json", dest="json_path", default=None, metavar="PATH", help="write the summary here too")
     p.add_argument("--speed", type=float, default=0.0,
                    help="simulator pacing: 0 = as fast as lockstep allows (default), 1 = real time")
-    p.add_argument("--disturbance", choices=("none", "paper"), default=None,
+    p.add_argument("--disturbance", choices=DISTURBANCE_NAMES, default=None,
                    help="external disturbance (default: the simulator's, none)")
     p.add_argument("--controller", default=None, metavar="NAME",
                    help="controller of controller/scenarios/paper.toml (default: the controller process's, "

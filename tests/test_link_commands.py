@@ -151,7 +151,8 @@ def test_return_to_launch_and_guided_enable(rig):
 
 
 def _north_of_home(metres: float) -> tuple[float, float]:
-    from link.geodesy import DEFAULT_HOME, Home
+    from controller.model.home import DEFAULT_HOME
+    from link.geodesy import Home
 
     return Home(*DEFAULT_HOME).to_geodetic(metres, 0.0, 0.0)[:2]
 

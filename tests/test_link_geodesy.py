@@ -4,7 +4,9 @@ import random
 
 import pytest
 
-from link.geodesy import DEFAULT_HOME, Home
+from controller.model.home import DEFAULT_HOME
+
+from link.geodesy import Home
 
 
 def test_round_trip_is_exact_over_mission_ranges():

@@ -18,7 +18,8 @@ from pymavlink.dialects.v20 import all as M
 from controller.autopilot.mission.capability import CAPABILITY, POSITION_FRAMES, Frame
 from controller.model.enums import ItemKind
 from controller.transport import wire
-from link.geodesy import DEFAULT_HOME, Home
+from controller.model.home import DEFAULT_HOME
+from link.geodesy import Home
 from link.mission.checks import check_fence_item, check_item, check_rally_item
 from link.mission.convert import fence_to_wire, rally_to_wire, to_wire
 from link.mission.item import GLOBAL_FRAMES, LOCAL_FRAMES, Item

@@ -14,7 +14,8 @@ from pymavlink.dialects.v20 import common as M
 from controller.model import measurements as Ms
 from controller.model.enums import Mode
 from controller.transport import wire
-from link.geodesy import DEFAULT_HOME, Home
+from controller.model.home import DEFAULT_HOME
+from link.geodesy import Home
 from sitl.physics.plant import Plant
 from sitl.physics.world import World
 from sitl.sensors.suite import SensorConfig

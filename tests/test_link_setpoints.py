@@ -17,7 +17,8 @@ from pymavlink.dialects.v20 import common as M
 
 from controller.math import mrp
 from controller.transport import wire
-from link.geodesy import DEFAULT_HOME, Home
+from controller.model.home import DEFAULT_HOME
+from link.geodesy import Home
 from link.handlers.setpoints import (SetpointRefused, attitude_setpoint, global_setpoint, local_setpoint,
                                      manual_control)
 

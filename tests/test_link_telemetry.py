@@ -13,7 +13,8 @@ from pymavlink.dialects.v20 import common as M
 from controller.math import mrp
 from controller.model.enums import Mode, StatusFlag
 from link import modes
-from link.geodesy import DEFAULT_HOME, Home
+from controller.model.home import DEFAULT_HOME
+from link.geodesy import Home
 
 
 @pytest.fixture(scope="module")

@@ -18,9 +18,23 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Estimator", "make_estimator", "ESTIMATORS"]
+__all__ = ["Estimator", "make_estimator", "needs_sensors", "ESTIMATORS", "DEFAULT_ESTIMATOR", "FLIGHT_ESTIMATOR"]
 
+#: The estimators by name (``--estimator``; ``sitl.api.Vehicle(estimator=...)``).
 ESTIMATORS = ("truth", "ekf")
+#: What a controller flies on unless told: the state it is given. The controller process
+#: (``python -m controller``) and a test vehicle (:class:`sitl.api.Vehicle`) default to it, so a simulator
+#: started without sensors is flown and a test's figures are the control law's alone.
+DEFAULT_ESTIMATOR = "truth"
+#: What a flight of the whole stack flies on unless told (``vtol-sitl up``, ``vtol-sitl fly``): the EKF on
+#: the simulated sensors, as PX4 flies on its EKF2. The two defaults differ on purpose, each for its use.
+FLIGHT_ESTIMATOR = "ekf"
+_ON_SENSORS = ("ekf",)
+
+
+def needs_sensors(name: str) -> bool:
+    """Whether estimator ``name`` flies on the simulated sensors (the simulator must send them)."""
+    return name in _ON_SENSORS
 
 
 @runtime_checkable

@@ -60,6 +60,7 @@ from numba import njit
 from controller.model import atmosphere
 from controller.model import measurements as M
 from controller.model.geomagnetic import dipole_field_ned
+from controller.model.home import DEFAULT_HOME
 from controller.params import check_fields
 
 __all__ = ["EkfConfig", "Ekf", "N_ERR", "STAT_NAMES"]
@@ -82,8 +83,8 @@ class EkfConfig:
     baro_noise: float = 1.0  # Pa, 1-sigma of a pressure sample
     baro_bias_noise: float = 1.0e-3  # m/sqrt(s), random walk of the barometer's height offset
     mag_noise: tuple[float, float, float] = (0.02, 0.02, 0.03)  # gauss, 1-sigma per axis
-    home_lat: float = 47.397742  # deg, where the earth field is predicted (the dipole's)
-    home_lon: float = 8.545594  # deg
+    home_lat: float = DEFAULT_HOME[0]  # deg, where the earth field is predicted (the dipole's)
+    home_lon: float = DEFAULT_HOME[1]  # deg
     gravity: float = 9.81  # m/s^2, along +z NED (the plant's)
     init_pos_sigma: float = 0.01  # m, 1-sigma at the aligned start
     init_vel_sigma: float = 0.01  # m/s

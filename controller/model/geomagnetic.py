@@ -4,7 +4,7 @@ The simulated magnetometer measures this field; the estimator predicts it
 from the same function, as an autopilot predicts the field from the World
 Magnetic Model at its GPS position. Only the degree-1 (dipole) Gauss
 coefficients are used, so the field is smooth and simple but not the real
-one: at the default home (Zurich, 47.397742 N, 8.545594 E) the dipole gives
+one: at the default home (Zurich, :mod:`controller.model.home`) the dipole gives
 0.49 gauss, inclination 66 deg, declination -14 deg (the WMM says 0.48 gauss,
 64 deg, +3 deg). Geodetic latitude is used as geocentric latitude and the
 altitude is neglected (both change the field by well under 1 %).

@@ -23,9 +23,12 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import all as mavlink
 
-__all__ = ["Item", "GLOBAL_FRAMES", "RELATIVE_ALT_FRAMES", "LOCAL_FRAMES", "MISSION"]
+__all__ = ["Item", "GLOBAL_FRAMES", "RELATIVE_ALT_FRAMES", "LOCAL_FRAMES", "MISSION", "FENCE", "RALLY"]
 
+#: The mission types (MAV_MISSION_TYPE) an item belongs to: the mission, the geofence, the rally points.
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+FENCE = mavlink.MAV_MISSION_TYPE_FENCE
+RALLY = mavlink.MAV_MISSION_TYPE_RALLY
 
 #: Frames whose x/y are latitude/longitude in degrees (MISSION_ITEM_INT: degE7).
 GLOBAL_FRAMES = frozenset(

@@ -35,15 +35,12 @@ from controller.transport import wire
 from link.geodesy import Home
 from link.mission.checks import Verdict, check_fence_item, check_item, check_rally_item
 from link.mission.convert import Conversion, fence_to_wire, rally_to_wire, to_wire
-from link.mission.item import Item
+from link.mission.item import FENCE, MISSION, RALLY, Item
 from link.mission.mapping import KIND_OF_COMMAND, command_name
 
 __all__ = ["PlanType", "PLAN_TYPES", "MISSION", "FENCE", "RALLY", "ignored_summary"]
 
 M = mavlink
-MISSION = M.MAV_MISSION_TYPE_MISSION
-FENCE = M.MAV_MISSION_TYPE_FENCE
-RALLY = M.MAV_MISSION_TYPE_RALLY
 
 
 @dataclass(frozen=True)

@@ -17,13 +17,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+from controller.estimation.base import DEFAULT_ESTIMATOR, ESTIMATORS, needs_sensors
 from link.mission.files import Home, MissionFileError
 from sitl.api.errors import VehicleError
+from sitl.physics.disturbances import DISTURBANCE_NAMES
+from sitl.physics.wind import WIND_LEVELS
 
-__all__ = ["VehicleOptions", "controller_names", "READY_TIMEOUT_S", "DISTURBANCES", "RECORD_FORMATS"]
+__all__ = ["VehicleOptions", "controller_names", "READY_TIMEOUT_S", "RECORD_FORMATS"]
 
 READY_TIMEOUT_S = 180.0  # s for the stack and a ready vehicle (numba compiles every kernel on a fresh install)
-DISTURBANCES = ("none", "paper")
 RECORD_FORMATS = ("parquet", "csv")
 
 
@@ -59,10 +61,11 @@ class VehicleOptions:
     ----------
     controller : str
         A controller of :func:`controller_names` (default ``wang_su_repaired``).
-    disturbance : {"none", "paper"}, optional
-        The simulator's external disturbance (default: none, the simulator's own default).
+    disturbance : str, optional
+        The simulator's external disturbance, one of :data:`sitl.physics.disturbances.DISTURBANCE_NAMES`
+        (default: the simulator's own, none).
     home : str or (lat, lon, alt) or Home, optional
-        deg, deg, m AMSL (default: the mission's, else 47.397742, 8.545594, 488).
+        deg, deg, m AMSL (default: the mission's, else :data:`controller.model.home.DEFAULT_HOME`).
     speed : float, optional
         None (default): stepped clock; N >= 0: free-running at N x the wall
         clock (0: as fast as lockstep allows).
@@ -87,15 +90,16 @@ class VehicleOptions:
         s, simulated: how often ``run_until`` looks at its predicate (default 0.5).
     ready_timeout : float
         s, wall: for the stack to start and the vehicle to be ready.
-    estimator : {"truth", "ekf"}
-        What the controller flies on: the simulator's state (the default, so
-        a test's figures are the controller's alone) or the EKF on the
-        simulated sensors (``vtol-sitl up``'s and ``fly``'s default; needs
+    estimator : str
+        What the controller flies on, one of :data:`controller.estimation.base.ESTIMATORS`: the
+        simulator's state (``truth``: :data:`~controller.estimation.base.DEFAULT_ESTIMATOR`, so a test's
+        figures are the controller's alone) or the EKF on the simulated sensors (``ekf``:
+        :data:`~controller.estimation.base.FLIGHT_ESTIMATOR`, ``vtol-sitl up``'s and ``fly``'s; needs
         ``sensors``).
     sensors : bool
         Simulate the sensors (PX4 SITL's noise, seeded by ``seed``; default False).
-    wind : {"none", "light", "moderate", "severe"}
-        Dryden turbulence (seeded by ``seed``).
+    wind : str
+        Dryden turbulence (seeded by ``seed``), one of :data:`sitl.physics.wind.WIND_LEVELS`.
     """
 
     controller: str = "wang_su_repaired"
@@ -113,7 +117,7 @@ class VehicleOptions:
     mavsdk: bool = True
     check_every: float = 0.5
     ready_timeout: float = READY_TIMEOUT_S
-    estimator: str = "truth"
+    estimator: str = DEFAULT_ESTIMATOR
     sensors: bool = False
     wind: str = "none"
 
@@ -121,8 +125,8 @@ class VehicleOptions:
         object.__setattr__(self, "controller", self.controller or "wang_su_repaired")
         if self.controller not in (names := controller_names()):
             raise VehicleError(f"controller {self.controller!r}: no such controller (one of {', '.join(names)})")
-        if self.disturbance is not None and self.disturbance not in DISTURBANCES:
-            raise VehicleError(f"disturbance {self.disturbance!r}: one of {', '.join(DISTURBANCES)}")
+        if self.disturbance is not None and self.disturbance not in DISTURBANCE_NAMES:
+            raise VehicleError(f"disturbance {self.disturbance!r}: one of {', '.join(DISTURBANCE_NAMES)}")
         speed, pace = self.speed, self.pace
         if speed is not None and not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed >= 0):
             raise VehicleError(f"speed {speed!r}: None (stepped) or a number >= 0")
@@ -138,11 +142,12 @@ class VehicleOptions:
                 raise VehicleError(f"{what} {port!r}: not a UDP port")
             if port is not None and _udp_in_use(port):
                 raise VehicleError(f"{what} {port}: UDP port 127.0.0.1:{port} is in use")
-        if self.estimator not in ("ekf", "truth") or self.wind not in ("none", "light", "moderate", "severe"):
-            raise VehicleError(f"estimator {self.estimator!r} (ekf, truth), wind {self.wind!r} "
-                               "(none, light, moderate, severe)")
-        if self.estimator == "ekf" and not self.sensors:
-            raise VehicleError("estimator 'ekf' flies on the sensors: sensors=True, or estimator='truth'")
+        if self.estimator not in ESTIMATORS or self.wind not in WIND_LEVELS:
+            raise VehicleError(f"estimator {self.estimator!r} ({', '.join(ESTIMATORS)}), wind {self.wind!r} "
+                               f"({', '.join(WIND_LEVELS)})")
+        if needs_sensors(self.estimator) and not self.sensors:
+            raise VehicleError(f"estimator {self.estimator!r} flies on the sensors: sensors=True, or "
+                               f"estimator={DEFAULT_ESTIMATOR!r}")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise VehicleError(f"seed {self.seed!r}: an integer >= 0")
         object.__setattr__(self, "home", _home(self.home))

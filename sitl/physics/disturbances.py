@@ -42,6 +42,8 @@ __all__ = [
     "compound_translational",
     "compound_rotational",
     "from_spec",
+    "DISTURBANCE_NAMES",
+    "named",
 ]
 
 KIND_NONE = 0
@@ -286,6 +288,17 @@ def compound_rotational(x: np.ndarray, d2_body: np.ndarray, inertia_diag, inerti
     tau = x[:, 13:16]
     wdot_true = (-np.cross(w, w * J) + tau + d2) / J
     return wdot_true - tau / J0
+
+
+#: The disturbances a simulator can be started with by name (``--disturbance``), without a scenario.
+DISTURBANCE_NAMES = ("none", "paper")
+
+
+def named(name: str) -> Disturbance:
+    """The disturbance ``name`` of :data:`DISTURBANCE_NAMES` (``"paper"``: the paper's, Section VI, scale 1)."""
+    if name not in DISTURBANCE_NAMES:
+        raise ValueError(f"disturbance {name!r}: one of {', '.join(DISTURBANCE_NAMES)}")
+    return from_spec({"kind": name})
 
 
 def from_spec(spec) -> Disturbance:

@@ -7,15 +7,17 @@ tests, so every run builds the same plant from the same options.
 
 from __future__ import annotations
 
+from controller.model.home import DEFAULT_HOME
+
 __all__ = ["build_plant"]
 
 
 def build_plant(scenario=None, *, disturbance: str = "none", ground: bool = True,
-                plant_dt: float = 0.001, wind=None, drag=None, home_alt: float = 488.0, seed: int = 0):
+                plant_dt: float = 0.001, wind=None, drag=None, home_alt: float = DEFAULT_HOME[2], seed: int = 0):
     """The plant of ``scenario`` (a :class:`controller.scenario.Scenario`), or a default one.
 
     Without a scenario: the default :class:`VehicleModel`, at rest on the
-    ground at the origin, ``disturbance`` "none" or "paper". With an active
+    ground at the origin, ``disturbance`` one of :data:`~sitl.physics.disturbances.DISTURBANCE_NAMES`. With an active
     ``wind`` (:class:`sitl.physics.wind.WindParams`) the disturbance also
     carries the drag of the wind (:class:`sitl.physics.disturbances.WindDisturbance`,
     ``drag`` its coefficients, ``home_alt`` m AMSL for the air density).
@@ -26,7 +28,7 @@ def build_plant(scenario=None, *, disturbance: str = "none", ground: bool = True
     import numpy as np
 
     from controller.model.vehicle import VehicleModel
-    from sitl.physics.disturbances import NoDisturbance, PaperDisturbance, WindDisturbance, from_spec
+    from sitl.physics.disturbances import WindDisturbance, from_spec, named
     from sitl.physics.ground import Ground
     from sitl.physics.plant import Plant
     from sitl.physics.wind import DragParams
@@ -34,7 +36,7 @@ def build_plant(scenario=None, *, disturbance: str = "none", ground: bool = True
     if scenario is not None:
         model, dist = scenario.vehicle, from_spec(scenario.disturbance)
     else:
-        model, dist = VehicleModel(), {"none": NoDisturbance, "paper": PaperDisturbance}[disturbance]()
+        model, dist = VehicleModel(), named(disturbance)
     if wind is not None and wind.active:
         dist = WindDisturbance(dist, drag if drag is not None else DragParams(), model.mass, home_alt)
     if scenario is not None:

@@ -57,7 +57,7 @@ from controller.model import atmosphere
 from controller.params import check_fields
 
 __all__ = [
-    "Gust", "WindParams", "DragParams", "TURBULENCE_W20", "KNOT", "FOOT", "dryden_scales",
+    "Gust", "WindParams", "DragParams", "TURBULENCE_W20", "WIND_LEVELS", "KNOT", "FOOT", "dryden_scales",
     "W_VEL", "W_MASS", "W_NP", "drag_into", "pack_drag", "pack_wind", "wind_step", "WIND_NP", "WIND_NS",
     "MAX_GUSTS", "wind_record",
 ]
@@ -65,6 +65,8 @@ __all__ = [
 KNOT = 0.514444  # m/s
 FOOT = 0.3048  # m
 TURBULENCE_W20 = {"none": 0.0, "light": 15.0 * KNOT, "moderate": 30.0 * KNOT, "severe": 45.0 * KNOT}  # m/s
+#: The turbulence levels by name (``--wind``), calmest first: the keys of :data:`TURBULENCE_W20`.
+WIND_LEVELS = tuple(TURBULENCE_W20)
 MAX_GUSTS = 8
 
 

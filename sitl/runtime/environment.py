@@ -22,8 +22,9 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass, replace
 
-from sitl.physics.wind import TURBULENCE_W20, Gust, WindParams
-from sitl.sensors.suite import DEFAULT_HOME, SensorConfig, parse_home, parse_overrides
+from sitl.physics.wind import WIND_LEVELS, Gust, WindParams
+from controller.model.home import DEFAULT_HOME
+from sitl.sensors.suite import SensorConfig, parse_home, parse_overrides
 
 __all__ = ["add_environment_arguments", "environment_from_args", "Environment"]
 
@@ -38,7 +39,7 @@ def add_environment_arguments(p: argparse.ArgumentParser) -> None:
                         "mag.noise_sigma=0.01,0.01,0.02 (repeatable; names are the fields of sitl.sensors)")
     g.add_argument("--gps-outage", action="append", default=[], metavar="START,DURATION",
                    help="no GPS fix from START for DURATION s of simulated time (repeatable)")
-    g.add_argument("--wind", choices=tuple(TURBULENCE_W20), default="none",
+    g.add_argument("--wind", choices=WIND_LEVELS, default="none",
                    help="Dryden turbulence (MIL-F-8785C): light, moderate, severe (default none)")
     g.add_argument("--wind-mean", default=None, metavar="N,E,D", help="constant wind, m/s NED (default none)")
     g.add_argument("--gust", action="append", default=[], metavar="START,RISE,HOLD,N,E,D",

@@ -37,6 +37,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from controller.estimation.base import ESTIMATORS, FLIGHT_ESTIMATOR, needs_sensors
+from controller.model.home import DEFAULT_HOME_TEXT
 from controller.transport.ports import free_udp_port, udp_port_free
 
 __all__ = [
@@ -501,11 +503,13 @@ def build_parser(prog: str = "vtol-sitl up") -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, default=1.0,
                    help="1 = real time (default), s = s x real time, 0 = as fast as lockstep allows")
     p.add_argument("--home", default=None, metavar="LAT,LON,ALT",
-                   help="home position (deg, deg, m AMSL; default the adapter's, 47.397742,8.545594,488)")
+                   help=f"home position (deg, deg, m AMSL; default the adapter's, {DEFAULT_HOME_TEXT})")
     p.add_argument("--gcs-port", type=int, default=GCS_PORT,
                    help=f"UDP port the adapters send to, where a ground station listens (default {GCS_PORT})")
     p.add_argument("--no-mavsdk", action="store_true", help=f"do not also send to {MAVSDK_PORT}+i for MAVSDK")
-    p.add_argument("--disturbance", choices=("none", "paper"), default=None,
+    from sitl.physics.disturbances import DISTURBANCE_NAMES  # here: the command line alone needs no numba
+
+    p.add_argument("--disturbance", choices=DISTURBANCE_NAMES, default=None,
                    help="external disturbance in the simulator (default: the simulator's, none)")
     p.add_argument("--logs", default=None, metavar="DIR", help="folder for the processes' logs (default: temporary)")
     p.add_argument("--tlog", default=None, metavar="PATH", help="adapter tlog (vehicle n>1 gets -n before .tlog)")
@@ -520,20 +524,22 @@ def build_parser(prog: str = "vtol-sitl up") -> argparse.ArgumentParser:
 
 def add_flight_environment_arguments(p: argparse.ArgumentParser) -> None:
     """``--estimator``, ``--no-sensors``, ``--wind``, ``--seed`` of ``vtol-sitl up`` and ``vtol-sitl fly``."""
-    p.add_argument("--estimator", choices=("ekf", "truth"), default="ekf",
-                   help="what the controller flies on: the EKF on the simulated sensors (default) or the "
-                        "simulator's true state")
+    from sitl.physics.wind import WIND_LEVELS  # here: the command line alone needs no numba
+
+    p.add_argument("--estimator", choices=ESTIMATORS, default=FLIGHT_ESTIMATOR,
+                   help=f"what the controller flies on (default {FLIGHT_ESTIMATOR}): ekf, the EKF on the simulated "
+                        "sensors, or truth, the simulator's true state")
     p.add_argument("--no-sensors", action="store_true",
                    help="simulate no sensors (with --estimator truth: the state alone, as before issue 14)")
-    p.add_argument("--wind", choices=("none", "light", "moderate", "severe"), default="none",
+    p.add_argument("--wind", choices=WIND_LEVELS, default="none",
                    help="Dryden turbulence in the simulator (default none)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the turbulence (default 0)")
 
 
-def flight_environment_args(estimator: str = "ekf", sensors: bool = True, wind: str = "none",
+def flight_environment_args(estimator: str = FLIGHT_ESTIMATOR, sensors: bool = True, wind: str = "none",
                             seed: int = 0) -> tuple[list[str], list[str]]:
     """``(simulator arguments, controller arguments)`` for an estimator, sensors, wind and seed."""
-    if estimator == "ekf" and not sensors:
+    if needs_sensors(estimator) and not sensors:
         raise LaunchError("--estimator ekf flies on the sensors: drop --no-sensors or use --estimator truth")
     if seed < 0:
         raise LaunchError(f"--seed {seed}: must not be negative")

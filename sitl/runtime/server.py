@@ -20,6 +20,7 @@ import threading
 from controller.transport.affinity import add_cpu_argument, pin
 from controller.transport.bus import add_bus_arguments, bus_config_from_args, open_session
 from controller.transport.keys import Keys
+from sitl.physics.disturbances import DISTURBANCE_NAMES
 from sitl.physics.factory import build_plant
 from sitl.runtime.environment import add_environment_arguments, environment_from_args
 from sitl.runtime.lockstep import LockstepConfig
@@ -55,7 +56,7 @@ def build_parser(prog: str = "python -m sitl") -> argparse.ArgumentParser:
                    help="poll for the controller's reply this long before sleeping (default 1000; 0: sleep)")
     add_cpu_argument(p)
     g = p.add_argument_group("without --scenario")
-    g.add_argument("--disturbance", choices=("none", "paper"), default="none",
+    g.add_argument("--disturbance", choices=DISTURBANCE_NAMES, default="none",
                    help="external disturbance (default none)")
     g.add_argument("--no-ground", action="store_true", help="free flight, no ground plane (starts hovering)")
     g.add_argument("--plant-dt", type=float, default=0.001, metavar="S", help="RK4 step (default 0.001)")

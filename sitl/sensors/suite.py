@@ -15,13 +15,12 @@ from dataclasses import dataclass, field
 
 from controller.params import check_fields
 from sitl.sensors.barometer import BaroParams
+from controller.model.home import DEFAULT_HOME
 from sitl.sensors.gps import GpsParams
 from sitl.sensors.imu import ImuParams
 from sitl.sensors.magnetometer import MagParams
 
-__all__ = ["SensorConfig", "DEFAULT_HOME", "parse_overrides", "parse_home"]
-
-DEFAULT_HOME = (47.397742, 8.545594, 488.0)  # deg, deg, m AMSL: PX4 SITL's home (Zurich), as the adapter's
+__all__ = ["SensorConfig", "parse_overrides", "parse_home"]
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import all as mavlink
 
+from controller.model.home import DEFAULT_HOME as PX4_HOME
 from link import geodesy
 from link.mission.item import GLOBAL_FRAMES, LOCAL_FRAMES, Item
 from link.mission.mapping import NAV_COMMANDS
@@ -46,7 +47,7 @@ class Home(geodesy.Home):
 
 
 #: Where missions are planned unless told otherwise: the adapter's default home.
-DEFAULT_HOME = Home(*geodesy.DEFAULT_HOME)
+DEFAULT_HOME = Home(*PX4_HOME)
 
 
 @dataclass(frozen=True)
