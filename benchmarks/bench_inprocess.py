@@ -21,7 +21,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from controller.scenario import load_scenario, make_controller, make_trajectory  # noqa: E402
-from sitl.runtime.inprocess import fly  # noqa: E402
+from sitl.runtime.inprocess import fly_in_process  # noqa: E402
 from sitl.paper import make_plant  # noqa: E402
 
 TARGET_RTF = 20.0
@@ -51,13 +51,13 @@ def main(argv=None) -> int:
     n_sub = round(sc.control_dt / sc.plant_dt)
 
     # warm-up: load or compile every kernel
-    fly(make_plant(sc), make_controller(sc, name, idx), make_trajectory(sc), 0.1, sc.control_dt)
+    fly_in_process(make_plant(sc), make_controller(sc, name, idx), make_trajectory(sc), 0.1, sc.control_dt)
 
     # a representative state and reference from inside the flight
     plant = make_plant(sc)
     ctrl = make_controller(sc, name, idx)
     traj = make_trajectory(sc)
-    log = fly(plant, ctrl, traj, 20.0, sc.control_dt)
+    log = fly_in_process(plant, ctrl, traj, 20.0, sc.control_dt)
     x = plant.x
     ref = traj.sample(plant.t)
     T, tq = ctrl.update(plant.t, x, ref)
@@ -84,7 +84,7 @@ def main(argv=None) -> int:
     plant = make_plant(sc)
     ctrl = make_controller(sc, name, idx)
     cpu0 = time.process_time()
-    log = fly(plant, ctrl, traj, args.duration, sc.control_dt)
+    log = fly_in_process(plant, ctrl, traj, args.duration, sc.control_dt)
     cpu = time.process_time() - cpu0
     rtf = log.real_time_factor
     periods = log.t.size
@@ -104,7 +104,7 @@ def main(argv=None) -> int:
     parts = c_plant2 + c_ctrl + c_ref + c_diag + c_x
     print(f"  sum of the parts           {parts * us:7.2f} us per control period "
           f"(plant {c_plant2 / parts:.0%}, controller {c_ctrl / parts:.0%})")
-    print(f"  fly(): {periods} periods in {log.wall_time:.3f} s = {per_period * us:.2f} us per period "
+    print(f"  fly_in_process(): {periods} periods in {log.wall_time:.3f} s = {per_period * us:.2f} us per period "
           f"(loop and logging {max(0.0, per_period - parts) * us:.2f} us)")
     print(f"  real-time factor (in-process, {args.duration:g} s simulated): {rtf:.1f}x   "
           f"(target >= {TARGET_RTF:g}x: {'met' if rtf >= TARGET_RTF else 'NOT met'}; "

@@ -4,7 +4,7 @@
 
 Prints:
 
-1. in-process real-time factor: ``sitl.runtime.inprocess.fly`` of the paper scenario
+1. in-process real-time factor: ``sitl.runtime.inprocess.fly_in_process`` of the paper scenario
    (1 kHz RK4 plant, 500 Hz Wang-Su controller), no transport;
 2. in-memory lockstep: the scheduler and the controller node's loop with the
    same pilot as the processes (``controller.autopilot.manager.Autopilot`` in
@@ -283,7 +283,7 @@ def _pilot(kind: str, sc):
 
 
 class InProcess:
-    """``sitl.runtime.inprocess.fly`` from the scenario's start: ``steps(n)`` -> seconds per step."""
+    """``sitl.runtime.inprocess.fly_in_process`` from the scenario's start: ``steps(n)`` -> seconds per step."""
 
     def __init__(self) -> None:
         self.sc = _scenario()
@@ -291,11 +291,11 @@ class InProcess:
 
     def steps(self, n: int) -> float:
         from controller.scenario import make_controller, make_trajectory
-        from sitl.runtime.inprocess import fly
+        from sitl.runtime.inprocess import fly_in_process
         from sitl.physics.factory import build_plant
 
         sc = self.sc
-        log = fly(build_plant(sc), make_controller(sc, "wang_su_repaired", 1), make_trajectory(sc), n * CONTROL_DT,
+        log = fly_in_process(build_plant(sc), make_controller(sc, "wang_su_repaired", 1), make_trajectory(sc), n * CONTROL_DT,
                   CONTROL_DT)
         return log.wall_time / n
 
@@ -490,7 +490,7 @@ def main() -> None:
             if x is not None:
                 x.close()
     f, mm, r, t = m["fly"], m["mem"], m["raw"], m["two"]
-    print(f"  in-process (sitl.runtime.inprocess.fly)      : {CONTROL_DT / f:6.1f}x real time  {f * 1e6:7.1f} us/step")
+    print(f"  in-process (sitl.runtime.inprocess.fly_in_process)      : {CONTROL_DT / f:6.1f}x real time  {f * 1e6:7.1f} us/step")
     print(f"  in-memory lockstep (no transport)    : {CONTROL_DT / mm:6.1f}x real time  {mm * 1e6:7.1f} us/step")
     print(f"  raw zenoh round trip, 2 processes    : mean {r * 1e6:6.1f} us  (all samples: median {raw_med * 1e6:6.1f} us,"
           f" p99 {raw_p99 * 1e6:6.1f} us; {STATE_BYTES} B out, {COMMAND_BYTES} B back)")

@@ -44,7 +44,7 @@ def lockstep(steps: int, chunks: int) -> tuple[float, float]:
     return bl.CONTROL_DT / m["two"], (m["two"] - m["mem"]) / m["raw"]
 
 
-def fly(folder: Path, *extra: str) -> float:
+def time_flight(folder: Path, *extra: str) -> float:
     """x real time of ``vtol-sitl fly`` of the paper spiral (from its ``--json``)."""
     js = folder / "fly.json"
     subprocess.run([sys.executable, "-m", "sitl.cli", "fly", "missions/paper-spiral.waypoints", "--output",
@@ -84,8 +84,8 @@ def main() -> None:
             two, ratio = lockstep(a.steps, a.chunks)
             figures["two"].append(two)
             figures["ratio"].append(ratio)
-            figures["fly_truth"].append(fly(Path(d), "--estimator", "truth", "--no-sensors"))
-            figures["fly_ekf"].append(fly(Path(d)))
+            figures["fly_truth"].append(time_flight(Path(d), "--estimator", "truth", "--no-sensors"))
+            figures["fly_ekf"].append(time_flight(Path(d)))
             figures["startup"].append(startup(Path(d) / f"s{k}"))
             print(f"run {k + 1}/{a.runs}: " + ", ".join(f"{n} {v[-1]:.2f}" for n, v in figures.items()), flush=True)
     print(f"vtol-sitl stack benchmark: median of {a.runs} runs [min-max]; {os.cpu_count()} cores, "

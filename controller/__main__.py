@@ -102,7 +102,7 @@ def make_pilot_factory(args):
     return factory, scenario.t0 if tracking else 0.0, x0
 
 
-def make_estimator(args):
+def estimator_from_args(args):
     """The estimator of ``--estimator`` (``--home`` sets where the EKF predicts the magnetic field)."""
     from controller.estimation.base import make_estimator as make
 
@@ -182,9 +182,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m controller") -> i
     try:
         keys = Keys(args.vehicle)
         factory, t0, x0 = make_pilot_factory(args)
-        warm_up(factory, t0, x0, make_estimator(args))
+        warm_up(factory, t0, x0, estimator_from_args(args))
         pilot = factory()
-        estimator = make_estimator(args)
+        estimator = estimator_from_args(args)
         bus = bus_config_from_args(args, role="controller")
         session = open_session(bus)
         pin(args.cpu)  # after the session: zenoh's threads keep every core (controller.transport.affinity)

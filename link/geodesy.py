@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Home"]
+__all__ = ["Home", "HomeError"]
 
 WGS84_A = 6378137.0  # m, semi-major axis
 WGS84_F = 1.0 / 298.257223563  # flattening
@@ -43,6 +43,10 @@ def _geodetic(x: float, y: float, z: float) -> tuple[float, float, float]:
     return math.degrees(lat), math.degrees(lon), alt
 
 
+class HomeError(ValueError):
+    """A home that is not one: not finite, at a pole, out of range, or not ``LAT,LON,ALT``."""
+
+
 @dataclass(frozen=True)
 class Home:
     """The origin of the local NED frame."""
@@ -53,13 +57,13 @@ class Home:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.lat) and math.isfinite(self.lon) and math.isfinite(self.alt)):
-            raise ValueError(f"home {self.lat}, {self.lon}, {self.alt}: not finite")
+            raise HomeError(f"home {self.lat}, {self.lon}, {self.alt}: not finite")
         if not -90.0 < self.lat < 90.0:  # the tangent plane is undefined at a pole
-            raise ValueError(f"home latitude {self.lat} outside (-90, 90)")
+            raise HomeError(f"home latitude {self.lat} outside (-90, 90)")
         if not -180.0 <= self.lon <= 180.0:
-            raise ValueError(f"home longitude {self.lon} outside [-180, 180]")
+            raise HomeError(f"home longitude {self.lon} outside [-180, 180]")
         if not -1000.0 <= self.alt <= 10000.0:
-            raise ValueError(f"home altitude {self.alt} m outside [-1000, 10000]")
+            raise HomeError(f"home altitude {self.alt} m outside [-1000, 10000]")
         lat, lon = math.radians(self.lat), math.radians(self.lon)
         sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
         # Rows: north, east, down unit vectors in ECEF.
@@ -71,11 +75,11 @@ class Home:
         """``"lat,lon,alt"`` (degrees, degrees, metres AMSL)."""
         parts = [p.strip() for p in text.split(",")]
         if len(parts) != 3:
-            raise ValueError(f"home {text!r}: expected LAT,LON,ALT")
+            raise HomeError(f"home {text!r}: expected LAT,LON,ALT")
         try:
             lat, lon, alt = (float(p) for p in parts)
         except ValueError as exc:
-            raise ValueError(f"home {text!r}: expected three numbers LAT,LON,ALT") from exc
+            raise HomeError(f"home {text!r}: expected three numbers LAT,LON,ALT") from exc
         return cls(lat, lon, alt)
 
     def to_ned(self, lat: float, lon: float, alt: float) -> tuple[float, float, float]:

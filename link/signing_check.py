@@ -18,7 +18,7 @@ import logging
 from pymavlink.dialects.v20 import common as M
 
 from link.context import Address
-from link.signing_state import Refusal, SigningState, Verdict
+from link.signing_state import Refusal, SigningState, SignatureVerdict
 
 __all__ = ["SigningParser", "RefusalLog"]
 
@@ -42,8 +42,8 @@ class RefusalLog:
         """One refused frame from ``addr``."""
         self.stats.rejected_signature += 1
         v = r.verdict
-        if v in (Verdict.UNSIGNED, Verdict.BAD_SIGNATURE):
-            if v == Verdict.UNSIGNED:
+        if v in (SignatureVerdict.UNSIGNED, SignatureVerdict.BAD_SIGNATURE):
+            if v == SignatureVerdict.UNSIGNED:
                 self.stats.unsigned += 1
             else:
                 self.stats.badly_signed += 1
@@ -51,12 +51,12 @@ class RefusalLog:
                       *addr, v.value)
             return
         link, sysid, compid = r.stream if r.stream is not None else (-1, -1, -1)
-        if v == Verdict.REPLAY:
+        if v == SignatureVerdict.REPLAY:
             self.stats.replayed += 1
             self.rlog("signing-replay", logging.WARNING, "refused replayed signed frame from %s:%d: stream (link %d, "
                       "system %d, component %d) timestamp %d is not after its last, %d (%d replays refused)",
                       *addr, link, sysid, compid, r.timestamp, r.last, self.stats.replayed)
-        elif v == Verdict.TOO_OLD:
+        elif v == SignatureVerdict.TOO_OLD:
             self.stats.too_old += 1
             behind = (self.signing.local_timestamp() - r.timestamp) / 1e5 if self.signing is not None else 0.0
             self.rlog("signing-old", logging.WARNING, "refused signed frame from %s:%d: new stream (link %d, system "
@@ -74,7 +74,7 @@ class RefusalLog:
             self.refused(self.signing.refusal(self.signing.note_unsigned(), None, 0, 0), addr)
             return False
         v = self.signing.check(buf, buf[5], buf[6])
-        if v != Verdict.OK:
+        if v != SignatureVerdict.OK:
             self.refused(self.signing.refusal(v, buf, buf[5], buf[6]), addr)
             return False
         return True
@@ -102,7 +102,7 @@ class SigningParser(M.MAVLink):
     def check_signature(self, msgbuf, srcSystem: int, srcComponent: int) -> bool:
         assert self.state is not None
         v = self.state.check(msgbuf, srcSystem, srcComponent)
-        if v == Verdict.OK:
+        if v == SignatureVerdict.OK:
             return True
         self.refusals.append(self.state.refusal(v, msgbuf, srcSystem, srcComponent))
         self._signed_refused = True  # pymavlink asks the unsigned callback next: not a second refusal

@@ -55,7 +55,7 @@ from controller.transport.statedir import StateDirError, check_private_file, pri
 __all__ = [
     "SigningState",
     "SigningStateError",
-    "Verdict",
+    "SignatureVerdict",
     "Refusal",
     "SIGNING_EPOCH",
     "NEW_STREAM_WINDOW",
@@ -77,7 +77,7 @@ class SigningStateError(StateDirError):
     """The state file cannot be read or written (one line for the user)."""
 
 
-class Verdict(enum.Enum):
+class SignatureVerdict(enum.Enum):
     """What the signing check made of one frame."""
 
     OK = "accepted"
@@ -92,7 +92,7 @@ class Verdict(enum.Enum):
 class Refusal:
     """A refused frame: why, its stream ``(link id, system, component)``, its timestamp and the stream's last."""
 
-    verdict: Verdict
+    verdict: SignatureVerdict
     stream: tuple[int, int, int] | None
     timestamp: int | None
     last: int | None
@@ -130,7 +130,7 @@ class SigningState:
         self.path = Path(path) if path is not None else None
         self.streams: collections.OrderedDict[tuple[int, int, int], int] = collections.OrderedDict()
         self.timestamp = timestamp_now()  # the last timestamp sent or accepted
-        self.counts: dict[Verdict, int] = {v: 0 for v in Verdict}
+        self.counts: dict[SignatureVerdict, int] = {v: 0 for v in SignatureVerdict}
         self._dirty = False  # the table changed since the file was written
         self._saved_ts = 0
         self._saved_at = time.monotonic()
@@ -150,49 +150,49 @@ class SigningState:
         return self.timestamp
 
     # ------------------------------------------------------------ the check
-    def check(self, frame: bytes | bytearray, sysid: int, compid: int) -> Verdict:
+    def check(self, frame: bytes | bytearray, sysid: int, compid: int) -> SignatureVerdict:
         """Verify one signed MAVLink 2 frame (whole, signature included) from ``sysid``/``compid``."""
         frame = bytes(frame)
         if len(frame) < 10 + 2 + 13:
-            return self._count(Verdict.BAD_SIGNATURE)
+            return self._count(SignatureVerdict.BAD_SIGNATURE)
         expect = hashlib.sha256(self.key + frame[:-6]).digest()[:6]
         if not hmac.compare_digest(expect, frame[-6:]):
-            return self._count(Verdict.BAD_SIGNATURE)
+            return self._count(SignatureVerdict.BAD_SIGNATURE)
         stream = (frame[-13], int(sysid), int(compid))
         ts = int.from_bytes(frame[-12:-6], "little")
         last = self.streams.get(stream)
         if last is not None:
             if ts <= last:
-                return self._count(Verdict.REPLAY)
+                return self._count(SignatureVerdict.REPLAY)
         else:
             local = self.local_timestamp()
             if ts + NEW_STREAM_WINDOW < local:
-                return self._count(Verdict.TOO_OLD)
+                return self._count(SignatureVerdict.TOO_OLD)
             if len(self.streams) >= MAX_STREAMS:
                 stalest = min(self.streams, key=self.streams.__getitem__)
                 if self.streams[stalest] + NEW_STREAM_WINDOW >= local:
-                    return self._count(Verdict.TABLE_FULL)
+                    return self._count(SignatureVerdict.TABLE_FULL)
                 del self.streams[stalest]
         self.streams[stream] = ts
         self.streams.move_to_end(stream)
         self.timestamp = max(self.timestamp, ts)
         self._dirty = True
-        return self._count(Verdict.OK)
+        return self._count(SignatureVerdict.OK)
 
-    def refusal(self, verdict: Verdict, frame: bytes | bytearray | None, sysid: int, compid: int) -> Refusal:
+    def refusal(self, verdict: SignatureVerdict, frame: bytes | bytearray | None, sysid: int, compid: int) -> Refusal:
         """What to say about a refused frame (its stream and timestamps when it carries a signature)."""
-        if frame is None or len(frame) < 13 or verdict in (Verdict.UNSIGNED, Verdict.BAD_SIGNATURE):
+        if frame is None or len(frame) < 13 or verdict in (SignatureVerdict.UNSIGNED, SignatureVerdict.BAD_SIGNATURE):
             return Refusal(verdict, None, None, None)
         stream = (frame[-13], int(sysid), int(compid))
         return Refusal(verdict, stream, int.from_bytes(bytes(frame[-12:-6]), "little"), self.streams.get(stream))
 
-    def _count(self, v: Verdict) -> Verdict:
+    def _count(self, v: SignatureVerdict) -> SignatureVerdict:
         self.counts[v] += 1
         return v
 
-    def note_unsigned(self) -> Verdict:
+    def note_unsigned(self) -> SignatureVerdict:
         """An unsigned frame came in (refused: every frame must be signed)."""
-        return self._count(Verdict.UNSIGNED)
+        return self._count(SignatureVerdict.UNSIGNED)
 
     # ------------------------------------------------------------ the file
     def flush(self, now: float | None = None, force: bool = False) -> None:

@@ -78,7 +78,7 @@ def user_error_text(exc: BaseException) -> str | None:
     """The one line to show for an error a user can cause, or None for a bug (traceback)."""
     names = {cls.__name__ for cls in type(exc).__mro__}
     if names & {"MissionFileError", "LaunchError", "FlightError", "VehicleError", "WireError", "ZError", "StateDirError",
-                 "SigningKeyError"}:
+                 "SigningKeyError", "HomeError"}:
         return str(exc)
     if isinstance(exc, FileNotFoundError):
         return f"{exc.filename or exc}: no such file or directory"

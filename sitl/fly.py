@@ -49,7 +49,7 @@ from pathlib import Path
 
 from controller.estimation.base import FLIGHT_ESTIMATOR
 
-__all__ = ["FlightError", "FlightResult", "Progress", "estimate_duration", "fly", "flight_over", "main",
+__all__ = ["FlightError", "FlightResult", "Progress", "estimate_duration", "fly_mission", "flight_over", "main",
            "WALL_KEYS"]
 
 READY_TIMEOUT_S = 90.0  # s for the stack and a ready vehicle (numba compiles on a fresh machine)
@@ -200,7 +200,7 @@ def flight_over(v) -> bool:
     return v.was_airborne and not st.armed and on_ground
 
 
-def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
+def fly_mission(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
         disturbance: str | None = None, controller: str | None = None, seed: int = 0,
         record_format: str = "parquet", progress: bool = True, plots: bool = True, log=print,
         estimator: str = FLIGHT_ESTIMATOR, sensors: bool = True, wind: str = "none") -> FlightResult:
@@ -287,7 +287,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     (out / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
     if plots:
         table = report.flight_table(record)
-        report.write_plots(table, report.tracking_error(table)[1], mission, out, mission_path.stem)
+        report.write_flight_plots(table, report.tracking_error(table)[1], mission, out, mission_path.stem)
     return result
 
 
@@ -348,7 +348,7 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl fly") -> int:
     out = Path(args.output) if args.output else Path("out") / path.stem
     if args.json_path:
         _make_parent(Path(args.json_path))  # before the flight, so a bad path costs no flight
-    res = fly(path, out, timeout=args.timeout, speed=args.speed, disturbance=args.disturbance,
+    res = fly_mission(path, out, timeout=args.timeout, speed=args.speed, disturbance=args.disturbance,
               controller=args.controller, seed=args.seed, record_format=args.record_format,
               progress=not args.no_progress, plots=not args.no_plots,
               estimator=args.estimator, sensors=not args.no_sensors, wind=args.wind)

@@ -127,13 +127,13 @@ def run_one(source: str, name: str, index: int, duration: float | None = None,
     ``rtf`` (real-time factor); with ``keep_log`` the flight log and derived
     series, else the position-error norm decimated for the comparison figure.
     """
-    from sitl.runtime.inprocess import fly
+    from sitl.runtime.inprocess import fly_in_process
 
     scenario = load_scenario(source)
     dur = scenario.duration if duration is None else duration
     plant = make_plant(scenario)
     ctrl = make_controller(scenario, name, index)
-    log = fly(plant, ctrl, make_trajectory(scenario), dur, scenario.control_dt)
+    log = fly_in_process(plant, ctrl, make_trajectory(scenario), dur, scenario.control_dt)
     t_from = scenario.t0 + scenario.rms_window_start
     res = {
         "name": name,
@@ -362,9 +362,9 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl paper") -> int:
     runnable = []
     for n in names:
         try:
-            from sitl.runtime.inprocess import fly
+            from sitl.runtime.inprocess import fly_in_process
 
-            fly(make_plant(scenario), make_controller(scenario, n, idx[0]), make_trajectory(scenario),
+            fly_in_process(make_plant(scenario), make_controller(scenario, n, idx[0]), make_trajectory(scenario),
                 2 * scenario.control_dt, scenario.control_dt)
             runnable.append(n)
         except ImportError as e:

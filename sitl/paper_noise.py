@@ -52,7 +52,7 @@ def run_noise_one(source: str, name: str, index: int, gains: dict, noise: bool, 
     from controller.scenario import load_scenario, make_controller, make_trajectory
     from sitl.physics.wind import WindParams
     from sitl.physics.world import World
-    from sitl.runtime.inprocess import fly
+    from sitl.runtime.inprocess import fly_in_process
     from sitl.physics.factory import build_plant
     from sitl.sensors.suite import SensorConfig
 
@@ -65,7 +65,7 @@ def run_noise_one(source: str, name: str, index: int, gains: dict, noise: bool, 
     ctrl = make_controller(sc, name, index)
     if gains:
         ctrl.set_gains(dataclasses.replace(ctrl.gains, **gains))
-    log = fly(plant, ctrl, make_trajectory(sc), dur, sc.control_dt, estimator=Ekf() if noise else None)
+    log = fly_in_process(plant, ctrl, make_trajectory(sc), dur, sc.control_dt, estimator=Ekf() if noise else None)
     t_from = sc.t0 + sc.rms_window_start
     res = {"name": name, "index": index, "gains": gains, "noise": noise, "wind": wind,
            "w0": getattr(ctrl.gains, "w0_xy", None), "w1": getattr(ctrl.gains, "w1", None),
@@ -127,7 +127,7 @@ def run_ekf_one(source: str, index: int, seed: int, duration: float | None, outa
     from controller.estimation.ekf import Ekf
     from controller.scenario import load_scenario, make_controller, make_trajectory
     from sitl.physics.world import World
-    from sitl.runtime.inprocess import fly
+    from sitl.runtime.inprocess import fly_in_process
     from sitl.physics.factory import build_plant
     from sitl.sensors.gps import GpsParams
     from sitl.sensors.suite import SensorConfig
@@ -137,7 +137,7 @@ def run_ekf_one(source: str, index: int, seed: int, duration: float | None, outa
     gps = GpsParams(outages=(tuple(outage),)) if outage else GpsParams()
     world = World(build_plant(sc), sensors=SensorConfig(gps=gps), seed=seed)
     est = EkfWatch(Ekf())
-    log = fly(world, make_controller(sc, "wang_su_repaired", index), make_trajectory(sc), dur, sc.control_dt,
+    log = fly_in_process(world, make_controller(sc, "wang_su_repaired", index), make_trajectory(sc), dur, sc.control_dt,
               estimator=est)
     t = np.array(est.t)
     err = np.array(est.err)

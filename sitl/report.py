@@ -13,7 +13,7 @@ decimated by the wall clock: :func:`flight_table` adds the tracking error
 and Euler angles (:data:`FLIGHT_COLUMNS`), :func:`tracking_error` is the
 position minus the reference while the mission is flown off the ground,
 :func:`error_summary` its RMS per axis and largest norm, :func:`flight_figures`
-everything ``vtol-sitl fly`` reports; :func:`write_plots` writes ``path.png``,
+everything ``vtol-sitl fly`` reports; :func:`write_flight_plots` writes ``path.png``,
 ``errors.png`` and ``eso.png``.
 """
 
@@ -30,7 +30,7 @@ from controller.transport.record import CONTROL_COLUMNS, CONTROL_INTS, RecordErr
 
 __all__ = ["ReportError", "RECORD_COLUMNS", "RECORD_INTS", "FLIGHT_COLUMNS", "AIRBORNE_M", "join_records",
            "read_flight_record", "write_record", "record_digest", "flight_table", "tracking_error",
-           "error_summary", "Figures", "flight_figures", "write_plots"]
+           "error_summary", "Figures", "flight_figures", "write_flight_plots"]
 
 AIRBORNE_M = 0.01  # m above the ground plane (at home, down = 0): counted as flying
 
@@ -194,7 +194,7 @@ def flight_figures(record: dict[str, np.ndarray], n_items: int) -> Figures:
                    samples=samples, sim_s=sim_s, steps=int(len(t)), digest=record_digest(record))
 
 
-def write_plots(table: dict[str, np.ndarray], mask: np.ndarray, mission, out: Path,
+def write_flight_plots(table: dict[str, np.ndarray], mask: np.ndarray, mission, out: Path,
                 name: str = "mission") -> list[Path]:
     """path.png (3-D path and reference), errors.png (per axis), eso.png (ESO estimates)."""
     import matplotlib

@@ -26,7 +26,7 @@ with warnings.catch_warnings():
 __all__ = ["fly", "connect", "first", "truth_until", "truth_samples", "yaw_deg", "geodetic", "horizontal"]
 
 
-def fly(script, *, timeout: float = 240.0, **vehicle_options) -> None:
+def fly_script(script, *, timeout: float = 240.0, **vehicle_options) -> None:
     """Run ``await script(v, drone)`` against a fresh real-time vehicle and a connected MAVSDK ``System``.
 
     The vehicle flies on the EKF and the simulated sensors, as ``vtol-sitl up`` does.

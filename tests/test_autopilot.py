@@ -13,7 +13,7 @@ from controller.trajectory.spiral import Spiral
 from controller.laws.wang_su import WangSu
 from controller.model.enums import Command, ItemKind, Mode, Result, Severity
 from controller.transport.wire import CommandRequest, MissionItem, MissionRequest, ParamOp, ParamRequest, StatusMsg
-from sitl.runtime.inprocess import fly
+from sitl.runtime.inprocess import fly_in_process
 from sitl.physics.plant import Plant
 
 from autopilot_sim import DT, NOMINAL, TRUE, Sim, modes, reached
@@ -130,7 +130,7 @@ def test_track_is_bit_identical_to_the_inprocess_run():
     x0[12] = TRUE.hover_thrust
     traj = Spiral()
     ref_plant = Plant(TRUE, ground=None, x0=x0)
-    log = fly(ref_plant, WangSu(NOMINAL, dt=DT), traj, 2.0, DT)
+    log = fly_in_process(ref_plant, WangSu(NOMINAL, dt=DT), traj, 2.0, DT)
     sim = Sim(ground=None, x0=x0)
     sim.ap.track(traj)
     xs, cmds = [], []

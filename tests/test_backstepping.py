@@ -14,7 +14,7 @@ from controller.params import param_table
 from controller.trajectory import Hover, Spiral
 from controller.model.vehicle import VehicleModel
 from sitl.physics.disturbances import ConstantDisturbance, PaperDisturbance, compound_translational
-from sitl.runtime.inprocess import fly
+from sitl.runtime.inprocess import fly_in_process
 from sitl.physics.plant import Plant
 
 MODEL = VehicleModel()
@@ -39,7 +39,7 @@ def _paper_start(model: VehicleModel = MODEL) -> np.ndarray:
 def paper_flight():
     """Section VI: paper disturbance, m0 = 0.9 m, J0 = 0.9 J, 100 s from [2, 3, 5] m."""
     plant = Plant(MODEL, disturbance=PaperDisturbance(), ground=None, x0=_paper_start())
-    return fly(plant, AdaptiveBackstepping(MODEL.scaled(0.9)), Spiral(), 100.0)
+    return fly_in_process(plant, AdaptiveBackstepping(MODEL.scaled(0.9)), Spiral(), 100.0)
 
 
 def test_params_are_prefixed_and_settable():
@@ -81,7 +81,7 @@ def test_thrust_sign_convention():
 
 def test_hover_holds():
     plant = Plant(MODEL, ground=None, x0=_start_on(Hover(HOVER_POS).sample(0.0)))
-    log = fly(plant, AdaptiveBackstepping(MODEL), Hover(HOVER_POS), 10.0)
+    log = fly_in_process(plant, AdaptiveBackstepping(MODEL), Hover(HOVER_POS), 10.0)
     assert np.max(np.abs(log.pos_error)) < 1e-9
     assert np.allclose(log.thrust_d, MODEL.hover_thrust, rtol=1e-9)
 
@@ -89,7 +89,7 @@ def test_hover_holds():
 def test_tracks_spiral_without_disturbance():
     sp = Spiral()
     plant = Plant(MODEL, ground=None, x0=_start_on(sp.sample(0.0)))
-    log = fly(plant, AdaptiveBackstepping(MODEL), sp, 40.0)
+    log = fly_in_process(plant, AdaptiveBackstepping(MODEL), sp, 40.0)
     rms = log.rms(t_from=5.0)
     print("AB nominal spiral RMS t>=5 s:", rms)
     assert np.all(rms < 1e-3)
@@ -100,7 +100,7 @@ def test_constant_force_is_estimated_and_rejected():
     F = np.array([2.0, -1.0, 3.0])  # N, NED
     plant = Plant(MODEL, disturbance=ConstantDisturbance(F), ground=None, x0=_start_on(Hover(HOVER_POS).sample(0.0)))
     c = AdaptiveBackstepping(MODEL)
-    log = fly(plant, c, Hover(HOVER_POS), 60.0)
+    log = fly_in_process(plant, c, Hover(HOVER_POS), 60.0)
     assert np.allclose(c.force_estimate_ned, F, atol=1e-3)
     assert np.allclose(log.dist_accel_ned[-1], F / MODEL.mass, atol=1e-3 / MODEL.mass)
     assert np.all(np.abs(log.pos_error[-1]) < 1e-4)
@@ -112,7 +112,7 @@ def test_projection_bounds_the_estimate():
     F = np.array([2.0, -1.0, 3.0])  # N: |F| = 3.7 N, above the bound
     gains = dataclasses.replace(BacksteppingGains(), bmax=1.0)
     plant = Plant(MODEL, disturbance=ConstantDisturbance(F), ground=None, x0=_start_on(Hover(HOVER_POS).sample(0.0)))
-    log = fly(plant, AdaptiveBackstepping(MODEL, gains), Hover(HOVER_POS), 20.0)
+    log = fly_in_process(plant, AdaptiveBackstepping(MODEL, gains), Hover(HOVER_POS), 20.0)
     nb = np.linalg.norm(log.dist_accel_ned * MODEL.mass, axis=1)
     assert np.max(nb) <= 1.0 + 1e-12
     assert nb[-1] > 0.99  # pinned at the bound
@@ -123,7 +123,7 @@ def test_projection_bounds_the_estimate():
 def test_large_initial_error_converges():
     """The paper's [2, 3, 2] m initial error, no disturbance, exact model: no NaN, converges."""
     plant = Plant(MODEL, ground=None, x0=_paper_start())
-    log = fly(plant, AdaptiveBackstepping(MODEL), Spiral(), 50.0)
+    log = fly_in_process(plant, AdaptiveBackstepping(MODEL), Spiral(), 50.0)
     assert np.all(np.isfinite(log.x))
     err = np.linalg.norm(log.pos_error, axis=1)
     assert err[0] == pytest.approx(math.sqrt(17.0))
@@ -159,7 +159,7 @@ def test_estimate_captures_the_constant_part_of_the_compound_disturbance(paper_f
 def test_deterministic():
     def run():
         plant = Plant(MODEL, disturbance=PaperDisturbance(), ground=None, x0=_paper_start())
-        return fly(plant, AdaptiveBackstepping(MODEL.scaled(0.9)), Spiral(), 3.0)
+        return fly_in_process(plant, AdaptiveBackstepping(MODEL.scaled(0.9)), Spiral(), 3.0)
 
     a, b = run(), run()
     assert np.array_equal(a.x, b.x)

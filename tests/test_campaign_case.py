@@ -14,7 +14,7 @@ from controller.scenario import load_scenario, make_controller, make_trajectory,
 from sitl.campaign.case import case_document
 from sitl.physics.disturbances import from_spec
 from sitl.physics.plant import Plant
-from sitl.runtime.inprocess import fly
+from sitl.runtime.inprocess import fly_in_process
 
 BASE = tomllib.loads((resources.files("controller") / "scenarios" / "paper.toml").read_text())
 PAPER = load_scenario("paper")
@@ -27,8 +27,8 @@ def _sc(inputs, **kw):
 def test_no_inputs_is_the_paper_flight_with_the_first_ratio():
     sc = _sc({}, duration=2.0)
     assert sc.mass_ratios == (0.9,) and sc.inertia_ratios == (0.9,) and sc.duration == 2.0
-    a = fly(Plant.from_scenario(sc), make_controller(sc, "wang_su_repaired", 0), make_trajectory(sc), 2.0, 0.002)
-    b = fly(Plant.from_scenario(PAPER), make_controller(PAPER, "wang_su_repaired", 0), make_trajectory(PAPER), 2.0,
+    a = fly_in_process(Plant.from_scenario(sc), make_controller(sc, "wang_su_repaired", 0), make_trajectory(sc), 2.0, 0.002)
+    b = fly_in_process(Plant.from_scenario(PAPER), make_controller(PAPER, "wang_su_repaired", 0), make_trajectory(PAPER), 2.0,
             0.002)
     assert np.array_equal(a.x, b.x)  # bit for bit
     assert BASE["simulation"]["mass_ratios"] == [0.9, 1.0, 1.1]  # the base document is not changed

@@ -14,7 +14,7 @@ from controller.scenario import load_scenario, make_controller, make_trajectory
 from sitl.physics.plant import Plant
 from sitl.physics.world import World
 from sitl.paper_noise import EkfWatch as Watched
-from sitl.runtime.inprocess import fly
+from sitl.runtime.inprocess import fly_in_process
 from sitl.sensors.gps import GpsParams
 from sitl.sensors.suite import SensorConfig
 
@@ -25,7 +25,7 @@ NEES_BOUNDS = chi2.ppf([0.025, 0.975], 9)  # one run, 9 degrees of freedom: 2.70
 def spiral(duration: float, seed: int, gps: GpsParams = GpsParams()):
     world = World(Plant.from_scenario(SC), sensors=SensorConfig(gps=gps), seed=seed)
     est = Watched(Ekf())
-    log = fly(world, make_controller(SC, "wang_su_repaired", 1), make_trajectory(SC), duration, SC.control_dt,
+    log = fly_in_process(world, make_controller(SC, "wang_su_repaired", 1), make_trajectory(SC), duration, SC.control_dt,
               estimator=est)
     return log, est, world
 

@@ -17,7 +17,7 @@ from controller.transport.bus import Topology
 from sitl.physics.wind import WindParams
 from sitl.physics.world import World
 from sitl.runtime.environment import add_environment_arguments, environment_from_args
-from sitl.runtime.inprocess import fly
+from sitl.runtime.inprocess import fly_in_process
 from sitl.physics.factory import build_plant
 from sitl.runtime.recorder import write_flightlog_csv
 from sitl.sensors.suite import SensorConfig
@@ -84,7 +84,7 @@ def test_two_processes_with_sensors_wind_and_the_ekf_equal_the_inprocess_run(tmp
     duration, seed = 4.0, 5
     wind = WindParams(turbulence="moderate", mean_ned=(2.0, 0.0, 0.0))
     world = World(build_plant(SC, wind=wind), sensors=SensorConfig(), wind=wind, seed=seed)
-    log = fly(world, make_controller(SC, "wang_su_repaired", 1), make_trajectory(SC), duration, SC.control_dt,
+    log = fly_in_process(world, make_controller(SC, "wang_su_repaired", 1), make_trajectory(SC), duration, SC.control_dt,
               estimator=Ekf())
     write_flightlog_csv(log, tmp_path / "inprocess.csv")
     topo = Topology.free()

@@ -11,7 +11,7 @@ from controller.model.state import state_vector
 from controller.scenario import load_scenario, make_controller
 from controller.trajectory.min_snap import MinSnap, PiecewisePolynomial
 from sitl.physics.plant import Plant
-from sitl.runtime.inprocess import fly
+from sitl.runtime.inprocess import fly_in_process
 
 SC = load_scenario("paper")
 CONTROLLERS = [c.name for c in SC.controllers]
@@ -37,7 +37,7 @@ def test_turns_to_a_yaw_through_180_deg_the_short_way_and_holds_it(name):
     first = MinSnap([HOVER, HOVER], 1.0, yaw=yaw[:2], yaw_rate_max=0.8, t0=1.0)
     then = MinSnap([HOVER, HOVER], 1.0, yaw=yaw[1:], yaw_rate_max=0.8, t0=first.duration + 1.0)
     traj = PiecewisePolynomial.concat([first, then])
-    log = fly(hover_plant(), make_controller(SC, name, 1), traj, then.duration + 4.0, SC.control_dt)
+    log = fly_in_process(hover_plant(), make_controller(SC, name, 1), traj, then.duration + 4.0, SC.control_dt)
     psi = flown_yaw(log)
     err = np.degrees(np.abs(wrap(psi - log.ref[:, 15])))
     settled = log.t >= then.duration + 2.0
@@ -53,7 +53,7 @@ def test_holds_a_heading_along_a_path(name):
     pts = [HOVER, (8.0, 0.0, -5.0), (8.0, 8.0, -6.0), (0.0, 8.0, -5.0)]
     yaw = np.radians([0.0, 90.0, 90.0, 180.0])
     traj = MinSnap(pts, 2.0, yaw=yaw, acc_max=2.5, yaw_rate_max=0.8, t0=0.5)
-    log = fly(hover_plant(), make_controller(SC, name, 1), traj, traj.duration + 3.0, SC.control_dt)
+    log = fly_in_process(hover_plant(), make_controller(SC, name, 1), traj, traj.duration + 3.0, SC.control_dt)
     err = np.degrees(np.abs(wrap(flown_yaw(log) - log.ref[:, 15])))
     assert err.max() < 2.0, f"{name}: heading {err.max():.2f} deg off along the path"
     pos_err = np.linalg.norm(log.x[:, 0:3] - log.ref[:, 0:3], axis=1)

@@ -1,4 +1,4 @@
-"""sitl.runtime.inprocess.fly: the control loop, the log, the RMS."""
+"""sitl.runtime.inprocess.fly_in_process: the control loop, the log, the RMS."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from controller.laws.base import Controller, Diagnostics
 from controller.trajectory import Hover, Spiral
 from controller.model.vehicle import VehicleModel
 from sitl.physics.disturbances import PaperDisturbance
-from sitl.runtime.inprocess import FlightLog, fly
+from sitl.runtime.inprocess import FlightLog, fly_in_process
 from sitl.physics.plant import Plant
 
 MODEL = VehicleModel()
@@ -52,7 +52,7 @@ def test_loop_order_and_log_contents():
     plant = Plant(MODEL, ground=None, x0=x0, t0=2.0)
     ctrl = ConstantThrust(MODEL.hover_thrust)
     traj = Hover([0.0, 0.0, -3.0])
-    log = fly(plant, ctrl, traj, duration=1.0, control_dt=0.004)
+    log = fly_in_process(plant, ctrl, traj, duration=1.0, control_dt=0.004)
     N = 250
     assert isinstance(log, FlightLog)
     assert log.x.shape == (N, 16) and log.ref.shape == (N, 18) and log.t.shape == (N,)
@@ -77,7 +77,7 @@ def test_loop_order_and_log_contents():
 
 def test_rms_window():
     plant = Plant(MODEL, ground=None)
-    log = fly(plant, ConstantThrust(MODEL.hover_thrust), Hover([0, 0, 0]), 1.0)
+    log = fly_in_process(plant, ConstantThrust(MODEL.hover_thrust), Hover([0, 0, 0]), 1.0)
     log.x[:, 0] = np.where(log.t >= 0.5, 3.0, 0.0)
     assert log.rms(0.5)[0] == pytest.approx(3.0)
     assert log.rms()[0] == pytest.approx(3.0 / np.sqrt(2.0))
@@ -87,7 +87,7 @@ def test_rms_window():
 
 def test_control_dt_must_be_multiple_of_plant_dt():
     with pytest.raises(ValueError):
-        fly(Plant(MODEL, ground=None), ConstantThrust(0.0), Hover([0, 0, 0]), 0.1, control_dt=0.0025)
+        fly_in_process(Plant(MODEL, ground=None), ConstantThrust(0.0), Hover([0, 0, 0]), 0.1, control_dt=0.0025)
 
 
 def test_deterministic_with_real_controller():
@@ -98,7 +98,7 @@ def test_deterministic_with_real_controller():
         x0[0:3] = [2.0, 3.0, 5.0]
         x0[12] = MODEL.hover_thrust
         plant = Plant(MODEL, disturbance=PaperDisturbance(), ground=None, x0=x0)
-        return fly(plant, WangSu(MODEL.scaled(0.9)), Spiral(), 3.0)
+        return fly_in_process(plant, WangSu(MODEL.scaled(0.9)), Spiral(), 3.0)
 
     a, b = run(), run()
     for f in ("x", "ref", "thrust_d", "torque_d", "dist_accel_ned", "dist_rot", "sigma_d"):

@@ -16,8 +16,8 @@ from controller.autopilot.pilot import TrackPilot
 from controller.transport.node import ControlLoop
 from controller.scenario import load_scenario, make_controller, make_trajectory
 from controller.model.enums import Severity, SimState
-from sitl.runtime.inprocess import fly
-from sitl.runtime.lockstep import InMemoryPeer, Lockstep, LockstepConfig, Verdict, parse_command
+from sitl.runtime.inprocess import fly_in_process
+from sitl.runtime.lockstep import InMemoryPeer, Lockstep, LockstepConfig, CommandVerdict, parse_command
 from sitl.physics.factory import build_plant
 
 SC = load_scenario("paper")
@@ -47,7 +47,7 @@ def _clean_run(steps):
 
 def test_equals_inprocess_fly_bit_for_bit():
     steps = 250
-    ref = fly(build_plant(SC), make_controller(SC, "wang_su_repaired", 1), make_trajectory(SC), steps * DT, DT)
+    ref = fly_in_process(build_plant(SC), make_controller(SC, "wang_su_repaired", 1), make_trajectory(SC), steps * DT, DT)
     plant, rows = _clean_run(steps)
     assert len(rows) == steps == ref.t.shape[0]
     assert [r[0] for r in rows] == list(range(steps))
@@ -57,7 +57,7 @@ def test_equals_inprocess_fly_bit_for_bit():
     assert np.array_equal(np.array([r[4] for r in rows]), ref.torque_d)
     # and the plant ends where fly's plant ends
     p = build_plant(SC)
-    fly(p, make_controller(SC, "wang_su_repaired", 1), make_trajectory(SC), steps * DT, DT)
+    fly_in_process(p, make_controller(SC, "wang_su_repaired", 1), make_trajectory(SC), steps * DT, DT)
     assert np.array_equal(plant.x, p.x)
 
 
@@ -223,14 +223,14 @@ def test_speed_zero_never_sleeps():
 
 def test_parse_command():
     ok = wire.CommandMsg(7, 0.014, 40.0, (0.1, -0.2, 0.3)).encode()
-    assert parse_command(ok, 7, 0.014) == (Verdict.OK, (40.0, (0.1, -0.2, 0.3)))
-    assert parse_command(ok, 8, 0.016)[0] == Verdict.STALE
-    assert parse_command(ok, 6, 0.012)[0] == Verdict.FUTURE
-    assert parse_command(ok, 7, 0.0)[0] == Verdict.STALE
+    assert parse_command(ok, 7, 0.014) == (CommandVerdict.OK, (40.0, (0.1, -0.2, 0.3)))
+    assert parse_command(ok, 8, 0.016)[0] == CommandVerdict.STALE
+    assert parse_command(ok, 6, 0.012)[0] == CommandVerdict.FUTURE
+    assert parse_command(ok, 7, 0.0)[0] == CommandVerdict.STALE
     for bad in (b"", b"VT", ok[:-1], ok + b"\0", wire.StateMsg(7, 0.0, np.zeros(16)).encode(),
                 bytes([ok[0], ok[1], 9]) + ok[3:]):
         v, why = parse_command(bad, 7, 0.014)
-        assert v == Verdict.GARBAGE and isinstance(why, str) and why
+        assert v == CommandVerdict.GARBAGE and isinstance(why, str) and why
 
 
 def test_config_and_plant_checks():

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from mavsdk_harness import first, fly, geodetic, horizontal, truth_samples, truth_until, yaw_deg
+from mavsdk_harness import first, fly_script, geodetic, horizontal, truth_samples, truth_until, yaw_deg
 
 from mavsdk.action import OrbitYawBehavior
 from mavsdk.mission import MissionItem, MissionPlan
@@ -57,7 +57,7 @@ def test_takeoff_to_the_altitude_set_hold_land_and_disarm():
         s = v.state
         assert s.altitude_m < 0.05 and horizontal(s, *start[:2]) < 0.5
 
-    fly(script)
+    fly_script(script)
 
 
 def test_goto_location_arrives_and_holds_orbit_circles_facing_the_centre_and_return_lands_at_home():
@@ -95,7 +95,7 @@ def test_goto_location_arrives_and_holds_orbit_circles_facing_the_centre_and_ret
         s = await _landed_disarmed(v, drone)
         assert horizontal(s, 0.0, 0.0) < 1.0
 
-    fly(script, timeout=300)
+    fly_script(script, timeout=300)
 
 
 def test_return_lands_at_a_rally_point_closer_than_home():
@@ -112,7 +112,7 @@ def test_return_lands_at_a_rally_point_closer_than_home():
         s = await _landed_disarmed(v, drone)
         assert horizontal(s, 45.0, 10.0) < 1.0, s.pos_ned
 
-    fly(script, timeout=300)
+    fly_script(script, timeout=300)
 
 
 def _item(v, north: float, east: float, up: float) -> MissionItem:
@@ -135,7 +135,7 @@ def test_a_mission_with_return_after_it_ends_landed_at_home():
         assert horizontal(s, 0.0, 0.0) < 1.0, s.pos_ned
         assert await drone.mission.is_mission_finished()
 
-    fly(script, timeout=300)
+    fly_script(script, timeout=300)
 
 
 def test_manual_control_in_position_mode_moves_and_then_holds():
@@ -167,4 +167,4 @@ def test_manual_control_in_position_mode_moves_and_then_holds():
         await drone.action.land()
         await _landed_disarmed(v, drone)
 
-    fly(script)
+    fly_script(script)

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from mavsdk_harness import first, fly, truth_samples, truth_until, yaw_deg
+from mavsdk_harness import first, fly_script, truth_samples, truth_until, yaw_deg
 
 from controller.model.enums import Mode
 from mavsdk.offboard import Attitude, PositionNedYaw, VelocityBodyYawspeed, VelocityNedYaw
@@ -75,7 +75,7 @@ def test_offboard_position_velocity_attitude_and_a_streamed_circle():
               f"mean along the path {np.mean(along):+.3f} m (the lag)")
         assert len(err) > 200 and rms < 0.2, rms
 
-    fly(script, timeout=300)
+    fly_script(script, timeout=300)
 
 
 def test_the_script_going_away_is_offboard_loss_after_com_of_loss_t():
@@ -97,4 +97,4 @@ def test_the_script_going_away_is_offboard_loss_after_com_of_loss_t():
         s = await truth_until(v, lambda s: np.linalg.norm(s.vel_ned) < 0.2, 10)
         assert s.altitude_m > 3.0
 
-    fly(script)
+    fly_script(script)

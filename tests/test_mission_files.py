@@ -10,6 +10,7 @@ import math
 import pytest
 from pymavlink import mavutil, mavwp
 
+from link.geodesy import HomeError
 from link.mission.item import Item
 from link.mission.files import (
     DEFAULT_HOME,
@@ -193,9 +194,12 @@ def test_read_mission_file_errors(tmp_path):
 def test_home_parse():
     assert Home.parse("47.1, 8.2, 400") == Home(47.1, 8.2, 400.0)
     for bad in ("47.1,8.2", "a,b,c", "91,0,0", "0,181,0", "0,0,nan"):
-        with pytest.raises(MissionFileError):
+        with pytest.raises(HomeError):
             Home.parse(bad)
     assert DEFAULT_HOME.alt > 0
+    bad_home = waypoints_text(mixed_mission()).replace(f"{HOME.lat!r}", "91", 1)
+    with pytest.raises(MissionFileError, match="latitude 91"):  # a file's home that is none: the file's error
+        parse_waypoints(bad_home)
 
 
 def test_check_flyable():

@@ -12,7 +12,7 @@ from controller.model.enums import Command, ItemKind as K, Mode, Result
 from controller.transport.wire import MissionItem, MissionRequest
 
 
-def fly(items, seconds, until=None, **kw):
+def fly_items(items, seconds, until=None, **kw):
     sim = Sim(**kw)
     sim.run(0.1)
     assert sim.ap.handle_mission(MissionRequest(1, tuple(items))).result == Result.ACCEPTED
@@ -50,7 +50,7 @@ def test_without_item_yaws_the_vehicle_faces_along_the_path():
 def test_loiter_unlimited_holds_until_the_current_item_moves_on():
     items = [MissionItem(K.TAKEOFF, 1, (0, 0, -5)), MissionItem(K.LOITER_UNLIM, 2, (10, 0, -5)),
              MissionItem(K.WAYPOINT, 3, (10, 10, -5))]
-    sim = fly(items, 60.0)
+    sim = fly_items(items, 60.0)
     assert sim.ap.mode == Mode.MISSION and np.linalg.norm(sim.plant.x[0:3] - (10, 0, -5)) < 0.05
     assert sim.cmd(Command.SET_MISSION_CURRENT, p1=2.0).result == Result.ACCEPTED
     sim.run(40.0)
@@ -85,7 +85,7 @@ def test_delay_jump_payload_items_and_return_at_the_end():
     items = [MissionItem(K.TAKEOFF, 1, (0, 0, -5)), MissionItem(K.WAYPOINT, 2, (10, 0, -5)),
              MissionItem(K.IGNORED, 3), MissionItem(K.WAYPOINT, 4, (10, 10, -5)), MissionItem(K.DELAY, 5, param=3.0),
              MissionItem(K.JUMP, 6, param=1.0, param2=2.0), MissionItem(K.RETURN, 7)]
-    sim = fly(items, 400.0, until=lambda s: s.ap.mode == Mode.DISARMED)
+    sim = fly_items(items, 400.0, until=lambda s: s.ap.mode == Mode.DISARMED)
     r = reached(sim.texts)
     assert r.count(2) == 2 and r.count(4) == 2 and r.count(5) == 2  # the jump flew 2..6 once more
     assert "mode RTL: mission item" in sim.texts

@@ -22,7 +22,7 @@ from controller.transport.keys import Keys
 from controller.transport.access import ZenohAuth, default_credential_path, ensure_credential
 from controller.transport.bus import BusConfig, Topology, open_session, wait_matching
 from controller.scenario import load_scenario, make_controller, make_trajectory
-from sitl.runtime.inprocess import fly
+from sitl.runtime.inprocess import fly_in_process
 from sitl.physics.factory import build_plant
 from sitl.runtime.recorder import RECORD_HEADER, write_flightlog_csv
 
@@ -93,7 +93,7 @@ def ctl(topo, vehicle, index=1, extra=()):
 
 
 def reference_csv(path, duration, index=1):
-    log = fly(build_plant(SC), make_controller(SC, "wang_su_repaired", index), make_trajectory(SC),
+    log = fly_in_process(build_plant(SC), make_controller(SC, "wang_su_repaired", index), make_trajectory(SC),
               duration, SC.control_dt)
     write_flightlog_csv(log, path)
     return Path(path).read_bytes()
@@ -132,7 +132,7 @@ def test_two_process_run_equals_inprocess_and_repeats(tmp_path):
             _kill_all(s, c)
         outs.append(out.read_bytes())
     assert outs[0] == outs[1]  # run to run
-    assert outs[0] == expected  # and equal to sitl.runtime.inprocess.fly, bit for bit
+    assert outs[0] == expected  # and equal to sitl.runtime.inprocess.fly_in_process, bit for bit
     _check_continuous(outs[0], int(round(duration / SC.control_dt)))
 
 

@@ -15,7 +15,7 @@ from controller.trajectory import Hover, Spiral
 from controller.trajectory.base import Trajectory
 from controller.model.vehicle import VehicleModel
 from sitl.physics.disturbances import ConstantDisturbance, PaperDisturbance
-from sitl.runtime.inprocess import fly
+from sitl.runtime.inprocess import fly_in_process
 from sitl.physics.plant import Plant
 
 MODEL = VehicleModel()
@@ -54,7 +54,7 @@ class _YawingSpiral(Trajectory):
 def paper_flight():
     """Section VI: paper disturbance, m0 = 0.9 m, J0 = 0.9 J, 100 s from [2, 3, 5] m."""
     plant = Plant(MODEL, disturbance=PaperDisturbance(), ground=None, x0=_paper_start())
-    return fly(plant, GeometricSE3(MODEL.scaled(0.9)), Spiral(), 100.0)
+    return fly_in_process(plant, GeometricSE3(MODEL.scaled(0.9)), Spiral(), 100.0)
 
 
 def test_params_are_prefixed_and_settable():
@@ -103,7 +103,7 @@ def test_thrust_sign_convention():
 def test_hover_holds():
     ref_pos = [0.0, 0.0, -5.0]
     plant = Plant(MODEL, ground=None, x0=_start_on(Hover(ref_pos).sample(0.0)))
-    log = fly(plant, GeometricSE3(MODEL), Hover(ref_pos), 10.0)
+    log = fly_in_process(plant, GeometricSE3(MODEL), Hover(ref_pos), 10.0)
     assert np.max(np.abs(log.pos_error)) < 1e-9
     assert np.allclose(log.thrust_d, MODEL.hover_thrust, rtol=1e-9)
 
@@ -114,7 +114,7 @@ def test_hover_recovers_from_offset_and_tilt():
     x0[0:3] += [0.5, -0.4, 0.3]
     x0[6:9] = mrp.from_dcm(mrp.body_to_earth(np.array([0.1, -0.15, 0.3])))
     plant = Plant(MODEL, ground=None, x0=x0)
-    log = fly(plant, GeometricSE3(MODEL), Hover(ref_pos), 10.0)
+    log = fly_in_process(plant, GeometricSE3(MODEL), Hover(ref_pos), 10.0)
     assert np.all(np.abs(log.pos_error[-1]) < 1e-3)
     assert np.all(np.abs(log.x[-1, 9:12]) < 1e-3)
 
@@ -122,7 +122,7 @@ def test_hover_recovers_from_offset_and_tilt():
 def test_tracks_spiral_without_disturbance():
     sp = Spiral()
     plant = Plant(MODEL, ground=None, x0=_start_on(sp.sample(0.0)))
-    log = fly(plant, GeometricSE3(MODEL), sp, 40.0)
+    log = fly_in_process(plant, GeometricSE3(MODEL), sp, 40.0)
     rms = log.rms(t_from=5.0)
     print("SE3 nominal spiral RMS t>=5 s:", rms)
     assert np.all(rms < 1e-3)
@@ -131,7 +131,7 @@ def test_tracks_spiral_without_disturbance():
 def test_large_initial_error_converges():
     """The paper's [2, 3, 2] m initial error, no disturbance, exact model: no NaN, converges."""
     plant = Plant(MODEL, ground=None, x0=_paper_start())
-    log = fly(plant, GeometricSE3(MODEL), Spiral(), 30.0)
+    log = fly_in_process(plant, GeometricSE3(MODEL), Spiral(), 30.0)
     assert np.all(np.isfinite(log.x))
     err = np.linalg.norm(log.pos_error, axis=1)
     assert err[0] == pytest.approx(math.sqrt(17.0))
@@ -158,7 +158,7 @@ def _constant_force_offset(accel):
     ref_pos = [0.0, 0.0, -5.0]
     F = np.array([2.0, -1.0, 0.0])
     plant = Plant(MODEL, disturbance=ConstantDisturbance(F), ground=None, x0=_start_on(Hover(ref_pos).sample(0.0)))
-    log = fly(plant, GeometricSE3(MODEL, accel=accel), Hover(ref_pos), 15.0)
+    log = fly_in_process(plant, GeometricSE3(MODEL, accel=accel), Hover(ref_pos), 15.0)
     return log.pos_error[-1], F / (MODEL.mass * SE3Gains().kx)
 
 
@@ -180,7 +180,7 @@ def test_model_acceleration_is_biased_by_unmodelled_force():
 def test_deterministic():
     def run():
         plant = Plant(MODEL, disturbance=PaperDisturbance(), ground=None, x0=_paper_start())
-        return fly(plant, GeometricSE3(MODEL.scaled(0.9)), Spiral(), 3.0)
+        return fly_in_process(plant, GeometricSE3(MODEL.scaled(0.9)), Spiral(), 3.0)
 
     a, b = run(), run()
     assert np.array_equal(a.x, b.x)

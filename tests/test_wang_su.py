@@ -16,7 +16,7 @@ from controller.trajectory import Hover, Spiral
 from controller.model.vehicle import VehicleModel
 from controller.laws.wang_su import WangSu, WangSuGains
 from sitl.physics.disturbances import ConstantDisturbance, PaperDisturbance
-from sitl.runtime.inprocess import fly
+from sitl.runtime.inprocess import fly_in_process
 from sitl.physics.plant import Plant
 
 TRUE = VehicleModel()  # Section VI: 4 kg, diag(0.08, 0.08, 0.14)
@@ -37,7 +37,7 @@ def _x0(pos, vel=(0.0, 0.0, 0.0), sigma=(0.0, 0.0, 0.0), omega=(0.0, 0.0, 0.0)):
 def _flight(variant, ratio, trajectory, x0, duration, disturbance=None, gains=WangSuGains()):
     plant = Plant(TRUE, disturbance=disturbance, ground=None, dt=0.001, x0=x0)
     ctl = WangSu(TRUE.scaled(ratio), gains, dt=0.002, variant=variant)
-    return fly(plant, ctl, trajectory, duration, control_dt=0.002), ctl
+    return fly_in_process(plant, ctl, trajectory, duration, control_dt=0.002), ctl
 
 
 def _on_reference(trajectory):

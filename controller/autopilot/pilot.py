@@ -23,7 +23,7 @@ class TrackPilot:
 
     ``step`` is exactly ``controller.update(t, x, trajectory.sample(t))`` (the sample
     taken ahead by ``prepare`` when its time matches), as in
-    :func:`sitl.runtime.inprocess.fly`. Used where the
+    :func:`sitl.runtime.inprocess.fly_in_process`. Used where the
     :class:`~controller.autopilot.manager.Autopilot` is not wanted (benchmarks, the
     lockstep's own tests).
     """

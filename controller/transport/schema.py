@@ -42,7 +42,7 @@ import numpy as np
 
 __all__ = [
     "WireError", "Spec", "Int", "U8", "U16", "U32", "I32", "U64", "Float", "Vector", "Bool", "Enum", "Flags",
-    "Text", "Many", "Group", "Via", "OptionalFloat", "Codec", "codec_of", "layout", "all_finite", "Annotated",
+    "Text", "Many", "Group", "Via", "OptionalFloat", "Codec", "codec_of", "layout", "values_finite", "Annotated",
 ]
 
 _U16 = struct.Struct("<H")
@@ -52,7 +52,7 @@ class WireError(ValueError):
     """A payload that is not a valid message of this schema."""
 
 
-def all_finite(values) -> bool:
+def values_finite(values) -> bool:
     """Whether every value is finite and their sum is too: one C-level ``fsum`` pass.
 
     A NaN or an infinity makes the sum non-finite; values so large that their
@@ -119,7 +119,7 @@ class Spec:
         if off + size > len(buf):
             raise WireError(f"{what}: truncated")
         vals = struct.unpack_from("<" + self.codes, buf, off)
-        if getattr(self, "allow", None) == "finite" and not all_finite(vals):
+        if getattr(self, "allow", None) == "finite" and not values_finite(vals):
             raise WireError(f"{what}: non-finite or out-of-range value")
         return self.unpack(vals, what), off + size
 
@@ -216,7 +216,7 @@ def _value_check(spec, vals: tuple, what: str) -> None:
 class Float(Spec):
     """A float64 in ``unit``.
 
-    ``allow``: ``"finite"`` (default: see :func:`all_finite`, checked over the record's head at once),
+    ``allow``: ``"finite"`` (default: see :func:`values_finite`, checked over the record's head at once),
     ``"nan"`` (NaN stands for "not given", infinities refused) or ``"any"`` (the record checks it, e.g.
     only for some operation); ``lo`` / ``hi``: inclusive bounds.
     """
@@ -603,7 +603,7 @@ class Codec:
     def _generate(self) -> str:
         cls, size = self.cls, self.head.size
         ns = {"_pack": self.head.pack, "_unpack_from": self.head.unpack_from, "_cls": cls, "WireError": WireError,
-              "_all_finite": all_finite, "_nan": math.nan, "_np_array": np.array, "_ndarray": np.ndarray,
+              "_all_finite": values_finite, "_nan": math.nan, "_np_array": np.array, "_ndarray": np.ndarray,
               "_struct_error": struct.error}
         enc, dec, finite, tails, i = [], [], [], [], 0
         for k, s in enumerate(self.specs):

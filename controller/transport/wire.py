@@ -661,7 +661,7 @@ def decode_sensed_into(buf, meas: np.ndarray) -> tuple:
     if len(buf) < _SENSED_BASE + _SENSOR_HEAD.size or bytes(buf[:4]) != _SENSED_HEAD:
         raise WireError("SensedStateMsg: wrong header or truncated")
     vals = STATE_BODY.unpack_from(buf, _HEADER.size)
-    try:  # all_finite inline (hot path)
+    try:  # values_finite inline (hot path)
         ok = math.isfinite(math.fsum(vals[1:18]))
     except (OverflowError, ValueError):
         ok = False

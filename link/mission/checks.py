@@ -52,7 +52,7 @@ from link.mission.mapping import (
     spec_of,
 )
 
-__all__ = ["Verdict", "check_item", "check_fence_item", "check_rally_item", "open_polygon", "vertex_count",
+__all__ = ["ItemVerdict", "check_item", "check_fence_item", "check_rally_item", "open_polygon", "vertex_count",
            "result_name"]
 
 M = mavlink
@@ -60,7 +60,7 @@ _INVALID_PARAM = (None, M.MAV_MISSION_INVALID_PARAM1, M.MAV_MISSION_INVALID_PARA
                   M.MAV_MISSION_INVALID_PARAM4)
 
 
-class Verdict(NamedTuple):
+class ItemVerdict(NamedTuple):
     """A MAV_MISSION_RESULT and, unless accepted, why."""
 
     result: int
@@ -77,58 +77,58 @@ def result_name(result: int) -> str:
     return e.name if e is not None else str(result)
 
 
-def check_item(item: Item) -> Verdict:
+def check_item(item: Item) -> ItemVerdict:
     """Whether the vehicle flies ``item`` (on its own): MAV_MISSION_ACCEPTED, or the result that refuses it."""
     spec = spec_of(item.command)
     if spec is None:
-        return Verdict(M.MAV_MISSION_UNSUPPORTED, f"{item.command_name} is not a command this vehicle flies")
+        return ItemVerdict(M.MAV_MISSION_UNSUPPORTED, f"{item.command_name} is not a command this vehicle flies")
     frame = FRAME_OF.get(item.frame)
     if frame not in spec.frames:
-        return Verdict(M.MAV_MISSION_UNSUPPORTED_FRAME, f"{item.command_name} in {item.frame_name} is not supported")
+        return ItemVerdict(M.MAV_MISSION_UNSUPPORTED_FRAME, f"{item.command_name} in {item.frame_name} is not supported")
     if item.command == M.MAV_CMD_NAV_DELAY and item.params[0] == -1.0:
-        return Verdict(M.MAV_MISSION_INVALID_PARAM1, f"{item.command_name}: the time-of-day form (param1 -1) is "
+        return ItemVerdict(M.MAV_MISSION_INVALID_PARAM1, f"{item.command_name}: the time-of-day form (param1 -1) is "
                                                      "not supported; give param1 the delay in seconds")
     bad = spec.bad_param(item.params)
     if bad:
         value, rng = item.params[bad - 1], spec.params[bad - 1]
-        return Verdict(_INVALID_PARAM[bad], f"{item.command_name} param{bad} {value:g}: not a {rng.describe()}")
+        return ItemVerdict(_INVALID_PARAM[bad], f"{item.command_name} param{bad} {value:g}: not a {rng.describe()}")
     if item.command not in NAV_COMMANDS:
-        return Verdict(M.MAV_MISSION_ACCEPTED)
+        return ItemVerdict(M.MAV_MISSION_ACCEPTED)
     lat, lon, alt = item.lat, item.lon, item.alt
     if frame == Frame.LOCAL_NED:
         if not math.isfinite(lat):
-            return Verdict(M.MAV_MISSION_INVALID_PARAM5_X, f"{item.command_name}: x {lat} m is not finite")
+            return ItemVerdict(M.MAV_MISSION_INVALID_PARAM5_X, f"{item.command_name}: x {lat} m is not finite")
         if not math.isfinite(lon):
-            return Verdict(M.MAV_MISSION_INVALID_PARAM6_Y, f"{item.command_name}: y {lon} m is not finite")
+            return ItemVerdict(M.MAV_MISSION_INVALID_PARAM6_Y, f"{item.command_name}: y {lon} m is not finite")
     elif math.isnan(lat) or math.isnan(lon):
         if not (spec.here_ok and math.isnan(lat) and math.isnan(lon)):
             which = (M.MAV_MISSION_INVALID_PARAM5_X, "latitude") if math.isnan(lat) else \
                 (M.MAV_MISSION_INVALID_PARAM6_Y, "longitude")
-            return Verdict(which[0], f"{item.command_name}: no {which[1]} (NaN)")
+            return ItemVerdict(which[0], f"{item.command_name}: no {which[1]} (NaN)")
     else:
         if not (math.isfinite(lat) and abs(lat) <= 90.0):
-            return Verdict(M.MAV_MISSION_INVALID_PARAM5_X, f"{item.command_name}: latitude {lat} out of range")
+            return ItemVerdict(M.MAV_MISSION_INVALID_PARAM5_X, f"{item.command_name}: latitude {lat} out of range")
         if not (math.isfinite(lon) and abs(lon) <= 180.0):
-            return Verdict(M.MAV_MISSION_INVALID_PARAM6_Y, f"{item.command_name}: longitude {lon} out of range")
+            return ItemVerdict(M.MAV_MISSION_INVALID_PARAM6_Y, f"{item.command_name}: longitude {lon} out of range")
     if not math.isfinite(alt) and not (math.isnan(alt) and not spec.altitude_needed):
-        return Verdict(M.MAV_MISSION_INVALID_PARAM7, f"{item.command_name}: altitude {alt} is not finite")
-    return Verdict(M.MAV_MISSION_ACCEPTED)
+        return ItemVerdict(M.MAV_MISSION_INVALID_PARAM7, f"{item.command_name}: altitude {alt} is not finite")
+    return ItemVerdict(M.MAV_MISSION_ACCEPTED)
 
 
 # ---------------------------------------------------------------------------- fence and rally
 _GLOBAL_2D = frozenset(f for f in GLOBAL_FRAMES if FRAME_OF.get(f) in (Frame.GLOBAL_RELATIVE, Frame.GLOBAL_AMSL))
 
 
-def _where(item: Item, *, altitude: bool) -> Verdict:
+def _where(item: Item, *, altitude: bool) -> ItemVerdict:
     """A fence or rally point's latitude, longitude and (``altitude``) altitude."""
     name = item.command_name
     if not (math.isfinite(item.lat) and abs(item.lat) <= 90.0):
-        return Verdict(M.MAV_MISSION_INVALID_PARAM5_X, f"{name}: latitude {item.lat} is not a latitude")
+        return ItemVerdict(M.MAV_MISSION_INVALID_PARAM5_X, f"{name}: latitude {item.lat} is not a latitude")
     if not (math.isfinite(item.lon) and abs(item.lon) <= 180.0):
-        return Verdict(M.MAV_MISSION_INVALID_PARAM6_Y, f"{name}: longitude {item.lon} is not a longitude")
+        return ItemVerdict(M.MAV_MISSION_INVALID_PARAM6_Y, f"{name}: longitude {item.lon} is not a longitude")
     if altitude and not math.isfinite(item.alt):
-        return Verdict(M.MAV_MISSION_INVALID_PARAM7, f"{name}: altitude {item.alt} is not finite")
-    return Verdict(M.MAV_MISSION_ACCEPTED)
+        return ItemVerdict(M.MAV_MISSION_INVALID_PARAM7, f"{name}: altitude {item.alt} is not finite")
+    return ItemVerdict(M.MAV_MISSION_ACCEPTED)
 
 
 def vertex_count(item: Item) -> int:
@@ -150,40 +150,40 @@ def open_polygon(items) -> tuple[int, int, int] | None:
     return cur
 
 
-def check_fence_item(item: Item, before=()) -> Verdict:
+def check_fence_item(item: Item, before=()) -> ItemVerdict:
     """Whether ``item`` may follow ``before`` in a fence (mission type FENCE); the module docstring lists the results."""
     name = item.command_name
     if item.command not in FENCE_COMMANDS:
-        return Verdict(M.MAV_MISSION_UNSUPPORTED, f"{name} is not a fence item")
+        return ItemVerdict(M.MAV_MISSION_UNSUPPORTED, f"{name} is not a fence item")
     if item.frame not in _GLOBAL_2D:
-        return Verdict(M.MAV_MISSION_UNSUPPORTED_FRAME, f"{name} in {item.frame_name}: fence items are global")
+        return ItemVerdict(M.MAV_MISSION_UNSUPPORTED_FRAME, f"{name} in {item.frame_name}: fence items are global")
     where = _where(item, altitude=item.command == M.MAV_CMD_NAV_FENCE_RETURN_POINT)
     if not where.accepted:
         return where
     if item.command in FENCE_CIRCLE_COMMANDS and not (math.isfinite(item.params[0]) and item.params[0] > 0.0):
-        return Verdict(M.MAV_MISSION_INVALID_PARAM1, f"{name}: radius {item.params[0]:g} m is not a radius")
+        return ItemVerdict(M.MAV_MISSION_INVALID_PARAM1, f"{name}: radius {item.params[0]:g} m is not a radius")
     opened = open_polygon(before)
     if item.command in FENCE_POLYGON_COMMANDS:
         n = vertex_count(item)
         if n < 3:
-            return Verdict(M.MAV_MISSION_ERROR, f"{name}: a polygon needs 3 or more vertices, not {n}")
+            return ItemVerdict(M.MAV_MISSION_ERROR, f"{name}: a polygon needs 3 or more vertices, not {n}")
         if opened is not None and (opened[0], opened[1]) != (item.command, n):
-            return Verdict(M.MAV_MISSION_ERROR, f"{name} of a {n}-vertex polygon inside a {opened[1]}-vertex "
+            return ItemVerdict(M.MAV_MISSION_ERROR, f"{name} of a {n}-vertex polygon inside a {opened[1]}-vertex "
                                                 f"{command_name(opened[0])} polygon ({opened[2]} vertices so far)")
-        return Verdict(M.MAV_MISSION_ACCEPTED)
+        return ItemVerdict(M.MAV_MISSION_ACCEPTED)
     if opened is not None:
-        return Verdict(M.MAV_MISSION_ERROR, f"{name} after {opened[2]} of the {opened[1]} vertices of a polygon")
+        return ItemVerdict(M.MAV_MISSION_ERROR, f"{name} after {opened[2]} of the {opened[1]} vertices of a polygon")
     if item.command == M.MAV_CMD_NAV_FENCE_RETURN_POINT and any(
             b.command == M.MAV_CMD_NAV_FENCE_RETURN_POINT for b in before):
-        return Verdict(M.MAV_MISSION_ERROR, "a fence has one return point, not two")
-    return Verdict(M.MAV_MISSION_ACCEPTED)
+        return ItemVerdict(M.MAV_MISSION_ERROR, "a fence has one return point, not two")
+    return ItemVerdict(M.MAV_MISSION_ACCEPTED)
 
 
-def check_rally_item(item: Item, before=()) -> Verdict:
+def check_rally_item(item: Item, before=()) -> ItemVerdict:
     """Whether ``item`` is a rally point the vehicle can return to (mission type RALLY)."""
     if item.command != RALLY_COMMAND:
-        return Verdict(M.MAV_MISSION_UNSUPPORTED, f"{item.command_name} is not a rally point")
+        return ItemVerdict(M.MAV_MISSION_UNSUPPORTED, f"{item.command_name} is not a rally point")
     if item.frame not in _GLOBAL_2D:
-        return Verdict(M.MAV_MISSION_UNSUPPORTED_FRAME,
+        return ItemVerdict(M.MAV_MISSION_UNSUPPORTED_FRAME,
                        f"{item.command_name} in {item.frame_name}: rally points are global")
     return _where(item, altitude=True)

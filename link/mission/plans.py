@@ -33,7 +33,7 @@ from controller.autopilot.mission.capability import CAPABILITY
 from controller.model.enums import ItemKind
 from controller.transport import wire
 from link.geodesy import Home
-from link.mission.checks import Verdict, check_fence_item, check_item, check_rally_item
+from link.mission.checks import ItemVerdict, check_fence_item, check_item, check_rally_item
 from link.mission.convert import Conversion, fence_to_wire, rally_to_wire, to_wire
 from link.mission.item import FENCE, MISSION, RALLY, Item
 from link.mission.mapping import KIND_OF_COMMAND, command_name
@@ -50,7 +50,7 @@ class PlanType:
     mission_type: int
     name: str
     max_count: int
-    check: Callable[[Item, Sequence[Item]], Verdict]
+    check: Callable[[Item, Sequence[Item]], ItemVerdict]
     convert: Callable[[list[Item], Home, float, tuple[float, float]], Conversion]
     cleared: Callable[[], object]
     announce: Callable[[Sequence[Item]], str | None] = lambda items: None

@@ -470,7 +470,7 @@ class Vehicle:
             table = report.flight_table(rec)
             mission = self.mission or Mission(self.home, ())
             name = self.mission_path.stem if self.mission_path else "flight"
-            report.write_plots(table, report.tracking_error(table)[1], mission, self._dir, name)
+            report.write_flight_plots(table, report.tracking_error(table)[1], mission, self._dir, name)
         return self.record_path
 
     def remove_process_records(self) -> None:

@@ -83,9 +83,9 @@ def report(spec, store, tasks, out: Path, stats: dict, plots: bool = True) -> st
     sens = rp.sensitivity(cols, ctrls, spec.sampled_inputs)
     names = []
     if plots:
-        from sitl.campaign.plots import write_plots
+        from sitl.campaign.plots import write_campaign_plots
 
-        names = write_plots(out, cols, ctrls, sens, labels)
+        names = write_campaign_plots(out, cols, ctrls, sens, labels)
     (out / "summary.md").write_text(rp.markdown(spec, summary, sens, labels, stats, names))
     text = rp.text_table(summary, labels)
     rank = rp.ranking(sens)

@@ -17,10 +17,10 @@ import numpy as np
 
 from sitl.campaign.report import errors, ranking
 
-__all__ = ["write_plots"]
+__all__ = ["write_campaign_plots"]
 
 
-def write_plots(out: Path, cols: dict, controllers, sens: dict, labels: dict) -> list[str]:
+def write_campaign_plots(out: Path, cols: dict, controllers, sens: dict, labels: dict) -> list[str]:
     """Write the figures into ``out``; returns their file names."""
     import matplotlib
 

@@ -11,7 +11,7 @@ share it (paired design).
 
 Two paths fly a task:
 
-- ``inprocess`` (default): :func:`sitl.runtime.inprocess.fly` in the worker;
+- ``inprocess`` (default): :func:`sitl.runtime.inprocess.fly_in_process` in the worker;
 - ``stack``: the scenario document written to a TOML file and flown through the
   three processes (``python -m sitl --scenario FILE --speed 0 --record CSV``,
   ``python -m controller --scenario FILE --controller NAME``, ``python -m link``)
@@ -72,9 +72,9 @@ def _criteria(d: dict):
 def _fly_inprocess(scenario, controller: str, duration: float):
     from controller.scenario import make_controller, make_trajectory
     from sitl.physics.plant import Plant
-    from sitl.runtime.inprocess import fly
+    from sitl.runtime.inprocess import fly_in_process
 
-    log = fly(Plant.from_scenario(scenario), make_controller(scenario, controller, 0), make_trajectory(scenario),
+    log = fly_in_process(Plant.from_scenario(scenario), make_controller(scenario, controller, 0), make_trajectory(scenario),
               duration, scenario.control_dt)
     return log.t, log.x, log.ref[:, 0:3]
 

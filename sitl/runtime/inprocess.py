@@ -27,7 +27,7 @@ import numpy as np
 
 from controller.model.state import REFERENCE_SIZE, STATE_SIZE
 
-__all__ = ["FlightLog", "fly"]
+__all__ = ["FlightLog", "fly_in_process"]
 
 
 @dataclass
@@ -68,7 +68,7 @@ class FlightLog:
         return span / self.wall_time if self.wall_time > 0 else float("inf")
 
 
-def fly(plant, controller, trajectory, duration: float, control_dt: float = 0.002, estimator=None) -> FlightLog:
+def fly_in_process(plant, controller, trajectory, duration: float, control_dt: float = 0.002, estimator=None) -> FlightLog:
     """Fly ``controller`` on ``plant`` along ``trajectory`` for ``duration`` s.
 
     Parameters

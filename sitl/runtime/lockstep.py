@@ -45,7 +45,6 @@ import logging
 import dataclasses
 import math
 import queue
-import struct
 import threading
 import time
 from dataclasses import dataclass
@@ -54,7 +53,7 @@ from typing import Callable, Iterable, Protocol
 from controller.transport import wire
 from controller.model.enums import Severity, SimState
 
-__all__ = ["LockstepConfig", "Lockstep", "Peer", "InMemoryPeer", "parse_command", "Verdict"]
+__all__ = ["LockstepConfig", "Lockstep", "Peer", "InMemoryPeer", "parse_command", "CommandVerdict"]
 
 log = logging.getLogger("sitl.runtime.lockstep")
 
@@ -65,7 +64,7 @@ _CMD_LEN = len(_CMD_HEAD) + _CMD.size
 assert len(wire.CommandMsg(0, 0.0, 0.0, (0.0, 0.0, 0.0)).encode()) == _CMD_LEN
 
 
-class Verdict:
+class CommandVerdict:
     """What :func:`parse_command` made of a payload."""
 
     OK = 0
@@ -77,25 +76,25 @@ class Verdict:
 def parse_command(payload, seq: int, t: float):
     """Check ``payload`` as the reply to state ``(seq, t)``.
 
-    Returns ``(Verdict.OK, (thrust, (tx, ty, tz)))`` or ``(verdict, reason)``.
+    Returns ``(CommandVerdict.OK, (thrust, (tx, ty, tz)))`` or ``(verdict, reason)``.
     """
     if len(payload) == _CMD_LEN and payload[:4] == _CMD_HEAD:
         s, tc, thrust, tx, ty, tz = _CMD.unpack_from(payload, 4)
         # inf - inf, nan and an overflow all make the sum non-finite
         if not math.isfinite(tc + thrust + tx + ty + tz):
-            return Verdict.GARBAGE, "CommandMsg: non-finite value"
+            return CommandVerdict.GARBAGE, "CommandMsg: non-finite value"
         if s == seq:
             if tc != t:
-                return Verdict.STALE, f"command for seq {s} answers t={tc!r}, state has t={t!r}"
-            return Verdict.OK, (thrust, (tx, ty, tz))
+                return CommandVerdict.STALE, f"command for seq {s} answers t={tc!r}, state has t={t!r}"
+            return CommandVerdict.OK, (thrust, (tx, ty, tz))
         if s < seq:
-            return Verdict.STALE, f"command for seq {s} while waiting for {seq}"
-        return Verdict.FUTURE, f"command for seq {s} while waiting for {seq}"
+            return CommandVerdict.STALE, f"command for seq {s} while waiting for {seq}"
+        return CommandVerdict.FUTURE, f"command for seq {s} while waiting for {seq}"
     try:
         wire.CommandMsg.decode(payload)
     except wire.WireError as exc:
-        return Verdict.GARBAGE, str(exc)
-    return Verdict.GARBAGE, "CommandMsg: unexpected layout"  # pragma: no cover
+        return CommandVerdict.GARBAGE, str(exc)
+    return CommandVerdict.GARBAGE, "CommandMsg: unexpected layout"  # pragma: no cover
 
 
 class Peer(Protocol):
@@ -364,14 +363,14 @@ class Lockstep:
                     return self._hold(seq, t, payload, "controller lost (liveliness token gone)")
                 continue
             verdict, value = parse_command(got, seq, t)
-            if verdict == Verdict.OK:
+            if verdict == CommandVerdict.OK:
                 return value
             self._reject(verdict, value)
 
     def _reject(self, verdict: int, reason: str) -> None:
-        if verdict == Verdict.GARBAGE:
+        if verdict == CommandVerdict.GARBAGE:
             self.garbage.hit(reason)
-        elif verdict == Verdict.STALE:
+        elif verdict == CommandVerdict.STALE:
             self.stale.hit(reason)
         else:
             self.future.hit(reason)
@@ -408,7 +407,7 @@ class Lockstep:
             if got is None:
                 continue
             verdict, value = parse_command(got, seq, t)
-            if verdict == Verdict.OK:
+            if verdict == CommandVerdict.OK:
                 self._resume(seq, t)
                 return value
             self._reject(verdict, value)

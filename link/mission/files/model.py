@@ -14,40 +14,27 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import all as mavlink
 
 from controller.model.home import DEFAULT_HOME as PX4_HOME
-from link import geodesy
+from link.geodesy import Home, HomeError
 from link.mission.item import GLOBAL_FRAMES, LOCAL_FRAMES, Item
 from link.mission.mapping import NAV_COMMANDS
 
-__all__ = ['MissionFileError', 'Home', 'DEFAULT_HOME', 'Mission', 'check_file_item']
+__all__ = ['MissionFileError', 'Home', 'DEFAULT_HOME', 'Mission', 'check_file_item', 'file_home']
 
 
 class MissionFileError(ValueError):
     """A mission file that cannot be read, or a mission the vehicle cannot fly."""
 
 
-@dataclass(frozen=True)
-class Home(geodesy.Home):
-    """The position a mission is planned about: the adapter's NED origin, with file errors."""
-
-    def __post_init__(self) -> None:
-        try:
-            super().__post_init__()
-        except ValueError as exc:
-            raise MissionFileError(str(exc)) from exc
-
-    @classmethod
-    def parse(cls, text: str) -> "Home":
-        """``"LAT,LON,ALT"`` (deg, deg, m AMSL), as given to ``--home``."""
-        try:
-            return super().parse(text)
-        except MissionFileError:
-            raise
-        except ValueError as exc:
-            raise MissionFileError(str(exc)) from exc
+def file_home(lat: float, lon: float, alt: float) -> Home:
+    """The home a file states, or :class:`MissionFileError` saying why it is none."""
+    try:
+        return Home(lat, lon, alt)
+    except HomeError as exc:
+        raise MissionFileError(str(exc)) from exc
 
 
 #: Where missions are planned unless told otherwise: the adapter's default home.
-DEFAULT_HOME = Home(*PX4_HOME)
+DEFAULT_HOME = Home(*PX4_HOME)  # the default home as a mission's (controller.model.home)
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import json
 
 from pymavlink.dialects.v20 import all as mavlink
 
-from link.mission.files.model import Home, Mission, MissionFileError, check_file_item
+from link.mission.files.model import Mission, MissionFileError, check_file_item, file_home
 from link.mission.files.numbers import json_number, plan_number
 from link.mission.files.plan_fence import RALLY_VERSION, fence_dict, fence_items, plan_point, rally_items
 from link.mission.item import GLOBAL_FRAMES, RELATIVE_ALT_FRAMES, Item
@@ -107,7 +107,7 @@ def parse_plan(obj, source: str = "<plan>") -> Mission:
     home = mission.get("plannedHomePosition")
     if not isinstance(home, list) or len(home) != 3:
         raise MissionFileError(f"{source}: plannedHomePosition must be [lat, lon, alt]")
-    home = Home(*(plan_number(v, f"{source}: plannedHomePosition") for v in home))
+    home = file_home(*(plan_number(v, f"{source}: plannedHomePosition") for v in home))
     raw_items = mission.get("items")
     if not isinstance(raw_items, list):
         raise MissionFileError(f"{source}: mission.items must be a list")

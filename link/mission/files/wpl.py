@@ -8,7 +8,7 @@ mean sea level); mission items follow from index 1. No fence, no rally points.
 
 from __future__ import annotations
 
-from link.mission.files.model import Home, Mission, MissionFileError, check_file_item
+from link.mission.files.model import Mission, MissionFileError, check_file_item, file_home
 from link.mission.files.numbers import wpl_number
 from link.mission.item import GLOBAL_FRAMES, Item
 
@@ -66,5 +66,5 @@ def parse_waypoints(text: str, source: str = "<text>") -> Mission:
     home_item = rows[0][1]
     if home_item.frame not in GLOBAL_FRAMES:
         raise MissionFileError(f"{source}: line 0 (home) is in {home_item.frame_name}, not a global frame")
-    home = Home(home_item.lat, home_item.lon, home_item.alt)
+    home = file_home(home_item.lat, home_item.lon, home_item.alt)
     return Mission(home, tuple(item for _, item in rows[1:]))
