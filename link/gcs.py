@@ -29,6 +29,10 @@ drive the adapter with it, so both speak the protocols the same way:
 A request that gets no answer returns None (a refusal returns the vehicle's
 answer, to be judged by the caller); with ``check=True`` both raise
 :class:`GroundStationError` with one line saying what happened.
+
+Over 500 lines: the one ground-station client; every exchange a test, ``vtol-sitl fly`` or a user
+script needs (heartbeats, commands, parameters, the three mission types, signing) lives in one class
+so there is no second client.
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
+from link import modes
 from link.mission.item import FENCE, MISSION, RALLY, Item
 
 #: What each mission type is called in errors.
@@ -543,8 +548,8 @@ class GroundStation:
     def set_mode_message(self, main: int, sub: int = 0) -> None:
         """The SET_MODE message (QGroundControl's way for PX4): no answer but the HEARTBEAT's mode."""
         m = self.mavlink
-        custom = (main & 0xFF) << 16 | (sub & 0xFF) << 24
-        self.mav.send(m.MAVLink_set_mode_message(self.target_system, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom))
+        self.mav.send(m.MAVLink_set_mode_message(self.target_system, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                                 modes.pack(main, sub)))
 
     def land(self, **kw):
         """NAV_LAND where the vehicle is."""

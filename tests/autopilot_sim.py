@@ -12,6 +12,7 @@ from controller.model.vehicle import VehicleModel
 from controller.transport.wire import CommandRequest
 from sitl.physics.ground import Ground
 from sitl.physics.plant import Plant
+from sitl.runtime.inprocess import fly_pilot
 
 DT = 0.002
 TRUE = VehicleModel()
@@ -29,19 +30,22 @@ class Sim:
         self.texts = []
 
     def run(self, seconds, until=None):
-        for _ in range(int(round(seconds / DT))):
-            p = self.plant
-            T, tq = self.ap.step(self.seq, p.t, p.x, p.on_ground)
+        """Fly ``seconds`` (:func:`sitl.runtime.inprocess.fly_pilot`); True when ``until(sim)`` held first."""
+        p = self.plant
+
+        def observe(seq, thrust, torque):
             flying = self.ap.mode in (Mode.TAKEOFF, Mode.MISSION, Mode.HOLD, Mode.LAND)
             ref = self.ap.reference
             if flying and not p.on_ground and ref is not None:
                 self.errors.append(p.x[0:3] - ref[0:3])
-            self.seq += 1
-            p.step(T, tq, 2)
+
+        def after(seq):
+            self.seq = seq
             self.texts += [e.text for e in self.ap.drain_events()]
-            if until is not None and until(self):
-                return True
-        return False
+            return until is not None and until(self)
+
+        self.seq, held = fly_pilot(p, self.ap, seconds, control_dt=DT, seq=self.seq, observe=observe, after=after)
+        return held
 
     def cmd(self, command, **kw):
         return self.ap.handle_command(CommandRequest(command, **kw))
@@ -55,7 +59,7 @@ def modes(texts):
     return [t.split()[1].rstrip(":") for t in texts if t.startswith("mode ")]
 
 
-def airborne(alt: float = 5.0, **kw) -> Sim:
+def airborne_sim(alt: float = 5.0, **kw) -> Sim:
     """A Sim armed, taken off to ``alt`` m and holding there."""
     from controller.model.enums import Command
 

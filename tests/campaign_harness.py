@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -15,22 +14,12 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from controller.transport.ports import free_tcp_port
+from sitl.runtime.process import child_env
+
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ROOT / "campaigns" / "quick.toml"
 VOLATILE = ("wall_s", "worker")
-
-
-def env() -> dict:
-    e = dict(os.environ)
-    e["PYTHONPATH"] = str(ROOT) + (os.pathsep + e["PYTHONPATH"] if e.get("PYTHONPATH") else "")
-    e["PYTHONUNBUFFERED"] = "1"
-    return e
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _ignore_sigint() -> None:
@@ -40,12 +29,13 @@ def _ignore_sigint() -> None:
 def campaign(*args, sigint_ignored: bool = False, **kw) -> subprocess.Popen:
     """``python -m sitl.cli campaign ARGS`` in its own session (its own process group), output to pipes;
     ``sigint_ignored``: started as a shell starts ``cmd &`` (SIGINT ignored)."""
-    return subprocess.Popen([sys.executable, "-m", "sitl.cli", "campaign", *map(str, args)], env=env(), cwd=ROOT,
+    return subprocess.Popen([sys.executable, "-m", "sitl.cli", "campaign", *map(str, args)], env=child_env(), cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
                             preexec_fn=_ignore_sigint if sigint_ignored else None, **kw)
 
 
-def run_campaign(*args, timeout: float = 800) -> subprocess.CompletedProcess:
+def run_campaign_cli(*args, timeout: float = 800) -> subprocess.CompletedProcess:
+    """``vtol-sitl campaign ARGS`` to its end (killed with its session after ``timeout`` s)."""
     p = campaign(*args)
     try:
         out, err = p.communicate(timeout=timeout)
@@ -111,7 +101,7 @@ class DaskCluster:
     """``dask scheduler`` + ``n`` ``dask worker --no-nanny`` processes on 127.0.0.1 (free ports)."""
 
     def __init__(self, n_workers: int = 2, log_dir: Path | None = None) -> None:
-        self.port = free_port()
+        self.port = free_tcp_port()
         self.address = f"tcp://127.0.0.1:{self.port}"
         self.n = n_workers
         self.log_dir = log_dir
@@ -120,7 +110,7 @@ class DaskCluster:
 
     def _start(self, argv, name):
         log = open(self.log_dir / f"{name}.log", "wb") if self.log_dir else subprocess.DEVNULL
-        return subprocess.Popen([sys.executable, "-m", *argv], env=env(), cwd=ROOT, stdout=log,
+        return subprocess.Popen([sys.executable, "-m", *argv], env=child_env(), cwd=ROOT, stdout=log,
                                 stderr=subprocess.STDOUT, start_new_session=True)
 
     def start(self) -> "DaskCluster":
@@ -172,7 +162,7 @@ def reference_rows() -> list[tuple]:
 
         tmp = Path(tempfile.mkdtemp(prefix="campaign-reference-"))
         atexit.register(shutil.rmtree, tmp, True)
-        r = run_campaign(QUICK, "--out", tmp / "out", "--workers", "2", "--no-plots")
+        r = run_campaign_cli(QUICK, "--out", tmp / "out", "--workers", "2", "--no-plots")
         assert r.returncode == 0, r.stderr
         _REFERENCE["rows"] = rows(tmp / "out" / "results.parquet")
     return _REFERENCE["rows"]

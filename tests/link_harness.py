@@ -2,7 +2,7 @@
 
 Not a test module. Everything binds 127.0.0.1 and picks free ports
 (:mod:`controller.transport.ports`); every process is a launcher
-:class:`~sitl.runtime.launcher.ManagedProcess` (its log, its own session,
+:class:`~sitl.runtime.process.ManagedProcess` (its log, its own session,
 SIGTERM then SIGKILL), stopped in ``finally`` by the context managers. The
 ground station is the one client, :class:`link.gcs.GroundStation`.
 """
@@ -33,28 +33,24 @@ from pymavlink.dialects.v20 import common as M  # noqa: E402
 
 from controller.transport.access import (  # noqa: E402
     CREDENTIAL_FILE, Credential, ZenohAuth, default_credential_path, ensure_credential, make_credential)
+from controller.model.home import DEFAULT_HOME  # noqa: E402
 from controller.params import DataclassParams, ParamServer, param, param_table  # noqa: E402
 from controller.transport.bus import BusConfig, Topology, open_session  # noqa: E402
 from controller.transport.ports import free_tcp_port, free_udp_port  # noqa: E402
 from link.gcs import GroundStation  # noqa: E402
 from link.mission.item import Item  # noqa: E402
-from sitl.runtime.launcher import ManagedProcess, child_env  # noqa: E402
+from sitl.runtime.process import ManagedProcess, child_env  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-HOME = (47.397742, 8.545594, 488.0)  # the adapter's default home
+HOME = DEFAULT_HOME  # the adapter's default home
 REL = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
 
 # ------------------------------------------------------------------ processes
-def env() -> dict:
-    """The environment of a child process (this checkout first on PYTHONPATH)."""
-    return child_env()
-
-
 @contextlib.contextmanager
 def process(args: list[str], log_path: Path, name: str | None = None):
     """``python <args>`` with output to ``log_path``, a :class:`ManagedProcess`; stopped (and only it) on exit."""
-    mp = ManagedProcess(name or Path(log_path).stem, [sys.executable, *args], log_path, env=env(), cwd=str(REPO))
+    mp = ManagedProcess(name or Path(log_path).stem, [sys.executable, *args], log_path, env=child_env(), cwd=str(REPO))
     mp.start()
     try:
         yield mp
@@ -432,8 +428,12 @@ class LinkRig:
             self._cm.__exit__(None, None, None)
 
 
-class Stack:
-    """The three real processes (simulator, controller, adapter) on free ports, restartable one by one."""
+class RestartableStack:
+    """The three real processes (simulator, controller, adapter) on free ports, restartable one by one.
+
+    For the fault tests, which kill and start one process at a time; a whole vehicle that only has to
+    run is :class:`sitl.runtime.launcher.Stack`'s (or :class:`sitl.api.Vehicle`'s).
+    """
 
     def __init__(self, tmp_path: Path, *, speed: float = 0.0, link_args=(), sim_args=(), controller_args=()):
         self.topo = Topology.free()
@@ -457,7 +457,7 @@ class Stack:
         n = self.starts[role]
         self.starts[role] += 1
         mp = ManagedProcess(role, [sys.executable, *self.cmds[role]],
-                            self.tmp / (f"{role}.log" if n == 0 else f"{role}.{n}.log"), env=env(), cwd=str(REPO))
+                            self.tmp / (f"{role}.log" if n == 0 else f"{role}.{n}.log"), env=child_env(), cwd=str(REPO))
         mp.start()
         self.procs[role] = mp
         return mp
@@ -489,8 +489,8 @@ class Stack:
 
 @contextlib.contextmanager
 def stack(tmp_path: Path, **kw):
-    """A started :class:`Stack`, closed (every process stopped) on exit."""
-    s = Stack(tmp_path, **kw)
+    """A started :class:`RestartableStack`, closed (every process stopped) on exit."""
+    s = RestartableStack(tmp_path, **kw)
     try:
         for role in ("sim", "controller", "link"):
             s.start(role)
@@ -518,7 +518,7 @@ def handled_message_ids() -> tuple[int, ...]:
 
 @contextlib.contextmanager
 def signed_stack(tmp_path: Path, passphrase: str, *link_args: str):
-    """A started :class:`Stack` whose adapter signs with ``passphrase``, and a ready ground station with the key.
+    """A started :class:`RestartableStack` whose adapter signs with ``passphrase``, and a ready ground station with the key.
 
     ``s.gcs`` is the ground station (closed on exit, whichever one it is then).
     """

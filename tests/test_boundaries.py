@@ -186,3 +186,183 @@ def test_no_test_module_imports_another():
             offenders += [f"{path.name} imports {n}" for n in names
                           if n.split(".")[-1].startswith("test_") or n.startswith("tests.test_")]
     assert offenders == []
+
+
+# ---- inside sitl/: each part may import only the ones listed (the lower layers) ----------------------
+SITL_LAYERS = {
+    "sensors": set(),
+    "physics": {"sensors"},
+    "runtime": {"physics", "sensors"},
+    "report": set(),
+    "api": {"runtime", "physics", "sensors", "report"},
+    "campaign": {"runtime", "physics", "sensors", "report"},
+    "fly": {"api", "runtime", "physics", "sensors", "report"},
+    "paper_noise": {"runtime", "physics", "sensors"},
+    "paper": {"paper_noise", "runtime", "physics", "sensors"},
+    "pytest_plugin": {"api"},
+    "cli": {"api", "campaign", "fly", "paper", "paper_noise", "physics", "report", "runtime", "sensors"},
+    "__main__": {"runtime"},
+    "__init__": set(),
+}
+
+
+def _sitl_deps(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    out = set()
+    for node in ast.walk(tree):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module] + ([f"{node.module}.{a.name}" for a in node.names] if node.module == "sitl" else [])
+        out.update(n.split(".")[1] for n in names if n.split(".")[0] == "sitl" and "." in n)
+    return out
+
+
+def _sitl_part(path: Path) -> str:
+    rel = path.relative_to(ROOT / "sitl").parts
+    return rel[0] if len(rel) > 1 else rel[0][:-3]
+
+
+def test_sitl_parts_import_only_their_layers():
+    bad = {}
+    for f in (ROOT / "sitl").rglob("*.py"):
+        part = _sitl_part(f)
+        assert part in SITL_LAYERS, f"{f.relative_to(ROOT)}: give sitl/{part} a layer in SITL_LAYERS"
+        extra = _sitl_deps(f) - SITL_LAYERS[part] - {part}
+        if extra:
+            bad[str(f.relative_to(ROOT))] = sorted(extra)
+    assert not bad, f"sitl parts importing above their layer: {bad}"
+
+
+# ---- every package: no import cycle between modules ------------------------------------------------
+def _modules(pkg: str) -> dict[str, Path]:
+    return {_module_name(p): p for p in (ROOT / pkg).rglob("*.py")}
+
+
+def _module_imports(path: Path, known: dict[str, Path]) -> set[str]:
+    """The modules of ``known`` that ``path`` imports, its own packages left out (they are importing it)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+            names.update(f"{node.module}.{a.name}" for a in node.names)
+    me = _module_name(path)
+    mine = {".".join(me.split(".")[:i]) for i in range(1, me.count(".") + 1)}
+    out = set()
+    for name in names:
+        parts = name.split(".")
+        out.update(".".join(parts[:i]) for i in range(1, len(parts) + 1) if ".".join(parts[:i]) in known)
+    return out - {me} - mine
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_no_import_cycle_between_modules(pkg):
+    known = _modules(pkg)
+    graph = {m: _module_imports(p, known) for m, p in known.items()}
+    done: set[str] = set()
+
+    def visit(m: str, path: list[str]) -> None:
+        if m in path:
+            raise AssertionError(f"import cycle in {pkg}/: " + " -> ".join(path[path.index(m):] + [m]))
+        if m in done:
+            return
+        for dep in sorted(graph[m]):
+            visit(dep, path + [m])
+        done.add(m)
+
+    for m in sorted(graph):
+        visit(m, [])
+
+
+# ---- modules used from outside their package say what they export ----------------------------------
+def _defines_public_names(tree: ast.Module) -> bool:
+    return any(isinstance(n, (ast.ClassDef, ast.FunctionDef)) and not n.name.startswith("_") for n in tree.body) or \
+        any(isinstance(n, ast.Assign) and any(isinstance(t, ast.Name) and not t.id.startswith("_") for t in n.targets)
+            for n in tree.body)
+
+
+def _used_from_outside() -> dict[str, set[str]]:
+    """Module -> the files outside its top package (or in tests/, benchmarks/) that import it."""
+    known = {m: p for pkg in PACKAGES for m, p in _modules(pkg).items()}
+    users: dict[str, set[str]] = {}
+    files = [p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")]
+    files += list((ROOT / "tests").glob("*.py")) + list((ROOT / "benchmarks").glob("*.py"))
+    for f in files:
+        top = f.relative_to(ROOT).parts[0]
+        tree = ast.parse(f.read_text(), filename=str(f))
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            for n in names:
+                if n in known and n.split(".")[0] != top:
+                    users.setdefault(n, set()).add(str(f.relative_to(ROOT)))
+    return users
+
+
+def test_modules_used_from_outside_declare_what_they_export():
+    known = {m: p for pkg in PACKAGES for m, p in _modules(pkg).items()}
+    missing = []
+    for m in sorted(_used_from_outside()):
+        if m.endswith("__main__"):
+            continue
+        tree = ast.parse(known[m].read_text())
+        has_all = any(isinstance(n, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in n.targets)
+                      for n in tree.body)
+        if not has_all and _defines_public_names(tree):  # a bare package namespace needs none
+            missing.append(m)
+    assert missing == [], f"used from outside their package without __all__: {missing}"
+
+
+# ---- no module over 500 lines unless it says why -----------------------------------------------------
+MAX_LINES = 500
+#: The Autopilot is being split by its owner; remove it from here when manager.py is under MAX_LINES.
+SPLIT_IN_PROGRESS = {"controller/autopilot/manager.py"}
+
+
+def test_no_module_is_over_500_lines_unless_its_docstring_says_why():
+    long = []
+    for pkg in PACKAGES:
+        for f in sorted((ROOT / pkg).rglob("*.py")):
+            rel = str(f.relative_to(ROOT))
+            text = f.read_text()
+            if text.count("\n") <= MAX_LINES or rel in SPLIT_IN_PROGRESS:
+                continue
+            doc = ast.get_docstring(ast.parse(text)) or ""
+            if f"{MAX_LINES} lines" not in doc:
+                long.append(f"{rel} ({text.count(chr(10))} lines)")
+    assert long == [], f"over {MAX_LINES} lines with no reason in the docstring ('Over {MAX_LINES} lines: ...'): {long}"
+    for rel in SPLIT_IN_PROGRESS:  # the exemption ends with the split
+        assert (ROOT / rel).read_text().count("\n") > MAX_LINES, f"{rel} is short now: drop it from SPLIT_IN_PROGRESS"
+
+
+# ---- one definition per public name -------------------------------------------------------------------
+#: Public names allowed more than once, and why. ``main`` / ``build_parser``: each command line module's
+#: entry point, by convention. ``Mission``: link.mission.files.Mission is the public (sitl.api) name;
+#: controller.autopilot.mission.validate.Mission is the autopilot's, renamed by its owner (then drop it here).
+ALLOWED_DUPLICATES = {"main", "build_parser", "Mission"}
+
+
+def _public_definitions() -> dict[str, list[str]]:
+    files = [p for pkg in PACKAGES for p in sorted((ROOT / pkg).rglob("*.py"))]
+    files += [p for p in sorted((ROOT / "tests").glob("*.py")) if not p.name.startswith(("test_", "conftest"))]
+    defs: dict[str, list[str]] = {}
+    for p in files:
+        for node in ast.parse(p.read_text(), filename=str(p)).body:
+            if isinstance(node, (ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and not node.name.startswith("_"):
+                defs.setdefault(node.name, []).append(str(p.relative_to(ROOT)))
+    return defs
+
+
+def test_public_names_are_unique():
+    """A public class or function is defined once in controller/, sitl/, link/ and the tests' harnesses."""
+    dup = {n: v for n, v in _public_definitions().items() if len(v) > 1}
+    assert set(dup) - ALLOWED_DUPLICATES == set(), {n: dup[n] for n in set(dup) - ALLOWED_DUPLICATES}
+    assert ALLOWED_DUPLICATES <= set(dup), f"no longer defined twice, drop from ALLOWED_DUPLICATES: " \
+                                           f"{ALLOWED_DUPLICATES - set(dup)}"

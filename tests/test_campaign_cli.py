@@ -12,7 +12,7 @@ import pytest
 
 from sitl import cli as top
 from sitl.campaign.results import ResultStore
-from tests.campaign_harness import QUICK, campaign, reference_rows, rows, run_campaign, session_pids, \
+from tests.campaign_harness import QUICK, campaign, reference_rows, rows, run_campaign_cli, session_pids, \
     stop_session, wait_for_rows
 
 pytestmark = pytest.mark.timeout(900)  # minutes on a loaded 2-core machine; seconds on an idle one
@@ -50,7 +50,7 @@ def test_resume_after_the_campaign_is_stopped(tmp_path, sig):
         assert p.returncode == -signal.SIGKILL
     have = len(ResultStore(out).keys())
     assert 0 < have < N
-    r = run_campaign(QUICK, "--out", out, "--workers", "2", "--cases", CASES, "--no-plots")
+    r = run_campaign_cli(QUICK, "--out", out, "--workers", "2", "--cases", CASES, "--no-plots")
     assert r.returncode == 0, r.stderr
     flown, skipped = _flown((out / "summary.md").read_text())
     assert skipped == have and flown + skipped == N  # nothing flown twice
@@ -62,7 +62,7 @@ def test_resume_after_the_campaign_is_stopped(tmp_path, sig):
 
 def test_report_files_fresh_and_report_only(tmp_path, capsys):
     out = tmp_path / "out"
-    r = run_campaign(QUICK, "--out", out, "--workers", "2", "--cases", "6")
+    r = run_campaign_cli(QUICK, "--out", out, "--workers", "2", "--cases", "6")
     assert r.returncode == 0, r.stderr
     for f in ("results.parquet", "summary.md", "campaign.json", "rms_by_controller.png", "pass_fail.png",
               "sensitivity.png"):
@@ -96,12 +96,12 @@ def test_stack_campaign_through_the_three_processes(tmp_path):
     spec = tmp_path / "tiny.toml"
     spec.write_text(QUICK.read_text().replace("duration = 15.0", "duration = 2.0")
                     .replace("rms_window_start = 10.0", "rms_window_start = 1.0"))
-    r = run_campaign(spec, "--out", out, "--workers", "2", "--cases", "1", "--controllers", "wang_su_repaired,se3",
+    r = run_campaign_cli(spec, "--out", out, "--workers", "2", "--cases", "1", "--controllers", "wang_su_repaired,se3",
                      "--stack", "--no-plots")
     assert r.returncode == 0, r.stderr
     assert "2 flights of 2 s (stack)" in r.stdout
     stack = rows(out / "results.parquet")
-    r = run_campaign(spec, "--out", tmp_path / "inproc", "--serial", "--cases", "1", "--controllers",
+    r = run_campaign_cli(spec, "--out", tmp_path / "inproc", "--serial", "--cases", "1", "--controllers",
                      "wang_su_repaired,se3", "--no-plots")
     assert r.returncode == 0, r.stderr
     inproc = rows(tmp_path / "inproc" / "results.parquet")

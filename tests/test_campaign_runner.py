@@ -11,7 +11,8 @@ import time
 import pyarrow.parquet as pq
 import pytest
 
-from tests.campaign_harness import QUICK, DaskCluster, free_port, reference_rows, rows, run_campaign, \
+from controller.transport.ports import free_tcp_port
+from tests.campaign_harness import QUICK, DaskCluster, reference_rows, rows, run_campaign_cli, \
     campaign, stop_session, wait_for_rows
 
 pytestmark = pytest.mark.timeout(900)  # minutes on a loaded 2-core machine; seconds on an idle one
@@ -27,7 +28,7 @@ def test_local_cluster_table_is_complete_and_paired():
 
 def test_dask_scheduler_and_worker_processes_give_the_same_table(tmp_path):
     with DaskCluster(2, tmp_path) as cluster:
-        r = run_campaign(QUICK, "--out", tmp_path / "out", "--scheduler", cluster.address, "--no-plots")
+        r = run_campaign_cli(QUICK, "--out", tmp_path / "out", "--scheduler", cluster.address, "--no-plots")
         assert r.returncode == 0, r.stderr
         assert f"on Dask at {cluster.address} (2 workers)" in r.stdout
     assert rows(tmp_path / "out" / "results.parquet") == reference_rows()
@@ -35,7 +36,7 @@ def test_dask_scheduler_and_worker_processes_give_the_same_table(tmp_path):
 
 @pytest.mark.parametrize("where", [["--serial"], ["--workers", "1"]], ids=["plain-loop", "one-worker"])
 def test_fewer_workers_same_rows(tmp_path, where):
-    r = run_campaign(QUICK, "--out", tmp_path / "out", "--cases", "5", "--no-plots", *where)
+    r = run_campaign_cli(QUICK, "--out", tmp_path / "out", "--cases", "5", "--no-plots", *where)
     assert r.returncode == 0, r.stderr
     assert rows(tmp_path / "out" / "results.parquet") == reference_rows()[:5 * N_CONTROLLERS]
 
@@ -69,12 +70,12 @@ def test_killed_worker_only_reruns_its_task(tmp_path):
 
 
 def test_unreachable_scheduler_is_one_line_within_10_s(tmp_path):
-    address = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
+    address = f"tcp://127.0.0.1:{free_tcp_port()}"  # nothing listens there
     t0 = time.monotonic()  # the same command failing right after reading the spec: start-up time on this machine
-    assert run_campaign(QUICK, "--out", tmp_path / "o", "--cases", "999", timeout=120).returncode == 2
+    assert run_campaign_cli(QUICK, "--out", tmp_path / "o", "--cases", "999", timeout=120).returncode == 2
     startup = time.monotonic() - t0
     t0 = time.monotonic()
-    r = run_campaign(QUICK, "--out", tmp_path / "out", "--scheduler", address, timeout=120)  # default: 5 s
+    r = run_campaign_cli(QUICK, "--out", tmp_path / "out", "--scheduler", address, timeout=120)  # default: 5 s
     took = time.monotonic() - t0
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()

@@ -12,7 +12,8 @@ import pytest
 
 from sitl.campaign import cli
 from sitl.campaign.spec import SpecError, load_spec
-from tests.campaign_harness import QUICK, ROOT, env
+from sitl.runtime.process import child_env
+from tests.campaign_harness import QUICK, ROOT
 
 GOOD = """
 cases = 4
@@ -122,7 +123,7 @@ def test_command_line_exit_status_2_quickly(tmp_path):
     p = _write(tmp_path, _bad_doc(BAD[0][0]))
     t0 = time.monotonic()
     r = subprocess.run([sys.executable, "-m", "sitl.cli", "campaign", str(p), "--out", str(tmp_path / "o")],
-                       env=env(), cwd=ROOT, capture_output=True, text=True, timeout=60)
+                       env=child_env(), cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr == f"campaign: {p}: {BAD[0][1]}\n"
     assert time.monotonic() - t0 < 30

@@ -132,7 +132,8 @@ def test_a_controller_on_the_ekf_says_why_it_cannot_fly_without_sensors(tmp_path
 
 
 def test_up_and_fly_default_to_the_ekf_on_sensors():
-    from sitl.runtime.launcher import LaunchError, build_parser, flight_environment_args
+    from sitl.runtime.errors import LaunchError
+    from sitl.runtime.launcher import build_parser, flight_environment_args
 
     args = build_parser().parse_args([])
     assert (args.estimator, args.no_sensors, args.wind, args.seed) == ("ekf", False, "none", 0)

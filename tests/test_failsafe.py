@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 
-from autopilot_sim import airborne
+from autopilot_sim import airborne_sim
 from controller.model.enums import Command, ItemKind as K, Mode, Result
 from controller.params import with_param
 from controller.transport.wire import BatteryMsg, FenceRequest, GroundLinkMsg, MissionItem, MissionRequest, \
@@ -19,7 +19,7 @@ def setting(sim, name, value):
 
 
 def test_an_offboard_flight_out_of_the_fence_returns_with_gf_action_return():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     setting(sim, "GF_ACTION", 3.0)
     assert sim.ap.handle_fence(BOX).result == Result.ACCEPTED
     sim.ap.handle_setpoint(OffboardSetpointMsg(vel_ned=(0.0, 0.0, 0.0)))
@@ -36,7 +36,7 @@ def test_an_offboard_flight_out_of_the_fence_returns_with_gf_action_return():
 
 
 def test_a_goto_or_a_mission_that_would_leave_is_refused_up_front():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     sim.ap.handle_fence(BOX)
     r = sim.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p3=50.0, p4=0.0, p5=-5.0, p6=1.0)
     assert r.result == Result.DENIED and "geofence" in r.text and sim.ap.mode == Mode.HOLD
@@ -52,7 +52,7 @@ def test_a_goto_or_a_mission_that_would_leave_is_refused_up_front():
 
 
 def test_a_bad_fence_is_refused_and_the_old_one_stays():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     sim.ap.handle_fence(BOX)
     for bad in (FenceRequest(((True, ((0.0, 0.0), (1.0, 1.0)), 0.0),)),
                 FenceRequest(((True, ((0.0, 0.0), (math.nan, 1.0), (1.0, 0.0)), 0.0),))):
@@ -61,7 +61,7 @@ def test_a_bad_fence_is_refused_and_the_old_one_stays():
 
 
 def test_battery_low_warns_critical_returns_emergency_lands():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     setting(sim, "COM_LOW_BAT_ACT", 3.0)
     sim.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p3=20.0, p4=0.0, p5=-5.0, p6=1.0)
     sim.run(15.0)
@@ -75,7 +75,7 @@ def test_battery_low_warns_critical_returns_emergency_lands():
 
 
 def test_data_link_loss_acts_only_when_nav_dll_act_is_set_and_says_when_it_is_back():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     sim.ap.handle_setpoint(GroundLinkMsg())
     sim.run(12.0)
     assert sim.ap.mode == Mode.HOLD and not any("data link" in t for t in sim.texts)  # NAV_DLL_ACT 0: off

@@ -23,9 +23,11 @@ import pytest
 from link_harness import HOME, fields, ground_station, item, stack, wait_ready
 from pymavlink.dialects.v20 import common as M
 
+from link import modes
+
 pytestmark = pytest.mark.faults
 
-AUTO_MISSION = (4 << 16) | (4 << 24)
+AUTO_MISSION = modes.pack(modes.MAIN_AUTO, modes.SUB_MISSION)
 OUTCOMES: collections.Counter = collections.Counter()
 
 

@@ -1,6 +1,6 @@
 """Dead processes (issue 6): kill the controller, the adapter or the simulator of a running stack.
 
-Real processes (tests/link_harness.py ``Stack``), killed with SIGKILL (no
+Real processes (tests/link_harness.py ``RestartableStack``), killed with SIGKILL (no
 goodbye: only zenoh liveliness tells the others). Timings are printed.
 
 - Controller killed while the vehicle hovers: the adapter says so

@@ -37,8 +37,9 @@ import threading
 import time
 
 import pytest
-from link_harness import (HOME, REPO, env, fields, ground_station, handled_message_ids, item, stack, valid_frame,
+from link_harness import (HOME, REPO, fields, ground_station, handled_message_ids, item, stack, valid_frame,
                           wait_ready)
+from sitl.runtime.process import child_env  # noqa: E402
 from pymavlink.dialects.v20 import common as M
 
 pytestmark = pytest.mark.faults
@@ -330,7 +331,7 @@ def test_atheris_over_the_handlers_bounded(tmp_path):
     t0 = time.monotonic()
     out = subprocess.run([sys.executable, str(target), f"-runs={ATHERIS_RUNS}", "-seed=6",
                           f"-artifact_prefix={tmp_path}{os.sep}", "-max_len=512"],
-                         capture_output=True, text=True, env=env(), cwd=REPO, timeout=300)
+                         capture_output=True, text=True, env=child_env(), cwd=REPO, timeout=300)
     dt = time.monotonic() - t0
     text = out.stdout + out.stderr
     done = re.search(r"#(\d+)\s+DONE\s+cov: (\d+) ft: (\d+) corp: (\d+)", text)

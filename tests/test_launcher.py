@@ -14,7 +14,9 @@ from pathlib import Path
 import pytest
 
 from controller.transport.ports import free_tcp_port, free_udp_port, udp_port_free
-from sitl.runtime.launcher import LaunchError, ManagedProcess, Stack, StackOptions
+from sitl.runtime.errors import LaunchError
+from sitl.runtime.launcher import Stack, StackOptions
+from sitl.runtime.process import ManagedProcess
 
 ROOT = Path(__file__).resolve().parents[1]
 # The bare controller on the paper's trajectory: needs no mission, flies at once.

@@ -10,7 +10,8 @@ import sys
 import time
 
 import pytest
-from link_harness import REPO, LinkRig, env, handled_message_ids, process, valid_frame
+from link_harness import REPO, LinkRig, handled_message_ids, process, valid_frame
+from sitl.runtime.process import child_env  # noqa: E402
 from pymavlink.dialects.v20 import common as M
 
 from controller.transport.ports import free_udp_port
@@ -127,7 +128,7 @@ def test_tlog_records_both_directions_and_mavlogdump_reads_it(tmp_path):
         time.sleep(1.5)  # the tlog flushes once a second
     finally:
         r.close()
-    e = env()
+    e = child_env()
     e["MAVLINK20"] = "1"
     out = subprocess.run(["mavlogdump.py", "--format", "json", str(r.tlog)], capture_output=True, text=True,
                          env=e, timeout=60)
@@ -184,7 +185,7 @@ def test_signing_refuses_unsigned_and_wrongly_signed_and_signs_everything(tmp_pa
     (["--signing-key", "/nonexistent/key"], "not found"),
 ])
 def test_bad_arguments_give_one_line_and_status_2(args, text):
-    out = subprocess.run([sys.executable, "-m", "link", *args], capture_output=True, text=True, env=env(),
+    out = subprocess.run([sys.executable, "-m", "link", *args], capture_output=True, text=True, env=child_env(),
                          cwd=REPO, timeout=60)
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
@@ -196,7 +197,7 @@ def test_port_in_use_is_one_line(tmp_path):
     s.bind(("127.0.0.1", 0))
     try:
         out = subprocess.run([sys.executable, "-m", "link", "--listen-port", str(s.getsockname()[1])],
-                             capture_output=True, text=True, env=env(), cwd=REPO, timeout=60)
+                             capture_output=True, text=True, env=child_env(), cwd=REPO, timeout=60)
     finally:
         s.close()
     assert out.returncode == 2 and "cannot bind" in out.stderr and "Traceback" not in out.stderr

@@ -117,18 +117,18 @@ def test_set_mode_refusals(rig):
     assert rig.gcs.command_long(M.MAV_CMD_DO_SET_MODE, 0, 4, 4).result == M.MAV_RESULT_UNSUPPORTED  # no custom flag
     assert rig.gcs.command_long(M.MAV_CMD_DO_SET_MODE, NAN, 4, 4).result == M.MAV_RESULT_DENIED
     # Disarmed on the ground the vehicle is in Hold, as PX4: Hold is where it is; READY is no PX4 state.
-    assert rig.gcs.wait("HEARTBEAT", 3.0, lambda h: h.custom_mode == 3 << 24 | 4 << 16) is not None
+    assert rig.gcs.wait("HEARTBEAT", 3.0, lambda h: h.custom_mode == modes.pack(modes.MAIN_AUTO, modes.SUB_LOITER)) is not None
     assert rig.gcs.command_long(M.MAV_CMD_DO_SET_MODE, 1, 4, 3).result == M.MAV_RESULT_ACCEPTED
     assert rig.gcs.command_long(M.MAV_CMD_DO_SET_MODE, 1, 4, 1).result == M.MAV_RESULT_TEMPORARILY_REJECTED
     assert "READY" in last_text(rig)
     rig.stub.status(1, 1.0, Mode.HOLD, True)
-    assert rig.gcs.wait("HEARTBEAT", 3.0, lambda h: h.custom_mode == 3 << 24 | 4 << 16
+    assert rig.gcs.wait("HEARTBEAT", 3.0, lambda h: h.custom_mode == modes.pack(modes.MAIN_AUTO, modes.SUB_LOITER)
                         and h.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
     assert rig.gcs.command_long(M.MAV_CMD_DO_SET_MODE, 1, 4, 1).result == M.MAV_RESULT_TEMPORARILY_REJECTED
     assert rig.gcs.command_long(M.MAV_CMD_DO_SET_MODE, 1, 4, 11).result == M.MAV_RESULT_TEMPORARILY_REJECTED
     assert len(rig.stub.commands) == n
     rig.stub.status(2, 2.0, Mode.DISARMED, False)
-    assert rig.gcs.wait("HEARTBEAT", 3.0, lambda h: h.custom_mode == 3 << 24 | 4 << 16
+    assert rig.gcs.wait("HEARTBEAT", 3.0, lambda h: h.custom_mode == modes.pack(modes.MAIN_AUTO, modes.SUB_LOITER)
                         and not h.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
     rig.stub.command_result = Result.DENIED  # the controller: not now
     try:

@@ -15,13 +15,14 @@ import pytest
 from link_harness import HOME, REPO, fields, ground_station, mission_items, stack, wait_heartbeat, wait_ready
 from pymavlink.dialects.v20 import common as M
 
+from link import modes
 from link.geodesy import Home
 from link.mission.item import Item
 
 pytestmark = [pytest.mark.faults, pytest.mark.slow]
 
 MISSION = REPO / "missions" / "spiral-short.waypoints"
-LOITER = (4 << 16) | (3 << 24)
+LOITER = modes.pack(modes.MAIN_AUTO, modes.SUB_LOITER)
 
 
 def fly_until(gcs, seq, timeout=120.0):
@@ -128,7 +129,7 @@ def test_adapter_killed_mid_flight_flight_goes_on_and_a_gcs_reconnects(tmp_path)
             after = gcs.wait("LOCAL_POSITION_NED", 5.0)
             assert math.dist((before.x, before.y), (after.x, after.y)) > 0.5  # it flew on meanwhile
             hb = gcs.wait("HEARTBEAT", 3.0)
-            assert hb.custom_mode == (4 << 16) | (4 << 24)  # still in AUTO.MISSION
+            assert hb.custom_mode == modes.pack(modes.MAIN_AUTO, modes.SUB_MISSION)  # still in AUTO.MISSION
             # The restarted adapter knows the mission again and reports the rest of the progress.
             reached = fly_until(gcs, len(items) - 1, 180)
             assert reached[-1] == len(items) - 1 and min(reached) > 3

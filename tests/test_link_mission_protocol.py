@@ -249,7 +249,6 @@ def test_progress_becomes_mission_current_and_item_reached(rig):
         time.sleep(0.15)
     msgs = rig.gcs.collect(1.0, ["MISSION_ITEM_REACHED", "MISSION_CURRENT"])
     reached = [m.seq for m in msgs if m.get_type() == "MISSION_ITEM_REACHED"]
-    print("DBG", [(m.get_type(), m.seq) for m in msgs], rig.gcs.seen.reached, [m.get_type() for m in rig.gcs.collect(1.5)], rig.stub.missions[-1].mission_id, req.mission_id)
     assert reached == [1, 2, 3, 4, 5, 6, 7]  # every item, in order, not home
     cur = [m for m in msgs if m.get_type() == "MISSION_CURRENT"]
     assert cur and cur[-1].seq == 7 and cur[-1].total == 8

@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 
-from autopilot_sim import airborne
+from autopilot_sim import airborne_sim
 from controller.math.mrp import to_euler
 from controller.model.enums import Command, Mode, Result
 
 
 def test_goto_arrives_within_1m_holds_and_faces_the_way_it_flew():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     r = sim.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p3=30.0, p4=-20.0, p5=-12.0, p6=1.0)
     assert r.result == Result.ACCEPTED, r
     assert sim.ap.mode == Mode.HOLD and sim.ap.active_mode.target_ned == (30.0, -20.0, -12.0)
@@ -26,7 +26,7 @@ def test_goto_arrives_within_1m_holds_and_faces_the_way_it_flew():
 
 
 def test_a_new_goto_under_way_replans_with_no_step():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     sim.cmd(Command.REPOSITION, p1=4.0, p2=math.nan, p3=40.0, p4=0.0, p5=-5.0, p6=1.0)
     sim.run(7.0)
     t = sim.ap._ctx.t
@@ -40,7 +40,7 @@ def test_a_new_goto_under_way_replans_with_no_step():
 
 
 def test_pause_and_change_altitude_forms():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     sim.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p3=20.0, p4=0.0, p5=-5.0, p6=1.0)
     sim.run(3.0)
     assert sim.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p3=math.nan, p4=math.nan, p5=math.nan,
@@ -54,13 +54,13 @@ def test_pause_and_change_altitude_forms():
 
 
 def test_bad_goto_is_refused_and_the_flight_goes_on():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     for bad in (dict(p3=math.inf, p4=0.0, p5=-5.0), dict(p3=5000.0, p4=0.0, p5=-5.0), dict(p3=0.0, p4=0.0, p5=5.0)):
         r = sim.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p6=1.0, **bad)
         assert r.result == Result.INVALID and r.text.startswith("go-to"), (bad, r)
     assert sim.ap.mode == Mode.HOLD
     assert sim.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p3=5.0, p4=0.0, p5=-5.0, p6=0.0).result == Result.ACCEPTED
-    sim2 = airborne(5.0)
+    sim2 = airborne_sim(5.0)
     sim2.cmd(Command.RETURN)
     r = sim2.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p3=5.0, p4=0.0, p5=-5.0, p6=0.0)
     assert r.result == Result.DENIED and sim2.ap.mode == Mode.RTL  # no change-mode flag outside hold

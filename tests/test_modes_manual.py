@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot_sim import airborne
+from autopilot_sim import airborne_sim
 from controller.model.enums import Command, Mode, Result
 from controller.transport.wire import ManualControlMsg
 
@@ -20,7 +20,7 @@ def stick(sim, msg, seconds, every=0.05):
 
 
 def test_position_mode_needs_sticks_moves_with_them_and_holds_when_centred():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     assert sim.cmd(Command.SET_MODE, p1=float(Mode.POSITION)).result == Result.DENIED  # no MANUAL_CONTROL yet
     sim.ap.handle_setpoint(CENTRE)
     assert sim.cmd(Command.SET_MODE, p1=float(Mode.POSITION)).result == Result.ACCEPTED
@@ -39,7 +39,7 @@ def test_position_mode_needs_sticks_moves_with_them_and_holds_when_centred():
 
 
 def test_no_sticks_for_com_rc_loss_t_holds_and_says_so():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     sim.ap.handle_setpoint(CENTRE)
     sim.cmd(Command.SET_MODE, p1=float(Mode.POSITION))
     stick(sim, ManualControlMsg(0.3, 0.0, 0.0, 0.0), 2.0)
@@ -49,7 +49,7 @@ def test_no_sticks_for_com_rc_loss_t_holds_and_says_so():
 
 
 def test_altitude_mode_holds_altitude_and_coasts_horizontally():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     sim.ap.handle_setpoint(CENTRE)
     assert sim.cmd(Command.SET_MODE, p1=float(Mode.ALTITUDE)).result == Result.ACCEPTED
     stick(sim, ManualControlMsg(0.0, 1.0, 0.0, 0.0), 2.0)  # full right: accelerate east

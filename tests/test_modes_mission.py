@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from autopilot_sim import airborne, reached
+from autopilot_sim import airborne_sim, reached
 
 from controller.model.enums import Command, ItemKind, Mode, Result
 from controller.transport.wire import MissionItem, MissionRequest, ParamOp, ParamRequest
@@ -12,7 +12,7 @@ ITEMS = (MissionItem(ItemKind.WAYPOINT, 1, (8.0, 0.0, -5.0)), MissionItem(ItemKi
 
 
 def test_acceptance_radius_parameters_are_px4s_multicopter_defaults():
-    sim = airborne()
+    sim = airborne_sim()
     table = dict(sim.ap.handle_param(ParamRequest(ParamOp.LIST)).params)
     assert table["NAV_ACC_RAD"] == 2.0 and table["NAV_MC_ALT_RAD"] == 0.8
 
@@ -37,10 +37,10 @@ def _fly(sim, push_east: float):
 
 
 def test_an_item_is_reached_only_when_the_vehicle_is_within_the_radius():
-    sim = airborne()
+    sim = airborne_sim()
     late, _ = _fly(sim, 0.0)
     assert late < 0.05  # on the plan's time when the vehicle is there
-    sim = airborne()
+    sim = airborne_sim()
     late, _ = _fly(sim, 6.0)  # 6 m off: not reached until the law has brought it back within 2 m
     assert late > 0.3
     assert sim.run(60.0, until=lambda s: s.ap.mode == Mode.HOLD)
@@ -48,7 +48,7 @@ def test_an_item_is_reached_only_when_the_vehicle_is_within_the_radius():
 
 
 def test_a_vehicle_kept_off_passes_the_item_and_says_how_far():
-    sim = airborne()
+    sim = airborne_sim()
     assert sim.ap.handle_param(ParamRequest(ParamOp.SET, "NAV_ACC_RAD", 0.05)).result == Result.ACCEPTED
     assert sim.ap.handle_param(ParamRequest(ParamOp.SET, "NAV_MC_ALT_RAD", 0.05)).result == Result.ACCEPTED
     assert sim.ap.handle_mission(MissionRequest(1, ITEMS)).result == Result.ACCEPTED

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from autopilot_sim import airborne
+from autopilot_sim import airborne_sim
 from controller.model.enums import Command, Mode, Result
 from controller.transport.wire import OffboardSetpointMsg
 
@@ -31,7 +31,7 @@ def offboard(sim, first):
 
 
 def test_switch_needs_a_stream_and_a_5m_step_has_no_overshoot():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     assert sim.cmd(Command.SET_MODE, p1=float(Mode.OFFBOARD)).result == Result.DENIED
     here = tuple(sim.plant.x[0:3])
     offboard(sim, OffboardSetpointMsg(here))
@@ -44,7 +44,7 @@ def test_switch_needs_a_stream_and_a_5m_step_has_no_overshoot():
 
 
 def test_velocity_acceleration_and_mixed_axes():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     offboard(sim, OffboardSetpointMsg(vel_ned=(0.0, 0.0, 0.0)))
     stream(sim, lambda t: OffboardSetpointMsg(vel_ned=(2.0, -1.0, 0.0)), 6.0)
     np.testing.assert_allclose(sim.plant.x[3:6], (2.0, -1.0, 0.0), atol=0.1)
@@ -57,7 +57,7 @@ def test_velocity_acceleration_and_mixed_axes():
 
 
 def test_a_streamed_circle_of_5m_at_20hz_is_tracked_within_0_2m():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     c = sim.plant.x[0:3].copy()
     r, w = 5.0, 0.4  # 2 m/s
 
@@ -72,7 +72,7 @@ def test_a_streamed_circle_of_5m_at_20hz_is_tracked_within_0_2m():
 
 
 def test_losing_the_stream_holds_after_com_of_loss_t():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     here = tuple(sim.plant.x[0:3])
     offboard(sim, OffboardSetpointMsg(here))
     stream(sim, lambda t: OffboardSetpointMsg(here), 2.0)
@@ -85,7 +85,7 @@ def test_attitude_setpoints_go_straight_into_the_rotational_loop():
     from controller.math import mrp
     from controller.transport.wire import AttitudeSetpointMsg
 
-    sim = airborne(10.0)
+    sim = airborne_sim(10.0)
     here = tuple(sim.plant.x[0:3])
     offboard(sim, OffboardSetpointMsg(here))
     roll = math.radians(10.0)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot_sim import airborne
+from autopilot_sim import airborne_sim
 from controller.math.mrp import to_euler
 from controller.model.enums import Command, Mode, Result
 
@@ -25,7 +25,7 @@ def circling(sim, seconds, center):
 
 @pytest.mark.parametrize("radius", [10.0, -15.0])
 def test_orbit_at_the_radius_and_speed_facing_the_centre(radius):
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     center = (20.0, 5.0)
     r = sim.cmd(Command.ORBIT, p1=radius, p2=3.0, p3=0.0, p4=center[0], p5=center[1], p6=-8.0)
     assert r.result == Result.ACCEPTED, r
@@ -41,7 +41,7 @@ def test_orbit_at_the_radius_and_speed_facing_the_centre(radius):
 
 def test_direction_follows_the_sign_of_the_radius():
     for radius, sign in ((10.0, 1.0), (-10.0, -1.0)):
-        sim = airborne(5.0)
+        sim = airborne_sim(5.0)
         sim.cmd(Command.ORBIT, p1=radius, p2=3.0, p3=0.0, p4=20.0, p5=0.0, p6=math.nan)
         sim.run(sim.ap.active_mode.t_circle - sim.ap._ctx.t + 1.0)
         a = []
@@ -52,7 +52,7 @@ def test_direction_follows_the_sign_of_the_radius():
 
 
 def test_orbit_defaults_changes_and_bad_values():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     r = sim.cmd(Command.ORBIT, p1=12.0, p2=math.nan, p3=math.nan, p4=math.nan, p5=math.nan, p6=math.nan)
     assert r.result == Result.ACCEPTED and sim.ap.active_mode.speed == 1.0  # PX4's 1 m/s
     o = sim.ap.active_mode

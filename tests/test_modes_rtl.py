@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from autopilot_sim import airborne
+from autopilot_sim import airborne_sim
 from controller.model.enums import Command, Mode, Result
 from controller.params import with_param
 from controller.transport.wire import RallyRequest
@@ -18,7 +18,7 @@ def fly_out(sim, n, e, alt):
 
 
 def test_return_climbs_flies_home_descends_lands_and_disarms():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     fly_out(sim, 40.0, 30.0, 10.0)  # 50 m away
     assert sim.cmd(Command.RETURN).result == Result.ACCEPTED
     assert sim.ap.mode == Mode.RTL and sim.ap.active_mode.target_ned == (0.0, 0.0, 0.0)
@@ -31,7 +31,7 @@ def test_return_climbs_flies_home_descends_lands_and_disarms():
 
 
 def test_return_goes_to_the_closest_rally_point_and_stays_higher_if_already_higher():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     sim.ap._ctx.settings = with_param(sim.ap.settings, "RTL_RETURN_ALT", 20.0)
     assert sim.ap.handle_rally(RallyRequest(((60.0, 0.0, 0.0), (-200.0, 0.0, 0.0)))).result == Result.ACCEPTED
     fly_out(sim, 45.0, 10.0, 25.0)  # 25 m up: above RTL_RETURN_ALT
@@ -45,7 +45,7 @@ def test_return_goes_to_the_closest_rally_point_and_stays_higher_if_already_high
 
 
 def test_land_delay_minus_one_hovers_at_the_descent_altitude():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     s = with_param(with_param(sim.ap.settings, "RTL_LAND_DELAY", -1.0), "RTL_RETURN_ALT", 15.0)
     sim.ap._ctx.settings = with_param(s, "RTL_DESCEND_ALT", 8.0)
     fly_out(sim, 20.0, 0.0, 5.0)
@@ -56,7 +56,7 @@ def test_land_delay_minus_one_hovers_at_the_descent_altitude():
 
 
 def test_return_on_the_ground_and_bad_rally_points_are_refused():
-    sim = airborne(5.0)
+    sim = airborne_sim(5.0)
     for bad in (((math.nan, 0.0, 0.0),), ((5000.0, 0.0, 0.0),)):
         r = sim.ap.handle_rally(RallyRequest(bad))
         assert r.result == Result.INVALID, r

@@ -22,6 +22,7 @@ import pytest
 from link_harness import HOME, ground_station, stack
 from pymavlink.dialects.v20 import common as M
 
+from link import modes
 from link.geodesy import Home
 from link.gcs import GroundStation
 from link.mission.item import Item
@@ -96,7 +97,7 @@ class Qgc:
         for _attempt in range(3):
             hb = self.g.seen.heartbeat
             base = (hb.base_mode & ~M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) | M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-            self.g.mav.send(self.g.mavlink.MAVLink_set_mode_message(1, base, main << 16 | sub << 24))
+            self.g.mav.send(self.g.mavlink.MAVLink_set_mode_message(1, base, modes.pack(main, sub)))
             for _ in range(13):
                 self.tick()
                 self.g.collect(0.1)

@@ -36,8 +36,9 @@ import sys
 import time
 
 import pytest
-from link_harness import (REPO, LinkRig, alive, credential, env, ground_station, never_armed, stack,
+from link_harness import (REPO, LinkRig, alive, credential, ground_station, never_armed, stack,
                           wait_ready)
+from sitl.runtime.process import child_env  # noqa: E402
 from link_harness import signed_stack as signed_stack_of
 from pymavlink.dialects.v20 import common as M
 
@@ -283,7 +284,7 @@ def intruder(endpoints, cred: str, role: str = "observer", seconds: float = 4.0,
         args += ["--connect", ep]
     if answer:
         args.append("--answer")
-    out = subprocess.run(args, capture_output=True, text=True, env=env(), cwd=str(REPO), timeout=seconds + 60)
+    out = subprocess.run(args, capture_output=True, text=True, env=child_env(), cwd=str(REPO), timeout=seconds + 60)
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -321,7 +322,7 @@ def test_only_the_controller_answers_the_adapters_requests(tmp_path):
         outsider = intruder([ep], "none", seconds=2.0, answer=True)
         proc = subprocess.Popen([sys.executable, str(INTRUDER), "--credential", str(r.cred.path), "--role", "sim",
                                  "--connect", ep, "--seconds", "8", "--answer"], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True, env=env(), cwd=str(REPO))
+                                stderr=subprocess.PIPE, text=True, env=child_env(), cwd=str(REPO))
         try:
             time.sleep(3.0)  # connected and its queryable declared
             n0 = len(r.stub.commands)
@@ -350,7 +351,7 @@ def test_a_credential_other_users_can_read_is_refused(tmp_path):
     for module in ("sitl", "controller", "link"):
         out = subprocess.run([sys.executable, "-m", module, "--zenoh-credential", str(cred.path),
                               "--listen" if module == "sitl" else "--connect", "tcp/127.0.0.1:1"],
-                             capture_output=True, text=True, env=env(), cwd=str(REPO), timeout=120)
+                             capture_output=True, text=True, env=child_env(), cwd=str(REPO), timeout=120)
         lines = out.stderr.strip().splitlines()
         assert out.returncode == 2, (module, out.stderr)
         assert len(lines) == 1 and "chmod 600" in lines[0] and "Traceback" not in out.stderr, (module, lines)

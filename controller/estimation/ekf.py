@@ -47,6 +47,9 @@ failure restores the state before the update and is counted.
 The defaults of :class:`EkfConfig` are the simulated sensors' parameters
 (``sitl.sensors``): a filter told the true noise is the one whose NEES
 can be checked. Every update is one numba kernel call on preallocated arrays.
+
+Over 500 lines: one filter, its numba kernels (predict, the four fusions, the delayed-state buffer)
+share the state and covariance layout defined here; apart they would each restate it.
 """
 
 from __future__ import annotations

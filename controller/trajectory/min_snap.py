@@ -22,6 +22,9 @@ it is sampled every control period in the hot path.
 Yaw travels as a fourth spline column: the waypoints' yaw (held from the
 previous one when a waypoint has none), unwrapped so it takes the short way;
 the reference yaw is therefore continuous and may leave ``(-pi, pi]``.
+
+Over 500 lines: the minimum-snap solver and the piecewise polynomial it returns (sampling,
+derivatives up to snap) are one concept, as in the papers it follows.
 """
 
 from __future__ import annotations

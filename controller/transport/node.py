@@ -33,6 +33,9 @@ Two layers:
 The *pilot* is what :class:`Pilot` says: the
 :class:`~controller.autopilot.manager.Autopilot` (modes, missions,
 parameters) or :class:`~controller.autopilot.pilot.TrackPilot`.
+
+Over 500 lines: the controller process's loop (:class:`ControlLoop`, the lockstep's hot path) and
+its zenoh node share the wire fast path and the pilot protocol kept here.
 """
 
 from __future__ import annotations

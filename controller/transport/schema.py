@@ -26,6 +26,9 @@ and raises :class:`WireError` for anything else; encoding calls the record's
 costs what a hand-written one did. The message header (magic, version, type)
 is not this module's: :mod:`controller.transport.wire` frames the records
 with it (:meth:`Codec.frame`).
+
+Over 500 lines: the field specs and the code generator that reads them are one concept (a spec says
+what its bytes are by the code it generates); apart they would have to know each other's insides.
 """
 
 from __future__ import annotations

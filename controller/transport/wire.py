@@ -22,6 +22,9 @@ with the records' own head structs (:data:`STATE_BODY`, :data:`COMMAND_BODY`)
 without building a dataclass: :func:`encode_state`, :func:`encode_sensed_state`,
 :func:`decode_sensed_into`; ``tests/test_wire.py`` checks they make the same
 bytes as the records.
+
+Over 500 lines on purpose: every record of the schema is here, in one module, so the three processes
+import one schema and ``tests/test_boundaries.py`` can check that nobody packs a message of its own.
 """
 
 from __future__ import annotations

@@ -59,6 +59,9 @@ AUTOPILOT_VERSION reports the PX4 release whose behaviour this vehicle follows
 in the middleware and OS fields; its capability bits say exactly what is
 supported (:data:`CAPABILITIES`). PROTOCOL_VERSION (REQUEST_MESSAGE 300 or
 REQUEST_PROTOCOL_VERSION) is answered with MAVLink 2.
+
+Over 500 lines (by a few): one table of every COMMAND_LONG / COMMAND_INT the vehicle takes, each
+with PX4's parameter checks next to it.
 """
 
 from __future__ import annotations

@@ -86,6 +86,9 @@ Progress: the controller's status reports the index of the item being flown
 and the last one reached (indices into the items it was given); they are
 mapped back to MAVLink sequence numbers for MISSION_CURRENT and
 MISSION_ITEM_REACHED (one for every item passed, in order, none for home).
+
+Over 500 lines: the MAVLink mission protocol is one state machine (upload, download, clear, partial
+write, set current for the three mission types), as PX4's MavlinkMissionManager is one class.
 """
 
 from __future__ import annotations

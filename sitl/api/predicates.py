@@ -1,4 +1,5 @@
-"""Predicates for ``run_until``: each takes the vehicle (or the fleet) and says whether it holds now.
+"""Predicates for ``run_until``: each takes the vehicle (a :class:`sitl.api.vehicle.Vehicle`, or the fleet)
+and says whether it holds now.
 
 Judged on the true state and the controller's status, both exact at a
 standing clock, so a stepped run stops at the same simulated time every time.
@@ -7,28 +8,25 @@ standing clock, so a stepped run stops at the same simulated time every time.
 from __future__ import annotations
 
 import inspect
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 from sitl.api.state import AIRBORNE_M
-
-if TYPE_CHECKING:
-    from sitl.api.vehicle import Vehicle
 
 __all__ = ["landed", "airborne", "mission_done", "describe", "holds"]
 
 
-def landed(v: "Vehicle") -> bool:
+def landed(v) -> bool:
     """The vehicle flew (was seen airborne), is back on the ground and disarmed."""
     st = v.state
     return v.was_airborne and st.altitude_m < AIRBORNE_M and not v.status.armed
 
 
-def airborne(v: "Vehicle") -> bool:
+def airborne(v) -> bool:
     """More than :data:`AIRBORNE_M` above home."""
     return v.state.altitude_m > AIRBORNE_M
 
 
-def mission_done(v: "Vehicle") -> bool:
+def mission_done(v) -> bool:
     """The controller reached the last item of the mission it holds."""
     st = v.status
     n = v.mission_items

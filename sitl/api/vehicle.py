@@ -4,6 +4,9 @@ See :mod:`sitl.api` for the two clocks (stepped, free-running) and what a
 test reads. Its options are :class:`~sitl.api.options.VehicleOptions`; its
 queries to the simulator and the controller go through the one zenoh request
 client (:func:`controller.transport.query.ask`).
+
+Over 500 lines (by a few): :class:`Vehicle` is the test's one object (start, clock, queries,
+MAVLink, record, teardown); its options, state, predicates and fleet are in modules of their own.
 """
 
 from __future__ import annotations
@@ -31,7 +34,8 @@ from sitl.api.errors import ConditionTimeout, VehicleError
 from sitl.api.options import VehicleOptions
 from sitl.api.predicates import describe, holds
 from sitl.api.state import AIRBORNE_M, CONTROL_DT_S, TrueState
-from sitl.runtime.launcher import LaunchError, Stack, StackOptions, flight_environment_args
+from sitl.runtime.errors import LaunchError
+from sitl.runtime.launcher import Stack, StackOptions, flight_environment_args
 
 __all__ = ["Vehicle", "PendingRun", "LEASE_MS", "REQUEST_TIMEOUT_S", "QUERY_TIMEOUT_S"]
 

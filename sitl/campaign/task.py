@@ -88,7 +88,9 @@ def fly_stack(doc: dict, controller: str, duration: float, work_dir: str | Path 
     import tomli_w
 
     from controller.scenario import make_trajectory, scenario_from_dict
-    from sitl.runtime.launcher import LaunchError, Stack, StackOptions, free_udp_port
+    from controller.transport.ports import free_udp_port
+    from sitl.runtime.errors import LaunchError
+    from sitl.runtime.launcher import Stack, StackOptions
 
     with tempfile.TemporaryDirectory(prefix="vtol-campaign-", dir=work_dir) as tmp:
         tmp = Path(tmp)

@@ -27,7 +27,7 @@ import numpy as np
 
 from controller.model.state import REFERENCE_SIZE, STATE_SIZE
 
-__all__ = ["FlightLog", "fly_in_process"]
+__all__ = ["FlightLog", "fly_in_process", "fly_pilot"]
 
 
 @dataclass
@@ -139,3 +139,45 @@ def fly_in_process(plant, controller, trajectory, duration: float, control_dt: f
         meta={"controller": type(controller).__name__, "control_dt": control_dt, "plant_dt": plant.dt},
         x_est=xe, dist_true=dist,
     )
+
+
+def fly_pilot(plant, pilot, duration: float, *, control_dt: float = 0.002, seq: int = 0, observe=None,
+              after=None) -> tuple[int, bool]:
+    """Fly ``pilot`` (the autopilot, or any :class:`controller.transport.node.Pilot`) on ``plant`` for
+    ``duration`` s in one loop, as the lockstep runs them: state ``k`` -> command ``k`` -> integrate.
+
+    Parameters
+    ----------
+    plant : sitl.physics.plant.Plant
+        Starts from its current state and time.
+    pilot
+        ``pilot.step(seq, t, x, on_ground) -> (thrust N, torque_body N m)`` each control period.
+    duration : float
+        s; ``round(duration / control_dt)`` control periods at most.
+    control_dt : float
+        Control period, s; a whole multiple of ``plant.dt``.
+    seq : int
+        The step number of the first state.
+    observe : callable, optional
+        ``observe(seq, thrust, torque)`` after the pilot's step, before the plant integrates it.
+    after : callable, optional
+        ``after(seq) -> bool`` once the period is integrated; True stops the flight there.
+
+    Returns
+    -------
+    (int, bool)
+        The step number of the next state, and whether ``after`` stopped the flight.
+    """
+    n_sub = round(control_dt / plant.dt)
+    if n_sub < 1 or abs(n_sub * plant.dt - control_dt) > 1e-9 * control_dt:
+        raise ValueError(f"control_dt {control_dt} is not a multiple of plant.dt {plant.dt}")
+    for _ in range(int(round(duration / control_dt))):
+        thrust, torque = pilot.step(seq, plant.t, plant.x, plant.on_ground)
+        if observe is not None:
+            observe(seq, thrust, torque)
+        seq += 1
+        plant.step(thrust, torque, n_sub)
+        if after is not None and after(seq):
+            return seq, True
+    return seq, False
+

@@ -30,7 +30,6 @@ import argparse
 import os
 import signal
 import socket
-import subprocess
 import sys
 import tempfile
 import time
@@ -40,13 +39,13 @@ from pathlib import Path
 from controller.estimation.base import ESTIMATORS, FLIGHT_ESTIMATOR, needs_sensors
 from controller.model.home import DEFAULT_HOME_TEXT
 from controller.transport.ports import free_udp_port, udp_port_free
+from sitl.runtime.errors import LaunchError
+from sitl.runtime.process import STOP_GRACE_S, ManagedProcess, child_env
 
 __all__ = [
-    "LaunchError",
-    "ManagedProcess",
     "VehiclePorts",
     "Stack",
-    "child_env",
+    "StackOptions",
     "main",
     "add_flight_environment_arguments",
     "flight_environment_args",
@@ -55,121 +54,8 @@ __all__ = [
 GCS_PORT = 14550  # QGroundControl's (and MAVProxy's usual) listening port
 MAVSDK_PORT = 14540  # MAVSDK's usual udpin port (vehicle i: 14540 + i)
 VEHICLE_PORT_BASE = 14580  # the adapter of vehicle i binds 14580 + i: a GCS may connect there (udpout)
-STOP_GRACE_S = 5.0  # s from SIGTERM to SIGKILL
 LOOPBACK = "127.0.0.1"
 ROLES = ("sim", "controller", "link")
-
-
-class LaunchError(RuntimeError):
-    """A process would not start, was not ready in time, or died (one line for the user)."""
-
-
-# --------------------------------------------------------------------------
-# One child process
-# --------------------------------------------------------------------------
-def child_env(extra: dict | None = None) -> dict:
-    """This environment for a child: this checkout first on PYTHONPATH, unbuffered output."""
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[2])
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    env.setdefault("PYTHONUNBUFFERED", "1")
-    env.update(extra or {})
-    return env
-
-
-def _die_with_parent() -> None:
-    """In the child before exec (Linux): SIGTERM when the launcher dies, even by SIGKILL."""
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-        except Exception:
-            pass
-
-
-class ManagedProcess:
-    """A child process with its output in a log file, stopped by SIGTERM then SIGKILL."""
-
-    def __init__(self, name: str, argv: list[str], log_path: Path, env: dict | None = None,
-                 cwd: str | None = None) -> None:
-        self.name = name
-        self.argv = list(argv)
-        self.log_path = Path(log_path)
-        self.env = env
-        self.cwd = cwd
-        self.proc: subprocess.Popen | None = None
-        self.stopping = False
-
-    def start(self) -> None:
-        self.log_path.parent.mkdir(parents=True, exist_ok=True)
-        log = open(self.log_path, "wb")
-        try:
-            self.proc = subprocess.Popen(
-                self.argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                env=self.env, cwd=self.cwd, start_new_session=True, preexec_fn=_die_with_parent,
-            )
-        except OSError as exc:
-            raise LaunchError(f"cannot start {self.name} ({self.argv[0]}): {exc.strerror or exc}") from exc
-        finally:
-            log.close()
-
-    @property
-    def pid(self) -> int | None:
-        return self.proc.pid if self.proc is not None else None
-
-    @property
-    def returncode(self) -> int | None:
-        return None if self.proc is None else self.proc.poll()
-
-    @property
-    def alive(self) -> bool:
-        return self.proc is not None and self.proc.poll() is None
-
-    def tail(self, lines: int = 8) -> list[str]:
-        """The last ``lines`` non-empty lines of its output."""
-        try:
-            text = self.log_path.read_bytes()[-16384:].decode("utf-8", "replace")
-        except OSError:
-            return []
-        return [ln for ln in text.splitlines() if ln.strip()][-lines:]
-
-    def why(self) -> str:
-        """One line: how it ended and the last thing it said."""
-        rc = self.returncode
-        if rc is None:
-            how = "is running"
-        elif rc < 0:
-            try:
-                how = f"was killed by {signal.Signals(-rc).name}"
-            except ValueError:
-                how = f"was killed by signal {-rc}"
-        else:
-            how = f"exited with status {rc}"
-        last = self.tail(1)
-        said = f": {last[-1].strip()}" if last else ""
-        return f"{self.name} (pid {self.pid}) {how}{said}"
-
-    def signal(self, sig: int) -> None:
-        if self.alive:
-            try:
-                os.kill(self.proc.pid, sig)  # this child only, by its pid
-            except ProcessLookupError:
-                pass
-
-    def stop(self, grace: float = STOP_GRACE_S) -> int | None:
-        """SIGTERM, wait up to ``grace`` s, then SIGKILL; returns the exit status."""
-        if self.proc is None:
-            return None
-        self.stopping = True
-        if self.alive:
-            self.signal(signal.SIGTERM)
-            try:
-                self.proc.wait(grace)
-            except subprocess.TimeoutExpired:
-                self.signal(signal.SIGKILL)
-                self.proc.wait(5.0)
-        return self.proc.returncode
 
 
 # --------------------------------------------------------------------------
