@@ -117,7 +117,7 @@ def item(seq, cmd=M.MAV_CMD_NAV_WAYPOINT, frame=REL, p1=0.0, p2=0.0, p3=0.0, p4=
     return it.to_int(seq, mission_type=mission_type) if as_int else it.to_float(seq, mission_type=mission_type)
 
 
-def mission_items(path: Path) -> list:
+def mavproxy_items(path: Path) -> list:
     """A QGC WPL file as MAVProxy's ``wp load`` uploads it (read by pymavlink): home as seq 0, MISSION_ITEM_INT."""
     wl = mavwp.MAVWPLoader()
     wl.load(str(path))

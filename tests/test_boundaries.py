@@ -200,7 +200,8 @@ SITL_LAYERS = {
     "paper_noise": {"runtime", "physics", "sensors"},
     "paper": {"paper_noise", "runtime", "physics", "sensors"},
     "pytest_plugin": {"api"},
-    "cli": {"api", "campaign", "fly", "paper", "paper_noise", "physics", "report", "runtime", "sensors"},
+    "cli": {"api", "campaign", "docs", "fly", "paper", "paper_noise", "physics", "report", "runtime", "sensors"},
+    "docs": {"api", "campaign", "fly", "paper", "paper_noise", "physics", "report", "runtime", "sensors"},
     "__main__": {"runtime"},
     "__init__": set(),
 }
@@ -240,11 +241,22 @@ def _modules(pkg: str) -> dict[str, Path]:
     return {_module_name(p): p for p in (ROOT / pkg).rglob("*.py")}
 
 
+def _runtime_nodes(tree: ast.AST):
+    """Every node of ``tree`` but those under ``if TYPE_CHECKING:`` (imports for annotations only: no import cycle)."""
+    for node in ast.iter_child_nodes(tree):
+        if isinstance(node, ast.If) and getattr(node.test, "id", getattr(node.test, "attr", None)) == "TYPE_CHECKING":
+            yield from (n for child in node.orelse for n in ast.walk(child))
+            continue
+        yield node
+        yield from _runtime_nodes(node)
+
+
 def _module_imports(path: Path, known: dict[str, Path]) -> set[str]:
-    """The modules of ``known`` that ``path`` imports, its own packages left out (they are importing it)."""
+    """The modules of ``known`` that ``path`` imports when it runs, its own packages left out (they are
+    importing it)."""
     tree = ast.parse(path.read_text(), filename=str(path))
     names = set()
-    for node in ast.walk(tree):
+    for node in _runtime_nodes(tree):
         if isinstance(node, ast.Import):
             names.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:

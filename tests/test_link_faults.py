@@ -12,7 +12,7 @@ import math
 import time
 
 import pytest
-from link_harness import HOME, REPO, fields, ground_station, mission_items, stack, wait_heartbeat, wait_ready
+from link_harness import HOME, REPO, fields, ground_station, mavproxy_items, stack, wait_heartbeat, wait_ready
 from pymavlink.dialects.v20 import common as M
 
 from link import modes
@@ -56,7 +56,7 @@ def start_mission(gcs):
     square, rally = fence_and_rally()
     gcs.upload(square, mission_type=FENCE, check=True)
     gcs.upload(rally, mission_type=RALLY, check=True)
-    items = mission_items(MISSION)
+    items = mavproxy_items(MISSION)
     gcs.upload(items, check=True)
     gcs.arm(check=True)
     gcs.start_mission(check=True)

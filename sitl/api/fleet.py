@@ -13,11 +13,30 @@ __all__ = ["Fleet"]
 
 
 class Fleet:
-    """Several :class:`Vehicle` s with one clock (each with its own processes, ports and folder).
+    """Several vehicles with one clock, each with its own processes, ports and folder.
 
-    ``Fleet(3, mission=...)`` starts three alike; ``Fleet([dict(...), dict(...)])``
-    one per set of keyword arguments. Index it (``fleet[0]``) or iterate;
-    :meth:`run_for` runs every vehicle's clock by the same simulated time.
+    Parameters
+    ----------
+    vehicles : int or sequence of dict
+        A number of vehicles alike, or one dict of ``Vehicle`` keyword
+        arguments per vehicle.
+    **common
+        Keyword arguments of ``Vehicle`` for every vehicle (a dict's own win).
+
+    Notes
+    -----
+    Index it (``fleet[0]``) or iterate; ``run_for`` runs every vehicle's clock
+    by the same simulated time. A vehicle that fails to start closes the ones
+    already started.
+
+    Examples
+    --------
+    >>> from sitl.api import Fleet, landed, spiral_mission
+    >>> with Fleet([{"controller": "se3"}, {"controller": "wang_su_repaired"}], mission=spiral_mission()) as fleet:
+    ...     for v in fleet:
+    ...         v.upload_mission()
+    ...         v.start_mission()
+    ...     fleet.run_until(lambda f: all(landed(v) for v in f), sim_timeout=300)
     """
 
     def __init__(self, vehicles: int | Sequence[dict], **common) -> None:
@@ -43,14 +62,39 @@ class Fleet:
         return len(self.vehicles)
 
     def run_for(self, sim_s: float) -> list[TrueState]:
-        """Run every vehicle ``sim_s`` s of simulated time (all at once); their states there."""
+        """Run every vehicle's clock ``sim_s`` simulated seconds, all at once.
+
+        Returns
+        -------
+        list of TrueState
+            Each vehicle's state there, in order.
+
+        Examples
+        --------
+        >>> states = fleet.run_for(10.0)
+        """
         runs = [v.begin_run(sim_s) for v in self.vehicles]  # every clock request out before any wait
         for run in runs:
             run.finish()
         return [v.state for v in self.vehicles]
 
     def run_until(self, pred: Callable[["Fleet"], bool], sim_timeout: float, check_every: float = 0.5) -> float:
-        """Run all until ``pred(fleet)`` holds; raises :class:`ConditionTimeout` naming it."""
+        """Run every vehicle until ``pred(fleet)`` holds, looked at every ``check_every`` simulated seconds.
+
+        Returns
+        -------
+        float
+            The simulated time it held at (the first vehicle's clock).
+
+        Raises
+        ------
+        ConditionTimeout
+            It did not hold within ``sim_timeout`` simulated seconds.
+
+        Examples
+        --------
+        >>> fleet.run_until(lambda f: all(v.state.altitude_m > 2 for v in f), sim_timeout=20)
+        """
         t0 = self.vehicles[0].t
         while True:
             if holds(pred, self):

@@ -30,7 +30,18 @@ RECORD_FORMATS = ("parquet", "csv")
 
 
 def controller_names() -> list[str]:
-    """The controllers a vehicle can fly (the ``[[controllers]]`` of ``controller/scenarios/paper.toml``)."""
+    """The controllers a vehicle can fly: the ``[[controllers]]`` of ``controller/scenarios/paper.toml``.
+
+    Returns
+    -------
+    list of str
+        The names ``Vehicle(controller=...)`` takes.
+
+    Examples
+    --------
+    >>> controller_names()
+    ['wang_su_paper', 'wang_su_repaired', 'se3', 'backstepping']
+    """
     from controller.scenario import load_scenario
 
     return [c.name for c in load_scenario("paper").controllers]

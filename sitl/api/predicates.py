@@ -1,5 +1,4 @@
-"""Predicates for ``run_until``: each takes the vehicle (a :class:`sitl.api.vehicle.Vehicle`, or the fleet)
-and says whether it holds now.
+"""Predicates for ``run_until``: each takes the vehicle (or the fleet) and says whether it holds now.
 
 Judged on the true state and the controller's status, both exact at a
 standing clock, so a stepped run stops at the same simulated time every time.
@@ -16,18 +15,66 @@ __all__ = ["landed", "airborne", "mission_done", "describe", "holds"]
 
 
 def landed(v) -> bool:
-    """The vehicle flew (was seen airborne), is back on the ground and disarmed."""
+    """The vehicle flew (was seen airborne), is back on the ground and disarmed.
+
+    Parameters
+    ----------
+    v : Vehicle
+        The vehicle ``run_until`` looks at.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> v.upload_mission()
+    >>> v.start_mission()
+    >>> t_landed = v.run_until(landed, sim_timeout=300)  # the simulated time it held at
+    """
     st = v.state
     return v.was_airborne and st.altitude_m < AIRBORNE_M and not v.status.armed
 
 
 def airborne(v) -> bool:
-    """More than :data:`AIRBORNE_M` above home."""
+    """More than ``AIRBORNE_M`` (0.01 m) above home.
+
+    Parameters
+    ----------
+    v : Vehicle
+        The vehicle ``run_until`` looks at.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> v.gcs.arm(check=True)
+    >>> v.gcs.takeoff(5.0, check=True)
+    >>> t_off = v.run_until(airborne, sim_timeout=10)
+    """
     return v.state.altitude_m > AIRBORNE_M
 
 
 def mission_done(v) -> bool:
-    """The controller reached the last item of the mission it holds."""
+    """The controller reached the last item of the vehicle's mission.
+
+    Parameters
+    ----------
+    v : Vehicle
+        The vehicle ``run_until`` looks at (``v.mission`` gives the count).
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> v.upload_mission()
+    >>> v.start_mission()
+    >>> t_done = v.run_until(mission_done, sim_timeout=300)
+    """
     st = v.status
     n = v.mission_items
     return n > 0 and st.mission_reached >= n - 1

@@ -18,7 +18,37 @@ AIRBORNE_M = report.AIRBORNE_M  # m above home: counted as flying
 
 @dataclass(frozen=True)
 class TrueState:
-    """The simulator's true state at step ``seq`` (frames and units as :mod:`controller.model.state`)."""
+    """The simulator's true state at step ``seq``, exact where a stepped clock stands.
+
+    Frames and units as ``controller.model.state``: NED about home, body FRD.
+
+    Attributes
+    ----------
+    seq : int
+        The control step (one per 2 ms).
+    t : float
+        Simulated time, s.
+    pos_ned, vel_ned : numpy.ndarray
+        Position (m) and velocity (m/s), north, east, down about home.
+    sigma : numpy.ndarray
+        Attitude: the MRP of body FRD -> NED.
+    omega_body : numpy.ndarray
+        Body rates, rad/s.
+    thrust_n : float
+        The actuators' actual thrust, N.
+    torque_body : numpy.ndarray
+        The actuators' actual torque, N m, body axes.
+    on_ground : bool
+        Resting on the ground plane.
+    paused : bool
+        The clock stands at this step.
+
+    Examples
+    --------
+    >>> v.run_for(15.0)  # returns the state there, as v.state does
+    >>> s = v.state
+    >>> assert abs(s.altitude_m - 5.0) < 0.05 and not s.on_ground
+    """
 
     seq: int
     t: float  # s, simulated
@@ -39,5 +69,5 @@ class TrueState:
 
     @property
     def altitude_m(self) -> float:
-        """m above home."""
+        """Height above home, m (``-pos_ned[2]``)."""
         return float(-self.pos_ned[2])

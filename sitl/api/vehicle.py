@@ -63,16 +63,95 @@ class PendingRun:
 class Vehicle:
     """One simulated vehicle: the stack in lockstep, a ground station, the clock under the test's control.
 
+    Starts the simulator, the controller and the MAVLink adapter with ports, a
+    zenoh key prefix and a folder of its own, waits until the vehicle is ready
+    (a STANDBY HEARTBEAT, a position, the controller's first state) and hands
+    the test the simulator's clock. With the stepped clock (the default) it
+    stands still except inside ``run_for`` and ``run_until``, so whatever the
+    test sends over MAVLink in between reaches the vehicle at the same
+    simulated time on every machine and the flight is the same bit for bit.
+    ``close()`` (or leaving the ``with``) stops the three processes.
+
     Parameters
     ----------
     mission : path or Mission, optional
-        A ``.waypoints`` or ``.plan`` file (or a :class:`~link.mission.files.Mission`):
+        A ``.waypoints`` or ``.plan`` file (or a ``link.mission_files.Mission``):
         read and checked at once; its home is the vehicle's unless ``home``
-        is given; :meth:`upload_mission` uploads it.
-    options : VehicleOptions, optional
-        How it is started; keyword arguments (the fields of
-        :class:`~sitl.api.options.VehicleOptions`: ``controller``, ``estimator``,
-        ``speed``, ``seed``, ...) make one, or replace fields of the one given.
+        is given; ``upload_mission()`` uploads it.
+    controller : str, optional
+        One of ``controller_names()`` (default ``wang_su_repaired``).
+    disturbance : {"none", "paper"}, optional
+        The simulator's external disturbance (default none; ``paper``: eqs. (59)-(60)).
+    home : str or (lat, lon, alt), optional
+        deg, deg, m AMSL (default: the mission's, else 47.397742, 8.545594, 488).
+    speed : float, optional
+        None (default): the stepped clock; N >= 0: free-running at N times the
+        wall clock (0: as fast as lockstep allows), for scripts that sleep on
+        the wall clock; ``run_for`` and ``run_until`` then only wait.
+    pace : float
+        Stepped clock: the pacing inside ``run_for`` (0, the default: as fast
+        as lockstep allows; 1: real time).
+    seed : int
+        Seed of everything random in the simulator (sensor noise, turbulence), >= 0.
+    artifacts : path, optional
+        Folder for the logs, tlogs and records, kept after ``close()``
+        (default: a temporary folder, removed unless ``keep``).
+    keep : bool
+        Keep the temporary folder.
+    record_format : {"parquet", "csv"}
+        Format of the full-rate record written at ``close()``.
+    gcs_port, mavlink_port, mavsdk_port : int, optional
+        UDP ports on 127.0.0.1: where ``gcs`` listens, where the adapter
+        listens, where it also sends for MAVSDK (default: free ones).
+    mavsdk : bool
+        The adapter also sends to ``mavsdk_address`` (default True).
+    check_every : float
+        s, simulated: how often ``run_until`` looks at its predicate (default 0.5).
+    ready_timeout : float
+        s, wall: for the stack to start and the vehicle to be ready.
+    estimator : {"truth", "ekf"}
+        What the controller flies on: the simulator's state (the default, so
+        a test's figures are the controller's alone) or the EKF on the
+        simulated sensors (``vtol-sitl up``'s and ``fly``'s default; needs
+        ``sensors``).
+    sensors : bool
+        Simulate the sensors (PX4 SITL's noise, seeded by ``seed``; default False).
+    wind : {"none", "light", "moderate", "severe"}
+        Dryden turbulence (seeded by ``seed``).
+
+    Attributes
+    ----------
+    gcs : link.gcs.GroundStation
+        A pymavlink ground station connected to the vehicle (its tlog is ``gcs_tlog``).
+    events : list of controller.transport.wire.EventMsg
+        Every event line of the simulator and the controller, as they come
+        (what a ground station gets as STATUSTEXT).
+    mission : Mission or None
+        The vehicle's mission (the last one uploaded with ``upload_mission``).
+    home : link.mission_files.Home
+        Where the vehicle starts (deg, deg, m AMSL).
+    controller, disturbance, seed, estimator, sensors, wind
+        The options it was started with.
+    stepped : bool
+        The clock stands still between ``run_for`` calls.
+    was_airborne : bool
+        The vehicle has been seen more than ``AIRBORNE_M`` above home.
+
+    Raises
+    ------
+    VehicleError
+        A bad option, a mission that does not parse or cannot be flown, a port
+        in use, a process that would not start; everything started is
+        stopped first.
+
+    Examples
+    --------
+    >>> from sitl.api import Vehicle, landed, spiral_mission
+    >>> with Vehicle(spiral_mission()) as v:   # simulator, controller, MAVLink adapter, in lockstep
+    ...     v.upload_mission()                 # over MAVLink, while the clock stands still
+    ...     v.start_mission()                  # arm, MISSION_START
+    ...     v.run_until(landed, sim_timeout=300)
+    ...     assert max(v.figures().rms_m) < 0.05
     """
 
     def __init__(self, mission: str | os.PathLike | Mission | None = None, options: VehicleOptions | None = None,
@@ -201,34 +280,54 @@ class Vehicle:
     # ------------------------------------------------------------ addresses and files
     @property
     def folder(self) -> Path:
-        """The vehicle's folder: ``logs/`` (process logs, the processes' records), the tlogs, the record."""
+        """The vehicle's folder: ``logs/`` (the processes' logs and records), the tlogs, the full-rate record.
+
+        Examples
+        --------
+        >>> sorted(p.name for p in v.folder.iterdir())
+        ['gcs.tlog', 'logs', 'vehicle.tlog']
+        """
         return self._dir
 
     @property
     def mavsdk_address(self) -> str:
-        """What to give MAVSDK's ``System.connect`` (the adapter sends there too)."""
+        """What to give MAVSDK's ``System.connect``: the adapter sends there too.
+
+        Raises ``VehicleError`` for a vehicle started with ``mavsdk=False``.
+
+        Examples
+        --------
+        >>> drone = mavsdk.System()
+        >>> await drone.connect(system_address=v.mavsdk_address)  # "udpin://127.0.0.1:<port>"
+        """
         if self.ports.mavsdk_port is None:
             raise VehicleError("this vehicle was started with mavsdk=False")
         return f"udpin://127.0.0.1:{self.ports.mavsdk_port}"
 
     @property
     def mavlink_address(self) -> str:
-        """A pymavlink connection string for another ground station (the adapter listens there)."""
+        """A pymavlink connection string for another ground station: the adapter listens there.
+
+        Examples
+        --------
+        >>> from pymavlink import mavutil
+        >>> m = mavutil.mavlink_connection(v.mavlink_address, source_system=254)  # "udpout:127.0.0.1:<port>"
+        """
         return f"udpout:127.0.0.1:{self.ports.mavlink_port}"
 
     @property
     def tlog(self) -> Path:
-        """The adapter's tlog (every MAVLink message it sent and received)."""
+        """The adapter's tlog: every MAVLink message it sent and received (``mavlogdump.py`` reads it)."""
         return self._dir / "vehicle.tlog"
 
     @property
     def gcs_tlog(self) -> Path:
-        """The tlog of :attr:`gcs`."""
+        """The tlog of ``gcs``, the test's ground station."""
         return self._dir / "gcs.tlog"
 
     @property
     def record_path(self) -> Path:
-        """Where :meth:`close` (and :meth:`write_record`) write the full-rate record."""
+        """Where ``close()`` and ``write_record()`` write the full-rate record (``record.parquet`` or ``.csv``)."""
         return self._dir / ("record.csv" if self.record_format == "csv" else "record.parquet")
 
     @property
@@ -237,7 +336,18 @@ class Vehicle:
         return sorted((self._dir / "logs").glob("*.log"))
 
     def artifact_paths(self) -> dict[str, list[Path]]:
-        """Every artifact there is now, by kind: tlog, record, plots, logs."""
+        """Every artifact there is now, by kind: ``tlog``, ``record``, ``plots``, ``logs``.
+
+        Returns
+        -------
+        dict of str to list of pathlib.Path
+            What the pytest plugin lists in a failing test's report.
+
+        Examples
+        --------
+        >>> v.artifact_paths()["tlog"]
+        [PosixPath('/tmp/vtol-sitl-.../vehicle.tlog'), PosixPath('/tmp/vtol-sitl-.../gcs.tlog')]
+        """
         d = self._dir
         return {
             "tlog": [p for p in (self.tlog, self.gcs_tlog) if p.exists()],
@@ -325,19 +435,37 @@ class Vehicle:
     # ------------------------------------------------------------ what a test reads
     @property
     def state(self) -> TrueState:
-        """The simulator's true state: where the clock stands (stepped), or a snapshot now (free-running)."""
+        """The simulator's true state (``TrueState``): where the clock stands, or a snapshot now when free-running.
+
+        Examples
+        --------
+        >>> v.run_for(15.0)
+        >>> abs(v.state.altitude_m - 5.0) < 0.05
+        True
+        """
         if not self.stepped or self._state is None:
             return self._refresh_state()
         return self._state
 
     @property
     def t(self) -> float:
-        """s, simulated: where the clock stands (or stood at the last look, free-running)."""
+        """Simulated time, s: where the clock stands (free-running: where it was at the last look)."""
         return self.state.t
 
     @property
     def status(self) -> wire.StatusMsg:
-        """The controller's status of the last step, asked for now (so it shows what a ground station just did)."""
+        """The controller's status of the last step, asked for at each read (so it shows what a ground station just did).
+
+        A ``controller.transport.wire.StatusMsg``: ``mode``, ``armed``,
+        ``mission_current``, ``mission_reached``, the reference, the ESO's
+        estimates, the commanded thrust and torque.
+
+        Examples
+        --------
+        >>> v.gcs.arm(check=True)
+        >>> v.status.armed
+        True
+        """
         r = self._query(self.keys.request, wire.StatusRequest())
         if not isinstance(r, wire.StatusMsg):
             raise VehicleError(f"controller status: {getattr(r, 'text', type(r).__name__)}")
@@ -345,15 +473,40 @@ class Vehicle:
 
     @property
     def mission_items(self) -> int:
-        """Items of the vehicle's mission (0 without one)."""
+        """The number of items of the vehicle's mission (0 without one)."""
         return len(self.mission.items) if self.mission is not None else 0
 
     # ------------------------------------------------------------ the clock
     def run_for(self, sim_s: float, *, wall_timeout: float | None = None) -> TrueState:
-        """Run ``sim_s`` seconds of simulated time (stepped: then the clock stands still again); the state there.
+        """Run ``sim_s`` seconds of simulated time, then stand the clock still again.
 
-        Free-running: waits until the clock has advanced that much.
-        ``wall_timeout`` (s, default 60 + 20 x ``sim_s``) bounds the wait.
+        Parameters
+        ----------
+        sim_s : float
+            Simulated seconds, >= 0 (a whole number of 2 ms control periods is run).
+        wall_timeout : float, optional
+            Wall seconds the wait may take (default 60 + 20 x ``sim_s``).
+
+        Returns
+        -------
+        TrueState
+            The state where the clock stands.
+
+        Raises
+        ------
+        VehicleError
+            A bad ``sim_s``, a process that died, no answer within ``wall_timeout``.
+
+        Notes
+        -----
+        Free-running (``speed`` given), it only waits until the clock has advanced that much.
+
+        Examples
+        --------
+        >>> v.gcs.takeoff(5.0, check=True)
+        >>> s = v.run_for(15.0)
+        >>> s.t
+        15.0
         """
         return self.begin_run(sim_s, wall_timeout=wall_timeout).finish()
 
@@ -390,9 +543,34 @@ class Vehicle:
                   check_every: float | None = None, on_check: Callable[["Vehicle"], None] | None = None) -> float:
         """Run until ``pred(vehicle)`` holds, looked at every ``check_every`` s of simulated time.
 
-        Returns the simulated time it held at. Raises :class:`ConditionTimeout`
-        naming the predicate when it does not hold within ``sim_timeout``
-        simulated seconds. ``on_check(vehicle)`` is called at every look.
+        Parameters
+        ----------
+        pred : callable
+            A function of the vehicle (``landed``, ``airborne``, ``mission_done``,
+            a lambda) or of nothing. Judge ``state`` and ``status``: a predicate
+            that reads MAVLink messages is judged when they happen to come.
+        sim_timeout : float
+            Simulated seconds to give it, >= 0.
+        check_every : float, optional
+            Simulated seconds between looks (default: the vehicle's, 0.5).
+        on_check : callable, optional
+            Called with the vehicle at every look (to log, or to act on time).
+
+        Returns
+        -------
+        float
+            The simulated time it held at.
+
+        Raises
+        ------
+        ConditionTimeout
+            It did not hold within ``sim_timeout``; the message names it.
+
+        Examples
+        --------
+        >>> v.start_mission()
+        >>> t = v.run_until(landed, sim_timeout=300)
+        >>> v.run_until(lambda v: v.state.altitude_m > 2.0, sim_timeout=20, check_every=0.1)
         """
         every = self.check_every if check_every is None else float(check_every)
         if not (math.isfinite(sim_timeout) and sim_timeout >= 0):
@@ -412,20 +590,53 @@ class Vehicle:
             self.run_for(min(every, left))
 
     def pause(self) -> TrueState:
-        """Stand the clock still (a free-running vehicle becomes stepped)."""
+        """Stand the clock still: a free-running vehicle becomes stepped; the state there.
+
+        Examples
+        --------
+        >>> v = Vehicle(speed=1)     # a MAVSDK script flies it in real time ...
+        >>> s = v.pause()            # ... then the test looks at a standing clock
+        """
         self._clock(wire.ClockOp.PAUSE)
         self.stepped = True
         return self._state
 
     def resume(self) -> None:
-        """Let the clock run free (at the speed the vehicle was started with)."""
+        """Let the clock run free, at the speed the vehicle was started with (``pace`` for a stepped one).
+
+        Examples
+        --------
+        >>> v.resume()
+        >>> v.pause()
+        """
         self._clock(wire.ClockOp.FREE)
         self.stepped = False
 
     # ------------------------------------------------------------ missions over MAVLink
     def upload_mission(self, mission: str | os.PathLike | Mission | None = None):
-        """Upload ``mission`` (default: the vehicle's) over MAVLink, a ``.plan``'s fence and rally points first;
-        the mission's MISSION_ACK. Raises when refused."""
+        """Upload a mission over MAVLink, as a ground station does, a ``.plan``'s fence and rally points first.
+
+        Parameters
+        ----------
+        mission : path or Mission, optional
+            Default: the vehicle's. Given, it becomes the vehicle's.
+
+        Returns
+        -------
+        MAVLink message
+            The mission's MISSION_ACK (accepted).
+
+        Raises
+        ------
+        VehicleError
+            No mission, a file that does not parse, or the vehicle refused it
+            (the message has the MAV_MISSION_RESULT and the vehicle's STATUSTEXT).
+
+        Examples
+        --------
+        >>> v.upload_mission()                              # the vehicle's own
+        >>> v.upload_mission("missions/qgc-survey.plan")    # another one, fence and rally points first
+        """
         m = self.mission if mission is None else self._read_mission(mission)
         if m is None:
             raise VehicleError("upload_mission: the vehicle has no mission; give one")
@@ -438,7 +649,20 @@ class Vehicle:
             raise VehicleError(str(exc)) from None
 
     def start_mission(self) -> None:
-        """Arm and MISSION_START over MAVLink. Raises when refused."""
+        """Arm and send MISSION_START over MAVLink, each until its COMMAND_ACK.
+
+        Raises
+        ------
+        VehicleError
+            Either was refused (the MAV_RESULT and the vehicle's STATUSTEXT), or not answered.
+
+        Examples
+        --------
+        >>> v.upload_mission()
+        >>> v.start_mission()
+        >>> v.status.armed
+        True
+        """
         try:
             self.gcs.arm(check=True)
             self.gcs.start_mission(check=True)
@@ -454,7 +678,19 @@ class Vehicle:
                 raise VehicleError(f"record flush at {key}: {getattr(r, 'text', r)}")
 
     def record(self) -> dict[str, np.ndarray]:
-        """The full-rate record so far (:data:`sitl.report.RECORD_COLUMNS`: one row per control period)."""
+        """The full-rate record so far: one row per 2 ms control period.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            The columns of ``sitl.report.RECORD_COLUMNS``: the true state, the
+            command applied, the controller's reference, mode and estimates.
+
+        Examples
+        --------
+        >>> rec = v.record()
+        >>> highest_m = -rec["pos_d"].min()
+        """
         if not self._closed:
             self._flush()
         try:
@@ -463,11 +699,40 @@ class Vehicle:
             raise VehicleError(f"record: {exc}") from None
 
     def figures(self, record: dict[str, np.ndarray] | None = None) -> report.Figures:
-        """:func:`sitl.report.flight_figures` of the record (RMS, largest error, items, landed, digest)."""
+        """The figures of the flight so far: ``sitl.report.flight_figures`` of the record.
+
+        Parameters
+        ----------
+        record : dict, optional
+            A record from ``record()`` (default: read it now).
+
+        Returns
+        -------
+        sitl.report.Figures
+            ``rms_m`` (north, east, down, m), the largest error, ``items_reached``,
+            ``landed``, and ``digest``, the sha256 of the record: two flights are
+            the same bit for bit exactly when their digests are equal.
+
+        Examples
+        --------
+        >>> fig = v.figures()
+        >>> assert fig.landed and fig.items_reached == 35 and max(fig.rms_m) < 0.05
+        """
         return report.flight_figures(self.record() if record is None else record, self.mission_items)
 
     def write_record(self, plots: bool = True) -> Path:
-        """Write the record so far to :attr:`record_path` (and, with ``plots``, path/errors/eso.png)."""
+        """Write the record so far to ``record_path``, and with ``plots`` ``path.png``, ``errors.png``, ``eso.png``.
+
+        Returns
+        -------
+        pathlib.Path
+            ``record_path``.
+
+        Examples
+        --------
+        >>> v.write_record(plots=True)
+        PosixPath('.../record.parquet')
+        """
         rec = self.record()
         report.write_record(rec, self.record_path)
         if plots and len(rec["t"]):
@@ -502,9 +767,21 @@ class Vehicle:
     def close(self, *, write_record: bool | None = None, plots: bool = False) -> None:
         """Stop the processes; write the full-rate record when the folder is kept; remove a temporary folder.
 
-        ``write_record`` (default: when the folder is kept) writes
-        :attr:`record_path` from the processes' records, with ``plots`` the
-        PNGs too.
+        The adapter, the controller and the simulator are each sent SIGTERM,
+        then SIGKILL. Closing twice does nothing.
+
+        Parameters
+        ----------
+        write_record : bool, optional
+            Write ``record_path`` from the processes' records (default: when
+            the folder is kept: ``artifacts`` given, or ``keep``).
+        plots : bool
+            With the record, the PNGs too.
+
+        Examples
+        --------
+        >>> v = Vehicle(artifacts="out/my-flight")
+        >>> v.close(plots=True)   # out/my-flight/record.parquet, path.png, ...
         """
         if self._closed:
             return

@@ -86,7 +86,7 @@ def report(spec, store, tasks, out: Path, stats: dict, plots: bool = True) -> st
         from sitl.campaign.plots import write_campaign_plots
 
         names = write_campaign_plots(out, cols, ctrls, sens, labels)
-    (out / "summary.md").write_text(rp.markdown(spec, summary, sens, labels, stats, names))
+    (out / "summary.md").write_text(rp.summary_markdown(spec, summary, sens, labels, stats, names))
     text = rp.text_table(summary, labels)
     rank = rp.ranking(sens)
     if rank:

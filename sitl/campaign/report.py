@@ -10,7 +10,7 @@ infinite error (it is the worst, and it sorts last in the rankings).
 - :func:`sensitivity`: per controller and sampled input, Spearman's rank
   correlation of the input with the error (``scipy.stats.spearmanr``), and the
   inputs ranked by the mean ``|rho|`` over the controllers;
-- :func:`markdown`: both as ``summary.md``.
+- :func:`summary_markdown`: both as ``summary.md``.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from collections import Counter
 
 import numpy as np
 
-__all__ = ["errors", "summarize", "sensitivity", "ranking", "markdown", "text_table"]
+__all__ = ["errors", "summarize", "sensitivity", "ranking", "summary_markdown", "text_table"]
 
 
 def errors(cols: dict, controller: str) -> np.ndarray:
@@ -108,7 +108,7 @@ def text_table(summary: list[dict], labels: dict | None = None) -> str:
     return "\n".join(lines)
 
 
-def markdown(spec, summary: list[dict], sens: dict, labels: dict, stats: dict, plots: list[str]) -> str:
+def summary_markdown(spec, summary: list[dict], sens: dict, labels: dict, stats: dict, plots: list[str]) -> str:
     """``summary.md``: what was run, the table per controller, the ranking, the plots."""
     w = spec.rms_window_start
     lines = [
