@@ -23,7 +23,7 @@ with warnings.catch_warnings():
     import mavsdk  # noqa: F401
     from mavsdk import System
 
-__all__ = ["fly", "connect", "first", "truth_until", "truth_samples", "yaw_deg", "geodetic", "horizontal"]
+__all__ = ["fly_script", "connect", "first", "truth_until", "truth_samples", "yaw_deg", "geodetic", "horizontal"]
 
 
 def fly_script(script, *, timeout: float = 240.0, **vehicle_options) -> None:

@@ -68,6 +68,7 @@ CONTROLLER_LAYERS = {
     "transport": {"model", "estimation"},
     "autopilot": {"math", "model", "params", "laws", "trajectory", "transport"},
     "scenario": {"model", "trajectory", "laws"},
+    "gains_file": {"params"},
 }
 
 
@@ -200,7 +201,8 @@ SITL_LAYERS = {
     "paper_noise": {"runtime", "physics", "sensors"},
     "paper": {"paper_noise", "runtime", "physics", "sensors"},
     "pytest_plugin": {"api"},
-    "cli": {"api", "campaign", "docs", "fly", "paper", "paper_noise", "physics", "report", "runtime", "sensors"},
+    "tune": {"campaign", "runtime", "physics", "sensors", "report"},
+    "cli": {"api", "campaign", "docs", "fly", "paper", "paper_noise", "physics", "report", "runtime", "sensors", "tune"},
     "docs": {"api", "campaign", "fly", "paper", "paper_noise", "physics", "report", "runtime", "sensors"},
     "__main__": {"runtime"},
     "__init__": set(),
