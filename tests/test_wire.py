@@ -363,10 +363,10 @@ def _canonical(spec, i: int):
         return np.array(v) if spec.array else v
     if isinstance(spec, schema.Bool):
         return True
-    if isinstance(spec, schema.Enum):
-        return list(spec.cls)[-1]
+    if isinstance(spec, schema.Enum):  # the first member and the first flag: pins that hold as enums grow
+        return list(spec.cls)[0]
     if isinstance(spec, schema.Flags):
-        return spec.cls(spec.known)
+        return list(spec.cls)[0]
     if isinstance(spec, schema.Text):
         return f"text {i}: déjà vu"
     if isinstance(spec, schema.Group):
@@ -392,18 +392,18 @@ def _canonical_record(cls):
     return cls(**kw)
 
 
-#: sha256 (first 16 hex digits) of each record's canonical payload, taken from the schema before it was
-#: declared field by field: the same bytes. A change here changes the wire: bump VERSION with it. (The three
-#: records with a Result moved when Result gained TEMPORARILY_REJECTED: the canonical value is the last member;
-#: the bytes of every existing value are unchanged.)
+#: sha256 (first 16 hex digits) of each record's canonical payload, checked against the encoder before the
+#: records were declared field by field: the same bytes. A change here changes the wire: bump VERSION with it.
+#: (The canonical value of an enum is its first member, of a flag word its first flag, so a member added at
+#: the end moves no pin.)
 PINNED = {
-    "StateMsg": "d5b37d945a02150c", "CommandMsg": "0c51c41bf792d63d", "StatusMsg": "62e29f49a91ee6b7",
-    "SimStatusMsg": "6c3f1fb84b01f149", "EventMsg": "d5a7f957e5522521", "CommandRequest": "60b24542b52f2e2a",
-    "MissionRequest": "fda332634c822cac", "ParamRequest": "5c4a21f6c3c0b78b", "ParamReply": "2c556dd6f683c463",
-    "Reply": "fb0ee9a8726d8295", "ManualControlMsg": "0513eb7fafaf8842", "RallyRequest": "4959c0e7a6cf8f91",
+    "StateMsg": "d5b37d945a02150c", "CommandMsg": "0c51c41bf792d63d", "StatusMsg": "7f40851bbef551f9",
+    "SimStatusMsg": "6032b3b0def7ab3b", "EventMsg": "1ffc399fd1a067ea", "CommandRequest": "43bc1441fe92be4c",
+    "MissionRequest": "d0fba8a5f49a0353", "ParamRequest": "592958ca58d229d0", "ParamReply": "04b69fc839a392e8",
+    "Reply": "bb16d59229866631", "ManualControlMsg": "0513eb7fafaf8842", "RallyRequest": "4959c0e7a6cf8f91",
     "OffboardSetpointMsg": "b86819d876b25a44", "AttitudeSetpointMsg": "66bda5e8336093bf", "BatteryMsg": "08f5c5d4e1b0fbf9",
-    "GroundLinkMsg": "a7b0d9df44e818fd", "FenceRequest": "9af5c1127737c3c0", "ClockRequest": "5a2a002d1fb98f9b",
-    "ClockReply": "00045b8ca368dcb1", "StatusRequest": "dee8540f7a2a21fb", "FlushRequest": "903022c8a07bb31c",
+    "GroundLinkMsg": "a7b0d9df44e818fd", "FenceRequest": "9af5c1127737c3c0", "ClockRequest": "7f08dfb496e34a6a",
+    "ClockReply": "b41819a9a2a62bb1", "StatusRequest": "dee8540f7a2a21fb", "FlushRequest": "903022c8a07bb31c",
     "SensedStateMsg": "f8983f5c7afec20d", "EstimatorStatusMsg": "beca54f0093fd378",
 }
 
