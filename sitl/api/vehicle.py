@@ -80,10 +80,11 @@ class Vehicle:
         is given; ``upload_mission()`` uploads it.
     controller : str, optional
         One of ``controller_names()`` (default ``wang_su_repaired``).
-    disturbance : {"none", "paper"}, optional
-        The simulator's external disturbance (default none; ``paper``: eqs. (59)-(60)).
+    disturbance : str, optional
+        The simulator's external disturbance, one of :data:`sitl.physics.disturbances.DISTURBANCE_NAMES`
+        (default none; ``paper``: eqs. (59)-(60)).
     home : str or (lat, lon, alt), optional
-        deg, deg, m AMSL (default: the mission's, else 47.397742, 8.545594, 488).
+        deg, deg, m AMSL (default: the mission's, else :data:`controller.model.home.DEFAULT_HOME`).
     speed : float, optional
         None (default): the stepped clock; N >= 0: free-running at N times the
         wall clock (0: as fast as lockstep allows), for scripts that sleep on
@@ -109,15 +110,16 @@ class Vehicle:
         s, simulated: how often ``run_until`` looks at its predicate (default 0.5).
     ready_timeout : float
         s, wall: for the stack to start and the vehicle to be ready.
-    estimator : {"truth", "ekf"}
-        What the controller flies on: the simulator's state (the default, so
-        a test's figures are the controller's alone) or the EKF on the
-        simulated sensors (``vtol-sitl up``'s and ``fly``'s default; needs
+    estimator : str
+        What the controller flies on, one of :data:`controller.estimation.base.ESTIMATORS`: the
+        simulator's state (``truth``, :data:`~controller.estimation.base.DEFAULT_ESTIMATOR`, so a test's
+        figures are the controller's alone) or the EKF on the simulated sensors (``ekf``,
+        :data:`~controller.estimation.base.FLIGHT_ESTIMATOR`: ``vtol-sitl up``'s and ``fly``'s; needs
         ``sensors``).
     sensors : bool
         Simulate the sensors (PX4 SITL's noise, seeded by ``seed``; default False).
-    wind : {"none", "light", "moderate", "severe"}
-        Dryden turbulence (seeded by ``seed``).
+    wind : str
+        Dryden turbulence (seeded by ``seed``), one of :data:`sitl.physics.wind.WIND_LEVELS`.
     gains : path, optional
         A gains file (:mod:`controller.gains_file`, what ``vtol-sitl tune``
         writes) over the controller's gains; checked before anything starts.

@@ -22,14 +22,15 @@ from typing import Any, Mapping
 import numpy as np
 
 from sitl.campaign.case import GAIN_INPUT, INPUTS, case_document, gain_input, with_controller_gains
+from controller.estimation.base import DEFAULT_ESTIMATOR, ESTIMATORS
 from sitl.campaign.sampling import DESIGNS, Distribution, parse_distribution, sample
+from sitl.physics.wind import WIND_LEVELS
 
 __all__ = ["SpecError", "Criteria", "CampaignSpec", "load_spec", "canonical_hash"]
 
 _TOP = {"name", "description", "scenario", "override", "controllers", "cases", "seed", "design", "duration",
         "rms_window_start", "inputs", "criteria", "run", "environment"}
-ESTIMATORS = ("truth", "ekf")
-WINDS = ("none", "light", "moderate", "severe")  # Dryden intensities (sitl.physics.wind.TURBULENCE_W20)
+WINDS = WIND_LEVELS  # Dryden intensities (sitl.physics.wind)
 
 
 class SpecError(ValueError):
@@ -361,7 +362,7 @@ def _environment(d: Mapping, src: str) -> dict:
     if env is None:
         return {}
     _unknown(env, {"estimator", "sensors", "wind", "wind_mean_ned"}, src, "environment.")
-    est = _get(env, "estimator", str, src, "environment.", default="truth")
+    est = _get(env, "estimator", str, src, "environment.", default=DEFAULT_ESTIMATOR)
     if est not in ESTIMATORS:
         raise SpecError(src, "environment.estimator", f"unknown estimator {est!r} ({', '.join(ESTIMATORS)})")
     sensors = _get(env, "sensors", bool, src, "environment.", default=est == "ekf")
