@@ -486,8 +486,7 @@ class Adapter:
 
 
 class BoundRemote:
-    """The zenoh side as the protocol parts see it (:class:`link.context.RemoteRequests`): each request's
-    callback answers its asker (:meth:`Adapter.bind`)."""
+    """The zenoh side as the protocol parts see it (:class:`link.context.RemoteRequests`), answers bound."""
 
     def __init__(self, remote, bind) -> None:
         self._remote, self._bind = remote, bind

@@ -29,6 +29,10 @@ drive the adapter with it, so both speak the protocols the same way:
 A request that gets no answer returns None (a refusal returns the vehicle's
 answer, to be judged by the caller); with ``check=True`` both raise
 :class:`GroundStationError` with one line saying what happened.
+
+Over 500 lines: the one ground-station client; every exchange a test, ``vtol-sitl fly`` or a user
+script needs (heartbeats, commands, parameters, the three mission types, signing) lives in one class
+so there is no second client.
 """
 
 from __future__ import annotations
@@ -42,9 +46,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from link.mission.item import MISSION, Item
+from link import modes
+from link.mission.item import FENCE, MISSION, RALLY, Item
 
-FENCE, RALLY = 1, 2  # MAV_MISSION_TYPE_FENCE, MAV_MISSION_TYPE_RALLY
 #: What each mission type is called in errors.
 MISSION_TYPE_NAMES = {MISSION: "mission", FENCE: "fence", RALLY: "rally points"}
 
@@ -753,8 +757,8 @@ class GroundStation:
         >>> gcs.wait("HEARTBEAT", 3.0, lambda h: h.custom_mode == (4 << 16 | 5 << 24))
         """
         m = self.mavlink
-        custom = (main & 0xFF) << 16 | (sub & 0xFF) << 24
-        self.mav.send(m.MAVLink_set_mode_message(self.target_system, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom))
+        self.mav.send(m.MAVLink_set_mode_message(self.target_system, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                                 modes.pack(main, sub)))
 
     def land(self, **kw):
         """NAV_LAND where the vehicle is; the ack, as ``command_long``.

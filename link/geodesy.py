@@ -7,6 +7,7 @@ the MAVLink side.
 
 from __future__ import annotations
 
-from controller.math.geodesy import DEFAULT_HOME, Home
+from controller.math.geodesy import Home, HomeError
+from controller.model.home import DEFAULT_HOME
 
-__all__ = ["Home", "DEFAULT_HOME"]
+__all__ = ["Home", "HomeError", "DEFAULT_HOME"]

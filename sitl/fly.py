@@ -49,7 +49,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["FlightError", "FlightResult", "Progress", "estimate_duration", "fly", "flight_over", "main",
+from controller.estimation.base import FLIGHT_ESTIMATOR
+
+__all__ = ["FlightError", "FlightResult", "Progress", "estimate_duration", "fly_mission", "flight_over", "main",
            "WALL_KEYS"]
 
 READY_TIMEOUT_S = 90.0  # s for the stack and a ready vehicle (numba compiles on a fresh machine)
@@ -200,10 +202,10 @@ def flight_over(v) -> bool:
     return v.was_airborne and not st.armed and on_ground
 
 
-def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
+def fly_mission(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
         disturbance: str | None = None, controller: str | None = None, seed: int = 0,
         record_format: str = "parquet", progress: bool = True, plots: bool = True, log=print,
-        estimator: str = "ekf", sensors: bool = True, wind: str = "none", gains=None,
+        estimator: str = FLIGHT_ESTIMATOR, sensors: bool = True, wind: str = "none", gains=None,
         ulog_full_rate: bool = False) -> FlightResult:
     """Fly ``mission_path`` headless; write the outputs into ``output``; return the summary.
 
@@ -290,7 +292,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     (out / "summary.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
     if plots:
         table = report.flight_table(record)
-        report.write_plots(table, report.tracking_error(table)[1], mission, out, mission_path.stem)
+        report.write_flight_plots(table, report.tracking_error(table)[1], mission, out, mission_path.stem)
     return result
 
 
@@ -303,13 +305,15 @@ def build_parser(prog: str = "vtol-sitl fly") -> argparse.ArgumentParser:
         description="Fly a mission headless in lockstep, as fast as it goes: start the stack, upload the "
                     "mission over MAVLink, arm, start, wait for the landing, report the tracking error.",
     )
+    from sitl.physics.disturbances import DISTURBANCE_NAMES  # here: the command line alone needs no numba
+
     p.add_argument("mission", metavar="MISSION", help="a .waypoints (QGC WPL 110) or .plan file")
     p.add_argument("--output", "-o", default=None, metavar="DIR",
                    help="output folder (default out/<mission name>)")
     p.add_argument("--json", dest="json_path", default=None, metavar="PATH", help="write the summary here too")
     p.add_argument("--speed", type=float, default=0.0,
                    help="simulator pacing: 0 = as fast as lockstep allows (default), 1 = real time")
-    p.add_argument("--disturbance", choices=("none", "paper"), default=None,
+    p.add_argument("--disturbance", choices=DISTURBANCE_NAMES, default=None,
                    help="external disturbance (default: the simulator's, none)")
     p.add_argument("--controller", default=None, metavar="NAME",
                    help="controller of controller/scenarios/paper.toml (default: the controller process's, "
@@ -351,7 +355,7 @@ def main(argv: list[str] | None = None, prog: str = "vtol-sitl fly") -> int:
     out = Path(args.output) if args.output else Path("out") / path.stem
     if args.json_path:
         _make_parent(Path(args.json_path))  # before the flight, so a bad path costs no flight
-    res = fly(path, out, timeout=args.timeout, speed=args.speed, disturbance=args.disturbance,
+    res = fly_mission(path, out, timeout=args.timeout, speed=args.speed, disturbance=args.disturbance,
               controller=args.controller, seed=args.seed, record_format=args.record_format,
               progress=not args.no_progress, plots=not args.no_plots,
               estimator=args.estimator, sensors=not args.no_sensors, wind=args.wind, gains=args.gains,

@@ -11,7 +11,7 @@ while the mode is ``AUTO_MISSION``, armed and off the ground (as
 the failsafes (``vehicle_status.failsafe`` going true: when, the mode it
 switched to, the warning logged then).
 
-The same figures come from the full-rate record (:func:`sitl.report.log_figures`):
+The same figures come from the full-rate record (:func:`sitl.report.record_log_figures`):
 equal to float32's precision for a log at full rate (``--ulog-full-rate``);
 at PX4's logging intervals the error is taken at the setpoint's 10 Hz samples.
 """

@@ -13,8 +13,8 @@ decimated by the wall clock: :func:`flight_table` adds the tracking error
 and Euler angles (:data:`FLIGHT_COLUMNS`), :func:`tracking_error` is the
 position minus the reference while the mission is flown off the ground,
 :func:`error_summary` its RMS per axis and largest norm, :func:`flight_figures`
-everything ``vtol-sitl fly`` reports; :func:`write_plots` writes ``path.png``,
-``errors.png`` and ``eso.png``. :func:`log_figures` gives from the record what
+everything ``vtol-sitl fly`` reports; :func:`write_flight_plots` writes ``path.png``,
+``errors.png`` and ``eso.png``. :func:`record_log_figures` gives from the record what
 ``vtol-sitl log`` gives from a flight log (:class:`LogFigures`: the duration,
 the modes flown as PX4's navigation states with their times, the tracking
 error), so the two can be compared.
@@ -33,7 +33,7 @@ from controller.transport.record import CONTROL_COLUMNS, CONTROL_INTS, RecordErr
 
 __all__ = ["ReportError", "RECORD_COLUMNS", "RECORD_INTS", "FLIGHT_COLUMNS", "AIRBORNE_M", "join_records",
            "read_flight_record", "write_record", "record_digest", "flight_table", "tracking_error",
-           "error_summary", "Figures", "flight_figures", "write_plots", "LogFigures", "log_figures",
+           "error_summary", "Figures", "flight_figures", "write_flight_plots", "LogFigures", "record_log_figures",
            "mode_segments", "rms_of"]
 
 AIRBORNE_M = 0.01  # m above the ground plane (at home, down = 0): counted as flying
@@ -200,7 +200,7 @@ def flight_figures(record: dict[str, np.ndarray], n_items: int) -> Figures:
 
 @dataclass(frozen=True)
 class LogFigures:
-    """What ``vtol-sitl log`` reports of a flight log (and :func:`log_figures` of a record)."""
+    """What ``vtol-sitl log`` reports of a flight log (and :func:`record_log_figures` of a record)."""
 
     start_s: float  # simulated s of the first sample
     duration_s: float  # from the first sample to the last
@@ -240,7 +240,7 @@ def rms_of(err: np.ndarray) -> tuple[list[float], float, int]:
     return [float(v) for v in rms], float(np.max(np.linalg.norm(err, axis=1))), int(len(err))
 
 
-def log_figures(record: dict[str, np.ndarray], times_s: np.ndarray | None = None,
+def record_log_figures(record: dict[str, np.ndarray], times_s: np.ndarray | None = None,
                 float32: bool = False) -> LogFigures:
     """:class:`LogFigures` of the full-rate record: the modes as PX4's navigation states
     (:data:`controller.flightlog.px4.NAV_STATE`), the tracking error as :func:`tracking_error` has it.
@@ -270,7 +270,7 @@ def log_figures(record: dict[str, np.ndarray], times_s: np.ndarray | None = None
                       modes=mode_segments(t, nav, t_end), rms_m=rms, max_error_m=mx, samples=n)
 
 
-def write_plots(table: dict[str, np.ndarray], mask: np.ndarray, mission, out: Path,
+def write_flight_plots(table: dict[str, np.ndarray], mask: np.ndarray, mission, out: Path,
                 name: str = "mission") -> list[Path]:
     """path.png (3-D path and reference), errors.png (per axis), eso.png (ESO estimates)."""
     import matplotlib

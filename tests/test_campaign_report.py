@@ -39,7 +39,7 @@ def test_markdown_has_the_table_ranking_and_plots():
     cols = synthetic()
     summary = report.summarize(cols, ["c1", "c2"])
     sens = report.sensitivity(cols, ["c1", "c2"], ["a", "b"])
-    md = report.markdown(spec, summary, sens, {"c1": "One"}, {"cases": 30, "flown": 60, "skipped": 0, "elapsed": 1.0},
+    md = report.summary_markdown(spec, summary, sens, {"c1": "One"}, {"cases": 30, "flown": 60, "skipped": 0, "elapsed": 1.0},
                          ["x.png"])
     assert "| One | 30 | 100.0% |" in md and "rms_w <= 0.2 m" in md and "| `a` | " in md and "![x.png](x.png)" in md
     assert "diverged 1" in md

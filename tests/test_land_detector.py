@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from autopilot_sim import Sim, airborne
+from autopilot_sim import Sim, airborne_sim
 from controller.autopilot.land_detector import LandDetector, LandEvent
 from controller.model.enums import Command, Mode, Result
 
@@ -44,7 +44,7 @@ def _down_and_idle(sim: Sim, seconds: float = 12.0) -> None:
 
 
 def test_a_hold_caught_just_above_the_ground_touches_down_and_disarms():
-    sim = airborne(3.0)
+    sim = airborne_sim(3.0)
     assert sim.cmd(Command.LAND).result == Result.ACCEPTED
     assert sim.run(30.0, until=lambda s: -s.plant.x[2] < 0.08)
     assert sim.cmd(Command.HOLD).result == Result.ACCEPTED  # brakes from 0.7 m/s down: into the ground
@@ -62,7 +62,7 @@ def test_a_takeoff_cut_short_by_a_hold_low_down_ends_on_the_ground():
 
 
 def test_an_interrupted_landing_climbs_away_and_can_land_again():
-    sim = airborne(6.0)
+    sim = airborne_sim(6.0)
     assert sim.cmd(Command.LAND).result == Result.ACCEPTED
     assert sim.run(30.0, until=lambda s: -s.plant.x[2] < 2.0)
     assert sim.cmd(Command.REPOSITION, p1=-1.0, p2=math.nan, p3=math.nan, p4=math.nan, p5=-8.0,

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 import pytest
-from link_harness import HOME, REPO, fields, ground_station, mission_items, stack, wait_ready
+from link_harness import HOME, REPO, fields, ground_station, mavproxy_items, stack, wait_ready
 from pymavlink.dialects.v20 import common as M
 
 from link.geodesy import Home
@@ -44,7 +44,7 @@ def flight(tmp_path_factory):
 
 def test_fly_a_spiral_mission_end_to_end(flight):
     gcs = flight.gcs
-    items = mission_items(MISSION)
+    items = mavproxy_items(MISSION)
 
     # Upload, download, compare.
     ack = gcs.upload(items)
@@ -118,7 +118,7 @@ def test_fly_a_spiral_mission_end_to_end(flight):
 def test_controller_refusals_reach_the_ground(flight):
     gcs = flight.gcs
     before = [fields(m) for m in gcs.download()]
-    far = mission_items(MISSION)
+    far = mavproxy_items(MISSION)
     # Items 850 m north and 850 m south of home: each within the 1 km range the adapter checks (the
     # capability table's), but the leg between them (1.7 km) is more than the controller flies in one.
     home = Home(*HOME)

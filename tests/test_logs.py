@@ -28,7 +28,7 @@ from controller.flightlog.reader import read_ulog
 from controller.transport.record import read_record
 from sitl import logs, report
 from sitl.api import Vehicle, landed
-from sitl.fly import fly
+from sitl.fly import fly_mission
 from sitl.runtime.launcher import child_env
 from link.spiral_mission import SpiralMissionSpec, spiral_mission
 
@@ -114,7 +114,7 @@ def check_figures(path: Path, record: dict) -> report.LogFigures:
     log = read_ulog(path)
     fig = logs.log_figures(log)
     sp_times = log.topic("vehicle_local_position_setpoint")["timestamp"] / 1e6
-    want = report.log_figures(record, times_s=sp_times, float32=True)
+    want = report.record_log_figures(record, times_s=sp_times, float32=True)
     assert fig.samples == want.samples > 0
     assert fig.rms_m == pytest.approx(want.rms_m, rel=1e-9, abs=1e-12)
     assert fig.max_error_m == pytest.approx(want.max_error_m, rel=1e-9)
@@ -173,7 +173,7 @@ def test_vtol_sitl_log_of_a_file_that_is_no_log_is_one_line(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("mission", MISSIONS, ids=lambda p: p.name)
 def test_every_shipped_mission_flown_by_fly_leaves_a_log_pxs_tools_read(tmp_path, mission):
-    res = fly(mission, tmp_path / "out", progress=False, plots=False, log=lambda *a: None)
+    res = fly_mission(mission, tmp_path / "out", progress=False, plots=False, log=lambda *a: None)
     assert res.landed
     rec = read_record(tmp_path / "out" / "record.parquet")
     check_log(tmp_path / "out" / "flight.ulg", rec, tmp_path)
@@ -184,7 +184,7 @@ def test_every_shipped_mission_flown_by_fly_leaves_a_log_pxs_tools_read(tmp_path
 @pytest.mark.slow
 def test_a_log_at_full_rate_gives_the_records_tracking_error(tmp_path):
     mission = MISSIONS[[p.name for p in MISSIONS].index("spiral-short.waypoints")]
-    res = fly(mission, tmp_path / "out", progress=False, plots=False, log=lambda *a: None, ulog_full_rate=True)
+    res = fly_mission(mission, tmp_path / "out", progress=False, plots=False, log=lambda *a: None, ulog_full_rate=True)
     fig = logs.log_figures(read_ulog(tmp_path / "out" / "flight.ulg"))
     assert fig.samples == res.samples
     assert fig.rms_m == pytest.approx(res.rms_m, rel=1e-4)  # float32 positions of a 500 Hz error

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
-from tests.campaign_harness import ROOT, env, stop_session
+from sitl.runtime.process import child_env
+from tests.campaign_harness import ROOT, stop_session
 
 # A few trials of a few short cases of the paper scenario (true state): seconds per study.
 TINY = """
@@ -63,7 +64,7 @@ def tiny_spec(folder: Path, text: str = TINY) -> Path:
 
 def tune(*args, **kw) -> subprocess.Popen:
     """``python -m sitl.cli tune ARGS`` in its own session, output to pipes (line-buffered text)."""
-    return subprocess.Popen([sys.executable, "-m", "sitl.cli", "tune", *map(str, args)], env=env(), cwd=ROOT,
+    return subprocess.Popen([sys.executable, "-m", "sitl.cli", "tune", *map(str, args)], env=child_env(), cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1,
                             start_new_session=True, **kw)
 

@@ -62,6 +62,10 @@ can be checked. The fields PX4 has are PX4's parameters (``EKF2_*`` names,
 units, defaults, bounds: :func:`controller.params.param_table`). Every update
 is one numba kernel call on preallocated arrays
 (:mod:`controller.estimation.ekf_kernel`).
+
+Over 500 lines: one filter, its numba kernels (predict, the four fusions, the delayed-state buffer)
+share the state and covariance layout defined here; apart they would each restate it.
+
 """
 
 from __future__ import annotations
@@ -74,6 +78,7 @@ import numpy as np
 from controller.estimation import ekf_kernel as K
 from controller.estimation.health import EstimatorHealth
 from controller.model.geomagnetic import dipole_field_ned
+from controller.model.home import DEFAULT_HOME
 from controller.params import check_fields, param
 
 __all__ = ["EkfConfig", "Ekf", "N_ERR", "STAT_NAMES"]
@@ -97,8 +102,8 @@ class EkfConfig:
     baro_bias_noise: float = 1.0e-3  # m/sqrt(s), random walk of the barometer's height offset
     mag_noise: tuple[float, float, float] = (0.02, 0.02, 0.03)  # gauss, 1-sigma per axis
     accel_clip: float = 0.999 * 16.0 * 9.80665  # m/s^2, an axis reading this much clips (the IMU's 16 g)
-    home_lat: float = 47.397742  # deg, where the earth field is predicted (the dipole's)
-    home_lon: float = 8.545594  # deg
+    home_lat: float = DEFAULT_HOME[0]  # deg, where the earth field is predicted (the dipole's)
+    home_lon: float = DEFAULT_HOME[1]  # deg
     gravity: float = 9.81  # m/s^2, along +z NED (the plant's)
     init_pos_sigma: float = 0.01  # m, 1-sigma at the aligned start
     init_vel_sigma: float = 0.01  # m/s

@@ -60,7 +60,8 @@ from controller.flightlog.records import BUFFER_BYTES, ORDER, STEP_BYTES_MAX, Re
 from controller.flightlog.store import MAX_READ, LogEntry, LogError, LogStore, log_name, utc_from_text
 from controller.flightlog.writers import BATTERY_LAG_US, TopicWriters
 from controller.flightlog.topics import BY_NAME
-from controller.math.geodesy import DEFAULT_HOME, Home
+from controller.math.geodesy import Home
+from controller.model.home import DEFAULT_HOME
 from controller.model.enums import StatusFlag
 from controller.model.identity import PX4_VERSION, project_version, software_hash, sw_version
 

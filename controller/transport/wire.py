@@ -22,6 +22,9 @@ with the records' own head structs (:data:`STATE_BODY`, :data:`COMMAND_BODY`)
 without building a dataclass: :func:`encode_state`, :func:`encode_sensed_state`,
 :func:`decode_sensed_into`; ``tests/test_wire.py`` checks they make the same
 bytes as the records.
+
+Over 500 lines on purpose: every record of the schema is here, in one module, so the three processes
+import one schema and ``tests/test_boundaries.py`` can check that nobody packs a message of its own.
 """
 
 from __future__ import annotations
@@ -669,7 +672,7 @@ def decode_sensed_into(buf, meas: np.ndarray) -> tuple:
     if len(buf) < _SENSED_BASE + _SENSOR_HEAD.size or bytes(buf[:4]) != _SENSED_HEAD:
         raise WireError("SensedStateMsg: wrong header or truncated")
     vals = STATE_BODY.unpack_from(buf, _HEADER.size)
-    try:  # all_finite inline (hot path)
+    try:  # values_finite inline (hot path)
         ok = math.isfinite(math.fsum(vals[1:18]))
     except (OverflowError, ValueError):
         ok = False

@@ -7,17 +7,14 @@ standing clock, so a stepped run stops at the same simulated time every time.
 from __future__ import annotations
 
 import inspect
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 from sitl.api.state import AIRBORNE_M
-
-if TYPE_CHECKING:
-    from sitl.api.vehicle import Vehicle
 
 __all__ = ["landed", "airborne", "mission_done", "describe", "holds"]
 
 
-def landed(v: "Vehicle") -> bool:
+def landed(v) -> bool:
     """The vehicle flew (was seen airborne), is back on the ground and disarmed.
 
     Parameters
@@ -39,7 +36,7 @@ def landed(v: "Vehicle") -> bool:
     return v.was_airborne and st.altitude_m < AIRBORNE_M and not v.status.armed
 
 
-def airborne(v: "Vehicle") -> bool:
+def airborne(v) -> bool:
     """More than ``AIRBORNE_M`` (0.01 m) above home.
 
     Parameters
@@ -60,7 +57,7 @@ def airborne(v: "Vehicle") -> bool:
     return v.state.altitude_m > AIRBORNE_M
 
 
-def mission_done(v: "Vehicle") -> bool:
+def mission_done(v) -> bool:
     """The controller reached the last item of the vehicle's mission.
 
     Parameters

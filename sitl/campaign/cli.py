@@ -66,7 +66,7 @@ def _sigterm(signum, frame):
     raise KeyboardInterrupt
 
 
-def report(spec, store, tasks, out: Path, stats: dict, plots: bool = True) -> str:
+def write_report(spec, store, tasks, out: Path, stats: dict, plots: bool = True) -> str:
     """Write ``results.parquet``, ``summary.md`` and the plots; returns the printed summary."""
     from sitl.campaign import report as rp
     from sitl.campaign.results import table_columns
@@ -85,11 +85,11 @@ def report(spec, store, tasks, out: Path, stats: dict, plots: bool = True) -> st
     sens = rp.sensitivity(cols, ctrls, spec.sampled_inputs)
     names = []
     if plots:
-        from sitl.campaign.plots import write_plots
+        from sitl.campaign.plots import write_campaign_plots
 
-        names = write_plots(out, cols, ctrls, sens, labels)
+        names = write_campaign_plots(out, cols, ctrls, sens, labels)
     axes = rp.per_axis(cols, ctrls)
-    (out / "summary.md").write_text(rp.markdown(spec, summary, sens, labels, stats, names, axes))
+    (out / "summary.md").write_text(rp.summary_markdown(spec, summary, sens, labels, stats, names, axes))
     text = rp.text_table(summary, labels)
     rank = rp.ranking(sens)
     if rank:
@@ -202,7 +202,7 @@ def _run(args, spec, ctrls, tasks, store, out) -> int:
             signal.signal(signal.SIGTERM, previous)
             signal.signal(signal.SIGINT, previous_int)
         store.compact()
-    print(report(spec, store, tasks, out, stats, plots=not args.no_plots))
+    print(write_report(spec, store, tasks, out, stats, plots=not args.no_plots))
     print(f"wrote {out / 'results.parquet'}, {out / 'summary.md'}")
     return 0
 

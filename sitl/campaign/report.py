@@ -14,7 +14,7 @@ infinite error (it is the worst, and it sorts last in the rankings).
   per axis after the transient (``rms_w_x/y/z``) and the median actuator
   rates (``thrust_rate_rms_w``, ``torque_rate_rms_w``), and, paired case by
   case against the first controller, how often it does better on each axis;
-- :func:`markdown`: all of it as ``summary.md``.
+- :func:`summary_markdown`: all of it as ``summary.md``.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from collections import Counter
 
 import numpy as np
 
-__all__ = ["errors", "summarize", "sensitivity", "ranking", "markdown", "text_table", "per_axis", "axis_table"]
+__all__ = ["errors", "summarize", "sensitivity", "ranking", "summary_markdown", "text_table", "per_axis", "axis_table"]
 
 AXES = ("rms_w_x", "rms_w_y", "rms_w_z")
 RATES = ("thrust_rate_rms_w", "torque_rate_rms_w")
@@ -171,8 +171,8 @@ def text_table(summary: list[dict], labels: dict | None = None) -> str:
     return "\n".join(lines)
 
 
-def markdown(spec, summary: list[dict], sens: dict, labels: dict, stats: dict, plots: list[str],
-             axes: list[dict] | None = None) -> str:
+def summary_markdown(spec, summary: list[dict], sens: dict, labels: dict, stats: dict, plots: list[str],
+                     axes: list[dict] | None = None) -> str:
     """``summary.md``: what was run, the table per controller, the ranking, the plots."""
     w = spec.rms_window_start
     lines = [

@@ -18,7 +18,7 @@ the controllers' gains in every case's document.
 
 Two paths fly a task:
 
-- ``inprocess`` (default): :func:`sitl.runtime.inprocess.fly` in the worker;
+- ``inprocess`` (default): :func:`sitl.runtime.inprocess.fly_in_process` in the worker;
 - ``stack``: the scenario document written to a TOML file and flown through the
   three processes (``python -m sitl --scenario FILE --speed 0 --record CSV``,
   ``python -m controller --scenario FILE --controller NAME``, ``python -m link``)
@@ -101,7 +101,7 @@ def _wind(env: dict):
 def _fly_inprocess(scenario, controller: str, duration: float, env: dict | None = None):
     from controller.scenario import make_controller, make_trajectory
     from sitl.physics.plant import Plant
-    from sitl.runtime.inprocess import fly
+    from sitl.runtime.inprocess import fly_in_process
 
     if not env:
         plant, estimator = Plant.from_scenario(scenario), None
@@ -116,8 +116,8 @@ def _fly_inprocess(scenario, controller: str, duration: float, env: dict | None 
         if env["sensors"] or wp is not None:
             plant = World(plant, sensors=SensorConfig() if env["sensors"] else None, wind=wp, seed=seed)
         estimator = Ekf() if env["estimator"] == "ekf" else None
-    log = fly(plant, make_controller(scenario, controller, 0), make_trajectory(scenario), duration,
-              scenario.control_dt, estimator=estimator)
+    log = fly_in_process(plant, make_controller(scenario, controller, 0), make_trajectory(scenario), duration,
+                         scenario.control_dt, estimator=estimator)
     return log.t, log.x, log.ref[:, 0:3]
 
 
@@ -144,7 +144,9 @@ def fly_stack(doc: dict, controller: str, duration: float, work_dir: str | Path 
     import tomli_w
 
     from controller.scenario import make_trajectory, scenario_from_dict
-    from sitl.runtime.launcher import LaunchError, Stack, StackOptions, free_udp_port
+    from controller.transport.ports import free_udp_port
+    from sitl.runtime.errors import LaunchError
+    from sitl.runtime.launcher import Stack, StackOptions
 
     with tempfile.TemporaryDirectory(prefix="vtol-campaign-", dir=work_dir) as tmp:
         tmp = Path(tmp)
