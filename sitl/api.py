@@ -33,6 +33,7 @@ What a test reads: :attr:`Vehicle.state` (the simulator's true state, exact at
 a standing clock), :attr:`Vehicle.status` (the controller's
 :class:`~controller.transport.wire.StatusMsg` of that step, asked for at each read),
 :attr:`Vehicle.events` (every event line of simulator and controller),
+:attr:`Vehicle.estimate` (what the estimator believes, when the controller flies on one),
 :attr:`Vehicle.tlog` and :attr:`Vehicle.gcs_tlog`, and :meth:`Vehicle.record`
 (the full-rate record so far, :mod:`sitl.report`) with :meth:`Vehicle.figures`.
 Predicates for :meth:`Vehicle.run_until` take the vehicle: :func:`landed`,
@@ -281,6 +282,8 @@ class Vehicle:
         self._own_dir = False
         self._closed = False
         self._events_sub = None
+        self._estimate_sub = None
+        self._estimate: wire.EstimatorStatusMsg | None = None
         self.events: list[wire.EventMsg] = []
         self.mission_path: Path | None = None
         self.mission: Mission | None = self._read_mission(mission)
@@ -402,6 +405,7 @@ class Vehicle:
         events = self.events
         self._events_sub = self._stack.session.declare_subscriber(
             self.keys.event, lambda s: self._on_event(events, s))
+        self._estimate_sub = self._stack.session.declare_subscriber(self.keys.estimate, self._on_estimate)
         self.gcs.wait_ready(ready_timeout, check=self._check_alive)
         self._wait_first_state(ready_timeout)
         self._refresh_state()
@@ -418,6 +422,12 @@ class Vehicle:
                 raise VehicleError(f"the controller has no state {timeout:g} s after the start: "
                                    f"{getattr(r, 'text', r)}")
             time.sleep(0.05)
+
+    def _on_estimate(self, sample) -> None:
+        try:
+            self._estimate = wire.EstimatorStatusMsg.decode(sample.payload.to_bytes())
+        except wire.WireError:
+            pass
 
     @staticmethod
     def _on_event(events: list, sample) -> None:
@@ -475,6 +485,10 @@ class Vehicle:
         }
 
     # ------------------------------------------------------------ health
+    def check_alive(self) -> None:
+        """Raise :class:`VehicleError` naming the process (and its log) when one of the three has died."""
+        self._check_alive()
+
     def _check_alive(self) -> None:
         dead = self._stack.dead() if self._stack is not None else None
         if dead is not None:
@@ -574,6 +588,16 @@ class Vehicle:
         if not isinstance(r, wire.StatusMsg):
             raise VehicleError(f"controller status: {getattr(r, 'text', type(r).__name__)}")
         return r
+
+    @property
+    def estimate(self) -> wire.EstimatorStatusMsg | None:
+        """The estimator's last report (:class:`~controller.transport.wire.EstimatorStatusMsg`), or None.
+
+        None while the controller flies on the truth (``estimator="truth"``) or
+        before its first report. Decimated like the status: at a standing clock
+        its ``t`` may be a few control periods before :attr:`state`'s.
+        """
+        return self._estimate
 
     @property
     def mission_items(self) -> int:
@@ -700,12 +724,13 @@ class Vehicle:
 
     # ------------------------------------------------------------ the end
     def _teardown(self, keep_dir: bool) -> None:
-        if self._events_sub is not None:
-            try:
-                self._events_sub.undeclare()
-            except Exception:
-                pass
-            self._events_sub = None
+        for sub in (self._events_sub, self._estimate_sub):
+            if sub is not None:
+                try:
+                    sub.undeclare()
+                except Exception:
+                    pass
+        self._events_sub = self._estimate_sub = None
         try:
             if self._stack is not None:
                 self._stack.stop()

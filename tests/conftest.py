@@ -14,3 +14,13 @@ os.environ["MAVLINK20"] = "1"
 _STATE = tempfile.mkdtemp(prefix="vtol-sitl-state-")
 os.environ["XDG_STATE_HOME"] = _STATE
 atexit.register(shutil.rmtree, _STATE, True)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Soak tests (``-m soak``, long generated runs) run only when the marker expression names them."""
+    if "soak" in (config.getoption("markexpr", "") or ""):
+        return
+    kept = [it for it in items if it.get_closest_marker("soak") is None]
+    if len(kept) != len(items):
+        config.hook.pytest_deselected(items=[it for it in items if it.get_closest_marker("soak") is not None])
+        items[:] = kept

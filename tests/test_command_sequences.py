@@ -1,0 +1,130 @@
+"""Generated command sequences on the stepped vehicle: the invariants hold whatever a ground tool sends, whenever.
+
+A stateful Hypothesis test (``tests/command_sequences.py``, the driver and its
+invariants in ``tests/sequence_driver.py``, the steps in
+``tests/sequence_steps.py``) over four configurations: the true state and the
+EKF on the sensors, each with no wind and in moderate wind.
+
+- ``test_generated_sequences_keep_the_invariants``: a fixed, derandomized set
+  of sequences per configuration (the same every run);
+- ``test_soak_finds_no_failure_class``: ``-m soak`` only, many random
+  sequences (``PROPS_SOAK_EXAMPLES`` per configuration), every failure class
+  shrunk to its shortest sequence and printed as a pymavlink script;
+- ``test_recorded_sequence``: every sequence that ever failed, replayed by
+  name (those still failing are strict xfails naming their class, so a fix
+  shows up as XPASS);
+- ``test_the_printed_script_flies_its_sequence``: the script printed for a
+  failure is a runnable test.
+
+Commands: ``docs/testing-sequences.md``.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from math import nan
+
+import pytest
+from hypothesis.stateful import run_state_machine_as_test
+
+from command_sequences import Cost, Recorded, machine, report, shrink, soak_settings, suite_settings
+from sequence_driver import CONFIGS, InvariantViolation, replay, script
+from sequence_steps import S
+
+pytestmark = pytest.mark.slow
+
+SUITE_EXAMPLES = 2  # per configuration (each is a whole flight: a start, the steps, LAND)
+SUITE_STEPS = 5  # steps at most per sequence
+SOAK_EXAMPLES = int(os.environ.get("PROPS_SOAK_EXAMPLES", "250"))  # per configuration
+SOAK_STEPS = int(os.environ.get("PROPS_SOAK_STEPS", "10"))
+SOAK_SHRINK_RUNS = int(os.environ.get("PROPS_SOAK_SHRINK_RUNS", "30"))  # replays to shrink one failure class
+
+
+@pytest.mark.timeout(3600)  # whole flights: minutes on a busy machine
+@pytest.mark.parametrize("config", list(CONFIGS))
+def test_generated_sequences_keep_the_invariants(config):
+    costs: list = []
+    try:
+        run_state_machine_as_test(machine(CONFIGS[config], stats=costs),
+                                  settings=suite_settings(SUITE_EXAMPLES, SUITE_STEPS))
+    finally:
+        print(f"{config}: {Cost.summary(costs)}")
+
+
+@pytest.mark.soak
+@pytest.mark.timeout(0)  # hours
+@pytest.mark.parametrize("config", list(CONFIGS))
+def test_soak_finds_no_failure_class(config):
+    cfg = CONFIGS[config]
+    found: list = []
+    costs: list = []
+    run_state_machine_as_test(machine(cfg, found=found, stats=costs), settings=soak_settings(SOAK_EXAMPLES, SOAK_STEPS))
+    print(f"{config}: {Cost.summary(costs)}; {len(found)} failing")
+    by_class: dict = {}
+    for f in found:  # the shortest of each class
+        key = f.cls.__name__
+        if key not in by_class or len(f.steps) < len(by_class[key].steps):
+            by_class[key] = f
+    reports = []
+    for name, f in sorted(by_class.items()):
+        n = sum(1 for g in found if g.cls is f.cls)
+        small = shrink(f, max_runs=SOAK_SHRINK_RUNS)
+        text = report(cfg, small.failure, small.steps, small.log, f"{config}_{name}")
+        reports.append(f"{name}: {n} of {len(costs)} examples\n{text}")
+        print(reports[-1])
+        out = os.environ.get("PROPS_FAILURES")
+        if out:
+            os.makedirs(out, exist_ok=True)
+            with open(os.path.join(out, f"shrunk-{config}-{name}.txt"), "w") as fh:
+                fh.write(reports[-1])
+    assert not by_class, f"{config}: failure classes {', '.join(sorted(by_class))} (shrunk sequences above)"
+
+
+# ---------------------------------------------------------------------------- every sequence that ever failed
+RECORDED: list[Recorded] = [
+    Recorded("goto_one_second_into_takeoff", "truth", "GroundedInFlight", [
+        S("arm", 0.0),
+        S("takeoff", 1.0, alt=nan),
+        S("set_mode", 0.0, main=4, sub=3, message=False),
+        S("goto", 30.0, n=0.0, e=-190.0, up=20.0, speed=-1.0, yaw=nan, flags=1, form="int"),
+    ]),
+]
+#: Recorded sequences that fail on the code as it is: their class and what is wrong (strict xfails).
+STILL_FAILING = {
+    "goto_one_second_into_takeoff": "a go-to while the takeoff climbs sinks the vehicle to the ground in HOLD",
+}
+
+
+def _recorded_params():
+    out = []
+    for r in RECORDED:
+        marks = []
+        if r.name in STILL_FAILING:
+            marks.append(pytest.mark.xfail(strict=True, raises=InvariantViolation,
+                                           reason=f"{r.failure}: {STILL_FAILING[r.name]}"))
+        out.append(pytest.param(r, id=r.name, marks=marks))
+    return out
+
+
+@pytest.mark.parametrize("rec", _recorded_params())
+def test_recorded_sequence(rec):
+    try:
+        replay(rec.config, rec.steps)
+    except InvariantViolation as exc:
+        assert type(exc).__name__ == rec.failure, f"{rec.name} now fails otherwise: {exc}"
+        raise
+
+
+def test_the_printed_script_flies_its_sequence(tmp_path):
+    steps = [S("arm", 0.0), S("takeoff", 12.0, alt=6.0),
+             S("goto", 6.0, n=12.0, e=-5.0, up=8.0, speed=4.0, yaw=nan, flags=1, form="long")]
+    d = replay("truth", steps)
+    path = tmp_path / "test_sequence.py"
+    path.write_text(script(CONFIGS["truth"], d.log, None, "short_goto"))
+    out = subprocess.run([sys.executable, str(path)], capture_output=True, text=True, timeout=600,
+                         cwd=tmp_path, env=os.environ)
+    assert out.returncode == 0, out.stderr[-3000:]
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("t=")]
+    assert lines and "DISARMED" in lines[-1], out.stdout[-2000:]
