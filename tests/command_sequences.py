@@ -29,7 +29,7 @@ import numpy as np
 
 from hypothesis import HealthCheck, Phase, note, settings
 from hypothesis import strategies as st
-from hypothesis.stateful import RuleBasedStateMachine, rule
+from hypothesis.stateful import RuleBasedStateMachine, initialize, rule
 
 from link import modes
 from sequence_driver import CONFIGS, Config, Driver, InvariantViolation, script
@@ -181,6 +181,9 @@ _TABLE = [(3, arm()), (3, takeoff()), (1, land()), (2, set_mode()), (1, pause())
           (2, orbit()), (1, rtl()), (1, disarm()), (1, param()), (2, upload()), (1, mission_start()),
           (1, set_current()), (2, offboard()), (2, sticks())]
 STEPS = st.one_of(*[s for w, s in _TABLE for _ in range(w)])
+#: How a sequence begins: on the ground as it is, or (mostly) armed and taking off, as a script starts a flight.
+START = st.one_of(st.just(()), st.tuples(arm(), takeoff()), st.tuples(arm(), takeoff()), st.tuples(arm(), takeoff()),
+                  st.tuples(takeoff(), arm()))
 
 
 def report(config: Config, failure, steps, log, name: str = "found") -> str:
@@ -235,6 +238,11 @@ def machine(config: Config, found: list[Found] | None = None,
             self.driver = Driver(config)
             self.cost = Cost(start_s=time.perf_counter() - w0)
             self._w = time.perf_counter()
+
+        @initialize(steps=START)
+        def start(self, steps) -> None:
+            for step in steps:
+                self.send(step)
 
         @rule(step=STEPS)
         def send(self, step) -> None:

@@ -196,8 +196,10 @@ def _dead(v: float, dz: float = SETTINGS.stick_deadzone) -> float:
 class Driver:
     """One vehicle flying one command sequence under the invariants (module docstring)."""
 
-    def __init__(self, config: Config, vehicle: Vehicle | None = None) -> None:
+    def __init__(self, config: Config, vehicle: Vehicle | None = None, *, keep_going: bool = False) -> None:
         self.config = config
+        self.keep_going = keep_going  # note every class's first violation and fly on (diagnosis), else raise
+        self.violations: list[InvariantViolation] = []
         self.v = vehicle if vehicle is not None else config.vehicle()
         self.g = self.v.gcs
         self.env = Envelope()
@@ -333,16 +335,22 @@ class Driver:
         elif kind == "sticks":
             t_cmd = max(2, round(a["duration"] * STICKS_HZ)) / STICKS_HZ + SETTINGS.manual_loss_s
             s_h = math.hypot(_dead(a["x"] / 1000.0), _dead(a["y"] / 1000.0))
-            v_h = SETTINGS.manual_speed * s_h
-            if a["main"] == modes.MAIN_ALTCTL:  # acceleration sticks: the speed grows at MPC_ACC_HOR
-                v_h = min(v_h, SETTINGS.acc_max * s_h * t_cmd)
-            env.reach = max(env.reach, pos_h + v_h * t_cmd + self._brake(v_h) + self._brake(_speed(st.vel_ned)))
+            if a["main"] == modes.MAIN_ALTCTL:  # acceleration sticks: MPC_ACC_HOR x stick up to the speed cap
+                acc, cap = SETTINGS.acc_max * s_h, max(SETTINGS.manual_speed, SETTINGS.manual_up)
+                t_cap = cap / acc if acc > 0 else math.inf
+                v_h = min(cap, acc * t_cmd)
+                far = 0.5 * acc * t_cmd ** 2 if t_cmd <= t_cap else 0.5 * cap * t_cap + cap * (t_cmd - t_cap)
+            else:  # velocity sticks: MPC_VEL_MANUAL x stick
+                v_h = SETTINGS.manual_speed * s_h
+                far = v_h * t_cmd
+            env.reach = max(env.reach, pos_h + far + self._brake(v_h) + self._brake(_speed(st.vel_ned)))
             climb = SETTINGS.manual_up * _dead((a["z"] - 500.0) / 500.0) if a["z"] > 500 else 0.0
             env.up(st.altitude_m + climb * t_cmd)
 
     @staticmethod
     def _brake(speed: float) -> float:
-        return speed * speed / (2.0 * SETTINGS.acc_max)
+        """m to stop from ``speed``: HOLD's smooth brake, allowed twice the distance of a constant MPC_ACC_HOR."""
+        return speed * speed / SETTINGS.acc_max
 
     def _run(self, v, seconds: float) -> None:
         """Advance the clock ``seconds`` in slices of at most :data:`SLICE_S`, checking after each."""
@@ -352,16 +360,21 @@ class Driver:
             try:
                 v.run_for(dt)
             except VehicleError as exc:
-                self._fail(ProcessDied, str(exc))
+                self._fail(ProcessDied, str(exc), fatal=True)
             left -= dt
             self.check(moved=True)
 
     # ------------------------------------------------------------ the invariants
-    def _fail(self, cls: type[InvariantViolation], text: str) -> None:
-        t = self.v._state.t if self.v._state is not None else NAN
+    def _fail(self, cls: type[InvariantViolation], text: str, fatal: bool = False) -> None:
+        t = self.v.state.t
         exc = cls(f"{cls.what} at t={t:.2f} s after {len(self.steps)} step(s): {text}")
         exc.t = t
-        self.failure = exc
+        if self.failure is None:
+            self.failure = exc
+        if self.keep_going and not fatal:
+            if not any(type(e) is cls for e in self.violations):
+                self.violations.append(exc)
+            return
         raise exc
 
     def check(self, moved: bool = True) -> None:
@@ -370,7 +383,7 @@ class Driver:
         try:
             self.v.check_alive()
         except VehicleError as exc:
-            self._fail(ProcessDied, str(exc))
+            self._fail(ProcessDied, str(exc), fatal=True)
         st = self.v.state
         env = self.env
         alt, dist = st.altitude_m, math.hypot(*st.pos_ned[:2])
@@ -412,10 +425,10 @@ class Driver:
         ack = self.g.command_long(M.MAV_CMD_REQUEST_MESSAGE, float(M.MAVLINK_MSG_ID_HEARTBEAT), tries=1,
                                   timeout=ACK_S)
         if ack is None:
-            self._fail(AckCount, "REQUEST_MESSAGE (HEARTBEAT): no COMMAND_ACK")
+            return self._fail(AckCount, "REQUEST_MESSAGE (HEARTBEAT): no COMMAND_ACK")
         hb = self.g.wait("HEARTBEAT", 3.0, lambda h: h.get_srcComponent() == self.g.target_component)
         if hb is None:
-            self._fail(ModeMismatch, "no HEARTBEAT after REQUEST_MESSAGE")
+            return self._fail(ModeMismatch, "no HEARTBEAT after REQUEST_MESSAGE")
         shown = modes.unpack(hb.custom_mode)
         armed = bool(hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
         recent = self._modes_since() | {status.mode} | ({self._last_mode} if self._last_mode is not None else set())
@@ -460,6 +473,7 @@ class Driver:
                 s = self.v.status
                 self._fail(LandDidNotFinish, f"{limit:.0f} s after LAND: {st.altitude_m:.1f} m up, "
                                              f"{s.mode.name}, {'armed' if s.armed else 'disarmed'}")
+                break
             self._run(self.v, SLICE_S)
         self._check_touchdowns()
         self.g.collect(0.2)
@@ -483,16 +497,22 @@ class Driver:
         self.v.close()
 
 
-def replay(config: Config | str, steps) -> Driver:
-    """Fly ``steps`` on a fresh vehicle of ``config`` under the invariants, LAND at the end; raises a violation."""
+def replay(config: Config | str, steps, *, keep_going: bool = False) -> Driver:
+    """Fly ``steps`` on a fresh vehicle of ``config`` under the invariants, LAND at the end; raises a violation.
+
+    ``keep_going``: fly the whole sequence noting the first violation of each
+    class (``Driver.violations``), then raise the first.
+    """
     cfg = CONFIGS[config] if isinstance(config, str) else config
-    d = Driver(cfg)
+    d = Driver(cfg, keep_going=keep_going)
     try:
         for step in steps:
             d.apply(step)
         d.finish()
     finally:
         d.close()
+    if d.violations:
+        raise d.violations[0]
     return d
 
 

@@ -221,3 +221,26 @@ def _free_tcp() -> int:
     from controller.transport.ports import free_tcp_port
 
     return free_tcp_port()
+
+
+@pytest.mark.slow
+def test_estimate_is_the_ekfs_view_and_check_alive_names_a_dead_process(private_tmp):
+    """Vehicle.estimate: the EKF's last report at (nearly) the standing clock, near the truth; None on the truth."""
+    import signal
+
+    with Vehicle(estimator="ekf", sensors=True) as v:
+        assert v.gcs.arm().result == M.MAV_RESULT_ACCEPTED
+        assert v.gcs.takeoff(5.0).result == M.MAV_RESULT_ACCEPTED
+        st = v.run_for(8.0)
+        e = v.estimate
+        assert e is not None and 0.0 <= st.t - e.t < 0.1, (st.t, e and e.t)
+        assert abs(e.x[2] - st.pos_ned[2]) < 1.0 and st.altitude_m > 4.0  # the estimate flew with the vehicle
+        v.check_alive()  # all three running: nothing to say
+        ctl = next(mp for mp in v._stack.processes if mp.name.startswith("controller"))
+        os.kill(ctl.proc.pid, signal.SIGKILL)
+        ctl.proc.wait(10)
+        with pytest.raises(VehicleError, match="controller"):
+            v.check_alive()
+    with Vehicle() as v:
+        v.run_for(1.0)
+        assert v.estimate is None  # the controller flies the truth: no estimator to report
