@@ -481,6 +481,8 @@ class Driver:
         self.finished = True
 
     def _check_touchdowns(self) -> None:
+        if self.v.state.seq == 0:
+            return  # the clock never ran: nothing recorded
         rec = self.v.record()
         alt, vd, t = -rec["pos_d"], rec["vel_d"], rec["t"]
         armed, mode = rec["armed"], rec["mode"]
