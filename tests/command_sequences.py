@@ -8,7 +8,7 @@ allows it, each followed by 0-20 s of simulated waiting), then LAND. The
 invariants are checked by the driver after every step and every simulated
 second; a violation is one of the driver's failure classes, shrunk by
 Hypothesis on its own. The failing example's note is its pymavlink script
-(:func:`sequence_driver.script`) and the line to add to the recorded
+(:func:`sequence_scripts.script`) and the line to add to the recorded
 regressions (``Recorded(...)``).
 
 Ranges (``docs/testing-sequences.md``): go-to targets, orbit centres, mission
@@ -32,7 +32,8 @@ from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule
 
 from link import modes
-from sequence_driver import CONFIGS, Config, Driver, InvariantViolation, script
+from sequence_driver import CONFIGS, Config, Driver, InvariantViolation
+from sequence_scripts import script
 from sequence_steps import S
 
 __all__ = ["STEPS", "machine", "suite_settings", "soak_settings", "Recorded", "Found", "Cost", "report", "shrink"]

@@ -41,8 +41,7 @@ and disarmed; the full-rate record then shows no touchdown faster than
 in the air falls, as asked). A violation raises one :class:`InvariantViolation`
 subclass per failure class, so Hypothesis shrinks each class on its own.
 
-:func:`script` prints a sequence as a standalone pymavlink test (the
-steps' own lines, with a ``run`` that checks the invariant that failed).
+:func:`sequence_scripts.script` prints a sequence as a standalone pymavlink test.
 """
 
 from __future__ import annotations
@@ -63,7 +62,7 @@ from sitl.api import Vehicle, VehicleError
 
 __all__ = ["Config", "CONFIGS", "Driver", "InvariantViolation", "AltitudeAboveCommanded", "FartherThanCommanded",
            "EstimateOffTruth", "ModeMismatch", "GroundedInFlight", "HardTouchdown", "AckCount", "ProcessDied",
-           "LandDidNotFinish", "replay", "script", "ACK_S", "MARGIN_H_M", "MARGIN_V_M", "ESTIMATE_H_M",
+           "LandDidNotFinish", "replay", "ACK_S", "SETTLE_S", "MARGIN_H_M", "MARGIN_V_M", "ESTIMATE_H_M",
            "ESTIMATE_V_M", "TOUCHDOWN_FACTOR"]
 
 NAN = math.nan
@@ -516,78 +515,3 @@ def replay(config: Config | str, steps, *, keep_going: bool = False) -> Driver:
     if d.violations:
         raise d.violations[0]
     return d
-
-
-# ---------------------------------------------------------------------------- the printed script
-_CHECKS = {
-    "AltitudeAboveCommanded": "    assert st.altitude_m <= CEILING + {mv}, (st.t, st.altitude_m, CEILING)",
-    "FartherThanCommanded": "    assert math.hypot(*st.pos_ned[:2]) <= REACH + {mh}, (st.t, st.pos_ned, REACH)",
-    "EstimateOffTruth": ("    e = v.estimate\n"
-                         "    if e is not None:\n"
-                         "        err = e.x[0:3] - (st.pos_ned - st.vel_ned * (st.t - e.t))\n"
-                         "        assert math.hypot(err[0], err[1]) <= {eh} and abs(err[2]) <= {ev}, (st.t, err)"),
-    "GroundedInFlight": ("    s = v.status\n"
-                         "    assert not (st.on_ground and s.armed and s.mode.name in ('HOLD', 'ORBIT', 'TAKEOFF')"
-                         " and v.was_airborne), (st.t, s.mode.name)"),
-}
-
-
-def script(config: Config, log, failure: InvariantViolation | None, name: str = "sequence") -> str:
-    """A standalone pymavlink test flying the logged steps (their own lines), checking the failed invariant."""
-    cls = type(failure).__name__ if failure is not None else ""
-    check = _CHECKS.get(cls, "").format(mv=MARGIN_V_M + (ESTIMATE_V_M if config.ekf else 0.0),
-                                        mh=MARGIN_H_M + (ESTIMATE_H_M if config.ekf else 0.0),
-                                        eh=ESTIMATE_H_M, ev=ESTIMATE_V_M)
-    out = [
-        "import math, time",
-        "from math import nan",
-        "from pymavlink.dialects.v20 import common as M",
-        "from link.mission.item import Item",
-        "from sitl.api import Vehicle",
-        "",
-        f"ACK_S = {ACK_S:g}",
-        "CEILING = REACH = 0.0  # the highest altitude and farthest distance commanded so far (m)",
-        "",
-        "",
-        "def settle():  # an unacknowledged stream message reaches the controller before the clock moves",
-        f"    time.sleep({SETTLE_S:g})",
-        "",
-        "",
-        "def run(v, seconds):  # the stepped clock, 1 s at a time",
-        "    while seconds > 1e-9:",
-        "        st = v.run_for(min(1.0, seconds))",
-        "        seconds -= 1.0",
-        "        s = v.status",
-        "        print(f't={st.t:6.1f} {s.mode.name:9} armed={s.armed:d} pos={st.pos_ned.round(1)}')",
-        "        check(v, st)",
-        "",
-        "",
-        "def check(v, st):",
-        check or "    pass",
-        "",
-        "",
-        f"def test_{name.replace('-', '_')}():",
-        "    global CEILING, REACH",
-        f"    with Vehicle({config.kwargs_code()}) as v:",
-        "        g = v.gcs",
-        "        HOME_AMSL = v.home.alt",
-    ]
-    for step, ceiling, reach in log:
-        if cls in ("AltitudeAboveCommanded", "FartherThanCommanded"):
-            out.append(f"        CEILING, REACH = {ceiling:g}, {reach:g}  # once this step is accepted")
-        out += ["        " + ln for ln in code(step)]
-        if step.wait_s > 0:
-            out.append(f"        run(v, {step.wait_s:g})")
-    out.append("        # every sequence ends with LAND: down and disarmed")
-    out += ["        " + ln for ln in code(S("land"))]
-    out += ["        for _ in range(300):",
-            "            if v.state.on_ground and not v.status.armed:",
-            "                break",
-            "            run(v, 1.0)",
-            "        assert v.state.on_ground and not v.status.armed, 'LAND did not end disarmed on the ground'",
-            "",
-            "",
-            "if __name__ == '__main__':",
-            f"    test_{name.replace('-', '_')}()",
-            ""]
-    return "\n".join(out)

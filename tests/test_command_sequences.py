@@ -30,7 +30,8 @@ import pytest
 from hypothesis.stateful import run_state_machine_as_test
 
 from command_sequences import Cost, Recorded, machine, report, shrink, soak_settings, suite_settings
-from sequence_driver import CONFIGS, InvariantViolation, replay, script
+from sequence_driver import CONFIGS, InvariantViolation, replay
+from sequence_scripts import script
 from sequence_steps import S
 
 pytestmark = pytest.mark.slow
