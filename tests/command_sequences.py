@@ -108,7 +108,7 @@ def rtl():
 
 
 def disarm():
-    return st.builds(lambda force, w: S("disarm", w, force=force), st.booleans(), waits)
+    return st.builds(lambda force, w: S("disarm", w, force=force), st.sampled_from([False, False, True]), waits)
 
 
 def param():
@@ -178,7 +178,7 @@ def sticks():
 
 
 #: (weight, strategy): the simple and the flight-making steps first (Hypothesis shrinks towards them).
-_TABLE = [(3, arm()), (3, takeoff()), (1, land()), (2, set_mode()), (1, pause()), (3, goto()), (1, change_alt()),
+_TABLE = [(1, arm()), (2, takeoff()), (1, land()), (2, set_mode()), (1, pause()), (3, goto()), (1, change_alt()),
           (2, orbit()), (1, rtl()), (1, disarm()), (1, param()), (2, upload()), (1, mission_start()),
           (1, set_current()), (2, offboard()), (2, sticks())]
 STEPS = st.one_of(*[s for w, s in _TABLE for _ in range(w)])
