@@ -187,24 +187,34 @@ START = st.one_of(st.just(()), st.tuples(arm(), takeoff()), st.tuples(arm(), tak
                   st.tuples(takeoff(), arm()))
 
 
-def report(config: Config, failure, steps, log, name: str = "found") -> str:
-    """What a failing sequence prints: its class, its pymavlink script and its line for the recorded list."""
+def report(config: Config, failure, steps, log, name: str = "found", classes=None) -> str:
+    """What a failing sequence prints: its class, its pymavlink script and its line for the recorded list.
+
+    ``classes``: every failure class the sequence shows flown to the end (default: ``failure``'s).
+    """
     body = ",\n    ".join(repr(s) for s in steps)
     cls = type(failure).__name__ if failure is not None else "passed"
+    names = tuple(classes) if classes else (cls,)
     return (f"=== {cls}: {failure}\n--- pymavlink script ---\n{script(config, log, failure, name)}\n"
-            f"--- recorded regression ---\nRecorded({name!r}, {config.name!r}, {cls!r}, [\n    {body},\n])\n")
+            f"--- recorded regression ---\nRecorded({name!r}, {config.name!r}, {names!r}, [\n    {body},\n])\n")
 
 
 class Recorded:
-    """A sequence that once failed, kept as a named, deterministic regression (``failure``: its class name)."""
+    """A sequence that once failed, kept as a named, deterministic regression.
 
-    def __init__(self, name: str, config: str, failure: str, steps: list) -> None:
+    ``failures``: the failure classes it showed, flown to the end
+    (:func:`sequence_driver.replay` with ``keep_going``); a class not among
+    them is a new failure.
+    """
+
+    def __init__(self, name: str, config: str, failures, steps: list) -> None:
         if config not in CONFIGS:
             raise ValueError(f"{name}: configuration {config!r}: one of {', '.join(CONFIGS)}")
-        self.name, self.config, self.failure, self.steps = name, config, failure, list(steps)
+        self.name, self.config, self.steps = name, config, list(steps)
+        self.failures = (failures,) if isinstance(failures, str) else tuple(failures)
 
     def __repr__(self) -> str:
-        return f"Recorded({self.name!r}, {self.config!r}, {self.failure!r}, {len(self.steps)} steps)"
+        return f"Recorded({self.name!r}, {self.config!r}, {self.failures!r}, {len(self.steps)} steps)"
 
 
 @dataclass

@@ -499,10 +499,11 @@ class Driver:
 
 
 def replay(config: Config | str, steps, *, keep_going: bool = False) -> Driver:
-    """Fly ``steps`` on a fresh vehicle of ``config`` under the invariants, LAND at the end; raises a violation.
+    """Fly ``steps`` on a fresh vehicle of ``config`` under the invariants, LAND at the end; the driver.
 
-    ``keep_going``: fly the whole sequence noting the first violation of each
-    class (``Driver.violations``), then raise the first.
+    Raises the first violation; with ``keep_going`` the whole sequence is
+    flown, the first violation of each class noted in ``Driver.violations``,
+    and nothing raised.
     """
     cfg = CONFIGS[config] if isinstance(config, str) else config
     d = Driver(cfg, keep_going=keep_going)
@@ -512,6 +513,4 @@ def replay(config: Config | str, steps, *, keep_going: bool = False) -> Driver:
         d.finish()
     finally:
         d.close()
-    if d.violations:
-        raise d.violations[0]
     return d

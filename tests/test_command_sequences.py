@@ -72,7 +72,10 @@ def test_soak_finds_no_failure_class(config):
     for name, f in sorted(by_class.items()):
         n = sum(1 for g in found if g.cls is f.cls)
         small = shrink(f, max_runs=SOAK_SHRINK_RUNS)
-        text = report(cfg, small.failure, small.steps, small.log, f"{config}_{name}")
+        every = replay(cfg, small.steps, keep_going=True).violations  # all it shows, flown to the end
+        text = report(cfg, small.failure, small.steps, small.log, f"{config}_{name}",
+                      [type(e).__name__ for e in every])
+        text += "".join(f"    {e}\n" for e in every)
         reports.append(f"{name}: {n} of {len(costs)} examples\n{text}")
         print(reports[-1])
         out = os.environ.get("PROPS_FAILURES")
@@ -85,16 +88,41 @@ def test_soak_finds_no_failure_class(config):
 
 # ---------------------------------------------------------------------------- every sequence that ever failed
 RECORDED: list[Recorded] = [
-    Recorded("goto_one_second_into_takeoff", "truth", "GroundedInFlight", [
+    # MAVSDK-Python's goto.py: arm, takeoff, 1 s later Hold (DO_SET_MODE 129/4/3) and DO_REPOSITION (COMMAND_INT,
+    # GLOBAL_INT, z AMSL) to a point 190 m west, 20 m up.
+    Recorded("mavsdk_goto_one_second_into_takeoff", "truth", ("GroundedInFlight", "HardTouchdown"), [
         S("arm", 0.0),
         S("takeoff", 1.0, alt=nan),
         S("set_mode", 0.0, main=4, sub=3, message=False),
         S("goto", 30.0, n=0.0, e=-190.0, up=20.0, speed=-1.0, yaw=nan, flags=1, form="int"),
     ]),
+    Recorded("mavsdk_goto_one_second_into_takeoff_ekf", "ekf",
+             ("EstimateOffTruth", "GroundedInFlight", "AltitudeAboveCommanded", "LandDidNotFinish", "HardTouchdown"), [
+        S("arm", 0.0),
+        S("takeoff", 1.0, alt=nan),
+        S("set_mode", 0.0, main=4, sub=3, message=False),
+        S("goto", 20.0, n=0.0, e=-190.0, up=20.0, speed=-1.0, yaw=nan, flags=1, form="int"),
+    ]),
+    Recorded("orbit_two_seconds_into_takeoff", "truth", ("GroundedInFlight", "LandDidNotFinish", "HardTouchdown"), [
+        S("arm", 0.0),
+        S("takeoff", 2.0, alt=nan),
+        S("orbit", 10.0, radius=nan, speed=3.0, yaw_behaviour=5, n=134.5, e=68.6, up=43.0, form="long"),
+    ]),
+    Recorded("armed_on_the_ground_never_disarms", "truth", ("LandDidNotFinish",), [
+        S("arm", 0.0),
+    ]),
 ]
-#: Recorded sequences that fail on the code as it is: their class and what is wrong (strict xfails).
+#: Recorded sequences that fail on the code as it is, and what is wrong (strict xfails: a fix shows up as XPASS).
 STILL_FAILING = {
-    "goto_one_second_into_takeoff": "a go-to while the takeoff climbs sinks the vehicle to the ground in HOLD",
+    "mavsdk_goto_one_second_into_takeoff":
+        "a go-to 1 s into a takeoff: the vehicle sinks to the ground in HOLD, touching down at 4.4 m/s",
+    "mavsdk_goto_one_second_into_takeoff_ekf":
+        "on the EKF the same sink puts the estimate 3.8 m off, then the vehicle climbs past 190 m for a 20 m "
+        "go-to, and LAND ends on the ground still armed",
+    "orbit_two_seconds_into_takeoff":
+        "an orbit 2 s into a takeoff: down on the ground in ORBIT at 4.6 m/s, and LAND there never disarms",
+    "armed_on_the_ground_never_disarms":
+        "armed and never taken off, LAND is refused and the vehicle stays armed (PX4 disarms after COM_DISARM_PRFLT)",
 }
 
 
@@ -104,18 +132,20 @@ def _recorded_params():
         marks = []
         if r.name in STILL_FAILING:
             marks.append(pytest.mark.xfail(strict=True, raises=InvariantViolation,
-                                           reason=f"{r.failure}: {STILL_FAILING[r.name]}"))
+                                           reason=f"{', '.join(r.failures)}: {STILL_FAILING[r.name]}"))
         out.append(pytest.param(r, id=r.name, marks=marks))
     return out
 
 
+@pytest.mark.timeout(1800)
 @pytest.mark.parametrize("rec", _recorded_params())
 def test_recorded_sequence(rec):
-    try:
-        replay(rec.config, rec.steps)
-    except InvariantViolation as exc:
-        assert type(exc).__name__ == rec.failure, f"{rec.name} now fails otherwise: {exc}"
-        raise
+    d = replay(rec.config, rec.steps, keep_going=True)
+    seen = [type(e).__name__ for e in d.violations]
+    new = [c for c in seen if c not in rec.failures]
+    assert not new, f"{rec.name}: new failure classes {new}: " + "; ".join(map(str, d.violations))
+    if d.violations:
+        raise d.violations[0]
 
 
 def test_the_printed_script_flies_its_sequence(tmp_path):
