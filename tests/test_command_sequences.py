@@ -108,6 +108,12 @@ RECORDED: list[Recorded] = [
         S("takeoff", 2.0, alt=nan),
         S("orbit", 10.0, radius=nan, speed=3.0, yaw_behaviour=5, n=134.5, e=68.6, up=43.0, form="long"),
     ]),
+    Recorded("altctl_stick_burst_then_hold_flies_away", "truth",
+             ("FartherThanCommanded", "AltitudeAboveCommanded", "LandDidNotFinish"), [
+        S("arm", 0.0),
+        S("takeoff", 12.0, alt=7.0),
+        S("sticks", 8.0, main=2, x=190, y=-344, z=393, r=-795, duration=1.0, message=False),
+    ]),
     Recorded("armed_on_the_ground_never_disarms", "truth", ("LandDidNotFinish",), [
         S("arm", 0.0),
     ]),
@@ -121,6 +127,9 @@ STILL_FAILING = {
         "go-to, and LAND ends on the ground still armed",
     "orbit_two_seconds_into_takeoff":
         "an orbit 2 s into a takeoff: down on the ground in ORBIT at 4.6 m/s, and LAND there never disarms",
+    "altctl_stick_burst_then_hold_flies_away":
+        "1 s of ALTCTL sticks (turning), then the stick-loss HOLD accelerates away to 12 m/s and 120 m "
+        "for a 1.5 m stick input",
     "armed_on_the_ground_never_disarms":
         "armed and never taken off, LAND is refused and the vehicle stays armed (PX4 disarms after COM_DISARM_PRFLT)",
 }
