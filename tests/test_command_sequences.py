@@ -128,8 +128,8 @@ STILL_FAILING = {
     "orbit_two_seconds_into_takeoff":
         "an orbit 2 s into a takeoff: down on the ground in ORBIT at 4.6 m/s, and LAND there never disarms",
     "altctl_stick_burst_then_hold_flies_away":
-        "1 s of ALTCTL sticks (turning), then the stick-loss HOLD accelerates away to 12 m/s and 120 m "
-        "for a 1.5 m stick input",
+        "1 s of ALTCTL sticks (turning), then the stick-loss HOLD accelerates away: 10 m out and 3 m too high "
+        "within 2 s for sticks that reach 1.5 m (120 m at 12 m/s in the sequence it was found in)",
     "armed_on_the_ground_never_disarms":
         "armed and never taken off, LAND is refused and the vehicle stays armed (PX4 disarms after COM_DISARM_PRFLT)",
 }
