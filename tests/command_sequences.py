@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import math
 import os
+import queue
+import threading
 import time
 from dataclasses import dataclass, replace
 
@@ -36,7 +38,7 @@ from sequence_driver import CONFIGS, Config, Driver, InvariantViolation
 from sequence_scripts import script
 from sequence_steps import S
 
-__all__ = ["STEPS", "machine", "suite_settings", "soak_settings", "Recorded", "Found", "Cost", "report", "shrink"]
+__all__ = ["STEPS", "Stacks", "machine", "suite_settings", "soak_settings", "Recorded", "Found", "Cost", "report", "shrink"]
 
 NAN = math.nan
 waits = st.integers(0, 40).map(lambda k: k / 2.0)  # s simulated, 0-20 in halves
@@ -231,22 +233,88 @@ class Found:
         return type(self.failure)
 
 
-def machine(config: Config, found: list[Found] | None = None,
-            stats: list | None = None) -> type[RuleBasedStateMachine]:
+class Stacks:
+    """Fresh vehicles of one configuration: the next one starts while the current one flies; used ones close behind.
+
+    Every example still gets a stack of its own, started the same way, and a
+    stepped vehicle waiting at its first step flies the same whatever the wall
+    clock, so this changes the wall time, not the flights. The starts and
+    closes run in one worker thread that lives as long as this object: the
+    launcher ties each process to the thread that started it
+    (``PR_SET_PDEATHSIG``), so a vehicle started in a thread that ends is
+    stopped with it.
+    """
+
+    def __init__(self, config: Config, ahead: bool = True) -> None:
+        self.config, self.ahead = config, ahead
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self._next: queue.SimpleQueue | None = None
+        self._worker = threading.Thread(target=self._work, name=f"stacks-{config.name}", daemon=True)
+        self._worker.start()
+
+    def _work(self) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            kind, arg = job
+            if kind == "start":
+                try:
+                    arg.put(self.config.vehicle())
+                except BaseException as exc:  # handed to take()
+                    arg.put(exc)
+            else:
+                try:
+                    arg.close()
+                except Exception:
+                    pass
+
+    def _start(self) -> queue.SimpleQueue:
+        box: queue.SimpleQueue = queue.SimpleQueue()
+        self._jobs.put(("start", box))
+        return box
+
+    def take(self):
+        """A freshly started vehicle (waiting if it is not up yet); the next one starts now."""
+        box = self._next if self._next is not None else self._start()
+        self._next = self._start() if self.ahead else None
+        got = box.get()
+        if isinstance(got, BaseException):
+            raise got
+        return got
+
+    def give_back(self, vehicle) -> None:
+        """Close ``vehicle`` behind the next start."""
+        self._jobs.put(("close", vehicle))
+
+    def close(self) -> None:
+        """Close the spare and every vehicle given back; end the worker."""
+        if self._next is not None:
+            got = self._next.get()
+            if not isinstance(got, BaseException):
+                self._jobs.put(("close", got))
+            self._next = None
+        self._jobs.put(None)
+        self._worker.join()
+
+
+def machine(config: Config, found: list[Found] | None = None, stats: list | None = None,
+            stacks: Stacks | None = None) -> type[RuleBasedStateMachine]:
     """The state machine of ``config``: a fresh vehicle per example, one rule drawing any step, LAND at teardown.
 
     Without ``found`` a violation fails the example (Hypothesis reports it with
     its script as a note). With it (the soak) the violation ends the example
     quietly and is appended there, so the search goes on through every example
     and finds every class; shrink them with :func:`shrink` afterwards.
-    ``stats`` gets one :class:`Cost` per example.
+    ``stats`` gets one :class:`Cost` per example. With ``stacks`` the vehicles
+    come from there (started ahead, closed behind); the caller closes it.
     """
 
     class CommandSequences(RuleBasedStateMachine):
         def __init__(self) -> None:
             super().__init__()
             w0 = time.perf_counter()
-            self.driver = Driver(config)
+            self.driver = Driver(config, stacks.take() if stacks is not None else None)
             self.cost = Cost(start_s=time.perf_counter() - w0)
             self._w = time.perf_counter()
 
@@ -279,7 +347,10 @@ def machine(config: Config, found: list[Found] | None = None,
                 self.cost.sim_s = d.v.state.t
                 self.cost.steps = len(d.steps)
                 w = time.perf_counter()
-                d.close()
+                if stacks is not None:
+                    stacks.give_back(d.v)
+                else:
+                    d.close()
                 self.cost.close_s = time.perf_counter() - w
                 if stats is not None:
                     stats.append(self.cost)
@@ -320,11 +391,11 @@ class Cost:
                 f"and {a[:, 4].mean():.1f} steps each, {a[:, 3].sum() / a[:, 1].sum():.1f}x real time in flight")
 
 
-def shrink(found: Found, max_runs: int = 40, log=print) -> Found:
+def shrink(found: Found, max_runs: int = 40, log=print, stacks: Stacks | None = None) -> Found:
     """The shortest sequence that still fails with ``found``'s class: steps dropped, then waits cut, greedily.
 
     Each try is a replay on a fresh vehicle (deterministic: the same steps fly
-    the same); at most ``max_runs`` of them.
+    the same; from ``stacks`` when given); at most ``max_runs`` of them.
     """
     cls = found.cls
     best = found
@@ -333,7 +404,7 @@ def shrink(found: Found, max_runs: int = 40, log=print) -> Found:
     def attempt(steps) -> Found | None:
         nonlocal runs
         runs += 1
-        d = Driver(found.config)
+        d = Driver(found.config, stacks.take() if stacks is not None else None)
         try:
             for s in steps:
                 d.apply(s)
@@ -341,7 +412,10 @@ def shrink(found: Found, max_runs: int = 40, log=print) -> Found:
         except InvariantViolation:
             pass
         finally:
-            d.close()
+            if stacks is not None:
+                stacks.give_back(d.v)
+            else:
+                d.close()
         ok = type(d.failure) is cls
         log(f"shrink {cls.__name__} try {runs}: {len(steps)} steps -> {'fails' if ok else 'passes'}")
         return Found(found.config, d.failure, list(d.steps), [list(e) for e in d.log]) if ok else None

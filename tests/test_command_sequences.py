@@ -29,7 +29,7 @@ from math import nan
 import pytest
 from hypothesis.stateful import run_state_machine_as_test
 
-from command_sequences import Cost, Recorded, machine, report, shrink, soak_settings, suite_settings
+from command_sequences import Cost, Recorded, Stacks, machine, report, shrink, soak_settings, suite_settings
 from sequence_driver import CONFIGS, InvariantViolation, replay
 from sequence_scripts import script
 from sequence_steps import S
@@ -47,10 +47,12 @@ SOAK_SHRINK_RUNS = int(os.environ.get("PROPS_SOAK_SHRINK_RUNS", "30"))  # replay
 @pytest.mark.parametrize("config", list(CONFIGS))
 def test_generated_sequences_keep_the_invariants(config):
     costs: list = []
+    stacks = Stacks(CONFIGS[config])
     try:
-        run_state_machine_as_test(machine(CONFIGS[config], stats=costs),
+        run_state_machine_as_test(machine(CONFIGS[config], stats=costs, stacks=stacks),
                                   settings=suite_settings(SUITE_EXAMPLES, SUITE_STEPS))
     finally:
+        stacks.close()
         print(f"{config}: {Cost.summary(costs)}")
 
 
@@ -61,29 +63,41 @@ def test_soak_finds_no_failure_class(config):
     cfg = CONFIGS[config]
     found: list = []
     costs: list = []
-    run_state_machine_as_test(machine(cfg, found=found, stats=costs), settings=soak_settings(SOAK_EXAMPLES, SOAK_STEPS))
-    print(f"{config}: {Cost.summary(costs)}; {len(found)} failing")
+    stacks = Stacks(cfg)
+    try:
+        run_state_machine_as_test(machine(cfg, found=found, stats=costs, stacks=stacks),
+                                  settings=soak_settings(SOAK_EXAMPLES, SOAK_STEPS))
+        print(f"{config}: {Cost.summary(costs)}; {len(found)} failing")
+        reports = _shrink_and_report(cfg, found, len(costs), stacks)
+    finally:
+        stacks.close()
+    assert not reports, f"{config}: failure classes {', '.join(sorted(reports))} (shrunk sequences above)"
+
+
+def _shrink_and_report(cfg, found, examples, stacks) -> dict:
+    """The shortest of each failure class, shrunk, replayed to the end for every class it shows, printed."""
     by_class: dict = {}
+    config = cfg.name
     for f in found:  # the shortest of each class
         key = f.cls.__name__
         if key not in by_class or len(f.steps) < len(by_class[key].steps):
             by_class[key] = f
-    reports = []
+    reports = {}
     for name, f in sorted(by_class.items()):
         n = sum(1 for g in found if g.cls is f.cls)
-        small = shrink(f, max_runs=SOAK_SHRINK_RUNS)
+        small = shrink(f, max_runs=SOAK_SHRINK_RUNS, stacks=stacks)
         every = replay(cfg, small.steps, keep_going=True).violations  # all it shows, flown to the end
         text = report(cfg, small.failure, small.steps, small.log, f"{config}_{name}",
                       [type(e).__name__ for e in every])
         text += "".join(f"    {e}\n" for e in every)
-        reports.append(f"{name}: {n} of {len(costs)} examples\n{text}")
-        print(reports[-1])
+        reports[name] = f"{name}: {n} of {examples} examples\n{text}"
+        print(reports[name])
         out = os.environ.get("PROPS_FAILURES")
         if out:
             os.makedirs(out, exist_ok=True)
             with open(os.path.join(out, f"shrunk-{config}-{name}.txt"), "w") as fh:
-                fh.write(reports[-1])
-    assert not by_class, f"{config}: failure classes {', '.join(sorted(by_class))} (shrunk sequences above)"
+                fh.write(reports[name])
+    return reports
 
 
 # ---------------------------------------------------------------------------- every sequence that ever failed
