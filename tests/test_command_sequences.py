@@ -36,7 +36,7 @@ from sequence_steps import S
 
 pytestmark = pytest.mark.slow
 
-SUITE_EXAMPLES = 2  # per configuration (each is a whole flight: a start, the steps, LAND)
+SUITE_EXAMPLES = 3  # per configuration (each is a whole flight: a start, the steps, LAND; the first is the simplest)
 SUITE_STEPS = 5  # steps at most per sequence
 SOAK_EXAMPLES = int(os.environ.get("PROPS_SOAK_EXAMPLES", "250"))  # per configuration
 SOAK_STEPS = int(os.environ.get("PROPS_SOAK_STEPS", "10"))
