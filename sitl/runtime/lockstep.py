@@ -10,7 +10,7 @@ The scheduler knows nothing of zenoh: it talks to a :class:`Peer` (publish a
 state payload, receive a command payload with a wall-clock timeout, tell
 whether the controller is present). :class:`InMemoryPeer` runs a peer
 function in the same thread (tests, and the in-process equivalence check);
-``sitl.runtime.server.ZenohPeer`` is the zenoh one.
+``sitl.runtime.node.ZenohPeer`` is the zenoh one.
 
 Faults never reach the plant and never hang the loop silently:
 
@@ -58,8 +58,8 @@ __all__ = ["LockstepConfig", "Lockstep", "Peer", "InMemoryPeer", "parse_command"
 
 log = logging.getLogger("sitl.runtime.lockstep")
 
-# The command message, decoded without building a dataclass (hot path).
-_CMD = struct.Struct("<Qd4d")
+# The command message, decoded without building a dataclass (hot path): the record's own head struct.
+_CMD = wire.COMMAND_BODY
 _CMD_HEAD = wire.CommandMsg._HEAD
 _CMD_LEN = len(_CMD_HEAD) + _CMD.size
 assert len(wire.CommandMsg(0, 0.0, 0.0, (0.0, 0.0, 0.0)).encode()) == _CMD_LEN
