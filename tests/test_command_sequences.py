@@ -134,18 +134,8 @@ RECORDED: list[Recorded] = [
 ]
 #: Recorded sequences that fail on the code as it is, and what is wrong (strict xfails: a fix shows up as XPASS).
 STILL_FAILING = {
-    "mavsdk_goto_one_second_into_takeoff":
-        "a go-to 1 s into a takeoff: the vehicle sinks to the ground in HOLD, touching down at 4.4 m/s",
-    "mavsdk_goto_one_second_into_takeoff_ekf":
-        "on the EKF the same sink puts the estimate 3.8 m off, then the vehicle climbs past 190 m for a 20 m "
-        "go-to, and LAND ends on the ground still armed",
     "orbit_two_seconds_into_takeoff":
-        "an orbit 2 s into a takeoff: down on the ground in ORBIT at 4.6 m/s, and LAND there never disarms",
-    "altctl_stick_burst_then_hold_flies_away":
-        "1 s of ALTCTL sticks (turning), then the stick-loss HOLD accelerates away: 10 m out and 3 m too high "
-        "within 2 s for sticks that reach 1.5 m (120 m at 12 m/s in the sequence it was found in)",
-    "armed_on_the_ground_never_disarms":
-        "armed and never taken off, LAND is refused and the vehicle stays armed (PX4 disarms after COM_DISARM_PRFLT)",
+        "an orbit 2 s into a takeoff: the vehicle comes down to the ground in ORBIT, touching down at 4.6 m/s",
 }
 
 
