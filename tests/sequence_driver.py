@@ -29,7 +29,10 @@ every command and every slice:
   went through since the last check (the adapter hears a status a few
   control periods late, and nothing while the clock stands);
 - **ground**: the vehicle does not come down to the ground in a mode that
-  holds or climbs (HOLD, ORBIT, TAKEOFF) once it has flown;
+  holds or climbs (HOLD, ORBIT, TAKEOFF: in it at the check before and on the
+  ground at this one), and is not left armed on the ground longer than PX4's
+  land detector allows (``LNDMC_TRIG_TIME`` + ``COM_DISARM_LAND`` after a
+  flight, ``COM_DISARM_PRFLT`` without one, :data:`GROUND_GRACE_S` more);
 - **acks**: each command sent gets exactly one final COMMAND_ACK (a SET_MODE
   message too: PX4 acks it as DO_SET_MODE), and none comes unasked;
 - **processes**: the simulator, controller and adapter are alive.
@@ -61,7 +64,7 @@ from sequence_steps import OFFBOARD_HZ, STICKS_HZ, S, Step, code
 from sitl.api import Vehicle, VehicleError
 
 __all__ = ["Config", "CONFIGS", "Driver", "InvariantViolation", "AltitudeAboveCommanded", "FartherThanCommanded",
-           "EstimateOffTruth", "ModeMismatch", "GroundedInFlight", "HardTouchdown", "AckCount", "ProcessDied",
+           "EstimateOffTruth", "ModeMismatch", "GroundedInFlight", "ArmedOnGround", "HardTouchdown", "AckCount", "ProcessDied",
            "LandDidNotFinish", "replay", "ACK_S", "SETTLE_S", "MARGIN_H_M", "MARGIN_V_M", "ESTIMATE_H_M",
            "ESTIMATE_V_M", "TOUCHDOWN_FACTOR"]
 
@@ -78,7 +81,8 @@ TOUCHDOWN_FACTOR = 3.0  # x MPC_LAND_SPEED: the fastest touchdown allowed
 CONTACT_M = 0.05  # m above home: in contact with the (flat) ground
 AIRBORNE_M = 1.0  # m above home: the vehicle has flown
 LAND_EXTRA_S = 45.0  # s simulated beyond altitude / MPC_LAND_SPEED for LAND to end disarmed (brake, disarm delays)
-GROUND_DISARM_S = 15.0  # s simulated for LAND on the ground to end disarmed (PX4: COM_DISARM_PRFLT 10 s)
+GROUND_GRACE_S = 2.0  # s beyond PX4's land detector and auto-disarm times before an armed vehicle on the ground fails
+HOLDING = (Mode.HOLD, Mode.ORBIT, Mode.TAKEOFF)  # modes that hold or climb: not ones to come down to the ground in
 SETTINGS = FlightSettings()  # the vehicle's defaults (one source: the controller's own table)
 
 
@@ -133,7 +137,11 @@ class ModeMismatch(InvariantViolation):
 
 
 class GroundedInFlight(InvariantViolation):
-    what = "down on the ground in a mode that holds or climbs"
+    what = "came down to the ground in a mode that holds or climbs"
+
+
+class ArmedOnGround(InvariantViolation):
+    what = "armed on the ground longer than the land detector allows"
 
 
 class HardTouchdown(InvariantViolation):
@@ -212,7 +220,9 @@ class Driver:
         self.checks = 0
         self._sent: dict[int, int] = {}  # command -> sent (COMMAND_LONG, COMMAND_INT; SET_MODE as DO_SET_MODE)
         self._acked: dict[int, int] = {}  # command -> final COMMAND_ACKs heard
-        self._aloft = False
+        self._aloft = False  # flown since it was last armed on the ground
+        self._up_before = False  # off the ground at the last check
+        self._armed_on_ground_t: float | None = None  # since when armed on the ground (s simulated)
         self._last_mode: Mode | None = None
         self._last_armed: bool | None = None
         self._events_read = 0
@@ -394,8 +404,9 @@ class Driver:
         self._check_acks()
         if moved:
             status = self.v.status
+            before = self._last_mode
             self._check_mode(status)
-            self._check_ground(st, status)
+            self._check_ground(st, status, before)
 
     def _check_estimate(self, st) -> None:
         e = self.v.estimate
@@ -440,14 +451,37 @@ class Driver:
                                      f"{status.mode.name}{' armed' if status.armed else ' disarmed'} ({names} of late)")
         self._last_mode, self._last_armed = status.mode, status.armed
 
-    def _check_ground(self, st, status) -> None:
+    def _check_ground(self, st, status, before: Mode | None) -> None:
+        """Not brought down in a mode that holds or climbs; not left armed on the ground past the land detector.
+
+        ``before``: the controller's mode at the previous check.
+        """
+        armed_idle = status.armed and st.on_ground
         if st.altitude_m > AIRBORNE_M:
             self._aloft = True
-        elif st.on_ground:
-            if self._aloft and status.mode in (Mode.HOLD, Mode.ORBIT, Mode.TAKEOFF) and status.armed:
-                self._fail(GroundedInFlight, f"on the ground in {status.mode.name}, armed, at "
-                                             f"({st.pos_ned[0]:.1f}, {st.pos_ned[1]:.1f}) m")
+        if not st.on_ground:
+            self._up_before = True
+            self._armed_on_ground_t = None
+            return
+        if self._up_before and self._aloft and status.armed and status.mode in HOLDING and before in HOLDING:
+            self._fail(GroundedInFlight, f"came down to the ground in {status.mode.name}, armed, at "
+                                         f"({st.pos_ned[0]:.1f}, {st.pos_ned[1]:.1f}) m")
+        self._up_before = False
+        if not armed_idle:
+            self._armed_on_ground_t = None
             self._aloft = False
+            return
+        if self._armed_on_ground_t is None:
+            self._armed_on_ground_t = st.t
+        # PX4's land detector: landed LNDMC_TRIG_TIME after the touchdown, disarmed COM_DISARM_LAND later;
+        # armed without taking off, disarmed after COM_DISARM_PRFLT
+        limit = (SETTINGS.touchdown_s + SETTINGS.disarm_delay if self._aloft else SETTINGS.disarm_preflight) \
+            + GROUND_GRACE_S
+        if st.t - self._armed_on_ground_t > limit:
+            self._fail(ArmedOnGround, f"armed on the ground in {status.mode.name} for "
+                                      f"{st.t - self._armed_on_ground_t:.0f} s ({'after a flight' if self._aloft else 'never flown'}"
+                                      f": PX4 disarms within {limit - GROUND_GRACE_S:g} s)")
+            self._armed_on_ground_t = None
 
     # ------------------------------------------------------------ the end
     def finish(self) -> None:
@@ -459,8 +493,8 @@ class Driver:
         if self.ns.get("ack") is None:
             self._fail(AckCount, "LAND: no COMMAND_ACK")
         st = self.v.state
-        if st.on_ground:  # PX4 disarms a vehicle that did not take off COM_DISARM_PRFLT (10 s) after arming
-            limit = GROUND_DISARM_S
+        if st.on_ground:  # PX4 disarms a vehicle that did not take off COM_DISARM_PRFLT after arming
+            limit = SETTINGS.disarm_preflight + SETTINGS.touchdown_s + SETTINGS.disarm_delay + GROUND_GRACE_S
         else:
             limit = LAND_EXTRA_S + max(st.altitude_m, 0.0) / SETTINGS.land_speed
         t_end = st.t + limit

@@ -11,8 +11,8 @@ estimate's bound, the ground) with the thresholds of
 
 from __future__ import annotations
 
-from sequence_driver import (ACK_S, CONTACT_M, ESTIMATE_H_M, ESTIMATE_V_M, MARGIN_H_M, MARGIN_V_M, SETTINGS,
-                             SETTLE_S, TOUCHDOWN_FACTOR, Config, InvariantViolation)
+from sequence_driver import (ACK_S, CONTACT_M, ESTIMATE_H_M, ESTIMATE_V_M, GROUND_GRACE_S, MARGIN_H_M, MARGIN_V_M,
+                             SETTINGS, SETTLE_S, TOUCHDOWN_FACTOR, Config, InvariantViolation)
 from sequence_steps import S, code
 
 __all__ = ["script"]
@@ -32,9 +32,20 @@ _CHECKS = {
                      "    print('    HEARTBEAT', modes.NAMES.get(shown, shown), 'controller', s.mode.name)\n"
                      "    assert shown in (modes.PX4_MODE[s.mode], LAST), (st.t, shown, s.mode.name)  # or a moment late\n"
                      "    LAST = modes.PX4_MODE[s.mode]"),
-    "GroundedInFlight": ("    s = v.status\n"
-                         "    assert not (st.on_ground and s.armed and s.mode.name in ('HOLD', 'ORBIT', 'TAKEOFF')"
-                         " and v.was_airborne), (st.t, s.mode.name)"),
+    "GroundedInFlight": ("    global LAST\n"
+                         "    s = v.status\n"
+                         "    came_down = st.on_ground and LAST in ('HOLD', 'ORBIT', 'TAKEOFF')  # off the ground before\n"
+                         "    assert not (came_down and s.armed and s.mode.name in ('HOLD', 'ORBIT', 'TAKEOFF')), "
+                         "(st.t, s.mode.name)\n"
+                         "    LAST = None if st.on_ground else s.mode.name"),
+    "ArmedOnGround": ("    global SINCE\n"
+                      "    s = v.status\n"
+                      "    if st.on_ground and s.armed:\n"
+                      "        SINCE = st.t if SINCE is None else SINCE\n"
+                      "        limit = {after} if v.was_airborne else {before}  # PX4's land detector, 2 s more\n"
+                      "        assert st.t - SINCE <= limit, (st.t, s.mode.name, 'armed on the ground since', SINCE)\n"
+                      "    else:\n"
+                      "        SINCE = None"),
 }
 
 
@@ -43,7 +54,9 @@ def script(config: Config, log, failure: InvariantViolation | None, name: str = 
     cls = type(failure).__name__ if failure is not None else ""
     check = _CHECKS.get(cls, "").format(mv=MARGIN_V_M + (ESTIMATE_V_M if config.ekf else 0.0),
                                         mh=MARGIN_H_M + (ESTIMATE_H_M if config.ekf else 0.0),
-                                        eh=ESTIMATE_H_M, ev=ESTIMATE_V_M)
+                                        eh=ESTIMATE_H_M, ev=ESTIMATE_V_M,
+                                        after=SETTINGS.touchdown_s + SETTINGS.disarm_delay + GROUND_GRACE_S,
+                                        before=SETTINGS.disarm_preflight + GROUND_GRACE_S)
     out = [
         "import math, time",
         "from math import nan",
@@ -54,7 +67,8 @@ def script(config: Config, log, failure: InvariantViolation | None, name: str = 
         "",
         f"ACK_S = {ACK_S:g}",
         "CEILING = REACH = 0.0  # the highest altitude and farthest distance commanded so far (m)",
-        "LAST = None  # the PX4 mode at the last check",
+        "LAST = None  # the mode at the last check",
+        "SINCE = None  # armed on the ground since (s)",
         "ACKS = []  # every final COMMAND_ACK heard",
         "",
         "",

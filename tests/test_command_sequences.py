@@ -111,24 +111,26 @@ RECORDED: list[Recorded] = [
         S("goto", 30.0, n=0.0, e=-190.0, up=20.0, speed=-1.0, yaw=nan, flags=1, form="int"),
     ]),
     Recorded("mavsdk_goto_one_second_into_takeoff_ekf", "ekf",
-             ("EstimateOffTruth", "GroundedInFlight", "AltitudeAboveCommanded", "LandDidNotFinish", "HardTouchdown"), [
+             ("EstimateOffTruth", "GroundedInFlight", "AltitudeAboveCommanded", "ArmedOnGround", "LandDidNotFinish",
+              "HardTouchdown"), [
         S("arm", 0.0),
         S("takeoff", 1.0, alt=nan),
         S("set_mode", 0.0, main=4, sub=3, message=False),
         S("goto", 20.0, n=0.0, e=-190.0, up=20.0, speed=-1.0, yaw=nan, flags=1, form="int"),
     ]),
-    Recorded("orbit_two_seconds_into_takeoff", "truth", ("GroundedInFlight", "LandDidNotFinish", "HardTouchdown"), [
+    Recorded("orbit_two_seconds_into_takeoff", "truth",
+             ("GroundedInFlight", "ArmedOnGround", "LandDidNotFinish", "HardTouchdown"), [
         S("arm", 0.0),
         S("takeoff", 2.0, alt=nan),
         S("orbit", 10.0, radius=nan, speed=3.0, yaw_behaviour=5, n=134.5, e=68.6, up=43.0, form="long"),
     ]),
     Recorded("altctl_stick_burst_then_hold_flies_away", "truth",
-             ("FartherThanCommanded", "AltitudeAboveCommanded", "LandDidNotFinish"), [
+             ("FartherThanCommanded", "AltitudeAboveCommanded", "ArmedOnGround", "LandDidNotFinish"), [
         S("arm", 0.0),
         S("takeoff", 12.0, alt=7.0),
         S("sticks", 8.0, main=2, x=190, y=-344, z=393, r=-795, duration=1.0, message=False),
     ]),
-    Recorded("armed_on_the_ground_never_disarms", "truth", ("LandDidNotFinish",), [
+    Recorded("armed_on_the_ground_never_disarms", "truth", ("ArmedOnGround", "LandDidNotFinish"), [
         S("arm", 0.0),
     ]),
 ]
