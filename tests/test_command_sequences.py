@@ -130,6 +130,21 @@ RECORDED: list[Recorded] = [
         S("takeoff", 12.0, alt=7.0),
         S("sticks", 8.0, main=2, x=190, y=-344, z=393, r=-795, duration=1.0, message=False),
     ]),
+    Recorded("offboard_from_the_ground_then_the_stream_stops", "truth-wind",
+             ("AltitudeAboveCommanded", "FartherThanCommanded"), [
+        S("arm", 0.0),
+        S("offboard", 10.0, setpoint="position", n=59.1, e=-10.4, up=42.0, yaw=3.124, duration=4.0, message=True),
+    ]),
+    Recorded("posctl_stick_descent_into_the_ground", "truth", ("GroundedInFlight", "ArmedOnGround"), [
+        S("arm", 0.0),
+        S("takeoff", 12.0, alt=nan),
+        S("sticks", 4.5, main=3, x=-108, y=516, z=269, r=141, duration=5.0, message=True),
+    ]),
+    Recorded("posctl_stick_descent_into_the_ground_ekf", "ekf", ("EstimateOffTruth", "GroundedInFlight", "ArmedOnGround"), [
+        S("arm", 0.0),
+        S("takeoff", 12.0, alt=nan),
+        S("sticks", 4.5, main=3, x=-108, y=516, z=269, r=141, duration=5.0, message=True),
+    ]),
     Recorded("armed_on_the_ground_never_disarms", "truth", ("ArmedOnGround", "LandDidNotFinish"), [
         S("arm", 0.0),
     ]),
@@ -138,6 +153,11 @@ RECORDED: list[Recorded] = [
 STILL_FAILING = {
     "orbit_two_seconds_into_takeoff":
         "an orbit 2 s into a takeoff: the vehicle comes down to the ground in ORBIT, touching down at 4.6 m/s",
+    "posctl_stick_descent_into_the_ground":
+        "sticks drive the vehicle into the ground at 4.4 m/s sideways; the stick-loss HOLD then brakes along a "
+        "reference 0.6 m under the ground and 9 m on, and the vehicle bounces back down in HOLD",
+    "posctl_stick_descent_into_the_ground_ekf":
+        "the same on the EKF: 5.3 m off horizontally as the vehicle slides on the ground, then back down in HOLD",
 }
 
 
