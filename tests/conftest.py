@@ -16,10 +16,6 @@ os.environ["XDG_STATE_HOME"] = _STATE
 atexit.register(shutil.rmtree, _STATE, True)
 
 
-def pytest_configure(config):
-    config.addinivalue_line("markers", "soak: long generated or exhaustive runs; only run when -m names soak")
-
-
 def pytest_collection_modifyitems(config, items):
     """Soak tests are deselected unless the ``-m`` expression names them (``-m soak``)."""
     if "soak" in (config.option.markexpr or ""):

@@ -33,6 +33,7 @@ What a test reads: :attr:`Vehicle.state` (the simulator's true state, exact at
 a standing clock), :attr:`Vehicle.status` (the controller's
 :class:`~controller.transport.wire.StatusMsg` of that step, asked for at each read),
 :attr:`Vehicle.events` (every event line of simulator and controller),
+:attr:`Vehicle.estimate` (what the estimator believes, when the controller flies on one),
 :attr:`Vehicle.tlog` and :attr:`Vehicle.gcs_tlog`, :attr:`Vehicle.ulog` (the PX4
 ULog flight log of the whole run, ``flight.ulg``, written as it flies:
 :mod:`controller.flightlog`), and :meth:`Vehicle.record` (the full-rate

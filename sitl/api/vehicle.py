@@ -167,6 +167,8 @@ class Vehicle:
         self._own_dir = False
         self._closed = False
         self._events_sub = None
+        self._estimate_sub = None
+        self._estimate: wire.EstimatorStatusMsg | None = None
         self.events: list[wire.EventMsg] = []
         self.mission_path: Path | None = None
         self.mission: Mission | None = self._read_mission(mission)
@@ -262,6 +264,7 @@ class Vehicle:
         events = self.events
         self._events_sub = self._stack.session.declare_subscriber(
             self.keys.event, lambda s: self._on_event(events, s))
+        self._estimate_sub = self._stack.session.declare_subscriber(self.keys.estimate, self._on_estimate)
         self.gcs.wait_ready(ready_timeout, check=self._check_alive)
         self._wait_first_state(ready_timeout)
         self._refresh_state()
@@ -278,6 +281,12 @@ class Vehicle:
                 raise VehicleError(f"the controller has no state {timeout:g} s after the start: "
                                    f"{getattr(r, 'text', r)}")
             time.sleep(0.05)
+
+    def _on_estimate(self, sample) -> None:
+        try:
+            self._estimate = wire.EstimatorStatusMsg.decode(sample.payload.to_bytes())
+        except wire.WireError:
+            pass
 
     @staticmethod
     def _on_event(events: list, sample) -> None:
@@ -380,6 +389,15 @@ class Vehicle:
         }
 
     # ------------------------------------------------------------ health
+    def check_alive(self) -> None:
+        """Raise ``VehicleError`` naming the process (and its log) when one of the three has died.
+
+        Examples
+        --------
+        >>> v.check_alive()  # simulator, controller and adapter running: nothing happens
+        """
+        self._check_alive()
+
     def _check_alive(self) -> None:
         dead = self._stack.dead() if self._stack is not None else None
         if dead is not None:
@@ -493,6 +511,21 @@ class Vehicle:
         if not isinstance(r, wire.StatusMsg):
             raise VehicleError(f"controller status: {getattr(r, 'text', type(r).__name__)}")
         return r
+
+    @property
+    def estimate(self) -> wire.EstimatorStatusMsg | None:
+        """The estimator's last report (:class:`~controller.transport.wire.EstimatorStatusMsg`), or None.
+
+        None while the controller flies on the truth (``estimator="truth"``) or
+        before its first report. Decimated like the status: at a standing clock
+        its ``t`` may be a few control periods before :attr:`state`'s.
+
+        Examples
+        --------
+        >>> e = v.estimate  # Vehicle(estimator="ekf", sensors=True)
+        >>> error_m = e.x[0:3] - (v.state.pos_ned - v.state.vel_ned * (v.state.t - e.t))  # at the estimate's time
+        """
+        return self._estimate
 
     @property
     def mission_items(self) -> int:
@@ -772,12 +805,13 @@ class Vehicle:
 
     # ------------------------------------------------------------ the end
     def _teardown(self, keep_dir: bool) -> None:
-        if self._events_sub is not None:
-            try:
-                self._events_sub.undeclare()
-            except Exception:
-                pass
-            self._events_sub = None
+        for sub in (self._events_sub, self._estimate_sub):
+            if sub is not None:
+                try:
+                    sub.undeclare()
+                except Exception:
+                    pass
+        self._events_sub = self._estimate_sub = None
         try:
             if self._stack is not None:
                 self._stack.stop()
