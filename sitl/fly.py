@@ -14,10 +14,11 @@ What it does, in order:
    until MISSION_ACK), arms (COMPONENT_ARM_DISARM) and starts it
    (MAV_CMD_MISSION_START). So the mission starts at simulated time 0
    whatever the wall clock or the machine's load;
-4. runs the clock (``run_until``, a look every second of simulated time at
-   the controller's status and the true state) until the last item is
-   reached and the vehicle is on the ground or disarmed, or it was disarmed
-   on the ground before the end;
+4. runs the clock until the last item is reached and the vehicle is on the
+   ground or disarmed, or it was disarmed on the ground before the end: a
+   look every second of simulated time at the controller's status and the
+   true state, made by the simulator's clock itself, which stands still only
+   where the flight is over (``Vehicle.run_until_flight_over``);
 5. stops the stack and joins, by step number, the simulator's record of
    every control period (the true state, the command) with the controller's
    (mode, reference, ESO estimates): the full-rate record (:mod:`sitl.report`);
@@ -188,14 +189,9 @@ class FlightResult:
 
 
 def flight_over(v) -> bool:
-    """The last item reached and the vehicle on the ground or disarmed; or disarmed on the ground after flying."""
-    from sitl.api import AIRBORNE_M
-
-    st, s = v.status, v.state
-    on_ground = s.on_ground or s.altitude_m < AIRBORNE_M
-    if v.mission_items and st.mission_reached >= v.mission_items - 1 and (on_ground or not st.armed):
-        return True
-    return v.was_airborne and not st.armed and on_ground
+    """The last item reached and the vehicle on the ground or disarmed; or disarmed on the ground after flying
+    (:meth:`sitl.api.Vehicle.flight_over`, the rule of :mod:`sitl.runtime.flight_check`)."""
+    return v.flight_over()
 
 
 def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0, speed: float = 0.0,
@@ -213,7 +209,7 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
     1: real time); ``timeout``: wall seconds the flight may take.
     """
     from link.mission.files import check_flyable, read_mission
-    from sitl.api import Vehicle, VehicleError
+    from sitl.api import ConditionTimeout, Vehicle, VehicleError
 
     mission_path = Path(mission_path)
     mission = read_mission(mission_path)
@@ -244,18 +240,21 @@ def fly(mission_path: str | Path, output: str | Path, *, timeout: float = 900.0,
         bar = Progress(estimate, n, enabled=progress)
         w0 = time.monotonic()
 
-        def look(veh) -> None:
-            bar.update(veh.t, max(veh.status.mission_reached + 1, 0))
+        def look(veh, t: float) -> None:
+            if bar.enabled:
+                bar.update(t, max(veh.status.mission_reached + 1, 0))
             if time.monotonic() - w0 > timeout:
                 raise FlightError(f"the flight did not finish within {timeout:g} s of wall time "
                                   f"({max(veh.status.mission_reached + 1, 0)}/{n} items reached)")
 
         try:
-            v.run_until(flight_over, sim_limit, on_check=look)
+            # the clock looks by itself every CHECK_EVERY_S and stands only where the flight is over
+            v.run_until_flight_over(sim_limit, check_every=CHECK_EVERY_S, on_wait=look,
+                                    wall_timeout=timeout + 60.0)
+        except ConditionTimeout:
+            raise FlightError(f"the flight did not finish within {sim_limit:.0f} s of simulated time "
+                              f"({max(v.status.mission_reached + 1, 0)}/{n} items reached)") from None
         except VehicleError as exc:
-            if "still false" in str(exc):
-                raise FlightError(f"the flight did not finish within {sim_limit:.0f} s of simulated time "
-                                  f"({max(v.status.mission_reached + 1, 0)}/{n} items reached)") from None
             raise FlightError(str(exc)) from None
         wall = time.monotonic() - w0
         bar.update(v.t, max(v.status.mission_reached + 1, 0), final=True)

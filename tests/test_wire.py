@@ -405,6 +405,7 @@ PINNED = {
     "GroundLinkMsg": "a7b0d9df44e818fd", "FenceRequest": "9af5c1127737c3c0", "ClockRequest": "5a2a002d1fb98f9b",
     "ClockReply": "00045b8ca368dcb1", "StatusRequest": "dee8540f7a2a21fb", "FlushRequest": "903022c8a07bb31c",
     "SensedStateMsg": "f8983f5c7afec20d", "EstimatorStatusMsg": "beca54f0093fd378",
+    "FlightCheckRequest": "d277b7b301b1911e", "FlightCheckReply": "900f002485c8bc19",
 }
 
 

@@ -28,7 +28,11 @@ Two layers:
     ``StatusRequest`` with the pilot's ``StatusMsg`` of the last step (exact
     while the simulator's clock stands) and, with ``record``, keeps the
     full-rate record (:mod:`controller.transport.record`, one row per new step, written
-    on a ``FlushRequest`` and on close).
+    on a ``FlushRequest`` and on close). When the pilot's ``armed`` or
+    ``mission_reached`` changes in a step, its ``StatusMsg`` goes on the
+    command key just before that step's command (the simulator's clock
+    judges a flight by it, :mod:`sitl.runtime.flight_check`; a repeated state
+    gets it again before the repeated command).
 
 The *pilot* is what :class:`Pilot` says: the
 :class:`~controller.autopilot.manager.Autopilot` (modes, missions,
@@ -314,6 +318,10 @@ class ControllerNode:
         self._setpoint_sub = session.declare_subscriber(keys.setpoint, self._on_setpoint)
         self._battery_sub = session.declare_subscriber(keys.battery, self._on_battery)
         self.bad_setpoints = 0
+        # the status the simulator's clock judges a flight by, sent when it changes (module docstring)
+        self._judged = hasattr(pilot, "armed") and hasattr(pilot, "mission_reached")
+        self._judged_key: tuple | None = None
+        self._judged_status: bytes | None = None
         self.sim = LivelinessWatch(session, keys.alive("sim"), self._sim_changed)
         self._token = None
         self._thread: threading.Thread | None = None
@@ -409,11 +417,23 @@ class ControllerNode:
     def _handle(self, payload: bytes) -> None:
         """One state: reply first (the simulator waits), then telemetry."""
         loop = self.loop
-        steps = loop.steps
+        steps, resets = loop.steps, loop.resets
         reply = loop.on_state(payload)
         if reply is None:
             return
-        self._cmd_pub.put(reply)
+        put = self._cmd_pub.put
+        if self._judged:
+            if loop.steps != steps:
+                pilot = self.pilot
+                key = (pilot.armed, pilot.mission_reached)
+                if key != self._judged_key or loop.resets != resets:
+                    self._judged_key = key
+                    self._judged_status = self._status_payload()
+                    if self._judged_status is not None:
+                        put(self._judged_status)
+            elif self._judged_status is not None:  # a repeat: the first answer may have been lost
+                put(self._judged_status)
+        put(reply)
         if loop.steps != steps:  # a new step, not a repeat
             rec = self.recorder
             if rec is not None:
@@ -429,6 +449,15 @@ class ControllerNode:
                     self._publish_status()
             if self.pilot.events:
                 self._publish_events()
+
+    def _status_payload(self) -> bytes | None:
+        """The pilot's ``StatusMsg`` of the last step, encoded (None if it cannot say)."""
+        try:
+            with self.loop.lock:
+                return self.pilot.status(self.loop.last_seq, self.loop.last_t).encode()
+        except Exception:
+            log.exception("status not made")
+            return None
 
     def _publish_status(self) -> None:
         try:

@@ -68,6 +68,8 @@ __all__ = [
     "ClockReply",
     "StatusRequest",
     "FlushRequest",
+    "FlightCheckRequest",
+    "FlightCheckReply",
     "decode",
     "encode_state",
     "VERSION",
@@ -527,6 +529,42 @@ class ClockReply:
     paused: Annotated[bool, Bool()]
     x: Annotated[np.ndarray, Vector(16, _STATE_UNITS)]  # layout POS, VEL, SIGMA, OMEGA, THRUST, TORQUE
     on_ground: Annotated[bool, Bool()] = False
+    text: Annotated[str, Text(200)] = ""
+
+
+@_message(26)
+@dataclass(frozen=True)
+class FlightCheckRequest:
+    """Run the clock to step ``steps`` (absolute), looking every ``every`` steps from the step it stands at
+    whether the flight of a mission of ``items`` items is over (:mod:`sitl.runtime.flight_check`); stand still
+    at the first step where it is. Answered with a :class:`FlightCheckReply` when the clock stands.
+
+    ``airborne``: the asker has seen the vehicle flying already; ``speed`` as :class:`ClockRequest`'s.
+    """
+
+    steps: Annotated[int, U64("step", hi=2**40)]
+    every: Annotated[int, U64("steps", hi=2**40)]  # 0 is refused by the simulator (INVALID)
+    items: Annotated[int, U32("items")]
+    airborne: Annotated[bool, Bool()] = False
+    speed: Annotated[float, Float("x real time", allow="nan", lo=0.0)] = math.nan
+
+
+@_message(27)
+@dataclass(frozen=True)
+class FlightCheckReply:
+    """Where the clock stands after a :class:`FlightCheckRequest` (as :class:`ClockReply` says it) and why:
+    ``over``, the flight is over there (else the step asked for was reached); ``airborne``, the vehicle was
+    flying at one of the looks (or the asker had seen it)."""
+
+    result: Annotated[Result, Enum(Result)]
+    seq: Annotated[int, U64("step")]
+    t: Annotated[float, Float("s")]  # simulated
+    paused: Annotated[bool, Bool()]
+    x: Annotated[np.ndarray, Vector(16, _STATE_UNITS)]  # layout POS, VEL, SIGMA, OMEGA, THRUST, TORQUE
+    on_ground: Annotated[bool, Bool()] = False
+    over: Annotated[bool, Bool()] = False
+    airborne: Annotated[bool, Bool()] = False
+    looks: Annotated[int, U32("looks")] = 0  # the clock's looks in this run
     text: Annotated[str, Text(200)] = ""
 
 

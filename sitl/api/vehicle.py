@@ -31,6 +31,7 @@ from sitl.api.errors import ConditionTimeout, VehicleError
 from sitl.api.options import VehicleOptions
 from sitl.api.predicates import describe, holds
 from sitl.api.state import AIRBORNE_M, CONTROL_DT_S, TrueState
+from sitl.runtime.flight_check import flight_over
 from sitl.runtime.launcher import LaunchError, Stack, StackOptions, flight_environment_args
 
 __all__ = ["Vehicle", "PendingRun", "LEASE_MS", "REQUEST_TIMEOUT_S", "QUERY_TIMEOUT_S"]
@@ -370,14 +371,20 @@ class Vehicle:
         return ask(self._stack.session, key, msg.encode(), wall_timeout + 5.0, wait=wall_timeout,
                    what=type(msg).__name__)
 
-    def _answer(self, q: Query):
-        """The decoded reply of :meth:`_ask` (reading the ground station while it comes)."""
+    def _answer(self, q: Query, on_wait: Callable[[], None] | None = None, every: float = 0.5):
+        """The decoded reply of :meth:`_ask` (reading the ground station while it comes; ``on_wait()``
+        every ``every`` s of wall time meanwhile)."""
+        next_wait = time.monotonic() + every
         while not q.ready.wait(0.02):  # woken at once by the reply
             self._check_alive()
-            if time.monotonic() > q.deadline:
+            now = time.monotonic()
+            if now > q.deadline:
                 raise VehicleError(f"{q.what}: no answer from {q.key} within the time given "
                                    f"(logs in {self._dir / 'logs'})")
             self.gcs.drain()  # keep the ground station's view (and its tlog) current meanwhile
+            if on_wait is not None and now >= next_wait:
+                next_wait = now + every
+                on_wait()
         if q.payload is None:
             self._check_alive()
             raise _Unanswered(f"{q.what}: no answer from {q.key}")
@@ -427,6 +434,11 @@ class Vehicle:
         self._state = TrueState.from_reply(r)
         if self._state.altitude_m > AIRBORNE_M:
             self.was_airborne = True
+
+    def _clock_now(self) -> float:
+        """Simulated time now, while the clock runs (a snapshot: not noted as a look)."""
+        r = self._answer(self._ask(self.keys.clock, wire.ClockRequest(wire.ClockOp.STATUS), QUERY_TIMEOUT_S))
+        return float(r.t) if isinstance(r, wire.ClockReply) else math.nan
 
     def _refresh_state(self) -> TrueState:
         self._clock(wire.ClockOp.STATUS)
@@ -588,6 +600,76 @@ class Vehicle:
                     f"run_until({describe(pred)}): still false after {sim_timeout:g} s of simulated time "
                     f"(t = {t0:.3f} .. {self.t:.3f} s; logs in {self._dir / 'logs'})")
             self.run_for(min(every, left))
+
+    def flight_over(self) -> bool:
+        """Whether the mission flight is over now (:func:`sitl.runtime.flight_check.flight_over`): the last
+        item reached and the vehicle down or disarmed, or disarmed down after flying."""
+        st, s = self.status, self.state
+        return flight_over(self.mission_items, st.mission_reached, st.armed, s.on_ground, s.altitude_m,
+                           self.was_airborne)
+
+    def run_until_flight_over(self, sim_timeout: float, *, check_every: float | None = None,
+                              on_wait: Callable[["Vehicle", float], None] | None = None,
+                              wall_timeout: float | None = None) -> float:
+        """``run_until(flight_over, ...)`` with the clock looking by itself: it stands only where the flight is over.
+
+        The same looks at the same steps as :meth:`run_until` with :meth:`flight_over` (every
+        ``check_every`` s of simulated time from now), made by the simulator's clock
+        (:class:`~controller.transport.wire.FlightCheckRequest`) instead of standing still for each:
+        the flight stops at the same step. A free-running vehicle looks as :meth:`run_until` does.
+
+        Parameters
+        ----------
+        sim_timeout : float
+            Simulated seconds to give it, >= 0.
+        check_every : float, optional
+            Simulated seconds between looks (default: the vehicle's).
+        on_wait : callable, optional
+            ``on_wait(vehicle, t)``: called about twice a second of wall time while the clock runs, ``t``
+            the simulated time then (a progress line, a wall-clock limit: it may raise), and at the end.
+        wall_timeout : float, optional
+            Wall seconds the run may take (default 60 + 20 x ``sim_timeout``).
+
+        Returns
+        -------
+        float
+            The simulated time the flight was over at.
+
+        Raises
+        ------
+        ConditionTimeout
+            Not over within ``sim_timeout``.
+        """
+        every = self.check_every if check_every is None else float(check_every)
+        if not (math.isfinite(sim_timeout) and sim_timeout >= 0):
+            raise VehicleError(f"run_until_flight_over: sim_timeout {sim_timeout!r} must be >= 0 simulated seconds")
+        if not self.stepped:
+            return self.run_until(Vehicle.flight_over, sim_timeout, check_every=every,
+                                  on_check=None if on_wait is None else (lambda v: on_wait(v, v.t)))
+        t0 = self.t
+        if on_wait is not None:
+            on_wait(self, t0)
+        if self.flight_over():
+            return self.t
+        n_every = max(int(round(every / CONTROL_DT_S)), 1)
+        final = self._state.seq + int(round(sim_timeout / CONTROL_DT_S))
+        limit = 60.0 + 20.0 * sim_timeout if wall_timeout is None else float(wall_timeout)
+        req = wire.FlightCheckRequest(final, n_every, self.mission_items, self.was_airborne)
+        r = self._answer(self._ask(self.keys.clock, req, limit),
+                         on_wait=None if on_wait is None else (lambda: on_wait(self, self._clock_now())))
+        if not isinstance(r, wire.FlightCheckReply):
+            raise VehicleError(f"flight check: unexpected answer {type(r).__name__}")
+        if r.result != Result.ACCEPTED:
+            raise VehicleError(f"flight check: {r.text or Result(r.result).name}")
+        self._note_state(r)
+        self.was_airborne = self.was_airborne or bool(r.airborne)
+        if on_wait is not None:
+            on_wait(self, self.t)
+        if r.over:
+            return self.t
+        raise ConditionTimeout(
+            f"run_until_flight_over: still not over after {sim_timeout:g} s of simulated time "
+            f"(t = {t0:.3f} .. {self.t:.3f} s; logs in {self._dir / 'logs'})")
 
     def pause(self) -> TrueState:
         """Stand the clock still: a free-running vehicle becomes stepped; the state there.

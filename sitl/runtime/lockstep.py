@@ -37,6 +37,13 @@ once): simulated time does not move, so whatever a ground station does
 meanwhile (an upload, arming) reaches the controller before state ``k + 1``,
 whatever the wall clock or the machine's load. A run with pauses is
 bit-identical to one without. The step path pays one comparison for it.
+``on_limit(seq)``, when set, is asked first at the limit: it may move the
+limit on (the clock's own looks, :mod:`sitl.runtime.flight_check`), and the
+scheduler then goes on without standing.
+
+The controller's status (a ``StatusMsg``) may come on the command key too,
+before the command of the step where it changed: it is handed to
+``on_status(payload)`` and the wait goes on (a look of the clock reads it).
 """
 
 from __future__ import annotations
@@ -62,6 +69,7 @@ log = logging.getLogger("sitl.runtime.lockstep")
 _CMD = wire.COMMAND_BODY
 _CMD_HEAD = wire.CommandMsg._HEAD
 _CMD_LEN = len(_CMD_HEAD) + _CMD.size
+_STATUS_HEAD = wire.StatusMsg._HEAD
 assert len(wire.CommandMsg(0, 0.0, 0.0, (0.0, 0.0, 0.0)).encode()) == _CMD_LEN
 
 
@@ -72,6 +80,7 @@ class Verdict:
     GARBAGE = 1  # not a valid CommandMsg
     STALE = 2  # a valid command for an earlier step (or a repeat)
     FUTURE = 3  # a valid command for a step not published yet
+    STATUS = 4  # the controller's status (a StatusMsg), not a command: handed on, the wait goes on
 
 
 def parse_command(payload, seq: int, t: float):
@@ -91,6 +100,8 @@ def parse_command(payload, seq: int, t: float):
         if s < seq:
             return Verdict.STALE, f"command for seq {s} while waiting for {seq}"
         return Verdict.FUTURE, f"command for seq {s} while waiting for {seq}"
+    if payload[:4] == _STATUS_HEAD:
+        return Verdict.STATUS, "status"
     try:
         wire.CommandMsg.decode(payload)
     except wire.WireError as exc:
@@ -212,6 +223,8 @@ class Lockstep:
         self._gate = threading.Condition()
         self.paused = False  # standing at the gate (state seq answered, not integrated)
         self.on_pause: Callable[[int, float, bytes], None] | None = None
+        self.on_limit: Callable[[int], bool] | None = None  # at the limit, first: True if it moved the limit on
+        self.on_status: Callable[[bytes], None] | None = None  # the controller's StatusMsg, as it comes
 
     # ------------------------------------------------------------------
     @property
@@ -271,6 +284,8 @@ class Lockstep:
         with self._gate:
             if seq < self._limit:
                 return True
+            if self.on_limit is not None and self.on_limit(seq) and seq < self._limit:
+                return True  # a look that moved the limit on: no standing still
             self.paused = True
         try:
             if self.on_pause is not None:
@@ -366,10 +381,13 @@ class Lockstep:
             verdict, value = parse_command(got, seq, t)
             if verdict == Verdict.OK:
                 return value
-            self._reject(verdict, value)
+            self._reject(verdict, value, got)
 
-    def _reject(self, verdict: int, reason: str) -> None:
-        if verdict == Verdict.GARBAGE:
+    def _reject(self, verdict: int, reason: str, payload: bytes) -> None:
+        if verdict == Verdict.STATUS:
+            if self.on_status is not None:
+                self.on_status(payload)
+        elif verdict == Verdict.GARBAGE:
             self.garbage.hit(reason)
         elif verdict == Verdict.STALE:
             self.stale.hit(reason)
@@ -411,7 +429,7 @@ class Lockstep:
             if verdict == Verdict.OK:
                 self._resume(seq, t)
                 return value
-            self._reject(verdict, value)
+            self._reject(verdict, value, got)
         return None
 
     def _resume(self, seq: int, t: float) -> None:

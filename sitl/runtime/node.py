@@ -13,6 +13,11 @@ Clock control (``Keys.clock``, a queryable): a
 (:mod:`sitl.runtime.lockstep`): RUN ``n`` steps (or RUN_TO step ``n``) and
 stand still (answered when the clock stands, with the true state there),
 PAUSE, FREE, STATUS; a
+:class:`~controller.transport.wire.FlightCheckRequest` runs it to a step, the
+clock itself looking every so many steps whether the flight is over
+(:mod:`sitl.runtime.flight_check`, with the controller's status that comes
+on the command key) and standing still only there (answered with a
+:class:`~controller.transport.wire.FlightCheckReply`); a
 :class:`~controller.transport.wire.FlushRequest` writes the record so far.
 Started paused, the clock stands at the first state (answered by the
 controller, so it has the vehicle's state), which is how a run that uploads
@@ -49,6 +54,7 @@ from controller.transport import wire
 from controller.transport.bus import LivelinessWatch
 from controller.transport.keys import Keys
 from sitl.physics.battery import UPDATE_S, Battery, BatterySettings
+from sitl.runtime.flight_check import FlightCheck
 from sitl.runtime.lockstep import Lockstep, LockstepConfig
 from sitl.runtime.recorder import Recorder
 
@@ -199,6 +205,10 @@ class SimServer:
         self._stand_state: tuple | None = None  # (seq, t, x, on_ground) there
         self._stand_payload: bytes | None = None  # and its StateMsg
         self.lockstep.on_pause = self._on_pause
+        self.lockstep.on_status = self._on_status
+        self.lockstep.on_limit = self._on_limit
+        self._status_judged: tuple[int, bool] = (-1, True)  # the controller's (mission_reached, armed), as it came
+        self._check: tuple[FlightCheck, object] | None = None  # the clock's own looks and the query they answer
         if paused:
             self.lockstep.pause()
         self._clock = session.declare_queryable(keys.clock, self._on_clock)
@@ -273,15 +283,91 @@ class SimServer:
             self._stand_state = (seq, t, p.x, bool(p.on_ground))
             done = [q for target, q in self._pending if target <= seq]
             self._pending = [(target, q) for target, q in self._pending if target > seq]
+            running, self._check = self._check, None
         for q in done:
             self._clock_reply(q, True, where=self._stand_state)
+        if running is not None:
+            self._check_reply(running, self._stand_state)
         self._publish_status(self.lockstep.t, time.perf_counter(), SimState.PAUSED)
 
     def _release_pending(self, why: str) -> None:
         with self._clock_lock:
             pending, self._pending = self._pending, []
+            running, self._check = self._check, None
         for _, q in pending:
             self._clock_reply(q, False, Result.FAILED, why)
+        if running is not None:
+            self._check_reply(running, None, Result.FAILED, why)
+
+    # ------------------------------------------------------------ the clock's own looks
+    def _on_status(self, payload: bytes) -> None:
+        """The controller's StatusMsg on the command key (lockstep thread): what a look judges by."""
+        try:
+            st = wire.StatusMsg.decode(payload)
+        except wire.WireError as exc:
+            log.error("status on the command key rejected: %s", exc)
+            return
+        self._status_judged = (int(st.mission_reached), bool(st.armed))
+
+    def _on_limit(self, seq: int) -> bool:
+        """At the limit (lockstep thread, the gate held): a look of the flight check; True when it went on."""
+        running = self._check
+        if running is None:
+            return False
+        p = self.lockstep.plant
+        reached, armed = self._status_judged
+        nxt = running[0].look(seq, float(-p.x[2]), bool(p.on_ground), reached, armed)
+        if nxt is None:
+            return False
+        self.lockstep.allow_to(nxt)
+        return True
+
+    def _check_reply(self, running, where, result: Result = Result.ACCEPTED, text: str = "") -> None:
+        """Answer the query of ``running`` (a FlightCheck and its query): where the clock stands, or failed."""
+        check, query = running
+        seq, t, x, on_ground = where if where is not None else self._snapshot()
+        try:
+            query.reply(self.keys.clock, wire.FlightCheckReply(
+                result, seq, t, where is not None, x, on_ground, check.over, check.airborne, check.looks,
+                text).encode())
+        except Exception:
+            log.exception("flight check reply not sent")
+        finally:
+            try:
+                query.drop()
+            except Exception:
+                pass
+
+    def _flight_check(self, query, req) -> None:
+        """A :class:`~controller.transport.wire.FlightCheckRequest`: run on, the clock looking by itself."""
+        ls = self.lockstep
+        start = ls.seq
+        if req.every < 1:
+            self._check_reply((FlightCheck(start, start, 1, 0, False), query), None, Result.INVALID,
+                              "a flight check looks every 1 step or more")
+            return
+        if not math.isnan(req.speed):
+            ls.set_speed(req.speed)
+        check = FlightCheck(start, max(int(req.steps), start), int(req.every), int(req.items), req.airborne)
+        if self._done.is_set() or self.finished:
+            self._check_reply((check, query), None, Result.FAILED, f"the simulation finished at t={ls.t:.3f} s")
+            return
+        now = None
+        with self._clock_lock:
+            superseded, self._pending = self._pending, []
+            old, self._check = self._check, None
+            if check.final <= start and ls.paused and self._paused_at is not None:
+                now = self._stand_state  # nowhere to go: answered where it stands
+            else:
+                self._check = (check, query)
+                self._paused_at = None  # it moves on
+                ls.allow_to(check.first())
+        for _, q in superseded:
+            self._clock_reply(q, False, Result.FAILED, "superseded by a later clock request")
+        if old is not None:
+            self._check_reply(old, None, Result.FAILED, "superseded by a later clock request")
+        if now is not None:
+            self._check_reply((check, query), now)
 
     def _on_clock(self, query) -> None:
         """``Keys.clock``: ClockRequest (the gate) and FlushRequest (the record)."""
@@ -289,7 +375,7 @@ class SimServer:
             buf = query.payload.to_bytes() if query.payload is not None else b""
             try:
                 req = wire.decode(buf)
-                if not isinstance(req, (wire.ClockRequest, wire.FlushRequest)):
+                if not isinstance(req, (wire.ClockRequest, wire.FlushRequest, wire.FlightCheckRequest)):
                     raise wire.WireError(f"{type(req).__name__} is not a clock request")
             except wire.WireError as exc:
                 self._clock_reply(query, self.lockstep.paused, Result.INVALID, str(exc))
@@ -298,6 +384,9 @@ class SimServer:
                 rows = self.recorder.flush() if self.recorder is not None else 0
                 query.reply(self.keys.clock, wire.Reply(Result.ACCEPTED, str(rows)).encode())
                 query.drop()
+                return
+            if isinstance(req, wire.FlightCheckRequest):
+                self._flight_check(query, req)
                 return
             self._clock_request(query, req)
         except Exception:
@@ -318,6 +407,7 @@ class SimServer:
         superseded = []
         with self._clock_lock:
             superseded, self._pending = self._pending, []
+            running, self._check = self._check, None
             if req.op == wire.ClockOp.FREE:
                 ls.free()
                 self._paused_at = None
@@ -338,6 +428,8 @@ class SimServer:
                     now = False
         for _, q in superseded:
             self._clock_reply(q, False, Result.FAILED, "superseded by a later clock request")
+        if running is not None:
+            self._check_reply(running, None, Result.FAILED, "superseded by a later clock request")
         if now is None:
             self._clock_reply(query, False)
         elif now is not False:
