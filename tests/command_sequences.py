@@ -2,7 +2,7 @@
 
 Not a test module (``tests/test_command_sequences.py`` runs it). Each example
 is a :class:`~hypothesis.stateful.RuleBasedStateMachine` run: a fresh stepped
-vehicle (:class:`sequence_driver.Driver`), a sequence of :class:`sequence_steps.Step`
+vehicle (:class:`sequence_driver.SequenceDriver`), a sequence of :class:`sequence_steps.Step`
 drawn from :data:`STEPS` (commands with random parameters, NaN where MAVLink
 allows it, each followed by 0-20 s of simulated waiting), then LAND. The
 invariants are checked by the driver after every step and every simulated
@@ -34,11 +34,11 @@ from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule
 
 from link import modes
-from sequence_driver import CONFIGS, Config, Driver, InvariantViolation
+from sequence_driver import CONFIGS, Config, SequenceDriver, InvariantViolation
 from sequence_scripts import script
 from sequence_steps import S
 
-__all__ = ["STEPS", "Stacks", "machine", "suite_settings", "soak_settings", "Recorded", "Found", "Cost", "report", "shrink"]
+__all__ = ["STEPS", "Stacks", "machine", "suite_settings", "soak_settings", "Recorded", "Found", "Cost", "failure_report", "shrink"]
 
 NAN = math.nan
 waits = st.integers(0, 40).map(lambda k: k / 2.0)  # s simulated, 0-20 in halves
@@ -50,7 +50,7 @@ def nan_or(s):
 
 
 @st.composite
-def horizontal(draw, max_m: int = 200):
+def horizontal_offset(draw, max_m: int = 200):
     """A point up to ``max_m`` from home (m north, m east, to 0.1 m)."""
     r = draw(st.integers(0, max_m))
     bearing = math.radians(draw(st.integers(0, 359)))
@@ -87,7 +87,7 @@ def pause():
 def goto():
     return st.builds(lambda ne, up, speed, yaw, flags, form, w: S("goto", w, n=ne[0], e=ne[1], up=up, speed=speed,
                                                                   yaw=yaw, flags=flags, form=form),
-                     horizontal(), ups, speeds, yaws, st.sampled_from([1, 0]), st.sampled_from(["int", "long", "int_qgc"]),
+                     horizontal_offset(), ups, speeds, yaws, st.sampled_from([1, 0]), st.sampled_from(["int", "long", "int_qgc"]),
                      waits)
 
 
@@ -98,7 +98,7 @@ def change_alt():
 
 def orbit():
     radius = nan_or(st.builds(lambda r, sign: float(r * sign), st.integers(1, 50), st.sampled_from([1, -1])))
-    centre = st.one_of(st.just((NAN, NAN)), horizontal())
+    centre = st.one_of(st.just((NAN, NAN)), horizontal_offset())
     return st.builds(lambda r, speed, yb, c, up, form, w: S("orbit", w, radius=r, speed=speed, yaw_behaviour=yb,
                                                             n=c[0], e=c[1], up=up, form=form),
                      radius, nan_or(st.integers(1, 10).map(float)), st.integers(0, 5), centre, nan_or(ups),
@@ -113,7 +113,7 @@ def disarm():
     return st.builds(lambda force, w: S("disarm", w, force=force), st.sampled_from([False, False, True]), waits)
 
 
-def param():
+def param_set():
     choice = st.one_of(
         st.tuples(st.just("RTL_RETURN_ALT"), st.integers(5, 60).map(float)),
         st.tuples(st.just("MIS_TAKEOFF_ALT"), st.integers(1, 20).map(float)),
@@ -126,7 +126,7 @@ def param():
 def mission_item(draw):
     kind = draw(st.sampled_from(["WAYPOINT", "TAKEOFF", "LOITER_TIME", "LOITER_TURNS", "LAND", "RETURN_TO_LAUNCH",
                                  "DO_CHANGE_SPEED", "DELAY"]))
-    n, e = draw(horizontal())
+    n, e = draw(horizontal_offset())
     up = draw(ups)
     if kind == "WAYPOINT":
         return (kind, n, e, up, float(draw(st.integers(0, 5))), 0.0)  # hold time, s
@@ -163,7 +163,7 @@ def offboard(draw):
     duration = float(draw(st.integers(1, 8)))
     message, w = draw(st.booleans()), draw(waits)
     if draw(st.booleans()):
-        n, e = draw(horizontal())
+        n, e = draw(horizontal_offset())
         return S("offboard", w, setpoint="position", n=n, e=e, up=draw(ups), yaw=draw(yaws), duration=duration,
                  message=message)
     vel = st.integers(-50, 50).map(lambda k: k / 10.0)  # m/s
@@ -181,7 +181,7 @@ def sticks():
 
 #: (weight, strategy): the simple and the flight-making steps first (Hypothesis shrinks towards them).
 _TABLE = [(1, arm()), (2, takeoff()), (1, land()), (2, set_mode()), (1, pause()), (3, goto()), (1, change_alt()),
-          (2, orbit()), (1, rtl()), (1, disarm()), (1, param()), (2, upload()), (1, mission_start()),
+          (2, orbit()), (1, rtl()), (1, disarm()), (1, param_set()), (2, upload()), (1, mission_start()),
           (1, set_current()), (2, offboard()), (2, sticks())]
 STEPS = st.one_of(*[s for w, s in _TABLE for _ in range(w)])
 #: How a sequence begins: on the ground as it is, or (mostly) armed and taking off, as a script starts a flight.
@@ -189,7 +189,7 @@ START = st.one_of(st.just(()), st.tuples(arm(), takeoff()), st.tuples(arm(), tak
                   st.tuples(takeoff(), arm()))
 
 
-def report(config: Config, failure, steps, log, name: str = "found", classes=None) -> str:
+def failure_report(config: Config, failure, steps, log, name: str = "found", classes=None) -> str:
     """What a failing sequence prints: its class, its pymavlink script and its line for the recorded list.
 
     ``classes``: every failure class the sequence shows flown to the end (default: ``failure``'s).
@@ -314,7 +314,7 @@ def machine(config: Config, found: list[Found] | None = None, stats: list | None
         def __init__(self) -> None:
             super().__init__()
             w0 = time.perf_counter()
-            self.driver = Driver(config, stacks.take() if stacks is not None else None)
+            self.driver = SequenceDriver(config, stacks.take() if stacks is not None else None)
             self.cost = Cost(start_s=time.perf_counter() - w0)
             self._w = time.perf_counter()
 
@@ -358,12 +358,12 @@ def machine(config: Config, found: list[Found] | None = None, stats: list | None
                     if found is not None:
                         found.append(Found(config, d.failure, list(d.steps), [list(e) for e in d.log]))
                     else:
-                        note(report(config, d.failure, d.steps, d.log))
+                        note(failure_report(config, d.failure, d.steps, d.log))
                     out = os.environ.get("PROPS_FAILURES")
                     if out:
                         os.makedirs(out, exist_ok=True)
                         with open(os.path.join(out, f"{config.name}-{type(d.failure).__name__}.txt"), "a") as f:
-                            f.write(report(config, d.failure, d.steps, d.log) + "\n")
+                            f.write(failure_report(config, d.failure, d.steps, d.log) + "\n")
 
     CommandSequences.__name__ = CommandSequences.__qualname__ = f"CommandSequences_{config.name.replace('-', '_')}"
     return CommandSequences
@@ -404,7 +404,7 @@ def shrink(found: Found, max_runs: int = 40, log=print, stacks: Stacks | None = 
     def attempt(steps) -> Found | None:
         nonlocal runs
         runs += 1
-        d = Driver(found.config, stacks.take() if stacks is not None else None)
+        d = SequenceDriver(found.config, stacks.take() if stacks is not None else None)
         try:
             for s in steps:
                 d.apply(s)

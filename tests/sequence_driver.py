@@ -1,7 +1,7 @@
 """Flies a command sequence on a stepped :class:`sitl.api.Vehicle` and checks its invariants as it goes.
 
 Not a test module (``tests/command_sequences.py`` generates the sequences,
-``tests/test_command_sequences.py`` runs them). A :class:`Driver` owns one
+``tests/test_command_sequences.py`` runs them). A :class:`SequenceDriver` owns one
 vehicle (a fresh stack: the start is not the dominant cost, see
 ``docs/testing-sequences.md``), runs each :class:`~sequence_steps.Step`'s
 pymavlink lines (:func:`sequence_steps.code`) on its ground station, then
@@ -37,7 +37,7 @@ every command and every slice:
   message too: PX4 acks it as DO_SET_MODE), and none comes unasked;
 - **processes**: the simulator, controller and adapter are alive.
 
-:meth:`Driver.finish` ends every sequence with LAND: within a simulated time
+:meth:`SequenceDriver.finish` ends every sequence with LAND: within a simulated time
 bounded by the altitude and ``MPC_LAND_SPEED`` the vehicle is on the ground
 and disarmed; the full-rate record then shows no touchdown faster than
 :data:`TOUCHDOWN_FACTOR` x ``MPC_LAND_SPEED`` while armed (a forced disarm
@@ -63,7 +63,7 @@ from link.mission.item import Item
 from sequence_steps import OFFBOARD_HZ, STICKS_HZ, S, Step, code
 from sitl.api import Vehicle, VehicleError
 
-__all__ = ["Config", "CONFIGS", "Driver", "InvariantViolation", "AltitudeAboveCommanded", "FartherThanCommanded",
+__all__ = ["Config", "CONFIGS", "SequenceDriver", "InvariantViolation", "AltitudeAboveCommanded", "FartherThanCommanded",
            "EstimateOffTruth", "ModeMismatch", "GroundedInFlight", "ArmedOnGround", "HardTouchdown", "AckCount", "ProcessDied",
            "LandDidNotFinish", "replay", "ACK_S", "SETTLE_S", "MARGIN_H_M", "MARGIN_V_M", "ESTIMATE_H_M",
            "ESTIMATE_V_M", "TOUCHDOWN_FACTOR"]
@@ -200,7 +200,7 @@ def _dead(v: float, dz: float = SETTINGS.stick_deadzone) -> float:
 
 
 # ---------------------------------------------------------------------------- the driver
-class Driver:
+class SequenceDriver:
     """One vehicle flying one command sequence under the invariants (module docstring)."""
 
     def __init__(self, config: Config, vehicle: Vehicle | None = None, *, keep_going: bool = False) -> None:
@@ -532,15 +532,15 @@ class Driver:
         self.v.close()
 
 
-def replay(config: Config | str, steps, *, keep_going: bool = False) -> Driver:
+def replay(config: Config | str, steps, *, keep_going: bool = False) -> SequenceDriver:
     """Fly ``steps`` on a fresh vehicle of ``config`` under the invariants, LAND at the end; the driver.
 
     Raises the first violation; with ``keep_going`` the whole sequence is
-    flown, the first violation of each class noted in ``Driver.violations``,
+    flown, the first violation of each class noted in ``SequenceDriver.violations``,
     and nothing raised.
     """
     cfg = CONFIGS[config] if isinstance(config, str) else config
-    d = Driver(cfg, keep_going=keep_going)
+    d = SequenceDriver(cfg, keep_going=keep_going)
     try:
         for step in steps:
             d.apply(step)

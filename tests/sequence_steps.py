@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from link.geodesy import DEFAULT_HOME, Home
 
 __all__ = ["Step", "S", "code", "KINDS", "POSITION_ONLY", "VELOCITY_ONLY", "OFFBOARD_HZ", "STICKS_HZ",
-           "ITEM_KINDS", "geodetic", "item_code"]
+           "ITEM_KINDS", "geodetic_of", "item_code"]
 
 HOME = Home(*DEFAULT_HOME)
 INT_UNSET = 2**31 - 1  # COMMAND_INT x / y: not given
@@ -85,7 +85,7 @@ def _f(v: float) -> str:
     return "nan" if isinstance(v, float) and math.isnan(v) else f"{v:g}" if isinstance(v, float) else repr(v)
 
 
-def geodetic(north: float, east: float) -> tuple[float, float]:
+def geodetic_of(north: float, east: float) -> tuple[float, float]:
     """Latitude and longitude (deg) of a point ``north``, ``east`` m from home."""
     lat, lon, _ = HOME.to_geodetic(north, east, 0.0)
     return lat, lon
@@ -154,7 +154,7 @@ def _pause(a):
 def _goto(a):
     n, e, up = a["n"], a["e"], a["up"]
     speed, yaw, flags, form = a["speed"], a["yaw"], a["flags"], a["form"]
-    lat, lon = geodetic(n, e)
+    lat, lon = geodetic_of(n, e)
     where = _where(n, e, up)
     if form == "long":
         return _long("DO_REPOSITION", _f(speed), str(flags), "0", _f(yaw), f"{lat!r}", f"{lon!r}", _amsl(up),
@@ -176,13 +176,13 @@ def _orbit(a):
     r, speed, yb, n, e, up = a["radius"], a["speed"], a["yaw_behaviour"], a["n"], a["e"], a["up"]
     where = _where(n, e, up) + f", radius {r:g} m"
     if a["form"] == "long":
-        lat, lon = geodetic(n, e) if not math.isnan(n) else (math.nan, math.nan)
+        lat, lon = geodetic_of(n, e) if not math.isnan(n) else (math.nan, math.nan)
         return _long("DO_ORBIT", _f(r), _f(speed), str(yb), "nan", _f(lat) if math.isnan(lat) else repr(lat),
                      _f(lon) if math.isnan(lon) else repr(lon), _amsl(up), comment=where)
     if math.isnan(n):
         x = y = str(INT_UNSET)
     else:
-        lat, lon = geodetic(n, e)
+        lat, lon = geodetic_of(n, e)
         x, y = str(round(lat * 1e7)), str(round(lon * 1e7))
     return _int("DO_ORBIT", _f(r), _f(speed), yb, "nan", "GLOBAL_INT", x, y, _amsl(up), comment=where)
 
@@ -195,7 +195,7 @@ def item_code(item: tuple) -> str:
     """One mission item ``(kind, north, east, up, p1, p2)`` as an :class:`~link.mission.item.Item` literal."""
     kind, n, e, up, p1, p2 = item
     rel = "M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT"
-    lat, lon = geodetic(n, e)
+    lat, lon = geodetic_of(n, e)
     pos = f"{lat!r}, {lon!r}, {up:g}"
     if kind == "WAYPOINT":
         return f"Item(M.MAV_CMD_NAV_WAYPOINT, {rel}, ({p1:g}, 0, 0, nan), {pos})"

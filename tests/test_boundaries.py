@@ -194,7 +194,7 @@ def test_no_test_module_imports_another():
 SITL_LAYERS = {
     "sensors": set(),
     "physics": {"sensors"},
-    "runtime": {"physics", "sensors"},
+    "runtime": {"physics", "sensors", "report"},
     "report": set(),
     "logs": {"report"},
     "api": {"runtime", "physics", "sensors", "report"},

@@ -29,7 +29,7 @@ from math import nan
 import pytest
 from hypothesis.stateful import run_state_machine_as_test
 
-from command_sequences import Cost, Recorded, Stacks, machine, report, shrink, soak_settings, suite_settings
+from command_sequences import Cost, Recorded, Stacks, machine, failure_report, shrink, soak_settings, suite_settings
 from sequence_driver import CONFIGS, InvariantViolation, replay
 from sequence_scripts import script
 from sequence_steps import S
@@ -87,7 +87,7 @@ def _shrink_and_report(cfg, found, examples, stacks) -> dict:
         n = sum(1 for g in found if g.cls is f.cls)
         small = shrink(f, max_runs=SOAK_SHRINK_RUNS, stacks=stacks)
         every = replay(cfg, small.steps, keep_going=True).violations  # all it shows, flown to the end
-        text = report(cfg, small.failure, small.steps, small.log, f"{config}_{name}",
+        text = failure_report(cfg, small.failure, small.steps, small.log, f"{config}_{name}",
                       [type(e).__name__ for e in every])
         text += "".join(f"    {e}\n" for e in every)
         reports[name] = f"{name}: {n} of {examples} examples\n{text}"

@@ -413,6 +413,7 @@ PINNED = {
     # the flight logs' records, pinned when they were added
     "LogListRequest": "238e185afb3403f5", "LogListReply": "5147951a5651d4f1", "LogDataRequest": "7c4ee8b43ab53dec",
     "LogDataReply": "e25bb6d1cac27584", "LogEraseRequest": "ca67855bef427b47",
+    "FlightCheckRequest": "d277b7b301b1911e", "FlightCheckReply": "adcfbddb4ab0b9e1",
 }
 
 
