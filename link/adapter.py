@@ -178,6 +178,7 @@ class Adapter:
             "SET_POSITION_TARGET_GLOBAL_INT": setpoints.handle_set_position_target_global_int,
             "SET_ATTITUDE_TARGET": setpoints.handle_set_attitude_target,
             "MANUAL_CONTROL": setpoints.handle_manual_control,
+            "FOLLOW_TARGET": setpoints.handle_follow_target,
             "PING": system.handle_ping,
             "TIMESYNC": system.handle_timesync,
             "COMMAND_LONG": commands.handle_command_long,

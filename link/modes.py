@@ -25,6 +25,8 @@ POSITION     POSCTL (3, 0)           sticks: velocities, position held
 ORBIT        POSCTL.ORBIT (3, 1)     POSCTL (PX4 ignores POSCTL's sub mode: DO_ORBIT)
 ALTITUDE     ALTCTL (2, 0)           sticks: climb rate, altitude held
 OFFBOARD     OFFBOARD (6, 0)         the setpoints being streamed
+FOLLOW       AUTO.FOLLOW_TARGET      follow the target FOLLOW_TARGET streams
+             (4, 8)                  (MAVSDK's ``follow_me.start``)
 ===========  ======================  ===========================================
 
 On the ground the vehicle shows Hold, as PX4 v1.14+ does (commander's
@@ -53,7 +55,8 @@ from controller.model.enums import Command, Mode
 from controller.transport import wire
 
 __all__ = ["MAIN_MANUAL", "MAIN_ALTCTL", "MAIN_POSCTL", "MAIN_AUTO", "MAIN_OFFBOARD", "SUB_READY",
-           "SUB_TAKEOFF", "SUB_LOITER", "SUB_MISSION", "SUB_RTL", "SUB_LAND", "SUB_EXTERNAL1", "SUB_ORBIT",
+           "SUB_TAKEOFF", "SUB_LOITER", "SUB_MISSION", "SUB_RTL", "SUB_LAND", "SUB_FOLLOW_TARGET", "SUB_EXTERNAL1",
+           "SUB_ORBIT",
            "NAMES", "pack", "unpack", "custom_mode", "base_mode", "name", "request_for", "PX4_MODE"]
 
 M = mavlink
@@ -68,6 +71,7 @@ SUB_LOITER = 3
 SUB_MISSION = 4
 SUB_RTL = 5
 SUB_LAND = 6
+SUB_FOLLOW_TARGET = 8
 SUB_EXTERNAL1 = 11
 SUB_ORBIT = 1  # POSCTL's sub mode
 
@@ -85,6 +89,7 @@ PX4_MODE = {
     Mode.POSITION: (MAIN_POSCTL, 0),
     Mode.ALTITUDE: (MAIN_ALTCTL, 0),
     Mode.OFFBOARD: (MAIN_OFFBOARD, 0),
+    Mode.FOLLOW: (MAIN_AUTO, SUB_FOLLOW_TARGET),
 }
 
 #: PX4's names (as QGroundControl and MAVProxy show them).
@@ -95,6 +100,7 @@ NAMES = {
     (MAIN_AUTO, SUB_MISSION): "MISSION",
     (MAIN_AUTO, SUB_RTL): "RTL",
     (MAIN_AUTO, SUB_LAND): "LAND",
+    (MAIN_AUTO, SUB_FOLLOW_TARGET): "FOLLOWME",
     (MAIN_AUTO, SUB_EXTERNAL1): "EXTERNAL1",
     (MAIN_POSCTL, 0): "POSCTL",
     (MAIN_POSCTL, SUB_ORBIT): "ORBIT",
@@ -116,6 +122,7 @@ _REQUESTS: dict[tuple[int, int], tuple[wire.CommandRequest | None, str]] = {
     (MAIN_POSCTL, 0): (_set(Mode.POSITION), ""),
     (MAIN_ALTCTL, 0): (_set(Mode.ALTITUDE), ""),
     (MAIN_OFFBOARD, 0): (_set(Mode.OFFBOARD), ""),
+    (MAIN_AUTO, SUB_FOLLOW_TARGET): (_set(Mode.FOLLOW), ""),
     (MAIN_AUTO, SUB_READY): (None, "unsupported auto mode READY (PX4 has no such state since v1.14)"),
     (MAIN_AUTO, SUB_EXTERNAL1): (None, "EXTERNAL1 (the built-in track) starts with the simulator's scenario"),
 }

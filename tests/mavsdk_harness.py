@@ -23,7 +23,8 @@ with warnings.catch_warnings():
     import mavsdk  # noqa: F401
     from mavsdk import System
 
-__all__ = ["fly", "connect", "first", "truth_until", "truth_samples", "yaw_deg", "geodetic", "horizontal"]
+__all__ = ["fly", "connect", "first", "take_off", "truth_until", "truth_samples", "yaw_deg", "geodetic",
+           "horizontal"]
 
 
 def fly(script, *, timeout: float = 240.0, **vehicle_options) -> None:
@@ -62,6 +63,18 @@ async def first(stream, pred, timeout: float = 30.0):
                 return item
 
     return await asyncio.wait_for(look(), timeout)
+
+
+async def take_off(v: Vehicle, drone: System, altitude: float) -> None:
+    """Arm and take off to ``altitude`` m as a script does; back once PX4 shows Hold and the vehicle is at rest there."""
+    from mavsdk.telemetry import FlightMode
+
+    await drone.action.set_takeoff_altitude(altitude)
+    await drone.action.arm()
+    await drone.action.takeoff()
+    await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.TAKEOFF, 10)
+    await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.HOLD, 60)  # PX4: Hold once up
+    await truth_until(v, lambda s: abs(s.altitude_m - altitude) < 0.3 and np.linalg.norm(s.vel_ned) < 0.3, 20)
 
 
 async def truth_until(v: Vehicle, pred, timeout: float, period: float = 0.1):

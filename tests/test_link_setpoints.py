@@ -1,4 +1,4 @@
-"""link.handlers.setpoints: offboard setpoints, sticks and GCS heartbeats, as PX4 reads them.
+"""link.handlers.setpoints: offboard setpoints, sticks, the target to follow and GCS heartbeats, as PX4 reads them.
 
 The conversions are checked on the functions (every frame, every type-mask
 family, the refusals); the stream over real UDP and zenoh against the adapter
@@ -18,8 +18,8 @@ from pymavlink.dialects.v20 import common as M
 from controller.math import mrp
 from controller.transport import wire
 from link.geodesy import DEFAULT_HOME, Home
-from link.handlers.setpoints import (SetpointRefused, attitude_setpoint, global_setpoint, local_setpoint,
-                                     manual_control)
+from link.handlers.setpoints import (SetpointRefused, attitude_setpoint, follow_target, global_setpoint,
+                                     local_setpoint, manual_control)
 
 NAN = math.nan
 IGNORE_POS = 0b111
@@ -170,6 +170,54 @@ def _published(rig, n: int, kind, timeout: float = 2.0) -> list:
             return got
         time.sleep(0.02)
     return []
+
+
+# ----------------------------------------------------------------------------- FOLLOW_TARGET
+def target(n=30.0, e=-20.0, up=2.0, vel=(1.0, -2.0, 0.5), lat=None, lon=None, alt=None):
+    """A FOLLOW_TARGET as MAVSDK's follow_me sends it: NaN in every field PX4 does not read."""
+    la, lo, al = HOME.to_geodetic(n, e, -up)
+    la, lo, al = la if lat is None else lat, lo if lon is None else lon, al if alt is None else alt
+    return M.MAVLink_follow_target_message(0, 1, round(la * 1e7), round(lo * 1e7), al, list(vel), [NAN] * 3,
+                                           [1.0, NAN, NAN, NAN], [NAN] * 3, [NAN] * 3, 0)
+
+
+def test_follow_target_becomes_the_target_in_ned_about_home():
+    msg = follow_target(target(), HOME)
+    assert np.allclose(msg.pos_ned, (30.0, -20.0, -2.0), atol=0.02)  # 1e-7 deg is about a centimetre
+    assert msg.vel_ned == pytest.approx((1.0, -2.0, 0.5))
+    standing = follow_target(target(vel=(0.0, 0.0, 0.0), alt=0.0), HOME)  # MAVSDK's example: AMSL 0, velocity unknown
+    assert standing.vel_ned == (0.0, 0.0, 0.0) and standing.pos_ned[2] == pytest.approx(HOME.alt, abs=0.1)
+
+
+@pytest.mark.parametrize("msg, why", [
+    (target(lat=91.0), "latitude"),
+    (target(lon=-181.0), "longitude"),
+    (target(alt=NAN), "altitude"),
+    (target(alt=math.inf), "altitude"),
+    (target(alt=HOME.alt + 20000.0), "altitude"),
+    (target(vel=(NAN, 0.0, 0.0)), "velocity"),
+    (target(vel=(0.0, math.inf, 0.0)), "velocity"),
+    (target(vel=(0.0, 0.0, 1e9)), "velocity"),
+])
+def test_follow_target_refusals(msg, why):
+    with pytest.raises(SetpointRefused, match=why):
+        follow_target(msg, HOME)
+
+
+def test_follow_targets_reach_the_controller_and_bad_ones_are_said_once_a_second(rig):
+    gcs = rig.gcs
+    n = len(rig.stub.setpoints)
+    gcs.mav.send(target())
+    got = _published(rig, n, wire.FollowTargetMsg)
+    assert got and np.allclose(got[0].pos_ned, (30.0, -20.0, -2.0), atol=0.02)
+    n = len(rig.stub.setpoints)
+    gcs.drain()
+    for _ in range(100):
+        gcs.mav.send(target(vel=(NAN, 0.0, 0.0)))
+        gcs.mav.send(target(lat=95.0))
+    texts = [m.text for m in gcs.collect(0.8, "STATUSTEXT") if m.text.startswith("FOLLOW_TARGET")]
+    assert 1 <= len([t for t in texts if "velocity" in t]) <= 2 and 1 <= len([t for t in texts if "latitude" in t]) <= 2
+    assert not [m for m in rig.stub.setpoints[n:] if isinstance(m, wire.FollowTargetMsg)]  # nothing followed
 
 
 def test_setpoints_reach_the_controller_and_bad_ones_do_not(rig):

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from mavsdk_harness import first, fly, geodetic, horizontal, truth_samples, truth_until, yaw_deg
+from mavsdk_harness import first, fly, geodetic, horizontal, take_off, truth_samples, truth_until, yaw_deg
 
 from mavsdk.action import OrbitYawBehavior
 from mavsdk.mission import MissionItem, MissionPlan
@@ -21,15 +21,6 @@ from mavsdk.mission_raw import MissionItem as RawItem
 from mavsdk.telemetry import FlightMode, LandedState
 
 pytestmark = pytest.mark.slow
-
-
-async def _take_off(v, drone, altitude: float) -> None:
-    await drone.action.set_takeoff_altitude(altitude)
-    await drone.action.arm()
-    await drone.action.takeoff()
-    await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.TAKEOFF, 10)
-    await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.HOLD, 60)  # PX4: Hold once up
-    await truth_until(v, lambda s: abs(s.altitude_m - altitude) < 0.3 and np.linalg.norm(s.vel_ned) < 0.3, 20)
 
 
 async def _landed_disarmed(v, drone, timeout: float = 120.0):
@@ -43,7 +34,7 @@ def test_takeoff_to_the_altitude_set_hold_land_and_disarm():
         await drone.action.set_takeoff_altitude(4.0)
         assert await drone.action.get_takeoff_altitude() == pytest.approx(4.0)
         assert await drone.param.get_param_float("MIS_TAKEOFF_ALT") == pytest.approx(4.0)  # the PX4 parameter
-        await _take_off(v, drone, 4.0)
+        await take_off(v, drone, 4.0)
         await drone.action.hold()
         held = await truth_samples(v, 3.0)
         start = held[0].pos_ned
@@ -65,7 +56,7 @@ def test_goto_location_arrives_and_holds_orbit_circles_facing_the_centre_and_ret
 
     async def script(v, drone):
         await drone.action.set_return_to_launch_altitude(10.0)
-        await _take_off(v, drone, 5.0)
+        await take_off(v, drone, 5.0)
         lat, lon, alt = geodetic(v, 50.0, 0.0, 5.0)
         await drone.action.goto_location(lat, lon, alt, 0.0)  # absolute altitude, as MAVSDK sends it
         await truth_until(v, lambda s: horizontal(s, 50.0, 0.0) < 1.0 and abs(s.altitude_m - 5.0) < 1.0
@@ -104,7 +95,7 @@ def test_return_lands_at_a_rally_point_closer_than_home():
         rally = RawItem(0, 6, 5100, 0, 1, 0, 0, 0, 0, int(lat * 1e7), int(lon * 1e7), 8.0, 2)  # GLOBAL_RELATIVE_ALT_INT
         await drone.mission_raw.upload_rally_points([rally])
         await drone.action.set_return_to_launch_altitude(10.0)
-        await _take_off(v, drone, 5.0)
+        await take_off(v, drone, 5.0)
         glat, glon, galt = geodetic(v, 40.0, 0.0, 5.0)
         await drone.action.goto_location(glat, glon, galt, 0.0)
         await truth_until(v, lambda s: horizontal(s, 40.0, 0.0) < 1.0, 60)
@@ -149,7 +140,7 @@ def test_manual_control_in_position_mode_moves_and_then_holds():
         # CI machine a gap can pass PX4's 0.5 s COM_RC_LOSS_T (that failsafe is checked in lockstep in
         # test_modes_manual.py), so this flight allows 3 s.
         await drone.param.set_param_float("COM_RC_LOSS_T", 3.0)
-        await _take_off(v, drone, 5.0)
+        await take_off(v, drone, 5.0)
         start = v.state.pos_ned
         await sticks(drone, 0.0, 0.0, 0.5, 0.0, 0.5)  # centred (MAVSDK's throttle 0.5 is centre)
         await drone.manual_control.start_position_control()

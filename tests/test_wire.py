@@ -394,10 +394,10 @@ def _canonical_record(cls):
 
 #: sha256 (first 16 hex digits) of each record's canonical payload, taken from the schema before it was
 #: declared field by field: the same bytes. A change here changes the wire: bump VERSION with it. (The three
-#: records with a Result moved when Result gained TEMPORARILY_REJECTED: the canonical value is the last member;
-#: the bytes of every existing value are unchanged.)
+#: records with a Result moved when Result gained TEMPORARILY_REJECTED, and StatusMsg when Mode gained FOLLOW: the
+#: canonical value is the last member; the bytes of every existing value are unchanged.)
 PINNED = {
-    "StateMsg": "d5b37d945a02150c", "CommandMsg": "0c51c41bf792d63d", "StatusMsg": "62e29f49a91ee6b7",
+    "StateMsg": "d5b37d945a02150c", "CommandMsg": "0c51c41bf792d63d", "StatusMsg": "426df95ff007c728",
     "SimStatusMsg": "6c3f1fb84b01f149", "EventMsg": "d5a7f957e5522521", "CommandRequest": "60b24542b52f2e2a",
     "MissionRequest": "fda332634c822cac", "ParamRequest": "5c4a21f6c3c0b78b", "ParamReply": "2c556dd6f683c463",
     "Reply": "fb0ee9a8726d8295", "ManualControlMsg": "0513eb7fafaf8842", "RallyRequest": "4959c0e7a6cf8f91",
@@ -405,6 +405,7 @@ PINNED = {
     "GroundLinkMsg": "a7b0d9df44e818fd", "FenceRequest": "9af5c1127737c3c0", "ClockRequest": "5a2a002d1fb98f9b",
     "ClockReply": "00045b8ca368dcb1", "StatusRequest": "dee8540f7a2a21fb", "FlushRequest": "903022c8a07bb31c",
     "SensedStateMsg": "f8983f5c7afec20d", "EstimatorStatusMsg": "beca54f0093fd378",
+    "FollowTargetMsg": "8a83c174dd01f86f",
 }
 
 

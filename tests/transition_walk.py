@@ -45,6 +45,7 @@ class Driver:
     def upload_mission(self) -> None: ...
     def sticks_alive(self, on: bool) -> None: ...
     def stream_alive(self, on: bool) -> None: ...
+    def target_alive(self, on: bool) -> None: ...
     def close(self) -> None: ...
 
 
@@ -72,10 +73,12 @@ def request_of(ask: Ask, here_ne=(0.0, 0.0)) -> tuple[Command, bool, tuple[float
         Ask.POSCTL: (Command.SET_MODE, False, (float(Mode.POSITION),)),
         Ask.ALTCTL: (Command.SET_MODE, False, (float(Mode.ALTITUDE),)),
         Ask.OFFBOARD: (Command.SET_MODE, False, (float(Mode.OFFBOARD),)),
+        Ask.FOLLOW: (Command.SET_MODE, False, (float(Mode.FOLLOW),)),
     }
     return table[ask]
 
 
+TARGET_NE = (10.0, 0.0)  # m north, east of home: the standing target a follow walk streams (at home's altitude)
 MISSION = ((ItemKind.TAKEOFF, (0.0, 0.0, -ALT)), (ItemKind.WAYPOINT, (15.0, 0.0, -ALT)),
            (ItemKind.WAYPOINT, (15.0, 15.0, -ALT)), (ItemKind.WAYPOINT, (0.0, 15.0, -ALT)))
 
@@ -126,6 +129,8 @@ def _mode(ask: Ask, needs: str = "") -> Callable[[Driver], None]:
             d.sticks_alive(True)
         if needs == "stream":
             d.stream_alive(True)
+        if needs == "target":
+            d.target_alive(True)
         d.run(0.3)
         assert d.ask(ask) == Result.ACCEPTED
         d.run(1.5)
@@ -165,6 +170,7 @@ RECIPES: dict[State, Callable[[Driver], None]] = {
     State.POSCTL: _mode(Ask.POSCTL, "sticks"),
     State.ALTCTL: _mode(Ask.ALTCTL, "sticks"),
     State.OFFBOARD: _mode(Ask.OFFBOARD, "stream"),
+    State.FOLLOW: _mode(Ask.FOLLOW, "target"),
     State.FAILSAFE_HOLD: _failsafe(2.0),
     State.FAILSAFE_RTL: _failsafe(3.0),
     State.FAILSAFE_LAND: _failsafe(5.0),
@@ -265,7 +271,7 @@ class InProcess(Driver):
 
         self.sim = Sim()
         self.sim.run(0.1)
-        self._sticks = self._stream = False
+        self._sticks = self._stream = self._target = False
 
     @property
     def ap(self):
@@ -288,13 +294,15 @@ class InProcess(Driver):
         return Result.ACCEPTED
 
     def _feed(self) -> None:
-        from controller.transport.wire import ManualControlMsg, OffboardSetpointMsg
+        from controller.transport.wire import FollowTargetMsg, ManualControlMsg, OffboardSetpointMsg
 
         if self._sticks:
             self.ap.handle_setpoint(ManualControlMsg(0.0, 0.0, 0.0, 0.0))
         if self._stream:
             x = self.ap.ctx.x
             self.ap.handle_setpoint(OffboardSetpointMsg(tuple(float(v) for v in x[0:3])))
+        if self._target:
+            self.ap.handle_setpoint(FollowTargetMsg((*TARGET_NE, 0.0)))
 
     def run(self, seconds: float) -> None:
         for _ in range(max(1, int(round(seconds / 0.1)))):
@@ -337,6 +345,10 @@ class InProcess(Driver):
         self._stream = on
         self._feed()
 
+    def target_alive(self, on: bool) -> None:
+        self._target = on
+        self._feed()
+
     def close(self) -> None:
         pass
 
@@ -354,7 +366,7 @@ _MAV_RESULT = {0: Result.ACCEPTED, 1: Result.TEMPORARILY_REJECTED, 2: Result.DEN
                4: Result.FAILED}
 _SHOWN = {Mode.TAKEOFF: State.TAKEOFF, Mode.HOLD: State.HOLD, Mode.MISSION: State.MISSION, Mode.LAND: State.LAND,
           Mode.ORBIT: State.ORBIT, Mode.POSITION: State.POSCTL, Mode.ALTITUDE: State.ALTCTL,
-          Mode.OFFBOARD: State.OFFBOARD, Mode.RTL: State.RTL_CLIMB}
+          Mode.OFFBOARD: State.OFFBOARD, Mode.FOLLOW: State.FOLLOW, Mode.RTL: State.RTL_CLIMB}
 _FAILSAFE_OF = {Mode.HOLD: State.FAILSAFE_HOLD, Mode.RTL: State.FAILSAFE_RTL, Mode.LAND: State.FAILSAFE_LAND}
 
 
@@ -374,7 +386,7 @@ class OverMavlink(Driver):
         self.g = self.v.gcs
         self.m = self.g.mavlink
         self.home = Home(*DEFAULT_HOME)
-        self._sticks = self._stream = False
+        self._sticks = self._stream = self._target = False
         self.v.run_for(0.1)
 
     def _geo(self, n: float, e: float, up: float):
@@ -431,6 +443,8 @@ class OverMavlink(Driver):
             ack = g.set_mode(2, 0)
         elif ask == Ask.OFFBOARD:
             ack = g.set_mode(6, 0)
+        elif ask == Ask.FOLLOW:
+            ack = g.set_mode(4, 8)
         else:
             raise ValueError(ask)
         assert ack is not None, f"{ask.name}: no COMMAND_ACK"
@@ -448,9 +462,14 @@ class OverMavlink(Driver):
             n, e, d = (float(v) for v in self.v.state.pos_ned)
             self.g.mav.set_position_target_local_ned_send(0, self.g.target_system, 1, self.m.MAV_FRAME_LOCAL_NED,
                                                           0b110111111000, n, e, d, 0, 0, 0, 0, 0, 0, 0, 0)
+        if self._target:
+            lat, lon, alt = self._geo(*TARGET_NE, 0.0)
+            nan = math.nan
+            self.g.mav.follow_target_send(0, 1, round(lat * 1e7), round(lon * 1e7), alt, [0.0, 0.0, 0.0],
+                                          [nan] * 3, [1.0, nan, nan, nan], [nan] * 3, [nan] * 3, 0)
 
     def run(self, seconds: float) -> None:
-        if not (self._sticks or self._stream):
+        if not (self._sticks or self._stream or self._target):
             self.v.run_for(seconds)
             return
         for _ in range(max(1, int(round(seconds / 0.1)))):
@@ -507,6 +526,11 @@ class OverMavlink(Driver):
 
     def stream_alive(self, on: bool) -> None:
         self._stream = on
+        if on:
+            self.run(0.2)
+
+    def target_alive(self, on: bool) -> None:
+        self._target = on
         if on:
             self.run(0.2)
 

@@ -28,7 +28,8 @@ from controller.autopilot.modes.hold import Reposition
 from controller.autopilot.modes.mission import MissionStart
 from controller.autopilot.modes.offboard import STREAM_PERIOD_S
 from controller.autopilot.modes.orbit import OrbitRequest
-from controller.autopilot.transitions import PREVENTS_ARMING, REQUIREMENTS, TABLE, Ask, Cell, Do, Need, State
+from controller.autopilot.transitions import (MODE_ASK, PREVENTS_ARMING, REQUIREMENTS, STATE_OF_MODE, TABLE, Ask, Cell,
+                                             Do, Need, State)
 from controller.autopilot.mission.validate import MissionError
 from controller.model.enums import Command, Mode, Result, Severity
 from controller.transport.wire import CommandRequest, ManualControlMsg, Reply
@@ -47,15 +48,6 @@ REFUSAL = {
     Need.MANUAL_CONTROL: "no manual control input (send MANUAL_CONTROL first)",
 }
 
-_MODE_ASK = {
-    Mode.TAKEOFF: Ask.TAKEOFF, Mode.HOLD: Ask.HOLD, Mode.MISSION: Ask.MISSION, Mode.RTL: Ask.RTL,
-    Mode.LAND: Ask.LAND, Mode.POSITION: Ask.POSCTL, Mode.ALTITUDE: Ask.ALTCTL, Mode.OFFBOARD: Ask.OFFBOARD,
-}
-_STATE_OF_MODE = {
-    Mode.TAKEOFF: State.TAKEOFF, Mode.HOLD: State.HOLD, Mode.MISSION: State.MISSION, Mode.LAND: State.LAND,
-    Mode.ORBIT: State.ORBIT, Mode.POSITION: State.POSCTL, Mode.ALTITUDE: State.ALTCTL, Mode.OFFBOARD: State.OFFBOARD,
-    Mode.TRACK: State.TRACK,
-}
 _RTL_PHASE = {"climb": State.RTL_CLIMB, "return": State.RTL_RETURN, "descend": State.RTL_DESCEND,
               "land": State.RTL_LAND}
 _FAILSAFE_STATE = {Mode.HOLD: State.FAILSAFE_HOLD, Mode.RTL: State.FAILSAFE_RTL, Mode.LAND: State.FAILSAFE_LAND}
@@ -77,7 +69,7 @@ def ask_of(req: CommandRequest) -> Ask | None:
         return Ask.GOTO
     if c == Command.SET_MODE:
         try:
-            return _MODE_ASK.get(Mode(int(req.p1))) if math.isfinite(req.p1) else None
+            return MODE_ASK.get(Mode(int(req.p1))) if math.isfinite(req.p1) else None
         except ValueError:
             return None
     return {Command.TAKEOFF: Ask.TAKEOFF, Command.LAND: Ask.LAND, Command.HOLD: Ask.HOLD,
@@ -105,7 +97,7 @@ class Commander:
             return _FAILSAFE_STATE[a.mode]
         if a.mode == Mode.RTL:
             return _RTL_PHASE[a.phase(ap.ctx.t)]
-        return _STATE_OF_MODE.get(a.mode, State.HOLD)
+        return STATE_OF_MODE.get(a.mode, State.HOLD)
 
     def cell(self, ask: Ask) -> Cell:
         return TABLE[self.state(), ask]

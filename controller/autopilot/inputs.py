@@ -4,7 +4,8 @@ The manager makes one :class:`Snapshot` per control period and keeps the
 latest sample of each stream from the ground as a :class:`Stamped` (the
 sample and the simulated time it came): the sticks (MANUAL_CONTROL), the
 offboard setpoint (a position/velocity/acceleration setpoint or an attitude
-setpoint, told apart by their types) with the one before it, and the battery.
+setpoint, told apart by their types) with the one before it, the target to
+follow (FOLLOW_TARGET), and the battery.
 """
 
 from __future__ import annotations
@@ -14,9 +15,10 @@ from typing import Generic, TypeVar
 
 import numpy as np
 
-from controller.transport.wire import AttitudeSetpointMsg, BatteryMsg, ManualControlMsg, OffboardSetpointMsg
+from controller.transport.wire import (AttitudeSetpointMsg, BatteryMsg, FollowTargetMsg, ManualControlMsg,
+                                       OffboardSetpointMsg)
 
-__all__ = ["Snapshot", "Stamped", "Sticks", "Setpoint", "Battery", "OffboardSample"]
+__all__ = ["Snapshot", "Stamped", "Sticks", "Setpoint", "Battery", "OffboardSample", "Target"]
 
 T = TypeVar("T")
 
@@ -46,3 +48,4 @@ OffboardSample = OffboardSetpointMsg | AttitudeSetpointMsg
 Sticks = Stamped[ManualControlMsg]
 Setpoint = Stamped[OffboardSample]
 Battery = Stamped[BatteryMsg]
+Target = Stamped[FollowTargetMsg]

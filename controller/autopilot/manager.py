@@ -81,6 +81,7 @@ from controller.transport.wire import (
     CommandRequest,
     EventMsg,
     FenceRequest,
+    FollowTargetMsg,
     GroundLinkMsg,
     ManualControlMsg,
     MissionRequest,
@@ -465,7 +466,8 @@ class Autopilot:
             self.ctx.battery = Stamped(msg, self.ctx.t)
 
     def handle_setpoint(self, msg) -> None:
-        """A stream sample from the ground (sticks, offboard setpoints), kept with the simulated time it came."""
+        """A stream sample from the ground (sticks, offboard setpoints, the target to follow), kept with the
+        simulated time it came."""
         with self._lock:
             ctx = self.ctx
             if isinstance(msg, ManualControlMsg):
@@ -473,6 +475,8 @@ class Autopilot:
                 self.commander.sticks(msg)
             elif isinstance(msg, (OffboardSetpointMsg, AttitudeSetpointMsg)):
                 ctx.offboard_prev, ctx.offboard = ctx.offboard, Stamped(msg, ctx.t)
+            elif isinstance(msg, FollowTargetMsg):
+                ctx.follow_target = Stamped(msg, ctx.t)
             elif isinstance(msg, GroundLinkMsg):
                 self.failsafes.heartbeat(ctx.t)
                 self._failsafe_events()

@@ -90,6 +90,22 @@ class FlightSettings:
                                        "on offboard loss: 0 position (hold without sticks), 3 return, 4 land, 5 hold",
                                        integer=True)
     hover_thrust: float = gain(0.5, "MPC_THR_HOVER", 0.1, 0.8, "", "normalised thrust that hovers (attitude setpoints)")
+    # ---- follow target (FOLLOW_TARGET; PX4's follow_target_params.yaml) ------------------------
+    # PX4 gives FLW_TGT_HT and FLW_TGT_DST no maximum; 100 m is where its stick adjustments stop
+    follow_height: float = gain(8.0, "FLW_TGT_HT", 8.0, 100.0, "m",
+                                "follow height: above home (FLW_TGT_ALT_M 0, 1) or above the target (2)")
+    follow_distance: float = gain(8.0, "FLW_TGT_DST", 1.0, 100.0, "m", "horizontal distance from the target")
+    follow_angle: float = gain(180.0, "FLW_TGT_FA", -180.0, 180.0, "deg",
+                               "where round the target, from its course clockwise: 0 in front, 90 right, -90 left, "
+                               "180 behind")
+    follow_responsiveness: float = gain(0.1, "FLW_TGT_RS", 0.0, 1.0, "",
+                                        "target estimator: lower follows the target's moves sooner, higher filters "
+                                        "more of its noise (taken within 0.1 .. 1, as PX4)")
+    follow_alt_mode: float = gain(0.0, "FLW_TGT_ALT_M", 0.0, 2.0, "",
+                                  "0 constant height above home, 1 above the terrain (no distance sensor: as 0), "
+                                  "2 above the target's altitude", integer=True)
+    follow_max_vel: float = gain(5.0, "FLW_TGT_MAX_VEL", 0.0, 20.0, "m/s",
+                                 "fastest tangential speed round the target when the follow angle changes")
     # ---- position and altitude modes (MANUAL_CONTROL) ---------------------------------------
     manual_speed: float = gain(10.0, "MPC_VEL_MANUAL", 0.5, 15.0, "m/s", "horizontal speed at full stick")
     manual_up: float = gain(3.0, "MPC_Z_VEL_MAX_UP", 0.5, 8.0, "m/s", "climb speed at full stick")

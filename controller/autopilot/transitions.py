@@ -9,7 +9,9 @@ navigator's and the flight task's: a takeoff in the air climbs from where the
 vehicle is, a go-to from the ground takes off, a hold brakes. This module
 writes both down, per :class:`State` and :class:`Ask`, as one :class:`Cell`
 each (:data:`TABLE`); :data:`REQUIREMENTS` and :data:`PREVENTS_ARMING` are
-PX4's mode requirements. The commander
+PX4's mode requirements; :data:`MODE_ASK` is the ask that sets each mode by
+its number (DO_SET_MODE, SET_MODE) and :data:`STATE_OF_MODE` the row each
+mode is flown in (a failsafe's and a return's phases aside). The commander
 (:mod:`controller.autopilot.commander`) reads them and nothing else decides;
 the docs render :func:`markdown`.
 
@@ -32,7 +34,7 @@ from typing import Mapping
 from controller.model.enums import Mode, Result
 
 __all__ = ["State", "Ask", "Do", "Cell", "Need", "TABLE", "REQUIREMENTS", "PREVENTS_ARMING", "DEPARTURES",
-           "IN_AIR", "markdown"]
+           "IN_AIR", "MODE_ASK", "STATE_OF_MODE", "markdown"]
 
 
 class State(enum.Enum):
@@ -52,6 +54,7 @@ class State(enum.Enum):
     POSCTL = "POSCTL"
     ALTCTL = "ALTCTL"
     OFFBOARD = "OFFBOARD"
+    FOLLOW = "AUTO.FOLLOW_TARGET"
     TRACK = "EXTERNAL1 (the scenario's track)"
     FAILSAFE_HOLD = "failsafe: hold"
     FAILSAFE_RTL = "failsafe: return"
@@ -81,6 +84,7 @@ class Ask(enum.Enum):
     POSCTL = "position mode (mode 3/0)"
     ALTCTL = "altitude mode (mode 2/0)"
     OFFBOARD = "offboard (mode 6/0, NAV_GUIDED_ENABLE 1)"
+    FOLLOW = "follow target (mode 4/8)"
     STICKS = "sticks moved (MANUAL_CONTROL beyond COM_RC_STICK_OV)"
 
 
@@ -152,18 +156,19 @@ REQUIREMENTS: Mapping[Mode, frozenset[Need]] = {
     Mode.POSITION: frozenset({Need.POSITION, Need.MANUAL_CONTROL}),
     Mode.ALTITUDE: frozenset({Need.MANUAL_CONTROL}),
     Mode.OFFBOARD: frozenset({Need.OFFBOARD_SIGNAL, Need.POSITION}),  # departure: PX4 needs no position here
+    Mode.FOLLOW: frozenset({Need.POSITION}),  # PX4: local position and altitude; no target stream
     Mode.TRACK: frozenset(),
     Mode.DISARMED: frozenset(),
     Mode.ARMED: frozenset(),
 }
 
 #: Modes PX4 refuses to arm in (``mode_req_prevent_arming``).
-PREVENTS_ARMING: frozenset[Mode] = frozenset({Mode.RTL, Mode.LAND, Mode.ORBIT})
+PREVENTS_ARMING: frozenset[Mode] = frozenset({Mode.RTL, Mode.LAND, Mode.ORBIT, Mode.FOLLOW})
 
 IN_AIR: frozenset[State] = frozenset(State) - {State.DISARMED, State.LANDED}
 _AUTO = frozenset({State.TAKEOFF, State.HOLD, State.MISSION, State.RTL_CLIMB, State.RTL_RETURN, State.RTL_DESCEND,
                    State.RTL_LAND, State.LAND, State.TRACK, State.FAILSAFE_HOLD, State.FAILSAFE_RTL,
-                   State.FAILSAFE_LAND})
+                   State.FAILSAFE_LAND, State.FOLLOW})
 _RTL = frozenset({State.RTL_CLIMB, State.RTL_RETURN, State.RTL_DESCEND, State.RTL_LAND, State.FAILSAFE_RTL})
 _NO_POSITION = "no valid position estimate (PX4's mode requirements)"
 
@@ -188,6 +193,7 @@ _IN_AIR: dict[Ask, Cell] = {
     Ask.POSCTL: _go(Mode.POSITION, "the sticks fly it; centred, it holds"),
     Ask.ALTCTL: _go(Mode.ALTITUDE, "the sticks fly it; centred, it holds its altitude"),
     Ask.OFFBOARD: _go(Mode.OFFBOARD, "flies the setpoint stream"),
+    Ask.FOLLOW: _go(Mode.FOLLOW, "follows the target FOLLOW_TARGET streams; none yet: brakes and holds"),
     Ask.STICKS: _go(Mode.POSITION, "the pilot takes over in position mode (COM_RC_OVERRIDE)"),
 }
 
@@ -212,6 +218,7 @@ _DISARMED: dict[Ask, Cell] = {
     Ask.POSCTL: _intend(Mode.POSITION, "once armed, the throttle stick takes off"),
     Ask.ALTCTL: _intend(Mode.ALTITUDE, "once armed, the throttle stick takes off"),
     Ask.OFFBOARD: _intend(Mode.OFFBOARD, "flies the stream once armed"),
+    Ask.FOLLOW: _intend(Mode.FOLLOW, "shown; PX4 then refuses to arm in it"),
     Ask.STICKS: _same("nothing to fly"),
 }
 
@@ -234,15 +241,23 @@ _LANDED: dict[Ask, Cell] = {
     Ask.POSCTL: _intend(Mode.POSITION, "the throttle stick takes off"),
     Ask.ALTCTL: _intend(Mode.ALTITUDE, "the throttle stick takes off"),
     Ask.OFFBOARD: _go(Mode.OFFBOARD, "flies the setpoint stream from the ground"),
+    Ask.FOLLOW: _no("follow target: not flying (take off first; departure: PX4 switches and climbs to FLW_TGT_HT "
+                    "once a target is known)"),
     Ask.STICKS: _same("nothing to override on the ground"),
 }
 
-_MODE_OF_STATE: dict[State, Mode] = {
-    State.TAKEOFF: Mode.TAKEOFF, State.HOLD: Mode.HOLD, State.MISSION: Mode.MISSION, State.RTL_CLIMB: Mode.RTL,
-    State.RTL_RETURN: Mode.RTL, State.RTL_DESCEND: Mode.RTL, State.RTL_LAND: Mode.RTL, State.LAND: Mode.LAND,
-    State.ORBIT: Mode.ORBIT, State.POSCTL: Mode.POSITION, State.ALTCTL: Mode.ALTITUDE, State.OFFBOARD: Mode.OFFBOARD,
-    State.TRACK: Mode.TRACK, State.FAILSAFE_HOLD: Mode.HOLD, State.FAILSAFE_RTL: Mode.RTL,
-    State.FAILSAFE_LAND: Mode.LAND,
+#: The ask that sets each mode by its number (DO_SET_MODE, SET_MODE); a mode not here is not set that way.
+MODE_ASK: Mapping[Mode, Ask] = {
+    Mode.TAKEOFF: Ask.TAKEOFF, Mode.HOLD: Ask.HOLD, Mode.MISSION: Ask.MISSION, Mode.RTL: Ask.RTL,
+    Mode.LAND: Ask.LAND, Mode.POSITION: Ask.POSCTL, Mode.ALTITUDE: Ask.ALTCTL, Mode.OFFBOARD: Ask.OFFBOARD,
+    Mode.FOLLOW: Ask.FOLLOW,
+}
+
+#: The row a mode is flown in, in the air (a failsafe's rows and the return's phases are the commander's).
+STATE_OF_MODE: Mapping[Mode, State] = {
+    Mode.TAKEOFF: State.TAKEOFF, Mode.HOLD: State.HOLD, Mode.MISSION: State.MISSION, Mode.LAND: State.LAND,
+    Mode.ORBIT: State.ORBIT, Mode.POSITION: State.POSCTL, Mode.ALTITUDE: State.ALTCTL, Mode.OFFBOARD: State.OFFBOARD,
+    Mode.FOLLOW: State.FOLLOW, Mode.TRACK: State.TRACK,
 }
 
 #: Where a state differs from its column's usual answer.
@@ -264,6 +279,7 @@ _EXCEPTIONS: dict[tuple[State, Ask], Cell] = {
     (State.POSCTL, Ask.POSCTL): _same("already in position mode"),
     (State.ALTCTL, Ask.ALTCTL): _same("already in altitude mode"),
     (State.OFFBOARD, Ask.OFFBOARD): _same("already in offboard"),
+    (State.FOLLOW, Ask.FOLLOW): _same("already following"),
     (State.ORBIT, Ask.STICKS): _same("sticks ignored in an orbit (departure: PX4 changes radius and speed)"),
     (State.POSCTL, Ask.STICKS): _same("the sticks fly it"),
     (State.ALTCTL, Ask.STICKS): _same("the sticks fly it"),
@@ -273,7 +289,7 @@ _EXCEPTIONS: dict[tuple[State, Ask], Cell] = {
     # no position estimate: PX4's mode requirements refuse every mode that needs one
     **{(State.DESCEND, a): _no(_NO_POSITION) for a in (
         Ask.TAKEOFF, Ask.HOLD, Ask.PAUSE, Ask.GOTO, Ask.GOTO_NO_FLAG, Ask.CHANGE_ALTITUDE, Ask.ORBIT, Ask.RTL,
-        Ask.MISSION_START, Ask.MISSION, Ask.POSCTL, Ask.OFFBOARD)},
+        Ask.MISSION_START, Ask.MISSION, Ask.POSCTL, Ask.OFFBOARD, Ask.FOLLOW)},
     (State.DESCEND, Ask.LAND): _same("descending (LAND needs a position: PX4 descends instead)"),
     (State.DESCEND, Ask.STICKS): _same("no position: no position-mode takeover"),
     (State.DESCEND, Ask.SET_CURRENT): _same("the item is current for the next start"),

@@ -28,6 +28,7 @@ class Mode(enum.IntEnum):
     POSITION = 9  # manual velocity sticks, position held when centred (PX4 POSCTL)
     ALTITUDE = 10  # manual sticks, altitude held when centred (PX4 ALTCTL)
     OFFBOARD = 11  # setpoints streamed from the ground (PX4 OFFBOARD)
+    FOLLOW = 12  # follow a target the ground streams (PX4 AUTO.FOLLOW_TARGET)
 
 
 class Command(enum.IntEnum):

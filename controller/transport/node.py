@@ -110,7 +110,7 @@ class Pilot(Protocol):
     def handle_battery(self, msg: wire.BatteryMsg) -> None: ...
 
     def handle_setpoint(self, msg) -> None:
-        """A sample of a stream from the ground (``ManualControlMsg``), as it comes."""
+        """A sample of a stream from the ground (one of ``wire.SETPOINT_RECORDS``), as it comes."""
 
     def status(self, seq: int, t: float) -> wire.StatusMsg: ...
 
@@ -468,8 +468,7 @@ class ControllerNode:
         """``Keys.setpoint``: decode (a malformed sample is counted and dropped) and hand to the pilot."""
         try:
             msg = wire.decode(sample.payload.to_bytes())
-            if not isinstance(msg, (wire.ManualControlMsg, wire.OffboardSetpointMsg, wire.AttitudeSetpointMsg,
-                                    wire.GroundLinkMsg)):
+            if not isinstance(msg, wire.SETPOINT_RECORDS):
                 raise wire.WireError(f"{type(msg).__name__} is not a setpoint")
         except wire.WireError as exc:
             self.bad_setpoints += 1

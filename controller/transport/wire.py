@@ -57,6 +57,9 @@ __all__ = [
     "ManualControlMsg",
     "BatteryMsg",
     "GroundLinkMsg",
+    "FollowTargetMsg",
+    "MAX_TARGET_SPEED",
+    "SETPOINT_RECORDS",
     "FenceRequest",
     "MAX_FENCE_VERTICES",
     "OffboardSetpointMsg",
@@ -424,6 +427,28 @@ class GroundLinkMsg:
     """The link heard a ground station's HEARTBEAT (link -> controller, on Keys.setpoint): the data link lives."""
 
     sysid: Annotated[int, U8("MAVLink system id", wrap=True)] = 255
+
+
+MAX_TARGET_SPEED = 100.0  # m/s per axis: no target a vehicle follows is faster; a larger value is a bad field
+
+
+@_message(26)
+@dataclass(frozen=True)
+class FollowTargetMsg:
+    """Where the target to follow is and how it moves (MAVLink FOLLOW_TARGET), NED about home.
+
+    The link has converted latitude, longitude and altitude (AMSL) about home and checked every field the
+    vehicle reads; the controller stamps it with the simulated time it arrived (PX4 does the same).
+    """
+
+    pos_ned: Annotated[tuple[float, float, float], Vector(3, "m")]
+    vel_ned: Annotated[tuple[float, float, float], Vector(3, "m/s", lo=-MAX_TARGET_SPEED, hi=MAX_TARGET_SPEED)] = (
+        0.0, 0.0, 0.0)
+
+
+#: The records the link streams to the controller on ``Keys.setpoint`` (the controller takes nothing else there).
+SETPOINT_RECORDS: tuple[type, ...] = (ManualControlMsg, OffboardSetpointMsg, AttitudeSetpointMsg, GroundLinkMsg,
+                                      FollowTargetMsg)
 
 
 MAX_FENCE_VERTICES = 500

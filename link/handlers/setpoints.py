@@ -1,4 +1,4 @@
-"""Streams from the ground: offboard setpoints, sticks and the ground station's heartbeat, to the controller.
+"""Streams from the ground: offboard setpoints, sticks, the target to follow and the ground station's heartbeat.
 
 Each message becomes one record of the wire schema published on
 ``Keys.setpoint`` (no reply: these are streams): SET_POSITION_TARGET_LOCAL_NED
@@ -40,6 +40,17 @@ PX4's rules (``mavlink_receiver.cpp``, v1.15), and where this vehicle is stricte
   stick, right) in [-1000, 1000]; z, the throttle, in [0, 1000] (500
   centred), as QGroundControl and MAVSDK send it and PX4 reads it; INT16_MAX
   (an axis not given) is centred.
+- FOLLOW_TARGET -> :class:`~controller.transport.wire.FollowTargetMsg`: the
+  target's latitude, longitude and altitude (AMSL) about home and its
+  velocity (north, east, down), the fields PX4 reads; the others (``acc``,
+  ``attitude_q``, ``rates``, ``position_cov``, ``est_capabilities``,
+  ``timestamp``, ``custom_state``) PX4 ignores and so does this vehicle
+  (MAVSDK sends NaN there, and only the position bit in ``est_capabilities``
+  although it sends a velocity). Refused: a latitude or longitude out of
+  range, an altitude not finite or more than 10 km from home's, a velocity
+  not finite or faster than ``wire.MAX_TARGET_SPEED`` on an axis (PX4 takes
+  the message as it comes). A velocity of (0, 0, 0), MAVLink's "unknown", is
+  a standing target, as PX4 fuses it.
 - A ground station's HEARTBEAT (type GCS) -> :class:`~controller.transport.wire.GroundLinkMsg`:
   the data link lives (the ``NAV_DLL_ACT`` failsafe).
 
@@ -62,13 +73,14 @@ from link import attitude
 from link.context import Address, LinkContext
 
 __all__ = ["Setpoints", "SetpointRefused", "local_setpoint", "global_setpoint", "attitude_setpoint",
-           "manual_control"]
+           "manual_control", "follow_target"]
 
 M = mavlink
 INT16_UNSET = 32767
 THRUST_BODY_SET = 32  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET (common.xml; not in pymavlink 2.4.50's enum)
 REFUSAL_PERIOD_S = 1.0
 GCS_PERIOD_S = 0.5  # s: a ground station's heartbeats are passed on at most this often
+TARGET_ALT_SPAN_M = 10000.0  # m: a target further above or below home than this is a bad altitude field
 
 _POS = (M.POSITION_TARGET_TYPEMASK_X_IGNORE, M.POSITION_TARGET_TYPEMASK_Y_IGNORE, M.POSITION_TARGET_TYPEMASK_Z_IGNORE)
 _VEL = (M.POSITION_TARGET_TYPEMASK_VX_IGNORE, M.POSITION_TARGET_TYPEMASK_VY_IGNORE,
@@ -241,6 +253,22 @@ def manual_control(m) -> wire.ManualControlMsg:
     return wire.ManualControlMsg(axis(m.x), axis(m.y), axis(m.z, 500.0, 500.0), axis(m.r), int(m.buttons) & 0xFFFF)
 
 
+def follow_target(m, home) -> wire.FollowTargetMsg:
+    """FOLLOW_TARGET -> the target's position (NED about ``home``) and velocity (module docstring)."""
+    what = "FOLLOW_TARGET"
+    lat, lon, alt = m.lat * 1e-7, m.lon * 1e-7, float(m.alt)
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        raise SetpointRefused(f"{what}: latitude {lat:g} / longitude {lon:g} out of range")
+    if not (math.isfinite(alt) and abs(alt - home.alt) <= TARGET_ALT_SPAN_M):
+        raise SetpointRefused(f"{what}: altitude {alt:g} m AMSL not finite or over {TARGET_ALT_SPAN_M:g} m from "
+                              f"home's {home.alt:g} m")
+    vel = tuple(float(v) for v in m.vel)
+    if not all(math.isfinite(v) and abs(v) <= wire.MAX_TARGET_SPEED for v in vel):
+        raise SetpointRefused(f"{what}: velocity {[round(v, 3) for v in vel]} not finite or over "
+                              f"{wire.MAX_TARGET_SPEED:g} m/s")
+    return wire.FollowTargetMsg(tuple(map(float, home.to_ned(lat, lon, alt))), vel)
+
+
 class Setpoints:
     """The handlers of the ground's streams (module docstring)."""
 
@@ -288,6 +316,12 @@ class Setpoints:
     def handle_set_attitude_target(self, m, addr: Address) -> None:
         try:
             self._publish(attitude_setpoint(m))
+        except SetpointRefused as exc:
+            self._refuse(exc)
+
+    def handle_follow_target(self, m, addr: Address) -> None:
+        try:
+            self._publish(follow_target(m, self.ctx.cfg.home))
         except SetpointRefused as exc:
             self._refuse(exc)
 

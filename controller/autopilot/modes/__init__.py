@@ -8,6 +8,7 @@ subclass, its :class:`~controller.model.enums.Mode` number, one line in
 from __future__ import annotations
 
 from controller.autopilot.modes.base import FlightMode
+from controller.autopilot.modes.follow import Follow
 from controller.autopilot.modes.hold import Hold
 from controller.autopilot.modes.idle import Armed, Disarmed
 from controller.autopilot.modes.land import Land
@@ -36,4 +37,5 @@ REGISTRY: dict[Mode, type[FlightMode]] = {
     Mode.POSITION: Position,
     Mode.ALTITUDE: Altitude,
     Mode.OFFBOARD: Offboard,
+    Mode.FOLLOW: Follow,
 }

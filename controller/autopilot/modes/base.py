@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Callable, ClassVar
 
 import numpy as np
 
-from controller.autopilot.inputs import Battery, Setpoint, Snapshot, Sticks
+from controller.autopilot.inputs import Battery, Setpoint, Snapshot, Sticks, Target
 from controller.autopilot.mission.capability import Capability
 from controller.autopilot.flightplan import FlightPlan
 from controller.autopilot.mission.validate import Mission
@@ -100,6 +100,7 @@ class ModeContext:
     offboard: Setpoint | None = None  # the latest offboard setpoint (position .. acceleration, or attitude)
     offboard_prev: Setpoint | None = None  # the one before (to estimate a streamed path's rates)
     battery: Battery | None = None  # the latest BatteryMsg
+    follow_target: Target | None = None  # the latest FOLLOW_TARGET (the target's position and velocity)
     home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the NED origin is home
     hover_thrust_n: float = 0.0  # N, the nominal model's weight (attitude setpoints' thrust scale)
     position_valid: bool = True  # the estimator's position is valid (PX4's local/global position valid)
