@@ -25,10 +25,9 @@ signed, and an unsigned, badly signed, replayed or too old frame is refused
 before anything looks at it (:mod:`link.signing_check`: counted, logged
 rate-limited): its sender is neither answered nor made a peer.
 
-The adapter's own services, each in its module: STATUSTEXT chunking and its
-rate limit (:mod:`link.streams.text`), who is uploading a mission
-(:mod:`link.uploads`), what the other processes' comings and goings tell the
-ground (:mod:`link.liveliness`).
+The adapter's own services, each in its module: STATUSTEXT chunking and rate
+limit (:mod:`link.streams.text`), mission uploads (:mod:`link.uploads`), the
+other processes' comings and goings (:mod:`link.liveliness`).
 
 Nothing a client sends can crash the loop or make it grow: garbage, bad CRCs,
 unknown ids and bad signatures are counted and dropped; an exception in a
@@ -180,6 +179,7 @@ class Adapter:
             "SET_POSITION_TARGET_GLOBAL_INT": setpoints.handle_set_position_target_global_int,
             "SET_ATTITUDE_TARGET": setpoints.handle_set_attitude_target,
             "MANUAL_CONTROL": setpoints.handle_manual_control,
+            "FOLLOW_TARGET": setpoints.handle_follow_target,
             "PING": system.handle_ping,
             "TIMESYNC": system.handle_timesync,
             "COMMAND_LONG": commands.handle_command_long,

@@ -83,6 +83,7 @@ MODE_NEEDS: dict[Mode, frozenset[str]] = {
     Mode.POSITION: frozenset({_A, _Z, _PR}),
     Mode.ALTITUDE: frozenset({_A, _Z}),
     Mode.OFFBOARD: frozenset({_A, _Z, _P}),  # departure: module docstring
+    Mode.FOLLOW: frozenset({_A, _Z, _P}),
     Mode.TRACK: frozenset({_A, _Z, _P}),
     Mode.DESCEND: frozenset({_A}),
 }

@@ -29,6 +29,7 @@ class Mode(enum.IntEnum):
     ALTITUDE = 10  # manual sticks, altitude held when centred (PX4 ALTCTL)
     OFFBOARD = 11  # setpoints streamed from the ground (PX4 OFFBOARD)
     DESCEND = 12  # straight down without a horizontal position (PX4 nav state DESCEND): a failsafe's
+    FOLLOW = 13  # follow a target the ground streams (PX4 AUTO.FOLLOW_TARGET)
 
 
 class Command(enum.IntEnum):

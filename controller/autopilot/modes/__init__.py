@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from controller.autopilot.modes.base import FlightMode
 from controller.autopilot.modes.descend import Descend
+from controller.autopilot.modes.follow import Follow
 from controller.autopilot.modes.hold import Hold
 from controller.autopilot.modes.idle import Armed, Disarmed
 from controller.autopilot.modes.land import Land
@@ -38,4 +39,5 @@ REGISTRY: dict[Mode, type[FlightMode]] = {
     Mode.ALTITUDE: Altitude,
     Mode.OFFBOARD: Offboard,
     Mode.DESCEND: Descend,
+    Mode.FOLLOW: Follow,
 }
