@@ -183,6 +183,12 @@ def test_the_default_rates_are_pxs_intervals_and_full_rate_is_every_step(tmp_pat
         assert set(np.diff(u.get_dataset(name).data["timestamp"].astype(np.int64)).tolist()) == {2000}, name
 
 
+def test_every_mode_is_logged_as_a_px4_navigation_state():
+    """A mode without one would stop the flight log the first time it is flown (a KeyError in the step)."""
+    assert set(NAV_STATE) == set(Mode)
+    assert (NAV_STATE[Mode.FOLLOW], NAV_STATE[Mode.DESCEND]) == (19, 12)  # AUTO_FOLLOW_TARGET, DESCEND
+
+
 def test_status_modes_are_pxs_navigation_states_and_the_strings_and_changes_are_at_their_step(tmp_path):
     r = Rig(tmp_path, log_dir=False)
     r.run(0.5)

@@ -35,6 +35,8 @@ NAV_STATE = {
     Mode.POSITION: _BY_NAME["POSCTL"],
     Mode.ALTITUDE: _BY_NAME["ALTCTL"],
     Mode.OFFBOARD: _BY_NAME["OFFBOARD"],
+    Mode.DESCEND: _BY_NAME["DESCEND"],
+    Mode.FOLLOW: _BY_NAME["AUTO_FOLLOW_TARGET"],
 }
 
 ARMING_STATE_DISARMED = 1  # vehicle_status.arming_state (v1.15)
