@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from mavsdk_harness import first, fly_script, geodetic, take_off, yaw_deg
 
+from controller.autopilot.modes.follow import STALE_S
 from controller.model.enums import Mode
 from mavsdk.follow_me import Config, TargetLocation
 from mavsdk.telemetry import FlightMode
@@ -69,32 +70,34 @@ def test_follow_me_keeps_distance_height_and_faces_a_circling_target_then_holds_
             t = s.t - t0
             p, vel = _target(t)
             if JOIN_S <= t <= JOIN_S + lap_s:
-                judged.append(_geometry(s, p, vel))
+                judged.append((t, *_geometry(s, p, vel)))
             if t > JOIN_S + lap_s + STRAIGHT_S:
                 break
             lat, lon, alt = geodetic(v, p[0], p[1], 0.0)
             await drone.follow_me.set_target_location(TargetLocation(lat, lon, alt, vel[0], vel[1], 0.0))
+            t_sent = t
             await asyncio.sleep(0.1)
-        g = np.array(judged)
+        ts, g = np.array([j[0] for j in judged]), np.array([j[1:] for j in judged])
         print(f"over a lap ({len(g)} samples): distance {g[:, 0].min():.2f} .. {g[:, 0].max():.2f} m, height "
               f"{g[:, 1].min():.2f} .. {g[:, 1].max():.2f} m, facing within {np.abs(g[:, 2]).max():.1f} deg")
-        assert len(g) > 5 * lap_s  # about 10 a second, the whole lap
+        # the whole lap, on simulated time: from its start to its end, no second unseen
+        assert ts[0] - JOIN_S < 0.5 and JOIN_S + lap_s - ts[-1] < 0.5 and np.diff(ts).max() < 1.0
         assert np.all(np.abs(g[:, 0] - DISTANCE) < 1.0) and np.all(np.abs(g[:, 1] - HEIGHT) < 1.0)
         assert np.all(np.abs(g[:, 2]) < 10.0)
 
         drone._stop_mavsdk_server()  # the script and its stream are gone at once
         s = await state()
-        p_last, v_last = _target(s.t - t0)
-        frozen = p_last + 3.0 * v_last  # PX4's estimate goes on 3 s along its velocity, then stands still
+        p_last, v_last = _target(t_sent)
+        frozen = p_last + STALE_S * v_last  # PX4's estimate goes on 3 s along its velocity, then stands still
         t_gone = s.t
         while s.t - t_gone < 15.0:  # no failsafe, no mode change: it stays in follow
             assert v.status.mode == Mode.FOLLOW, f"left follow {s.t - t_gone:.1f} s after the stream went"
             await asyncio.sleep(0.2)
             s = await state()
-        held = []
-        while len(held) < 20:
-            held.append(await state())
+        held = [s]
+        while held[-1].t - s.t < 2.0:  # 2 s of simulated time at rest
             await asyncio.sleep(0.1)
+            held.append(await state())
         moved = max(float(np.linalg.norm(h.pos_ned - held[0].pos_ned)) for h in held)
         dist, height, facing = _geometry(held[-1], frozen, v_last)
         print(f"target lost: at rest {dist:.2f} m from its last estimate, {height:.2f} m above, facing within "

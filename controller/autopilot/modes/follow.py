@@ -42,16 +42,20 @@ facing as it was (PX4's zero velocity setpoint). The estimator starts
 afresh on entry (PX4 starts it with the flight task); a FOLLOW_TARGET that
 came before, within 3 s, is its first measurement.
 
-**Losing the stream** (what PX4's estimator does): for
-:data:`STALE_S` (3 s, ``GPS_MESSAGE_STALE_TIMEOUT_MS``) after the last
-FOLLOW_TARGET the estimate goes on along its last velocity and acceleration;
-then its velocity and acceleration are zeroed, so it stands still at the
-last predicted position and stays valid. The vehicle keeps following that
-point: it comes to rest ``FLW_TGT_DST`` from it at the follow angle of the
-last course, at the follow height, facing it, and stays in FOLLOW (no
-failsafe, no mode change) until told otherwise; a new FOLLOW_TARGET resumes
-the following. Departure: a STATUSTEXT says the target is lost (and found
-again); PX4 says nothing.
+**Losing the stream**, as PX4 v1.15 does (read in its source): the
+``TargetEstimator`` predicts on for :data:`STALE_S` (3 s,
+``GPS_MESSAGE_STALE_TIMEOUT_MS``) after the last FOLLOW_TARGET, along its
+last velocity and acceleration; once ``is_stale`` it zeroes velocity and
+acceleration every update and keeps the position, so the estimate stands
+still at the last predicted position and stays ``valid`` (only non-finite
+states reset it). ``FlightTaskAutoFollowTarget`` follows any valid estimate,
+so the vehicle comes to rest ``FLW_TGT_DST`` from that point at the follow
+angle of the last course (the course freezes under 1 m/s), at the follow
+height, facing it; the commander's mode requirements for
+AUTO.FOLLOW_TARGET name no target stream, so there is no failsafe and no
+mode change: it stays in FOLLOW until told otherwise, and a new
+FOLLOW_TARGET resumes the following. Departure: a STATUSTEXT says the
+target is lost (and found again); PX4 says nothing.
 
 Departures, one line each: the orbit angle starts at the vehicle's own
 bearing from the target (PX4 starts it at 0, north of the target, wherever
@@ -191,6 +195,7 @@ class Follow(FlightMode):
         self._smooth: tuple[np.ndarray, np.ndarray] | None = None  # the reference model's position, velocity
         self._course = 0.0  # rad, the target's course (north until it moves)
         self._orbit: list[float] | None = None  # [angle rad (unwrapped), rate rad/s]
+        self._alpha = 0.0  # rad/s^2, the orbit angle's acceleration this period
         self._climb_ne: np.ndarray | None = None  # where the height began to be flown first
         self._yaw: float | None = None
         self._lost = False
