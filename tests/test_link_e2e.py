@@ -190,9 +190,9 @@ def test_a_fence_the_controller_holds_refuses_missions_outside_it_and_bad_fences
     mark = gcs.seen.texts_heard
     assert gcs.upload(rally, mission_type=rally_type).type == M.MAV_MISSION_ACCEPTED
     assert gcs.wait_text("1 rally points", 3.0, since=mark) is not None
-    assert [fields(m) for m in gcs.download(mission_type=rally_type)] == [fields(rally[0].to_int(0, mission_type=2))]
+    assert [fields(m) for m in gcs.download(mission_type=rally_type)] == [fields(rally[0].to_int(0, mission_type=rally_type))]
     assert gcs.clear(mission_type=fence_type).type == M.MAV_MISSION_ACCEPTED
     assert gcs.download(mission_type=fence_type) == []
     assert gcs.upload(_mission_to(60.0)).type == M.MAV_MISSION_ACCEPTED
     assert gcs.clear(mission_type=M.MAV_MISSION_TYPE_ALL).type == M.MAV_MISSION_ACCEPTED
-    assert all(gcs.download(mission_type=t) == [] for t in (0, fence_type, rally_type))
+    assert all(gcs.download(mission_type=t) == [] for t in (M.MAV_MISSION_TYPE_MISSION, fence_type, rally_type))

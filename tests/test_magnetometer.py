@@ -20,7 +20,7 @@ def test_field_noise_offset_and_rate():
     s = new_samples(blocks, M.NEW_MAG, M.M_MAG, M.MAG_SIZE)
     assert len(s) == pytest.approx(100.0 * 50.0, abs=2)  # 50 Hz
     np.testing.assert_allclose(np.diff(s[:, 0]), 0.02, atol=1e-9)
-    field = dipole_field_ned(47.397742, 8.545594)  # level, heading north: body axes = NED
+    field = dipole_field_ned(cfg.home_lat, cfg.home_lon)  # level, heading north: body axes = NED
     np.testing.assert_allclose(s[:, 1:4].mean(axis=0), field + [0.05, -0.02, 0.0], atol=1e-3)
     sd = s[:, 1:4].std(axis=0)
     print(f"\nmagnetometer noise sd {sd.round(4).tolist()} gauss, parameters {MagParams().noise_sigma}")
@@ -34,12 +34,12 @@ def test_rotated_vehicle_sees_the_field_in_its_own_axes():
     w = resting_world(cfg, x0=x0)
     blocks, _ = record(w, 0.1)
     m = new_samples(blocks, M.NEW_MAG, M.M_MAG, M.MAG_SIZE)[-1, 1:4]
-    f = dipole_field_ned(47.397742, 8.545594)
+    f = dipole_field_ned(cfg.home_lat, cfg.home_lon)
     np.testing.assert_allclose(m, [f[1], -f[0], f[2]], atol=1e-12)
 
 
 def test_dipole_at_home():
-    f = dipole_field_ned(47.397742, 8.545594)
+    f = dipole_field_ned(47.397742, 8.545594)  # Zurich, where the reference values are
     dec, inc = declination_inclination(f)
     assert np.linalg.norm(f) == pytest.approx(0.486, abs=0.002)  # gauss
     assert math.degrees(inc) == pytest.approx(65.8, abs=0.2) and math.degrees(dec) == pytest.approx(-14.0, abs=0.2)

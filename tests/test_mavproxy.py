@@ -96,9 +96,10 @@ def test_mavproxy_rally_and_fence_modules_upload_and_list_through_the_mission_pr
     """MAVProxy's rally and fence modules (mission types RALLY and FENCE): load, ACCEPTED, list back the same."""
     from pymavlink.dialects.v20 import common as M
 
+    from controller.model.home import DEFAULT_HOME
     from link.geodesy import Home
 
-    home = Home(47.397742, 8.545594, 488.0)
+    home = Home(*DEFAULT_HOME)  # the stack's default home
     at = lambda n, e: home.to_geodetic(n, e, 0.0)[:2]  # noqa: E731
     rally = [(M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_RALLY_POINT, 0, *at(30, -20), 15),
              (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_RALLY_POINT, 0, *at(-25, 10), 20)]
@@ -154,9 +155,10 @@ def test_mavproxy_takeoff_mode_guided_to_a_point_and_rtl_to_home(tmp_path):
     so a MAVProxy user of PX4 returns with ``long NAV_RETURN_TO_LAUNCH`` or
     ``long DO_SET_MODE 29 4 5``; both are flown here.
     """
+    from controller.model.home import DEFAULT_HOME
     from link.geodesy import Home
 
-    home = Home(47.397742, 8.545594, 488.0)  # the stack's default home
+    home = Home(*DEFAULT_HOME)  # the stack's default home
     lat, lon, _ = home.to_geodetic(25.0, -10.0, 0.0)
     with mavproxy_on_a_stack(tmp_path, 1.0) as (s, mp):
         mp.send("param set RTL_RETURN_ALT 8")  # PX4's 60 m would make the return a long one
