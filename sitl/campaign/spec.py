@@ -22,7 +22,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from sitl.campaign.case import GAIN_INPUT, INPUTS, case_document, gain_input, with_controller_gains
-from controller.estimation.base import DEFAULT_ESTIMATOR, ESTIMATORS
+from controller.estimation.base import DEFAULT_ESTIMATOR, ESTIMATORS, needs_sensors
 from sitl.campaign.sampling import DESIGNS, Distribution, parse_distribution, sample
 from sitl.physics.wind import WIND_LEVELS
 
@@ -365,9 +365,9 @@ def _environment(d: Mapping, src: str) -> dict:
     est = _get(env, "estimator", str, src, "environment.", default=DEFAULT_ESTIMATOR)
     if est not in ESTIMATORS:
         raise SpecError(src, "environment.estimator", f"unknown estimator {est!r} ({', '.join(ESTIMATORS)})")
-    sensors = _get(env, "sensors", bool, src, "environment.", default=est == "ekf")
-    if est == "ekf" and not sensors:
-        raise SpecError(src, "environment.sensors", "the estimator 'ekf' flies on the sensors: sensors = true")
+    sensors = _get(env, "sensors", bool, src, "environment.", default=needs_sensors(est))
+    if needs_sensors(est) and not sensors:
+        raise SpecError(src, "environment.sensors", f"the estimator {est!r} flies on the sensors: sensors = true")
     wind = _get(env, "wind", str, src, "environment.", default="none")
     if wind not in WINDS:
         raise SpecError(src, "environment.wind", f"unknown turbulence {wind!r} ({', '.join(WINDS)})")
