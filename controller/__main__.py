@@ -16,6 +16,7 @@ from controller.model.home import DEFAULT_HOME_TEXT
 from controller.transport.affinity import add_cpu_argument, pin
 from controller.transport.bus import add_bus_arguments, bus_config_from_args, open_session
 from controller.transport.keys import Keys
+from controller.transport.lifeline import watch_parent
 
 log = logging.getLogger("controller")
 
@@ -222,6 +223,7 @@ def _warm_up_planning(p, t0: float, x0: np.ndarray) -> None:
 def main(argv: list[str] | None = None, prog: str = "python -m controller") -> int:
     args = build_parser(prog).parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(levelname)s: %(message)s")
+    lifeline = watch_parent()  # a stack's child: end with the launcher
     from controller.transport.node import ControllerNode
 
     try:
@@ -260,6 +262,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m controller") -> i
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    if lifeline is not None:
+        lifeline.on_orphan = stop.set
     node.start()
     if not args.quiet:
         ep = ", ".join(bus.connect) or "(config file)"

@@ -154,6 +154,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=getattr(logging, args.log_level), format="link %(levelname)s %(message)s",
                         stream=sys.stderr)
+    from controller.transport.lifeline import watch_parent
+
+    lifeline = watch_parent()  # a stack's child: end with the launcher
     try:
         cfg = config_from_args(args)
         from controller.transport.keys import Keys
@@ -185,6 +188,8 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
+    if lifeline is not None:
+        lifeline.on_orphan = adapter.stop
     host, port = adapter.local_address
     print(f"link: MAVLink system {cfg.sysid} on udp {host}:{port}"
           + (f", sending to {', '.join(f'{h}:{p}' for h, p in adapter.targets)}" if adapter.targets else ""),

@@ -3,7 +3,11 @@
 import atexit
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
+
+import pytest
 
 # The vehicle speaks MAVLink 2 only. pymavlink picks its framing from this variable when a dialect is
 # first loaded, so set it before any test module imports pymavlink (else the order of imports decides).
@@ -24,3 +28,13 @@ def pytest_collection_modifyitems(config, items):
     if len(kept) != len(items):
         config.hook.pytest_deselected(items=[item for item in items if item.get_closest_marker("soak")])
         items[:] = kept
+
+
+@pytest.fixture
+def busy_cores():
+    """Both cores spinning in other processes while the test runs."""
+    spin = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    yield
+    for p in spin:
+        p.kill()
+        p.wait()

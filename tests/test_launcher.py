@@ -219,8 +219,8 @@ def test_up_says_which_process_died_and_why(tmp_path):
         _stop_up(proc)
 
 
-def test_children_stop_when_the_launcher_is_killed(tmp_path):
-    """A launcher killed with SIGKILL leaves no process behind (PR_SET_PDEATHSIG)."""
+def test_children_stop_when_the_launcher_is_killed(tmp_path, busy_cores):
+    """A launcher killed with SIGKILL leaves no process behind, with both cores busy (controller.transport.lifeline)."""
     gcs = free_udp_port()
     code = (
         "import sys, time; from pathlib import Path; from sitl.runtime.launcher import Stack, StackOptions\n"

@@ -1,19 +1,25 @@
 """One child process of a stack: started in its own session with its log, watched, stopped SIGTERM then SIGKILL.
 
 Each child runs in its own session so a Ctrl-C in the terminal reaches only
-the launcher; on Linux it also gets SIGTERM when the launcher dies, even by
-SIGKILL. Its output goes to a log file whose last lines are quoted when it
+the launcher; it ends when the launcher dies, even by SIGKILL: named the
+launcher's pid in its environment, it watches for it
+(:mod:`controller.transport.lifeline`), and on Linux it also gets SIGTERM
+from the kernel (``PR_SET_PDEATHSIG``; a child forked after its launcher
+died exits before it runs). Its output goes to a log file whose last lines are quoted when it
 dies (:meth:`ManagedProcess.why`). :func:`child_env` is the environment every
 child gets: this checkout first on ``PYTHONPATH``, unbuffered output.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import subprocess
 import sys
 from pathlib import Path
+
+from controller.transport.lifeline import PARENT_ENV
 
 from sitl.runtime.errors import LaunchError
 
@@ -32,8 +38,8 @@ def child_env(extra: dict | None = None) -> dict:
     return env
 
 
-def _die_with_parent() -> None:
-    """In the child before exec (Linux): SIGTERM when the launcher dies, even by SIGKILL."""
+def _die_with_parent(parent_pid: int) -> None:
+    """In the child before exec (Linux): SIGTERM when the launcher dies; exit now if it died already."""
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -41,6 +47,8 @@ def _die_with_parent() -> None:
             ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
         except Exception:
             pass
+    if os.getppid() != parent_pid:  # the launcher died between the fork and the prctl
+        os._exit(1)
 
 
 class ManagedProcess:
@@ -59,10 +67,12 @@ class ManagedProcess:
     def start(self) -> None:
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         log = open(self.log_path, "wb")
+        me = os.getpid()
+        env = dict(os.environ if self.env is None else self.env, **{PARENT_ENV: str(me)})
         try:
             self.proc = subprocess.Popen(
                 self.argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                env=self.env, cwd=self.cwd, start_new_session=True, preexec_fn=_die_with_parent,
+                env=env, cwd=self.cwd, start_new_session=True, preexec_fn=functools.partial(_die_with_parent, me),
             )
         except OSError as exc:
             raise LaunchError(f"cannot start {self.name} ({self.argv[0]}): {exc.strerror or exc}") from exc

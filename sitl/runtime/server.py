@@ -20,6 +20,7 @@ import threading
 from controller.transport.affinity import add_cpu_argument, pin
 from controller.transport.bus import add_bus_arguments, bus_config_from_args, open_session
 from controller.transport.keys import Keys
+from controller.transport.lifeline import watch_parent
 from sitl.physics.disturbances import DISTURBANCE_NAMES
 from sitl.physics.factory import build_plant
 from sitl.runtime.environment import add_environment_arguments, environment_from_args
@@ -70,6 +71,7 @@ def build_parser(prog: str = "python -m sitl") -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None, prog: str = "python -m sitl") -> int:
     args = build_parser(prog).parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(levelname)s: %(message)s")
+    lifeline = watch_parent()  # a stack's child: end with the launcher
     try:
         keys = Keys(args.vehicle)
         env = environment_from_args(args)
@@ -120,6 +122,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m sitl") -> int:
 
     finished = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: server.stop())
+    if lifeline is not None:
+        lifeline.on_orphan = server.stop
     worker = threading.Thread(target=work, name="lockstep", daemon=True)
     worker.start()
     try:
