@@ -81,6 +81,8 @@ def status_flags(ap) -> StatusFlag:
         flags |= StatusFlag.BATTERY_CRITICAL
     if ap.active_mode.failsafe:
         flags |= StatusFlag.FAILSAFE
+    if ap.land.landed:
+        flags |= StatusFlag.LANDED
     return flags | fs.estimate_flags()
 
 

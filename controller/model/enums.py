@@ -115,3 +115,4 @@ class StatusFlag(enum.IntFlag):
     GLOBAL_POSITION_INVALID = 128
     ALTITUDE_INVALID = 256
     ATTITUDE_INVALID = 512
+    LANDED = 1024  # the land detector says landed (PX4's vehicle_land_detected.landed)

@@ -229,10 +229,12 @@ class StreamMessages:
         return [self.mav.mission_current_encode(seq, total, state, 0)]
 
     def extended_sys_state(self) -> list:
+        """PX4's landed state: ON_GROUND as its land detector says (the controller's status), not at the
+        first ground contact (a landing's touchdown is confirmed LNDMC_TRIG_TIME later, as PX4)."""
         v = self.view
         if v.state is None:
             landed = M.MAV_LANDED_STATE_UNDEFINED
-        elif v.on_ground:
+        elif v.on_ground if v.status is None else bool(v.status.flags & StatusFlag.LANDED):
             landed = M.MAV_LANDED_STATE_ON_GROUND
         elif v.mode == Mode.TAKEOFF:
             landed = M.MAV_LANDED_STATE_TAKEOFF
