@@ -43,8 +43,10 @@ def test_heartbeat_identifies_a_px4_quadrotor(rig):
     finally:
         rig.gcs.command_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 0)
         rig.stub.status(20, 3.0, Mode.DISARMED, False)
-    # one (custom mode, armed) per mode, but for PX4's Hold: on the ground (armed or not) and in the air
-    assert len(set(seen.values())) == len(Mode) - 1 and seen[Mode.ARMED] == seen[Mode.HOLD]
+    # one (custom mode, armed) per mode, but for PX4's Hold (on the ground, armed or not, and in the air) and
+    # PX4's AUTO.LAND, which DESCEND shows as
+    assert len(set(seen.values())) == len(Mode) - 2 and seen[Mode.ARMED] == seen[Mode.HOLD]
+    assert seen[Mode.DESCEND] == seen[Mode.LAND]
     px4 = {mode: (custom >> 16 & 255, custom >> 24) for mode, (custom, _) in seen.items()}
     assert px4 == {Mode.DISARMED: (4, 3), Mode.ARMED: (4, 3), Mode.TAKEOFF: (4, 2), Mode.HOLD: (4, 3),
                    Mode.MISSION: (4, 4), Mode.RTL: (4, 5), Mode.LAND: (4, 6), Mode.TRACK: (4, 11),
