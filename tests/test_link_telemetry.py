@@ -50,7 +50,8 @@ def test_heartbeat_identifies_a_px4_quadrotor(rig):
     px4 = {mode: (custom >> 16 & 255, custom >> 24) for mode, (custom, _) in seen.items()}
     assert px4 == {Mode.DISARMED: (4, 3), Mode.ARMED: (4, 3), Mode.TAKEOFF: (4, 2), Mode.HOLD: (4, 3),
                    Mode.MISSION: (4, 4), Mode.RTL: (4, 5), Mode.LAND: (4, 6), Mode.TRACK: (4, 11),
-                   Mode.POSITION: (3, 0), Mode.ORBIT: (3, 1), Mode.ALTITUDE: (2, 0), Mode.OFFBOARD: (6, 0)}
+                   Mode.POSITION: (3, 0), Mode.ORBIT: (3, 1), Mode.ALTITUDE: (2, 0), Mode.OFFBOARD: (6, 0),
+                   Mode.DESCEND: (4, 6), Mode.FOLLOW: (4, 8)}
 
 
 def test_base_mode_flags_as_px4_derives_them(rig):
