@@ -1,4 +1,4 @@
-"""FOLLOW (PX4's AUTO.FOLLOW_TARGET, main 4 sub 8): follow a target whose position a ground station streams.
+"""FOLLOW (PX4's AUTO.FOLLOW_TARGET): follow a target whose position a ground station streams.
 
 As PX4 v1.15's ``FlightTaskAutoFollowTarget`` with its ``TargetEstimator``,
 every :data:`PERIOD_S` of simulated time:
