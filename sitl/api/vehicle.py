@@ -5,7 +5,7 @@ test reads. Its options are :class:`~sitl.api.options.VehicleOptions`; its
 queries to the simulator and the controller go through the one zenoh request
 client (:func:`controller.transport.query.ask`).
 
-Over 500 lines (by a few): :class:`Vehicle` is the test's one object (start, clock, queries,
+Over 500 lines: :class:`Vehicle` is the test's one object, mostly its documented methods (start, clock, queries,
 MAVLink, record, teardown); its options, state, predicates and fleet are in modules of their own.
 """
 
