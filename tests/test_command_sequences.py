@@ -150,15 +150,7 @@ RECORDED: list[Recorded] = [
     ]),
 ]
 #: Recorded sequences that fail on the code as it is, and what is wrong (strict xfails: a fix shows up as XPASS).
-STILL_FAILING = {
-    "orbit_two_seconds_into_takeoff":
-        "an orbit 2 s into a takeoff: the vehicle comes down to the ground in ORBIT, touching down at 4.6 m/s",
-    "posctl_stick_descent_into_the_ground":
-        "sticks drive the vehicle into the ground at 4.4 m/s sideways; the stick-loss HOLD then brakes along a "
-        "reference 0.6 m under the ground and 9 m on, and the vehicle bounces back down in HOLD",
-    "posctl_stick_descent_into_the_ground_ekf":
-        "the same on the EKF: 5.3 m off horizontally as the vehicle slides on the ground, then back down in HOLD",
-}
+STILL_FAILING: dict[str, str] = {}
 
 
 def _recorded_params():

@@ -17,6 +17,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from controller.autopilot.flightplan import (
     ENVELOPE_MARGIN_M,
+    HOLD_FLOOR_M,
     plan_goto,
     plan_hold,
     plan_land,
@@ -120,6 +121,19 @@ def test_a_return_from_any_moment_never_climbs_above_its_return_altitude(src, ho
     p0 = ref[REF_POS]
     ceiling = min(p0[2], -S.rtl_return_alt, _farthest_stop(ref)[2])
     assert r[:, 2].min() >= ceiling - ENVELOPE_MARGIN_M, (kind, ref[0:9])
+
+
+def test_a_hold_braking_a_descent_near_the_ground_never_reaches_it():
+    """POSCTL sticks 0.2 m up, 4.6 m/s sideways and 0.6 m/s down, then the stick loss's Hold (recorded
+    sequence ``posctl_stick_descent_into_the_ground``): the descent stops above the ground, back to
+    HOLD_FLOOR_M, while the horizontal brakes as before."""
+    ref = _hover(-3.5, 14.6, 0.22)
+    ref[REF_VEL] = (-1.95, 4.19, 0.6)
+    plan = plan_hold(17.5, ref, S)
+    r = plan.trajectory.sample_many(np.linspace(17.5, plan.t_end + 5.0, 2000))
+    assert -r[:, 2].min() <= HOLD_FLOOR_M + 1e-9 and r[:, 2].max() < -0.05
+    np.testing.assert_allclose(r[-1, 2], -HOLD_FLOOR_M, atol=1e-9)
+    np.testing.assert_allclose(r[-1, 3:15], 0.0, atol=1e-9)
 
 
 @pytest.mark.parametrize("t_hold", [0.5, 1.0, 1.5])

@@ -195,6 +195,57 @@ def test_brake_continues_the_reference_then_stops():
     np.testing.assert_allclose(at_rest.sample(7.0)[0:3], [1, 2, -3])
 
 
+def _sliding_down() -> np.ndarray:
+    """A stick reference 0.22 m up, 4.6 m/s sideways and 0.6 m/s down (POSCTL a moment before a stick loss)."""
+    ref = np.zeros(18)
+    ref[0:3] = [-3.5, 14.6, -0.22]
+    ref[3:6] = [-1.95, 4.19, 0.6]
+    return ref
+
+
+def test_a_brake_going_down_stops_on_its_own_and_no_lower_than_its_floor():
+    ref = _sliding_down()
+    joint = brake(17.5, ref, 3.0)
+    floored = brake(17.5, ref, 3.0, floor_d=-1.0, climb_speed=1.5)
+    ts = np.linspace(17.5, 17.5 + 12.0, 4001)
+    r, r0 = floored.sample_many(ts), joint.sample_many(ts)
+    assert r0[:, 2].max() > 0.5  # without the floor the reference goes 0.5 m and more under the ground
+    assert r[:, 2].max() < -0.05  # with it, it stops above the ground ...
+    np.testing.assert_allclose(floored.end_value()[0:3], [*joint.end_value()[0:2], -1.0], atol=1e-9)  # ... at 1 m
+    np.testing.assert_allclose(floored.sample(17.5)[:15], ref[:15], atol=1e-9)
+    np.testing.assert_allclose(floored.end_value()[3:15], 0.0, atol=1e-9)
+    level = ref.copy()
+    level[[5, 8, 11, 14]] = 0.0
+    np.testing.assert_allclose(r[:, [0, 1, 3, 4, 6, 7, 15]], brake(17.5, level, 3.0).sample_many(ts)[:, [0, 1, 3, 4, 6, 7, 15]],
+                               atol=1e-9)  # the horizontal brakes as it would without a vertical motion
+    assert_joins_c4(floored)
+    assert np.abs(r[:, 8]).max() <= 3.0 * 1.01
+
+
+def test_a_brake_that_stays_above_its_floor_is_the_same_with_or_without_one():
+    ts = np.linspace(0.0, 10.0, 500)
+    high = _sliding_down()
+    high[2] = -10.0
+    climbing = _sliding_down()
+    climbing[5] = -0.6
+    for ref in (high, climbing):
+        np.testing.assert_array_equal(brake(0.0, ref, 3.0, floor_d=-1.0).sample_many(ts),
+                                      brake(0.0, ref, 3.0).sample_many(ts))
+
+
+def test_with_column_takes_one_column_and_keeps_the_others_exactly():
+    a = MinSnap(POINTS, 2.0)
+    b = climb(0.0, [0, 0, -5], -9.0, 1.0, 2.5)
+    m = a.with_column(2, b)
+    ts = np.linspace(-1.0, max(a.duration, b.duration) + 2.0, 777)
+    ra, rb, rm = a.sample_many(ts), b.sample_many(ts), m.sample_many(ts)
+    np.testing.assert_allclose(rm[:, [2, 5, 8, 11, 14]], rb[:, [2, 5, 8, 11, 14]], atol=1e-8)
+    keep = [i for i in range(18) if i not in (2, 5, 8, 11, 14)]
+    np.testing.assert_allclose(rm[:, keep], ra[:, keep], atol=1e-8)
+    with pytest.raises(ValueError):
+        a.with_column(2, climb(1.0, [0, 0, -5], -9.0, 1.0, 2.5))
+
+
 def test_concat_joins_in_time_order():
     a = climb(0.0, [0, 0, 0], -5.0, 1.0, 2.5)
     b = MinSnap([[0, 0, -5], [5, 0, -5]], 2.0, t0=a.duration + 2.0)  # 2 s of hold in between

@@ -25,9 +25,11 @@ from controller.model.state import REF_DERIVATIVES, REF_POS, REF_VEL, REF_YAW, R
 from controller.trajectory.min_snap import MinSnap, PiecewisePolynomial, brake, climb, descent, line
 
 __all__ = ["ItemTiming", "FlightPlan", "is_moving", "peaks", "start_from", "finish", "plan_hold", "plan_takeoff",
-           "plan_land", "plan_goto", "plan_return", "within_envelope", "ENVELOPE_MARGIN_M", "SAME_POINT_M"]
+           "plan_land", "plan_goto", "plan_return", "within_envelope", "ENVELOPE_MARGIN_M", "SAME_POINT_M",
+           "HOLD_FLOOR_M"]
 
 SAME_POINT_M = 1e-3  # m: closer than this, two targets are one point
+HOLD_FLOOR_M = 1.0  # m above home: a hold braking a descent stops no lower (plan_hold)
 
 
 @dataclass(frozen=True)
@@ -73,11 +75,14 @@ def peaks(traj: PiecewisePolynomial, t0: float, t1: float) -> tuple[float, float
     return float(np.linalg.norm(r[:, 3:6], axis=1).max()), float(np.linalg.norm(r[:, 6:9], axis=1).max())
 
 
-def start_from(t0: float, ref: np.ndarray, s: FlightSettings) -> tuple[list, float, np.ndarray, float]:
-    """Legs that bring the reference to rest (a brake when it moves), and the rest state."""
+def start_from(t0: float, ref: np.ndarray, s: FlightSettings,
+               floor_d: float | None = None) -> tuple[list, float, np.ndarray, float]:
+    """Legs that bring the reference to rest (a brake when it moves; given ``floor_d``, m down, a descent
+    stops on its own and climbs back to it at ``MPC_TKO_SPEED``: :func:`~controller.trajectory.min_snap.brake`),
+    and the rest state."""
     ref = np.asarray(ref, dtype=float)
     if is_moving(ref):
-        b = brake(t0, ref, s.acc_max, s.yaw_rate_max)
+        b = brake(t0, ref, s.acc_max, s.yaw_rate_max, floor_d, s.climb_speed)
         end = b.end_value()
         return [b], b.duration, end[REF_POS].copy(), float(end[REF_YAW])
     return [], t0, ref[REF_POS].copy(), float(ref[REF_YAW])
@@ -91,8 +96,17 @@ def finish(legs, timeline, t0, t_end, lands, then=None, phases=()) -> FlightPlan
 
 
 def plan_hold(t0: float, ref: np.ndarray, settings: FlightSettings = FlightSettings()) -> FlightPlan:
-    """Stop smoothly from the reference ``ref`` (18,) at ``t0`` and hold there."""
-    legs, t, pos, yaw = start_from(t0, ref, settings)
+    """Stop smoothly from the reference ``ref`` (18,) at ``t0`` and hold there, never brought to the ground.
+
+    As PX4's Hold (``Loiter::set_loiter_position``: the loiter item from the
+    current position with braking) the horizontal stop is the braked one and
+    the altitude is the one the vehicle is at, so a reference going down stops
+    vertically in the time its own descent needs, not stretched over a long
+    horizontal brake. Departure (one line): a descent stopped under
+    :data:`HOLD_FLOOR_M` above home climbs back to it (PX4 would hold there and
+    its land detector land the vehicle; a hold here never ends on the ground).
+    """
+    legs, t, pos, yaw = start_from(t0, ref, settings, floor_d=-HOLD_FLOOR_M)
     legs.append(PiecewisePolynomial.constant(t, pos, yaw))
     return finish(legs, (), t0, t, False)
 

@@ -209,6 +209,36 @@ class PiecewisePolynomial(Trajectory):
             coefs.append(c)
         return PiecewisePolynomial(np.concatenate(starts), np.concatenate(coefs))
 
+    def with_column(self, col: int, other: "PiecewisePolynomial") -> "PiecewisePolynomial":
+        """This reference with column ``col`` (0-2 north, east, down; 3 yaw) taken from ``other`` (same start).
+
+        The pieces are cut at the breaks of both; each piece's polynomial is
+        re-expanded about its new start (a Taylor shift), so both columns are
+        exactly what they were.
+        """
+        if abs(other.t_start - self.t_start) > 1e-9:
+            raise ValueError("the two references start at different times")
+        starts = np.unique(np.concatenate([self.starts, other.starts]))
+        K = max(self.coef.shape[1], other.coef.shape[1])
+        coef = np.zeros((len(starts), K, NCOL))
+        for c in range(NCOL):
+            src = other if c == col else self
+            idx = np.clip(np.searchsorted(src.starts, starts, side="right") - 1, 0, None)
+            k = src.coef.shape[1]
+            for n, i in enumerate(idx):
+                coef[n, :k, c] = _taylor_shift(src.coef[i, :, c], float(starts[n] - src.starts[i]))
+        return PiecewisePolynomial(starts, coef)
+
+
+def _taylor_shift(c: np.ndarray, h: float) -> np.ndarray:
+    """Ascending coefficients ``c`` (K,) of ``p(u)`` as those of ``p(u + h)``."""
+    K = c.shape[0]
+    out = np.zeros_like(c)
+    for j in range(K):
+        for k in range(j, K):
+            out[j] += math.comb(k, j) * c[k] * h ** (k - j)
+    return out
+
 
 # --------------------------------------------------------------------------
 # Splines through waypoints
@@ -614,7 +644,8 @@ def _direction(start_col: np.ndarray) -> float:
     return 0.0
 
 
-def brake(t0: float, ref: np.ndarray, acc_max: float, yaw_rate_max: float = 0.8) -> PiecewisePolynomial:
+def brake(t0: float, ref: np.ndarray, acc_max: float, yaw_rate_max: float = 0.8,
+          floor_d: float | None = None, climb_speed: float = 1.0) -> PiecewisePolynomial:
     """From the reference state ``ref`` (18,) at ``t0`` to rest, smoothly (C^4), never turning back on any axis.
 
     The piece is the snap-clamped spline from the state in force (position ..
@@ -628,6 +659,13 @@ def brake(t0: float, ref: np.ndarray, acc_max: float, yaw_rate_max: float = 0.8)
     short climb). The first ``T`` whose acceleration stays within
     ``max(acc_max, |a0|)`` and yaw rate within ``max(yaw_rate_max, |r0|)`` is
     taken; when none does, the one that exceeds them least.
+
+    ``floor_d`` (m, down; None: no floor): a reference going down that this
+    brake would take under it stops vertically on its own instead, in the
+    time its own speed needs rather than the whole brake's, then climbs back
+    to the floor at ``climb_speed`` (m/s) if it stopped under it, the other
+    columns braking as without it. A brake that stays above the floor, or
+    does not go down, is the same with or without one.
     """
     ref = np.asarray(ref, dtype=float)
     p, v = ref[REF_POS], ref[REF_VEL]
@@ -663,10 +701,33 @@ def brake(t0: float, ref: np.ndarray, acc_max: float, yaw_rate_max: float = 0.8)
         if least is None or excess < least[0]:
             least = (excess, T, d)
     T, d = best if best is not None else least[1:]
-    return MinSnap(
+    joint = MinSnap(
         [p, p + d[:3]], max(float(np.linalg.norm(v)), 0.5), acc_max=acc_max, yaw=[yaw, yaw + d[3]], t0=t0,
         start=start, yaw_rate_max=yaw_rate_max, times=[0.0, T],
     )
+    if floor_d is None or sigma[2] <= 0.0:
+        return joint
+    lowest = float(joint.sample_many(t0 + np.linspace(0.0, T, 129))[:, 2].max())
+    if lowest <= floor_d:
+        return joint
+    # Going down, the joint brake would take the reference under the floor: the vertical stops on its own
+    # (its own short brake), then climbs back to the floor if under it; the rest brakes as before.
+    level = np.array(ref, dtype=float)
+    level[[5, 8, 11, 14]] = 0.0  # no vertical motion: velocity .. snap
+    across = brake(t0, level, acc_max, yaw_rate_max)
+    return across.with_column(2, _vertical_stop(t0, ref, acc_max, floor_d, climb_speed))
+
+
+def _vertical_stop(t0: float, ref: np.ndarray, acc_max: float, floor_d: float, climb_speed: float):
+    """The vertical alone from ``ref`` to rest (its own brake, monotone), then, when that ends under
+    ``floor_d`` (m, down), a climb from rest to ``floor_d`` at ``climb_speed`` (m/s)."""
+    vertical = np.zeros(REFERENCE_SIZE)
+    vertical[[2, 5, 8, 11, 14]] = np.asarray(ref, dtype=float)[[2, 5, 8, 11, 14]]
+    own = brake(t0, vertical, acc_max)
+    end = own.end_value()
+    if end[2] <= floor_d:
+        return own
+    return PiecewisePolynomial.concat([own, climb(own.duration, end[REF_POS], floor_d, climb_speed, acc_max)])
 
 
 assert REFERENCE_SIZE == 18
