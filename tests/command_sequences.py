@@ -41,7 +41,10 @@ from sequence_steps import S
 __all__ = ["STEPS", "Stacks", "machine", "suite_settings", "soak_settings", "Recorded", "Found", "Cost", "failure_report", "shrink"]
 
 NAN = math.nan
-waits = st.integers(0, 40).map(lambda k: k / 2.0)  # s simulated, 0-20 in halves
+#: s simulated: the longest wait after a step (``PROPS_WAIT_MAX_S``, default 20; a soak may draw shorter ones,
+#: more commands per simulated minute, the same checks).
+WAIT_MAX_S = float(os.environ.get("PROPS_WAIT_MAX_S", "20"))
+waits = st.integers(0, int(2 * WAIT_MAX_S)).map(lambda k: k / 2.0)  # s simulated, 0 to WAIT_MAX_S in halves
 ups = st.integers(5, 60).map(float)  # m above home
 
 
