@@ -9,7 +9,8 @@ EKF on the sensors, each with no wind and in moderate wind.
   of sequences per configuration (the same every run);
 - ``test_soak_finds_no_failure_class``: ``-m soak`` only, many random
   sequences (``PROPS_SOAK_EXAMPLES`` per configuration), every failure class
-  shrunk to its shortest sequence and printed as a pymavlink script;
+  shrunk to its shortest sequence and printed as a pymavlink script (and,
+  with ``PROPS_FAILURES``, written there with the run's cost);
 - ``test_recorded_sequence``: every sequence that ever failed, replayed by
   name (those still failing are strict xfails naming their class, so a fix
   shows up as XPASS);
@@ -67,7 +68,13 @@ def test_soak_finds_no_failure_class(config):
     try:
         run_state_machine_as_test(machine(cfg, found=found, stats=costs, stacks=stacks),
                                   settings=soak_settings(SOAK_EXAMPLES, SOAK_STEPS))
-        print(f"{config}: {Cost.summary(costs)}; {len(found)} failing")
+        line = f"{config}: {Cost.summary(costs)}; {len(found)} failing"
+        print(line)
+        out = os.environ.get("PROPS_FAILURES")
+        if out:  # also where -n (pytest-xdist) does not show a worker's output
+            os.makedirs(out, exist_ok=True)
+            with open(os.path.join(out, f"cost-{config}.txt"), "w") as fh:
+                fh.write(line + "\n")
         reports = _shrink_and_report(cfg, found, len(costs), stacks)
     finally:
         stacks.close()
