@@ -228,7 +228,9 @@ def test_a_brake_that_stays_above_its_floor_is_the_same_with_or_without_one():
     high[2] = -10.0
     climbing = _sliding_down()
     climbing[5] = -0.6
-    for ref in (high, climbing):
+    too_low = _sliding_down()  # 5 cm up at 0.7 m/s down: it cannot stop above the ground, it touches down
+    too_low[2], too_low[5] = -0.05, 0.7
+    for ref in (high, climbing, too_low):
         np.testing.assert_array_equal(brake(0.0, ref, 3.0, floor_d=-1.0).sample_many(ts),
                                       brake(0.0, ref, 3.0).sample_many(ts))
 

@@ -102,9 +102,10 @@ def plan_hold(t0: float, ref: np.ndarray, settings: FlightSettings = FlightSetti
     current position with braking) the horizontal stop is the braked one and
     the altitude is the one the vehicle is at, so a reference going down stops
     vertically in the time its own descent needs, not stretched over a long
-    horizontal brake. Departure (one line): a descent stopped under
-    :data:`HOLD_FLOOR_M` above home climbs back to it (PX4 would hold there and
-    its land detector land the vehicle; a hold here never ends on the ground).
+    horizontal brake. A descent too low to stop above the ground touches down
+    (the land detector then ends the hold, as PX4's). Departure (one line): a
+    descent stopped under :data:`HOLD_FLOOR_M` above home climbs back to it (PX4
+    would hover there, a hand's width over the ground; a hold here stays clear of it).
     """
     legs, t, pos, yaw = start_from(t0, ref, settings, floor_d=-HOLD_FLOOR_M)
     legs.append(PiecewisePolynomial.constant(t, pos, yaw))

@@ -664,8 +664,9 @@ def brake(t0: float, ref: np.ndarray, acc_max: float, yaw_rate_max: float = 0.8,
     brake would take under it stops vertically on its own instead, in the
     time its own speed needs rather than the whole brake's, then climbs back
     to the floor at ``climb_speed`` (m/s) if it stopped under it, the other
-    columns braking as without it. A brake that stays above the floor, or
-    does not go down, is the same with or without one.
+    columns braking as without it. A brake that stays above the floor, that
+    does not go down, or whose descent cannot stop above the ground (``d``
+    = 0) even on its own, is the same with or without one.
     """
     ref = np.asarray(ref, dtype=float)
     p, v = ref[REF_POS], ref[REF_VEL]
@@ -711,23 +712,19 @@ def brake(t0: float, ref: np.ndarray, acc_max: float, yaw_rate_max: float = 0.8,
     if lowest <= floor_d:
         return joint
     # Going down, the joint brake would take the reference under the floor: the vertical stops on its own
-    # (its own short brake), then climbs back to the floor if under it; the rest brakes as before.
-    level = np.array(ref, dtype=float)
-    level[[5, 8, 11, 14]] = 0.0  # no vertical motion: velocity .. snap
-    across = brake(t0, level, acc_max, yaw_rate_max)
-    return across.with_column(2, _vertical_stop(t0, ref, acc_max, floor_d, climb_speed))
-
-
-def _vertical_stop(t0: float, ref: np.ndarray, acc_max: float, floor_d: float, climb_speed: float):
-    """The vertical alone from ``ref`` to rest (its own brake, monotone), then, when that ends under
-    ``floor_d`` (m, down), a climb from rest to ``floor_d`` at ``climb_speed`` (m/s)."""
+    # (its own short brake), then climbs back to the floor if under it; the rest brakes as before. A descent
+    # too low to stop above the ground (d = 0) brakes as without a floor: it touches down.
     vertical = np.zeros(REFERENCE_SIZE)
-    vertical[[2, 5, 8, 11, 14]] = np.asarray(ref, dtype=float)[[2, 5, 8, 11, 14]]
+    vertical[[2, 5, 8, 11, 14]] = ref[[2, 5, 8, 11, 14]]
     own = brake(t0, vertical, acc_max)
     end = own.end_value()
-    if end[2] <= floor_d:
-        return own
-    return PiecewisePolynomial.concat([own, climb(own.duration, end[REF_POS], floor_d, climb_speed, acc_max)])
+    if end[2] > 0.0:
+        return joint
+    if end[2] > floor_d:
+        own = PiecewisePolynomial.concat([own, climb(own.duration, end[REF_POS], floor_d, climb_speed, acc_max)])
+    level = np.array(ref, dtype=float)
+    level[[5, 8, 11, 14]] = 0.0  # no vertical motion: velocity .. snap
+    return brake(t0, level, acc_max, yaw_rate_max).with_column(2, own)
 
 
 assert REFERENCE_SIZE == 18
