@@ -9,7 +9,8 @@ EKF on the sensors, each with no wind and in moderate wind.
   of sequences per configuration (the same every run);
 - ``test_soak_finds_no_failure_class``: ``-m soak`` only, many random
   sequences (``PROPS_SOAK_EXAMPLES`` per configuration), every failure class
-  shrunk to its shortest sequence and printed as a pymavlink script;
+  shrunk to its shortest sequence and printed as a pymavlink script (and,
+  with ``PROPS_FAILURES``, written there with the run's cost);
 - ``test_recorded_sequence``: every sequence that ever failed, replayed by
   name (those still failing are strict xfails naming their class, so a fix
   shows up as XPASS);
@@ -67,7 +68,13 @@ def test_soak_finds_no_failure_class(config):
     try:
         run_state_machine_as_test(machine(cfg, found=found, stats=costs, stacks=stacks),
                                   settings=soak_settings(SOAK_EXAMPLES, SOAK_STEPS))
-        print(f"{config}: {Cost.summary(costs)}; {len(found)} failing")
+        line = f"{config}: {Cost.summary(costs)}; {len(found)} failing"
+        print(line)
+        out = os.environ.get("PROPS_FAILURES")
+        if out:  # also where -n (pytest-xdist) does not show a worker's output
+            os.makedirs(out, exist_ok=True)
+            with open(os.path.join(out, f"cost-{config}.txt"), "w") as fh:
+                fh.write(line + "\n")
         reports = _shrink_and_report(cfg, found, len(costs), stacks)
     finally:
         stacks.close()
@@ -150,15 +157,7 @@ RECORDED: list[Recorded] = [
     ]),
 ]
 #: Recorded sequences that fail on the code as it is, and what is wrong (strict xfails: a fix shows up as XPASS).
-STILL_FAILING = {
-    "orbit_two_seconds_into_takeoff":
-        "an orbit 2 s into a takeoff: the vehicle comes down to the ground in ORBIT, touching down at 4.6 m/s",
-    "posctl_stick_descent_into_the_ground":
-        "sticks drive the vehicle into the ground at 4.4 m/s sideways; the stick-loss HOLD then brakes along a "
-        "reference 0.6 m under the ground and 9 m on, and the vehicle bounces back down in HOLD",
-    "posctl_stick_descent_into_the_ground_ekf":
-        "the same on the EKF: 5.3 m off horizontally as the vehicle slides on the ground, then back down in HOLD",
-}
+STILL_FAILING: dict[str, str] = {}
 
 
 def _recorded_params():
