@@ -17,7 +17,7 @@ from autopilot_sim import Sim
 import pyulog
 from pyulog.px4 import PX4ULog
 from controller.flightlog.logger import BATTERY_LAG_US, FlightLogger, LogError, LoggerConfig, log_name, utc_from_text
-from controller.flightlog.px4 import NAV_STATE, SdlogMode
+from controller.flightlog.px4 import NAV_STATE, NAV_STATE_NAMES, SdlogMode
 from controller.flightlog.topics import BY_NAME, PROJECT_TOPICS, TOPICS
 from controller.model.enums import Command, Mode, Severity
 from controller.transport import wire
@@ -205,6 +205,31 @@ def test_status_modes_are_pxs_navigation_states_and_the_strings_and_changes_are_
     assert u.msg_info_dict["ver_sw_release"] == 0x010F04FF and u.msg_info_dict["sys_name"] == "PX4"
 
 
+def test_every_mode_has_the_navigation_state_px4_would_be_in():
+    assert set(NAV_STATE) == set(Mode)
+    assert NAV_STATE_NAMES[NAV_STATE[Mode.DESCEND]] == "DESCEND" and NAV_STATE[Mode.DESCEND] == 12
+    assert NAV_STATE_NAMES[NAV_STATE[Mode.FOLLOW]] == "AUTO_FOLLOW_TARGET" and NAV_STATE[Mode.FOLLOW] == 19
+
+
+def test_follow_me_is_logged_as_pxs_auto_follow_target_and_the_log_goes_on(tmp_path):
+    r = Rig(tmp_path, log_dir=False)
+    r.run(0.2)
+    assert r.cmd(Command.ARM).result == 0
+    assert r.cmd(Command.TAKEOFF, p1=3.0).result == 0
+    r.run(5.0)
+    assert r.cmd(Command.SET_MODE, p1=float(Mode.FOLLOW)).result == 0
+    for _ in range(20):  # a target streamed at 10 Hz
+        r.ap.handle_setpoint(wire.FollowTargetMsg((10.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+        r.run(0.1)
+    assert r.ap.mode == Mode.FOLLOW and r.log.files  # still logging
+    t_end = r.sim.plant.t
+    r.log.close()
+    t, arming, nav = _status(u := _ulog(tmp_path / "flight.ulg"))
+    assert nav[-1] == 19 and np.flatnonzero(nav == 19)[0] > 0
+    assert t[-1] / 1e6 == pytest.approx(t_end, abs=0.003)  # to the last step
+    assert u.get_dataset("vehicle_local_position").data["timestamp"][-1] / 1e6 > t_end - 0.11
+
+
 def test_a_failsafe_is_logged_as_px4_logs_it_and_the_summary_tells_it(tmp_path):
     from controller.flightlog.reader import read_ulog
     from sitl.logs import log_figures
@@ -320,3 +345,4 @@ def test_the_bare_track_pilot_is_logged_as_pxs_first_external_mode(tmp_path):
     sp = u.get_dataset("vehicle_local_position_setpoint").data
     assert len(sp["timestamp"]) == 10 and np.all(np.isfinite(sp["x"]))
     assert u.initial_parameters == {}  # the bare pilot has none
+

@@ -1,10 +1,12 @@
 """PX4's numbers the flight log speaks in: navigation and arming states, logging modes.
 
 ``vehicle_status.nav_state`` is what Flight Review shades its plots by, so
-each mode is logged as the PX4 v1.15 navigation state of the PX4 mode it is
-shown as on the MAVLink side (:mod:`link.modes`): the idle modes as
-``AUTO_LOITER`` (PX4 rests in Hold), TRACK as ``EXTERNAL1``
-(``msg/VehicleStatus.msg``, ``NAVIGATION_STATE_*``).
+each mode is logged as the PX4 v1.15 navigation state PX4 would be in
+(``msg/VehicleStatus.msg``, ``NAVIGATION_STATE_*``): the PX4 mode it is
+shown as on the MAVLink side (:mod:`link.modes`), the idle modes as
+``AUTO_LOITER`` (PX4 rests in Hold), TRACK as ``EXTERNAL1``. DESCEND is
+PX4's own ``DESCEND`` (12), which HEARTBEAT shows as AUTO.LAND: the log
+tells the two apart as PX4's does; FOLLOW is ``AUTO_FOLLOW_TARGET`` (19).
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ NAV_STATE = {
     Mode.POSITION: _BY_NAME["POSCTL"],
     Mode.ALTITUDE: _BY_NAME["ALTCTL"],
     Mode.OFFBOARD: _BY_NAME["OFFBOARD"],
+    Mode.DESCEND: _BY_NAME["DESCEND"],
+    Mode.FOLLOW: _BY_NAME["AUTO_FOLLOW_TARGET"],
 }
 
 ARMING_STATE_DISARMED = 1  # vehicle_status.arming_state (v1.15)
