@@ -29,7 +29,9 @@ _INDEX = list(_SC.mass_ratios).index(1.0)
 class EkfSim:
     """World (plant, sensors) + EKF + Autopilot in the lockstep's order (module docstring).
 
-    Each period's true state, estimate, health and mode are kept in :attr:`log` (every ``every`` periods).
+    Each period's true state, estimate, health and mode are kept in :attr:`log` (every ``every`` periods);
+    each function in :attr:`observers` is called every period after the autopilot's step with
+    ``(t, x, estimate, measurements, on_ground)``, as the controller node hands them to its flight log.
     """
 
     def __init__(self, seed: int = 0, sensors: SensorConfig = SensorConfig(), every: int = 5) -> None:
@@ -46,6 +48,7 @@ class EkfSim:
         self.texts: list[str] = []
         self.t, self.x, self.xe, self.P, self.mode = [], [], [], [], []
         self.health = []
+        self.observers: list = []
 
     def run(self, seconds: float, until=None) -> bool:
         w = self.world
@@ -53,6 +56,8 @@ class EkfSim:
             t, x = w.t, w.x
             xe = self.ekf.update(t, x, w.measurements, landed=w.on_ground)
             T, tq = self.ap.step(self.seq, t, xe, w.on_ground)
+            for f in self.observers:
+                f(t, x, xe, w.measurements, w.on_ground)
             if self.seq % self.every == 0:
                 self.t.append(t)
                 self.x.append(x)

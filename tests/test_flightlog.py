@@ -346,3 +346,54 @@ def test_the_bare_track_pilot_is_logged_as_pxs_first_external_mode(tmp_path):
     assert len(sp["timestamp"]) == 10 and np.all(np.isfinite(sp["x"]))
     assert u.initial_parameters == {}  # the bare pilot has none
 
+
+def test_the_ekfs_descend_and_its_health_are_logged_as_ekf2_and_the_commander_log_them(tmp_path):
+    """GPS stuck in a hold: the estimate's validity, accuracy and flags at each logged step are the EKF's
+    health then (vehicle_local_position, estimator_status), and the failsafe's DESCEND is PX4's nav state 12."""
+    from ekf_sim import EkfSim
+    from sitl.sensors import failures as F
+
+    sim = EkfSim(seed=1)
+    cfg = LoggerConfig(flight_path=tmp_path / "flight.ulg", utc_start_us=UTC0, law="wang_su", estimator="ekf")
+    lg = FlightLogger(cfg, sim.ap, sim.ekf, cfg.home_position(), sim.ap.nominal, "repaired")
+    health = {}
+
+    def log_step(t, x, xe, meas, on_ground):
+        lg.step(t, x, xe, meas, on_ground)
+        health[int(t * 1e6 + 0.5)] = sim.ekf.health()
+
+    sim.observers.append(log_step)
+    sim.hovering(10.0)
+    sim.inject(F.GPS, F.STUCK)
+    assert sim.run(8.0, until=lambda s: s.ap.mode == Mode.DESCEND)
+    sim.run(1.0)
+    lg.close()
+    u = _ulog(tmp_path / "flight.ulg")
+    t, arming, nav = _status(u)
+    st = u.get_dataset("vehicle_status").data
+    i = np.flatnonzero(nav == 12)[0]
+    assert st["failsafe"][i] and nav[i - 1] == NAV_STATE[Mode.HOLD] and nav[-1] == 12
+
+    f32 = np.float32
+    lp = u.get_dataset("vehicle_local_position").data
+    for k, ts in enumerate(lp["timestamp"]):
+        h = health[int(ts)]
+        assert (lp["xy_valid"][k], lp["z_valid"][k], lp["v_xy_valid"][k], lp["v_z_valid"][k]) == (
+            h.xy_valid, h.z_valid, h.v_xy_valid, h.v_z_valid), ts
+        assert (lp["eph"][k], lp["epv"][k], lp["evh"][k], lp["evv"][k]) == (f32(h.eph), f32(h.epv), f32(h.evh),
+                                                                            f32(h.evv)), ts
+        assert lp["dead_reckoning"][k] == h.cs_inertial_dead_reckoning and lp["xy_reset_counter"][k] == \
+            h.xy_reset_counter
+    assert not lp["xy_valid"][-1] and lp["z_valid"][-1] and lp["dead_reckoning"][-1]  # it descends on the height
+    es = u.get_dataset("estimator_status").data
+    for k, ts in enumerate(es["timestamp"]):
+        h = health[int(ts)]
+        assert es["pos_horiz_accuracy"][k] == f32(h.eph) and es["pos_vert_accuracy"][k] == f32(h.epv), ts
+        for field, want in (("vel_test_ratio", h.vel_test_ratio), ("pos_test_ratio", h.pos_test_ratio),
+                            ("hgt_test_ratio", h.hgt_test_ratio), ("hdg_test_ratio", h.mag_test_ratio)):
+            assert es[field][k] == f32(want) or np.isnan(es[field][k]) and math.isnan(want), (ts, field)
+        flags = int(es["control_mode_flags"][k])
+        assert bool(flags & 4) == h.cs_gnss_pos and bool(flags & 1 << 44) == h.cs_gnss_vel
+        assert bool(flags & 512) == h.cs_baro_hgt and bool(flags & 1 << 29) == h.cs_inertial_dead_reckoning
+        assert bool(int(es["solution_status_flags"][k]) & 8) == h.xy_valid
+    assert int(es["control_mode_flags"][-1]) & 1 << 29 and not int(es["control_mode_flags"][0]) & 1 << 29

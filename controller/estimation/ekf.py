@@ -310,6 +310,7 @@ class Ekf:
             xy_reset_counter=int(w[k.K_RST_XY]), z_reset_counter=int(w[k.K_RST_Z]),
             vxy_reset_counter=int(w[k.K_RST_VXY]), vz_reset_counter=int(w[k.K_RST_VZ]),
             delta_xy=(float(w[k.K_DX]), float(w[k.K_DY])), delta_z=float(w[k.K_DZ]),
+            delta_vxy=(float(w[k.K_DVX]), float(w[k.K_DVY])), delta_vz=float(w[k.K_DVZ]),
             since_gnss_pos=since_pos, since_gnss_vel=since_vel, since_height=since_hgt, since_imu=since_imu,
         )
 

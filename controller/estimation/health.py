@@ -69,6 +69,8 @@ class EstimatorHealth:
     vz_reset_counter: int = 0
     delta_xy: tuple[float, float] = (0.0, 0.0)  # m
     delta_z: float = 0.0  # m
+    delta_vxy: tuple[float, float] = (0.0, 0.0)  # m/s
+    delta_vz: float = 0.0  # m/s
     # ---- ages, s (1e9: never)
     since_gnss_pos: float = 0.0  # s since the GNSS horizontal position was fused
     since_gnss_vel: float = 0.0

@@ -7,7 +7,8 @@ that are due (each at its interval, on a grid of the step times; at
 ``full_rate`` every step), ``vehicle_status`` when the pilot's status moved
 (its ``log_version``) and at least twice a second, the sensors' topics when a
 new sample came. The setpoints and the vehicle's status come from the pilot
-(``log_setpoint()``, ``log_status()``), the estimator's figures from its
+(``log_setpoint()``, ``log_status()``), the estimate's validity, accuracy
+and flags from the estimator's ``health()``, the EKF's test ratios from its
 ``summary()``. Battery samples arrive on their own zenoh key: each is logged
 :data:`BATTERY_LAG_US` after its own time, at the first step then, so where it
 lands in the file does not depend on when it arrived. Events (every
@@ -58,7 +59,7 @@ from controller.flightlog import ulog
 from controller.flightlog.px4 import NAV_STATE, SdlogMode
 from controller.flightlog.records import BUFFER_BYTES, ORDER, STEP_BYTES_MAX, Records
 from controller.flightlog.store import MAX_READ, LogEntry, LogError, LogStore, log_name, utc_from_text
-from controller.flightlog.writers import BATTERY_LAG_US, TopicWriters
+from controller.flightlog.writers import BATTERY_LAG_US, TRUTH_NAV, TopicWriters
 from controller.flightlog.topics import BY_NAME
 from controller.math.geodesy import Home
 from controller.model.home import DEFAULT_HOME
@@ -115,7 +116,8 @@ class FlightLogger(TopicWriters):
         ``log_version``, ``log_status()``, ``log_setpoint()``, ``params()``, ``param_types()``
         (:class:`controller.autopilot.manager.Autopilot`).
     estimator
-        What the pilot flies on; one with ``summary()`` (the EKF) fills the estimator's topics.
+        What the pilot flies on: its ``health()`` gives the estimate's validity and accuracy; one with
+        ``summary()`` too (the EKF) fills the estimator's topics.
     home : controller.math.geodesy.Home
     nominal : controller.model.vehicle.VehicleModel
         The law's model.
@@ -130,6 +132,7 @@ class FlightLogger(TopicWriters):
         self.pilot = pilot
         self.estimator = estimator
         self._summary: Callable | None = getattr(estimator, "summary", None)
+        self._health: Callable | None = getattr(estimator, "health", None)
         self.records = Records(home, nominal)
         self._variant = _VARIANTS.get(variant, 255)
         self._lock = threading.Lock()
@@ -166,6 +169,9 @@ class FlightLogger(TopicWriters):
         self._sp: tuple | None = None
         self._summary_us = -1
         self._sum: dict | None = None
+        self._health_us = -1
+        self._h = None
+        self._nav = TRUTH_NAV
         iv = (lambda name: 1 if config.full_rate else max(BY_NAME[name].interval_ms * 1000, 1))
         self._intervals = {name: iv(name) for name in ORDER}
         by_interval: dict[int, list] = {}

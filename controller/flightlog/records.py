@@ -6,9 +6,9 @@ one ``struct.pack_into`` per record, the message ids fixed by the topics'
 order), which :class:`~controller.flightlog.logger.FlightLogger` hands to its
 open files. Each ``put_<topic>`` method takes what the step gives and writes
 the topic's fields in its format's order; what PX4 fills and this vehicle
-cannot (accelerations it does not estimate, reset deltas of resets it never
-does, sensor accuracies it is not told) is NaN or 0 as PX4 marks "unknown"
-or "none", said at the field.
+cannot (accelerations it does not estimate, heading resets it never does,
+sensor accuracies it is not told) is NaN or 0 as PX4 marks "unknown" or
+"none", said at the field.
 
 Frames and units are PX4's: NED and FRD as here (no conversion), metres,
 radians, quaternions ``[w, x, y, z]`` of body FRD to NED (``mrp.quaternion_of``),
@@ -95,19 +95,22 @@ class Records:
                   mav_type & 0xFF, False, True, True)
 
     # ------------------------------------------------------------------ estimated and true state
-    def put_local_position(self, name: str, t_us: int, s, valid: tuple, sd: tuple) -> None:
+    def put_local_position(self, name: str, t_us: int, s, nav: tuple) -> None:
         """``vehicle_local_position`` (or ``..._groundtruth``) of the state ``s`` (16 floats, as a list).
 
-        ``valid``: xy, z, v_xy, v_z validity; ``sd``: eph, epv, evh, evv (m, m/s, 1-sigma). Accelerations:
-        NaN (not estimated); the distance to the ground: the height above home (flat ground), not valid
-        (no range sensor); no resets, no limits (0).
+        ``nav``: the estimate's xy, z, v_xy, v_z validity; eph, epv, evh, evv (m, m/s, 1-sigma); the xy, z,
+        vxy, vz reset counters; the last resets' changes (x, y, z, vx, vy, vz; m, m/s); dead reckoning
+        (:data:`controller.flightlog.writers.TRUTH_NAV`'s layout). Accelerations: NaN (not estimated); the
+        heading is good for control (the magnetometer or the truth); the distance to the ground: the height
+        above home (flat ground), not valid (no range sensor); no speed or height limits (0).
         """
         yaw = _euler(s[6], s[7], s[8])[2]
         h = self.home
-        self._put(name, t_us, t_us, valid[0], valid[1], valid[2], valid[3], s[0], s[1], s[2], 0.0, 0.0, 0, 0.0, 0,
-                  s[3], s[4], s[5], s[5], 0.0, 0.0, 0, 0.0, 0, NAN, NAN, NAN, yaw, 0.0, 0, True, True, True,
-                  self.ref_us, h.lat, h.lon, h.alt, -s[2], False, 0, sd[0], sd[1], sd[2], sd[3], False,
-                  0.0, 0.0, 0.0, 0.0)
+        valid, sd, rc, d, dr = nav
+        self._put(name, t_us, t_us, valid[0], valid[1], valid[2], valid[3], s[0], s[1], s[2], d[0], d[1],
+                  rc[0] & 0xFF, d[2], rc[1] & 0xFF, s[3], s[4], s[5], s[5], d[3], d[4], rc[2] & 0xFF, d[5],
+                  rc[3] & 0xFF, NAN, NAN, NAN, yaw, 0.0, 0, True, True, True, self.ref_us, h.lat, h.lon, h.alt,
+                  -s[2], False, 0, sd[0], sd[1], sd[2], sd[3], dr, 0.0, 0.0, 0.0, 0.0)
 
     def put_attitude(self, name: str, t_us: int, sigma) -> None:
         """``vehicle_attitude`` (or ``..._groundtruth``) of the MRP ``sigma`` (3 floats)."""
@@ -118,12 +121,15 @@ class Records:
         """``vehicle_angular_velocity`` (or ``..._groundtruth``); the derivative is NaN (not estimated)."""
         self._put(name, t_us, t_us, w[0], w[1], w[2], NAN, NAN, NAN)
 
-    def put_global_position(self, name: str, t_us: int, s, sd: tuple) -> None:
+    def put_global_position(self, name: str, t_us: int, s, nav: tuple) -> None:
         """``vehicle_global_position`` (or ``..._groundtruth``): the state's position as WGS-84 (no geoid:
-        AMSL and ellipsoid altitudes are the same); the terrain is home's altitude."""
+        AMSL and ellipsoid altitudes are the same), ``nav`` as :meth:`put_local_position`'s (the altitude's
+        reset is minus the down reset, as EKF2 gives it); the terrain is home's altitude."""
         h = self.home
         lat, lon, alt = h.to_geodetic(s[0], s[1], s[2])
-        self._put(name, t_us, t_us, lat, lon, alt, alt, 0.0, 0, 0, sd[0], sd[1], h.alt, True, False)
+        valid, sd, rc, d, dr = nav
+        self._put(name, t_us, t_us, lat, lon, alt, alt, -d[2], rc[0] & 0xFF, rc[1] & 0xFF, sd[0], sd[1], h.alt,
+                  True, dr)
 
     # ------------------------------------------------------------------ setpoints and commands
     def put_local_position_setpoint(self, t_us: int, ref: list, sigma_d: list, thrust_norm: float) -> None:
@@ -216,24 +222,33 @@ class Records:
         self._put("vehicle_magnetometer", t_us, max(int(m[M.MG_T] * 1e6 + 0.5), 0), 0, m[1], m[2], m[3], 0)
 
     # ------------------------------------------------------------------ the estimator
-    def put_estimator(self, t_us: int, s: dict, valid: tuple, flags: int) -> None:
-        """``estimator_status`` and ``estimator_innovation_test_ratios`` of the EKF's ``summary()``.
+    def put_estimator(self, t_us: int, s: dict, h, cs_flags: int, fault_flags: int) -> None:
+        """``estimator_status`` and ``estimator_innovation_test_ratios`` of the EKF (its ``summary()`` ``s`` and
+        its ``health()`` ``h``, an :class:`controller.estimation.health.EstimatorHealth`), as EKF2 fills them.
 
-        Test ratios as the EKF computes them (``innovation^2 / (gate^2 S)``, > 1 rejected): heading is the
-        magnetometer's, position the horizontal GPS position's, height the barometer's; those of sensors
-        this vehicle has not (vision, range, flow, airspeed, sideslip, drag) NaN. ``flags``: the
-        ``control_mode_flags`` bits.
+        ``estimator_status``: the accuracies are the health's eph and epv (EKF2's ``get_ekf_lpos_accuracy``),
+        the test ratios its reported ones (``|innovation| / (gate sqrt(S))``, NaN for a source not in use;
+        heading: the magnetometer's), ``cs_flags`` and ``fault_flags`` the ``control_mode_flags`` and
+        ``filter_fault_flags`` bits, the solution status from the validity flags (GPS glitch: the latest
+        GNSS velocity or position rejected; bad accelerometer: its vertical check), the reset counts the
+        health's. No output predictor (its tracking error 0) and no time slip in lockstep (0); the GNSS
+        checks' bits, the preflight innovation checks and the legacy (LPE) health and timeout flags 0.
+        ``estimator_innovation_test_ratios``: EKF2's aid-source ratios, ``innovation^2 / (gate^2 S)``, of the
+        latest sample whether fused or not (the summary's squared): each axis of the GNSS velocity, the GNSS
+        horizontal position and the magnetometer has the largest axis's; sensors this vehicle has not
+        (vision, range, flow, airspeed, sideslip, drag) and the heading (the 3-axis field is fused) NaN.
         """
-        psd, vsd = s["pos_sd"], s["vel_sd"]
-        sol = (1 | (2 if valid[2] else 0) | (4 if valid[3] else 0) | (8 if valid[0] else 0)
-               | (16 if valid[0] else 0) | (32 if valid[1] else 0) | (1024 if s.get("gps_glitch") else 0))
-        self._put("estimator_status", t_us, t_us, 0.0, float(math.hypot(vsd[0], vsd[1])),
-                  float(math.hypot(psd[0], psd[1])), 0, flags, 0, float(math.hypot(psd[0], psd[1])),
-                  float(psd[2]), s["mag_ratio"], s["vel_ratio"], s["pos_horiz_ratio"], s["hgt_ratio"], NAN, NAN,
-                  NAN, sol, 0, 0, 0, 0, 0, 0.0, False, False, False, False, False, 0, 0, 0, 0, 0, 0)
-        v, ph, pv, hg, mg = s["vel_ratio"], s["pos_horiz_ratio"], s["pos_vert_ratio"], s["hgt_ratio"], s["mag_ratio"]
-        self._put("estimator_innovation_test_ratios", t_us, t_us, v, 0.0, v, ph, 0.0, pv, NAN, NAN, NAN, NAN, NAN,
-                  NAN, NAN, hg, NAN, NAN, NAN, NAN, NAN, NAN, NAN, mg, mg, mg, mg, NAN, NAN, NAN, NAN, NAN, NAN)
+        sol = ((1 if h.attitude_valid else 0) | (2 if h.v_xy_valid else 0) | (4 if h.v_z_valid else 0)
+               | (24 if h.xy_valid else 0) | (32 if h.z_valid else 0) | (768 if h.cs_gnss_pos else 0)
+               | (1024 if h.reject_hor_pos or h.reject_hor_vel else 0) | (2048 if h.fs_bad_acc_vertical else 0))
+        self._put("estimator_status", t_us, t_us, 0.0, 0.0, 0.0, 0, cs_flags, fault_flags, h.eph, h.epv,
+                  h.mag_test_ratio, h.vel_test_ratio, h.pos_test_ratio, h.hgt_test_ratio, NAN, NAN, NAN, sol,
+                  h.vxy_reset_counter & 0xFF, h.vz_reset_counter & 0xFF, h.xy_reset_counter & 0xFF,
+                  h.z_reset_counter & 0xFF, 0, 0.0, False, False, False, False, False, 0, 0, 0, 0, 0, 0)
+        v, ph, pv, hg, mg = (s["vel_ratio"] ** 2, s["pos_horiz_ratio"] ** 2, s["pos_vert_ratio"] ** 2,
+                             s["hgt_ratio"] ** 2, s["mag_ratio"] ** 2)
+        self._put("estimator_innovation_test_ratios", t_us, t_us, v, v, v, ph, ph, pv, NAN, NAN, NAN, NAN, NAN,
+                  NAN, NAN, hg, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, mg, mg, mg, NAN, NAN, NAN, NAN, NAN, NAN)
 
     # ------------------------------------------------------------------ this project's
     def put_disturbance(self, t_us: int, eso_acc: list, eso_rot: list, x: list, x_prev: list, dt: float) -> None:

@@ -3,8 +3,10 @@
 A mixin of the logger (its state: the pilot, the estimator, the caches of the
 step, the records' buffer): each ``_w_<topic>`` writes one due topic from the
 step's true state ``xs`` (a list), the estimate ``est`` and what the pilot
-and the estimator say (:meth:`TopicWriters._setpoint`, fetched once per step;
-:meth:`TopicWriters._estimate_summary`, the EKF's ``summary()``); the sensor
+and the estimator say, each fetched once per step (:meth:`TopicWriters._setpoint`;
+:meth:`TopicWriters._estimate_health`, the estimator's ``health()``: validity,
+accuracy, resets, fusion and fault flags; :meth:`TopicWriters._estimate_summary`,
+the EKF's ``summary()``: the test ratios of every sample); the sensor
 topics come with each new sample; a battery sample is logged
 :data:`BATTERY_LAG_US` after its own time, at the first step then, so where
 it lands in the file does not depend on when it arrived on its zenoh key.
@@ -16,10 +18,30 @@ import math
 
 from controller.model import measurements as M
 
-__all__ = ["TopicWriters", "BATTERY_LAG_US"]
+__all__ = ["TopicWriters", "BATTERY_LAG_US", "TRUTH_NAV", "control_mode_flags", "filter_fault_flags"]
 
 BATTERY_LAG_US = 20_000  # us: a battery sample is logged at the first step this long after its time
 _NEW_SAMPLE = M.NEW_GPS | M.NEW_BARO | M.NEW_MAG
+#: What :meth:`TopicWriters._navigation` gives for the truth: (xy, z, v_xy, v_z valid), (eph, epv, evh, evv),
+#: reset counters (xy, z, vxy, vz), the last resets' changes (x, y, z, vx, vy, vz), dead reckoning.
+TRUTH_NAV = ((True, True, True, True), (0.0, 0.0, 0.0, 0.0), (0, 0, 0, 0), (0.0,) * 6, False)
+
+
+def control_mode_flags(h, mag_fused: bool, armed: bool) -> int:
+    """``estimator_status.control_mode_flags`` (PX4 v1.15's ``CS_*`` bits) of an ``EstimatorHealth``: tilt and
+    yaw aligned (0, 1: the attitude is propagated), GNSS position (2), 3-axis magnetometer (5, fused within
+    the last second), in air (7: armed and not landed by the land detector), barometer height (9), GNSS
+    height (11), at rest (26), inertial dead reckoning (29), GNSS velocity (44)."""
+    att = 3 if h.attitude_valid else 0
+    return (att | (4 if h.cs_gnss_pos else 0) | (32 if mag_fused else 0)
+            | (128 if armed and not h.cs_vehicle_at_rest else 0) | (512 if h.cs_baro_hgt else 0)
+            | (2048 if h.cs_gps_hgt else 0) | ((1 << 26) if h.cs_vehicle_at_rest else 0)
+            | ((1 << 29) if h.cs_inertial_dead_reckoning else 0) | ((1 << 44) if h.cs_gnss_vel else 0))
+
+
+def filter_fault_flags(h) -> int:
+    """``estimator_status.filter_fault_flags`` (PX4 v1.15's bits): bad vertical accelerometer (16), clipping (17)."""
+    return (1 << 16 if h.fs_bad_acc_vertical else 0) | (1 << 17 if h.fs_bad_acc_clipping else 0)
 
 
 class TopicWriters:
@@ -38,30 +60,31 @@ class TopicWriters:
             self._sum, self._summary_us = self._summary(), t_us
         return self._sum
 
-    def _validity(self, s: dict | None) -> tuple:
-        """xy, z, v_xy, v_z valid: the estimator's own flags when it gives them, else fused lately
-        (within PX4's ``EKF2_NOAID_TOUT``, 5 s) or flying on the truth."""
-        if s is None:
-            return (True, True, True, True)
-        if all(k in s for k in ("xy_valid", "z_valid", "v_xy_valid", "v_z_valid")):
-            return (bool(s["xy_valid"]), bool(s["z_valid"]), bool(s["v_xy_valid"]), bool(s["v_z_valid"]))
-        gps = s.get("since_gps", 1e9) < 5.0
-        hgt = gps or s.get("since_baro", 1e9) < 5.0
-        return (gps, hgt, gps, hgt)
+    def _estimate_health(self, t_us: int):
+        """The estimator's ``health()`` (:class:`controller.estimation.health.EstimatorHealth`) at this step,
+        fetched once per step; None for an estimator without one."""
+        if self._health is None:
+            return None
+        if self._health_us != t_us:
+            h = self._health()
+            self._h, self._health_us = h, t_us
+            self._nav = ((h.xy_valid, h.z_valid, h.v_xy_valid, h.v_z_valid), (h.eph, h.epv, h.evh, h.evv),
+                         (h.xy_reset_counter, h.z_reset_counter, h.vxy_reset_counter, h.vz_reset_counter),
+                         (h.delta_xy[0], h.delta_xy[1], h.delta_z, h.delta_vxy[0], h.delta_vxy[1], h.delta_vz),
+                         h.cs_inertial_dead_reckoning)
+        return self._h
 
-    def _sd(self, s: dict | None) -> tuple:
-        if s is None:
-            return (0.0, 0.0, 0.0, 0.0)
-        p, v = s["pos_sd"], s["vel_sd"]
-        return (float(math.hypot(p[0], p[1])), float(p[2]), float(math.hypot(v[0], v[1])), float(v[2]))
+    def _navigation(self, t_us: int) -> tuple:
+        """The estimate's validity, accuracy, resets and dead reckoning at this step (:data:`TRUTH_NAV`'s
+        layout), PX4 EKF2's ``vehicle_local_position`` fields as the estimator's health has them; an
+        estimator without one is valid and exact."""
+        return TRUTH_NAV if self._estimate_health(t_us) is None else self._nav
 
     def _w_local_position(self, t_us, xs, est) -> None:
-        s = self._estimate_summary(t_us)
-        self.records.put_local_position("vehicle_local_position", t_us, est.tolist(), self._validity(s), self._sd(s))
+        self.records.put_local_position("vehicle_local_position", t_us, est.tolist(), self._navigation(t_us))
 
     def _w_global_position(self, t_us, xs, est) -> None:
-        self.records.put_global_position("vehicle_global_position", t_us, est.tolist(),
-                                         self._sd(self._estimate_summary(t_us)))
+        self.records.put_global_position("vehicle_global_position", t_us, est.tolist(), self._navigation(t_us))
 
     def _w_attitude(self, t_us, xs, est) -> None:
         self.records.put_attitude("vehicle_attitude", t_us, est[6:9].tolist())
@@ -70,10 +93,10 @@ class TopicWriters:
         self.records.put_angular_velocity("vehicle_angular_velocity", t_us, est[9:12].tolist())
 
     def _w_local_position_truth(self, t_us, xs, est) -> None:
-        self.records.put_local_position("vehicle_local_position_groundtruth", t_us, xs, (True,) * 4, (0.0,) * 4)
+        self.records.put_local_position("vehicle_local_position_groundtruth", t_us, xs, TRUTH_NAV)
 
     def _w_global_position_truth(self, t_us, xs, est) -> None:
-        self.records.put_global_position("vehicle_global_position_groundtruth", t_us, xs, (0.0,) * 4)
+        self.records.put_global_position("vehicle_global_position_groundtruth", t_us, xs, TRUTH_NAV)
 
     def _w_attitude_truth(self, t_us, xs, est) -> None:
         self.records.put_attitude("vehicle_attitude_groundtruth", t_us, xs[6:9])
@@ -108,13 +131,12 @@ class TopicWriters:
         s = self._estimate_summary(t_us)
         if s is None:
             return
-        valid = self._validity(s)
-        # PX4's control_mode_flags bits: tilt and yaw aligned, GNSS position, 3-axis mag, in air, baro height,
-        # GNSS velocity
-        fl = 1 | 2 | (4 if s["since_gps"] < 1.0 else 0) | (32 if s["since_mag"] < 1.0 else 0)
-        fl |= (128 if self._takeoff_us and self._status is not None and self._status[1] else 0)
-        fl |= (512 if s["since_baro"] < 1.0 else 0) | ((1 << 44) if s["since_gps"] < 1.0 else 0)
-        self.records.put_estimator(t_us, s, valid, fl)
+        h = self._estimate_health(t_us)
+        if h is None:
+            return
+        armed = self._status is not None and self._status[1]
+        self.records.put_estimator(t_us, s, h, control_mode_flags(h, s["since_mag"] < 1.0, armed),
+                                   filter_fault_flags(h))
 
     def _w_disturbance(self, t_us, xs, est) -> None:
         sp = self._setpoint(t_us)
