@@ -7,6 +7,7 @@ on their own); what it wrote is read back by pyulog, as PX4's tools read it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import struct
 
@@ -28,7 +29,8 @@ UTC0 = utc_from_text("2025-01-01T12:00:00Z")
 class Rig:
     """The autopilot on the plant (tests/autopilot_sim.py) with a flight logger beside it, as the node runs it."""
 
-    def __init__(self, tmp_path, *, sdlog: float | None = None, flight: bool = True, log_dir: bool = True, **cfg):
+    def __init__(self, tmp_path, *, sdlog: float | None = None, flight: bool = True, log_dir: bool = True,
+                 estimator=None, **cfg):
         self.sim = Sim()
         self.ap = self.sim.ap
         if sdlog is not None:
@@ -36,8 +38,8 @@ class Rig:
         self.config = LoggerConfig(flight_path=tmp_path / "flight.ulg" if flight else None,
                                    log_dir=tmp_path / "log" if log_dir else None, utc_start_us=UTC0, law="wang_su",
                                    **cfg)
-        self.log = FlightLogger(self.config, self.ap, _Truth(), self.config.home_position(), self.ap.nominal,
-                                "repaired")
+        self.log = FlightLogger(self.config, self.ap, estimator or _Truth(), self.config.home_position(),
+                                self.ap.nominal, "repaired")
         self.battery_at = 0.0
 
     def run(self, seconds: float) -> None:
@@ -82,6 +84,27 @@ class _Truth:
 
     def update(self, t, x, meas=None):
         return x
+
+
+class _Reporting(_Truth):
+    """The truth with a health and a summary that give each field its own value (exact in float32)."""
+
+    def __init__(self):
+        from controller.estimation.health import TRUTH
+
+        self.h = dataclasses.replace(
+            TRUTH, t=0.0, xy_valid=False, v_xy_valid=False, eph=1.5, epv=2.5, evh=0.75, evv=0.375,
+            vel_test_ratio=0.5, pos_test_ratio=1.25, hgt_test_ratio=0.25, baro_test_ratio=0.25, mag_test_ratio=0.125,
+            cs_gnss_pos=False, cs_gps_hgt=False, cs_inertial_dead_reckoning=True, fs_bad_acc_vertical=True,
+            reject_hor_pos=True, xy_reset_counter=3, z_reset_counter=4, vxy_reset_counter=5, vz_reset_counter=6,
+            delta_xy=(0.5, -0.25), delta_z=0.75, delta_vxy=(-1.5, 2.0), delta_vz=0.625)
+
+    def health(self):
+        return self.h
+
+    def summary(self):
+        return {"vel_ratio": 0.5, "pos_horiz_ratio": 1.25, "pos_vert_ratio": 0.375, "hgt_ratio": 0.25,
+                "mag_ratio": 0.125, "since_mag": 0.1}
 
 
 def _ulog(path):
@@ -397,3 +420,36 @@ def test_the_ekfs_descend_and_its_health_are_logged_as_ekf2_and_the_commander_lo
         assert bool(flags & 512) == h.cs_baro_hgt and bool(flags & 1 << 29) == h.cs_inertial_dead_reckoning
         assert bool(int(es["solution_status_flags"][k]) & 8) == h.xy_valid
     assert int(es["control_mode_flags"][-1]) & 1 << 29 and not int(es["control_mode_flags"][0]) & 1 << 29
+
+
+def test_each_health_field_lands_in_the_px4_field_of_its_name(tmp_path):
+    r = Rig(tmp_path, log_dir=False, estimator=_Reporting())
+    r.run(0.6)
+    r.log.close()
+    u = _ulog(tmp_path / "flight.ulg")
+    lp = {k: v[-1] for k, v in u.get_dataset("vehicle_local_position").data.items()}
+    assert [lp[k] for k in ("xy_valid", "z_valid", "v_xy_valid", "v_z_valid", "dead_reckoning")] == [0, 1, 0, 1, 1]
+    assert [lp[k] for k in ("eph", "epv", "evh", "evv")] == [1.5, 2.5, 0.75, 0.375]
+    assert [lp[k] for k in ("xy_reset_counter", "z_reset_counter", "vxy_reset_counter", "vz_reset_counter")] == \
+        [3, 4, 5, 6]
+    assert [lp[k] for k in ("delta_xy[0]", "delta_xy[1]", "delta_z", "delta_vxy[0]", "delta_vxy[1]", "delta_vz")] == \
+        [0.5, -0.25, 0.75, -1.5, 2.0, 0.625]
+    gp = {k: v[-1] for k, v in u.get_dataset("vehicle_global_position").data.items()}
+    assert [gp[k] for k in ("eph", "epv", "lat_lon_reset_counter", "alt_reset_counter", "delta_alt",
+                            "dead_reckoning")] == [1.5, 2.5, 3, 4, -0.75, 1]
+    truth = {k: v[-1] for k, v in u.get_dataset("vehicle_local_position_groundtruth").data.items()}
+    assert truth["xy_valid"] == 1 and truth["eph"] == 0.0 and truth["xy_reset_counter"] == 0
+    es = {k: v[-1] for k, v in u.get_dataset("estimator_status").data.items()}
+    assert [es[k] for k in ("pos_horiz_accuracy", "pos_vert_accuracy", "vel_test_ratio", "pos_test_ratio",
+                            "hgt_test_ratio", "hdg_test_ratio")] == [1.5, 2.5, 0.5, 1.25, 0.25, 0.125]
+    # tilt, yaw aligned; 3-axis mag; baro height; inertial dead reckoning; GNSS velocity (not in air: disarmed)
+    assert es["control_mode_flags"] == 1 | 2 | 32 | 512 | 1 << 29 | 1 << 44
+    assert es["filter_fault_flags"] == 1 << 16
+    assert es["solution_status_flags"] == 1 | 4 | 32 | 1024 | 2048  # attitude, v_z, z; GPS glitch, bad accel
+    assert [es[k] for k in ("reset_count_vel_ne", "reset_count_vel_d", "reset_count_pos_ne", "reset_count_pod_d")] \
+        == [5, 6, 3, 4]
+    assert np.isnan(es["tas_test_ratio"]) and es["time_slip"] == 0.0
+    tr = {k: v[-1] for k, v in u.get_dataset("estimator_innovation_test_ratios").data.items()}
+    assert [tr[k] for k in ("gps_hvel[0]", "gps_hvel[1]", "gps_vvel", "gps_hpos[0]", "gps_vpos", "baro_vpos",
+                            "mag_field[2]")] == [0.25, 0.25, 0.25, 1.5625, 0.140625, 0.0625, 0.015625]
+    assert np.isnan(tr["heading"]) and np.isnan(tr["ev_hpos[0]"])
