@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import shutil
 import signal
 import subprocess
@@ -25,6 +26,7 @@ import pytest
 import pyulog
 from pyulog.px4 import PX4ULog
 from controller.flightlog.reader import read_ulog
+from controller.flightlog.topics import BY_NAME
 from controller.transport.record import read_record
 from sitl import logs, report
 from sitl.api import Vehicle, landed
@@ -61,6 +63,28 @@ EXPECTED = {
     "vtol_disturbance": ["eso_accel_ned[0]", "true_accel_ned[2]", "eso_rot_body[0]", "true_rot_body[2]"],
     "vtol_control_law": ["variant", "hover_thrust_n", "mpc_thr_hover", "torque_max_nm"],
 }
+
+
+def documented() -> dict[str, set[str]]:
+    """Each topic docs/logs.md lists under "What a log holds" -> the fields it names for it (a backticked
+    name that is a field of a topic named in the same table row or list item; an array, each element)."""
+    text = (REPO / "docs" / "logs.md").read_text()
+    section = text[text.index("### What a log holds"):text.index("### Flight Review's standard plots")]
+    out: dict[str, set[str]] = {}
+    for block in re.split(r"\n(?=\| `|- `)|\n\n", section):
+        names = re.findall(r"`([^`]+)`", block)
+        topics = [n for n in names if n in BY_NAME]
+        for t in topics:
+            out.setdefault(t, set())
+        for n in names:
+            m = re.fullmatch(r"([a-z_0-9]+)(?:\[\d+\])?", n)
+            for t in topics if m else ():
+                f = next((f for f in BY_NAME[t].fields if f.name == m.group(1)), None)
+                if f is not None:
+                    out[t] |= {f"{f.name}[{i}]" for i in range(f.count)} if f.count else {f.name}
+    return out
+
+
 INFO = {"sys_name": "PX4", "ver_hw": "PX4_SITL", "ver_sw_release": 0x010F04FF, "ver_data_format": 2, "time_ref_utc": 0}
 
 
@@ -71,13 +95,15 @@ def _tool(name: str, *args) -> subprocess.CompletedProcess:
 
 
 def check_log(path: Path, record: dict, tmp: Path) -> pyulog.ULog:
-    """Every check of the module docstring on one flight's log and record."""
+    """Every check of the module docstring on one flight's log and record (the topics and fields: those the
+    page lists, :func:`documented`, and those Flight Review plots, :data:`EXPECTED`)."""
     u = pyulog.ULog(str(path))
     assert not u.file_corruption
     PX4ULog(u).add_roll_pitch_yaw()
-    for topic, fields in EXPECTED.items():
+    doc = documented()
+    for topic in set(doc) | set(EXPECTED):
         d = u.get_dataset(topic).data
-        missing = [f for f in fields if f not in d]
+        missing = [f for f in doc.get(topic, set()) | set(EXPECTED.get(topic, ())) if f not in d]
         assert not missing, (topic, missing)
     for d in u.data_list:
         assert np.all(np.diff(d.data["timestamp"].astype(np.int64)) >= 0), d.name
@@ -160,6 +186,16 @@ def test_vtol_sitl_log_says_what_the_record_says(flight, capsys):
     assert f"{fig.rms_m[0]:.4f}" in out
     assert logs.main([str(folder / "flight.ulg"), "--json", "-"]) == 0
     assert json.loads(capsys.readouterr().out)["samples"] == fig.samples
+
+
+def test_the_topics_and_fields_the_page_lists_are_all_checked():
+    doc = documented()
+    assert set(doc) == set(BY_NAME)  # every topic logged is on the page
+    assert {"nav_state", "failsafe", "gcs_connection_lost"} <= doc["vehicle_status"]
+    assert {"eph", "evv", "dead_reckoning", "delta_vxy[1]", "xy_reset_counter"} <= doc["vehicle_local_position"]
+    assert {"lat_lon_reset_counter", "delta_alt"} <= doc["vehicle_global_position"]
+    assert {"control_mode_flags", "hdg_test_ratio", "time_slip"} <= doc["estimator_status"]
+    assert {"eso_accel_ned[2]", "torque_max_nm"} <= doc["vtol_disturbance"] | doc["vtol_control_law"]
 
 
 def test_vtol_sitl_log_of_a_file_that_is_no_log_is_one_line(tmp_path):
