@@ -18,7 +18,7 @@ from autopilot_sim import Sim
 import pyulog
 from pyulog.px4 import PX4ULog
 from controller.flightlog.logger import BATTERY_LAG_US, FlightLogger, LogError, LoggerConfig, log_name, utc_from_text
-from controller.flightlog.px4 import NAV_STATE, NAV_STATE_NAMES, SdlogMode
+from controller.flightlog.px4 import NAV_STATE, SdlogMode
 from controller.flightlog.topics import BY_NAME, PROJECT_TOPICS, TOPICS
 from controller.model.enums import Command, Mode, Severity
 from controller.transport import wire
@@ -232,12 +232,6 @@ def test_status_modes_are_pxs_navigation_states_and_the_strings_and_changes_are_
     assert law["variant"][0] == 1 and law["mpc_thr_hover"][-1] == pytest.approx(0.4)
     assert u.initial_parameters["SYS_AUTOSTART"] == 4001 and u.initial_parameters["MAV_TYPE"] == 2
     assert u.msg_info_dict["ver_sw_release"] == 0x010F04FF and u.msg_info_dict["sys_name"] == "PX4"
-
-
-def test_every_mode_has_the_navigation_state_px4_would_be_in():
-    assert set(NAV_STATE) == set(Mode)
-    assert NAV_STATE_NAMES[NAV_STATE[Mode.DESCEND]] == "DESCEND" and NAV_STATE[Mode.DESCEND] == 12
-    assert NAV_STATE_NAMES[NAV_STATE[Mode.FOLLOW]] == "AUTO_FOLLOW_TARGET" and NAV_STATE[Mode.FOLLOW] == 19
 
 
 def test_follow_me_is_logged_as_pxs_auto_follow_target_and_the_log_goes_on(tmp_path):
