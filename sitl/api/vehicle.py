@@ -79,6 +79,14 @@ class Vehicle:
         A ``.waypoints`` or ``.plan`` file (or a ``link.mission_files.Mission``):
         read and checked at once; its home is the vehicle's unless ``home``
         is given; ``upload_mission()`` uploads it.
+    options : VehicleOptions, optional
+        All the options below in one record (:class:`~sitl.api.options.VehicleOptions`);
+        keyword arguments given beside it override its fields.
+    **kw
+        Any field of :class:`~sitl.api.options.VehicleOptions`, by name (below).
+
+    Other Parameters
+    ----------------
     controller : str, optional
         One of ``controller_names()`` (default ``wang_su_repaired``).
     disturbance : str, optional
