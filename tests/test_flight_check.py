@@ -160,7 +160,7 @@ def test_a_flight_check_is_refused_or_superseded_in_one_line(stack):
 @pytest.mark.slow
 def test_a_mission_stops_at_the_same_step_with_the_same_record_both_ways(tmp_path):
     from sitl.api import Vehicle
-    from sitl.fly import CHECK_EVERY_S, estimate_duration, flight_over as fly_rule
+    from sitl.fly import CHECK_EVERY_S, estimate_duration
 
     out = []
     for k, checked in enumerate((False, True)):
@@ -171,7 +171,7 @@ def test_a_mission_stops_at_the_same_step_with_the_same_record_both_ways(tmp_pat
             if checked:
                 t = v.run_until_flight_over(limit)
             else:
-                t = v.run_until(fly_rule, limit)
+                t = v.run_until(lambda v: v.flight_over(), limit)  # the rule judged here, every check
             out.append((t, v.state.seq, v.was_airborne, v.figures().digest))
     assert out[0] == out[1]
     assert out[0][2] and out[0][1] > 5000

@@ -15,7 +15,11 @@ def test_on_ground_is_said_when_the_touchdown_is_confirmed_and_a_disarm_then_is_
         assert g.arm().result == M.MAV_RESULT_ACCEPTED
         assert g.takeoff(3.0).result == M.MAV_RESULT_ACCEPTED
         v.run_until(lambda v: v.status.mode == Mode.HOLD and abs(v.state.altitude_m - 3.0) < 0.2, sim_timeout=30)
-        v.run_for(0.5)
+        for _ in range(30):  # EXTENDED_SYS_STATE comes at 1 Hz: the first one after the takeoff ended says IN_AIR
+            v.run_for(0.1)
+            g.drain()
+            if g.seen.landed_state != M.MAV_LANDED_STATE_TAKEOFF:
+                break
         assert g.seen.landed_state == M.MAV_LANDED_STATE_IN_AIR
         assert g.land().result == M.MAV_RESULT_ACCEPTED
         contact = False

@@ -85,3 +85,19 @@ def test_an_orbit_a_moment_into_a_takeoff_climbs_to_the_circle_and_never_dives()
                                    dist.append(math.hypot(s.plant.x[0] - 134.5, s.plant.x[1] - 68.6)), False)[2])
     assert min(alts) > start_alt - 0.1 and max(alts) < 43.5
     assert abs(dist[-1] - 8.0) < 0.5 and sim.ap.mode == Mode.ORBIT  # on the circle, far away, after the approach
+
+
+def test_an_orbit_from_rest_on_its_circle_gathers_speed_along_it_and_turns_to_the_centre_meanwhile():
+    """PX4's orbit from a hold on the circle: accelerates along the circle at once, turning its heading meanwhile
+    (no swing back to gather speed, no wait for the heading first)."""
+    sim = airborne_sim(5.0)
+    center = (0.0, 5.0)  # the vehicle, facing north, is on the circle's west point
+    r = sim.cmd(Command.ORBIT, p1=5.0, p2=2.5, p3=0.0, p4=center[0], p5=center[1], p6=math.nan)
+    assert r.result == Result.ACCEPTED, r
+    c = circling(sim, 8.0, center)
+    t = np.arange(1, len(c) + 1) * 0.1  # s after the command
+    assert np.abs(c[:, 0] - 5.0).max() < 0.1  # on the circle throughout
+    assert np.all(np.abs(c[t >= 2.0, 1] - 2.5) < 0.1)  # at its speed within 2 s
+    face = np.degrees(np.abs(np.remainder(c[:, 2] - c[:, 3] + np.pi, 2 * np.pi) - np.pi))
+    assert face[t >= 5.0].max() < 2.0  # facing the centre within 5 s (a quarter turn at MPC_YAWRAUTO_MAX)
+    assert np.abs(c[:, 4] + 5.0).max() < 0.2  # at its altitude

@@ -9,8 +9,10 @@ altitude, PX4's 1 m/s, the front to the centre (PX4's ``MC_ORBIT_YAW_MOD``
 a given centre's circle nowhere near the vehicle; departure, one line).
 
 The join is one degree-9 piece from the reference in force to the circle's
-state (position .. snap and yaw) at the point nearest the vehicle
-(:func:`controller.trajectory.hermite.join`), so there is no step; the circle
+state (position .. snap and yaw), entered ahead of the point nearest the
+vehicle by the arc it covers while it gathers the orbit's speed, so there is
+no step and a vehicle at rest on the circle accelerates along it; the heading
+turns to the circle's meanwhile (:meth:`Orbit._entry`). The circle
 is Hermite pieces through the exact circle's states 1/16 of a turn apart,
 two turns ahead, extended as the vehicle goes round. The speed is bounded
 so the centripetal acceleration stays within ``MPC_ACC_HOR``.
@@ -27,7 +29,7 @@ from controller.autopilot.flightplan import FlightPlan, bearing, start_from, wit
 from controller.autopilot.modes.base import FlightMode, ModeError
 from controller.model.enums import Mode, Result, Severity
 from controller.model.state import REF_YAW
-from controller.trajectory.hermite import DERIVS, circle_states, hermite_pieces, join
+from controller.trajectory.hermite import DERIVS, circle_states, hermite_pieces
 from controller.trajectory.min_snap import NCOL, PiecewisePolynomial, line
 
 __all__ = ["Orbit", "OrbitRequest", "YawBehaviour", "MIN_RADIUS_M", "MAX_RADIUS_M", "DEFAULT_SPEED"]
@@ -37,6 +39,21 @@ MAX_RADIUS_M = 1000.0  # m, PX4's MC_ORBIT_RAD_MAX
 DEFAULT_SPEED = 1.0  # m/s, PX4's default tangential speed
 KNOTS_PER_TURN = 16
 TURNS_AHEAD = 2
+
+
+def _fade(u: np.ndarray) -> np.ndarray:
+    """``1 - s(u)`` for the quintic smoothstep ``s`` (0 to 1 over ``u`` in [0, 1], its first two derivatives 0 at
+    both ends), with its first four derivatives in ``u``: (len(u), 5); 1, 0, ... before, 0 after."""
+    u = np.asarray(u, dtype=float)
+    c = np.clip(u, 0.0, 1.0)
+    inside = ((u > 0.0) & (u < 1.0)).astype(float)
+    out = np.zeros((len(u), 5))
+    out[:, 0] = 1.0 - (10.0 * c**3 - 15.0 * c**4 + 6.0 * c**5)
+    out[:, 1] = -(30.0 * c**2 - 60.0 * c**3 + 30.0 * c**4) * inside
+    out[:, 2] = -(60.0 * c - 180.0 * c**2 + 120.0 * c**3) * inside
+    out[:, 3] = -(60.0 - 360.0 * c + 360.0 * c**2) * inside
+    out[:, 4] = -(-360.0 + 720.0 * c) * inside
+    return out
 
 
 class YawBehaviour:
@@ -111,40 +128,95 @@ class Orbit(FlightMode):
             raise ModeError(Result.INVALID, f"orbit: yaw behaviour {yb:g} unknown")
         self.center_ne, self.down, self.radius, self.speed, self.yaw_behaviour = (cn, ce), down, radius, speed, int(yb)
         self.rate = math.copysign(speed / abs(radius), radius)  # rad/s, d(theta)/dt
-        theta0 = bearing((cn, ce), ref[0:3])
-        if theta0 is None:
-            theta0 = float(ref[REF_YAW])
+        near = bearing((cn, ce), ref[0:3])
+        if near is None:
+            near = float(ref[REF_YAW])
         self._yaw_const = float(ref[REF_YAW])
-        self._theta0 = theta0
-        self._yaw0: float | None = None  # the (unwrapped) yaw at the entry, once known
-        entry = self._states([theta0])[0]
+        self._yaw_delta = 0.0
         start = np.zeros((DERIVS, NCOL))
         start[:, :3] = np.asarray(ref[0:15]).reshape(5, 3)
         start[0:3, 3] = ref[15:18]
-        entry[0, 3] = float(ref[REF_YAW]) + math.remainder(entry[0, 3] - float(ref[REF_YAW]), 2.0 * math.pi)
-        self._yaw0 = entry[0, 3]  # the (unwrapped) yaw at the entry
-        piece, T = join(t, start, entry, max(speed, s.cruise_speed), s.acc_max, s.yaw_rate_max)
-        if not within_envelope(piece, t, t + T, ref, entry[0, 0:3], s.acc_max):
+        best = self._onto_circle(t, start, ref, near)
+        if best is None:
             # a far circle, or a start still climbing or landing, would carry the join out of the box of where it
             # starts, stops and enters (once: an orbit 2 s into a takeoff dived into the ground): brake, fly the
-            # straight line to the circle's nearest point, and join from rest there (PX4 approaches the circle first)
+            # straight line to the circle's nearest point keeping the heading, and join from rest there (PX4
+            # approaches the circle first)
             legs, t1, pos, yaw = start_from(t, ref, s)
-            legs.append(line(t1, pos, entry[0, 0:3], s.cruise_speed, s.acc_max, yaw, float(entry[0, 3]),
-                             s.yaw_rate_max, speed_up=s.auto_up, speed_down=s.auto_down, jerk_max=s.jerk_max))
+            near_pos = self._entry(near, yaw, 0.0)[0, 0:3]
+            legs.append(line(t1, pos, near_pos, s.cruise_speed, s.acc_max, yaw, yaw, s.yaw_rate_max,
+                             speed_up=s.auto_up, speed_down=s.auto_down, jerk_max=s.jerk_max))
             approach = PiecewisePolynomial.concat(legs)
             t2 = approach.duration
             rest = np.zeros((DERIVS, NCOL))
-            rest[0, 3] = float(entry[0, 3])
-            last, T2 = join(t2, rest + np.vstack([np.r_[entry[0, 0:3], 0.0], np.zeros((DERIVS - 1, NCOL))]), entry,
-                            max(speed, s.cruise_speed), s.acc_max, s.yaw_rate_max)
-            piece, T = PiecewisePolynomial.concat([approach, last]), t2 + T2 - t
+            rest[0, 0:3], rest[0, 3] = near_pos, yaw
+            rest_ref = np.zeros_like(np.asarray(ref, dtype=float))
+            rest_ref[0:3], rest_ref[REF_YAW] = near_pos, yaw
+            theta0, entry, last, T2 = self._onto_circle(t2, rest, rest_ref, near, any_box=True)
+            best = (theta0, entry, PiecewisePolynomial.concat([approach, last]), t2 + T2 - t)
+        theta0, entry, piece, T = best
+        self._entry(theta0, self._yaw_from, self._tau_entry)  # the chosen entry's heading fade in force
         self.t_circle = t + T
         self._build(self.t_circle, theta0, piece)
+
+    def _onto_circle(self, t: float, start: np.ndarray, ref, near: float, any_box: bool = False):
+        """The shortest join from ``start`` (the reference ``ref``) onto the circle: ``(theta, entry, piece, T)``.
+
+        The circle is entered ahead of its nearest point ``near`` by the arc the vehicle covers while it
+        reaches the orbit's speed along it, ``(v0 + v) T / 2`` for a join of ``T`` s from a speed ``v0``
+        along the circle, so a start at rest on the circle accelerates along it, as PX4's orbit does, instead
+        of swinging back to gather speed. The heading turns to the circle's meanwhile (:meth:`_entry`). The
+        first ``T`` whose speed, acceleration and yaw rate keep within the limits and whose path keeps
+        inside the box of start, stop and entry; None when there is none (``any_box``: the limits alone
+        decide, the longest ``T`` at worst).
+        """
+        s = self.ctx.settings
+        speed = abs(self.rate) * abs(self.radius)
+        tangent = np.array([-math.sin(near), math.cos(near)]) * math.copysign(1.0, self.rate)  # (n, e) going round
+        v0 = max(float(np.dot(start[1, 0:2], tangent)), 0.0)
+        v_lim = max(speed, s.cruise_speed, float(np.linalg.norm(start[1, :3])))
+        a_lim = max(s.acc_max, float(np.linalg.norm(start[2, :3])))
+        y_lim = max(s.yaw_rate_max, abs(float(start[1, 3]))) + abs(self.rate)
+        frac = np.linspace(0.0, 1.0, 101)
+        self._yaw_from = float(start[0, 3])
+        for T in np.geomspace(0.3, 30.0, 48):
+            arc = min(0.5 * (v0 + speed) * T, 0.5 * math.pi * abs(self.radius))
+            theta = near + math.copysign(arc / abs(self.radius), self.rate)
+            entry = self._entry(theta, self._yaw_from, T)
+            piece = hermite_pieces([t, t + T], np.stack([start, entry]))
+            r = piece.sample_many(t + frac * T)
+            if (np.linalg.norm(r[:, 3:6], axis=1).max() <= v_lim * 1.02
+                    and np.linalg.norm(r[:, 6:9], axis=1).max() <= a_lim * 1.02
+                    and np.abs(r[:, 16]).max() <= y_lim * 1.02
+                    and (any_box or within_envelope(piece, t, t + T, ref, entry[0, 0:3], s.acc_max))):
+                self._tau_entry = float(T)
+                return theta, entry, piece, float(T)
+        self._tau_entry = float(T)
+        return (theta, entry, piece, float(T)) if any_box else None
+
+    def _entry(self, theta: float, yaw_from: float, tau: float) -> np.ndarray:
+        """The circle's state (position .. snap and yaw) at ``theta``, reached ``tau`` s after the join starts at
+        the heading ``yaw_from`` (rad); sets the circle's heading from there on.
+
+        Facing the centre or along the circle, the heading is the circle's (unwrapped to within half a turn
+        of ``yaw_from``) plus an offset from ``yaw_from`` that fades out smoothly (a quintic) over the time
+        MPC_YAWRAUTO_MAX needs for it, counted from the join's start: the vehicle turns to face the centre
+        while it gathers speed, as PX4's orbit turns its heading setpoint at once (PX4's attitude loop,
+        MC_YAWRATE_MAX, does the turning; here the reference does, within the auto yaw rate).
+        """
+        self._theta0, self._yaw0, self._yaw_delta, self._tau0 = theta, None, 0.0, tau
+        base = float(self._states([theta])[0][0, 3])
+        self._yaw0 = yaw_from + math.remainder(base - yaw_from, 2.0 * math.pi)
+        if self.yaw_behaviour in (YawBehaviour.FRONT_TO_CENTER, YawBehaviour.FRONT_TANGENT):
+            self._yaw_delta = yaw_from - self._yaw0
+            self._yaw_T = max(1.875 * abs(self._yaw_delta) / self.ctx.settings.yaw_rate_max, 1e-3)
+        return self._states([theta])[0]
 
     def _states(self, theta) -> np.ndarray:
         theta = np.asarray(theta, dtype=float)
         yb = self.yaw_behaviour
-        if yb in (YawBehaviour.FRONT_TO_CENTER, YawBehaviour.FRONT_TANGENT):
+        facing = yb in (YawBehaviour.FRONT_TO_CENTER, YawBehaviour.FRONT_TANGENT)
+        if facing:
             off = math.pi if yb == YawBehaviour.FRONT_TO_CENTER else math.copysign(math.pi / 2.0, self.rate)
             yaw0 = self._yaw0 if self._yaw0 is not None else theta[0] + off
             yaw = yaw0 + (theta - self._theta0)
@@ -152,7 +224,14 @@ class Orbit(FlightMode):
         else:
             yaw = np.full(len(theta), self._yaw_const)
             yaw_rate = 0.0
-        return circle_states(theta, self.center_ne, self.down, abs(self.radius), self.rate, yaw, yaw_rate)
+        out = circle_states(theta, self.center_ne, self.down, abs(self.radius), self.rate, yaw, yaw_rate)
+        if facing and self._yaw_delta:
+            T = self._yaw_T
+            u = (self._tau0 + (theta - self._theta0) / self.rate) / T
+            fade = _fade(u)  # (len, 5): 1 - smoothstep and its derivatives in u
+            for k in range(DERIVS):
+                out[:, k, 3] += self._yaw_delta * fade[:, k] / T ** k
+        return out
 
     def _build(self, t_from: float, theta_from: float, before: PiecewisePolynomial | None = None) -> None:
         """Pieces for TURNS_AHEAD turns from ``theta_from`` at ``t_from`` (after ``before``, the join)."""
