@@ -203,6 +203,7 @@ def test_a_text_of_whole_chunks_ends_with_an_empty_one_and_the_ground_station_jo
 
 def test_request_data_stream_sets_group_rates(rig):
     gcs = rig.gcs
+    rig.stub.state(200, 20.0, on_ground=True)  # a state to stream ATTITUDE from (whatever ran before)
     gcs.mav.request_data_stream_send(1, 1, M.MAV_DATA_STREAM_EXTRA1, 25, 1)
     time.sleep(0.3)
     gcs.drain()
