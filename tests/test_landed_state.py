@@ -15,12 +15,10 @@ def test_on_ground_is_said_when_the_touchdown_is_confirmed_and_a_disarm_then_is_
         assert g.arm().result == M.MAV_RESULT_ACCEPTED
         assert g.takeoff(3.0).result == M.MAV_RESULT_ACCEPTED
         v.run_until(lambda v: v.status.mode == Mode.HOLD and abs(v.state.altitude_m - 3.0) < 0.2, sim_timeout=30)
-        for _ in range(30):  # EXTENDED_SYS_STATE comes at 1 Hz: the first one after the takeoff ended says IN_AIR
-            v.run_for(0.1)
-            g.drain()
-            if g.seen.landed_state != M.MAV_LANDED_STATE_TAKEOFF:
-                break
-        assert g.seen.landed_state == M.MAV_LANDED_STATE_IN_AIR
+        # EXTENDED_SYS_STATE streams at 1 Hz of the wall clock, the clock standing in HOLD: IN_AIR comes
+        g.drain()
+        m = g.wait("EXTENDED_SYS_STATE", 5.0, lambda m: m.landed_state == M.MAV_LANDED_STATE_IN_AIR)
+        assert m is not None, f"landed state {g.seen.landed_state}, not IN_AIR, in HOLD 3 m up"
         assert g.land().result == M.MAV_RESULT_ACCEPTED
         contact = False
         for _ in range(400):  # 40 s of simulated time, in 0.1 s slices
