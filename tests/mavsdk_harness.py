@@ -42,7 +42,17 @@ def fly_script(script, *, timeout: float = 240.0, **vehicle_options) -> None:
             finally:
                 drone._stop_mavsdk_server()
 
-        asyncio.run(asyncio.wait_for(main(), timeout))
+        try:
+            asyncio.run(asyncio.wait_for(main(), timeout))
+        except BaseException as e:  # what the vehicle said and where it is, for a failure read from a CI log
+            try:
+                said = "\n".join(f"  {ev.source}: {ev.text}" for ev in v.events[-40:])
+                s, st = v.state, v.status
+                e.add_note(f"vehicle at t = {s.t:.2f} s: pos_ned {[round(float(x), 2) for x in s.pos_ned]}, "
+                           f"mode {st.mode!r}, armed {st.armed}; its last events:\n{said}")
+            except Exception as why:  # a stack that is gone says nothing more
+                e.add_note(f"(the vehicle could not be read: {why})")
+            raise
 
 
 async def connect(v: Vehicle) -> System:
