@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from controller.autopilot.modes.base import FlightMode, ModeError, Transition
+from controller.autopilot.modes.base import FlightMode, ModeError, Transition, state_reference
 from controller.autopilot.settings import failsafe_mode
 from controller.model.enums import Mode, Result, Severity
 from controller.trajectory.shaper import ACCELERATION, VELOCITY, Shaper
@@ -52,11 +52,15 @@ class Position(FlightMode):
         ctx = self.ctx
         if not ctx.sticks_fresh():
             raise ModeError(Result.DENIED, "no manual control input (send MANUAL_CONTROL first)")
-        s = ctx.settings
+        self._start(t, ref)
+        self._applied_t = -math.inf
+        self._up = 0.0
+        self._apply(t)
+
+    def _start(self, t: float, ref) -> None:
+        s = self.ctx.settings
         self.shaper = Shaper(t, ref, speed_max=max(s.manual_speed, s.manual_up), acc_max=s.acc_max,
                              yaw_rate_max=s.manual_yaw_rate)
-        self._applied_t = -math.inf
-        self._apply(t)
 
     @property
     def trajectory(self):
@@ -69,6 +73,7 @@ class Position(FlightMode):
         self._applied_t = ctx.sticks.t
         fwd, right = _dead(m.x, s.stick_deadzone), _dead(m.y, s.stick_deadzone)
         up, turn = _dead(m.z, s.stick_deadzone), _dead(m.r, s.stick_deadzone)
+        self._up = up
         yaw = float(self.shaper.yz[0])
         c, sn = math.cos(yaw), math.sin(yaw)
         vd = -up * (s.manual_up if up > 0 else s.manual_down)
@@ -82,6 +87,13 @@ class Position(FlightMode):
 
     def update(self, t: float, on_ground: bool) -> Transition | None:
         ctx = self.ctx
+        if on_ground and self._up <= 0.0 and ctx.x is not None:
+            # touching the ground with no climb asked: the reference rests where the vehicle is (PX4's position
+            # controller drops horizontal control and thrust while maybe landed), so the law does not fight the
+            # ground (a reference running on under it made a thrust spike that threw the vehicle up) and the land
+            # detector sees the touchdown
+            self._start(t, state_reference(ctx.x))
+            self._applied_t = -math.inf
         if ctx.sticks.t > self._applied_t:
             self._apply(t)
         if not ctx.sticks_fresh():
