@@ -156,11 +156,11 @@ RECORDED: list[Recorded] = [
         S("arm", 0.0),
     ]),
     # ALTCTL, throttle low and pitched hard back: the reference ran on under the ground at 10 m/s, the touchdown's
-    # stop made the law spike the thrust, and the vehicle was thrown up to 5.8 m (the soak, seed 11).
+    # stop made the law spike the thrust, and the vehicle was thrown up to 5.8 m (the soak, seed 11, shrunk).
     Recorded("altctl_descent_into_the_ground_bounces_up", "truth", ("AltitudeAboveCommanded",), [
-        S("arm", 2.0),
+        S("arm", 0.0),
         S("takeoff", 1.5, alt=nan),
-        S("sticks", 4.0, main=2, x=-814, y=-120, z=215, r=75, duration=8.0, message=False),
+        S("sticks", 0.0, main=2, x=-814, y=-120, z=215, r=75, duration=8.0, message=False),
     ]),
 ]
 #: Recorded sequences that fail on the code as it is, and what is wrong (strict xfails: a fix shows up as XPASS).
