@@ -20,7 +20,7 @@ import numpy as np
 
 from controller.trajectory.min_snap import NCOL, PiecewisePolynomial
 
-__all__ = ["hermite_pieces", "circle_states", "join", "DERIVS"]
+__all__ = ["hermite_pieces", "circle_states", "join", "within_limits", "DERIVS"]
 
 DERIVS = 5  # position .. snap
 
@@ -87,6 +87,15 @@ def circle_states(theta, center_ne, down: float, radius: float, rate: float, yaw
     return out
 
 
+def within_limits(piece, t0: float, T: float, v_lim: float, a_lim: float, y_lim: float) -> bool:
+    """Whether ``piece`` over ``[t0, t0 + T]`` (101 samples) keeps its speed, acceleration and yaw rate within
+    ``v_lim``, ``a_lim`` and ``y_lim`` (2 % over allowed)."""
+    r = piece.sample_many(t0 + np.linspace(0.0, 1.0, 101) * T)
+    return bool(np.linalg.norm(r[:, 3:6], axis=1).max() <= v_lim * 1.02
+                and np.linalg.norm(r[:, 6:9], axis=1).max() <= a_lim * 1.02
+                and np.abs(r[:, 16]).max() <= y_lim * 1.02)
+
+
 def join(t0: float, start: np.ndarray, end: np.ndarray, speed: float, acc_max: float,
          yaw_rate_max: float) -> tuple[PiecewisePolynomial, float]:
     """One piece from state ``start`` to state ``end`` (5, NCOL each), as short as the limits allow.
@@ -100,14 +109,10 @@ def join(t0: float, start: np.ndarray, end: np.ndarray, speed: float, acc_max: f
     v_lim = max(speed, float(np.linalg.norm(start[1, :3])), float(np.linalg.norm(end[1, :3])))
     a_lim = max(acc_max, float(np.linalg.norm(start[2, :3])), float(np.linalg.norm(end[2, :3])))
     y_lim = max(yaw_rate_max, abs(float(start[1, 3])), abs(float(end[1, 3])))
-    frac = np.linspace(0.0, 1.0, 101)
     guess = max(dist / max(v_lim, 1e-3), abs(float(end[0, 3] - start[0, 3])) / y_lim, 0.5)
     for T in guess * np.geomspace(0.6, 20.0, 40):
         pp = hermite_pieces([t0, t0 + T], np.stack([start, end]))
-        r = pp.sample_many(t0 + frac * T)
-        if (np.linalg.norm(r[:, 3:6], axis=1).max() <= v_lim * 1.02
-                and np.linalg.norm(r[:, 6:9], axis=1).max() <= a_lim * 1.02
-                and np.abs(r[:, 16]).max() <= y_lim * 1.02):
+        if within_limits(pp, t0, T, v_lim, a_lim, y_lim):
             return pp, float(T)
     T = guess * 20.0
     return hermite_pieces([t0, t0 + T], np.stack([start, end])), float(T)

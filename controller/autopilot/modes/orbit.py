@@ -29,7 +29,7 @@ from controller.autopilot.flightplan import FlightPlan, bearing, start_from, wit
 from controller.autopilot.modes.base import FlightMode, ModeError
 from controller.model.enums import Mode, Result, Severity
 from controller.model.state import REF_YAW
-from controller.trajectory.hermite import DERIVS, circle_states, hermite_pieces
+from controller.trajectory.hermite import DERIVS, circle_states, hermite_pieces, within_limits
 from controller.trajectory.min_snap import NCOL, PiecewisePolynomial, line
 
 __all__ = ["Orbit", "OrbitRequest", "YawBehaviour", "MIN_RADIUS_M", "MAX_RADIUS_M", "DEFAULT_SPEED"]
@@ -132,11 +132,11 @@ class Orbit(FlightMode):
         if near is None:
             near = float(ref[REF_YAW])
         self._yaw_const = float(ref[REF_YAW])
-        self._yaw_delta = 0.0
         start = np.zeros((DERIVS, NCOL))
         start[:, :3] = np.asarray(ref[0:15]).reshape(5, 3)
         start[0:3, 3] = ref[15:18]
         best = self._onto_circle(t, start, ref, near)
+        yaw_from, t_join = float(start[0, 3]), t  # the heading and time the join onto the circle starts from
         if best is None:
             # a far circle, or a start still climbing or landing, would carry the join out of the box of where it
             # starts, stops and enters (once: an orbit 2 s into a takeoff dived into the ground): brake, fly the
@@ -154,8 +154,9 @@ class Orbit(FlightMode):
             rest_ref[0:3], rest_ref[REF_YAW] = near_pos, yaw
             theta0, entry, last, T2 = self._onto_circle(t2, rest, rest_ref, near, any_box=True)
             best = (theta0, entry, PiecewisePolynomial.concat([approach, last]), t2 + T2 - t)
+            yaw_from, t_join = yaw, t2
         theta0, entry, piece, T = best
-        self._entry(theta0, self._yaw_from, self._tau_entry)  # the chosen entry's heading fade in force
+        self._entry(theta0, yaw_from, t + T - t_join)  # the chosen entry's heading fade in force
         self.t_circle = t + T
         self._build(self.t_circle, theta0, piece)
 
@@ -177,21 +178,14 @@ class Orbit(FlightMode):
         v_lim = max(speed, s.cruise_speed, float(np.linalg.norm(start[1, :3])))
         a_lim = max(s.acc_max, float(np.linalg.norm(start[2, :3])))
         y_lim = max(s.yaw_rate_max, abs(float(start[1, 3]))) + abs(self.rate)
-        frac = np.linspace(0.0, 1.0, 101)
-        self._yaw_from = float(start[0, 3])
         for T in np.geomspace(0.3, 30.0, 48):
             arc = min(0.5 * (v0 + speed) * T, 0.5 * math.pi * abs(self.radius))
             theta = near + math.copysign(arc / abs(self.radius), self.rate)
-            entry = self._entry(theta, self._yaw_from, T)
+            entry = self._entry(theta, float(start[0, 3]), T)
             piece = hermite_pieces([t, t + T], np.stack([start, entry]))
-            r = piece.sample_many(t + frac * T)
-            if (np.linalg.norm(r[:, 3:6], axis=1).max() <= v_lim * 1.02
-                    and np.linalg.norm(r[:, 6:9], axis=1).max() <= a_lim * 1.02
-                    and np.abs(r[:, 16]).max() <= y_lim * 1.02
-                    and (any_box or within_envelope(piece, t, t + T, ref, entry[0, 0:3], s.acc_max))):
-                self._tau_entry = float(T)
+            if within_limits(piece, t, T, v_lim, a_lim, y_lim) and (
+                    any_box or within_envelope(piece, t, t + T, ref, entry[0, 0:3], s.acc_max)):
                 return theta, entry, piece, float(T)
-        self._tau_entry = float(T)
         return (theta, entry, piece, float(T)) if any_box else None
 
     def _entry(self, theta: float, yaw_from: float, tau: float) -> np.ndarray:
