@@ -103,6 +103,17 @@ class VehicleView:
         t = self.state.t if self.state is not None else time.monotonic() - self.boot
         return int(min(max(t, 0.0) * 1000.0, 2**32 - 1))
 
+    def nav_time_boot_ms(self) -> int:
+        """The simulated time in ms of what position, velocity, attitude and rates are read from.
+
+        The estimate comes at the status rate (at most 50 Hz of wall time), the state at every step: in a
+        fast lockstep the estimate can be 0.2 s of simulated time older than the state. As PX4 stamps
+        LOCAL_POSITION_NED, ATTITUDE and GLOBAL_POSITION_INT with their own sample's timestamp, so does this.
+        """
+        if self.estimate_fresh():
+            return int(min(max(self.estimate.t, 0.0) * 1000.0, 2**32 - 1))
+        return self.time_boot_ms()
+
     def time_usec(self) -> int:
         t = self.state.t if self.state is not None else time.monotonic() - self.boot
         return int(min(max(t, 0.0) * 1e6, 2**63 - 1))

@@ -23,7 +23,7 @@ with warnings.catch_warnings():
     import mavsdk  # noqa: F401
     from mavsdk import System
 
-__all__ = ["fly_script", "connect", "first", "take_off", "truth_until", "truth_samples", "yaw_deg", "geodetic",
+__all__ = ["fly_script", "connect", "first", "take_off", "truth_until", "truth_samples", "sticks", "yaw_deg", "geodetic",
            "horizontal"]
 
 
@@ -102,14 +102,27 @@ async def truth_until(v: Vehicle, pred, timeout: float, period: float = 0.1):
 
 
 async def truth_samples(v: Vehicle, duration: float, period: float = 0.1) -> list:
-    """The true state every ``period`` s of wall time for ``duration`` s."""
+    """The true state every ``period`` s of wall time until ``duration`` s of simulated time have passed.
+
+    On simulated time, so a starved machine (the vehicle behind real time) still samples the same stretch of
+    the flight.
+    """
     loop = asyncio.get_running_loop()
-    out = []
-    end = loop.time() + duration
-    while loop.time() < end:
-        out.append(await loop.run_in_executor(None, lambda: v.state))
+    out = [await loop.run_in_executor(None, lambda: v.state)]
+    end = out[0].t + duration
+    while out[-1].t < end:
         await asyncio.sleep(period)
+        out.append(await loop.run_in_executor(None, lambda: v.state))
     return out
+
+
+async def sticks(v: Vehicle, drone: System, x: float, y: float, z: float, r: float, duration: float) -> None:
+    """MANUAL_CONTROL through MAVSDK at 20 Hz of wall time for ``duration`` s of simulated time."""
+    loop = asyncio.get_running_loop()
+    end = (await loop.run_in_executor(None, lambda: v.state)).t + duration
+    while (await loop.run_in_executor(None, lambda: v.state)).t < end:
+        await drone.manual_control.set_manual_control_input(x, y, z, r)
+        await asyncio.sleep(0.05)
 
 
 def yaw_deg(s) -> float:

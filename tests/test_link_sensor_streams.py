@@ -143,6 +143,22 @@ def test_position_and_attitude_come_from_the_estimate_when_there_is_one(rig):
     assert es.flags & M.ESTIMATOR_GPS_GLITCH and not es.flags & M.ESTIMATOR_POS_HORIZ_ABS
 
 
+def test_estimate_messages_carry_the_estimate_s_own_time(rig):
+    """The estimate comes at the status rate, the state every step: a fast lockstep can have the state 0.2 s
+    of simulated time ahead. LOCAL_POSITION_NED, ATTITUDE and GLOBAL_POSITION_INT are stamped with the time
+    of the estimate they carry (as PX4 stamps its messages with their sample's time), the IMU with the state's."""
+    payload = _sensed()  # the state at t = 1.0 s
+    est = _estimate(0.8, (11.0, -19.0, -31.0), 0.3)
+    lp = _feed(rig, payload, lambda x: x.get_type() == "LOCAL_POSITION_NED" and x.z == pytest.approx(-31.0),
+               estimate=est)
+    assert lp.time_boot_ms == 800
+    for name in ("ATTITUDE", "GLOBAL_POSITION_INT"):
+        msg = _feed(rig, payload, lambda x: x.get_type() == name, estimate=est)
+        assert msg.time_boot_ms == 800, name
+    imu = _feed(rig, payload, lambda x: x.get_type() == "SCALED_IMU", estimate=est)
+    assert imu.time_boot_ms == 1000
+
+
 def test_estimator_status_msg_checks():
     est = _estimate(1.0, (0.0, 0.0, 0.0), 0.0)
     assert wire.EstimatorStatusMsg.decode(est.encode()).encode() == est.encode()

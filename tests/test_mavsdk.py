@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from mavsdk_harness import first, fly_script, geodetic, horizontal, take_off, truth_samples, truth_until, yaw_deg
+from mavsdk_harness import first, fly_script, geodetic, horizontal, sticks, take_off, truth_samples, truth_until, yaw_deg
 
 from mavsdk.action import OrbitYawBehavior
 from mavsdk.mission import MissionItem, MissionPlan
@@ -130,31 +130,28 @@ def test_a_mission_with_return_after_it_ends_landed_at_home():
 
 
 def test_manual_control_in_position_mode_moves_and_then_holds():
-    async def sticks(drone, x, y, z, r, seconds):
-        for _ in range(int(seconds * 20)):
-            await drone.manual_control.set_manual_control_input(x, y, z, r)
-            await asyncio.sleep(0.05)
-
     async def script(v, drone):
         # The sticks come from this test's event loop through gRPC at 20 Hz of wall time: on a starved
         # CI machine a gap can pass PX4's 0.5 s COM_RC_LOSS_T (that failsafe is checked in lockstep in
-        # test_modes_manual.py), so this flight allows 3 s.
+        # test_modes_manual.py), so this flight allows 3 s. Each stick phase lasts its seconds of simulated time.
         await drone.param.set_param_float("COM_RC_LOSS_T", 3.0)
         await take_off(v, drone, 5.0)
         start = v.state.pos_ned
-        await sticks(drone, 0.0, 0.0, 0.5, 0.0, 0.5)  # centred (MAVSDK's throttle 0.5 is centre)
+        await sticks(v, drone, 0.0, 0.0, 0.5, 0.0, 0.5)  # centred (MAVSDK's throttle 0.5 is centre)
         await drone.manual_control.start_position_control()
         await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.POSCTL, 10)
-        await sticks(drone, 0.6, 0.0, 0.5, 0.0, 3.0)  # pitch forward: north at yaw 0
+        await sticks(v, drone, 0.6, 0.0, 0.5, 0.0, 3.0)  # pitch forward: north at yaw 0
         moved = v.state
         assert moved.pos_ned[0] - start[0] > 2.0 and abs(moved.altitude_m - 5.0) < 0.5, \
             (moved.pos_ned - start, moved.altitude_m, v.status.mode, [e.text for e in v.events][-5:])
-        await sticks(drone, 0.0, 0.0, 0.5, 0.0, 3.0)  # released: brakes and holds
-        task = asyncio.ensure_future(sticks(drone, 0.0, 0.0, 0.5, 0.0, 3.0))
+        released = moved.t
+        centred = asyncio.ensure_future(sticks(v, drone, 0.0, 0.0, 0.5, 0.0, 10.0))  # released: brakes and holds
+        rest = await truth_until(v, lambda s: np.linalg.norm(s.vel_ned) < 0.2, 60)
+        assert rest.t - released < 5.0, rest.t - released  # from ~5.5 m/s at MPC_ACC_HOR 3 m/s^2, jerk-limited
         held = await truth_samples(v, 2.5)
-        await task
+        await centred
         assert max(np.linalg.norm(s.pos_ned - held[0].pos_ned) for s in held) < 0.3
-        assert all(np.linalg.norm(s.vel_ned) < 0.3 for s in held)
+        assert all(np.linalg.norm(s.vel_ned) < 0.3 for s in held), [round(float(np.linalg.norm(s.vel_ned)), 2) for s in held]
         await drone.action.land()
         await _landed_disarmed(v, drone)
 

@@ -250,7 +250,7 @@ class StreamMessages:
             return []
         r, p, y = (float(a) for a in v.euler())
         w = v.omega_body()
-        return [self.mav.attitude_encode(v.time_boot_ms(), r, p, y, float(w[0]), float(w[1]), float(w[2]))]
+        return [self.mav.attitude_encode(v.nav_time_boot_ms(), r, p, y, float(w[0]), float(w[1]), float(w[2]))]
 
     def attitude_quaternion(self) -> list:
         v = self.view
@@ -259,14 +259,14 @@ class StreamMessages:
         q = v.quaternion()
         w = v.omega_body()
         return [self.mav.attitude_quaternion_encode(
-            v.time_boot_ms(), q[0], q[1], q[2], q[3], float(w[0]), float(w[1]), float(w[2]))]
+            v.nav_time_boot_ms(), q[0], q[1], q[2], q[3], float(w[0]), float(w[1]), float(w[2]))]
 
     def local_position_ned(self) -> list:
         v = self.view
         if v.state is None:
             return []
         p, vel = v.pos_ned(), v.vel_ned()
-        return [self.mav.local_position_ned_encode(v.time_boot_ms(), *(float(a) for a in p),
+        return [self.mav.local_position_ned_encode(v.nav_time_boot_ms(), *(float(a) for a in p),
                                                    *(float(a) for a in vel))]
 
     def global_position_int(self) -> list:
@@ -278,7 +278,7 @@ class StreamMessages:
         rel = -float(v.pos_ned()[2])
         return [
             self.mav.global_position_int_encode(
-                v.time_boot_ms(), _clamp_int(lat * 1e7, -900000000, 900000000),
+                v.nav_time_boot_ms(), _clamp_int(lat * 1e7, -900000000, 900000000),
                 _clamp_int(lon * 1e7, -1800000000, 1800000000), _clamp_int(alt * 1000, -2**31, 2**31 - 1),
                 _clamp_int(rel * 1000, -2**31, 2**31 - 1), _clamp_int(vel[0] * 100, -32768, 32767),
                 _clamp_int(vel[1] * 100, -32768, 32767), _clamp_int(vel[2] * 100, -32768, 32767),
