@@ -14,9 +14,11 @@ Prints:
    takeoff and hold, their clocks run in interleaved chunks: the lockstep
    step of each (wall time of a chunk over its steps, the median of the chunks);
 3. the writer's own time per step, measured inside the controller process
-   (``FlightLogger.step`` timed with ``perf_counter_ns``, said in the
-   controller's log at its close), and its ratio to the lockstep step: the
-   figure kept under 5 %. The writer runs after the command is sent, while
+   (``FlightLogger.step`` timed with ``thread_time_ns``, its thread's CPU
+   time, less the clocks' own reads, and with ``perf_counter_ns``, said in
+   the controller's log at its close), and its ratio to the lockstep step:
+   the CPU figure is the one kept under 5 % (the wall figure also counts the
+   waits for the GIL, which zenoh's threads hold, and for a core). The writer runs after the command is sent, while
    the simulator integrates, so the end-to-end difference (2) can be smaller
    than its cost; both are printed.
 """
@@ -27,7 +29,6 @@ import argparse
 import os
 import re
 import statistics
-import struct
 import sys
 import tempfile
 import time
@@ -73,6 +74,18 @@ def packing(n: int = 20000) -> dict[str, float]:
     return {"struct.pack_into one buffer": into, "struct.pack, joined": joined, "numpy structured rows, batch": batch}
 
 
+def timer_overhead(n: int = 200_000) -> float:
+    """us of CPU time that the profile's own clock reads add to each step's measured CPU time: the same reads
+    around nothing, as ``FlightLogger.step`` makes them."""
+    tt, pc = time.thread_time_ns, time.perf_counter_ns
+    cpu = wall = 0
+    for _ in range(n):
+        c0, t0 = tt(), pc()
+        wall += pc() - t0
+        cpu += tt() - c0
+    return cpu / n / 1e3
+
+
 def _script(v) -> None:
     v.gcs.arm(check=True)
     v.run_for(0.3)
@@ -111,19 +124,24 @@ def main() -> int:
         size = on.ulog.stat().st_size
         sim_s = on.t
     text = "\n".join(p.read_text(errors="replace") for p in (work / "on" / "logs").glob("controller-*.log"))
-    m = re.findall(r"flight log: (\d+) steps, ([0-9.]+) us per step", text)
+    m = re.findall(r"flight log: (\d+) steps, ([0-9.]+) us per step, ([0-9.]+) us CPU", text)
     if not m:
         print("the controller did not say its logger's cost (logs in", work / "on" / "logs", ")")
         return 1
-    n_steps, writer_us = int(m[-1][0]), float(m[-1][1])
+    n_steps, wall_us, cpu_us = int(m[-1][0]), float(m[-1][1]), float(m[-1][2])
+    clocks = timer_overhead()
+    writer_us = max(cpu_us - clocks, 0.0)
     step_on, step_off = statistics.median(per["on"]), statistics.median(per["off"])
     what = ("full rate" if args.full_rate else "PX4's intervals") + (", truth" if args.truth else ", EKF + sensors")
     print(f"\nlockstep step ({what}; median of {args.chunks} chunks of {steps} steps, interleaved):")
     print(f"  with the flight log    {step_on:8.1f} us   (chunks {', '.join(f'{x:.0f}' for x in per['on'])})")
     print(f"  without                {step_off:8.1f} us   (chunks {', '.join(f'{x:.0f}' for x in per['off'])})")
     print(f"  end-to-end difference  {100 * (step_on / step_off - 1):+7.1f} %")
-    print(f"\nthe writer in the controller: {writer_us:.2f} us per step over {n_steps} steps")
-    print(f"writer / lockstep step: {100 * writer_us / step_off:.2f} % (of the step without the log)")
+    print(f"\nthe writer in the controller, per step over {n_steps} steps:")
+    print(f"  CPU time of its thread {writer_us:8.2f} us   ({cpu_us:.2f} measured, less {clocks:.2f} us of the two clocks' reads)")
+    print(f"  wall time              {wall_us:8.2f} us   (also the waits for the GIL and for a core)")
+    print(f"writer / lockstep step: {100 * writer_us / step_off:.2f} % CPU (of the step without the log), "
+          f"{100 * wall_us / step_off:.2f} % wall")
     print(f"flight.ulg: {size / 1024:.0f} KiB for {sim_s:.1f} s simulated ({size / 1024 / sim_s:.1f} KiB/s)")
     return 0
 

@@ -208,7 +208,7 @@ def item_code(item: tuple) -> str:
     if kind == "LAND":
         return f"Item(M.MAV_CMD_NAV_LAND, {rel}, (0, 0, 0, nan), {lat!r}, {lon!r}, 0)"
     if kind == "RETURN_TO_LAUNCH":
-        return f"Item(M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_FRAME_MISSION, (0, 0, 0, 0), 0, 0, 0)"
+        return "Item(M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_FRAME_MISSION, (0, 0, 0, 0), 0, 0, 0)"
     if kind == "DO_CHANGE_SPEED":
         return f"Item(M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_FRAME_MISSION, (1, {p1:g}, -1, 0), 0, 0, 0)"
     if kind == "DELAY":

@@ -7,7 +7,6 @@ shown failing on a scratch copy of the repository with one thing broken.
 from __future__ import annotations
 
 import os
-import re
 import shutil
 import subprocess
 import sys

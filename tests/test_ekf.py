@@ -99,7 +99,7 @@ def test_a_non_finite_measurement_is_dropped_and_counted_never_propagated(where)
     dirty.reset(t0, x0)
     hit = 0
     for k, (t, x, meas) in enumerate(blocks):
-        a = clean.update(t, x, meas).copy()
+        clean.update(t, x, meas)
         bad = meas.copy()
         flags = int(meas[M.M_FLAGS])
         if where in ("gyro", "accel", "imu_time") and k % 50 == 10:

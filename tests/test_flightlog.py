@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import struct
 
 import numpy as np
 import pytest
@@ -20,7 +19,7 @@ from pyulog.px4 import PX4ULog
 from controller.flightlog.logger import BATTERY_LAG_US, FlightLogger, LogError, LoggerConfig, log_name, utc_from_text
 from controller.flightlog.px4 import NAV_STATE, SdlogMode
 from controller.flightlog.topics import BY_NAME, PROJECT_TOPICS, TOPICS
-from controller.model.enums import Command, Mode, Severity
+from controller.model.enums import Command, Mode
 from controller.transport import wire
 
 UTC0 = utc_from_text("2025-01-01T12:00:00Z")

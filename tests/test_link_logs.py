@@ -8,7 +8,6 @@ import time
 
 import pytest
 from link_harness import LinkRig
-from pymavlink.dialects.v20 import common as M
 
 
 @pytest.fixture

@@ -191,7 +191,8 @@ class FlightLogger(TopicWriters):
             by_interval.setdefault(self._intervals[name], []).append(fn)
         self._groups = [_Group(k, v) for k, v in sorted(by_interval.items())]
         self._next_due = 0
-        self.cost_ns = 0  # with config.profile: the time spent in step(), and how many steps
+        self.cost_ns = 0  # with config.profile: the time spent in step() (wall, and this thread's CPU), and how many steps
+        self.cost_cpu_ns = 0
         self.cost_steps = 0
         if not config.profile:
             self.step = self._step  # the step itself, untimed (one call less on the control thread)
@@ -201,9 +202,10 @@ class FlightLogger(TopicWriters):
         """One new control step at ``t`` (s): ``x`` the true state, ``est`` the estimate (16 each), ``meas`` the
         period's sensor block or None. ``x`` must not change after the call (the node's is a view of its
         payload): it is the next step's previous state."""
-        t0 = time.perf_counter_ns()
+        c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
         self._step(t, x, est, meas, on_ground)
         self.cost_ns += time.perf_counter_ns() - t0
+        self.cost_cpu_ns += time.thread_time_ns() - c0
         self.cost_steps += 1
 
     def _step(self, t: float, x, est, meas, on_ground: bool) -> None:
@@ -428,7 +430,8 @@ class FlightLogger(TopicWriters):
             self._flush_locked()
             self._close_all()
         if self.config.profile and self.cost_steps:
-            log.warning("flight log: %d steps, %.2f us per step", self.cost_steps, self.cost_ns / self.cost_steps / 1e3)
+            log.warning("flight log: %d steps, %.2f us per step, %.2f us CPU", self.cost_steps,
+                        self.cost_ns / self.cost_steps / 1e3, self.cost_cpu_ns / self.cost_steps / 1e3)
 
     @property
     def files(self) -> list[Path]:

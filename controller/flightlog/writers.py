@@ -14,7 +14,6 @@ it lands in the file does not depend on when it arrived on its zenoh key.
 
 from __future__ import annotations
 
-import math
 
 from controller.model import measurements as M
 

@@ -107,7 +107,6 @@ from link.context import Address, LinkContext
 from link.mission.checks import result_name
 from link.mission.convert import is_home_entry
 from link.mission.item import Item
-from link.mission.mapping import command_name
 from link.mission.plans import FENCE, MISSION, PLAN_TYPES, RALLY, PlanType
 from link.mission.store import StoredPlan, load_plans, save_plans
 

@@ -117,9 +117,6 @@ def _ask(study, tspec, number: int):
 
 def run_study(tspec, study, store, client=None, *, trials: int | None = None, say=print) -> StudyRun:
     """Run the study to ``trials`` (default the spec's) trials; rows go to ``store``."""
-    import optuna
-    from optuna.trial import TrialState
-
     from sitl.campaign.runner import run_campaign
     from sitl.campaign.task import make_tasks
     from sitl.tune.study import PriorTrials, make_pruner
