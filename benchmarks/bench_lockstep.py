@@ -22,7 +22,7 @@ The four measurements are interleaved in chunks (all children stay up) and
 each figure is the median of its chunk means, so a change of machine load
 hits all of them alike. ``--variants`` adds the alternatives that were
 measured to choose the defaults; ``--auth`` only those of zenoh's
-authentication (issue 15): the default (user/password and the access-control
+authentication: the default (user/password and the access-control
 list, as every process of the stack runs), no authentication (before issue
 15), user/password without the list, and TLS with client and server
 certificates made for the run (over TCP: TLS needs it), for the raw round
@@ -350,7 +350,7 @@ class TwoProcess:
             args.append("--zenoh-no-lowlatency")
         args += ["--spin-us", str(spin_us), *controller_args]
         plant = build_plant(sc)
-        if sensors:  # PX4's SITL sensors in the simulator, the EKF in the controller (issue 14)
+        if sensors:  # PX4's SITL sensors in the simulator, the EKF in the controller
             from sitl.physics.world import World
             from sitl.sensors.suite import SensorConfig
 
@@ -433,7 +433,7 @@ def main() -> None:
     ap.add_argument("--auth", default="usrpwd", choices=AUTHS,
                     help="with --two-only: the zenoh authentication (default usrpwd: user/password + access control)")
     ap.add_argument("--sensors", action="store_true",
-                    help="also the lockstep with simulated sensors and the EKF, against the default (issue 14)")
+                    help="also the lockstep with simulated sensors and the EKF, against the default")
     ap.add_argument("--no-pin", action="store_true",
                     help="do not pin the simulator side to core 0 and the controller to core 1")
     ap.add_argument("--free-zenoh-threads", action="store_true",
@@ -533,7 +533,7 @@ def auth_variants(a) -> None:
     """Each authentication variant interleaved against the default (user/password + access control)."""
     print(f"authentication variants, each interleaved with the default (user/password + access-control list); "
           f"medians of {a.chunks} chunks; load {os.getloadavg()[0]:.2f}")
-    labels = {"none": "no authentication (before issue 15)", "usrpwd-noacl": "user/password, no access control",
+    labels = {"none": "no authentication", "usrpwd-noacl": "user/password, no access control",
               "tls": "TLS, client + server certificates (tcp)"}
     for auth in a.auth_variants.split(","):
         if auth not in labels:

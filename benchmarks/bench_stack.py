@@ -1,4 +1,4 @@
-"""The stack's headline figures, each the median of N runs with the spread, from one command (issue 12).
+"""The stack's headline figures, each the median of N runs with the spread, from one command.
 
 Per run: the two-process lockstep (x real time) and its transport overhead
 over the raw zenoh round trip (measured interleaved, as ``bench_lockstep.py``

@@ -1,4 +1,4 @@
-"""Where a two-process lockstep step goes: both sides traced on one clock (issue 12, build item 5).
+"""Where a two-process lockstep step goes: both sides traced on one clock.
 
 The simulator side (this process, ``SimServer``) and the controller (a child
 running ``python -m controller`` with its node's handler and command

@@ -1,6 +1,6 @@
 """Coverage-guided fuzzing (atheris) of the adapter's MAVLink parsing and message handlers.
 
-A bounded, separate target (issue 6): run as
+A bounded, separate target: run as
 
     python tests/fuzz_link_handlers.py -runs=50000
 

@@ -23,7 +23,7 @@ with warnings.catch_warnings():
     import mavsdk  # noqa: F401
     from mavsdk import System
 
-__all__ = ["fly_script", "connect", "first", "take_off", "truth_until", "truth_samples", "sticks", "yaw_deg", "geodetic",
+__all__ = ["fly_script", "connect", "first", "take_off", "truth_until", "truth_samples", "send_sticks", "yaw_deg", "geodetic",
            "horizontal"]
 
 
@@ -116,7 +116,7 @@ async def truth_samples(v: Vehicle, duration: float, period: float = 0.1) -> lis
     return out
 
 
-async def sticks(v: Vehicle, drone: System, x: float, y: float, z: float, r: float, duration: float) -> None:
+async def send_sticks(v: Vehicle, drone: System, x: float, y: float, z: float, r: float, duration: float) -> None:
     """MANUAL_CONTROL through MAVSDK at 20 Hz of wall time for ``duration`` s of simulated time."""
     loop = asyncio.get_running_loop()
     end = (await loop.run_in_executor(None, lambda: v.state)).t + duration

@@ -1,4 +1,4 @@
-"""The geofence and battery failsafes on the three real processes, driven over MAVLink (issue 11).
+"""The geofence and battery failsafes on the three real processes, driven over MAVLink.
 
 Each vehicle is a stepped :class:`sitl.api.Vehicle` (lockstep, the clock
 under the test's control), so the flights are deterministic and run at full

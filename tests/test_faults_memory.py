@@ -1,4 +1,4 @@
-"""Bounded memory under floods (issue 6): nothing in the adapter grows without a limit.
+"""Bounded memory under floods: nothing in the adapter grows without a limit.
 
 One real stack (simulator, controller, adapter with a small ``--tlog-max-mb``).
 From 200 UDP source ports the test floods the adapter with requests that each

@@ -1,4 +1,4 @@
-"""Mission protocol faults against the real stack, while a mission is being flown (issue 6).
+"""Mission protocol faults against the real stack, while a mission is being flown.
 
 Simulator, controller and adapter are real processes. A mission is uploaded,
 the vehicle armed and the mission started (it loiters 10 minutes at its

@@ -1,4 +1,4 @@
-"""Numerical faults (issue 6): nothing non-finite propagates; singular attitudes stay finite.
+"""Numerical faults: nothing non-finite propagates; singular attitudes stay finite.
 
 - The wire refuses any NaN or inf in a state or command (every slot tried),
   the plant refuses a non-finite command and keeps its state, the autopilot

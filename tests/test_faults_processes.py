@@ -1,4 +1,4 @@
-"""Dead processes (issue 6): kill the controller, the adapter or the simulator of a running stack.
+"""Dead processes: kill the controller, the adapter or the simulator of a running stack.
 
 Real processes (tests/link_harness.py ``RestartableStack``), killed with SIGKILL (no
 goodbye: only zenoh liveliness tells the others). Timings are printed.

@@ -28,7 +28,7 @@ MISSIONS = ROOT / "missions"
 #: The flight core's accuracy on a mission: RMS per axis and largest error (m), no disturbance, on the true state.
 RMS_LIMIT_M = 0.05
 MAX_ERROR_LIMIT_M = 0.15
-#: ...and flown on the EKF with PX4's sensor noise in moderate Dryden turbulence (issue 14).
+#: ...and flown on the EKF with PX4's sensor noise in moderate Dryden turbulence.
 RMS_LIMIT_EKF_M = 0.3
 MAX_ERROR_LIMIT_EKF_M = 1.0
 

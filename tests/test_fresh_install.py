@@ -1,4 +1,4 @@
-"""A user's flight tests against the package installed from a fresh clone into a fresh venv (issue 12).
+"""A user's flight tests against the package installed from a fresh clone into a fresh venv.
 
 Nothing of this checkout is on the path: the venv has no system packages,
 the package is installed (not editable) from a ``git clone`` of this

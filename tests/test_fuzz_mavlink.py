@@ -1,4 +1,4 @@
-"""Fuzzing the MAVLink adapter (issue 6): >= 100,000 bad frames at a real adapter, and atheris.
+"""Fuzzing the MAVLink adapter: >= 100,000 bad frames at a real adapter, and atheris.
 
 The whole stack runs (simulator, controller, adapter: real processes over
 real zenoh and UDP). From 16 UDP sockets (more than the adapter remembers as

@@ -1,4 +1,4 @@
-"""The adapter under faults (issue 6): the processes around it die and come back, and the fence, rally points and
+"""The adapter under faults: the processes around it die and come back, and the fence, rally points and
 mission it holds come back with them.
 
 Real processes over real zenoh and UDP. Marked ``faults`` (and ``slow``). The

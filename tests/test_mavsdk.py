@@ -1,4 +1,4 @@
-"""Unmodified MAVSDK-Python scripts written for PX4 SITL fly this vehicle (issue 10).
+"""Unmodified MAVSDK-Python scripts written for PX4 SITL fly this vehicle.
 
 Each test is a script as a PX4 user writes it (takeoff and hold, go-to,
 orbit, return, a mission with return after it, manual control), run against
@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from mavsdk_harness import first, fly_script, geodetic, horizontal, sticks, take_off, truth_samples, truth_until, yaw_deg
+from mavsdk_harness import first, fly_script, geodetic, horizontal, send_sticks, take_off, truth_samples, truth_until, yaw_deg
 
 from mavsdk.action import OrbitYawBehavior
 from mavsdk.mission import MissionItem, MissionPlan
@@ -137,15 +137,15 @@ def test_manual_control_in_position_mode_moves_and_then_holds():
         await drone.param.set_param_float("COM_RC_LOSS_T", 3.0)
         await take_off(v, drone, 5.0)
         start = v.state.pos_ned
-        await sticks(v, drone, 0.0, 0.0, 0.5, 0.0, 0.5)  # centred (MAVSDK's throttle 0.5 is centre)
+        await send_sticks(v, drone, 0.0, 0.0, 0.5, 0.0, 0.5)  # centred (MAVSDK's throttle 0.5 is centre)
         await drone.manual_control.start_position_control()
         await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.POSCTL, 10)
-        await sticks(v, drone, 0.6, 0.0, 0.5, 0.0, 3.0)  # pitch forward: north at yaw 0
+        await send_sticks(v, drone, 0.6, 0.0, 0.5, 0.0, 3.0)  # pitch forward: north at yaw 0
         moved = v.state
         assert moved.pos_ned[0] - start[0] > 2.0 and abs(moved.altitude_m - 5.0) < 0.5, \
             (moved.pos_ned - start, moved.altitude_m, v.status.mode, [e.text for e in v.events][-5:])
         released = moved.t
-        centred = asyncio.ensure_future(sticks(v, drone, 0.0, 0.0, 0.5, 0.0, 10.0))  # released: brakes and holds
+        centred = asyncio.ensure_future(send_sticks(v, drone, 0.0, 0.0, 0.5, 0.0, 10.0))  # released: brakes and holds
         rest = await truth_until(v, lambda s: np.linalg.norm(s.vel_ned) < 0.2, 60)
         assert rest.t - released < 5.0, rest.t - released  # from ~5.5 m/s at MPC_ACC_HOR 3 m/s^2, jerk-limited
         held = await truth_samples(v, 2.5)

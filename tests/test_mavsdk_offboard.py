@@ -1,4 +1,4 @@
-"""MAVSDK-Python's offboard plugin, unmodified, flies this vehicle as it flies PX4 (issue 11).
+"""MAVSDK-Python's offboard plugin, unmodified, flies this vehicle as it flies PX4.
 
 Position steps, velocity in NED and body axes, attitude with thrust, a
 streamed circle, and the offboard-loss failsafe when the script goes away;

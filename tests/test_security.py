@@ -1,4 +1,4 @@
-"""Security against real processes (issue 15): replayed frames, intruders on zenoh, amplification.
+"""Security against real processes: replayed frames, intruders on zenoh, amplification.
 
 - MAVLink signing (``python -m link --signing-key``): a ground station's
   signed ARM, captured and sent again byte for byte 2 s later from another

@@ -1,4 +1,4 @@
-"""link.signing and ``python -m link --signing-key FILE`` with real processes (issue 6, signing).
+"""link.signing and ``python -m link --signing-key FILE`` with real processes.
 
 The key rule is MAVProxy's (sha256 of the passphrase). With a key the
 adapter signs everything it sends; a COMMAND_LONG that is unsigned or signed
