@@ -90,10 +90,10 @@ def main() -> None:
             print(f"run {k + 1}/{a.runs}: " + ", ".join(f"{n} {v[-1]:.2f}" for n, v in figures.items()), flush=True)
     print(f"vtol-sitl stack benchmark: median of {a.runs} runs [min-max]; {os.cpu_count()} cores, "
           f"load {os.getloadavg()[0]:.2f}")
-    labels = {"two": ("two-process lockstep", "x real time", ">= 15"),
+    labels = {"two": ("two-process lockstep", "x real time", ">= 20"),
               "ratio": ("transport overhead / raw RTT", "", "<= 1.3"),
-              "fly_truth": ("fly paper spiral, true state", "x real time", ">= 12"),
-              "fly_ekf": ("fly paper spiral, EKF (default)", "x real time", ""),
+              "fly_truth": ("fly paper spiral, true state", "x real time", ""),
+              "fly_ekf": ("fly paper spiral, EKF (default)", "x real time", ">= 15"),
               "startup": ("start to first HEARTBEAT", "s", "< 1.5")}
     for key, (label, unit, target) in labels.items():
         v = figures[key]
