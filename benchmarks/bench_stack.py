@@ -4,7 +4,9 @@ Per run: the two-process lockstep (x real time) and its transport overhead
 over the raw zenoh round trip (measured interleaved, as ``bench_lockstep.py``
 does), ``vtol-sitl fly missions/paper-spiral.waypoints`` on the true state and
 on the EKF (its default; x real time from ``--json``, the adapter included),
-and the stack's start until the first HEARTBEAT a ground station hears.
+and the stack's start until the first HEARTBEAT a ground station hears. Beside
+them, the limit this machine allows a lockstep step (2 ms over the raw round
+trip plus both sides' work, the in-memory step) and each speed's share of it.
 
     python benchmarks/bench_stack.py [--runs 5]
 """
@@ -32,8 +34,13 @@ from link.gcs import GroundStation  # noqa: E402
 from sitl.runtime.launcher import Stack, StackOptions  # noqa: E402
 
 
-def lockstep(steps: int, chunks: int) -> tuple[float, float]:
-    """(x real time of the two-process step, overhead / raw RTT), medians of interleaved chunks."""
+def lockstep(steps: int, chunks: int) -> tuple[float, float, float]:
+    """(x real time of the two-process step, overhead / raw RTT, the limit), medians of interleaved chunks.
+
+    The limit is what this machine allows a lockstep step: ``2 ms / (raw round trip + both sides' work)``,
+    the work being the in-memory step (the simulator and the controller, serially, with their messages
+    encoded and decoded).
+    """
     raw, mem, two = bl.RawPinger(), bl.InMemory(), bl.TwoProcess()
     try:
         m = bl.interleaved({"raw": raw.round_trips, "mem": mem.steps, "two": two.steps},
@@ -41,7 +48,7 @@ def lockstep(steps: int, chunks: int) -> tuple[float, float]:
     finally:
         raw.close()
         two.close()
-    return bl.CONTROL_DT / m["two"], (m["two"] - m["mem"]) / m["raw"]
+    return bl.CONTROL_DT / m["two"], (m["two"] - m["mem"]) / m["raw"], bl.CONTROL_DT / (m["raw"] + m["mem"])
 
 
 def time_flight(folder: Path, *extra: str) -> float:
@@ -78,12 +85,13 @@ def main() -> None:
     bl.PIN = len(os.sched_getaffinity(0)) >= 2
     if bl.PIN:
         bl.pin_here(0)
-    figures: dict[str, list[float]] = {k: [] for k in ("two", "ratio", "fly_truth", "fly_ekf", "startup")}
+    figures: dict[str, list[float]] = {k: [] for k in ("two", "ratio", "limit", "fly_truth", "fly_ekf", "startup")}
     with tempfile.TemporaryDirectory(prefix="vtol-bench-") as d:
         for k in range(a.runs):
-            two, ratio = lockstep(a.steps, a.chunks)
+            two, ratio, limit = lockstep(a.steps, a.chunks)
             figures["two"].append(two)
             figures["ratio"].append(ratio)
+            figures["limit"].append(limit)
             figures["fly_truth"].append(time_flight(Path(d), "--estimator", "truth", "--no-sensors"))
             figures["fly_ekf"].append(time_flight(Path(d)))
             figures["startup"].append(startup(Path(d) / f"s{k}"))
@@ -92,6 +100,7 @@ def main() -> None:
           f"load {os.getloadavg()[0]:.2f}")
     labels = {"two": ("two-process lockstep", "x real time", ">= 20"),
               "ratio": ("transport overhead / raw RTT", "", "<= 1.3"),
+              "limit": ("limit: 2 ms / (raw RTT + work)", "x real time", ""),
               "fly_truth": ("fly paper spiral, true state", "x real time", ""),
               "fly_ekf": ("fly paper spiral, EKF (default)", "x real time", ">= 15"),
               "startup": ("start to first HEARTBEAT", "s", "< 1.5")}
@@ -99,6 +108,10 @@ def main() -> None:
         v = figures[key]
         print(f"  {label:34s}: {statistics.median(v):7.2f} {unit:12s} [{min(v):.2f}-{max(v):.2f}]"
               + (f"   target {target}" if target else ""))
+    limit = statistics.median(figures["limit"])
+    print(f"  share of the limit ({limit:.2f}x): lockstep {statistics.median(figures['two']) / limit:.0%}, "
+          f"fly truth {statistics.median(figures['fly_truth']) / limit:.0%}, "
+          f"fly EKF {statistics.median(figures['fly_ekf']) / limit:.0%} (its work is larger: the sensors and the EKF)")
 
 
 if __name__ == "__main__":
