@@ -7,7 +7,9 @@ mapped to a MAV_RESULT. A client that repeats a command while it is in
 flight (MAVLink's retransmission with a higher ``confirmation``, or
 QGroundControl's three SET_MODE messages) is answered once, by the one ack.
 Commands the adapter answers itself (message rates, requests for messages,
-capabilities, home) are acked at once. Anything else: MAV_RESULT_UNSUPPORTED.
+capabilities, home) are acked at once. Anything else: MAV_RESULT_UNSUPPORTED,
+DO_CHANGE_SPEED as a command too (PX4 changes the mission's cruise speed at once;
+here a mission is planned whole at its start, so its DO_CHANGE_SPEED items are flown).
 
 PX4's conventions (v1.15, ``Commander.cpp`` and ``navigator_main.cpp``):
 
