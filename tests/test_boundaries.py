@@ -338,8 +338,6 @@ def test_modules_used_from_outside_declare_what_they_export():
 
 # ---- no module over 500 lines unless it says why -----------------------------------------------------
 MAX_LINES = 500
-#: The Autopilot is being split by its owner; remove it from here when manager.py is under MAX_LINES.
-SPLIT_IN_PROGRESS = {"controller/autopilot/manager.py"}
 
 
 def test_no_module_is_over_500_lines_unless_its_docstring_says_why():
@@ -348,20 +346,18 @@ def test_no_module_is_over_500_lines_unless_its_docstring_says_why():
         for f in sorted((ROOT / pkg).rglob("*.py")):
             rel = str(f.relative_to(ROOT))
             text = f.read_text()
-            if text.count("\n") <= MAX_LINES or rel in SPLIT_IN_PROGRESS:
+            if text.count("\n") <= MAX_LINES:
                 continue
             doc = ast.get_docstring(ast.parse(text)) or ""
             if f"{MAX_LINES} lines" not in doc:
                 long.append(f"{rel} ({text.count(chr(10))} lines)")
     assert long == [], f"over {MAX_LINES} lines with no reason in the docstring ('Over {MAX_LINES} lines: ...'): {long}"
-    for rel in SPLIT_IN_PROGRESS:  # the exemption ends with the split
-        assert (ROOT / rel).read_text().count("\n") > MAX_LINES, f"{rel} is short now: drop it from SPLIT_IN_PROGRESS"
 
 
 # ---- one definition per public name -------------------------------------------------------------------
 #: Public names allowed more than once, and why. ``main`` / ``build_parser``: each command line module's
-#: entry point, by convention. ``Mission``: link.mission.files.Mission is the public (sitl.api) name;
-#: controller.autopilot.mission.validate.Mission is the autopilot's, renamed by its owner (then drop it here).
+#: entry point, by convention. ``Mission``: link.mission.files.Mission is a mission file's items (the public
+#: sitl.api name), controller.autopilot.mission.validate.Mission the autopilot's checked mission.
 ALLOWED_DUPLICATES = {"main", "build_parser", "Mission"}
 
 

@@ -46,6 +46,10 @@ Event texts (``EventMsg.text``, source ``"controller"``) start with fixed
 words a ground link may parse: ``"mode <NAME>"``, ``"armed"``, ``"disarmed"``,
 ``"reached item <seq>"``, ``"mission <id> accepted"``, ``"mission cleared"``,
 ``"mission finished"``, ``"takeoff complete"``, ``"touchdown"``.
+
+Over 500 lines: the Autopilot is the one object the controller node, the flight log and the
+adapter's queries talk to; its members are short delegations to the parts above, and this
+docstring, the map of those parts and their events, is a fifth of the file.
 """
 
 from __future__ import annotations
