@@ -78,10 +78,10 @@ def timer_overhead(n: int = 200_000) -> float:
     """us of CPU time that the profile's own clock reads add to each step's measured CPU time: the same reads
     around nothing, as ``FlightLogger.step`` makes them."""
     tt, pc = time.thread_time_ns, time.perf_counter_ns
-    cpu = wall = 0
+    cpu = 0
     for _ in range(n):
         c0, t0 = tt(), pc()
-        wall += pc() - t0
+        pc() - t0
         cpu += tt() - c0
     return cpu / n / 1e3
 

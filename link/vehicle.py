@@ -67,11 +67,13 @@ class VehicleView:
         """The sensor samples the latest state carried (controller.model.measurements), or None."""
         return getattr(self.state, "meas", None)
 
-    def _nav(self) -> np.ndarray | None:
+    def _nav_source(self) -> wire.EstimatorStatusMsg | wire.StateMsg | None:
         """What position, velocity, attitude and rates are read from: the fresh estimate, else the state."""
-        if self.estimate_fresh():
-            return self.estimate.x
-        return self.state.x if self.state is not None else None
+        return self.estimate if self.estimate_fresh() else self.state
+
+    def _nav(self) -> np.ndarray | None:
+        src = self._nav_source()
+        return src.x if src is not None else None
 
     def set_status(self, msg: wire.StatusMsg) -> None:
         self.status = msg
@@ -100,8 +102,7 @@ class VehicleView:
 
     def time_boot_ms(self) -> int:
         """Simulated time in ms when there is a state (so a tlog lines up with the flight), else uptime."""
-        t = self.state.t if self.state is not None else time.monotonic() - self.boot
-        return int(min(max(t, 0.0) * 1000.0, 2**32 - 1))
+        return self._boot_ms(self.state)
 
     def nav_time_boot_ms(self) -> int:
         """The simulated time in ms of what position, velocity, attitude and rates are read from.
@@ -110,9 +111,12 @@ class VehicleView:
         fast lockstep the estimate can be 0.2 s of simulated time older than the state. As PX4 stamps
         LOCAL_POSITION_NED, ATTITUDE and GLOBAL_POSITION_INT with their own sample's timestamp, so does this.
         """
-        if self.estimate_fresh():
-            return int(min(max(self.estimate.t, 0.0) * 1000.0, 2**32 - 1))
-        return self.time_boot_ms()
+        return self._boot_ms(self._nav_source())
+
+    def _boot_ms(self, msg) -> int:
+        """``msg.t`` in ms (uptime without a message), clamped to ``time_boot_ms``'s uint32."""
+        t = msg.t if msg is not None else time.monotonic() - self.boot
+        return int(min(max(t, 0.0) * 1000.0, 2**32 - 1))
 
     def time_usec(self) -> int:
         t = self.state.t if self.state is not None else time.monotonic() - self.boot

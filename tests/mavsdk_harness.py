@@ -87,12 +87,17 @@ async def take_off(v: Vehicle, drone: System, altitude: float) -> None:
     await truth_until(v, lambda s: abs(s.altitude_m - altitude) < 0.3 and np.linalg.norm(s.vel_ned) < 0.3, 20)
 
 
+async def _truth(v: Vehicle):
+    """The vehicle's true state, read off the event loop (a blocking query of the simulator)."""
+    return await asyncio.get_running_loop().run_in_executor(None, lambda: v.state)
+
+
 async def truth_until(v: Vehicle, pred, timeout: float, period: float = 0.1):
     """Poll the true state until ``pred(state)``; the state. Raises AssertionError on timeout."""
     loop = asyncio.get_running_loop()
     deadline = loop.time() + timeout
     while True:
-        s = await loop.run_in_executor(None, lambda: v.state)
+        s = await _truth(v)
         if pred(s):
             return s
         if loop.time() > deadline:
@@ -107,20 +112,18 @@ async def truth_samples(v: Vehicle, duration: float, period: float = 0.1) -> lis
     On simulated time, so a starved machine (the vehicle behind real time) still samples the same stretch of
     the flight.
     """
-    loop = asyncio.get_running_loop()
-    out = [await loop.run_in_executor(None, lambda: v.state)]
+    out = [await _truth(v)]
     end = out[0].t + duration
     while out[-1].t < end:
         await asyncio.sleep(period)
-        out.append(await loop.run_in_executor(None, lambda: v.state))
+        out.append(await _truth(v))
     return out
 
 
 async def send_sticks(v: Vehicle, drone: System, x: float, y: float, z: float, r: float, duration: float) -> None:
     """MANUAL_CONTROL through MAVSDK at 20 Hz of wall time for ``duration`` s of simulated time."""
-    loop = asyncio.get_running_loop()
-    end = (await loop.run_in_executor(None, lambda: v.state)).t + duration
-    while (await loop.run_in_executor(None, lambda: v.state)).t < end:
+    end = (await _truth(v)).t + duration
+    while (await _truth(v)).t < end:
         await drone.manual_control.set_manual_control_input(x, y, z, r)
         await asyncio.sleep(0.05)
 

@@ -14,7 +14,6 @@ it lands in the file does not depend on when it arrived on its zenoh key.
 
 from __future__ import annotations
 
-
 from controller.model import measurements as M
 
 __all__ = ["TopicWriters", "BATTERY_LAG_US", "TRUTH_NAV", "control_mode_flags", "filter_fault_flags"]
