@@ -29,6 +29,16 @@ def test_lift_off_then_touchdown_after_the_trigger_time():
     assert not d.taken_off
 
 
+def test_contact_while_told_to_climb_with_thrust_is_not_a_touchdown():
+    d = LandDetector()
+    assert d.update(0.1, False, 1.0) is LandEvent.LIFTOFF  # a hop on arming
+    for k in range(30):  # 3 s back on the ground, the climb commanded: PX4 sees no ground contact
+        assert d.update(0.2 + 0.1 * k, True, 1.0, climbing=True) is None
+    assert not d.landed and not d.maybe_landed
+    assert d.update(3.3, True, 1.0) is None and d.update(4.3, True, 1.0) is LandEvent.TOUCHDOWN  # counted from 3.3
+
+
+
 def _down_and_idle(sim: Sim, seconds: float = 12.0) -> None:
     """Within ``seconds``: on the ground, disarmed after COM_DISARM_LAND, no thrust from the touchdown on."""
     thrust_after = []

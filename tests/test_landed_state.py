@@ -8,6 +8,23 @@ from controller.model.enums import Mode
 from sitl.api import Vehicle
 
 
+def test_a_takeoff_right_after_start_on_the_ekf_climbs_through_the_hop_of_arming():
+    """MAVSDK's order within a second of start: arm, takeoff. The estimate then sits 2 cm below the ground, the
+    vehicle hops 2 cm on arming and settles while the climb starts: told to climb, that contact is no touchdown."""
+    with Vehicle(estimator="ekf", sensors=True, seed=1) as v:
+        g = v.gcs
+        v.run_for(0.5)
+        assert g.param_set("MIS_TAKEOFF_ALT", 10.0).param_value == 10.0
+        assert g.arm().result == M.MAV_RESULT_ACCEPTED
+        assert g.takeoff().result == M.MAV_RESULT_ACCEPTED
+        v.run_for(1.5)
+        hop = v.record()
+        assert -hop["pos_d"].min() > 0.005 and v.state.on_ground  # it hopped and came back down
+        v.run_until(lambda v: v.status.mode == Mode.HOLD, sim_timeout=30)
+        assert abs(v.state.altitude_m - 10.0) < 0.5 and v.status.armed
+        assert not any(e.text == "touchdown" for e in v.events)
+
+
 def test_on_ground_is_said_when_the_touchdown_is_confirmed_and_a_disarm_then_is_accepted():
     with Vehicle() as v:
         g = v.gcs

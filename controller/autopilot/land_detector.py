@@ -11,10 +11,15 @@ short is idle on the ground, never pressed into it with its motors spinning.
 
 The ground contact here is the simulator's (``on_ground`` of the state
 message: the plant's ground reaction), which is what PX4's "ground contact"
-stage infers from thrust and vertical speed; so a touchdown is contact held
-for ``LNDMC_TRIG_TIME`` (departure, one line: the thrust test PX4 adds would
-only delay the same verdict by the time the law takes to lower its thrust).
-Lift-off is the first step without contact.
+stage infers from vertical speed. PX4 counts that contact only with low
+thrust or a commanded descent, so a vehicle pressed onto the ground while
+it is told to climb (a takeoff after a hop on arming, a climb from a dip) is
+never *landed*. Here contact counts unless the reference climbs with the
+thrust above ``LNDMC_LOW_T_THR`` of the hover thrust; a touchdown is counted
+contact held for ``LNDMC_TRIG_TIME`` (departure, one line: a reference at
+rest on the ground counts too, since the law, unlike PX4's position
+controller, does not lower its thrust on contact by itself). Lift-off is the
+first step without contact.
 """
 
 from __future__ import annotations
@@ -35,14 +40,21 @@ class LandDetector:
     """``landed`` as PX4's land detector keeps it (module docstring); :meth:`update` once per control period."""
 
     landed: bool = True
-    contact_since: float | None = None  # s, simulated: ground contact without a break since then
+    contact_since: float | None = None  # s, simulated: counted ground contact without a break since then
     taken_off: bool = False  # airborne at least once since arming (PX4's _have_taken_off_since_arming)
 
     def on_arm(self) -> None:
         self.taken_off = False
 
-    def update(self, t: float, on_ground: bool, trigger_s: float) -> LandEvent | None:
-        """The contact of the step at ``t``; the event it makes, if any."""
+    def update(self, t: float, on_ground: bool, trigger_s: float, climbing: bool = False) -> LandEvent | None:
+        """The contact of the step at ``t``; the event it makes, if any.
+
+        ``climbing``: the vehicle is told to climb with more than low thrust, so its contact does not count
+        (module docstring); it neither lifts off nor touches down on that step.
+        """
+        if on_ground and climbing:
+            self.contact_since = None
+            return None
         if not on_ground:
             self.contact_since = None
             if self.landed:
@@ -59,9 +71,9 @@ class LandDetector:
 
     @property
     def maybe_landed(self) -> bool:
-        """Ground contact now (PX4 lets a disarm through on ``landed or maybe_landed``)."""
+        """Counted ground contact now (PX4 lets a disarm through on ``landed or maybe_landed``)."""
         return self.landed or self.contact_since is not None
 
     def contact_for(self, t: float) -> float:
-        """How long the ground has been touched without a break (s; 0 in the air)."""
+        """How long the ground contact has counted without a break (s; 0 in the air)."""
         return 0.0 if self.contact_since is None else max(0.0, t - self.contact_since)

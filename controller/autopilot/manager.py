@@ -76,6 +76,7 @@ from controller.autopilot.store import Store
 from controller.laws.base import Controller
 from controller.math.vec3 import all_finite as _all_finite
 from controller.model.enums import Command, Mode, Result, Severity
+from controller.model.state import REF_VEL
 from controller.model.vehicle import VehicleModel
 from controller.params import DataclassParams, ParamServer, param_table
 from controller.trajectory.base import Trajectory
@@ -296,7 +297,7 @@ class Autopilot:
                 done = active.update(t, on_ground)
                 if done is not None:
                     self.follow(done)
-            self._land_step(t, on_ground)
+            self._land_step(t, on_ground, ref is not None and self._climbing(ref, thrust))
             fs = self.failsafes.check(t, ctx, self._active.mode, self._active.flying)
             self._failsafe_events()
             if fs is not None:
@@ -315,9 +316,13 @@ class Autopilot:
             self.thrust, self.torque = thrust, torque
             return thrust, torque
 
-    def _land_step(self, t: float, on_ground: bool) -> None:
+    def _climbing(self, ref: np.ndarray, thrust: float) -> bool:
+        """Told to climb with more than low thrust (``LNDMC_LOW_T_THR``): ground contact does not count."""
+        return float(ref[REF_VEL][2]) < 0.0 and thrust > self.ctx.settings.low_thrust * self.ctx.hover_thrust_n
+
+    def _land_step(self, t: float, on_ground: bool, climbing: bool) -> None:
         """The land detector's verdict: a touchdown ends the flight; no takeoff since arming ends the arming."""
-        event = self.land.update(t, on_ground, self.ctx.settings.touchdown_s)
+        event = self.land.update(t, on_ground, self.ctx.settings.touchdown_s, climbing)
         active = self._active
         if event is LandEvent.TOUCHDOWN and active.flying and active.mode != Mode.TRACK:
             self.follow(active.touched_down(t))

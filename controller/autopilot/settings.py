@@ -54,6 +54,8 @@ class FlightSettings:
     land_speed: float = param(0.7, "MPC_LAND_SPEED", 0.2, 2.0, "m/s", "descent speed when landing")
     # PX4's land detector trigger time: on the ground this long is a touchdown
     touchdown_s: float = param(1.0, "LNDMC_TRIG_TIME", 0.1, 5.0, "s", "on the ground this long: touchdown")
+    # PX4: a fraction of the range MPC_THR_MIN .. hover; this vehicle has no minimum throttle, so of the hover thrust
+    low_thrust: float = param(0.3, "LNDMC_LOW_T_THR", 0.1, 0.9, "", "below this x hover thrust a climb's contact counts")
     disarm_delay: float = param(2.0, "COM_DISARM_LAND", -1.0, 600.0, "s", "disarm after a landing; <= 0 never")
     disarm_preflight: float = param(10.0, "COM_DISARM_PRFLT", -1.0, 600.0, "s",
                                    "disarm when armed this long without taking off; <= 0 never")
