@@ -162,6 +162,16 @@ RECORDED: list[Recorded] = [
         S("takeoff", 1.5, alt=nan),
         S("sticks", 0.0, main=2, x=-814, y=-120, z=215, r=75, duration=8.0, message=False),
     ]),
+    # position mode taken in a 4.9 m/s climb: the reference was braked at over 1 g, the thrust fell near zero,
+    # the law tilted 85 degrees and the vehicle flew 27 m sideways
+    Recorded("posctl_taken_in_a_fast_climb_flies_sideways", "ekf", ("FartherThanCommanded",), [
+        S("arm", 1.0),
+        S("takeoff", 2.0, alt=6.0),
+        S("change_alt", 2.5, up=26.0, form="long"),
+        S("mission_start", 0.0, first=4),
+        S("pause", 3.0, form="continue"),
+        S("sticks", 4.5, main=3, x=6, y=-295, z=308, r=-111, duration=2.0, message=True),
+    ]),
 ]
 #: Recorded sequences that fail on the code as it is, and what is wrong (strict xfails: a fix shows up as XPASS).
 STILL_FAILING: dict[str, str] = {}

@@ -88,3 +88,15 @@ def test_same_targets_same_reference_bit_for_bit_and_bad_targets_refused():
     assert np.array_equal(s.target, (3.0, 0.0, -5.0))
     with pytest.raises(ValueError):
         Shaper(0.0, np.full(18, math.nan), speed_max=5.0, acc_max=3.0)
+
+
+def test_started_from_a_moving_reference_it_goes_on_then_brakes_within_the_limits():
+    """A mode taken over in a 4.9 m/s climb (position mode from a go-to's climb): the reference goes on at
+    once as it was (no jump in any derivative) and brakes to the sticks' descent within the acceleration limit."""
+    ref = hover(-16.6)
+    ref[5], ref[8] = -4.9, 0.3  # climbing, still accelerating a little
+    s = Shaper(0.0, ref, speed_max=10.0, acc_max=3.0)
+    s.set_target(VELOCITY, (0.0, 0.0, 0.6))
+    R = run(s, 6.0)
+    assert np.allclose(R[0, 3:9], ref[3:9], atol=0.05)
+    assert np.abs(R[:, 6:9]).max() <= 3.0 and abs(R[-1, 5] - 0.6) < 0.02

@@ -108,8 +108,12 @@ class Shaper(Trajectory):
         self.w, self.w_track = float(w), float(w_track)
         self.t = float(t0)
         self.z = np.array(ref0[0:15]).reshape(_N, 3)  # the reference: position .. snap per axis
-        self.u = self.z[0].copy()  # the tracker, its velocity
-        self.du = self.z[1].copy()
+        # the tracker, its velocity: the filter's input for this state, (1 + s/w)^5 of the reference (its
+        # 5th derivative taken as 0), so a moving reference goes on as it was and is then braked within the
+        # tracker's limits (from the reference itself the filter would pull it back at many g)
+        z, c = self.z, np.array([1.0, 5.0, 10.0, 10.0, 5.0]) / self.w ** np.arange(_N)
+        self.u = c @ z
+        self.du = c[:4] @ z[1:]
         self.lead = np.zeros(3)  # 5 v_t / w + 10 a_t / w^2 of a position target
         self.yz = np.array(ref0[15:18])  # yaw, rate, acceleration of the reference
         self.yu, self.ydu = float(ref0[15]), float(ref0[16])
