@@ -80,8 +80,9 @@ def timer_overhead(n: int = 200_000) -> float:
     tt, pc = time.thread_time_ns, time.perf_counter_ns
     cpu = 0
     for _ in range(n):
-        c0, t0 = tt(), pc()
-        pc() - t0
+        c0 = tt()
+        pc()
+        pc()
         cpu += tt() - c0
     return cpu / n / 1e3
 

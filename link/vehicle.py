@@ -113,14 +113,16 @@ class VehicleView:
         """
         return self._boot_ms(self._nav_source())
 
+    def _time_s(self, msg) -> float:
+        """``msg.t`` (s, simulated; not before 0), or the uptime without a message."""
+        return max(msg.t if msg is not None else time.monotonic() - self.boot, 0.0)
+
     def _boot_ms(self, msg) -> int:
-        """``msg.t`` in ms (uptime without a message), clamped to ``time_boot_ms``'s uint32."""
-        t = msg.t if msg is not None else time.monotonic() - self.boot
-        return int(min(max(t, 0.0) * 1000.0, 2**32 - 1))
+        """:meth:`_time_s` in ms, clamped to ``time_boot_ms``'s uint32."""
+        return int(min(self._time_s(msg) * 1000.0, 2**32 - 1))
 
     def time_usec(self) -> int:
-        t = self.state.t if self.state is not None else time.monotonic() - self.boot
-        return int(min(max(t, 0.0) * 1e6, 2**63 - 1))
+        return int(min(self._time_s(self.state) * 1e6, 2**63 - 1))
 
     def pos_ned(self) -> np.ndarray:
         x = self._nav()

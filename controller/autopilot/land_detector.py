@@ -73,7 +73,3 @@ class LandDetector:
     def maybe_landed(self) -> bool:
         """Counted ground contact now (PX4 lets a disarm through on ``landed or maybe_landed``)."""
         return self.landed or self.contact_since is not None
-
-    def contact_for(self, t: float) -> float:
-        """How long the ground contact has counted without a break (s; 0 in the air)."""
-        return 0.0 if self.contact_since is None else max(0.0, t - self.contact_since)

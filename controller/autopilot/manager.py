@@ -297,7 +297,7 @@ class Autopilot:
                 done = active.update(t, on_ground)
                 if done is not None:
                     self.follow(done)
-            self._land_step(t, on_ground, ref is not None and self._climbing(ref, thrust))
+            self._land_step(t, on_ground, on_ground and ref is not None and self._climbing(ref, thrust))
             fs = self.failsafes.check(t, ctx, self._active.mode, self._active.flying)
             self._failsafe_events()
             if fs is not None:
@@ -318,7 +318,7 @@ class Autopilot:
 
     def _climbing(self, ref: np.ndarray, thrust: float) -> bool:
         """Told to climb with more than low thrust (``LNDMC_LOW_T_THR``): ground contact does not count."""
-        return float(ref[REF_VEL][2]) < 0.0 and thrust > self.ctx.settings.low_thrust * self.ctx.hover_thrust_n
+        return ref[REF_VEL.start + 2] < 0.0 and thrust > self.ctx.settings.low_thrust * self.ctx.hover_thrust_n
 
     def _land_step(self, t: float, on_ground: bool, climbing: bool) -> None:
         """The land detector's verdict: a touchdown ends the flight; no takeoff since arming ends the arming."""
